@@ -1,0 +1,5 @@
+import sys
+
+from invpend.cli import main
+
+sys.exit(main())

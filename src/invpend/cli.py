@@ -1,0 +1,226 @@
+"""The ``invpend`` command. It parses and validates, calls one layer, and turns bad input into a
+one-line error on stderr with exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+EXIT_USAGE = 2
+CONTROLLERS = ("pid", "lqr", "energy-lqr", "open-loop")
+
+
+class UsageError(Exception):
+    """Bad input from the user: reported as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse prints usage over several lines; we want one line
+        raise UsageError(message)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def _controller_name(text: str) -> str:
+    if text in CONTROLLERS or text.startswith("policy:"):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"unknown controller {text!r}; choose from {', '.join(CONTROLLERS)} or policy:DIR"
+    )
+
+
+def check_writable(path: str | None, what: str) -> None:
+    """Fail before any work if ``path`` cannot be written."""
+    if path is None:
+        return
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise UsageError(f"cannot write {what} {path}: it is a directory")
+    if not parent.is_dir():
+        raise UsageError(f"cannot write {what} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UsageError(f"cannot write {what} {path}: permission denied")
+
+
+def read_forces(path: str):
+    """The ``force`` column of a CSV file, one row per 20 ms step, as a float array."""
+    import numpy as np
+
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames is None or "force" not in [n.strip() for n in reader.fieldnames]:
+                raise UsageError(f"forces file {path} has no 'force' column")
+            key = next(n for n in reader.fieldnames if n.strip() == "force")
+            values = []
+            for line, row in enumerate(reader, start=2):
+                raw = (row.get(key) or "").strip()
+                try:
+                    v = float(raw)
+                except ValueError:
+                    raise UsageError(f"forces file {path} line {line}: {raw!r} is not a number") from None
+                if not math.isfinite(v):
+                    raise UsageError(f"forces file {path} line {line}: force must be finite, got {raw}")
+                values.append(v)
+    except FileNotFoundError:
+        raise UsageError(f"forces file {path} does not exist") from None
+    except IsADirectoryError:
+        raise UsageError(f"forces file {path} is a directory") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"forces file {path} is not a text CSV file") from None
+    except csv.Error as e:
+        raise UsageError(f"forces file {path} is malformed: {e}") from None
+    if not values:
+        raise UsageError(f"forces file {path} has no rows")
+    return np.asarray(values)
+
+
+def _make_controller(name: str, params, forces):
+    from invpend.controllers import LQR, DualLoopPID, EnergySwingUp, OpenLoop
+
+    if name == "pid":
+        return DualLoopPID(force_limit=params.force_limit)
+    if name == "lqr":
+        return LQR(params)
+    if name == "energy-lqr":
+        return EnergySwingUp(params)
+    if name == "open-loop":
+        return OpenLoop(forces)
+    if name.startswith("policy:"):
+        from invpend.controllers.policy import load_policy_controller
+
+        return load_policy_controller(name.split(":", 1)[1], params)
+    raise UsageError(f"unknown controller {name!r}")
+
+
+def _print_metrics(title: str, m: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title)
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in m.items():
+        if isinstance(value, float):
+            text = "—" if math.isnan(value) else f"{value:.4g}"
+        elif isinstance(value, list):
+            text = ", ".join("—" if math.isnan(v) else f"{v:.3g}" for v in value) or "—"
+        else:
+            text = str(value)
+        table.add_row(key, text)
+    Console().print(table)
+
+
+def cmd_simulate(args) -> int:
+    from invpend.disturbances import scenario
+    from invpend.params import PlantParams
+    from invpend.task import initial_state
+
+    params = PlantParams().with_assignments(args.set or [])
+    if args.controller == "open-loop" and args.forces is None:
+        raise UsageError("--controller open-loop needs --forces FILE")
+    if args.forces is not None and args.controller != "open-loop":
+        raise UsageError("--forces goes with --controller open-loop")
+    check_writable(args.out, "trajectory")
+    check_writable(args.plot, "plot")
+    forces = read_forces(args.forces) if args.forces else None
+    duration = args.duration
+    if duration is None:
+        duration = len(forces) * 0.02 if forces is not None else 10.0
+    initial = args.initial or ("upright" if args.controller in ("pid", "lqr") else "hanging")
+    controller = _make_controller(args.controller, params, forces)
+
+    from invpend.evaluation import metrics, simulate
+
+    traj = simulate(controller, params, scenario(args.scenario, args.seed), initial_state(initial), duration)
+    m = metrics(traj)
+    if args.out:
+        traj.save_csv(args.out)
+    if args.plot:
+        from invpend.plots import plot_response
+
+        plot_response(traj, args.plot, f"{args.controller}, {args.scenario}, from {initial}")
+    if args.json:
+        record = {"controller": args.controller, "scenario": args.scenario, "initial": initial, "duration": duration, **m}
+        print(json.dumps(_json_safe(record)))
+    else:
+        _print_metrics(f"{args.controller} · {args.scenario} · from {initial} · {duration:g} s", m)
+    return 0
+
+
+def _json_safe(value):
+    """NaN has no JSON spelling: it becomes null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from invpend.disturbances import PAPER_NOISE_SEED, SCENARIOS
+
+    parser = _Parser(prog="invpend", description="Inverted-pendulum control with RL and classical controllers.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sub.required = True
+
+    sim = sub.add_parser("simulate", help="run one controller on the plant and report the paper's metrics")
+    sim.add_argument("--controller", type=_controller_name, default="energy-lqr",
+                     help=f"{', '.join(CONTROLLERS)} or policy:DIR (a trained actor); default energy-lqr")
+    sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
+    sim.add_argument("--scenario", choices=SCENARIOS, default="none", help="disturbance (default none)")
+    sim.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
+    sim.add_argument("--initial", choices=("hanging", "upright"),
+                     help="starting state (default: upright for pid and lqr, hanging otherwise)")
+    sim.add_argument("--duration", type=_positive_float, metavar="SECONDS",
+                     help="length of the run (default 10 s; open loop: the forces file's length)")
+    sim.add_argument("--set", action="append", metavar="NAME=VALUE", help="a plant parameter (repeatable)")
+    sim.add_argument("--out", metavar="traj.csv", help="write the trajectory as CSV")
+    sim.add_argument("--plot", metavar="traj.png", help="draw x, θ, ẋ, θ̇ against time")
+    sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    sim.set_defaults(func=cmd_simulate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from invpend.params import ParameterError
+
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except (UsageError, ParameterError, ValueError) as e:
+        print(f"invpend: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as e:
+        print(f"invpend: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("invpend: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

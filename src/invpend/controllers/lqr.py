@@ -1,0 +1,142 @@
+"""LQR balance control, and energy swing-up with an LQR catch (both beyond the paper).
+
+LQR uses the reward's own weights (paper Eq. 20): near upright the reward is
+``-0.1 (5 theta^2 + x^2 + 0.05 u^2)``, so Q = diag(1, 0, 5, 0) on (x, x_dot, theta, theta_dot) and
+R = 0.05 make LQR the optimal balance controller for the paper's cost in the linear region.
+
+The swing-up follows Astrom & Furuta, "Swinging up a pendulum by energy control", Automatica 36
+(2000): the pole's energy relative to the hinge, ``E = 1/2 (J_c + m l^2) theta_dot^2 + m g l (cos
+theta - 1)``, is zero upright at rest and changes as ``dE/dt = -m l cos(theta) theta_dot x_ddot``
+(without pivot friction). Commanding ``x_ddot = k_E E sign(theta_dot cos theta)`` drives E to zero;
+a PD term on the cart keeps it near the centre. The commanded acceleration is turned into a force
+through the plant's own equations, and LQR takes over inside a catch region near upright.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from invpend.controllers.base import Controller
+from invpend.params import PlantParams
+from invpend.task import wrap_angle
+
+PAPER_Q = (1.0, 0.0, 5.0, 0.0)
+PAPER_R = 0.05
+
+
+def lqr_gain(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> np.ndarray:
+    """The continuous-time LQR gain K (shape (4,)) of u = -K s for the plant linearised upright
+    (python-control's ``lqr``)."""
+    import control
+
+    from invpend.plant import linearise
+
+    a, b = linearise(params)
+    gain, _, _ = control.lqr(a, b, np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]]))
+    return np.asarray(gain).reshape(4)
+
+
+def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray:
+    from invpend.plant import linearise
+
+    a, b = linearise(params)
+    return np.linalg.eigvals(a - b @ gain.reshape(1, 4))
+
+
+class LQR(Controller):
+    """u = -K (x, x_dot, wrap(theta), theta_dot), saturated.
+
+    :param params: the plant, linearised upright
+    :param q: state weights on (x, x_dot, theta, theta_dot) (default: the reward's, (1, 0, 5, 0))
+    :param r: force weight (default: the reward's, 0.05)
+    """
+
+    name = "lqr"
+
+    def __init__(self, params: PlantParams = PlantParams(), q=PAPER_Q, r: float = PAPER_R):
+        self.params = params
+        self.gain = lqr_gain(params, q, r)
+        self.force_limit = params.force_limit
+
+    def __call__(self, t, state):
+        s = np.array(state, dtype=np.float64)
+        s[2] = wrap_angle(s[2])
+        return float(np.clip(-self.gain @ s, -self.force_limit, self.force_limit))
+
+
+class EnergySwingUp(Controller):
+    """Energy pumping towards the upright energy, a cart-centring term, and an LQR catch.
+
+    :param params: the plant
+    :param energy_gain: k_E in (m/s^2)/J
+    :param max_acceleration: the commanded cart acceleration is clipped to +-this (m/s^2)
+    :param centring: (k_x, k_v): the PD term -k_x x - k_v x_dot added to the commanded acceleration
+    :param catch_angle: LQR takes over when |wrap(theta)| < catch_angle (rad) ...
+    :param catch_energy: ... and |E| < catch_energy * 2 m g l
+    """
+
+    name = "energy-lqr"
+
+    def __init__(
+        self,
+        params: PlantParams = PlantParams(),
+        energy_gain: float = 40.0,
+        max_acceleration: float = 18.0,
+        centring: tuple[float, float] = (4.0, 3.0),
+        catch_angle: float = 0.5,
+        catch_energy: float = 0.5,
+        q=PAPER_Q,
+        r: float = PAPER_R,
+    ):
+        self.params = params
+        self.lqr = LQR(params, q, r)
+        self.energy_gain = energy_gain
+        self.max_acceleration = max_acceleration
+        self.centring = centring
+        self.catch_angle = catch_angle
+        self.catch_energy = catch_energy
+        p = params
+        self._inertia = p.pole_centroid_inertia + p.pole_mass * p.pole_half_length**2
+        self._mgl = p.pole_mass * p.gravity * p.pole_half_length
+        self.reset()
+
+    def reset(self):
+        self.caught = False
+
+    def pole_energy(self, state) -> float:
+        theta, theta_dot = float(state[2]), float(state[3])
+        return 0.5 * self._inertia * theta_dot**2 + self._mgl * (math.cos(theta) - 1.0)
+
+    def force_for_acceleration(self, state, x_ddot: float) -> float:
+        """The cart force that gives cart acceleration ``x_ddot`` at ``state`` (from the equations of motion)."""
+        p = self.params
+        x_dot, theta, theta_dot = float(state[1]), float(state[2]), float(state[3])
+        m, l = p.pole_mass, p.pole_half_length
+        sin, cos = math.sin(theta), math.cos(theta)
+        # Eliminating theta_ddot from the two equations gives x_ddot = (a22 (u + f1) - a12 f2) / det.
+        a11, a12, a22 = p.cart_mass + m, m * l * cos, self._inertia
+        f1 = -p.cart_friction * x_dot + m * l * sin * theta_dot**2
+        f2 = m * p.gravity * l * sin - p.pivot_friction * theta_dot
+        det = a11 * a22 - a12 * a12
+        return (x_ddot * det + a12 * f2) / a22 - f1
+
+    def __call__(self, t, state):
+        theta = float(wrap_angle(float(state[2])))
+        energy = self.pole_energy(state)
+        near = abs(theta) < self.catch_angle and abs(energy) < self.catch_energy * 2 * self._mgl
+        if near:
+            self.caught = True
+        elif self.caught and abs(theta) > 2 * self.catch_angle:
+            self.caught = False  # lost it: pump again
+        if self.caught:
+            return self.lqr(t, state)
+        x, x_dot, theta_dot = float(state[0]), float(state[1]), float(state[3])
+        direction = theta_dot * math.cos(theta)
+        sign = 1.0 if direction >= 0 else -1.0  # sign(0) = +1 starts the swing from rest
+        k_x, k_v = self.centring
+        accel = self.energy_gain * energy * sign - k_x * x - k_v * x_dot
+        accel = float(np.clip(accel, -self.max_acceleration, self.max_acceleration))
+        u = self.force_for_acceleration(state, accel)
+        return float(np.clip(u, -self.params.force_limit, self.params.force_limit))

@@ -1,0 +1,60 @@
+"""The paper's dual-loop PID (section 4.1): a displacement loop and an angle loop, summed.
+
+With spec.md's conventions the force that balances the plant from upright is::
+
+    u = (Kp_x x + Ki_x int(x) + Kd_x x_dot) + (Kp_t theta + Ki_t int(theta) + Kd_t theta_dot)
+
+with (16, 5, 3) for displacement and (125, 20, 6) for the angle, saturated at the force limit. The
+derivative terms use the measured velocities; the integrals are forward-Euler sums over the
+control period. theta is wrapped to (-pi, pi] first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from invpend.controllers.base import Controller
+from invpend.task import wrap_angle
+
+
+@dataclass
+class PIDGains:
+    kp: float
+    ki: float
+    kd: float
+
+
+class DualLoopPID(Controller):
+    """:param displacement: gains of the cart-position loop (paper: 16, 5, 3)
+    :param angle: gains of the pole-angle loop (paper: 125, 20, 6)
+    :param force_limit: saturation in N
+    :param dt: the control period in s
+    """
+
+    name = "pid"
+
+    def __init__(
+        self,
+        displacement: PIDGains = PIDGains(16.0, 5.0, 3.0),
+        angle: PIDGains = PIDGains(125.0, 20.0, 6.0),
+        force_limit: float = 15.0,
+        dt: float = 0.02,
+    ):
+        self.displacement, self.angle = displacement, angle
+        self.force_limit, self.dt = force_limit, dt
+        self.reset()
+
+    def reset(self):
+        self.int_x = 0.0
+        self.int_theta = 0.0
+
+    def __call__(self, t, state):
+        x, x_dot, theta, theta_dot = (float(v) for v in state)
+        theta = float(wrap_angle(theta))
+        d, a = self.displacement, self.angle
+        u = (d.kp * x + d.ki * self.int_x + d.kd * x_dot) + (a.kp * theta + a.ki * self.int_theta + a.kd * theta_dot)
+        self.int_x += x * self.dt
+        self.int_theta += theta * self.dt
+        return float(np.clip(u, -self.force_limit, self.force_limit))

@@ -1,0 +1,149 @@
+"""The Gymnasium environment: swing-up and balance of the paper's cart-pole.
+
+Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from invpend.disturbances import Disturbance, NoDisturbance
+from invpend.params import PlantParams
+from invpend.plant import CONTROL_PERIOD, constants, step_jit
+from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, reward
+
+
+class CartPoleSwingUpEnv(gym.Env):
+    """Swing the pole up from hanging and balance it, on the paper's cart-pole (spec.md).
+
+    ## Action space
+    ``Box(-1, 1, (1,), float32)``: the force on the cart as a fraction of ``force_limit`` (15 N).
+    Values outside [-1, 1] are clipped.
+
+    ## Observation space
+    ``Box(float32)`` of 5 values: ``[sin theta, cos theta, theta_dot, x, x_dot]`` with theta = 0 upright
+    and theta > 0 leaning the pole's top towards +x; theta_dot in rad/s, x in m, x_dot in m/s.
+
+    ## Reward
+    Paper Eq. 20: ``r = -0.1 (5 theta^2 + x^2 + 0.05 u^2) - 100 B`` from the state reached by the step
+    and the force u applied during it, theta wrapped to (-pi, pi], B = 1 on the step the cart leaves
+    the track. About -6,170 an episode for never swinging up; -120 to -200 for a good swing-up.
+
+    ## Starting state
+    At rest with x = 0 and the pole hanging (theta = pi) by default; ``initial`` may be 'upright',
+    or 'random-hanging' / 'random-upright' (every variable perturbed by U(-initial_noise, initial_noise)).
+
+    ## Episode end
+    Terminated on the step where |x| > track_limit (3.5 m). Truncated after ``max_episode_steps``
+    steps (default 1250: 25 s at 20 ms); the cut is a time limit, not a terminal state.
+
+    ## Arguments
+    :param params: the plant (:class:`~invpend.params.PlantParams`, Table 1 by default)
+    :param disturbance: force on the cart (:mod:`invpend.disturbances`; none by default); a random
+        source with ``seed=None`` draws anew each episode from the environment's generator
+    :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright'
+    :param initial_noise: half-width of the random initial perturbation
+    :param task: reward weights (:class:`~invpend.task.TaskConfig`)
+    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    :param render_mode: None or 'rgb_array'
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_PERIOD))}
+
+    def __init__(
+        self,
+        params: PlantParams | None = None,
+        disturbance: Disturbance | None = None,
+        initial: str = "hanging",
+        initial_noise: float = 0.05,
+        task: TaskConfig | None = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+    ):
+        if initial not in INITIAL_STATES:
+            raise ValueError(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
+        self.params = params if params is not None else PlantParams()
+        self.task = task if task is not None else TaskConfig(track_limit=self.params.track_limit)
+        self.disturbance = disturbance if disturbance is not None else NoDisturbance()
+        self.initial = initial
+        self.initial_noise = float(initial_noise)
+        self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
+        self.render_mode = render_mode
+        self.dt = CONTROL_PERIOD
+        self._constants = constants(self.params)
+        # Unbounded entries get float32's largest value, as Gymnasium's CartPole does: an infinite
+        # bound makes check_env warn and some libraries' normalisers fail.
+        big = np.finfo(np.float32).max
+        high = np.array([1.0, 1.0, big, big, big], dtype=np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.state = initial_state("hanging")
+        self._steps = 0
+        self._disturbance_forces = np.zeros(self.max_episode_steps)
+
+    def _obs(self) -> np.ndarray:
+        return np.asarray(observation(self.state), dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.state = initial_state(self.initial, self.np_random, self.initial_noise)
+        self._steps = 0
+        self._disturbance_forces = np.asarray(
+            self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random), dtype=np.float64
+        )
+        return self._obs(), {"state": self.state.copy()}
+
+    def step(self, action):
+        a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
+        nxt, applied = step_jit(
+            self.state, a * self.params.force_limit, d, self._constants, substeps=self.params.substeps, dt=self.dt
+        )
+        self.state = np.asarray(nxt)
+        self._steps += 1
+        applied = float(applied)
+        r = float(reward(self.state, applied, self.task))
+        terminated = bool(abs(self.state[0]) > self.task.track_limit)
+        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        info = {"state": self.state.copy(), "force": applied, "disturbance": d}
+        return self._obs(), r, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return draw_cart_pole(self.state, self.params)
+
+
+def draw_cart_pole(state, params: PlantParams, width: int = 600, height: int = 300) -> np.ndarray:
+    """An RGB picture (height, width, 3) of the track, the cart and the pole at ``state``."""
+    from PIL import Image, ImageDraw
+
+    x, theta = float(state[0]), float(state[2])
+    span = 2 * params.track_limit + 1.0
+    scale = width / span
+    ground = int(height * 0.7)
+
+    def px(xm: float) -> float:
+        return (xm + span / 2) * scale
+
+    img = Image.new("RGB", (width, height), (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+    draw.line([(px(-params.track_limit), ground), (px(params.track_limit), ground)], fill=(0, 0, 0), width=2)
+    for edge in (-params.track_limit, params.track_limit):
+        draw.line([(px(edge), ground - 12), (px(edge), ground + 12)], fill=(200, 0, 0), width=3)
+    cart_w, cart_h = 0.4 * scale, 0.2 * scale
+    cx = px(x)
+    draw.rectangle([cx - cart_w / 2, ground - cart_h, cx + cart_w / 2, ground], fill=(40, 90, 200))
+    hinge = (cx, ground - cart_h)
+    length = 2 * params.pole_half_length * scale * 1.5  # drawn longer than scale, so it reads at this size
+    tip = (hinge[0] + length * math.sin(theta), hinge[1] - length * math.cos(theta))
+    draw.line([hinge, tip], fill=(200, 120, 40), width=max(3, int(0.03 * scale)))
+    r = 4
+    draw.ellipse([hinge[0] - r, hinge[1] - r, hinge[0] + r, hinge[1] + r], fill=(0, 0, 0))
+    return np.asarray(img, dtype=np.uint8)

@@ -1,0 +1,187 @@
+"""Closed-loop simulation of any controller, and the paper's metrics (spec.md, "Experiments").
+
+Metrics, all computed from a :class:`Trajectory`:
+
+- **swing-up time** ``t_b``: the first sample time from which |wrap(theta)| < 0.2 rad holds at every
+  later sample to the end; NaN if the pole does not end up balanced. The *balance phase* is t >= t_b.
+- **max |x_dot|, |theta|, |theta_dot|** ("fluctuation range") and **max |x|**: largest absolute values
+  over the balance phase.
+- **recovery time** (only with pulses): for each pulse onset inside the balance phase, the window up
+  to the next onset (or the end); the pulse's peak deviation is the largest |theta| in that window;
+  the recovery time is from the onset to the last sample of the window at which |theta| exceeds
+  max(2 % of that peak, 1e-3 rad). NaN for a pulse after which theta never settles within its window.
+  Reported as the mean over pulses (each pulse's own value is in ``recovery_times``).
+- **RMS force**: root mean square of the applied (saturated) controller force over the whole run.
+- **left track**: whether |x| ever exceeded the track limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from invpend.controllers.base import Controller
+from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
+from invpend.params import PlantParams
+from invpend.plant import CONTROL_PERIOD
+from invpend.task import wrap_angle
+
+BALANCE_ANGLE = 0.2
+"""|theta| below this counts as balanced (rad), as in the behavioural success of spec.md."""
+RECOVERY_FRACTION = 0.02
+RECOVERY_FLOOR = 1e-3
+
+CSV_COLUMNS = ("t", "x", "x_dot", "theta", "theta_dot", "force", "disturbance")
+
+
+@dataclass
+class Trajectory:
+    """A closed-loop run: ``states[k]`` at ``t[k] = k*dt``; ``force[k]`` and ``disturbance[k]`` act
+    during the step that follows sample k (the last row's are NaN: nothing follows it)."""
+
+    t: np.ndarray
+    states: np.ndarray
+    force: np.ndarray
+    disturbance: np.ndarray
+    pulse_onsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    track_limit: float = 3.5
+
+    def rows(self) -> np.ndarray:
+        """The ``invpend simulate`` CSV table: columns :data:`CSV_COLUMNS`."""
+        return np.column_stack([self.t, self.states, self.force, self.disturbance])
+
+    def save_csv(self, path) -> None:
+        np.savetxt(path, self.rows(), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
+
+    @classmethod
+    def load_csv(cls, path, track_limit: float = 3.5, onsets=()) -> "Trajectory":
+        data = np.genfromtxt(path, delimiter=",", names=True)
+        return cls(
+            t=data["t"],
+            states=np.column_stack([data["x"], data["x_dot"], data["theta"], data["theta_dot"]]),
+            force=data["force"],
+            disturbance=data["disturbance"],
+            pulse_onsets=np.asarray(onsets, dtype=np.float64),
+            track_limit=track_limit,
+        )
+
+
+def simulate(
+    controller: Controller,
+    params: PlantParams = PlantParams(),
+    disturbance: Disturbance | None = None,
+    initial_state=(0.0, 0.0, math.pi, 0.0),
+    duration: float = 10.0,
+    dt: float = CONTROL_PERIOD,
+    rng: np.random.Generator | None = None,
+    stop_off_track: bool = False,
+) -> Trajectory:
+    """Run ``controller`` on the plant for ``duration`` seconds.
+
+    :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
+        termination); by default the run continues so that every experiment has the same length.
+    """
+    from invpend.plant import constants, step_jit
+
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    disturbance = disturbance if disturbance is not None else NoDisturbance()
+    n = int(round(duration / dt))
+    dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)
+    c = constants(params)
+    states = np.full((n + 1, 4), np.nan)
+    forces = np.full(n + 1, np.nan)
+    states[0] = np.asarray(initial_state, dtype=np.float64)
+    controller.reset()
+    last = n
+    for k in range(n):
+        u = float(controller(k * dt, states[k]))
+        if not math.isfinite(u):
+            raise FloatingPointError(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
+        nxt, applied = step_jit(states[k], u, dist[k], c, substeps=params.substeps, dt=dt)
+        forces[k] = float(applied)
+        states[k + 1] = np.asarray(nxt)
+        if stop_off_track and abs(states[k + 1, 0]) > params.track_limit:
+            last = k + 1
+            break
+    t = np.arange(last + 1) * dt
+    dist_out = np.append(dist[:last], np.nan)
+    return Trajectory(
+        t=t,
+        states=states[: last + 1],
+        force=forces[: last + 1],
+        disturbance=dist_out,
+        pulse_onsets=pulse_onsets(disturbance, duration),
+        track_limit=params.track_limit,
+    )
+
+
+def balance_start(theta_wrapped: np.ndarray, angle: float = BALANCE_ANGLE) -> int | None:
+    """Index of the first sample from which |theta| < angle holds to the end, or None."""
+    outside = np.nonzero(np.abs(theta_wrapped) >= angle)[0]
+    if len(outside) == 0:
+        return 0
+    first = int(outside[-1]) + 1
+    return first if first < len(theta_wrapped) else None
+
+
+def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: float) -> list[float]:
+    """Per-pulse recovery time (see the module doc) for onsets at or after ``start``."""
+    out = []
+    onsets = np.asarray(onsets)
+    for i, onset in enumerate(onsets):
+        if onset < start - 1e-9 or onset > t[-1]:
+            continue
+        end = onsets[i + 1] if i + 1 < len(onsets) else math.inf
+        window = (t >= onset - 1e-9) & (t < end - 1e-9)
+        dev = np.abs(theta[window])
+        tw = t[window]
+        if len(dev) == 0:
+            continue
+        threshold = max(RECOVERY_FRACTION * float(dev.max()), RECOVERY_FLOOR)
+        above = np.nonzero(dev > threshold)[0]
+        if len(above) == 0:
+            out.append(0.0)
+        elif above[-1] == len(dev) - 1:
+            out.append(float("nan"))  # still outside the band when the next pulse starts
+        else:
+            out.append(float(tw[above[-1] + 1] - onset))
+    return out
+
+
+def metrics(traj: Trajectory) -> dict:
+    """spec.md's metrics of one run (see the module doc for their definitions)."""
+    theta = wrap_angle(traj.states[:, 2])
+    x, x_dot, theta_dot = traj.states[:, 0], traj.states[:, 1], traj.states[:, 3]
+    applied = traj.force[np.isfinite(traj.force)]
+    left_track = bool(np.any(np.abs(x) > traj.track_limit))
+    start = balance_start(theta)
+    nan = float("nan")
+    result = {
+        "balanced": start is not None and not left_track,
+        "swing_up_time": nan,
+        "max_abs_x_dot": nan,
+        "max_abs_theta": nan,
+        "max_abs_theta_dot": nan,
+        "max_abs_x": nan,
+        "recovery_time": nan,
+        "recovery_times": [],
+        "rms_force": float(np.sqrt(np.mean(applied**2))) if len(applied) else nan,
+        "left_track": left_track,
+    }
+    if start is not None:
+        sl = slice(start, None)
+        result.update(
+            swing_up_time=float(traj.t[start]),
+            max_abs_x_dot=float(np.max(np.abs(x_dot[sl]))),
+            max_abs_theta=float(np.max(np.abs(theta[sl]))),
+            max_abs_theta_dot=float(np.max(np.abs(theta_dot[sl]))),
+            max_abs_x=float(np.max(np.abs(x[sl]))),
+        )
+        if len(traj.pulse_onsets):
+            rec = recovery_times(traj.t, theta, traj.pulse_onsets, float(traj.t[start]))
+            result["recovery_times"] = rec
+            result["recovery_time"] = float(np.mean(rec)) if rec else nan
+    return result

@@ -1,0 +1,118 @@
+"""Physical parameters of the cart-pole plant.
+
+Defaults are the paper's Table 1 (Hu et al., Appl. Sci. 2023, 13, 7594) with the force limit and track
+of the MathWorks example it builds on. Choices of ours (a uniform rod pole, no pivot friction, ten
+RK4 substeps) are marked as such in the field docs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+POLE_INERTIA_KINDS = ("rod", "point")
+
+
+class ParameterError(ValueError):
+    """A plant parameter is missing, unknown, non-finite or non-physical."""
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Parameters of the cart-pole. Lengths in m, masses in kg, forces in N."""
+
+    cart_mass: float = 0.46
+    """Cart mass M (Table 1)."""
+    pole_mass: float = 0.2
+    """Pole mass m (Table 1)."""
+    pole_half_length: float = 0.25
+    """Distance l from the hinge to the pole's centroid (Table 1)."""
+    cart_friction: float = 0.08
+    """Viscous friction b on the cart, force -b*x_dot in N*s/m (Table 1)."""
+    pivot_friction: float = 0.0
+    """Viscous friction b_p at the hinge, torque -b_p*theta_dot in N*m*s. *Ours*: none by default."""
+    gravity: float = 9.81
+    """Gravitational acceleration g in m/s^2 (Table 1)."""
+    force_limit: float = 15.0
+    """The controller's force is saturated to +-force_limit (MathWorks example)."""
+    track_limit: float = 3.5
+    """The cart must stay within |x| <= track_limit (paper, section 4.1)."""
+    pole_inertia: str = "rod"
+    """'rod': uniform rod of length 2l, inertia m*l^2/3 about its centroid (*ours*); 'point': inertia 0."""
+    substeps: int = 10
+    """RK4 substeps per control period (*ours*: 10 substeps of 2 ms at Ts = 20 ms)."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "pole_inertia":
+                if value not in POLE_INERTIA_KINDS:
+                    raise ParameterError(
+                        f"pole_inertia must be one of {', '.join(POLE_INERTIA_KINDS)}, got {value!r}"
+                    )
+                continue
+            if f.name == "substeps":
+                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                    raise ParameterError(f"substeps must be a whole number >= 1, got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ParameterError(f"{f.name} must be finite, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+        for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit"):
+            if getattr(self, name) <= 0:
+                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("cart_friction", "pivot_friction"):
+            if getattr(self, name) < 0:
+                raise ParameterError(f"{name} must not be negative, got {getattr(self, name)!r}")
+
+    @property
+    def pole_centroid_inertia(self) -> float:
+        """J_c, the pole's inertia about its centroid in kg*m^2."""
+        if self.pole_inertia == "point":
+            return 0.0
+        return self.pole_mass * self.pole_half_length**2 / 3.0
+
+    def replace(self, **changes: Any) -> "PlantParams":
+        """A copy with some fields changed; unknown names raise :class:`ParameterError`."""
+        unknown = set(changes) - set(field_names())
+        if unknown:
+            raise ParameterError(f"unknown plant parameter {sorted(unknown)[0]!r}; known: {', '.join(field_names())}")
+        return dataclasses.replace(self, **changes)
+
+    def with_assignments(self, assignments: list[str]) -> "PlantParams":
+        """Apply ``NAME=VALUE`` strings (as from ``--set``), parsing each value by its field's type."""
+        changes: dict[str, Any] = {}
+        for text in assignments:
+            name, sep, raw = text.partition("=")
+            name, raw = name.strip(), raw.strip()
+            if not sep or not name or not raw:
+                raise ParameterError(f"expected NAME=VALUE, got {text!r}")
+            if name not in field_names():
+                raise ParameterError(f"unknown plant parameter {name!r}; known: {', '.join(field_names())}")
+            if name == "pole_inertia":
+                changes[name] = raw
+            elif name == "substeps":
+                try:
+                    changes[name] = int(raw)
+                except ValueError:
+                    raise ParameterError(f"substeps must be a whole number, got {raw!r}") from None
+            else:
+                try:
+                    changes[name] = float(raw)
+                except ValueError:
+                    raise ParameterError(f"{name} must be a number, got {raw!r}") from None
+        return self.replace(**changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def field_names() -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(PlantParams))
+
+
+NUMERIC_FIELDS = tuple(n for n in field_names() if n not in ("pole_inertia", "substeps"))

@@ -1,0 +1,147 @@
+"""Equations of motion of the cart-pole, RK4 integration and linearisation, written once.
+
+State ``s = (x, x_dot, theta, theta_dot)``: x > 0 to the right, theta = 0 upright, theta = pi hanging,
+theta > 0 leans the pole's top towards +x. With J_c the pole's inertia about its centroid (spec.md)::
+
+    (M + m) x'' + m l cos(theta) theta'' - m l sin(theta) theta'^2 = u + d - b x'
+    m l cos(theta) x'' + (J_c + m l^2) theta'' - m g l sin(theta) = -b_p theta'
+
+u is the controller's force, saturated to +-force_limit; d is a disturbance force on the cart, not
+saturated. Every function is a pure ``jax.numpy`` function of (state, force, disturbance, constants),
+so the Gymnasium environment, the compiled training loop and the evaluation share this one code, and
+``jax.vmap`` batches it over states or over plants.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from invpend._jax import jax, jnp
+from invpend.params import PlantParams
+
+CONTROL_PERIOD = 0.02
+"""Ts: the controller acts every 20 ms with zero-order hold (spec.md)."""
+
+
+class PlantConstants(NamedTuple):
+    """The numbers the equations need, as a pytree of arrays (stack several to vmap over plants)."""
+
+    cart_mass: jax.Array
+    pole_mass: jax.Array
+    pole_half_length: jax.Array
+    pole_centroid_inertia: jax.Array
+    cart_friction: jax.Array
+    pivot_friction: jax.Array
+    gravity: jax.Array
+    force_limit: jax.Array
+
+
+def constants(params: PlantParams) -> PlantConstants:
+    """The plant's constants as float64 scalars."""
+    return PlantConstants(
+        *(
+            jnp.asarray(v, dtype=jnp.float64)
+            for v in (
+                params.cart_mass,
+                params.pole_mass,
+                params.pole_half_length,
+                params.pole_centroid_inertia,
+                params.cart_friction,
+                params.pivot_friction,
+                params.gravity,
+                params.force_limit,
+            )
+        )
+    )
+
+
+def stacked_constants(params: list[PlantParams]) -> PlantConstants:
+    """Constants of several plants stacked along a leading axis, for ``jax.vmap`` over plants."""
+    each = [constants(p) for p in params]
+    return PlantConstants(*(jnp.stack(column) for column in zip(*each)))
+
+
+def saturate(force, c: PlantConstants):
+    return jnp.clip(force, -c.force_limit, c.force_limit)
+
+
+def derivatives(state, force, c: PlantConstants):
+    """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
+    x_dot, theta, theta_dot = state[1], state[2], state[3]
+    m, l = c.pole_mass, c.pole_half_length
+    sin, cos = jnp.sin(theta), jnp.cos(theta)
+    # The 2x2 mass matrix is solved in closed form: its determinant is
+    # m l^2 (M + m sin^2) + J_c (M + m) > 0 for any angle, so no pivoting is needed.
+    a11 = c.cart_mass + m
+    a12 = m * l * cos
+    a22 = c.pole_centroid_inertia + m * l * l
+    rhs1 = force - c.cart_friction * x_dot + m * l * sin * theta_dot**2
+    rhs2 = m * c.gravity * l * sin - c.pivot_friction * theta_dot
+    det = a11 * a22 - a12 * a12
+    x_ddot = (a22 * rhs1 - a12 * rhs2) / det
+    theta_ddot = (a11 * rhs2 - a12 * rhs1) / det
+    return jnp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
+
+
+def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
+    """Advance one control period: saturate ``force``, hold it and ``disturbance``, RK4 over substeps.
+
+    :param state: (x, x_dot, theta, theta_dot)
+    :param force: the controller's force in N, saturated here to +-force_limit
+    :param disturbance: force on the cart in N, held over the period, not saturated
+    :param c: the plant's constants (:func:`constants`)
+    :param substeps: RK4 substeps per period (static)
+    :param dt: the control period in s
+    :return: (next state, the applied force after saturation)
+    """
+    applied = saturate(force, c)
+    total = applied + disturbance
+    h = dt / substeps
+
+    def rk4(s, _):
+        k1 = derivatives(s, total, c)
+        k2 = derivatives(s + 0.5 * h * k1, total, c)
+        k3 = derivatives(s + 0.5 * h * k2, total, c)
+        k4 = derivatives(s + h * k3, total, c)
+        return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
+
+    state, _ = jax.lax.scan(rk4, jnp.asarray(state, dtype=jnp.float64), None, length=substeps)
+    return state, applied
+
+
+def rollout(state, forces, disturbances, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
+    """Open-loop trajectory: the states after each of ``forces`` (shape (T,)), as an array (T, 4)."""
+
+    def one(s, fd):
+        s, _ = step(s, fd[0], fd[1], c, substeps, dt)
+        return s, s
+
+    _, states = jax.lax.scan(one, jnp.asarray(state, dtype=jnp.float64), jnp.stack([forces, disturbances], axis=1))
+    return states
+
+
+def energy(state, c: PlantConstants):
+    """Total mechanical energy in J, potential zero at the hinge height (conserved without friction and force)."""
+    x_dot, theta, theta_dot = state[1], state[2], state[3]
+    m, l = c.pole_mass, c.pole_half_length
+    kinetic = (
+        0.5 * (c.cart_mass + m) * x_dot**2
+        + m * l * jnp.cos(theta) * x_dot * theta_dot
+        + 0.5 * (c.pole_centroid_inertia + m * l * l) * theta_dot**2
+    )
+    return kinetic + m * c.gravity * l * jnp.cos(theta)
+
+
+def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time (A, B) of ds/dt = A s + B u about ``state`` with u = 0 (default: upright at rest)."""
+    c = constants(params)
+    s0 = jnp.asarray(state, dtype=jnp.float64)
+    a = jax.jacfwd(lambda s: derivatives(s, 0.0, c))(s0)
+    b = jax.jacfwd(lambda u: derivatives(s0, u, c))(jnp.float64(0.0))
+    return np.asarray(a), np.asarray(b).reshape(4, 1)
+
+
+step_jit = jax.jit(step, static_argnames=("substeps",))
+rollout_jit = jax.jit(rollout, static_argnames=("substeps",))

@@ -1,0 +1,98 @@
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from invpend.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_simulate_writes_csv_plot_and_json(tmp_path, capsys):
+    out, png = tmp_path / "traj.csv", tmp_path / "traj.png"
+    code, stdout, _ = run(capsys, "simulate", "--controller", "pid", "--scenario", "pulse", "--out", str(out),
+                          "--plot", str(png), "--json", "--duration", "6")
+    assert code == 0
+    record = json.loads(stdout)
+    assert record["balanced"] is True and record["initial"] == "upright"
+    with open(out) as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["t", "x", "x_dot", "theta", "theta_dot", "force", "disturbance"]
+    assert len(rows) == 1 + 301 and float(rows[1][0]) == 0.0
+    assert png.stat().st_size > 10_000
+
+
+def test_simulate_table_and_set(capsys):
+    code, stdout, _ = run(capsys, "simulate", "--controller", "energy-lqr", "--set", "cart_mass=0.5", "--duration", "5")
+    assert code == 0 and "swing_up_time" in stdout
+
+
+def test_open_loop_from_forces_file(tmp_path, capsys):
+    forces = tmp_path / "f.csv"
+    forces.write_text("force\n" + "\n".join(["1.0"] * 50) + "\n")
+    out = tmp_path / "o.csv"
+    code, _, _ = run(capsys, "simulate", "--controller", "open-loop", "--forces", str(forces), "--out", str(out), "--json")
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    assert code == 0 and len(data) == 51 and data["x"][-1] > 0
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["simulate", "--controller", "bogus"], "unknown controller"),
+    (["simulate", "--scenario", "storm"], "invalid choice"),
+    (["simulate", "--set", "cart_mass=-2"], "cart_mass"),
+    (["simulate", "--set", "nonsense"], "NAME=VALUE"),
+    (["simulate", "--set", "wheel=1"], "unknown plant parameter"),
+    (["simulate", "--duration", "-1"], "positive"),
+    (["simulate", "--duration", "nan"], "positive"),
+    (["simulate", "--seed", "x"], "whole number"),
+    (["simulate", "--controller", "open-loop"], "--forces"),
+    (["simulate", "--controller", "open-loop", "--forces", "/nonexistent.csv"], "does not exist"),
+    (["simulate", "--out", "/nonexistent-dir/t.csv"], "does not exist"),
+    (["simulate", "--plot", "/"], "directory"),
+    (["frobnicate"], "invalid choice"),
+    ([], "required"),
+])
+def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("speed\n1\n", "no 'force' column"),
+    ("force\n1\nabc\n", "line 3"),
+    ("force\n1\nnan\n", "finite"),
+    ("force\n", "no rows"),
+])
+def test_bad_forces_files(tmp_path, capsys, content, needle):
+    f = tmp_path / "f.csv"
+    f.write_text(content)
+    code, _, err = run(capsys, "simulate", "--controller", "open-loop", "--forces", str(f))
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_binary_forces_file(tmp_path, capsys):
+    f = tmp_path / "f.csv"
+    f.write_bytes(b"\xff\xfe\x00\x01force")
+    code, _, err = run(capsys, "simulate", "--controller", "open-loop", "--forces", str(f))
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def test_console_script_entry_point():
+    proc = subprocess.run([sys.executable, "-m", "invpend", "simulate", "--controller", "nope"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.startswith("invpend: error:")
+
+
+def test_import_is_light():
+    code = "import sys, invpend; print(any(m == 'jax' or m.startswith('jax.') for m in sys.modules))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "False"
