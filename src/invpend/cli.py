@@ -180,6 +180,130 @@ def _json_safe(value):
     return value
 
 
+def _seed_list(text: str) -> list[int]:
+    try:
+        seeds = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"expected distinct seeds >= 0, got {text!r}")
+    return seeds
+
+
+def _positive_int(text: str) -> int:
+    value = _int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+EXIT_DIVERGED = 3
+ABLATION = {"twin_critics": "twin critics", "target_smoothing": "target-policy smoothing", "small_pool": "small pool"}
+
+
+def _train_config(args):
+    """The resolved configuration: defaults, then --config, then the command line."""
+    from invpend.agents.ddpg import AgentConfig
+    from invpend.config import load_toml
+    from invpend.training import TrainConfig
+
+    cfg = TrainConfig(agent=args.agent, agent_config=AgentConfig.for_agent(args.agent))
+    if args.config:
+        cfg = load_toml(args.config, cfg)
+    top = {}
+    for name in ("max_episodes", "checkpoint_every", "stop"):
+        if getattr(args, name) is not None:
+            top[name] = getattr(args, name)
+    switches = {k: getattr(args, k) for k in ABLATION if getattr(args, k) is not None}
+    if switches:
+        cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
+    return cfg.replace(**top)
+
+
+def cmd_train(args) -> int:
+    from invpend.checkpoint import CheckpointError
+    from invpend.runner import Diverged, load_run_config, train, train_seeds
+
+    if args.resume:
+        if args.config or args.out:
+            raise UsageError("--resume DIR continues the run in DIR with its own config.toml; drop --config and --out")
+        out = Path(args.resume)
+        if not out.is_dir():
+            raise UsageError(f"--resume {out}: no such run folder")
+        seed_dirs = sorted(p for p in out.glob("seed-*") if p.is_dir())
+        if seed_dirs:
+            cfg = load_run_config(seed_dirs[0])
+            seeds = [int(p.name.split("-", 1)[1]) for p in seed_dirs]
+        else:
+            cfg = load_run_config(out)
+            seeds = None
+    else:
+        cfg = _train_config(args)
+        if args.seeds and args.seed is not None:
+            raise UsageError("give --seed N or --seeds A,B,C, not both")
+        seeds = args.seeds
+        if args.seed is not None:
+            cfg = cfg.replace(seed=args.seed)
+        out = Path(args.out or f"runs/{cfg.agent}")
+        if out.exists() and any(out.iterdir()):
+            raise UsageError(f"{out} is not empty: use --resume {out} to continue it, or another --out")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise UsageError(f"cannot create {out}: {e.strerror}") from None
+    try:
+        if seeds:
+            from rich.console import Console
+
+            console = Console(stderr=True)
+            console.print(f"training {cfg.agent} on seeds {', '.join(map(str, seeds))} into {out}/seed-N")
+            results = train_seeds(cfg, seeds, out, resume=bool(args.resume),
+                                  on_progress=lambda s, how: console.print(f"  seed {s}: stopped by {how}"))
+            _print_summary(results)
+        else:
+            result = _train_with_bar(cfg, out, bool(args.resume))
+            _print_summary({cfg.seed: result})
+            if result.stopped_by == "interrupted":
+                return 130
+    except Diverged as e:
+        print(f"invpend: error: {e}", file=sys.stderr)
+        return EXIT_DIVERGED
+    except CheckpointError as e:
+        raise UsageError(str(e)) from None
+    return 0
+
+
+def _train_with_bar(cfg, out, resume):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from invpend.runner import train
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[info]}"), transient=False) as bar:
+        task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
+
+        def on_episode(row):
+            bar.update(task, completed=row["episode"], info=(
+                f"reward {row['reward']:9.1f}  avg {row['avg_reward']:9.1f}  "
+                f"success {'yes' if row['success'] else 'no'}"))
+
+        return train(cfg, out, resume=resume, on_episode=on_episode)
+
+
+def _print_summary(results: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="training")
+    for col in ("seed", "episodes", "paper criterion first met", "first behavioural success", "stopped by", "wall s", "folder"):
+        table.add_column(col)
+    for seed, r in results.items():
+        wall = r.rows[-1]["wall_s"] if r.rows else 0.0
+        table.add_row(str(seed), str(len(r.rows)), str(r.first_paper or "—"), str(r.first_success or "—"),
+                      r.stopped_by, f"{wall:.1f}", str(r.out))
+    Console().print(table)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from invpend.disturbances import PAPER_NOISE_SEED, SCENARIOS
 
@@ -202,6 +326,25 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", metavar="traj.png", help="draw x, θ, ẋ, θ̇ against time")
     sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
     sim.set_defaults(func=cmd_simulate)
+
+    from invpend.agents.ddpg import AGENTS
+    from invpend.training import STOP_RULES
+
+    tr = sub.add_parser("train", help="train DDPG or improved DDPG to swing up and balance")
+    tr.add_argument("--agent", choices=AGENTS, default="improved-ddpg", help="default improved-ddpg")
+    tr.add_argument("--seed", type=_int, help="one seed (default 0)")
+    tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
+    tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
+    tr.add_argument("--max-episodes", type=_positive_int, dest="max_episodes", help="default 500")
+    tr.add_argument("--stop", choices=STOP_RULES, help="success (default): first behavioural success; "
+                    "paper: the paper's average-reward criterion; none: all episodes")
+    tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
+    tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
+    tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    for name, label in ABLATION.items():
+        tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
+                        default=None, help=f"switch the improved agent's {label} on or off")
+    tr.set_defaults(func=cmd_train)
     return parser
 
 
@@ -211,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
-    except (UsageError, ParameterError, ValueError) as e:
+    except (UsageError, ParameterError, ValueError) as e:  # ConfigError, CheckpointError, PolicyError too
         print(f"invpend: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as e:

@@ -1,0 +1,1 @@
+"""DDPG and the paper's improved DDPG, in JAX: networks, replay pools, losses and updates."""

@@ -1,0 +1,251 @@
+"""DDPG (Lillicrap et al., "Continuous control with deep reinforcement learning", ICLR 2016) and the
+paper's improved DDPG (Hu et al. 2023, section 3): twin critics with the min target (Eq. 18),
+target-policy smoothing (Eq. 19) and the recursive small experience pool (:mod:`invpend.agents.replay`).
+The first two are TD3's (Fujimoto et al., "Addressing function approximation error in actor-critic
+methods", ICML 2018); each change can be switched off on its own for the four-way ablation.
+
+Everything here is a pure function of arrays, so one update can sit inside the compiled episode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import optax
+
+from invpend._jax import jax, jnp
+from invpend.agents.networks import Actor, Critic
+from invpend.agents.replay import (
+    OBS_DIM, Replay, SmallPools, Transitions, pools_init, pools_sample, pools_size, replay_init, replay_sample,
+)
+
+AGENTS = ("ddpg", "improved-ddpg")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Hyperparameters of both agents. Defaults: the paper's Table 2 and the MathWorks example."""
+
+    twin_critics: bool = False
+    """Improved DDPG change 1: two critics, the target uses the smaller target value (Eq. 18)."""
+    target_smoothing: bool = False
+    """Improved DDPG change 2: clipped Gaussian noise on the target action (Eq. 19)."""
+    small_pool: bool = False
+    """Improved DDPG change 3: the recursive small experience pool (section 3.1)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic(s) (Table 2)."""
+    actor_lr: float = 5e-4
+    """Adam learning rate of the actor (Table 2)."""
+    grad_clip: float = 1.0
+    """Gradients are clipped to this global L2 norm (the example's GradientThreshold 1)."""
+    discount: float = 0.995
+    """gamma (Table 2; the MathWorks example used 0.99)."""
+    tau: float = 1e-3
+    """Soft target update: target <- tau * online + (1 - tau) * target (Table 2)."""
+    minibatch: int = 128
+    """Transitions per gradient update."""
+    replay_capacity: int = 1_000_000
+    """Main pool capacity (FIFO)."""
+    learning_starts: int = 128
+    """Gradient updates begin once the main pool holds this many transitions (one minibatch)."""
+    update_every: int = 1
+    """A gradient update every this many environment steps (*ours*: 1; Table 2's undefined
+    "update interval 100" can be set here)."""
+    target_update_every: int = 1
+    """Soft target update every this many gradient updates (*ours*: 1; Table 2's undefined
+    "target update frequency 10" can be set here)."""
+    noise: str = "ou"
+    """Exploration noise on the actor's normalised action: 'ou' (the example's) or 'gaussian'."""
+    ou_sigma: float = 0.4 / 15.0
+    """OU sigma in normalised action units: the example's 0.4 N over the 15 N limit."""
+    ou_theta: float = 0.15
+    """OU mean attraction constant."""
+    sigma_decay: float = 1e-5
+    """sigma is multiplied by (1 - sigma_decay) every environment step."""
+    gaussian_sigma: float = 0.1
+    """Std of Gaussian exploration noise, normalised units (*ours*)."""
+    smoothing_sigma: float = 0.2
+    """Target-policy smoothing noise std, normalised units (*ours*)."""
+    smoothing_clip: float = 0.5
+    """Target-policy smoothing noise clip c, normalised units (*ours*)."""
+    pool_splits: int = 10
+    """n: small pools per episode."""
+    pool_capacity: int = 100_000
+    """Transitions the effective pool holds."""
+    pool_fraction: float = 0.25
+    """rho: fraction of each minibatch drawn from the effective pool."""
+    pool_history: int = 100_000
+    """Scores kept for the running median (a ring once full)."""
+    hidden: tuple[int, int] = (128, 200)
+    """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
+
+    def __post_init__(self):
+        positive = ("critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every",
+                    "target_update_every", "pool_splits", "pool_capacity", "pool_history")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not 0 <= self.discount < 1:
+            raise ValueError(f"discount must be in [0, 1), got {self.discount!r}")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
+        if not 0 <= self.pool_fraction <= 1:
+            raise ValueError(f"pool_fraction must be in [0, 1], got {self.pool_fraction!r}")
+        if self.noise not in ("ou", "gaussian"):
+            raise ValueError(f"noise must be 'ou' or 'gaussian', got {self.noise!r}")
+        for name in ("ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.learning_starts < 0:
+            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts!r}")
+        if self.minibatch > self.replay_capacity:
+            raise ValueError("minibatch must not exceed replay_capacity")
+
+    @property
+    def n_critics(self) -> int:
+        return 2 if self.twin_critics else 1
+
+    @property
+    def pool_draws(self) -> int:
+        """Transitions of a minibatch drawn from the effective pool (0 without the small pool)."""
+        return int(round(self.pool_fraction * self.minibatch)) if self.small_pool else 0
+
+    @classmethod
+    def for_agent(cls, agent: str, **overrides) -> "AgentConfig":
+        """'ddpg' (all three changes off) or 'improved-ddpg' (all on), then ``overrides``."""
+        if agent not in AGENTS:
+            raise ValueError(f"unknown agent {agent!r}; choose from {', '.join(AGENTS)}")
+        on = agent == "improved-ddpg"
+        base = dict(twin_critics=on, target_smoothing=on, small_pool=on)
+        base.update(overrides)
+        return cls(**base)
+
+    def replace(self, **changes) -> "AgentConfig":
+        return dataclasses.replace(self, **changes)
+
+
+class Nets(NamedTuple):
+    actor: Actor
+    critic: Critic
+
+
+def networks(cfg: AgentConfig) -> Nets:
+    return Nets(Actor(tuple(cfg.hidden)), Critic(tuple(cfg.hidden)))
+
+
+class AgentState(NamedTuple):
+    actor: dict
+    critic: dict  # parameters stacked along a leading axis of length n_critics
+    actor_target: dict
+    critic_target: dict
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    updates: jax.Array  # gradient updates so far
+
+
+def optimisers(cfg: AgentConfig):
+    actor = optax.chain(optax.clip_by_global_norm(cfg.grad_clip), optax.adam(cfg.actor_lr))
+    critic = optax.chain(optax.clip_by_global_norm(cfg.grad_clip), optax.adam(cfg.critic_lr))
+    return actor, critic
+
+
+def agent_init(cfg: AgentConfig, key) -> AgentState:
+    nets = networks(cfg)
+    k_actor, k_critic = jax.random.split(key)
+    obs = jnp.zeros((1, OBS_DIM), jnp.float32)
+    act = jnp.zeros((1, 1), jnp.float32)
+    actor = nets.actor.init(k_actor, obs)
+    critic = jax.vmap(lambda k: nets.critic.init(k, obs, act))(jax.random.split(k_critic, cfg.n_critics))
+    opt_a, opt_c = optimisers(cfg)
+    return AgentState(actor, critic, actor, critic, opt_a.init(actor), opt_c.init(critic), jnp.int32(0))
+
+
+def q_values(nets: Nets, critic_params, obs, action):
+    """Every critic's Q(obs, action): shape (n_critics, batch)."""
+    return jax.vmap(lambda p: nets.critic.apply(p, obs, action))(critic_params)
+
+
+def critic_target(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
+    """y = r + gamma (1 - terminal) min_i Q'_i(s', a'), a' = clip(mu'(s') + eps, -1, 1), with
+    eps ~ clip(N(0, sigma~), -c, c) under target smoothing and eps = 0 otherwise (Eqs. 14, 18, 19)."""
+    next_action = nets.actor.apply(state.actor_target, batch.next_obs)
+    if cfg.target_smoothing:
+        eps = jnp.clip(cfg.smoothing_sigma * jax.random.normal(key, next_action.shape, jnp.float32),
+                       -cfg.smoothing_clip, cfg.smoothing_clip)
+        next_action = jnp.clip(next_action + eps, -1.0, 1.0)
+    q_next = jnp.min(q_values(nets, state.critic_target, batch.next_obs, next_action), axis=0)
+    return batch.reward + cfg.discount * (1.0 - batch.terminal) * q_next
+
+
+def sample_minibatch(cfg: AgentConfig, replay: Replay, pools: SmallPools | None, key) -> Transitions:
+    """A minibatch from the main pool, with ``pool_draws`` of it from the effective pool once that
+    holds at least a minibatch."""
+    k_main, k_pool = jax.random.split(key)
+    main = replay_sample(replay, k_main, cfg.minibatch)
+    if cfg.pool_draws == 0 or pools is None:
+        return main
+    extra = pools_sample(pools, k_pool, cfg.pool_draws)
+    ready = pools_size(pools) >= cfg.minibatch
+    keep = cfg.minibatch - cfg.pool_draws
+    return jax.tree_util.tree_map(
+        lambda m, e: jnp.concatenate([m[:keep], jnp.where(ready, e, m[keep:])]), main, extra
+    )
+
+
+def soft_update(target, online, tau):
+    return jax.tree_util.tree_map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def update(cfg: AgentConfig, state: AgentState, batch: Transitions, key):
+    """One gradient update of the critic(s) and the actor, then the soft target update.
+
+    :return: (new state, metrics dict with critic_loss, actor_loss, q_mean)
+    """
+    nets = networks(cfg)
+    opt_a, opt_c = optimisers(cfg)
+    y = jax.lax.stop_gradient(critic_target(cfg, nets, state, batch, key))
+
+    def critic_loss(params):
+        q = q_values(nets, params, batch.obs, batch.action)
+        return jnp.sum(jnp.mean((q - y[None, :]) ** 2, axis=1)), q
+
+    (c_loss, q), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(state.critic)
+    c_updates, critic_opt = opt_c.update(c_grads, state.critic_opt, state.critic)
+    critic = optax.apply_updates(state.critic, c_updates)
+
+    def actor_loss(params):
+        action = nets.actor.apply(params, batch.obs)
+        first = jax.tree_util.tree_map(lambda p: p[0], critic)
+        return -jnp.mean(nets.critic.apply(first, batch.obs, action))
+
+    a_loss, a_grads = jax.value_and_grad(actor_loss)(state.actor)
+    a_updates, actor_opt = opt_a.update(a_grads, state.actor_opt, state.actor)
+    actor = optax.apply_updates(state.actor, a_updates)
+
+    updates = state.updates + 1
+    do_target = (updates % cfg.target_update_every) == 0
+    pick = lambda new, old: jax.tree_util.tree_map(lambda n, o: jnp.where(do_target, n, o), new, old)  # noqa: E731
+    actor_target = pick(soft_update(state.actor_target, actor, cfg.tau), state.actor_target)
+    critic_target_params = pick(soft_update(state.critic_target, critic, cfg.tau), state.critic_target)
+    new = AgentState(actor, critic, actor_target, critic_target_params, actor_opt, critic_opt, updates)
+    return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
+
+
+def episode_q0(cfg: AgentConfig, state: AgentState, obs0):
+    """Episode Q0: the critics' (smallest) value at the initial observation and the actor's action there."""
+    nets = networks(cfg)
+    obs = obs0[None, :]
+    return jnp.min(q_values(nets, state.critic, obs, nets.actor.apply(state.actor, obs)))[()]
+
+
+def init_pools(cfg: AgentConfig, episode_steps: int) -> SmallPools:
+    slot = -(-episode_steps // cfg.pool_splits)
+    if not cfg.small_pool:
+        return pools_init(slot, slot, 1)  # a token pool: keeps the state's shape uniform
+    return pools_init(cfg.pool_capacity, slot, cfg.pool_history)
+
+
+def init_replay(cfg: AgentConfig) -> Replay:
+    return replay_init(cfg.replay_capacity)

@@ -1,0 +1,164 @@
+"""Experience pools as fixed-shape JAX arrays, so that storing and sampling run inside the compiled
+episode.
+
+- :class:`Replay`, the main pool: a FIFO ring buffer of transitions.
+- :class:`SmallPools`, the paper's "recursive small experience pool" (section 3.1). The paper gives
+  only its idea: the experience pool is divided into n small pools, an evaluation function scores each,
+  the effective experience is stored in a new small pool, and all the effective experience is extracted
+  for network updates. Our interpretation (*ours*, spec.md):
+
+  1. At each episode's end, that episode's transitions (the newest part of the main pool) are split
+     into ``n`` consecutive small pools of (nearly) equal length.
+  2. The evaluation function scores each small pool: its mean reward.
+  3. A small pool whose score is at least the running median of all scores seen so far (these
+     included) is copied into the *effective pool*.
+  4. The effective pool holds whole small pools up to a fixed capacity (1e5 transitions). When it is
+     full it settles recursively: its small pools are re-scored and the lowest-scoring one is dropped
+     (not the oldest) to make room, if the newcomer scores higher; otherwise the newcomer is dropped.
+  5. Each minibatch draws a fraction rho of its transitions from the effective pool and the rest from
+     the main pool; from the main pool alone while the effective pool holds less than a minibatch.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from invpend._jax import jax, jnp
+
+OBS_DIM = 5
+
+
+class Transitions(NamedTuple):
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    terminal: jax.Array  # 1.0 where the episode terminated (left the track); truncation is not terminal
+
+
+def empty_transitions(shape: tuple[int, ...]) -> Transitions:
+    f = jnp.float32
+    return Transitions(
+        jnp.zeros(shape + (OBS_DIM,), f), jnp.zeros(shape + (1,), f), jnp.zeros(shape, f),
+        jnp.zeros(shape + (OBS_DIM,), f), jnp.zeros(shape, f),
+    )
+
+
+class Replay(NamedTuple):
+    data: Transitions
+    pointer: jax.Array
+    size: jax.Array
+
+    @property
+    def capacity(self) -> int:
+        return self.data.reward.shape[-1]
+
+
+def replay_init(capacity: int) -> Replay:
+    return Replay(empty_transitions((capacity,)), jnp.int32(0), jnp.int32(0))
+
+
+def replay_add(buf: Replay, t: Transitions) -> Replay:
+    data = jax.tree_util.tree_map(lambda a, v: a.at[buf.pointer].set(jnp.asarray(v, a.dtype)), buf.data, t)
+    cap = buf.capacity
+    return Replay(data, (buf.pointer + 1) % cap, jnp.minimum(buf.size + 1, cap))
+
+
+def replay_sample(buf: Replay, key, n: int) -> Transitions:
+    idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
+    return jax.tree_util.tree_map(lambda a: a[idx], buf.data)
+
+
+class SmallPools(NamedTuple):
+    """The effective pool: ``slots`` small pools of up to ``slot_size`` transitions each."""
+
+    data: Transitions  # leaves of shape (slots, slot_size, ...)
+    length: jax.Array  # (slots,) int32: transitions held by each slot, 0 if empty
+    score: jax.Array  # (slots,) float32
+    history: jax.Array  # (history,) float32 scores seen so far, NaN where unused (a ring when full)
+    history_count: jax.Array  # int32: scores seen so far
+
+
+def pools_init(capacity: int, slot_size: int, history: int) -> SmallPools:
+    slots = max(1, capacity // slot_size)
+    return SmallPools(
+        empty_transitions((slots, slot_size)),
+        jnp.zeros(slots, jnp.int32),
+        jnp.full(slots, -jnp.inf, jnp.float32),
+        jnp.full(history, jnp.nan, jnp.float32),
+        jnp.int32(0),
+    )
+
+
+def pools_size(p: SmallPools):
+    return jnp.sum(p.length)
+
+
+def evaluate_small_pool(rewards, length):
+    """The evaluation function: a small pool's mean reward (-inf for an empty one)."""
+    mask = jnp.arange(rewards.shape[-1]) < length[..., None]
+    total = jnp.sum(jnp.where(mask, rewards, 0.0), axis=-1)
+    return jnp.where(length > 0, total / jnp.maximum(length, 1), -jnp.inf).astype(jnp.float32)
+
+
+def split_episode(episode: Transitions, length, n: int, slot_size: int):
+    """Split an episode's first ``length`` transitions into ``n`` consecutive small pools.
+
+    :return: (chunks with leaves (n, slot_size, ...), chunk lengths (n,))
+    """
+    i = jnp.arange(n)
+    starts = (i * length) // n
+    ends = ((i + 1) * length) // n
+    lengths = (ends - starts).astype(jnp.int32)
+    steps = episode.reward.shape[0]
+    idx = jnp.clip(starts[:, None] + jnp.arange(slot_size)[None, :], 0, steps - 1)
+    return jax.tree_util.tree_map(lambda a: a[idx], episode), lengths
+
+
+def pools_settle(p: SmallPools, episode: Transitions, length, n: int) -> tuple[SmallPools, jax.Array]:
+    """Steps 1-4 of the module doc for one finished episode. Returns the pools and how many small
+    pools were accepted into the effective pool."""
+    slot_size = p.data.reward.shape[1]
+    chunks, lengths = split_episode(episode, length, n, slot_size)
+    scores = evaluate_small_pool(chunks.reward, lengths)
+    valid = lengths > 0
+    # Record the new scores in the history, then take the running median over all seen so far.
+    hist_len = p.history.shape[0]
+    order = jnp.cumsum(valid) - 1
+    positions = jnp.where(valid, (p.history_count + order) % hist_len, hist_len)  # hist_len: dropped
+    history = p.history.at[positions].set(scores, mode="drop")
+    count = p.history_count + jnp.sum(valid).astype(jnp.int32)
+    median = jnp.nanmedian(history)
+    accept = valid & (scores >= median)
+
+    def insert(k, state):
+        pools, accepted = state
+        # Re-score what the pool holds (the evaluation function applied again) before choosing.
+        current = evaluate_small_pool(pools.data.reward, pools.length)
+        empty = pools.length == 0
+        has_empty = jnp.any(empty)
+        target = jnp.where(has_empty, jnp.argmax(empty), jnp.argmin(current))
+        do = accept[k] & (has_empty | (scores[k] > current[target]))
+        data = jax.tree_util.tree_map(
+            lambda slots, c: slots.at[target].set(jnp.where(do, c[k], slots[target])), pools.data, chunks
+        )
+        pools = pools._replace(
+            data=data,
+            length=pools.length.at[target].set(jnp.where(do, lengths[k], pools.length[target])),
+            score=current.at[target].set(jnp.where(do, scores[k], current[target])),
+        )
+        return pools, accepted + do.astype(jnp.int32)
+
+    p = p._replace(history=history, history_count=count)
+    p, accepted = jax.lax.fori_loop(0, n, insert, (p, jnp.int32(0)))
+    return p, accepted
+
+
+def pools_sample(p: SmallPools, key, n: int) -> Transitions:
+    """``n`` transitions drawn uniformly from all those the effective pool holds."""
+    k_slot, k_idx = jax.random.split(key)
+    weights = p.length.astype(jnp.float32)
+    weights = jnp.where(jnp.sum(weights) > 0, weights, jnp.ones_like(weights))
+    slot = jax.random.choice(k_slot, weights.shape[0], (n,), p=weights / jnp.sum(weights))
+    within = jax.random.randint(k_idx, (n,), 0, jnp.maximum(p.length[slot], 1))
+    return jax.tree_util.tree_map(lambda a: a[slot, within], p.data)

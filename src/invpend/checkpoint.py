@@ -1,0 +1,101 @@
+"""Checkpoints: everything a run needs to continue exactly where it stopped, written atomically.
+
+A checkpoint is one ``.npz`` file (a zip, whose CRC catches corruption): the leaves of the run's
+:class:`~invpend.training.Carry` (agent, optimisers, replay pools, noise and RNG state) and a JSON
+record of the progress rows and the configuration it belongs to. It is written to a temporary file in
+the same folder, flushed to disk and renamed over the old one, so a kill at any moment leaves either
+the old checkpoint or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "invpend-checkpoint-1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, corrupt, or belongs to another configuration."""
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call ``write(file)`` on a temporary file beside ``path``, fsync, then rename it over ``path``."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def _trim(carry):
+    """The replay pool is saved only up to its fill level (it is mostly empty early in a run)."""
+    size = int(carry.replay.size)
+    data = type(carry.replay.data)(*(np.asarray(a)[:size] for a in carry.replay.data))
+    return carry._replace(replay=carry.replay._replace(data=data))
+
+
+def save(path: Path, carry, meta: dict) -> None:
+    from invpend._jax import jax
+
+    leaves = jax.tree_util.tree_leaves(jax.device_get(_trim(carry)))
+    arrays = {f"leaf_{i:04d}": np.asarray(a) for i, a in enumerate(leaves)}
+    arrays["meta"] = np.array(json.dumps({"format": FORMAT, **meta}))
+    atomic_write(Path(path), lambda f: np.savez(f, **arrays))
+
+
+def load(path: Path, template):
+    """The carry stored at ``path``, shaped like ``template`` (a fresh carry of the same config), and
+    its metadata. Raises :class:`CheckpointError` with a one-line reason."""
+    from invpend._jax import jax, jnp
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            stored = [z[f"leaf_{i:04d}"] for i in range(len(z.files) - 1)]
+    except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({type(e).__name__})") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {path} has format {meta.get('format')!r}, expected {FORMAT}")
+    leaves, treedef = jax.tree_util.tree_flatten(template)
+    if len(stored) != len(leaves):
+        raise CheckpointError(f"checkpoint {path} does not match this configuration (different agent structure)")
+    size = None
+    out = []
+    replay_leaves = {id(a) for a in jax.tree_util.tree_leaves(template.replay.data)}
+    for ref, got in zip(leaves, stored):
+        ref_np = np.asarray(ref)
+        if id(ref) in replay_leaves:
+            if got.shape[1:] != ref_np.shape[1:] or got.shape[0] > ref_np.shape[0]:
+                raise CheckpointError(f"checkpoint {path} does not match this configuration (replay shape)")
+            full = np.zeros_like(ref_np)
+            full[: got.shape[0]] = got
+            size = got.shape[0]
+            got = full
+        elif got.shape != ref_np.shape or got.dtype != ref_np.dtype:
+            raise CheckpointError(f"checkpoint {path} does not match this configuration (array {got.shape} vs {ref_np.shape})")
+        out.append(jnp.asarray(got))
+    carry = jax.tree_util.tree_unflatten(treedef, out)
+    if size is not None and int(carry.replay.size) != size:
+        raise CheckpointError(f"checkpoint {path} is inconsistent (replay size)")
+    return carry, meta

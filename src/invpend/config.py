@@ -1,0 +1,103 @@
+"""Reading and writing a run's whole configuration as TOML. Unknown keys are an error."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from invpend.agents.ddpg import AgentConfig
+from invpend.params import PlantParams
+from invpend.task import TaskConfig
+from invpend.training import TrainConfig
+
+SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
+
+
+class ConfigError(ValueError):
+    """A configuration file is unreadable, has an unknown key or a bad value."""
+
+
+def _plain(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def to_toml(cfg: TrainConfig) -> str:
+    import tomli_w
+
+    top = {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in SECTIONS}
+    for name in SECTIONS:
+        section = getattr(cfg, name)
+        top[name] = {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+    return tomli_w.dumps(top)
+
+
+def _check_keys(table: dict, cls, where: str) -> None:
+    known = {f.name for f in dataclasses.fields(cls)}
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"unknown key {key!r} in {where}; known: {', '.join(sorted(known))}")
+
+
+def _build(cls, table: dict, base, where: str):
+    _check_keys(table, cls, where)
+    values = {}
+    for key, v in table.items():
+        field_type = next(f for f in dataclasses.fields(cls) if f.name == key)
+        default = getattr(base, key)
+        if isinstance(default, tuple):
+            v = tuple(v) if isinstance(v, list) else v
+        elif isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if isinstance(default, bool) != isinstance(v, bool) or (
+            not isinstance(default, bool) and type(default) in (int, str) and type(v) is not type(default)
+        ):
+            raise ConfigError(f"{where}.{field_type.name} must be {type(default).__name__}, got {v!r}")
+        values[key] = v
+    try:
+        return dataclasses.replace(base, **values)
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainConfig:
+    """A :class:`TrainConfig` from nested tables (as TOML gives), on top of ``base``.
+
+    With a new ``agent`` the agent's switches follow it unless the tables set them.
+    """
+    base = base or TrainConfig()
+    top = {k: v for k, v in data.items() if k not in SECTIONS}
+    _check_keys(top, TrainConfig, "the configuration")
+    for name in SECTIONS:
+        if name in data and not isinstance(data[name], dict):
+            raise ConfigError(f"{name} must be a table")
+    agent = top.get("agent", base.agent)
+    if not isinstance(agent, str):
+        raise ConfigError(f"agent must be a string, got {agent!r}")
+    try:
+        agent_base = AgentConfig.for_agent(agent, **{
+            f.name: getattr(base.agent_config, f.name) for f in dataclasses.fields(AgentConfig)
+            if f.name not in ("twin_critics", "target_smoothing", "small_pool")
+        }) if agent != base.agent else base.agent_config
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    sections = {
+        "agent_config": _build(AgentConfig, data.get("agent_config", {}), agent_base, "agent_config"),
+        "task": _build(TaskConfig, data.get("task", {}), base.task, "task"),
+        "plant": _build(PlantParams, data.get("plant", {}), base.plant, "plant"),
+    }
+    return _build(TrainConfig, top, base, "the configuration").replace(**sections)
+
+
+def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} does not exist") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"config file {path} is not valid TOML: {e}") from None
+    except OSError as e:
+        raise ConfigError(f"cannot read config file {path}: {e.strerror}") from None
+    return from_dict(data, base)

@@ -1,0 +1,250 @@
+"""The compiled training episode and the loop between episodes.
+
+One call of :func:`make_episode_fn`'s function runs a whole episode, compiled: every environment
+step (actor, exploration noise, the plant, the reward), its storage in the main pool and one gradient
+update per step, then the small-pool settlement, Episode Q0 and the deterministic behavioural-success
+episode. It is a ``lax.while_loop`` rather than a fixed-length ``lax.scan`` so that an episode that
+leaves the track after 25 steps costs 25 steps, not 1250. Python runs only between episodes:
+progress, stop rules, checkpoints (:mod:`invpend.runner`).
+
+Seeds are not vmapped together: a vmapped while-loop turns the per-step replay write into a copy of
+the whole 1e6-transition pool (measured: 143 against 761 steps/s), and separate processes also make a
+seed's numbers identical whether it is trained alone or beside others.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from invpend._jax import jax, jnp
+from invpend.agents import ddpg
+from invpend.agents.replay import Replay, SmallPools, Transitions, empty_transitions, pools_settle, replay_add
+from invpend.params import PlantParams
+from invpend.plant import CONTROL_PERIOD, constants, step as plant_step
+from invpend.task import TaskConfig, observation, out_of_track, reward, wrap_angle
+
+STOP_RULES = ("success", "paper", "none")
+TRAINING_STARTS = ("hanging", "upright", "random-hanging", "random-upright", "anywhere")
+PROGRESS_COLUMNS = ("episode", "steps", "updates", "reward", "avg_reward", "q0", "paper_criterion", "success", "wall_s")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How a run is trained: the agent's hyperparameters and the loop around them."""
+
+    agent: str = "improved-ddpg"
+    """'ddpg' or 'improved-ddpg'."""
+    seed: int = 0
+    """Seeds the networks' initialisation, the exploration noise and the minibatches."""
+    max_episodes: int = 500
+    """Training stops after this many episodes at the latest."""
+    stop: str = "success"
+    """'success': stop at the first behavioural success (spec.md); 'paper': at the paper's criterion;
+    'none': run all max_episodes."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every this many episodes (and at the end, and on Ctrl-C)."""
+    paper_threshold: float = -400.0
+    """The paper's stop value: average episode reward over the window at least this."""
+    paper_window: int = 5
+    """Episodes averaged for the paper's criterion (over the ones so far while fewer)."""
+    initial: str = "hanging"
+    """Where training episodes start: 'hanging' (spec.md), 'upright', 'random-hanging',
+    'random-upright' (each variable perturbed by U(-initial_noise, initial_noise)) or 'anywhere'
+    (theta uniform on the circle, *ours*, a curriculum option). The success check always starts hanging."""
+    initial_noise: float = 0.05
+    """Half-width of the random perturbation of the 'random-*' starts."""
+    success_within: float = 5.0
+    """Behavioural success: the pole must be within success_angle by this time (s) ..."""
+    success_angle: float = 0.2
+    """... and stay within it to the end of the deterministic 25 s episode (rad)."""
+    agent_config: ddpg.AgentConfig = ddpg.AgentConfig()
+    """The agent's hyperparameters (its switches set by ``agent`` unless given explicitly)."""
+    task: TaskConfig = TaskConfig()
+    """Reward weights and episode length."""
+    plant: PlantParams = PlantParams()
+    """The plant trained on."""
+
+    def __post_init__(self):
+        if self.agent not in ddpg.AGENTS:
+            raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(ddpg.AGENTS)}")
+        if self.stop not in STOP_RULES:
+            raise ValueError(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
+        for name in ("max_episodes", "checkpoint_every", "paper_window"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        if self.initial not in TRAINING_STARTS:
+            raise ValueError(f"unknown initial state {self.initial!r}; choose from {', '.join(TRAINING_STARTS)}")
+        if not (math.isfinite(self.success_within) and self.success_within > 0):
+            raise ValueError("success_within must be a positive number of seconds")
+
+    def replace(self, **changes) -> "TrainConfig":
+        return dataclasses.replace(self, **changes)
+
+
+class Carry(NamedTuple):
+    """Everything a run carries from one episode to the next (one seed)."""
+
+    agent: ddpg.AgentState
+    replay: Replay
+    pools: SmallPools
+    noise: jax.Array  # OU state, normalised action units
+    sigma: jax.Array  # current exploration sigma
+    key: jax.Array
+    steps: jax.Array  # environment steps so far
+
+
+class EpisodeStats(NamedTuple):
+    reward: jax.Array
+    length: jax.Array
+    q0: jax.Array
+    finite: jax.Array  # no NaN or inf in losses or Q during the episode
+    critic_loss: jax.Array
+    accepted_pools: jax.Array
+    success: jax.Array
+    eval_reward: jax.Array
+
+
+def init_carry(cfg: TrainConfig) -> Carry:
+    key = jax.random.PRNGKey(cfg.seed)
+    k_agent, k_run = jax.random.split(key)
+    ac = cfg.agent_config
+    sigma = ac.ou_sigma if ac.noise == "ou" else ac.gaussian_sigma
+    return Carry(
+        ddpg.agent_init(ac, k_agent),
+        ddpg.init_replay(ac),
+        ddpg.init_pools(ac, cfg.task.max_steps),
+        jnp.float32(0.0),
+        jnp.float32(sigma),
+        k_run,
+        jnp.int32(0),
+    )
+
+
+def hanging_state():
+    return jnp.array([0.0, 0.0, math.pi, 0.0], dtype=jnp.float64)
+
+
+def training_start(cfg: TrainConfig, key):
+    """The state a training episode starts from (see :attr:`TrainConfig.initial`)."""
+    if cfg.initial == "anywhere":
+        theta = jax.random.uniform(key, (), jnp.float64, -math.pi, math.pi)
+        return jnp.array([0.0, 0.0, 0.0, 0.0], dtype=jnp.float64).at[2].set(theta)
+    base = hanging_state() if cfg.initial.endswith("hanging") else jnp.zeros(4, jnp.float64)
+    if cfg.initial.startswith("random"):
+        base = base + jax.random.uniform(key, (4,), jnp.float64, -cfg.initial_noise, cfg.initial_noise)
+    return base
+
+
+def make_policy_rollout(cfg: TrainConfig, start=None):
+    """A deterministic episode from ``start`` (default hanging): returns (states (T+1, 4), rewards (T,))."""
+    nets = ddpg.networks(cfg.agent_config)
+    c = constants(cfg.plant)
+    limit = cfg.plant.force_limit
+    task = cfg.task
+
+    def rollout(actor_params):
+        def one(s, _):
+            a = nets.actor.apply(actor_params, observation(s)[None, :])[0, 0]
+            s2, applied = plant_step(s, a.astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
+            return s2, (s2, reward(s2, applied, task))
+
+        s0 = hanging_state() if start is None else jnp.asarray(start, jnp.float64)
+        _, (states, rewards) = jax.lax.scan(one, s0, None, length=task.max_steps)
+        return jnp.concatenate([s0[None], states]), rewards
+
+    return rollout
+
+
+def behavioural_success(states, cfg: TrainConfig):
+    """spec.md's behavioural success of one deterministic episode (states including the initial one)."""
+    off = jnp.any(jnp.abs(states[:, 0]) > cfg.task.track_limit)
+    outside = jnp.abs(wrap_angle(states[:, 2])) >= cfg.success_angle
+    idx = jnp.arange(states.shape[0])
+    last_outside = jnp.max(jnp.where(outside, idx, -1))
+    within = int(round(cfg.success_within / CONTROL_PERIOD))
+    return (~off) & (last_outside + 1 <= within) & (last_outside + 1 < states.shape[0])
+
+
+def make_episode_fn(cfg: TrainConfig):
+    """The compiled episode for one seed: ``Carry -> (Carry, EpisodeStats)``."""
+    ac = cfg.agent_config
+    nets = ddpg.networks(ac)
+    c = constants(cfg.plant)
+    task = cfg.task
+    limit = cfg.plant.force_limit
+    steps_max = task.max_steps
+    sqrt_dt = math.sqrt(CONTROL_PERIOD)
+    rollout = make_policy_rollout(cfg)
+
+    def env_step(loop):
+        carry, s, t, done, ep_reward, episode, finite, loss_sum, n_upd = loop
+        key, k_noise, k_batch, k_update = jax.random.split(carry.key, 4)
+        obs = observation(s)
+        a = nets.actor.apply(carry.agent.actor, obs[None, :])[0]
+        eps = jax.random.normal(k_noise, (1,), jnp.float32)
+        if ac.noise == "ou":
+            noise = carry.noise + ac.ou_theta * (0.0 - carry.noise) * CONTROL_PERIOD + carry.sigma * sqrt_dt * eps[0]
+            explore = noise
+        else:
+            noise = carry.noise
+            explore = carry.sigma * eps[0]
+        action = jnp.clip(a + explore, -1.0, 1.0).astype(jnp.float32)
+        s2, applied = plant_step(s, action[0].astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
+        r = reward(s2, applied, task)
+        term = out_of_track(s2, task)
+        tr = Transitions(obs, action, r.astype(jnp.float32), observation(s2), term.astype(jnp.float32))
+        replay = replay_add(carry.replay, tr)
+        steps = carry.steps + 1
+        ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
+
+        def learn(agent):
+            batch = ddpg.sample_minibatch(ac, replay, carry.pools, k_batch)
+            agent, m = ddpg.update(ac, agent, batch, k_update)
+            ok = jnp.isfinite(m["critic_loss"]) & jnp.isfinite(m["actor_loss"]) & jnp.isfinite(m["q_mean"])
+            return agent, ok, m["critic_loss"], jnp.int32(1)
+
+        def skip(agent):
+            return agent, jnp.bool_(True), jnp.float32(0.0), jnp.int32(0)
+
+        agent, ok, loss, did = jax.lax.cond(ready, learn, skip, carry.agent)
+        episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), episode, tr)
+        carry = carry._replace(agent=agent, replay=replay, noise=noise, sigma=carry.sigma * (1.0 - ac.sigma_decay),
+                               key=key, steps=steps)
+        return (carry, s2, t + 1, term, ep_reward + r, episode, finite & ok, loss_sum + loss, n_upd + did)
+
+    def episode_fn(carry: Carry):
+        key, k_start = jax.random.split(carry.key)
+        s0 = training_start(cfg, k_start)
+        q0 = ddpg.episode_q0(ac, carry.agent, observation(s0))
+        carry = carry._replace(noise=jnp.float32(0.0), key=key)
+        init = (carry, s0, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0), empty_transitions((steps_max,)),
+                jnp.bool_(True), jnp.float32(0.0), jnp.int32(0))
+        carry, _, length, _, ep_reward, episode, finite, loss_sum, n_upd = jax.lax.while_loop(
+            lambda loop: (~loop[3]) & (loop[2] < steps_max), env_step, init
+        )
+        accepted = jnp.int32(0)
+        if ac.small_pool:
+            pools, accepted = pools_settle(carry.pools, episode, length, ac.pool_splits)
+            carry = carry._replace(pools=pools)
+        states, eval_rewards = rollout(carry.agent.actor)
+        stats = EpisodeStats(
+            reward=ep_reward,
+            length=length,
+            q0=q0,
+            finite=finite & jnp.isfinite(q0),
+            critic_loss=loss_sum / jnp.maximum(n_upd, 1),
+            accepted_pools=accepted,
+            success=behavioural_success(states, cfg),
+            eval_reward=jnp.sum(jnp.where(jnp.cumsum(jnp.abs(states[1:, 0]) > task.track_limit) <= 1, eval_rewards, 0.0)),
+        )
+        return carry, stats
+
+    return episode_fn

@@ -1,0 +1,82 @@
+"""The recursive small experience pool: splitting, scoring, the median rule, settlement and mixing."""
+
+import numpy as np
+
+from invpend._jax import jax, jnp
+from invpend.agents import ddpg
+from invpend.agents.replay import (
+    Transitions, empty_transitions, evaluate_small_pool, pools_init, pools_settle, pools_size, replay_add,
+    replay_init, split_episode,
+)
+
+
+def episode_with_rewards(rewards, steps=20):
+    ep = empty_transitions((steps,))
+    r = jnp.zeros(steps, jnp.float32).at[: len(rewards)].set(jnp.asarray(rewards, jnp.float32))
+    return ep._replace(reward=r)
+
+
+def test_split_into_consecutive_pools():
+    ep = episode_with_rewards(np.arange(20.0))
+    chunks, lengths = split_episode(ep, jnp.int32(13), 4, 5)
+    np.testing.assert_array_equal(lengths, [3, 3, 3, 4])  # floor(i*13/4) boundaries: 0, 3, 6, 9, 13
+    np.testing.assert_array_equal(chunks.reward[3, :4], [9, 10, 11, 12])
+
+
+def test_evaluation_function_is_mean_reward():
+    rewards = jnp.array([[1.0, 2.0, 3.0, 99.0], [5.0, 0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(evaluate_small_pool(rewards, jnp.array([3, 1])), [2.0, 5.0])
+    assert evaluate_small_pool(rewards, jnp.array([0, 1]))[0] == -np.inf
+
+
+def test_median_rule_and_recursive_settlement():
+    # capacity for 2 small pools of 5 transitions
+    pools = pools_init(10, 5, 100)
+    # episode 1: pools scoring 1, 2, 3, 4 (median 2.5): the two best are accepted
+    ep = episode_with_rewards([1] * 5 + [2] * 5 + [3] * 5 + [4] * 5)
+    pools, accepted = pools_settle(pools, ep, jnp.int32(20), 4)
+    assert int(accepted) == 2
+    assert sorted(np.asarray(pools.score).tolist()) == [3.0, 4.0]
+    assert int(pools_size(pools)) == 10
+    # episode 2: scores 10, 0, 0, 0; median of all eight scores is 2.5: 10 is accepted, and as the pool
+    # is full the lowest-scoring small pool (3, not the oldest) is dropped for it
+    ep = episode_with_rewards([10] * 5 + [0] * 15)
+    pools, accepted = pools_settle(pools, ep, jnp.int32(20), 4)
+    assert int(accepted) == 1
+    assert sorted(np.asarray(pools.score).tolist()) == [4.0, 10.0]
+    # episode 3: scores 3.5 x 4 (at least the median 3.25... of all 12): accepted by the median rule,
+    # but each scores below everything the full pool holds, so the pool keeps what it has
+    ep = episode_with_rewards([3.5] * 20)
+    pools, accepted = pools_settle(pools, ep, jnp.int32(20), 4)
+    assert int(accepted) == 0
+    assert sorted(np.asarray(pools.score).tolist()) == [4.0, 10.0]
+    assert int(pools.history_count) == 12
+
+
+def test_minibatch_mixing():
+    cfg = ddpg.AgentConfig.for_agent("improved-ddpg", minibatch=16, pool_fraction=0.25, replay_capacity=100)
+    replay = replay_init(100)
+    for i in range(50):
+        replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(-1.0), jnp.zeros(5), jnp.float32(0)))
+    pools = pools_init(40, 10, 100)
+    # Fewer than a minibatch in the effective pool: all from the main pool.
+    ep = episode_with_rewards([7.0] * 10, steps=10)
+    pools, _ = pools_settle(pools, ep, jnp.int32(10), 1)
+    batch = ddpg.sample_minibatch(cfg, replay, pools, jax.random.PRNGKey(0))
+    assert int(jnp.sum(batch.reward == 7.0)) == 0
+    # At least a minibatch: exactly round(0.25 * 16) = 4 come from it.
+    pools, _ = pools_settle(pools, ep, jnp.int32(10), 1)
+    assert int(pools_size(pools)) == 20
+    for seed in range(5):
+        batch = ddpg.sample_minibatch(cfg, replay, pools, jax.random.PRNGKey(seed))
+        assert int(jnp.sum(batch.reward == 7.0)) == 4 and int(jnp.sum(batch.reward == -1.0)) == 12
+    # Without the small pool, never.
+    plain = cfg.replace(small_pool=False)
+    assert int(jnp.sum(ddpg.sample_minibatch(plain, replay, pools, jax.random.PRNGKey(0)).reward == 7.0)) == 0
+
+
+def test_replay_is_a_fifo_ring():
+    replay = replay_init(3)
+    for i in range(5):
+        replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(i), jnp.zeros(5), jnp.float32(0)))
+    assert int(replay.size) == 3 and sorted(np.asarray(replay.data.reward).tolist()) == [2.0, 3.0, 4.0]

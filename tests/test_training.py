@@ -1,0 +1,191 @@
+"""Runs: determinism, several seeds, resume after SIGKILL, divergence, bad checkpoints and configs."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from invpend.cli import main
+
+# A small, fast run: 200-step episodes, a small replay pool, the small pool on.
+FAST = """
+[task]
+max_steps = 200
+[agent_config]
+replay_capacity = 20000
+pool_capacity = 2000
+"""
+
+
+def rows_without_wall(path):
+    with open(path) as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+@pytest.fixture
+def fast_config(tmp_path):
+    p = tmp_path / "fast.toml"
+    p.write_text(FAST)
+    return p
+
+
+def train_cli(*argv):
+    return subprocess.run([sys.executable, "-m", "invpend", "train", *argv], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
+    for name in ("a", "b"):
+        assert main(["train", "--config", str(fast_config), "--max-episodes", "4", "--stop", "none",
+                     "--out", str(tmp_path / name)]) == 0
+    capsys.readouterr()
+    a, b = rows_without_wall(tmp_path / "a/progress.csv"), rows_without_wall(tmp_path / "b/progress.csv")
+    assert a == b and len(a) == 4
+    assert [int(r["episode"]) for r in a] == [1, 2, 3, 4]
+    assert int(a[-1]["steps"]) > 0 and int(a[-1]["updates"]) > 0
+    for name in ("config.toml", "checkpoint.npz", "policy.npz", "policy.json"):
+        assert (tmp_path / "a" / name).exists()
+    text = (tmp_path / "a/config.toml").read_text()
+    assert 'agent = "improved-ddpg"' in text and "max_steps = 200" in text and "twin_critics = true" in text
+
+
+def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
+    from invpend._jax import jnp
+    from invpend.checkpoint import load
+    from invpend.controllers.policy import load_policy
+    from invpend.runner import load_run_config
+    from invpend.training import init_carry
+    from invpend.agents.ddpg import networks
+
+    out = tmp_path / "run"
+    assert main(["train", "--config", str(fast_config), "--max-episodes", "2", "--out", str(out)]) == 0
+    cfg = load_run_config(out)
+    carry, _ = load(out / "checkpoint.npz", init_carry(cfg))
+    policy = load_policy(out)
+    obs = np.random.default_rng(0).normal(size=(20, 5)).astype(np.float32)
+    jax_actions = np.asarray(networks(cfg.agent_config).actor.apply(carry.agent.actor, jnp.asarray(obs)))[:, 0]
+    np_actions = np.array([policy.action(o) for o in obs])
+    np.testing.assert_allclose(np_actions, jax_actions, atol=1e-5)
+    capsys.readouterr()
+    assert main(["simulate", "--controller", f"policy:{out}", "--json", "--duration", "2"]) == 0
+    assert '"controller": "policy:' in capsys.readouterr().out
+
+
+def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
+    proc = train_cli("--config", str(fast_config), "--max-episodes", "3", "--stop", "none", "--seeds", "0,1",
+                     "--out", str(tmp_path / "both"))
+    assert proc.returncode == 0, proc.stderr
+    proc = train_cli("--config", str(fast_config), "--max-episodes", "3", "--stop", "none", "--seed", "1",
+                     "--out", str(tmp_path / "alone"))
+    assert proc.returncode == 0, proc.stderr
+    together = rows_without_wall(tmp_path / "both/seed-1/progress.csv")
+    assert together == rows_without_wall(tmp_path / "alone/progress.csv")
+    assert together != rows_without_wall(tmp_path / "both/seed-0/progress.csv")
+
+
+def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
+    args = ["--config", str(fast_config), "--max-episodes", "8", "--stop", "none", "--checkpoint-every", "2"]
+    ref = train_cli(*args, "--out", str(tmp_path / "ref"))
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "invpend", "train", *args, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    progress = out / "progress.csv"
+    while time.time() < deadline:
+        if progress.exists() and len(progress.read_text().splitlines()) >= 1 + 5:
+            break
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = len(progress.read_text().splitlines()) - 1
+    assert 5 <= done < 8, "killed mid-run"
+    resumed = train_cli("--resume", str(out))
+    assert resumed.returncode == 0, resumed.stderr
+    assert rows_without_wall(progress) == rows_without_wall(tmp_path / "ref/progress.csv")
+
+
+def test_corrupt_and_mismatched_checkpoints_are_exit_2(tmp_path, fast_config, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--config", str(fast_config), "--max-episodes", "2", "--out", str(out)]) == 0
+    capsys.readouterr()
+    ck = out / "checkpoint.npz"
+    good = ck.read_bytes()
+    ck.write_bytes(good[: len(good) // 2])
+    assert main(["train", "--resume", str(out)]) == 2
+    assert "corrupt" in capsys.readouterr().err
+    ck.write_bytes(good)
+    cfg = out / "config.toml"
+    cfg.write_text(cfg.read_text().replace("replay_capacity = 20000", "replay_capacity = 30000"))
+    assert main(["train", "--resume", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "does not match" in err or "another configuration" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, capsys):
+    cfg = tmp_path / "wild.toml"
+    cfg.write_text(FAST + "critic_lr = 1e38\nactor_lr = 1e38\n")
+    out = tmp_path / "run"
+    code = main(["train", "--config", str(cfg), "--max-episodes", "30", "--stop", "none", "--checkpoint-every", "1",
+                 "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3 and "diverged" in err and len(err.strip().splitlines()) == 1
+    good = len(rows_without_wall(out / "progress.csv"))
+    assert good < 30 and f"({good} episodes)" in err
+    if good:  # the last good checkpoint is there and holds only finite progress
+        from invpend.checkpoint import load
+        from invpend.runner import load_run_config
+        from invpend.training import init_carry
+
+        _, meta = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
+        assert len(meta["rows"]) == good and all(np.isfinite(r["q0"]) for r in meta["rows"])
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("bogus = 1\n", "unknown key 'bogus'"),
+    ("[agent_config]\nwarp = 2\n", "unknown key 'warp'"),
+    ("[agent_config]\ndiscount = 2.0\n", "discount"),
+    ("max_episodes = 'many'\n", "max_episodes"),
+    ("this is not toml", "not valid TOML"),
+])
+def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
+    p = tmp_path / "c.toml"
+    p.write_text(content)
+    assert main(["train", "--config", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--agent", "sac"], "invalid choice"),
+    (["--seeds", "0,x"], "comma-separated"),
+    (["--seeds", "1,1"], "distinct"),
+    (["--max-episodes", "0"], ">= 1"),
+    (["--resume", "/nonexistent-run"], "no such run folder"),
+    (["--config", "/nonexistent.toml"], "does not exist"),
+])
+def test_bad_train_flags(capsys, tmp_path, argv, needle):
+    assert main(["train", *argv, "--out", str(tmp_path / "o")] if "--resume" not in argv else ["train", *argv]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_non_empty_out_is_refused(tmp_path, capsys):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "f").write_text("")
+    assert main(["train", "--out", str(tmp_path / "x")]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
+    out = tmp_path / "abl"
+    assert main(["train", "--config", str(fast_config), "--max-episodes", "1", "--no-small-pool",
+                 "--no-twin-critics", "--out", str(out)]) == 0
+    text = (out / "config.toml").read_text()
+    assert "small_pool = false" in text and "twin_critics = false" in text and "target_smoothing = true" in text
