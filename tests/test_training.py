@@ -189,3 +189,46 @@ def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
                  "--no-twin-critics", "--out", str(out)]) == 0
     text = (out / "config.toml").read_text()
     assert "small_pool = false" in text and "twin_critics = false" in text and "target_smoothing = true" in text
+
+
+def test_presets(tmp_path, capsys):
+    from invpend.agents.ddpg import hanging_value
+    from invpend.presets import apply_preset
+
+    base = _improved_config()
+    assert apply_preset(base, "paper") == base
+    fast = apply_preset(base, "fast")
+    assert fast.initial == "anywhere" and fast.agent_config.random_steps == 1250
+    assert fast.agent_config.terminal_value == pytest.approx(hanging_value(0.995), abs=1e-3)
+    assert fast.agent_config.twin_critics == base.agent_config.twin_critics
+    assert main(["train", "--preset", "fast", "--max-episodes", "1", "--out", str(tmp_path / "f"),
+                 "--config", str(_write(tmp_path, FAST))]) == 0
+    text = (tmp_path / "f/config.toml").read_text()
+    assert 'initial = "anywhere"' in text and 'noise = "gaussian"' in text
+    assert main(["train", "--preset", "slow", "--out", str(tmp_path / "g")]) == 2
+
+
+def _improved_config():
+    from invpend.agents.ddpg import AgentConfig
+    from invpend.training import TrainConfig
+
+    return TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"))
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "cfg.toml"
+    p.write_text(text)
+    return p
+
+
+def test_terminal_value_enters_the_target():
+    from invpend._jax import jax, jnp
+    from invpend.agents import ddpg
+    from invpend.agents.replay import Transitions
+
+    cfg = ddpg.AgentConfig.for_agent("ddpg", terminal_value=-987.0)
+    state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
+    batch = Transitions(jnp.zeros((2, 5)), jnp.zeros((2, 1)), jnp.array([-100.0, -100.0]), jnp.zeros((2, 5)),
+                        jnp.array([1.0, 1.0]))
+    y = ddpg.critic_target(cfg, ddpg.networks(cfg), state, batch, jax.random.PRNGKey(1))
+    np.testing.assert_allclose(y, -100.0 - 0.995 * 987.0, rtol=1e-6)

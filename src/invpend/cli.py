@@ -207,7 +207,10 @@ def _train_config(args):
     from invpend.config import load_toml
     from invpend.training import TrainConfig
 
+    from invpend.presets import apply_preset
+
     cfg = TrainConfig(agent=args.agent, agent_config=AgentConfig.for_agent(args.agent))
+    cfg = apply_preset(cfg, args.preset)
     if args.config:
         cfg = load_toml(args.config, cfg)
     top = {}
@@ -220,7 +223,15 @@ def _train_config(args):
     return cfg.replace(**top)
 
 
+def _single_threaded_xla() -> None:
+    """Training runs one XLA thread per process (seeds run as processes, one per core)."""
+    from invpend.runner import SINGLE_THREAD_XLA
+
+    os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)
+
+
 def cmd_train(args) -> int:
+    _single_threaded_xla()
     from invpend.checkpoint import CheckpointError
     from invpend.runner import Diverged, load_run_config, train, train_seeds
 
@@ -304,6 +315,61 @@ def _print_summary(results: dict) -> None:
     Console().print(table)
 
 
+def cmd_reproduce(args) -> int:
+    _single_threaded_xla()
+    from invpend.experiments import Plan, reproduce
+
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create {out}: {e.strerror}") from None
+    check_writable(str(out / "report.md"), "report")
+    if args.quick:
+        plan = Plan.quick_plan(args.seeds or 2)
+    else:
+        plan = Plan.full(args.seeds or 5)
+    from invpend.runner import Diverged
+
+    try:
+        reproduce(out, plan, log=lambda text: print(text, file=sys.stderr, flush=True))
+    except Diverged as e:
+        print(f"invpend: error: {e}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from invpend.disturbances import scenario
+    from invpend.env import draw_cart_pole
+    from invpend.evaluation import simulate
+    from invpend.params import PlantParams
+    from invpend.task import initial_state
+
+    if not args.out.lower().endswith(".gif"):
+        raise UsageError(f"--out must name a .gif file, got {args.out!r}")
+    check_writable(args.out, "animation")
+    params = PlantParams().with_assignments(args.set or [])
+    initial = args.initial or ("upright" if args.controller in ("pid", "lqr") else "hanging")
+    if args.controller == "open-loop":
+        raise UsageError("animate takes a feedback controller: pid, lqr, energy-lqr or policy:DIR")
+    controller = _make_controller(args.controller, params, None)
+    traj = simulate(controller, params, scenario(args.scenario, args.seed), initial_state(initial), args.duration)
+    from PIL import Image, ImageDraw
+
+    every = max(1, int(round(1 / (0.02 * args.fps))))
+    frames = []
+    for k in range(0, len(traj.t), every):
+        img = Image.fromarray(draw_cart_pole(traj.states[k], params))
+        ImageDraw.Draw(img).text((10, 10), f"{args.controller}  {args.scenario}  t = {traj.t[k]:5.2f} s  "
+                                           f"F = {0 if k >= len(traj.force) - 1 else traj.force[k]:+6.2f} N",
+                                 fill=(0, 0, 0))
+        frames.append(img.convert("P", palette=Image.ADAPTIVE))
+    frames[0].save(args.out, save_all=True, append_images=frames[1:], duration=int(1000 / args.fps), loop=0)
+    print(f"wrote {args.out}: {len(frames)} frames, {traj.t[-1]:g} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from invpend.disturbances import PAPER_NOISE_SEED, SCENARIOS
 
@@ -328,10 +394,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_simulate)
 
     from invpend.agents.ddpg import AGENTS
+    from invpend.presets import PRESETS
     from invpend.training import STOP_RULES
 
     tr = sub.add_parser("train", help="train DDPG or improved DDPG to swing up and balance")
     tr.add_argument("--agent", choices=AGENTS, default="improved-ddpg", help="default improved-ddpg")
+    tr.add_argument("--preset", choices=PRESETS, default="paper",
+                    help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes")
     tr.add_argument("--seed", type=_int, help="one seed (default 0)")
     tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
     tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
@@ -345,6 +414,23 @@ def build_parser() -> argparse.ArgumentParser:
         tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
                         default=None, help=f"switch the improved agent's {label} on or off")
     tr.set_defaults(func=cmd_train)
+
+    rep = sub.add_parser("reproduce", help="train both agents over seeds, run every experiment, write the report")
+    rep.add_argument("--out", metavar="DIR", default="report", help="default ./report")
+    rep.add_argument("--seeds", type=_positive_int, metavar="N", help="seeds per agent (default 5; 2 with --quick)")
+    rep.add_argument("--quick", action="store_true", help="fewer seeds and episodes: about 5-10 minutes on 2 cores")
+    rep.set_defaults(func=cmd_reproduce)
+
+    an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
+    an.add_argument("--controller", type=_controller_name, default="energy-lqr")
+    an.add_argument("--scenario", choices=SCENARIOS, default="none")
+    an.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED)
+    an.add_argument("--initial", choices=("hanging", "upright"))
+    an.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
+    an.add_argument("--fps", type=_positive_int, default=25)
+    an.add_argument("--set", action="append", metavar="NAME=VALUE")
+    an.add_argument("--out", required=True, metavar="pend.gif")
+    an.set_defaults(func=cmd_animate)
     return parser
 
 

@@ -13,8 +13,13 @@ from gymnasium import spaces
 
 from invpend.disturbances import Disturbance, NoDisturbance
 from invpend.params import PlantParams
-from invpend.plant import CONTROL_PERIOD, constants, step_jit
-from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, reward
+from invpend._jax import jax
+from invpend.plant import CONTROL_PERIOD, constants
+from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, transition
+
+# One compiled call per step: plant, observation, reward and termination together (eager jnp
+# operations cost tens of microseconds each).
+_transition = jax.jit(transition, static_argnames=("task", "substeps"))
 
 
 class CartPoleSwingUpEnv(gym.Env):
@@ -102,17 +107,15 @@ class CartPoleSwingUpEnv(gym.Env):
     def step(self, action):
         a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
-        nxt, applied = step_jit(
-            self.state, a * self.params.force_limit, d, self._constants, substeps=self.params.substeps, dt=self.dt
-        )
+        nxt, obs, r, terminated, applied = jax.device_get(_transition(
+            self.state, a * self.params.force_limit, d, self._constants, task=self.task, substeps=self.params.substeps
+        ))
         self.state = np.asarray(nxt)
         self._steps += 1
-        applied = float(applied)
-        r = float(reward(self.state, applied, self.task))
-        terminated = bool(abs(self.state[0]) > self.task.track_limit)
+        terminated = bool(terminated)
         truncated = (not terminated) and self._steps >= self.max_episode_steps
-        info = {"state": self.state.copy(), "force": applied, "disturbance": d}
-        return self._obs(), r, terminated, truncated, info
+        info = {"state": self.state.copy(), "force": float(applied), "disturbance": d}
+        return np.asarray(obs, dtype=np.float32), float(r), terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -206,6 +206,13 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or min(len(seeds), os.cpu_count() or 1)
+    if workers == 1:  # no process to start: train here, one seed after another
+        results = {}
+        for s in seeds:
+            results[s] = train(cfg.replace(seed=s), out / f"seed-{s}", resume=resume)
+            if on_progress:
+                on_progress(s, results[s].stopped_by)
+        return results
     jobs = [(to_toml(cfg.replace(seed=s)), str(out / f"seed-{s}"), resume) for s in seeds]
     ctx = mp.get_context("spawn")
     env_before = os.environ.get("XLA_FLAGS")

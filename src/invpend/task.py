@@ -66,6 +66,15 @@ def reward(next_state, applied_force, task: TaskConfig):
     return -task.reward_scale * cost - task.out_of_track_penalty * out_of_track(next_state, task)
 
 
+def transition(state, force, disturbance, c, task: TaskConfig, substeps: int = 10):
+    """One environment step: the plant's step, then the observation, the Eq. 20 reward and termination
+    (pure, for ``jax.jit``): returns (next state, observation, reward, terminated, applied force)."""
+    from invpend.plant import step
+
+    nxt, applied = step(state, force, disturbance, c, substeps)
+    return nxt, observation(nxt), reward(nxt, applied, task), out_of_track(nxt, task), applied
+
+
 def initial_state(kind: str, rng: np.random.Generator | None = None, noise: float = 0.05) -> np.ndarray:
     """A starting state (x, x_dot, theta, theta_dot) at rest.
 

@@ -197,6 +197,9 @@ def make_episode_fn(cfg: TrainConfig):
             noise = carry.noise
             explore = carry.sigma * eps[0]
         action = jnp.clip(a + explore, -1.0, 1.0).astype(jnp.float32)
+        if ac.random_steps > 0:
+            uniform = jax.random.uniform(k_noise, (1,), jnp.float32, -1.0, 1.0)
+            action = jnp.where(carry.steps < ac.random_steps, uniform, action)
         s2, applied = plant_step(s, action[0].astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
         r = reward(s2, applied, task)
         term = out_of_track(s2, task)

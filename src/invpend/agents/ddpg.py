@@ -10,6 +10,7 @@ Everything here is a pure function of arrays, so one update can sit inside the c
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -50,6 +51,9 @@ class AgentConfig:
     """Main pool capacity (FIFO)."""
     learning_starts: int = 128
     """Gradient updates begin once the main pool holds this many transitions (one minibatch)."""
+    random_steps: int = 0
+    """The first this many environment steps take uniformly random actions in [-1, 1] instead of the
+    actor's (*ours*, an option; TD3's "start timesteps"). 0: the actor acts from the first step."""
     update_every: int = 1
     """A gradient update every this many environment steps (*ours*: 1; Table 2's undefined
     "update interval 100" can be set here)."""
@@ -78,6 +82,11 @@ class AgentConfig:
     """rho: fraction of each minibatch drawn from the effective pool."""
     pool_history: int = 100_000
     """Scores kept for the running median (a ring once full)."""
+    terminal_value: float = 0.0
+    """The value bootstrapped after the cart leaves the track. 0 (faithful): leaving is absorbing, and
+    leaving within half a second beats never swinging up, the local optimum of spec.md. *Ours*, an
+    option: the value of hanging for ever, -0.1*5*pi^2/(1 - discount) (about -987 at 0.995), which
+    makes leaving no better than never swinging up (:func:`hanging_value`)."""
     hidden: tuple[int, int] = (128, 200)
     """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
 
@@ -98,6 +107,10 @@ class AgentConfig:
         for name in ("ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not math.isfinite(self.terminal_value):
+            raise ValueError(f"terminal_value must be finite, got {self.terminal_value!r}")
+        if self.random_steps < 0:
+            raise ValueError(f"random_steps must be >= 0, got {self.random_steps!r}")
         if self.learning_starts < 0:
             raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts!r}")
         if self.minibatch > self.replay_capacity:
@@ -124,6 +137,16 @@ class AgentConfig:
 
     def replace(self, **changes) -> "AgentConfig":
         return dataclasses.replace(self, **changes)
+
+
+def hanging_value(discount: float, task=None) -> float:
+    """The discounted value of hanging at rest for ever under the Eq. 20 reward."""
+    import math
+
+    from invpend.task import TaskConfig
+
+    task = task or TaskConfig()
+    return -task.reward_scale * task.theta_weight * math.pi**2 / (1.0 - discount)
 
 
 class Nets(NamedTuple):
@@ -176,7 +199,8 @@ def critic_target(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transi
                        -cfg.smoothing_clip, cfg.smoothing_clip)
         next_action = jnp.clip(next_action + eps, -1.0, 1.0)
     q_next = jnp.min(q_values(nets, state.critic_target, batch.next_obs, next_action), axis=0)
-    return batch.reward + cfg.discount * (1.0 - batch.terminal) * q_next
+    after = (1.0 - batch.terminal) * q_next + batch.terminal * cfg.terminal_value
+    return batch.reward + cfg.discount * after
 
 
 def sample_minibatch(cfg: AgentConfig, replay: Replay, pools: SmallPools | None, key) -> Transitions:

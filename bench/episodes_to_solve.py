@@ -1,0 +1,150 @@
+"""Episodes to solve (the first behavioural success of spec.md), DDPG and improved DDPG, each preset,
+over several seeds: median, range and wall time; optionally beside Stable-Baselines3's DDPG and TD3.
+
+    python bench/episodes_to_solve.py [--seeds 5] [--max-episodes 200] [--out bench-runs]
+    python bench/episodes_to_solve.py --sb3 --sb3-seeds 3 --sb3-max-steps 60000   # needs the 'compare' extra
+
+A seed that never succeeds counts as "not solved" (listed, and kept out of the median). Runs are
+kept in --out and reused when the script runs again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+
+import numpy as np  # noqa: E402
+
+
+def summarise(name, episodes, walls, paper_first):
+    solved = [e for e in episodes if e is not None]
+    med = f"{np.median(solved):.0f}" if solved else "—"
+    rng = f"{min(solved)}–{max(solved)}" if solved else "—"
+    wall = [w for e, w in zip(episodes, walls) if e is not None]
+    wall_txt = f"{np.median(wall):.0f} (max {max(wall):.0f})" if wall else "—"
+    paper = ", ".join("—" if p is None else str(p) for p in paper_first)
+    return (f"| {name} | {len(solved)}/{len(episodes)} | {med} | {rng} | {wall_txt} | {paper} |")
+
+
+def invpend_runs(agent, preset, seeds, max_episodes, out):
+    from invpend.agents.ddpg import AgentConfig
+    from invpend.presets import apply_preset
+    from invpend.runner import read_progress, train_seeds
+    from invpend.training import TrainConfig
+
+    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent),
+                                   max_episodes=max_episodes, checkpoint_every=50), preset)
+    folder = out / f"{agent}-{preset}"
+    resume = folder.exists()
+    results = train_seeds(cfg, seeds, folder, resume=resume)
+    episodes = [results[s].first_success for s in seeds]
+    walls = []
+    for s in seeds:
+        rows = read_progress(folder / f"seed-{s}" / "progress.csv")
+        e = results[s].first_success
+        walls.append(rows[e - 1]["wall_s"] if e else rows[-1]["wall_s"])
+    paper = [results[s].first_paper for s in seeds]
+    return episodes, walls, paper
+
+
+def sb3_run(algo, seed, max_steps):
+    """Train SB3 DDPG or TD3 with the paper's networks, checking behavioural success after each episode."""
+    import torch
+    from stable_baselines3 import DDPG, TD3
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+    from invpend.controllers.base import Controller
+    from invpend.env import CartPoleSwingUpEnv
+    from invpend.evaluation import simulate
+    from invpend.training import TrainConfig
+
+    torch.set_num_threads(1)
+    env = CartPoleSwingUpEnv()
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), np.full(1, 0.4 / 15), theta=0.15, dt=0.02)
+    cls = DDPG if algo == "ddpg" else TD3
+    model = cls("MlpPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=128, batch_size=128,
+                tau=1e-3, gamma=0.995, train_freq=1, gradient_steps=1, action_noise=noise,
+                policy_kwargs={"net_arch": [128, 200]}, seed=seed, verbose=0)
+
+    class Policy(Controller):
+        def __call__(self, t, state):
+            from invpend.task import observation
+
+            obs = np.asarray(observation(np.asarray(state)), dtype=np.float32)
+            return float(model.predict(obs, deterministic=True)[0][0]) * 15.0
+
+    class Check(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.episodes, self.first, self.rewards, self.paper = 0, None, [], None
+            self.t0 = time.perf_counter()
+
+        def _on_step(self):
+            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+                if not done:
+                    continue
+                self.episodes += 1
+                self.rewards.append(info["episode"]["r"] if "episode" in info else np.nan)
+                traj = simulate(Policy(), duration=25.0)
+                th = np.abs(np.mod(traj.states[:, 2] + np.pi, 2 * np.pi) - np.pi)
+                outside = np.nonzero(th >= 0.2)[0]
+                start = (outside[-1] + 1) if len(outside) else 0
+                if start <= 250 and start < len(th) and np.all(np.abs(traj.states[:, 0]) <= 3.5):
+                    self.first = self.episodes
+                    self.wall = time.perf_counter() - self.t0
+                    return False
+            return True
+
+    from stable_baselines3.common.monitor import Monitor
+
+    model.set_env(Monitor(env))
+    check = Check()
+    model.learn(total_timesteps=max_steps, callback=check)
+    return check.first, getattr(check, "wall", time.perf_counter() - check.t0)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--max-episodes", type=int, default=200)
+    ap.add_argument("--presets", default="paper,fast")
+    ap.add_argument("--agents", default="ddpg,improved-ddpg")
+    ap.add_argument("--out", default="bench-runs")
+    ap.add_argument("--sb3", action="store_true", help="also SB3 DDPG and TD3 (the paper's preset)")
+    ap.add_argument("--sb3-seeds", type=int, default=3)
+    ap.add_argument("--sb3-max-steps", type=int, default=60_000)
+    args = ap.parse_args()
+    out = Path(args.out)
+    seeds = list(range(args.seeds))
+    lines = []
+    record = {}
+    for preset in args.presets.split(","):
+        for agent in args.agents.split(","):
+            t0 = time.perf_counter()
+            episodes, walls, paper = invpend_runs(agent, preset, seeds, args.max_episodes, out)
+            record[f"{agent}-{preset}"] = {"episodes": episodes, "wall_s": walls, "paper_first": paper,
+                                           "bench_wall_s": time.perf_counter() - t0}
+            lines.append(summarise(f"invpend {agent}, preset {preset}", episodes, walls, paper))
+    if args.sb3:
+        for algo in ("ddpg", "td3"):
+            res = [sb3_run(algo, s, args.sb3_max_steps) for s in range(args.sb3_seeds)]
+            record[f"sb3-{algo}"] = {"episodes": [r[0] for r in res], "wall_s": [r[1] for r in res]}
+            lines.append(summarise(f"SB3 {algo.upper()} (paper's settings, ≤{args.sb3_max_steps:,} steps)",
+                                   [r[0] for r in res], [r[1] for r in res], ["n/a"] * len(res)))
+    print(f"episodes to behavioural success, {args.seeds} seeds, at most {args.max_episodes} episodes\n")
+    print("| agent | solved | median episodes | range | wall s to solve, median | paper criterion first met (per seed) |")
+    print("| --- | ---: | ---: | ---: | ---: | --- |")
+    for line in lines:
+        print(line)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "episodes_to_solve.json").write_text(json.dumps(record, indent=2))
+
+
+if __name__ == "__main__":
+    main()

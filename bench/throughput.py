@@ -1,0 +1,75 @@
+"""Training throughput: environment steps per second with one gradient update per step, invpend's
+compiled episode against Stable-Baselines3's TD3 on the same environment, with the same hidden layers
+(128, 200) and minibatch (128), one core each, side by side in one run.
+
+    python bench/throughput.py [--steps 2500]      # needs the 'compare' extra for SB3
+
+The track is made endless for the measurement so that every episode runs its full length on both
+sides; the ratio is what carries to another machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+
+
+def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
+    from invpend._jax import jax
+    from invpend.agents.ddpg import AgentConfig
+    from invpend.params import PlantParams
+    from invpend.task import TaskConfig
+    from invpend.training import TrainConfig, init_carry, make_episode_fn
+
+    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9),
+                      task=TaskConfig(track_limit=1e9))
+    fn = jax.jit(make_episode_fn(cfg))
+    carry = init_carry(cfg)
+    carry, stats = fn(carry)  # compile, and fill the pool past learning_starts
+    jax.block_until_ready(stats)
+    t0 = time.perf_counter()
+    steps = 0
+    for _ in range(episodes):
+        carry, stats = fn(carry)
+        steps += int(stats.length)
+    return steps / (time.perf_counter() - t0)
+
+
+def sb3_steps_per_second(steps: int) -> float:
+    import torch
+    from stable_baselines3 import TD3
+
+    from invpend.env import CartPoleSwingUpEnv
+    from invpend.params import PlantParams
+
+    torch.set_num_threads(1)
+    env = CartPoleSwingUpEnv(params=PlantParams(track_limit=1e9))
+    model = TD3("MlpPolicy", env, learning_starts=128, batch_size=128, train_freq=1, gradient_steps=1,
+                policy_kwargs={"net_arch": [128, 200]}, seed=0, verbose=0)
+    model.learn(total_timesteps=256)  # warm up
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - t0)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=2500, help="SB3 steps to time")
+    args = ap.parse_args()
+    rows = [(f"invpend {a}", invpend_steps_per_second(a)) for a in ("ddpg", "improved-ddpg")]
+    try:
+        rows.append(("SB3 TD3", sb3_steps_per_second(args.steps)))
+    except ImportError:
+        print("(Stable-Baselines3 not installed: pip install -e '.[compare]')")
+    base = rows[-1][1] if rows[-1][0] == "SB3 TD3" else None
+    print("| trainer | env steps/s (1 update each) | ratio to SB3 TD3 |")
+    print("| --- | ---: | ---: |")
+    for name, sps in rows:
+        print(f"| {name} | {sps:,.0f} | {sps / base:.2f}x |" if base else f"| {name} | {sps:,.0f} | — |")
+
+
+if __name__ == "__main__":
+    main()

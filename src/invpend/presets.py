@@ -1,0 +1,37 @@
+"""Named training recipes: the paper's (the default) and ours that solves the swing-up fast.
+
+- ``paper``: the paper's and the MathWorks example's hyperparameters (Table 2), training episodes
+  from hanging. Measured here it does not leave the local optimum of spec.md (driving off the track
+  within half a second) within 200 episodes: OU noise of 0.4 N explores too little, and leaving the
+  track is worth more than hanging to a critic that has never seen a swing-up.
+- ``fast`` (*ours*): four changes, each a plain configuration value:
+  1. ``terminal_value`` = the value of hanging for ever (about -987): leaving the track is no longer
+     better than never swinging up, which removes the local optimum;
+  2. ``initial = "anywhere"``: training episodes start at rest at a uniformly random angle, so the
+     agent meets the upright region from the first episodes (the success check still starts hanging);
+  3. ``random_steps = 1250``: one episode's worth of uniformly random actions first, to fill the pool;
+  4. Gaussian exploration noise of 0.2 (3 N) and tau = 5e-3, so values propagate within tens of episodes.
+"""
+
+from __future__ import annotations
+
+from invpend.agents.ddpg import hanging_value
+from invpend.training import TrainConfig
+
+PRESETS = ("paper", "fast")
+
+
+def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
+    """``cfg`` with the recipe ``name`` applied on top (the agent's switches are left as they are)."""
+    if name == "paper":
+        return cfg
+    if name == "fast":
+        ac = cfg.agent_config.replace(
+            terminal_value=round(hanging_value(cfg.agent_config.discount, cfg.task), 3),
+            random_steps=cfg.task.max_steps,
+            noise="gaussian",
+            gaussian_sigma=0.2,
+            tau=5e-3,
+        )
+        return cfg.replace(agent_config=ac, initial="anywhere")
+    raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")

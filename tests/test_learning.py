@@ -1,0 +1,34 @@
+"""The agent learns: improved DDPG with the fast preset swings the pole up from hanging and balances it
+(spec.md's behavioural success, a deterministic 25 s episode) within 60 training episodes.
+
+On the development machine seed 0 succeeds at episode 26 (seeds 0-2: 26, 30, 23); the untrained
+actor never does. About a minute on one core.
+"""
+
+import numpy as np
+
+from invpend._jax import jax
+from invpend.agents.ddpg import AgentConfig
+from invpend.presets import apply_preset
+from invpend.runner import train
+from invpend.training import TrainConfig, behavioural_success, init_carry, make_policy_rollout
+
+
+def test_improved_ddpg_learns_swing_up_and_balance(tmp_path):
+    cfg = apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
+                                   max_episodes=60, checkpoint_every=100), "fast")
+    untrained = init_carry(cfg).agent.actor
+    states, _ = jax.jit(make_policy_rollout(cfg))(untrained)
+    assert not bool(behavioural_success(states, cfg))
+
+    result = train(cfg, tmp_path / "run")
+    assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"
+    assert result.first_success <= 60
+
+    # The exported policy, run outside JAX on the plant, swings up and balances too.
+    from invpend.controllers.policy import load_policy
+    from invpend.evaluation import metrics, simulate
+
+    m = metrics(simulate(load_policy(tmp_path / "run"), duration=25.0))
+    assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
+    assert np.isfinite(m["rms_force"])

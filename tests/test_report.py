@@ -1,0 +1,77 @@
+"""invpend reproduce: a report built from a tiny run has every figure and table, and the controller
+table's numbers are recomputed from the saved trajectories."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from invpend.disturbances import Pulse
+from invpend.evaluation import Trajectory, metrics
+from invpend.experiments import Plan, reproduce
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None)
+    return out
+
+
+CONTROLLERS = ("ddpg", "improved-ddpg", "pid", "lqr", "energy-lqr")
+
+
+def test_every_figure_table_and_trajectory(tiny_report):
+    out = tiny_report
+    for name in ("report.md", "report.html"):
+        assert (out / name).stat().st_size > 1000
+    figures = {p.name for p in (out / "figures").iterdir()}
+    assert {"training-paper.png", "training-fast.png", "overlay-white-noise.png", "overlay-pulse.png"} <= figures
+    for c in CONTROLLERS:
+        for exp in ("white-noise", "pulse"):
+            assert f"response-{c}-{exp}.png" in figures
+            assert (out / "trajectories" / f"{c}-{exp}.csv").exists()
+    tables = {p.name for p in (out / "tables").iterdir()}
+    assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv"}
+    md = (out / "report.md").read_text()
+    assert "QUICK RUN" in md and "## Verdict" in md and "Where we disagree with the paper" in md
+    for fig in figures:
+        assert f"figures/{fig}" in md
+    html = (out / "report.html").read_text()
+    assert "<table>" in html and "figures/overlay-pulse.png" in html
+    with open(out / "tables" / "c_ablation.csv") as f:
+        assert len(list(csv.reader(f))) == 1 + 4
+    with open(out / "tables" / "a_paper_vs_ours.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[1][:2] == ["training episodes to its criterion", "235"]
+
+
+def test_controller_table_recomputed_from_trajectories(tiny_report):
+    out = tiny_report
+    with open(out / "tables" / "d_controllers.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(CONTROLLERS) * 2
+    for row in rows:
+        onsets = Pulse().onsets(10.0) if row["experiment"] == "pulse" else ()
+        traj = Trajectory.load_csv(out / "trajectories" / f"{row['controller']}-{row['experiment']}.csv", onsets=onsets)
+        m = metrics(traj)
+        for key in ("swing_up_time", "max_abs_x_dot", "max_abs_theta", "max_abs_theta_dot", "max_abs_x",
+                    "recovery_time", "rms_force"):
+            table_value = float(row[key])
+            if math.isnan(m[key]):
+                assert math.isnan(table_value), (row["controller"], key)
+            else:
+                assert table_value == pytest.approx(m[key], rel=1e-6), (row["controller"], key)
+        assert row["balanced"] == str(m["balanced"])
+    pid = next(r for r in rows if r["controller"] == "pid" and r["experiment"] == "white-noise")
+    assert pid["balanced"] == "True" and float(pid["max_abs_theta"]) < 0.04
+
+
+def test_rerun_reuses_finished_training(tiny_report, capsys):
+    """A second run over the same folder trains nothing anew: progress files stay as they were."""
+    out = tiny_report
+    before = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
+    reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None)
+    after = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
+    assert before == after and len(before) == 7
