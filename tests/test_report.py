@@ -57,7 +57,7 @@ def test_controller_table_recomputed_from_trajectories(tiny_report):
         traj = Trajectory.load_csv(out / "trajectories" / f"{row['controller']}-{row['experiment']}.csv", onsets=onsets)
         m = metrics(traj)
         for key in ("swing_up_time", "max_abs_x_dot", "max_abs_theta", "max_abs_theta_dot", "max_abs_x",
-                    "recovery_time", "rms_force"):
+                    "recovery_time", "rms_force", "settled_max_abs_theta", "recovery_time_10pct"):
             table_value = float(row[key])
             if math.isnan(m[key]):
                 assert math.isnan(table_value), (row["controller"], key)

@@ -12,6 +12,12 @@ Metrics, all computed from a :class:`Trajectory`:
   max(2 % of that peak, 1e-3 rad). NaN for a pulse after which theta never settles within its window.
   Reported as the mean over pulses (each pulse's own value is in ``recovery_times``).
 - **RMS force**: root mean square of the applied (saturated) controller force over the whole run.
+- **settled maxima** (``settled_max_abs_*``, beyond spec.md): the same maxima over t >= 5 s (the pulse's
+  phase delay) when the pole is balanced by then. The balance phase of a swing-up starts the moment |theta|
+  drops below 0.2 rad, so its maxima include the catch; the paper's figures describe the settled response
+  "under the influence" of the disturbance, which these measure.
+- **recovery time, 10 % band** (``recovery_time_10pct``, beyond spec.md): as the recovery time with a band of
+  10 % of the peak; the 2 % band is rarely reached before the next pulse on this non-minimum-phase plant.
 - **left track**: whether |x| ever exceeded the track limit.
 """
 
@@ -32,6 +38,7 @@ BALANCE_ANGLE = 0.2
 """|theta| below this counts as balanced (rad), as in the behavioural success of spec.md."""
 RECOVERY_FRACTION = 0.02
 RECOVERY_FLOOR = 1e-3
+SETTLED_FROM = 5.0
 
 CSV_COLUMNS = ("t", "x", "x_dot", "theta", "theta_dot", "force", "disturbance")
 
@@ -127,7 +134,8 @@ def balance_start(theta_wrapped: np.ndarray, angle: float = BALANCE_ANGLE) -> in
     return first if first < len(theta_wrapped) else None
 
 
-def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: float) -> list[float]:
+def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: float,
+                   fraction: float = RECOVERY_FRACTION) -> list[float]:
     """Per-pulse recovery time (see the module doc) for onsets at or after ``start``."""
     out = []
     onsets = np.asarray(onsets)
@@ -140,7 +148,7 @@ def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: 
         tw = t[window]
         if len(dev) == 0:
             continue
-        threshold = max(RECOVERY_FRACTION * float(dev.max()), RECOVERY_FLOOR)
+        threshold = max(fraction * float(dev.max()), RECOVERY_FLOOR)
         above = np.nonzero(dev > threshold)[0]
         if len(above) == 0:
             out.append(0.0)
@@ -168,6 +176,10 @@ def metrics(traj: Trajectory) -> dict:
         "max_abs_x": nan,
         "recovery_time": nan,
         "recovery_times": [],
+        "recovery_time_10pct": nan,
+        "settled_max_abs_x_dot": nan,
+        "settled_max_abs_theta": nan,
+        "settled_max_abs_theta_dot": nan,
         "rms_force": float(np.sqrt(np.mean(applied**2))) if len(applied) else nan,
         "left_track": left_track,
     }
@@ -184,4 +196,13 @@ def metrics(traj: Trajectory) -> dict:
             rec = recovery_times(traj.t, theta, traj.pulse_onsets, float(traj.t[start]))
             result["recovery_times"] = rec
             result["recovery_time"] = float(np.mean(rec)) if rec else nan
+            rec10 = recovery_times(traj.t, theta, traj.pulse_onsets, float(traj.t[start]), 0.10)
+            result["recovery_time_10pct"] = float(np.mean(rec10)) if rec10 else nan
+        settled = traj.t >= SETTLED_FROM - 1e-9
+        if traj.t[start] <= SETTLED_FROM + 1e-9 and np.any(settled):
+            result.update(
+                settled_max_abs_x_dot=float(np.max(np.abs(x_dot[settled]))),
+                settled_max_abs_theta=float(np.max(np.abs(theta[settled]))),
+                settled_max_abs_theta_dot=float(np.max(np.abs(theta_dot[settled]))),
+            )
     return result

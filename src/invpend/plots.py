@@ -19,6 +19,21 @@ def _pyplot():
     return plt
 
 
+def _finish(fig, axes, names, path, title: str) -> None:
+    """Label the four state panels, add the title, save and close."""
+    for ax, name in zip(axes, names):
+        ax.set_ylabel(LABELS[name])
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
 def plot_response(traj, path, title: str = "") -> None:
     """x, theta (wrapped), x_dot and theta_dot against time, one panel each, like the paper's Figs 9-14."""
     from invpend.task import wrap_angle
@@ -33,14 +48,7 @@ def plot_response(traj, path, title: str = "") -> None:
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     for ax, (name, values) in zip(axes, series.items()):
         ax.plot(traj.t, values, color=PAPER_COLOURS[name], lw=1.2)
-        ax.set_ylabel(LABELS[name])
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, axes, series, path, title)
 
 
 def plot_overlay(trajectories: dict, path, title: str = "") -> None:
@@ -53,13 +61,5 @@ def plot_overlay(trajectories: dict, path, title: str = "") -> None:
         values = [traj.states[:, 0], wrap_angle(traj.states[:, 2]), traj.states[:, 1], traj.states[:, 3]]
         for ax, v in zip(axes, values):
             ax.plot(traj.t, v, lw=1.0, label=label)
-    for ax, name in zip(axes, ["x", "theta", "x_dot", "theta_dot"]):
-        ax.set_ylabel(LABELS[name])
-        ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("t (s)")
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, axes, ["x", "theta", "x_dot", "theta_dot"], path, title)

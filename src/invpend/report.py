@@ -19,22 +19,28 @@ from invpend.experiments import EXPERIMENTS, ControllerRuns, summary
 # The paper's figures (spec.md): DDPG, improved DDPG.
 PAPER = {
     "training episodes to its criterion": (235, 145),
-    "white noise: max |x_dot| (m/s)": (0.9027, 0.7092),
-    "white noise: max |theta| (rad)": (0.0892, 0.0759),
-    "white noise: max |theta_dot| (rad/s)": (0.8386, 0.7527),
-    "pulse: max |x_dot| (m/s)": (0.3821, 0.3595),
-    "pulse: max |theta| (rad)": (0.04243, 0.02551),
-    "pulse: max |theta_dot| (rad/s)": (0.2410, 0.2119),
+    "white noise: max speed (m/s)": (0.9027, 0.7092),
+    "white noise: max angle (rad)": (0.0892, 0.0759),
+    "white noise: max angular velocity (rad/s)": (0.8386, 0.7527),
+    "pulse: max speed (m/s)": (0.3821, 0.3595),
+    "pulse: max angle (rad)": (0.04243, 0.02551),
+    "pulse: max angular velocity (rad/s)": (0.2410, 0.2119),
     "pulse: recovery time (s)": (1.725, 1.388),
 }
+# "max speed" is the balance phase's largest |x_dot|, and so on (invpend.evaluation); no "|" in labels,
+# which would break the Markdown tables.
+# Each of ours is given as "spec.md's value / its companion": balance-phase maxima / maxima from 5 s on,
+# and recovery in the 2 % band / the 10 % band (invpend.evaluation).
 METRIC_KEYS = {
-    "max |x_dot| (m/s)": "max_abs_x_dot",
-    "max |theta| (rad)": "max_abs_theta",
-    "max |theta_dot| (rad/s)": "max_abs_theta_dot",
-    "recovery time (s)": "recovery_time",
+    "max speed (m/s)": ("max_abs_x_dot", "settled_max_abs_x_dot"),
+    "max angle (rad)": ("max_abs_theta", "settled_max_abs_theta"),
+    "max angular velocity (rad/s)": ("max_abs_theta_dot", "settled_max_abs_theta_dot"),
+    "recovery time (s)": ("recovery_time", "recovery_time_10pct"),
 }
 CONTROLLER_COLUMNS = ("controller", "experiment", "start", "balanced", "swing_up_time", "max_abs_x_dot",
-                      "max_abs_theta", "max_abs_theta_dot", "max_abs_x", "recovery_time", "rms_force")
+                      "max_abs_theta", "max_abs_theta_dot", "max_abs_x", "recovery_time", "rms_force",
+                      "settled_max_abs_x_dot", "settled_max_abs_theta", "settled_max_abs_theta_dot",
+                      "recovery_time_10pct")
 
 
 def fmt(value, digits: int = 4) -> str:
@@ -129,6 +135,7 @@ def verdict(training: dict, n_seeds: int) -> list[str]:
                     f"{faster} needed fewer episodes to solve (median {min(ma, mb):g} against {max(ma, mb):g}); "
                     + ("the ranges over seeds overlap, so the difference is not larger than the spread over seeds."
                        if overlap else "the ranges over seeds do not overlap: the difference is larger than the spread.")
+                    + (f" With {min(len(a), len(b))} seeds this is weak evidence either way." if min(len(a), len(b)) < 5 else "")
                 )
     return lines
 
@@ -149,8 +156,12 @@ def paper_comparison(training, runs_by_label):
                 exp, name = metric.split(": ")
                 exp = "white-noise" if exp == "white noise" else "pulse"
                 runs = runs_by_label.get(label)
-                vals = [m[METRIC_KEYS[name]] for m in runs.metrics[exp]] if runs else []
-                ours.append(fmt_range(*summary(vals)))
+                primary, companion = METRIC_KEYS[name]
+                ms = runs.metrics[exp] if runs else []
+                balanced = sum(m["balanced"] for m in ms)
+                text = (f"{fmt_range(*summary([m[companion] for m in ms]))} "
+                        f"(spec: {fmt_range(*summary([m[primary] for m in ms]))}; {balanced}/{len(ms)} balanced)")
+                ours.append(text if ms else "—")
         rows.append((metric, fmt(p_ddpg), ours[0], fmt(p_imp), ours[1]))
     return rows
 
@@ -229,13 +240,13 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     for variant, (results, runs) in ablation.items():
         succ, _, walls = episodes_stats(results)
         wn = [m["max_abs_theta"] for m in runs.metrics["white-noise"]]
-        pr = [m["recovery_time"] for m in runs.metrics["pulse"]]
+        pr = [m["recovery_time_10pct"] for m in runs.metrics["pulse"]]
         bal = sum(m["balanced"] for m in runs.metrics["pulse"])
         table_c.append((variant, len(results), sum(s is not None for s in succ), fmt_range(*summary(succ)),
                         fmt_range(*summary(walls), digits=3), fmt_range(*summary(wn)), fmt_range(*summary(pr)),
                         f"{bal}/{len(runs.metrics['pulse'])}"))
     write_csv(tables / "c_ablation.csv", ("variant (fast preset)", "seeds", "solved", "episodes to success",
-                                          "wall s", "white noise max |theta|", "pulse recovery s",
+                                          "wall s", "white noise max angle rad", "pulse recovery s (10 % band)",
                                           "balanced in pulse"), table_c)
     table_d = controller_rows(all_runs)
     write_csv(tables / "d_controllers.csv", CONTROLLER_COLUMNS, table_d)
@@ -270,7 +281,10 @@ def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, di
         "## Verdict\n",
         "\n".join(f"- {line}" for line in verdict_lines) + "\n",
         "## (a) The paper's figures and ours\n",
-        "Experiment metrics for the agents use the fast preset's policies (the paper's preset never swung up here).\n",
+        "Experiment metrics for the agents use the fast preset's policies (the paper's preset never swung up here). "
+        "Each of ours is first the settled value comparable with the paper's (maxima over t ≥ 5 s; recovery in a "
+        "10 % band), then spec.md's definition (maxima over the whole balance phase, which for a swing-up starts "
+        "at the catch, |θ| < 0.2 rad; recovery in a 2 % band).\n",
         _md_table(("figure", "paper DDPG", "ours DDPG", "paper improved DDPG", "ours improved DDPG"), table_a),
         "Where we disagree with the paper (more than 25 % apart, or no value):\n",
         ("\n".join(f"- {d}" for d in differ) if differ else "- nowhere") + "\n",
@@ -279,8 +293,8 @@ def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, di
                    "episodes to paper criterion", "wall s to success"), table_b),
         "![training, paper preset](figures/training-paper.png)\n\n![training, fast preset](figures/training-fast.png)\n",
         "## (c) Ablation of the improved agent's changes (fast preset)\n",
-        _md_table(("variant", "seeds", "solved", "episodes to success", "wall s", "white noise max |θ|",
-                   "pulse recovery s", "balanced in pulse"), table_c),
+        _md_table(("variant", "seeds", "solved", "episodes to success", "wall s", "white noise max angle (rad)",
+                   "pulse recovery s (10 % band)", "balanced in pulse"), table_c),
         "## (d) All controllers side by side\n",
         "From the trajectories in `trajectories/` (for an agent: its first seed that solved). Recovery time: "
         "mean over the pulses after balance; — where |θ| does not settle within 2 % of the pulse's peak before "
