@@ -59,10 +59,7 @@ def sb3_run(algo, seed, max_steps):
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
-    from invpend.controllers.base import Controller
     from invpend.env import CartPoleSwingUpEnv
-    from invpend.evaluation import simulate
-    from invpend.training import TrainConfig
 
     torch.set_num_threads(1)
     env = CartPoleSwingUpEnv()
@@ -72,12 +69,18 @@ def sb3_run(algo, seed, max_steps):
                 tau=1e-3, gamma=0.995, train_freq=1, gradient_steps=1, action_noise=noise,
                 policy_kwargs={"net_arch": [128, 200]}, seed=seed, verbose=0)
 
-    class Policy(Controller):
-        def __call__(self, t, state):
-            from invpend.task import observation
+    check_env = CartPoleSwingUpEnv()
 
-            obs = np.asarray(observation(np.asarray(state)), dtype=np.float32)
-            return float(model.predict(obs, deterministic=True)[0][0]) * 15.0
+    def behavioural_success() -> bool:
+        """spec.md's check, stopped as soon as its outcome is known (off the track, or outside 0.2 rad
+        after 5 s), so that a policy caught in the local optimum costs a few dozen steps."""
+        obs, _ = check_env.reset(seed=0)
+        for k in range(1, 1251):
+            obs, _, terminated, _, info = check_env.step(model.predict(obs, deterministic=True)[0])
+            theta = abs(np.mod(info["state"][2] + np.pi, 2 * np.pi) - np.pi)
+            if terminated or (k >= 250 and theta >= 0.2):
+                return False
+        return True
 
     class Check(BaseCallback):
         def __init__(self):
@@ -91,11 +94,7 @@ def sb3_run(algo, seed, max_steps):
                     continue
                 self.episodes += 1
                 self.rewards.append(info["episode"]["r"] if "episode" in info else np.nan)
-                traj = simulate(Policy(), duration=25.0)
-                th = np.abs(np.mod(traj.states[:, 2] + np.pi, 2 * np.pi) - np.pi)
-                outside = np.nonzero(th >= 0.2)[0]
-                start = (outside[-1] + 1) if len(outside) else 0
-                if start <= 250 and start < len(th) and np.all(np.abs(traj.states[:, 0]) <= 3.5):
+                if behavioural_success():
                     self.first = self.episodes
                     self.wall = time.perf_counter() - self.t0
                     return False
@@ -119,12 +118,14 @@ def main():
     ap.add_argument("--sb3", action="store_true", help="also SB3 DDPG and TD3 (the paper's preset)")
     ap.add_argument("--sb3-seeds", type=int, default=3)
     ap.add_argument("--sb3-max-steps", type=int, default=60_000)
+    ap.add_argument("--sb3-algos", default="ddpg,td3")
+    ap.add_argument("--skip-invpend", action="store_true", help="only the SB3 runs")
     args = ap.parse_args()
     out = Path(args.out)
     seeds = list(range(args.seeds))
     lines = []
     record = {}
-    for preset in args.presets.split(","):
+    for preset in ([] if args.skip_invpend else args.presets.split(",")):
         for agent in args.agents.split(","):
             t0 = time.perf_counter()
             episodes, walls, paper = invpend_runs(agent, preset, seeds, args.max_episodes, out)
@@ -132,7 +133,7 @@ def main():
                                            "bench_wall_s": time.perf_counter() - t0}
             lines.append(summarise(f"invpend {agent}, preset {preset}", episodes, walls, paper))
     if args.sb3:
-        for algo in ("ddpg", "td3"):
+        for algo in args.sb3_algos.split(","):
             res = [sb3_run(algo, s, args.sb3_max_steps) for s in range(args.sb3_seeds)]
             record[f"sb3-{algo}"] = {"episodes": [r[0] for r in res], "wall_s": [r[1] for r in res]}
             lines.append(summarise(f"SB3 {algo.upper()} (paper's settings, ≤{args.sb3_max_steps:,} steps)",
@@ -143,7 +144,8 @@ def main():
     for line in lines:
         print(line)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "episodes_to_solve.json").write_text(json.dumps(record, indent=2))
+    name = "episodes_to_solve.json" if not args.skip_invpend else f"episodes_to_solve-sb3-{args.sb3_algos.replace(',', '-')}.json"
+    (out / name).write_text(json.dumps(record, indent=2))
 
 
 if __name__ == "__main__":

@@ -232,3 +232,30 @@ def test_terminal_value_enters_the_target():
                         jnp.array([1.0, 1.0]))
     y = ddpg.critic_target(cfg, ddpg.networks(cfg), state, batch, jax.random.PRNGKey(1))
     np.testing.assert_allclose(y, -100.0 - 0.995 * 987.0, rtol=1e-6)
+
+
+def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
+    args = ["--config", str(fast_config), "--max-episodes", "8", "--stop", "none", "--checkpoint-every", "100"]
+    ref = train_cli(*args, "--out", str(tmp_path / "ref"))
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "int"
+    proc = subprocess.Popen([sys.executable, "-m", "invpend", "train", *args, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    progress = out / "progress.csv"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (progress.exists() and len(progress.read_text().splitlines()) >= 1 + 3):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    done = len(progress.read_text().splitlines()) - 1
+    assert 3 <= done < 8
+    from invpend.checkpoint import load
+    from invpend.runner import load_run_config
+    from invpend.training import init_carry
+
+    _, meta = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
+    assert len(meta["rows"]) == done, "the checkpoint holds exactly the episodes in progress.csv"
+    resumed = train_cli("--resume", str(out))
+    assert resumed.returncode == 0, resumed.stderr
+    assert rows_without_wall(progress) == rows_without_wall(tmp_path / "ref/progress.csv")

@@ -159,8 +159,11 @@ def paper_comparison(training, runs_by_label):
                 primary, companion = METRIC_KEYS[name]
                 ms = runs.metrics[exp] if runs else []
                 balanced = sum(m["balanced"] for m in ms)
-                text = (f"{fmt_range(*summary([m[companion] for m in ms]))} "
-                        f"(spec: {fmt_range(*summary([m[primary] for m in ms]))}; {balanced}/{len(ms)} balanced)")
+                settled = [m[companion] for m in ms]
+                measured = sum(v is not None and math.isfinite(v) for v in settled)
+                text = (f"{fmt_range(*summary(settled))} "
+                        f"(spec: {fmt_range(*summary([m[primary] for m in ms]))}; {balanced}/{len(ms)} balanced"
+                        + (f", a value on {measured}/{len(ms)}" if measured < len(ms) else "") + ")")
                 ours.append(text if ms else "—")
         rows.append((metric, fmt(p_ddpg), ours[0], fmt(p_imp), ours[1]))
     return rows
@@ -239,14 +242,14 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     table_c = []
     for variant, (results, runs) in ablation.items():
         succ, _, walls = episodes_stats(results)
-        wn = [m["max_abs_theta"] for m in runs.metrics["white-noise"]]
+        wn = [m["settled_max_abs_theta"] for m in runs.metrics["white-noise"]]
         pr = [m["recovery_time_10pct"] for m in runs.metrics["pulse"]]
         bal = sum(m["balanced"] for m in runs.metrics["pulse"])
         table_c.append((variant, len(results), sum(s is not None for s in succ), fmt_range(*summary(succ)),
                         fmt_range(*summary(walls), digits=3), fmt_range(*summary(wn)), fmt_range(*summary(pr)),
                         f"{bal}/{len(runs.metrics['pulse'])}"))
     write_csv(tables / "c_ablation.csv", ("variant (fast preset)", "seeds", "solved", "episodes to success",
-                                          "wall s", "white noise max angle rad", "pulse recovery s (10 % band)",
+                                          "wall s", "white noise settled max angle rad", "pulse recovery s (10 % band)",
                                           "balanced in pulse"), table_c)
     table_d = controller_rows(all_runs)
     write_csv(tables / "d_controllers.csv", CONTROLLER_COLUMNS, table_d)
@@ -291,9 +294,12 @@ def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, di
         "## (b) Episodes to the paper's criterion and to behavioural success\n",
         _md_table(("agent", "preset", "seeds", "solved", "episodes to success", "met paper criterion",
                    "episodes to paper criterion", "wall s to success"), table_b),
+        "With the fast preset, training episodes start at rest at a random angle, so their rewards are not those "
+        "of episodes from hanging; the success check always starts hanging. Shaded: the range over seeds (a seed "
+        "stops at its first success, so later episodes show fewer seeds).\n",
         "![training, paper preset](figures/training-paper.png)\n\n![training, fast preset](figures/training-fast.png)\n",
         "## (c) Ablation of the improved agent's changes (fast preset)\n",
-        _md_table(("variant", "seeds", "solved", "episodes to success", "wall s", "white noise max angle (rad)",
+        _md_table(("variant", "seeds", "solved", "episodes to success", "wall s", "white noise settled max angle (rad)",
                    "pulse recovery s (10 % band)", "balanced in pulse"), table_c),
         "## (d) All controllers side by side\n",
         "From the trajectories in `trajectories/` (for an agent: its first seed that solved). Recovery time: "

@@ -98,6 +98,33 @@ def export_policy(out: Path, cfg: TrainConfig, actor_params) -> None:
     checkpoint.atomic_write(out / "policy.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
 
+class _interrupt_flag:
+    """Within the block, Ctrl-C (SIGINT) or SIGTERM only raises a flag; the loop saves at the end of the
+    episode under way and stops. An exception at an arbitrary line could leave the carry one episode
+    ahead of the progress rows it would be saved with."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self._flag = False
+        self._previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._raise_flag)
+        return lambda: self._flag
+
+    def _raise_flag(self, signum, frame):
+        self._flag = True
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
 def _paper_criterion(rows, cfg):
     window = [r["reward"] for r in rows[-cfg.paper_window:]]
     avg = float(np.mean(window))
@@ -143,7 +170,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     if stopped or len(rows) >= cfg.max_episodes:
         return RunResult(out, rows, stopped or "max_episodes")
     saved_at = len(rows)
-    try:
+    with _interrupt_flag() as interrupted:
         while len(rows) < cfg.max_episodes:
             new_carry, stats = episode_fn(carry)
             stats = jax.device_get(stats)
@@ -170,15 +197,13 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
             if on_episode:
                 on_episode(row)
             stopped = stop_rule(row)
-            if stopped or len(rows) % cfg.checkpoint_every == 0 or len(rows) >= cfg.max_episodes:
+            if stopped or interrupted() or len(rows) % cfg.checkpoint_every == 0 or len(rows) >= cfg.max_episodes:
                 save(carry, rows)
                 saved_at = len(rows)
             if stopped:
                 return RunResult(out, rows, stopped)
-    except KeyboardInterrupt:
-        if saved_at < len(rows):
-            save(carry, rows)
-        return RunResult(out, rows, "interrupted")
+            if interrupted():
+                return RunResult(out, rows, "interrupted")
     return RunResult(out, rows, "max_episodes")
 
 

@@ -107,9 +107,7 @@ class EpisodeStats(NamedTuple):
     q0: jax.Array
     finite: jax.Array  # no NaN or inf in losses or Q during the episode
     critic_loss: jax.Array
-    accepted_pools: jax.Array
     success: jax.Array
-    eval_reward: jax.Array
 
 
 def init_carry(cfg: TrainConfig) -> Carry:
@@ -233,20 +231,17 @@ def make_episode_fn(cfg: TrainConfig):
         carry, _, length, _, ep_reward, episode, finite, loss_sum, n_upd = jax.lax.while_loop(
             lambda loop: (~loop[3]) & (loop[2] < steps_max), env_step, init
         )
-        accepted = jnp.int32(0)
         if ac.small_pool:
-            pools, accepted = pools_settle(carry.pools, episode, length, ac.pool_splits)
+            pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)
             carry = carry._replace(pools=pools)
-        states, eval_rewards = rollout(carry.agent.actor)
+        states, _ = rollout(carry.agent.actor)
         stats = EpisodeStats(
             reward=ep_reward,
             length=length,
             q0=q0,
             finite=finite & jnp.isfinite(q0),
             critic_loss=loss_sum / jnp.maximum(n_upd, 1),
-            accepted_pools=accepted,
             success=behavioural_success(states, cfg),
-            eval_reward=jnp.sum(jnp.where(jnp.cumsum(jnp.abs(states[1:, 0]) > task.track_limit) <= 1, eval_rewards, 0.0)),
         )
         return carry, stats
 
