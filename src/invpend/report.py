@@ -275,7 +275,8 @@ def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, di
     parts = [
         f"# invpend: reproduction of Hu et al. (2023){quick}\n",
         f"Seeds {seeds}; episode budgets: paper preset {plan.paper_episodes}, fast preset {plan.fast_episodes}; "
-        f"wall time {wall_s / 60:.1f} min.\n",
+        f"this invocation took {wall_s / 60:.1f} min (finished training runs in `runs/` are reused, so a re-run is "
+        f"faster than the first).\n",
         "\"Episodes to success\" counts training episodes until the first behavioural success of spec.md (a "
         "deterministic 25 s episode from hanging that stays on the track and holds |θ| < 0.2 rad from 5 s on). "
         "The paper's own criterion (average reward of the last 5 episodes ≥ −400) also fires on episodes that "
