@@ -35,6 +35,23 @@ def fast_config(tmp_path):
     return p
 
 
+def start_interruptible_run(tmp_path, fast_config, checkpoint_every: int, rows: int):
+    """A reference run of 8 episodes, and a second one started in the background and left running
+    once its progress.csv has ``rows`` episodes: (process, its folder, the reference folder)."""
+    args = ["--config", str(fast_config), "--max-episodes", "8", "--stop", "none",
+            "--checkpoint-every", str(checkpoint_every)]
+    ref = train_cli(*args, "--out", str(tmp_path / "ref"))
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "invpend", "train", *args, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    progress = out / "progress.csv"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (progress.exists() and len(progress.read_text().splitlines()) >= 1 + rows):
+        time.sleep(0.05)
+    return proc, out, tmp_path / "ref"
+
+
 def train_cli(*argv):
     return subprocess.run([sys.executable, "-m", "invpend", "train", *argv], capture_output=True, text=True,
                           timeout=600)
@@ -90,25 +107,15 @@ def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
 
 
 def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
-    args = ["--config", str(fast_config), "--max-episodes", "8", "--stop", "none", "--checkpoint-every", "2"]
-    ref = train_cli(*args, "--out", str(tmp_path / "ref"))
-    assert ref.returncode == 0, ref.stderr
-    out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "invpend", "train", *args, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 300
+    proc, out, ref = start_interruptible_run(tmp_path, fast_config, checkpoint_every=2, rows=5)
     progress = out / "progress.csv"
-    while time.time() < deadline:
-        if progress.exists() and len(progress.read_text().splitlines()) >= 1 + 5:
-            break
-        time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    proc.communicate()
     done = len(progress.read_text().splitlines()) - 1
     assert 5 <= done < 8, "killed mid-run"
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
-    assert rows_without_wall(progress) == rows_without_wall(tmp_path / "ref/progress.csv")
+    assert rows_without_wall(progress) == rows_without_wall(ref / "progress.csv")
 
 
 def test_corrupt_and_mismatched_checkpoints_are_exit_2(tmp_path, fast_config, capsys):
@@ -235,16 +242,8 @@ def test_terminal_value_enters_the_target():
 
 
 def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
-    args = ["--config", str(fast_config), "--max-episodes", "8", "--stop", "none", "--checkpoint-every", "100"]
-    ref = train_cli(*args, "--out", str(tmp_path / "ref"))
-    assert ref.returncode == 0, ref.stderr
-    out = tmp_path / "int"
-    proc = subprocess.Popen([sys.executable, "-m", "invpend", "train", *args, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc, out, ref = start_interruptible_run(tmp_path, fast_config, checkpoint_every=100, rows=3)
     progress = out / "progress.csv"
-    deadline = time.time() + 300
-    while time.time() < deadline and not (progress.exists() and len(progress.read_text().splitlines()) >= 1 + 3):
-        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -258,4 +257,4 @@ def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     assert len(meta["rows"]) == done, "the checkpoint holds exactly the episodes in progress.csv"
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
-    assert rows_without_wall(progress) == rows_without_wall(tmp_path / "ref/progress.csv")
+    assert rows_without_wall(progress) == rows_without_wall(ref / "progress.csv")
