@@ -2,8 +2,9 @@
 
 - ``paper``: the paper's and the MathWorks example's hyperparameters (Table 2), training episodes
   from hanging. Measured here it does not leave the local optimum of spec.md (driving off the track
-  within half a second) within 200 episodes: OU noise of 0.4 N explores too little, and leaving the
-  track is worth more than hanging to a critic that has never seen a swing-up.
+  within half a second) within 200 episodes on any of 5 seeds: OU noise of 0.4 N explores too little, and
+  leaving the track is worth more than hanging to a critic that has never seen a swing-up. Given 1000
+  episodes seed 0 got out: DDPG solved at episode 398, improved DDPG at 898.
 - ``fast`` (*ours*): four changes, each a plain configuration value:
   1. ``terminal_value`` = the value of hanging for ever (about -987): leaving the track is no longer
      better than never swinging up, which removes the local optimum;
