@@ -1,6 +1,5 @@
 """The classical controllers: LQR is stable and optimal, PID and energy-LQR pass both experiments."""
 
-import math
 
 import numpy as np
 import pytest
@@ -10,7 +9,6 @@ from invpend.controllers import LQR, DualLoopPID, EnergySwingUp, lqr_gain
 from invpend.controllers.lqr import closed_loop_eigenvalues
 from invpend.disturbances import scenario
 from invpend.evaluation import simulate, metrics
-from invpend.params import PlantParams
 from invpend.plant import linearise
 from invpend.task import initial_state
 

@@ -4,7 +4,6 @@ table's numbers are recomputed from the saved trajectories."""
 import csv
 import math
 
-import numpy as np
 import pytest
 
 from invpend.disturbances import Pulse

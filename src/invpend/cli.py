@@ -233,7 +233,7 @@ def _single_threaded_xla() -> None:
 def cmd_train(args) -> int:
     _single_threaded_xla()
     from invpend.checkpoint import CheckpointError
-    from invpend.runner import Diverged, load_run_config, train, train_seeds
+    from invpend.runner import Diverged, load_run_config, train_seeds
 
     if args.resume:
         if args.config or args.out:

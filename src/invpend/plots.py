@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 # MATLAB's default colour order, which the paper's Figs 9-14 use: x blue, theta red, x_dot yellow,
 # theta_dot purple.

@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
 
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
