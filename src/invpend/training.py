@@ -105,7 +105,6 @@ class EpisodeStats(NamedTuple):
     length: jax.Array
     q0: jax.Array
     finite: jax.Array  # no NaN or inf in losses or Q during the episode
-    critic_loss: jax.Array
     success: jax.Array
 
 
@@ -141,21 +140,20 @@ def training_start(cfg: TrainConfig, key):
 
 
 def make_policy_rollout(cfg: TrainConfig, start=None):
-    """A deterministic episode from ``start`` (default hanging): returns (states (T+1, 4), rewards (T,))."""
+    """A deterministic episode from ``start`` (default hanging): returns its states (T+1, 4)."""
     nets = ddpg.networks(cfg.agent_config)
     c = constants(cfg.plant)
     limit = cfg.plant.force_limit
-    task = cfg.task
 
     def rollout(actor_params):
         def one(s, _):
             a = nets.actor.apply(actor_params, observation(s)[None, :])[0, 0]
-            s2, applied = plant_step(s, a.astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
-            return s2, (s2, reward(s2, applied, task))
+            s2, _ = plant_step(s, a.astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
+            return s2, s2
 
         s0 = hanging_state() if start is None else jnp.asarray(start, jnp.float64)
-        _, (states, rewards) = jax.lax.scan(one, s0, None, length=task.max_steps)
-        return jnp.concatenate([s0[None], states]), rewards
+        _, states = jax.lax.scan(one, s0, None, length=cfg.task.max_steps)
+        return jnp.concatenate([s0[None], states])
 
     return rollout
 
@@ -182,7 +180,7 @@ def make_episode_fn(cfg: TrainConfig):
     rollout = make_policy_rollout(cfg)
 
     def env_step(loop):
-        carry, s, t, done, ep_reward, episode, finite, loss_sum, n_upd = loop
+        carry, s, t, done, ep_reward, episode, finite = loop
         key, k_noise, k_batch, k_update = jax.random.split(carry.key, 4)
         obs = observation(s)
         a = nets.actor.apply(carry.agent.actor, obs[None, :])[0]
@@ -209,16 +207,16 @@ def make_episode_fn(cfg: TrainConfig):
             batch = ddpg.sample_minibatch(ac, replay, carry.pools, k_batch)
             agent, m = ddpg.update(ac, agent, batch, k_update)
             ok = jnp.isfinite(m["critic_loss"]) & jnp.isfinite(m["actor_loss"]) & jnp.isfinite(m["q_mean"])
-            return agent, ok, m["critic_loss"], jnp.int32(1)
+            return agent, ok
 
         def skip(agent):
-            return agent, jnp.bool_(True), jnp.float32(0.0), jnp.int32(0)
+            return agent, jnp.bool_(True)
 
-        agent, ok, loss, did = jax.lax.cond(ready, learn, skip, carry.agent)
+        agent, ok = jax.lax.cond(ready, learn, skip, carry.agent)
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), episode, tr)
         carry = carry._replace(agent=agent, replay=replay, noise=noise, sigma=carry.sigma * (1.0 - ac.sigma_decay),
                                key=key, steps=steps)
-        return (carry, s2, t + 1, term, ep_reward + r, episode, finite & ok, loss_sum + loss, n_upd + did)
+        return (carry, s2, t + 1, term, ep_reward + r, episode, finite & ok)
 
     def episode_fn(carry: Carry):
         key, k_start = jax.random.split(carry.key)
@@ -226,20 +224,19 @@ def make_episode_fn(cfg: TrainConfig):
         q0 = ddpg.episode_q0(ac, carry.agent, observation(s0))
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
         init = (carry, s0, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0), empty_transitions((steps_max,)),
-                jnp.bool_(True), jnp.float32(0.0), jnp.int32(0))
-        carry, _, length, _, ep_reward, episode, finite, loss_sum, n_upd = jax.lax.while_loop(
+                jnp.bool_(True))
+        carry, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
             lambda loop: (~loop[3]) & (loop[2] < steps_max), env_step, init
         )
         if ac.small_pool:
             pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)
             carry = carry._replace(pools=pools)
-        states, _ = rollout(carry.agent.actor)
+        states = rollout(carry.agent.actor)
         stats = EpisodeStats(
             reward=ep_reward,
             length=length,
             q0=q0,
             finite=finite & jnp.isfinite(q0),
-            critic_loss=loss_sum / jnp.maximum(n_upd, 1),
             success=behavioural_success(states, cfg),
         )
         return carry, stats
