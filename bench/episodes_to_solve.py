@@ -60,6 +60,7 @@ def sb3_run(algo, seed, max_steps):
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
     from invpend.env import CartPoleSwingUpEnv
+    from invpend.task import wrap_angle
 
     torch.set_num_threads(1)
     env = CartPoleSwingUpEnv()
@@ -77,7 +78,7 @@ def sb3_run(algo, seed, max_steps):
         obs, _ = check_env.reset(seed=0)
         for k in range(1, 1251):
             obs, _, terminated, _, info = check_env.step(model.predict(obs, deterministic=True)[0])
-            theta = abs(np.mod(info["state"][2] + np.pi, 2 * np.pi) - np.pi)
+            theta = abs(wrap_angle(info["state"][2]))
             if terminated or (k >= 250 and theta >= 0.2):
                 return False
         return True

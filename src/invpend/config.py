@@ -44,7 +44,6 @@ def _build(cls, table: dict, base, where: str):
     _check_keys(table, cls, where)
     values = {}
     for key, v in table.items():
-        field_type = next(f for f in dataclasses.fields(cls) if f.name == key)
         default = getattr(base, key)
         if isinstance(default, tuple):
             v = tuple(v) if isinstance(v, list) else v
@@ -53,7 +52,7 @@ def _build(cls, table: dict, base, where: str):
         if isinstance(default, bool) != isinstance(v, bool) or (
             not isinstance(default, bool) and type(default) in (int, str) and type(v) is not type(default)
         ):
-            raise ConfigError(f"{where}.{field_type.name} must be {type(default).__name__}, got {v!r}")
+            raise ConfigError(f"{where}.{key} must be {type(default).__name__}, got {v!r}")
         values[key] = v
     try:
         return dataclasses.replace(base, **values)

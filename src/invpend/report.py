@@ -189,12 +189,11 @@ def disagreements(rows) -> list[str]:
 
 
 def controller_rows(all_runs: list[ControllerRuns]):
+    """Table (d): the metrics of the trajectory each controller shows (its first seed's run)."""
     rows = []
     for runs in all_runs:
         for exp in EXPERIMENTS:
-            from invpend.evaluation import metrics
-
-            m = metrics(runs.shown[exp])
+            m = runs.metrics[exp][0]  # the metrics of runs.shown[exp], computed when it was simulated
             rows.append([runs.label, exp, runs.initial] + [m[k] for k in CONTROLLER_COLUMNS[3:]])
     return rows
 

@@ -165,7 +165,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
             return "paper"
         return None
 
-    stopped = next((s for s in (stop_rule(r) for r in rows[-1:]) if s), None)
+    stopped = stop_rule(rows[-1]) if rows else None
     if stopped or len(rows) >= cfg.max_episodes:
         return RunResult(out, rows, stopped or "max_episodes")
     saved_at = len(rows)
