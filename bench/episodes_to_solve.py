@@ -1,4 +1,5 @@
-"""Episodes to solve (the first behavioural success of spec.md), DDPG and improved DDPG, each preset,
+"""Episodes to solve (the first behavioural success, :func:`invpend.task.behavioural_success`), DDPG and
+improved DDPG, each preset,
 over several seeds: median, range and wall time; optionally beside Stable-Baselines3's DDPG and TD3.
 
     python bench/episodes_to_solve.py [--seeds 5] [--max-episodes 200] [--out bench-runs]
@@ -12,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+from invpend.xla import single_threaded  # noqa: E402  (light: no JAX yet)
+
+single_threaded()  # before JAX is imported
 
 import numpy as np  # noqa: E402
 
@@ -25,7 +27,7 @@ def summarise(name, episodes, walls, paper_first):
     solved = [e for e in episodes if e is not None]
     med = f"{np.median(solved):.0f}" if solved else "—"
     rng = f"{min(solved)}–{max(solved)}" if solved else "—"
-    wall = [w for e, w in zip(episodes, walls) if e is not None]
+    wall = [w for e, w in zip(episodes, walls, strict=False) if e is not None]
     wall_txt = f"{np.median(wall):.0f} (max {max(wall):.0f})" if wall else "—"
     paper = ", ".join("—" if p is None else str(p) for p in paper_first)
     return (f"| {name} | {len(solved)}/{len(episodes)} | {med} | {rng} | {wall_txt} | {paper} |")
@@ -59,27 +61,33 @@ def sb3_run(algo, seed, max_steps):
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
+    from invpend.agents.ddpg import AgentConfig
     from invpend.env import CartPoleSwingUpEnv
-    from invpend.task import wrap_angle
+    from invpend.params import CONTROL_PERIOD
+    from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
 
     torch.set_num_threads(1)
     env = CartPoleSwingUpEnv()
-    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), np.full(1, 0.4 / 15), theta=0.15, dt=0.02)
+    ac = AgentConfig()  # the paper's settings
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), np.full(1, ac.ou_sigma / env.params.force_limit),
+                                         theta=ac.ou_theta, dt=CONTROL_PERIOD)
     cls = DDPG if algo == "ddpg" else TD3
-    model = cls("MlpPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=128, batch_size=128,
-                tau=1e-3, gamma=0.995, train_freq=1, gradient_steps=1, action_noise=noise,
-                policy_kwargs={"net_arch": [128, 200]}, seed=seed, verbose=0)
+    model = cls("MlpPolicy", env, learning_rate=ac.critic_lr, buffer_size=ac.replay_capacity,
+                learning_starts=ac.learning_starts, batch_size=ac.minibatch, tau=ac.tau, gamma=ac.discount,
+                train_freq=1, gradient_steps=1, action_noise=noise, policy_kwargs={"net_arch": list(ac.hidden)},
+                seed=seed, verbose=0)
 
     check_env = CartPoleSwingUpEnv()
 
     def behavioural_success() -> bool:
-        """spec.md's check, stopped as soon as its outcome is known (off the track, or outside 0.2 rad
-        after 5 s), so that a policy caught in the local optimum costs a few dozen steps."""
+        """invpend.task.behavioural_success, stopped as soon as its outcome is known (off the track, or
+        unbalanced after 5 s), so that a policy caught in the local optimum costs a few dozen steps."""
         obs, _ = check_env.reset(seed=0)
-        for k in range(1, 1251):
+        within = round(SUCCESS_WITHIN / CONTROL_PERIOD)
+        for k in range(1, check_env.max_episode_steps + 1):
             obs, _, terminated, _, info = check_env.step(model.predict(obs, deterministic=True)[0])
             theta = abs(wrap_angle(info["state"][2]))
-            if terminated or (k >= 250 and theta >= 0.2):
+            if terminated or (k >= within and theta >= BALANCE_ANGLE):
                 return False
         return True
 
@@ -90,7 +98,7 @@ def sb3_run(algo, seed, max_steps):
             self.t0 = time.perf_counter()
 
         def _on_step(self):
-            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=False):
                 if not done:
                     continue
                 self.episodes += 1
@@ -140,12 +148,14 @@ def main():
             lines.append(summarise(f"SB3 {algo.upper()} (paper's settings, ≤{args.sb3_max_steps:,} steps)",
                                    [r[0] for r in res], [r[1] for r in res], ["n/a"] * len(res)))
     print(f"episodes to behavioural success, {args.seeds} seeds, at most {args.max_episodes} episodes\n")
-    print("| agent | solved | median episodes | range | wall s to solve, median | paper criterion first met (per seed) |")
+    print("| agent | solved | median episodes | range | wall s to solve, median "
+          "| paper criterion first met (per seed) |")
     print("| --- | ---: | ---: | ---: | ---: | --- |")
     for line in lines:
         print(line)
     out.mkdir(parents=True, exist_ok=True)
-    name = "episodes_to_solve.json" if not args.skip_invpend else f"episodes_to_solve-sb3-{args.sb3_algos.replace(',', '-')}.json"
+    sb3_name = f"episodes_to_solve-sb3-{args.sb3_algos.replace(',', '-')}.json"
+    name = "episodes_to_solve.json" if not args.skip_invpend else sb3_name
     (out / name).write_text(json.dumps(record, indent=2))
 
 

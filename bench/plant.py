@@ -72,8 +72,8 @@ def main():
         s0 = np.tile(np.array([[0.0], [0.0], [np.pi - 0.1], [0.0]]), (1, n))
         batched = jax.jit(jax.vmap(lambda s, u: rollout(s, u, jnp.zeros_like(u), c, p.substeps), in_axes=(1, 1)))
         s0_j, f_j = jnp.asarray(s0), jnp.asarray(forces)
-        t_jax = best_time(lambda: batched(s0_j, f_j).block_until_ready(), args.repeats)
-        t_np = best_time(lambda: numpy_rk4_rollout(s0, forces, p), args.repeats)
+        t_jax = best_time(lambda b=batched, s=s0_j, f=f_j: b(s, f).block_until_ready(), args.repeats)
+        t_np = best_time(lambda s=s0, f=forces: numpy_rk4_rollout(s, f, p), args.repeats)
         final_jax = np.asarray(batched(s0_j, f_j))[:, -1, :].T
         agree = np.max(np.abs(final_jax - numpy_rk4_rollout(s0, forces, p)))
         steps = args.steps * n

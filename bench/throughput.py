@@ -11,21 +11,20 @@ sides; the ratio is what carries to another machine.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+from invpend.xla import single_threaded  # noqa: E402  (light: no JAX yet)
+
+single_threaded()  # before JAX is imported
 
 
 def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
     from invpend._jax import jax
     from invpend.agents.ddpg import AgentConfig
     from invpend.params import PlantParams
-    from invpend.task import TaskConfig
     from invpend.training import TrainConfig, init_carry, make_episode_fn
 
-    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9),
-                      task=TaskConfig(track_limit=1e9))
+    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9))
     fn = jax.jit(make_episode_fn(cfg))
     carry = init_carry(cfg)
     carry, stats = fn(carry)  # compile, and fill the pool past learning_starts

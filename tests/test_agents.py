@@ -81,7 +81,7 @@ def test_soft_target_update_moves_by_tau():
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     state = state._replace(actor_target=jax.tree_util.tree_map(jnp.zeros_like, state.actor))
     new, _ = ddpg.update(cfg, state, batch_of([0.0] * 8, [0.0] * 8), jax.random.PRNGKey(1))
-    for t, a in zip(jax.tree_util.tree_leaves(new.actor_target), jax.tree_util.tree_leaves(new.actor)):
+    for t, a in zip(jax.tree_util.tree_leaves(new.actor_target), jax.tree_util.tree_leaves(new.actor), strict=False):
         np.testing.assert_allclose(t, 0.1 * a, rtol=1e-5, atol=1e-7)
 
 

@@ -38,7 +38,8 @@ def test_open_loop_from_forces_file(tmp_path, capsys):
     forces = tmp_path / "f.csv"
     forces.write_text("force\n" + "\n".join(["1.0"] * 50) + "\n")
     out = tmp_path / "o.csv"
-    code, _, _ = run(capsys, "simulate", "--controller", "open-loop", "--forces", str(forces), "--out", str(out), "--json")
+    code, _, _ = run(capsys, "simulate", "--controller", "open-loop", "--forces", str(forces), "--out", str(out),
+                     "--json")
     data = np.genfromtxt(out, delimiter=",", names=True)
     assert code == 0 and len(data) == 51 and data["x"][-1] > 0
 
@@ -96,3 +97,23 @@ def test_import_is_light():
     code = "import sys, invpend; print(any(m == 'jax' or m.startswith('jax.') for m in sys.modules))"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert proc.stdout.strip() == "False"
+
+
+def test_parsing_needs_no_jax():
+    """A bad flag or --help answers without importing JAX (the reason the CLI imports the library lazily)."""
+    code = ("import sys; from invpend.cli import build_parser; build_parser().parse_args(['simulate']); "
+            "print(any(m == 'jax' or m.startswith('jax.') for m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "False"
+
+
+def test_a_bug_keeps_its_traceback(monkeypatch):
+    """Only errors a user can cause become exit code 2; anything else propagates."""
+    import invpend.cli as cli
+
+    def broken(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "cmd_simulate", broken)
+    with pytest.raises(RuntimeError, match="a bug"):
+        cli.main(["simulate"])

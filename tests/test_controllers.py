@@ -8,7 +8,7 @@ import scipy.linalg
 from invpend.controllers import LQR, DualLoopPID, EnergySwingUp, lqr_gain
 from invpend.controllers.lqr import closed_loop_eigenvalues
 from invpend.disturbances import scenario
-from invpend.evaluation import simulate, metrics
+from invpend.evaluation import metrics, simulate
 from invpend.plant import linearise
 from invpend.task import initial_state
 
@@ -49,7 +49,7 @@ def test_lqr_is_optimal_against_perturbed_gains(params):
 def test_pid_from_upright_holds_the_pole(params, experiment):
     m = metrics(simulate(DualLoopPID(), params, scenario(experiment), initial_state("upright"), 10.0))
     assert m["balanced"] and m["swing_up_time"] == 0.0
-    assert m["max_abs_theta"] < 0.04  # spec: the reference held |theta| under 0.04 rad in white noise
+    assert m["max_abs_theta"] < 0.04  # a reference simulation held |theta| under 0.04 rad in white noise
     assert m["max_abs_x"] < 0.5
 
 

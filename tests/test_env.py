@@ -65,7 +65,7 @@ def test_truncation_and_termination():
         assert truncated == (k == 19)
     env = CartPoleSwingUpEnv()
     env.reset(seed=0)
-    for k in range(1250):
+    for _ in range(1250):
         _, r, terminated, truncated, info = env.step(np.ones(1, dtype=np.float32))
         if terminated:
             break

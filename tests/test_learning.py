@@ -1,17 +1,21 @@
 """The agent learns: improved DDPG with the fast preset swings the pole up from hanging and balances it
-(spec.md's behavioural success, a deterministic 25 s episode) within 60 training episodes.
+(behavioural success, :func:`invpend.task.behavioural_success`, a deterministic 25 s episode) within 60
+training episodes.
 
 On the development machine seed 0 succeeds at episode 26 (seeds 0-2: 26, 30, 23); the untrained
 actor never does. About a minute on one core.
 """
 
 import numpy as np
+import pytest
 
 from invpend._jax import jax
 from invpend.agents.ddpg import AgentConfig
 from invpend.presets import apply_preset
 from invpend.runner import train
-from invpend.training import TrainConfig, behavioural_success, init_carry, make_policy_rollout
+from invpend.training import TrainConfig, episode_success, init_carry, make_policy_rollout
+
+pytestmark = pytest.mark.slow
 
 
 def test_improved_ddpg_learns_swing_up_and_balance(tmp_path):
@@ -19,7 +23,7 @@ def test_improved_ddpg_learns_swing_up_and_balance(tmp_path):
                                    max_episodes=60, checkpoint_every=100), "fast")
     untrained = init_carry(cfg).agent.actor
     states = jax.jit(make_policy_rollout(cfg))(untrained)
-    assert not bool(behavioural_success(states, cfg))
+    assert not bool(episode_success(states, cfg))
 
     result = train(cfg, tmp_path / "run")
     assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"

@@ -9,12 +9,19 @@ from scipy.integrate import solve_ivp
 from invpend._jax import jax, jnp
 from invpend.params import PlantParams
 from invpend.plant import (
-    constants, derivatives, energy, linearise, rollout_jit, stacked_constants, step, step_jit,
+    constants,
+    derivatives,
+    energy,
+    linearise,
+    rollout_jit,
+    stacked_constants,
+    step,
+    step_jit,
 )
 
 
 def reference_rhs(params: PlantParams, force: float):
-    """The equations of spec.md written out again, independently of invpend.plant, for scipy."""
+    """The equations of docs/task.md written out again, independently of invpend.plant, for scipy."""
     M, m, l, b, bp, g = (params.cart_mass, params.pole_mass, params.pole_half_length,
                          params.cart_friction, params.pivot_friction, params.gravity)
     J = params.pole_centroid_inertia
@@ -41,7 +48,8 @@ def test_agrees_with_solve_ivp_over_10_s_of_random_forcing(inertia):
     ref = np.empty((n, 4))
     s = s0
     for k in range(n):
-        sol = solve_ivp(reference_rhs(params, forces[k] + dist[k]), (0, 0.02), s, method="DOP853", rtol=1e-12, atol=1e-12)
+        sol = solve_ivp(reference_rhs(params, forces[k] + dist[k]), (0, 0.02), s, method="DOP853", rtol=1e-12,
+                        atol=1e-12)
         s = sol.y[:, -1]
         ref[k] = s
     err = np.max(np.abs(ours - ref))

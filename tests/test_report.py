@@ -8,7 +8,9 @@ import pytest
 
 from invpend.disturbances import Pulse
 from invpend.evaluation import Trajectory, metrics
-from invpend.experiments import Plan, reproduce
+from invpend.reproduce import Plan, reproduce
+
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,15 @@ import numpy as np
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
 from invpend.agents.replay import (
-    Transitions, empty_transitions, evaluate_small_pool, pools_init, pools_settle, pools_size, replay_add,
-    replay_init, split_episode,
+    Transitions,
+    empty_transitions,
+    evaluate_small_pool,
+    pools_init,
+    pools_settle,
+    pools_size,
+    replay_add,
+    replay_init,
+    split_episode,
 )
 
 
@@ -56,8 +63,9 @@ def test_median_rule_and_recursive_settlement():
 def test_minibatch_mixing():
     cfg = ddpg.AgentConfig.for_agent("improved-ddpg", minibatch=16, pool_fraction=0.25, replay_capacity=100)
     replay = replay_init(100)
-    for i in range(50):
-        replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(-1.0), jnp.zeros(5), jnp.float32(0)))
+    for _ in range(50):
+        replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(-1.0), jnp.zeros(5),
+                                                jnp.float32(0)))
     pools = pools_init(40, 10, 100)
     # Fewer than a minibatch in the effective pool: all from the main pool.
     ep = episode_with_rewards([7.0] * 10, steps=10)
@@ -78,5 +86,6 @@ def test_minibatch_mixing():
 def test_replay_is_a_fifo_ring():
     replay = replay_init(3)
     for i in range(5):
-        replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(i), jnp.zeros(5), jnp.float32(0)))
+        replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(i), jnp.zeros(5),
+                                                jnp.float32(0)))
     assert int(replay.size) == 3 and sorted(np.asarray(replay.data.reward).tolist()) == [2.0, 3.0, 4.0]

@@ -56,6 +56,7 @@ def train_cli(*argv):
                           timeout=600)
 
 
+@pytest.mark.slow
 def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
     for name in ("a", "b"):
         assert main(["train", "--config", str(fast_config), "--max-episodes", "4", "--stop", "none",
@@ -71,13 +72,14 @@ def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
     assert 'agent = "improved-ddpg"' in text and "max_steps = 200" in text and "twin_critics = true" in text
 
 
+@pytest.mark.slow
 def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
     from invpend._jax import jnp
+    from invpend.agents.ddpg import networks
     from invpend.checkpoint import load
     from invpend.controllers.policy import load_policy
     from invpend.runner import load_run_config
     from invpend.training import init_carry
-    from invpend.agents.ddpg import networks
 
     out = tmp_path / "run"
     assert main(["train", "--config", str(fast_config), "--max-episodes", "2", "--out", str(out)]) == 0
@@ -93,6 +95,7 @@ def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
     assert '"controller": "policy:' in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
     proc = train_cli("--config", str(fast_config), "--max-episodes", "3", "--stop", "none", "--seeds", "0,1",
                      "--out", str(tmp_path / "both"))
@@ -105,6 +108,7 @@ def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
     assert together != rows_without_wall(tmp_path / "both/seed-0/progress.csv")
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
     proc, out, ref = start_interruptible_run(tmp_path, fast_config, checkpoint_every=2, rows=5)
     progress = out / "progress.csv"
@@ -117,6 +121,7 @@ def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
     assert rows_without_wall(progress) == rows_without_wall(ref / "progress.csv")
 
 
+@pytest.mark.slow
 def test_corrupt_and_mismatched_checkpoints_are_exit_2(tmp_path, fast_config, capsys):
     out = tmp_path / "run"
     assert main(["train", "--config", str(fast_config), "--max-episodes", "2", "--out", str(out)]) == 0
@@ -135,6 +140,7 @@ def test_corrupt_and_mismatched_checkpoints_are_exit_2(tmp_path, fast_config, ca
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, capsys):
     cfg = tmp_path / "wild.toml"
     cfg.write_text(FAST + "critic_lr = 1e38\nactor_lr = 1e38\n")
@@ -189,6 +195,7 @@ def test_non_empty_out_is_refused(tmp_path, capsys):
     assert "--resume" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
     out = tmp_path / "abl"
     assert main(["train", "--config", str(fast_config), "--max-episodes", "1", "--no-small-pool",
@@ -197,6 +204,7 @@ def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
     assert "small_pool = false" in text and "twin_critics = false" in text and "target_smoothing = true" in text
 
 
+@pytest.mark.slow
 def test_presets(tmp_path, capsys):
     from invpend.agents.ddpg import hanging_value
     from invpend.presets import apply_preset
@@ -240,6 +248,7 @@ def test_terminal_value_enters_the_target():
     np.testing.assert_allclose(y, -100.0 - 0.995 * 987.0, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     proc, out, ref = start_interruptible_run(tmp_path, fast_config, checkpoint_every=100, rows=3)
     progress = out / "progress.csv"

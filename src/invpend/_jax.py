@@ -1,7 +1,7 @@
 """Imports JAX with 64-bit floats enabled.
 
 The plant is integrated in float64 so that it agrees with an independent integrator to far better
-than 1e-6 over 10 s (spec.md); the agents' networks set float32 explicitly. Every invpend module
+than 1e-6 over 10 s (docs/task.md); the agents' networks set float32 explicitly. Every invpend module
 that uses JAX imports it from here, so the flag is set before any array is made.
 """
 

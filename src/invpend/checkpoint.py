@@ -10,39 +10,18 @@ the old checkpoint or the new one, never half of one.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from invpend._jax import jax, jnp
+from invpend.errors import CheckpointError
+from invpend.files import atomic_write
+
 FORMAT = "invpend-checkpoint-1"
 
-
-class CheckpointError(ValueError):
-    """A checkpoint is missing, corrupt, or belongs to another configuration."""
-
-
-def atomic_write(path: Path, write) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, fsync, then rename it over ``path``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+__all__ = ["FORMAT", "CheckpointError", "load", "save"]
 
 
 def _trim(carry):
@@ -53,8 +32,6 @@ def _trim(carry):
 
 
 def save(path: Path, carry, meta: dict) -> None:
-    from invpend._jax import jax
-
     leaves = jax.tree_util.tree_leaves(jax.device_get(_trim(carry)))
     arrays = {f"leaf_{i:04d}": np.asarray(a) for i, a in enumerate(leaves)}
     arrays["meta"] = np.array(json.dumps({"format": FORMAT, **meta}))
@@ -64,8 +41,6 @@ def save(path: Path, carry, meta: dict) -> None:
 def load(path: Path, template):
     """The carry stored at ``path``, shaped like ``template`` (a fresh carry of the same config), and
     its metadata. Raises :class:`CheckpointError` with a one-line reason."""
-    from invpend._jax import jax, jnp
-
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
@@ -83,7 +58,7 @@ def load(path: Path, template):
     size = None
     out = []
     replay_leaves = {id(a) for a in jax.tree_util.tree_leaves(template.replay.data)}
-    for ref, got in zip(leaves, stored):
+    for ref, got in zip(leaves, stored, strict=False):
         ref_np = np.asarray(ref)
         if id(ref) in replay_leaves:
             if got.shape[1:] != ref_np.shape[1:] or got.shape[0] > ref_np.shape[0]:
@@ -93,7 +68,8 @@ def load(path: Path, template):
             size = got.shape[0]
             got = full
         elif got.shape != ref_np.shape or got.dtype != ref_np.dtype:
-            raise CheckpointError(f"checkpoint {path} does not match this configuration (array {got.shape} vs {ref_np.shape})")
+            raise CheckpointError(f"checkpoint {path} does not match this configuration "
+                                  f"(array {got.shape} vs {ref_np.shape})")
         out.append(jnp.asarray(got))
     carry = jax.tree_util.tree_unflatten(treedef, out)
     if size is not None and int(carry.replay.size) != size:

@@ -7,16 +7,18 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from invpend.agents.ddpg import AgentConfig
+import tomli_w
+
+from invpend.agents.ddpg import IMPROVEMENTS, AgentConfig
+from invpend.errors import ConfigError, InvalidValue
 from invpend.params import PlantParams
+from invpend.presets import apply_preset
 from invpend.task import TaskConfig
 from invpend.training import TrainConfig
 
 SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
 
-
-class ConfigError(ValueError):
-    """A configuration file is unreadable, has an unknown key or a bad value."""
+__all__ = ["ConfigError", "SECTIONS", "from_dict", "load_toml", "resolve", "to_toml"]
 
 
 def _plain(value):
@@ -24,8 +26,6 @@ def _plain(value):
 
 
 def to_toml(cfg: TrainConfig) -> str:
-    import tomli_w
-
     top = {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in SECTIONS}
     for name in SECTIONS:
         section = getattr(cfg, name)
@@ -56,7 +56,7 @@ def _build(cls, table: dict, base, where: str):
         values[key] = v
     try:
         return dataclasses.replace(base, **values)
-    except (ValueError, TypeError) as e:
+    except (InvalidValue, TypeError) as e:
         raise ConfigError(f"{where}: {e}") from None
 
 
@@ -77,9 +77,9 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
     try:
         agent_base = AgentConfig.for_agent(agent, **{
             f.name: getattr(base.agent_config, f.name) for f in dataclasses.fields(AgentConfig)
-            if f.name not in ("twin_critics", "target_smoothing", "small_pool")
+            if f.name not in IMPROVEMENTS
         }) if agent != base.agent else base.agent_config
-    except ValueError as e:
+    except InvalidValue as e:
         raise ConfigError(str(e)) from None
     sections = {
         "agent_config": _build(AgentConfig, data.get("agent_config", {}), agent_base, "agent_config"),
@@ -100,3 +100,17 @@ def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
     except OSError as e:
         raise ConfigError(f"cannot read config file {path}: {e.strerror}") from None
     return from_dict(data, base)
+
+
+def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,
+            **top: Any) -> TrainConfig:
+    """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``,
+    then the improved agent's ``switches`` (:data:`~invpend.agents.ddpg.IMPROVEMENTS`), then ``top``-level
+    values such as ``max_episodes``; a value of None leaves the layer below it."""
+    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
+    if config_file:
+        cfg = load_toml(config_file, cfg)
+    switches = {k: v for k, v in (switches or {}).items() if v is not None}
+    if switches:
+        cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
+    return cfg.replace(**{k: v for k, v in top.items() if v is not None})

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from invpend.errors import InvalidValue
+
 PAPER_NOISE_SEED = 23341
 """Seed of the paper's Band-Limited White Noise block (the block's default)."""
 
@@ -31,7 +33,7 @@ class Disturbance:
         """
         raise NotImplementedError
 
-    def __add__(self, other: "Disturbance") -> "Sum":
+    def __add__(self, other: Disturbance) -> Sum:
         return Sum((self, other))
 
 
@@ -63,9 +65,9 @@ class WhiteNoise(Disturbance):
 
     def __post_init__(self):
         if not (math.isfinite(self.power) and self.power >= 0):
-            raise ValueError(f"white-noise power must be finite and >= 0, got {self.power!r}")
+            raise InvalidValue(f"white-noise power must be finite and >= 0, got {self.power!r}")
         if not (math.isfinite(self.sample_time) and self.sample_time > 0):
-            raise ValueError(f"white-noise sample_time must be finite and > 0, got {self.sample_time!r}")
+            raise InvalidValue(f"white-noise sample_time must be finite and > 0, got {self.sample_time!r}")
 
     @property
     def std(self) -> float:
@@ -98,13 +100,13 @@ class Pulse(Disturbance):
 
     def __post_init__(self):
         if not math.isfinite(self.amplitude):
-            raise ValueError(f"pulse amplitude must be finite, got {self.amplitude!r}")
+            raise InvalidValue(f"pulse amplitude must be finite, got {self.amplitude!r}")
         if not (math.isfinite(self.period) and self.period > 0):
-            raise ValueError(f"pulse period must be > 0, got {self.period!r}")
+            raise InvalidValue(f"pulse period must be > 0, got {self.period!r}")
         if not (0.0 <= self.width <= 1.0):
-            raise ValueError(f"pulse width must be a fraction in [0, 1], got {self.width!r}")
+            raise InvalidValue(f"pulse width must be a fraction in [0, 1], got {self.width!r}")
         if not (math.isfinite(self.delay) and self.delay >= 0):
-            raise ValueError(f"pulse delay must be >= 0, got {self.delay!r}")
+            raise InvalidValue(f"pulse delay must be >= 0, got {self.delay!r}")
 
     def value(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
@@ -150,7 +152,7 @@ def scenario(name: str, seed: int = PAPER_NOISE_SEED) -> Disturbance:
         return WhiteNoise(seed=seed)
     if name == "pulse":
         return Pulse()
-    raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    raise InvalidValue(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
 
 
 def pulse_onsets(disturbance: Disturbance, duration: float) -> np.ndarray:

@@ -5,25 +5,25 @@ Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported.
 
 from __future__ import annotations
 
-import math
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from invpend.disturbances import Disturbance, NoDisturbance
-from invpend.params import PlantParams
 from invpend._jax import jax
-from invpend.plant import CONTROL_PERIOD, constants
+from invpend.animation import draw_cart_pole
+from invpend.disturbances import Disturbance, NoDisturbance
+from invpend.errors import InvalidValue
+from invpend.params import CONTROL_PERIOD, PlantParams
+from invpend.plant import constants
 from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, transition
 
 # One compiled call per step: plant, observation, reward and termination together (eager jnp
 # operations cost tens of microseconds each).
-_transition = jax.jit(transition, static_argnames=("task", "substeps"))
+_transition = jax.jit(transition, static_argnames=("task", "track_limit", "substeps"))
 
 
 class CartPoleSwingUpEnv(gym.Env):
-    """Swing the pole up from hanging and balance it, on the paper's cart-pole (spec.md).
+    """Swing the pole up from hanging and balance it, on the paper's cart-pole (``docs/task.md``).
 
     ## Action space
     ``Box(-1, 1, (1,), float32)``: the force on the cart as a fraction of ``force_limit`` (15 N).
@@ -40,17 +40,18 @@ class CartPoleSwingUpEnv(gym.Env):
 
     ## Starting state
     At rest with x = 0 and the pole hanging (theta = pi) by default; ``initial`` may be 'upright',
-    or 'random-hanging' / 'random-upright' (every variable perturbed by U(-initial_noise, initial_noise)).
+    'random-hanging' / 'random-upright' (every variable perturbed by U(-initial_noise, initial_noise)) or
+    'anywhere' (theta uniform on the circle).
 
     ## Episode end
-    Terminated on the step where |x| > track_limit (3.5 m). Truncated after ``max_episode_steps``
+    Terminated on the step where |x| > ``params.track_limit`` (3.5 m). Truncated after ``max_episode_steps``
     steps (default 1250: 25 s at 20 ms); the cut is a time limit, not a terminal state.
 
     ## Arguments
     :param params: the plant (:class:`~invpend.params.PlantParams`, Table 1 by default)
     :param disturbance: force on the cart (:mod:`invpend.disturbances`; none by default); a random
         source with ``seed=None`` draws anew each episode from the environment's generator
-    :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright'
+    :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright', 'anywhere'
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights (:class:`~invpend.task.TaskConfig`)
     :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
@@ -70,11 +71,11 @@ class CartPoleSwingUpEnv(gym.Env):
         render_mode: str | None = None,
     ):
         if initial not in INITIAL_STATES:
-            raise ValueError(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
+            raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         self.params = params if params is not None else PlantParams()
-        self.task = task if task is not None else TaskConfig(track_limit=self.params.track_limit)
+        self.task = task if task is not None else TaskConfig()
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
         self.initial = initial
         self.initial_noise = float(initial_noise)
@@ -108,7 +109,8 @@ class CartPoleSwingUpEnv(gym.Env):
         a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
         nxt, obs, r, terminated, applied = jax.device_get(_transition(
-            self.state, a * self.params.force_limit, d, self._constants, task=self.task, substeps=self.params.substeps
+            self.state, a * self.params.force_limit, d, self._constants, task=self.task,
+            track_limit=self.params.track_limit, substeps=self.params.substeps
         ))
         self.state = np.asarray(nxt)
         self._steps += 1
@@ -122,31 +124,3 @@ class CartPoleSwingUpEnv(gym.Env):
             return None
         return draw_cart_pole(self.state, self.params)
 
-
-def draw_cart_pole(state, params: PlantParams, width: int = 600, height: int = 300) -> np.ndarray:
-    """An RGB picture (height, width, 3) of the track, the cart and the pole at ``state``."""
-    from PIL import Image, ImageDraw
-
-    x, theta = float(state[0]), float(state[2])
-    span = 2 * params.track_limit + 1.0
-    scale = width / span
-    ground = int(height * 0.7)
-
-    def px(xm: float) -> float:
-        return (xm + span / 2) * scale
-
-    img = Image.new("RGB", (width, height), (255, 255, 255))
-    draw = ImageDraw.Draw(img)
-    draw.line([(px(-params.track_limit), ground), (px(params.track_limit), ground)], fill=(0, 0, 0), width=2)
-    for edge in (-params.track_limit, params.track_limit):
-        draw.line([(px(edge), ground - 12), (px(edge), ground + 12)], fill=(200, 0, 0), width=3)
-    cart_w, cart_h = 0.4 * scale, 0.2 * scale
-    cx = px(x)
-    draw.rectangle([cx - cart_w / 2, ground - cart_h, cx + cart_w / 2, ground], fill=(40, 90, 200))
-    hinge = (cx, ground - cart_h)
-    length = 2 * params.pole_half_length * scale * 1.5  # drawn longer than scale, so it reads at this size
-    tip = (hinge[0] + length * math.sin(theta), hinge[1] - length * math.cos(theta))
-    draw.line([hinge, tip], fill=(200, 120, 40), width=max(3, int(0.03 * scale)))
-    r = 4
-    draw.ellipse([hinge[0] - r, hinge[1] - r, hinge[0] + r, hinge[1] + r], fill=(0, 0, 0))
-    return np.asarray(img, dtype=np.uint8)

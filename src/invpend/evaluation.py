@@ -1,4 +1,4 @@
-"""Closed-loop simulation of any controller, and the paper's metrics (spec.md, "Experiments").
+"""Closed-loop simulation of any controller, and the paper's metrics (``docs/task.md``, "Metrics").
 
 Metrics, all computed from a :class:`Trajectory`:
 
@@ -12,11 +12,11 @@ Metrics, all computed from a :class:`Trajectory`:
   max(2 % of that peak, 1e-3 rad). NaN for a pulse after which theta never settles within its window.
   Reported as the mean over pulses (each pulse's own value is in ``recovery_times``).
 - **RMS force**: root mean square of the applied (saturated) controller force over the whole run.
-- **settled maxima** (``settled_max_abs_*``, beyond spec.md): the same maxima over t >= 5 s (the pulse's
+- **settled maxima** (``settled_max_abs_*``, ours): the same maxima over t >= 5 s (the pulse's
   phase delay) when the pole is balanced by then. The balance phase of a swing-up starts the moment |theta|
   drops below 0.2 rad, so its maxima include the catch; the paper's figures describe the settled response
   "under the influence" of the disturbance, which these measure.
-- **recovery time, 10 % band** (``recovery_time_10pct``, beyond spec.md): as the recovery time with a band of
+- **recovery time, 10 % band** (``recovery_time_10pct``, ours): as the recovery time with a band of
   10 % of the peak; the 2 % band is rarely reached before the next pulse on this non-minimum-phase plant.
 - **left track**: whether |x| ever exceeded the track limit.
 """
@@ -30,12 +30,12 @@ import numpy as np
 
 from invpend.controllers.base import Controller
 from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
-from invpend.params import PlantParams
-from invpend.plant import CONTROL_PERIOD
-from invpend.task import wrap_angle
+from invpend.errors import InvalidValue
+from invpend.params import CONTROL_PERIOD, PlantParams
+from invpend.plant import constants, step_jit
+from invpend.task import BALANCE_ANGLE, wrap_angle
+from invpend.task import balance_start as _balance_index
 
-BALANCE_ANGLE = 0.2
-"""|theta| below this counts as balanced (rad), as in the behavioural success of spec.md."""
 RECOVERY_FRACTION = 0.02
 RECOVERY_FLOOR = 1e-3
 SETTLED_FROM = 5.0
@@ -53,7 +53,7 @@ class Trajectory:
     force: np.ndarray
     disturbance: np.ndarray
     pulse_onsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    track_limit: float = 3.5
+    track_limit: float = PlantParams.track_limit
 
     def rows(self) -> np.ndarray:
         """The ``invpend simulate`` CSV table: columns :data:`CSV_COLUMNS`."""
@@ -63,7 +63,7 @@ class Trajectory:
         np.savetxt(path, self.rows(), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
 
     @classmethod
-    def load_csv(cls, path, track_limit: float = 3.5, onsets=()) -> "Trajectory":
+    def load_csv(cls, path, track_limit: float = PlantParams.track_limit, onsets=()) -> Trajectory:
         data = np.genfromtxt(path, delimiter=",", names=True)
         return cls(
             t=data["t"],
@@ -90,10 +90,8 @@ def simulate(
     :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
         termination); by default the run continues so that every experiment has the same length.
     """
-    from invpend.plant import constants, step_jit
-
     if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     n = int(round(duration / dt))
     dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)
@@ -106,7 +104,7 @@ def simulate(
     for k in range(n):
         u = float(controller(k * dt, states[k]))
         if not math.isfinite(u):
-            raise FloatingPointError(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
+            raise InvalidValue(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
         nxt, applied = step_jit(states[k], u, dist[k], c, substeps=params.substeps, dt=dt)
         forces[k] = float(applied)
         states[k + 1] = np.asarray(nxt)
@@ -127,10 +125,7 @@ def simulate(
 
 def balance_start(theta_wrapped: np.ndarray, angle: float = BALANCE_ANGLE) -> int | None:
     """Index of the first sample from which |theta| < angle holds to the end, or None."""
-    outside = np.nonzero(np.abs(theta_wrapped) >= angle)[0]
-    if len(outside) == 0:
-        return 0
-    first = int(outside[-1]) + 1
+    first = int(_balance_index(np.asarray(theta_wrapped), angle))
     return first if first < len(theta_wrapped) else None
 
 
@@ -160,7 +155,7 @@ def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: 
 
 
 def metrics(traj: Trajectory) -> dict:
-    """spec.md's metrics of one run (see the module doc for their definitions)."""
+    """The metrics of one run (see the module doc for their definitions)."""
     theta = wrap_angle(traj.states[:, 2])
     x, x_dot, theta_dot = traj.states[:, 0], traj.states[:, 1], traj.states[:, 3]
     applied = traj.force[np.isfinite(traj.force)]

@@ -2,7 +2,7 @@
 
 Defaults are the paper's Table 1 (Hu et al., Appl. Sci. 2023, 13, 7594) with the force limit and track
 of the MathWorks example it builds on. Choices of ours (a uniform rod pole, no pivot friction, ten
-RK4 substeps) are marked as such in the field docs.
+RK4 substeps) are marked as such in the field docs; ``docs/task.md`` explains each.
 """
 
 from __future__ import annotations
@@ -12,11 +12,15 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from invpend.errors import ParameterError
+
 POLE_INERTIA_KINDS = ("rod", "point")
 
+CONTROL_PERIOD = 0.02
+"""Ts: the controller acts every 20 ms with zero-order hold (MathWorks example). It is not a field of
+:class:`PlantParams` because the agents' discretised noise and the experiments' time bases assume it."""
 
-class ParameterError(ValueError):
-    """A plant parameter is missing, unknown, non-finite or non-physical."""
+__all__ = ["CONTROL_PERIOD", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "field_names"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +42,8 @@ class PlantParams:
     force_limit: float = 15.0
     """The controller's force is saturated to +-force_limit (MathWorks example)."""
     track_limit: float = 3.5
-    """The cart must stay within |x| <= track_limit (paper, section 4.1)."""
+    """The cart must stay within |x| <= track_limit (paper, section 4.1). The one home of this number:
+    the task's termination, the evaluation and the drawing all read it from here."""
     pole_inertia: str = "rod"
     """'rod': uniform rod of length 2l, inertia m*l^2/3 about its centroid (*ours*); 'point': inertia 0."""
     substeps: int = 10
@@ -76,14 +81,14 @@ class PlantParams:
             return 0.0
         return self.pole_mass * self.pole_half_length**2 / 3.0
 
-    def replace(self, **changes: Any) -> "PlantParams":
+    def replace(self, **changes: Any) -> PlantParams:
         """A copy with some fields changed; unknown names raise :class:`ParameterError`."""
         unknown = set(changes) - set(field_names())
         if unknown:
             raise ParameterError(f"unknown plant parameter {sorted(unknown)[0]!r}; known: {', '.join(field_names())}")
         return dataclasses.replace(self, **changes)
 
-    def with_assignments(self, assignments: list[str]) -> "PlantParams":
+    def with_assignments(self, assignments: list[str]) -> PlantParams:
         """Apply ``NAME=VALUE`` strings (as from ``--set``), parsing each value by its field's type."""
         changes: dict[str, Any] = {}
         for text in assignments:
@@ -107,12 +112,7 @@ class PlantParams:
                     raise ParameterError(f"{name} must be a number, got {raw!r}") from None
         return self.replace(**changes)
 
-    def as_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
 
 def field_names() -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(PlantParams))
 
-
-NUMERIC_FIELDS = tuple(n for n in field_names() if n not in ("pole_inertia", "substeps"))

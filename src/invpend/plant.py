@@ -1,7 +1,7 @@
 """Equations of motion of the cart-pole, RK4 integration and linearisation, written once.
 
 State ``s = (x, x_dot, theta, theta_dot)``: x > 0 to the right, theta = 0 upright, theta = pi hanging,
-theta > 0 leans the pole's top towards +x. With J_c the pole's inertia about its centroid (spec.md)::
+theta > 0 leans the pole's top towards +x. With J_c the pole's inertia about its centroid (``docs/task.md``)::
 
     (M + m) x'' + m l cos(theta) theta'' - m l sin(theta) theta'^2 = u + d - b x'
     m l cos(theta) x'' + (J_c + m l^2) theta'' - m g l sin(theta) = -b_p theta'
@@ -19,10 +19,10 @@ from typing import NamedTuple
 import numpy as np
 
 from invpend._jax import jax, jnp
-from invpend.params import PlantParams
+from invpend.params import CONTROL_PERIOD, PlantParams
 
-CONTROL_PERIOD = 0.02
-"""Ts: the controller acts every 20 ms with zero-order hold (spec.md)."""
+__all__ = ["CONTROL_PERIOD", "PlantConstants", "constants", "derivatives", "energy", "force_for_cart_acceleration",
+           "linearise", "rollout", "saturate", "stacked_constants", "step"]
 
 
 class PlantConstants(NamedTuple):
@@ -60,7 +60,7 @@ def constants(params: PlantParams) -> PlantConstants:
 def stacked_constants(params: list[PlantParams]) -> PlantConstants:
     """Constants of several plants stacked along a leading axis, for ``jax.vmap`` over plants."""
     each = [constants(p) for p in params]
-    return PlantConstants(*(jnp.stack(column) for column in zip(*each)))
+    return PlantConstants(*(jnp.stack(column) for column in zip(*each, strict=False)))
 
 
 def saturate(force, c: PlantConstants):
@@ -122,6 +122,17 @@ def rollout(state, forces, disturbances, c: PlantConstants, substeps: int = 10, 
     return states
 
 
+def force_for_cart_acceleration(state, x_ddot, c: PlantConstants):
+    """The cart force that gives the cart acceleration ``x_ddot`` at ``state``.
+
+    The cart's acceleration is affine in the force, so two evaluations of :func:`derivatives` give it
+    exactly (up to rounding) without a second copy of the equations.
+    """
+    free = derivatives(state, 0.0, c)[1]
+    per_newton = derivatives(state, 1.0, c)[1] - free
+    return (x_ddot - free) / per_newton
+
+
 def energy(state, c: PlantConstants):
     """Total mechanical energy in J, potential zero at the hinge height (conserved without friction and force)."""
     x_dot, theta, theta_dot = state[1], state[2], state[3]
@@ -145,3 +156,4 @@ def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarr
 
 step_jit = jax.jit(step, static_argnames=("substeps",))
 rollout_jit = jax.jit(rollout, static_argnames=("substeps",))
+force_for_cart_acceleration_jit = jax.jit(force_for_cart_acceleration)

@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import matplotlib
+import numpy as np
+
+from invpend.task import wrap_angle
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 
 # MATLAB's default colour order, which the paper's Figs 9-14 use: x blue, theta red, x_dot yellow,
 # theta_dot purple.
@@ -9,18 +16,9 @@ PAPER_COLOURS = {"x": "#0072BD", "theta": "#D95319", "x_dot": "#EDB120", "theta_
 LABELS = {"x": "x (m)", "theta": "θ (rad)", "x_dot": "ẋ (m/s)", "theta_dot": "θ̇ (rad/s)"}
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _finish(fig, axes, names, path, title: str) -> None:
     """Label the four state panels, add the title, save and close."""
-    for ax, name in zip(axes, names):
+    for ax, name in zip(axes, names, strict=False):
         ax.set_ylabel(LABELS[name])
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t (s)")
@@ -28,16 +26,11 @@ def _finish(fig, axes, names, path, title: str) -> None:
         axes[0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
     plt.close(fig)
 
 
 def plot_response(traj, path, title: str = "") -> None:
     """x, theta (wrapped), x_dot and theta_dot against time, one panel each, like the paper's Figs 9-14."""
-    from invpend.task import wrap_angle
-
-    plt = _pyplot()
     series = {
         "x": traj.states[:, 0],
         "theta": wrap_angle(traj.states[:, 2]),
@@ -45,20 +38,50 @@ def plot_response(traj, path, title: str = "") -> None:
         "theta_dot": traj.states[:, 3],
     }
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
-    for ax, (name, values) in zip(axes, series.items()):
+    for ax, (name, values) in zip(axes, series.items(), strict=False):
         ax.plot(traj.t, values, color=PAPER_COLOURS[name], lw=1.2)
     _finish(fig, axes, series, path, title)
 
 
 def plot_overlay(trajectories: dict, path, title: str = "") -> None:
     """Several controllers' responses on shared axes: one panel per state variable."""
-    from invpend.task import wrap_angle
-
-    plt = _pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     for label, traj in trajectories.items():
         values = [traj.states[:, 0], wrap_angle(traj.states[:, 2]), traj.states[:, 1], traj.states[:, 3]]
-        for ax, v in zip(axes, values):
+        for ax, v in zip(axes, values, strict=False):
             ax.plot(traj.t, v, lw=1.0, label=label)
     axes[0].legend(loc="upper right", fontsize=8)
     _finish(fig, axes, ["x", "theta", "x_dot", "theta_dot"], path, title)
+
+
+def plot_training(groups: dict, path, title: str, paper_threshold: float, paper_window: int) -> None:
+    """Episode reward, average reward and Episode Q0 per episode, median and range over seeds (Figs 7-8).
+
+    :param groups: label -> {seed: :class:`~invpend.runner.RunResult`}
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for (label, results), colour in zip(groups.items(), ["#0072BD", "#D95319", "#77AC30", "#7E2F8E"], strict=False):
+        runs = [r.rows for r in results.values() if r.rows]
+        if not runs:
+            continue
+        longest = max(len(r) for r in runs)
+        for ax, key in zip(axes, ("reward", "avg_reward", "q0"), strict=False):
+            table = np.full((len(runs), longest), np.nan)
+            for i, rows in enumerate(runs):
+                table[i, : len(rows)] = [row[key] for row in rows]
+            episodes = np.arange(1, longest + 1)
+            with np.errstate(all="ignore"):
+                med = np.nanmedian(table, axis=0)
+            ax.plot(episodes, med, color=colour, lw=1.2, label=f"{label} (median of {len(runs)})")
+            ax.fill_between(episodes, np.nanmin(table, axis=0), np.nanmax(table, axis=0), color=colour, alpha=0.15)
+    for ax, name in zip(axes, ("episode reward", f"average reward (last {paper_window})", "Episode Q0"), strict=False):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[1].axhline(paper_threshold, color="k", ls="--", lw=0.8, label=f"paper's stop value {paper_threshold:g}")
+    axes[0].legend(fontsize=8, loc="lower right")
+    axes[1].legend(fontsize=8, loc="lower right")
+    axes[-1].set_xlabel("episode")
+    axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,7 +1,7 @@
 """Named training recipes: the paper's (the default) and ours that solves the swing-up fast.
 
 - ``paper``: the paper's and the MathWorks example's hyperparameters (Table 2), training episodes
-  from hanging. Measured here it does not leave the local optimum of spec.md (driving off the track
+  from hanging. Measured here it does not leave the local optimum of ``docs/task.md`` (driving off the track
   within half a second) within 200 episodes on any of 5 seeds: OU noise of 0.4 N explores too little, and
   leaving the track is worth more than hanging to a critic that has never seen a swing-up. Given 1000
   episodes seed 0 got out: DDPG solved at episode 398, improved DDPG at 898.
@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 from invpend.agents.ddpg import hanging_value
+from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
 PRESETS = ("paper", "fast")
@@ -35,4 +36,4 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
             tau=5e-3,
         )
         return cfg.replace(agent_config=ac, initial="anywhere")
-    raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
+    raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")

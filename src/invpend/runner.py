@@ -1,27 +1,44 @@
 """Training runs: the loop between compiled episodes, its files, and several seeds at once.
 
 A run's folder holds ``config.toml`` (the whole resolved configuration), ``progress.csv`` (one row
-per episode: :data:`~invpend.training.PROGRESS_COLUMNS`), ``checkpoint.npz`` and the trained actor
-(``policy.npz`` with ``policy.json``, which ``invpend simulate --controller policy:DIR`` runs).
+per episode: :data:`PROGRESS`), ``checkpoint.npz`` and the trained actor (``policy.npz`` with
+``policy.json``, :mod:`invpend.controllers.policy`). A run of several seeds has one such folder per
+seed, ``seed-N`` (:func:`find_runs`).
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
+import multiprocessing as mp
 import os
+import signal
+import threading
 import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from invpend import checkpoint
-from invpend.config import load_toml, to_toml
-from invpend.training import PROGRESS_COLUMNS, TrainConfig
+from invpend._jax import jax
+from invpend.config import from_dict, load_toml, to_toml
+from invpend.controllers.policy import save_policy
+from invpend.errors import CheckpointError, UsageError
+from invpend.files import atomic_write
+from invpend.training import TrainConfig, init_carry, make_episode_fn
+from invpend.xla import SINGLE_THREAD_XLA
 
-SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+PROGRESS = {
+    "episode": int, "steps": int, "updates": int, "reward": float, "avg_reward": float, "q0": float,
+    "paper_criterion": bool, "success": bool, "wall_s": float,
+}
+"""The columns of ``progress.csv`` and their types, in order: the episode number (from 1), environment steps
+and gradient updates so far, the episode's reward, the paper's average reward (a window of
+``paper_window`` episodes), Episode Q0, whether the paper's criterion holds, whether the episode's
+deterministic success check passed, and the wall time since the run began."""
 
 
 class Diverged(RuntimeError):
@@ -54,47 +71,19 @@ def _format(value):
 def write_progress(path: Path, rows: list[dict]) -> None:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(PROGRESS_COLUMNS)
+    w.writerow(PROGRESS)
     for r in rows:
-        w.writerow([_format(r[c]) for c in PROGRESS_COLUMNS])
-    checkpoint.atomic_write(path, lambda f: f.write(buf.getvalue().encode()))
+        w.writerow([_format(r[c]) for c in PROGRESS])
+    atomic_write(path, lambda f: f.write(buf.getvalue().encode()))
+
+
+def _parse(kind, text: str):
+    return text == "1" if kind is bool else kind(text)
 
 
 def read_progress(path: Path) -> list[dict]:
     with open(path, newline="") as f:
-        rows = []
-        for r in csv.DictReader(f):
-            rows.append({
-                "episode": int(r["episode"]), "steps": int(r["steps"]), "updates": int(r["updates"]),
-                "reward": float(r["reward"]), "avg_reward": float(r["avg_reward"]), "q0": float(r["q0"]),
-                "paper_criterion": r["paper_criterion"] == "1", "success": r["success"] == "1",
-                "wall_s": float(r["wall_s"]),
-            })
-        return rows
-
-
-def export_policy(out: Path, cfg: TrainConfig, actor_params) -> None:
-    """The actor as plain arrays (``policy.npz``) and a description (``policy.json``): enough to run it
-    anywhere with a few lines of numpy (:mod:`invpend.controllers.policy`)."""
-    from invpend._jax import jax
-
-    params = jax.device_get(actor_params)["params"]
-    layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
-    arrays = {}
-    for i, name in enumerate(layers):
-        arrays[f"w{i}"] = np.asarray(params[name]["kernel"], dtype=np.float32)
-        arrays[f"b{i}"] = np.asarray(params[name]["bias"], dtype=np.float32)
-    meta = {
-        "format": "invpend-policy-1",
-        "agent": cfg.agent,
-        "observation": ["sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot"],
-        "activations": ["relu"] * (len(layers) - 1) + ["tanh"],
-        "force_limit": cfg.plant.force_limit,
-        "layers": len(layers),
-        "note": "force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...), kernels are (inputs, outputs)",
-    }
-    checkpoint.atomic_write(out / "policy.npz", lambda f: np.savez(f, **arrays))
-    checkpoint.atomic_write(out / "policy.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
+        return [{c: _parse(kind, r[c]) for c, kind in PROGRESS.items()} for r in csv.DictReader(f)]
 
 
 class _interrupt_flag:
@@ -103,9 +92,6 @@ class _interrupt_flag:
     ahead of the progress rows it would be saved with."""
 
     def __enter__(self):
-        import signal
-        import threading
-
         self._flag = False
         self._previous = {}
         if threading.current_thread() is threading.main_thread():
@@ -117,8 +103,6 @@ class _interrupt_flag:
         self._flag = True
 
     def __exit__(self, *exc):
-        import signal
-
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         return False
@@ -130,40 +114,41 @@ def _paper_criterion(rows, cfg):
     return avg, avg >= cfg.paper_threshold
 
 
+_STOP_COLUMN = {"success": "success", "paper": "paper_criterion"}
+"""The progress column that ends a run under each stop rule."""
+
+
+def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
+    """The carry and progress rows a run starts from: its checkpoint when resuming, else fresh."""
+    template = init_carry(cfg)
+    if resume and (out / "checkpoint.npz").exists():
+        carry, meta = checkpoint.load(out / "checkpoint.npz", template)
+        if meta.get("config") != config_text:
+            raise CheckpointError(f"checkpoint in {out} was written with another configuration")
+        return carry, meta["rows"]
+    atomic_write(out / "config.toml", lambda f: f.write(config_text.encode()))
+    return template, []
+
+
 def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) -> RunResult:
     """Train one seed into ``out``; with ``resume``, continue from ``out/checkpoint.npz``.
 
     :param on_episode: called with each new progress row (for a progress bar)
     """
-    from invpend._jax import jax
-    from invpend.training import init_carry, make_episode_fn
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config_text = to_toml(cfg)
-    template = init_carry(cfg)
-    if resume and (out / "checkpoint.npz").exists():
-        carry, meta = checkpoint.load(out / "checkpoint.npz", template)
-        if meta.get("config") != config_text:
-            raise checkpoint.CheckpointError(f"checkpoint in {out} was written with another configuration")
-        rows = meta["rows"]
-    else:
-        carry, rows = template, []
-        checkpoint.atomic_write(out / "config.toml", lambda f: f.write(config_text.encode()))
+    carry, rows = _start(cfg, out, config_text, resume)
     write_progress(out / "progress.csv", rows)
     episode_fn = jax.jit(make_episode_fn(cfg))
     wall0 = time.perf_counter() - (rows[-1]["wall_s"] if rows else 0.0)
 
     def save(carry, rows):
         checkpoint.save(out / "checkpoint.npz", carry, {"config": config_text, "rows": rows})
-        export_policy(out, cfg, carry.agent.actor)
+        save_policy(out, cfg.agent, cfg.plant.force_limit, jax.device_get(carry.agent.actor))
 
     def stop_rule(row):
-        if cfg.stop == "success" and row["success"]:
-            return "success"
-        if cfg.stop == "paper" and row["paper_criterion"]:
-            return "paper"
-        return None
+        return cfg.stop if cfg.stop in ("success", "paper") and row[_STOP_COLUMN[cfg.stop]] else None
 
     stopped = stop_rule(rows[-1]) if rows else None
     if stopped or len(rows) >= cfg.max_episodes:
@@ -208,10 +193,6 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
 
 def _train_seed_in_process(args):
     cfg_text, out, resume = args
-    import tomllib
-
-    from invpend.config import from_dict
-
     cfg = from_dict(tomllib.loads(cfg_text))
     result = train(cfg, Path(out), resume=resume)
     return result.stopped_by
@@ -224,9 +205,6 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
     Each process runs the same compiled program as a single-seed run, so a seed's numbers are the
     same as when it is trained alone.
     """
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or min(len(seeds), os.cpu_count() or 1)
@@ -243,7 +221,7 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
     os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # workers inherit it before importing jax
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_train_seed_in_process, job): seed for job, seed in zip(jobs, seeds)}
+            futures = {pool.submit(_train_seed_in_process, job): seed for job, seed in zip(jobs, seeds, strict=False)}
             results = {}
             for fut in as_completed(futures):
                 results[futures[fut]] = fut.result()
@@ -252,11 +230,36 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
     finally:
         if env_before is None:
             os.environ.pop("XLA_FLAGS", None)
-    return {s: RunResult(out / f"seed-{s}", read_progress(out / f"seed-{s}" / "progress.csv"), results[s]) for s in seeds}
+    return {s: RunResult(out / f"seed-{s}", read_progress(out / f"seed-{s}" / "progress.csv"), results[s])
+            for s in seeds}
 
 
 def load_run_config(run_dir: Path) -> TrainConfig:
     path = Path(run_dir) / "config.toml"
     if not path.is_file():
-        raise checkpoint.CheckpointError(f"{run_dir} has no config.toml: not a training run folder")
+        raise CheckpointError(f"{run_dir} has no config.toml: not a training run folder")
     return load_toml(path)
+
+
+def find_runs(folder: Path) -> tuple[TrainConfig, list[int] | None]:
+    """The configuration of the run in ``folder`` and its seeds: the ``seed-N`` folders of a run of several
+    seeds, or None for a single run (its seed is in the configuration)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise UsageError(f"{folder}: no such run folder")
+    seed_dirs = sorted((p for p in folder.glob("seed-*") if p.is_dir()), key=lambda p: p.name)
+    if seed_dirs:
+        return load_run_config(seed_dirs[0]), [int(p.name.split("-", 1)[1]) for p in seed_dirs]
+    return load_run_config(folder), None
+
+
+def new_run_folder(folder: Path) -> Path:
+    """Create ``folder`` for a new run; it must not hold anything yet."""
+    folder = Path(folder)
+    if folder.exists() and any(folder.iterdir()):
+        raise UsageError(f"{folder} is not empty: use --resume {folder} to continue it, or another --out")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create {folder}: {e.strerror}") from None
+    return folder

@@ -19,17 +19,25 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
 from invpend.agents.replay import Replay, SmallPools, Transitions, empty_transitions, pools_settle, replay_add
-from invpend.params import PlantParams
-from invpend.plant import CONTROL_PERIOD, constants, step as plant_step
-from invpend.task import TaskConfig, observation, out_of_track, reward, wrap_angle
+from invpend.errors import InvalidValue
+from invpend.params import CONTROL_PERIOD, PlantParams
+from invpend.plant import constants
+from invpend.plant import step as plant_step
+from invpend.task import (
+    BALANCE_ANGLE,
+    INITIAL_STATES,
+    SUCCESS_WITHIN,
+    TaskConfig,
+    behavioural_success,
+    initial_state,
+    observation,
+    transition,
+)
 
 STOP_RULES = ("success", "paper", "none")
-TRAINING_STARTS = ("hanging", "upright", "random-hanging", "random-upright", "anywhere")
-PROGRESS_COLUMNS = ("episode", "steps", "updates", "reward", "avg_reward", "q0", "paper_criterion", "success", "wall_s")
 
 
 @dataclass(frozen=True)
@@ -43,7 +51,8 @@ class TrainConfig:
     max_episodes: int = 500
     """Training stops after this many episodes at the latest."""
     stop: str = "success"
-    """'success': stop at the first behavioural success (spec.md); 'paper': at the paper's criterion;
+    """'success': stop at the first behavioural success (:func:`invpend.task.behavioural_success`);
+    'paper': at the paper's criterion;
     'none': run all max_episodes."""
     checkpoint_every: int = 10
     """Write a checkpoint every this many episodes (and at the end, and on Ctrl-C)."""
@@ -52,14 +61,13 @@ class TrainConfig:
     paper_window: int = 5
     """Episodes averaged for the paper's criterion (over the ones so far while fewer)."""
     initial: str = "hanging"
-    """Where training episodes start: 'hanging' (spec.md), 'upright', 'random-hanging',
-    'random-upright' (each variable perturbed by U(-initial_noise, initial_noise)) or 'anywhere'
-    (theta uniform on the circle, *ours*, a curriculum option). The success check always starts hanging."""
+    """Where training episodes start (:func:`invpend.task.initial_state`): 'hanging' (the paper's),
+    'upright', 'random-hanging', 'random-upright' or 'anywhere'. The success check always starts hanging."""
     initial_noise: float = 0.05
     """Half-width of the random perturbation of the 'random-*' starts."""
-    success_within: float = 5.0
+    success_within: float = SUCCESS_WITHIN
     """Behavioural success: the pole must be within success_angle by this time (s) ..."""
-    success_angle: float = 0.2
+    success_angle: float = BALANCE_ANGLE
     """... and stay within it to the end of the deterministic 25 s episode (rad)."""
     agent_config: ddpg.AgentConfig = ddpg.AgentConfig()
     """The agent's hyperparameters (its switches set by ``agent`` unless given explicitly)."""
@@ -70,21 +78,21 @@ class TrainConfig:
 
     def __post_init__(self):
         if self.agent not in ddpg.AGENTS:
-            raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(ddpg.AGENTS)}")
+            raise InvalidValue(f"unknown agent {self.agent!r}; choose from {', '.join(ddpg.AGENTS)}")
         if self.stop not in STOP_RULES:
-            raise ValueError(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
+            raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
         for name in ("max_episodes", "checkpoint_every", "paper_window"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be a whole number >= 1, got {v!r}")
+                raise InvalidValue(f"{name} must be a whole number >= 1, got {v!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be a whole number >= 0, got {self.seed!r}")
-        if self.initial not in TRAINING_STARTS:
-            raise ValueError(f"unknown initial state {self.initial!r}; choose from {', '.join(TRAINING_STARTS)}")
+            raise InvalidValue(f"seed must be a whole number >= 0, got {self.seed!r}")
+        if self.initial not in INITIAL_STATES:
+            raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
-            raise ValueError("success_within must be a positive number of seconds")
+            raise InvalidValue("success_within must be a positive number of seconds")
 
-    def replace(self, **changes) -> "TrainConfig":
+    def replace(self, **changes) -> TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
@@ -112,7 +120,7 @@ def init_carry(cfg: TrainConfig) -> Carry:
     key = jax.random.PRNGKey(cfg.seed)
     k_agent, k_run = jax.random.split(key)
     ac = cfg.agent_config
-    sigma = ac.ou_sigma if ac.noise == "ou" else ac.gaussian_sigma
+    sigma = ac.ou_sigma / cfg.plant.force_limit if ac.noise == "ou" else ac.gaussian_sigma
     return Carry(
         ddpg.agent_init(ac, k_agent),
         ddpg.init_replay(ac),
@@ -122,21 +130,6 @@ def init_carry(cfg: TrainConfig) -> Carry:
         k_run,
         jnp.int32(0),
     )
-
-
-def hanging_state():
-    return jnp.array([0.0, 0.0, math.pi, 0.0], dtype=jnp.float64)
-
-
-def training_start(cfg: TrainConfig, key):
-    """The state a training episode starts from (see :attr:`TrainConfig.initial`)."""
-    if cfg.initial == "anywhere":
-        theta = jax.random.uniform(key, (), jnp.float64, -math.pi, math.pi)
-        return jnp.array([0.0, 0.0, 0.0, 0.0], dtype=jnp.float64).at[2].set(theta)
-    base = hanging_state() if cfg.initial.endswith("hanging") else jnp.zeros(4, jnp.float64)
-    if cfg.initial.startswith("random"):
-        base = base + jax.random.uniform(key, (4,), jnp.float64, -cfg.initial_noise, cfg.initial_noise)
-    return base
 
 
 def make_policy_rollout(cfg: TrainConfig, start=None):
@@ -151,21 +144,17 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
             s2, _ = plant_step(s, a.astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
             return s2, s2
 
-        s0 = hanging_state() if start is None else jnp.asarray(start, jnp.float64)
+        s0 = initial_state("hanging") if start is None else start
+        s0 = jnp.asarray(s0, jnp.float64)
         _, states = jax.lax.scan(one, s0, None, length=cfg.task.max_steps)
         return jnp.concatenate([s0[None], states])
 
     return rollout
 
 
-def behavioural_success(states, cfg: TrainConfig):
-    """spec.md's behavioural success of one deterministic episode (states including the initial one)."""
-    off = jnp.any(jnp.abs(states[:, 0]) > cfg.task.track_limit)
-    outside = jnp.abs(wrap_angle(states[:, 2])) >= cfg.success_angle
-    idx = jnp.arange(states.shape[0])
-    last_outside = jnp.max(jnp.where(outside, idx, -1))
-    within = int(round(cfg.success_within / CONTROL_PERIOD))
-    return (~off) & (last_outside + 1 <= within) & (last_outside + 1 < states.shape[0])
+def episode_success(states, cfg: TrainConfig):
+    """:func:`invpend.task.behavioural_success` with the run's plant and thresholds."""
+    return behavioural_success(states, cfg.plant.track_limit, cfg.success_angle, cfg.success_within)
 
 
 def make_episode_fn(cfg: TrainConfig):
@@ -195,10 +184,9 @@ def make_episode_fn(cfg: TrainConfig):
         if ac.random_steps > 0:
             uniform = jax.random.uniform(k_noise, (1,), jnp.float32, -1.0, 1.0)
             action = jnp.where(carry.steps < ac.random_steps, uniform, action)
-        s2, applied = plant_step(s, action[0].astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
-        r = reward(s2, applied, task)
-        term = out_of_track(s2, task)
-        tr = Transitions(obs, action, r.astype(jnp.float32), observation(s2), term.astype(jnp.float32))
+        s2, obs2, r, term, _ = transition(s, action[0].astype(jnp.float64) * limit, 0.0, c, task,
+                                          cfg.plant.track_limit, cfg.plant.substeps)
+        tr = Transitions(obs, action, r.astype(jnp.float32), obs2, term.astype(jnp.float32))
         replay = replay_add(carry.replay, tr)
         steps = carry.steps + 1
         ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
@@ -220,7 +208,7 @@ def make_episode_fn(cfg: TrainConfig):
 
     def episode_fn(carry: Carry):
         key, k_start = jax.random.split(carry.key)
-        s0 = training_start(cfg, k_start)
+        s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
         q0 = ddpg.episode_q0(ac, carry.agent, observation(s0))
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
         init = (carry, s0, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0), empty_transitions((steps_max,)),
@@ -237,7 +225,7 @@ def make_episode_fn(cfg: TrainConfig):
             length=length,
             q0=q0,
             finite=finite & jnp.isfinite(q0),
-            success=behavioural_success(states, cfg),
+            success=episode_success(states, cfg),
         )
         return carry, stats
 

@@ -5,7 +5,7 @@ import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
 
-pytestmark = pytest.mark.compare
+pytestmark = [pytest.mark.compare, pytest.mark.slow]
 
 
 def test_sb3_env_checker_and_td3_trains():
@@ -23,7 +23,7 @@ def test_sb3_env_checker_and_td3_trains():
     before = [p.detach().clone() for p in model.actor.parameters()]
     model.learn(total_timesteps=600)
     after = list(model.actor.parameters())
-    assert any(not torch.equal(a, b) for a, b in zip(before, after)), "TD3 updated its actor"
+    assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=False)), "TD3 updated its actor"
     obs, _ = env.reset(seed=1)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (1,) and np.all(np.abs(action) <= 1)

@@ -17,12 +17,24 @@ from typing import NamedTuple
 import optax
 
 from invpend._jax import jax, jnp
+from invpend.agents import AGENTS, IMPROVEMENTS
 from invpend.agents.networks import Actor, Critic
 from invpend.agents.replay import (
-    OBS_DIM, Replay, SmallPools, Transitions, pools_init, pools_sample, pools_size, replay_init, replay_sample,
+    OBS_DIM,
+    Replay,
+    SmallPools,
+    Transitions,
+    pools_init,
+    pools_sample,
+    pools_size,
+    replay_init,
+    replay_sample,
 )
+from invpend.errors import InvalidValue
+from invpend.task import TaskConfig
 
-AGENTS = ("ddpg", "improved-ddpg")
+__all__ = ["AGENTS", "IMPROVEMENTS", "AgentConfig", "AgentState", "agent_init", "critic_target", "episode_q0",
+           "hanging_value", "networks", "sample_minibatch", "update"]
 
 
 @dataclass(frozen=True)
@@ -62,8 +74,9 @@ class AgentConfig:
     "target update frequency 10" can be set here)."""
     noise: str = "ou"
     """Exploration noise on the actor's normalised action: 'ou' (the example's) or 'gaussian'."""
-    ou_sigma: float = 0.4 / 15.0
-    """OU sigma in normalised action units: the example's 0.4 N over the 15 N limit."""
+    ou_sigma: float = 0.4
+    """OU sigma in N, added to the force as the example adds it (0.4 N; divided by the plant's force limit
+    for the normalised action)."""
     ou_theta: float = 0.15
     """OU mean attraction constant."""
     sigma_decay: float = 1e-5
@@ -84,37 +97,22 @@ class AgentConfig:
     """Scores kept for the running median (a ring once full)."""
     terminal_value: float = 0.0
     """The value bootstrapped after the cart leaves the track. 0 (faithful): leaving is absorbing, and
-    leaving within half a second beats never swinging up, the local optimum of spec.md. *Ours*, an
+    leaving within half a second beats never swinging up: the local optimum of ``docs/task.md``. *Ours*, an
     option: the value of hanging for ever, -0.1*5*pi^2/(1 - discount) (about -987 at 0.995), which
     makes leaving no better than never swinging up (:func:`hanging_value`)."""
     hidden: tuple[int, int] = (128, 200)
     """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
 
     def __post_init__(self):
-        positive = ("critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every",
-                    "target_update_every", "pool_splits", "pool_capacity", "pool_history")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if not 0 <= self.discount < 1:
-            raise ValueError(f"discount must be in [0, 1), got {self.discount!r}")
-        if not 0 < self.tau <= 1:
-            raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
-        if not 0 <= self.pool_fraction <= 1:
-            raise ValueError(f"pool_fraction must be in [0, 1], got {self.pool_fraction!r}")
-        if self.noise not in ("ou", "gaussian"):
-            raise ValueError(f"noise must be 'ou' or 'gaussian', got {self.noise!r}")
-        for name in ("ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not math.isfinite(self.terminal_value):
-            raise ValueError(f"terminal_value must be finite, got {self.terminal_value!r}")
-        if self.random_steps < 0:
-            raise ValueError(f"random_steps must be >= 0, got {self.random_steps!r}")
-        if self.learning_starts < 0:
-            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts!r}")
+        for name, (ok, rule) in _RANGES.items():
+            if not ok(getattr(self, name)):
+                raise InvalidValue(f"{name} must be {rule}, got {getattr(self, name)!r}")
+        for name, choices in _CHOICES.items():
+            if getattr(self, name) not in choices:
+                options = ", ".join(map(repr, choices))
+                raise InvalidValue(f"{name} must be one of {options}, got {getattr(self, name)!r}")
         if self.minibatch > self.replay_capacity:
-            raise ValueError("minibatch must not exceed replay_capacity")
+            raise InvalidValue("minibatch must not exceed replay_capacity")
 
     @property
     def n_critics(self) -> int:
@@ -126,25 +124,45 @@ class AgentConfig:
         return int(round(self.pool_fraction * self.minibatch)) if self.small_pool else 0
 
     @classmethod
-    def for_agent(cls, agent: str, **overrides) -> "AgentConfig":
+    def for_agent(cls, agent: str, **overrides) -> AgentConfig:
         """'ddpg' (all three changes off) or 'improved-ddpg' (all on), then ``overrides``."""
         if agent not in AGENTS:
-            raise ValueError(f"unknown agent {agent!r}; choose from {', '.join(AGENTS)}")
+            raise InvalidValue(f"unknown agent {agent!r}; choose from {', '.join(AGENTS)}")
         on = agent == "improved-ddpg"
-        base = dict(twin_critics=on, target_smoothing=on, small_pool=on)
+        base = dict.fromkeys(IMPROVEMENTS, on)
         base.update(overrides)
         return cls(**base)
 
-    def replace(self, **changes) -> "AgentConfig":
+    def replace(self, **changes) -> AgentConfig:
         return dataclasses.replace(self, **changes)
+
+
+def _positive(v):
+    return v > 0
+
+
+def _non_negative(v):
+    return v >= 0
+
+
+_RANGES = {
+    **{name: (_positive, "positive") for name in (
+        "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every", "target_update_every",
+        "pool_splits", "pool_capacity", "pool_history")},
+    **{name: (_non_negative, ">= 0") for name in (
+        "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
+        "learning_starts")},
+    "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
+    "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
+    "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "terminal_value": (math.isfinite, "finite"),
+}
+"""The allowed range of each numeric field of :class:`AgentConfig` (a predicate and its words)."""
+_CHOICES = {"noise": ("ou", "gaussian")}
 
 
 def hanging_value(discount: float, task=None) -> float:
     """The discounted value of hanging at rest for ever under the Eq. 20 reward."""
-    import math
-
-    from invpend.task import TaskConfig
-
     task = task or TaskConfig()
     return -task.reward_scale * task.theta_weight * math.pi**2 / (1.0 - discount)
 

@@ -5,7 +5,7 @@ episode.
 - :class:`SmallPools`, the paper's "recursive small experience pool" (section 3.1). The paper gives
   only its idea: the experience pool is divided into n small pools, an evaluation function scores each,
   the effective experience is stored in a new small pool, and all the effective experience is extracted
-  for network updates. Our interpretation (*ours*, spec.md):
+  for network updates. Our interpretation (*ours*, explained in ``docs/task.md``):
 
   1. At each episode's end, that episode's transitions (the newest part of the main pool) are split
      into ``n`` consecutive small pools of (nearly) equal length.

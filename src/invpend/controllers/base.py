@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import csv
+import math
+
 import numpy as np
+
+from invpend.errors import InvalidValue
+from invpend.params import CONTROL_PERIOD
 
 
 class Controller:
@@ -28,10 +34,52 @@ class OpenLoop(Controller):
 
     name = "open-loop"
 
-    def __init__(self, forces: np.ndarray, dt: float = 0.02):
+    def __init__(self, forces: np.ndarray, dt: float = CONTROL_PERIOD):
         self.forces = np.asarray(forces, dtype=np.float64)
         self.dt = dt
+
+    @classmethod
+    def from_csv(cls, path) -> OpenLoop:
+        """The forces of :func:`read_forces`."""
+        return cls(read_forces(path))
 
     def __call__(self, t, state):
         k = int(round(t / self.dt))
         return float(self.forces[k]) if k < len(self.forces) else 0.0
+
+
+def read_forces(path) -> np.ndarray:
+    """The ``force`` column of a CSV file, one row per control step, as a float array.
+
+    :raises InvalidValue: with a one-line reason for a missing, unreadable or malformed file
+    """
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            names = [n.strip() for n in reader.fieldnames or []]
+            if "force" not in names:
+                raise InvalidValue(f"forces file {path} has no 'force' column")
+            key = reader.fieldnames[names.index("force")]
+            values = [_force_value(path, line, row.get(key)) for line, row in enumerate(reader, start=2)]
+    except FileNotFoundError:
+        raise InvalidValue(f"forces file {path} does not exist") from None
+    except IsADirectoryError:
+        raise InvalidValue(f"forces file {path} is a directory") from None
+    except UnicodeDecodeError:
+        raise InvalidValue(f"forces file {path} is not a text CSV file") from None
+    except csv.Error as e:
+        raise InvalidValue(f"forces file {path} is malformed: {e}") from None
+    if not values:
+        raise InvalidValue(f"forces file {path} has no rows")
+    return np.asarray(values)
+
+
+def _force_value(path, line: int, raw) -> float:
+    raw = (raw or "").strip()
+    try:
+        value = float(raw)
+    except ValueError:
+        raise InvalidValue(f"forces file {path} line {line}: {raw!r} is not a number") from None
+    if not math.isfinite(value):
+        raise InvalidValue(f"forces file {path} line {line}: force must be finite, got {raw}")
+    return value

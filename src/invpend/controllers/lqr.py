@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
 
 from invpend.controllers.base import Controller
 from invpend.params import PlantParams
+from invpend.plant import constants, force_for_cart_acceleration_jit, linearise
 from invpend.task import wrap_angle
 
 PAPER_Q = (1.0, 0.0, 5.0, 0.0)
@@ -29,18 +31,12 @@ PAPER_R = 0.05
 def lqr_gain(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> np.ndarray:
     """The continuous-time LQR gain K (shape (4,)) of u = -K s for the plant linearised upright
     (python-control's ``lqr``)."""
-    import control
-
-    from invpend.plant import linearise
-
     a, b = linearise(params)
     gain, _, _ = control.lqr(a, b, np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]]))
     return np.asarray(gain).reshape(4)
 
 
 def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray:
-    from invpend.plant import linearise
-
     a, b = linearise(params)
     return np.linalg.eigvals(a - b @ gain.reshape(1, 4))
 
@@ -100,6 +96,7 @@ class EnergySwingUp(Controller):
         p = params
         self._inertia = p.pole_centroid_inertia + p.pole_mass * p.pole_half_length**2
         self._mgl = p.pole_mass * p.gravity * p.pole_half_length
+        self._constants = constants(p)
         self.reset()
 
     def reset(self):
@@ -110,17 +107,8 @@ class EnergySwingUp(Controller):
         return 0.5 * self._inertia * theta_dot**2 + self._mgl * (math.cos(theta) - 1.0)
 
     def force_for_acceleration(self, state, x_ddot: float) -> float:
-        """The cart force that gives cart acceleration ``x_ddot`` at ``state`` (from the equations of motion)."""
-        p = self.params
-        x_dot, theta, theta_dot = float(state[1]), float(state[2]), float(state[3])
-        m, l = p.pole_mass, p.pole_half_length
-        sin, cos = math.sin(theta), math.cos(theta)
-        # Eliminating theta_ddot from the two equations gives x_ddot = (a22 (u + f1) - a12 f2) / det.
-        a11, a12, a22 = p.cart_mass + m, m * l * cos, self._inertia
-        f1 = -p.cart_friction * x_dot + m * l * sin * theta_dot**2
-        f2 = m * p.gravity * l * sin - p.pivot_friction * theta_dot
-        det = a11 * a22 - a12 * a12
-        return (x_ddot * det + a12 * f2) / a22 - f1
+        """The cart force that gives cart acceleration ``x_ddot`` at ``state`` (the plant's own equations)."""
+        return float(force_for_cart_acceleration_jit(np.asarray(state, dtype=np.float64), x_ddot, self._constants))
 
     def __call__(self, t, state):
         theta = float(wrap_angle(float(state[2])))

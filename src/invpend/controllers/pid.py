@@ -1,6 +1,6 @@
 """The paper's dual-loop PID (section 4.1): a displacement loop and an angle loop, summed.
 
-With spec.md's conventions the force that balances the plant from upright is::
+With the plant's sign conventions (``docs/task.md``) the force that balances the plant from upright is::
 
     u = (Kp_x x + Ki_x int(x) + Kd_x x_dot) + (Kp_t theta + Ki_t int(theta) + Kd_t theta_dot)
 
@@ -16,10 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from invpend.controllers.base import Controller
+from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.task import wrap_angle
 
 
-@dataclass
+@dataclass(frozen=True)
 class PIDGains:
     kp: float
     ki: float
@@ -39,8 +40,8 @@ class DualLoopPID(Controller):
         self,
         displacement: PIDGains = PIDGains(16.0, 5.0, 3.0),
         angle: PIDGains = PIDGains(125.0, 20.0, 6.0),
-        force_limit: float = 15.0,
-        dt: float = 0.02,
+        force_limit: float = PlantParams.force_limit,
+        dt: float = CONTROL_PERIOD,
     ):
         self.displacement, self.angle = displacement, angle
         self.force_limit, self.dt = force_limit, dt

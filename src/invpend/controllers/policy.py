@@ -1,7 +1,9 @@
-"""A trained actor as a controller, run with numpy alone (no JAX): the form to take it out of Python.
+"""A trained actor as a controller, and the policy file format, written and read here and nowhere else.
 
-``policy.npz`` holds the dense layers as ``w0, b0, w1, b1, ...`` (kernels shaped (inputs, outputs));
-``policy.json`` names the observation layout, the activations and the force limit.
+The format (``invpend-policy-1``) is two files in a run folder: ``policy.npz`` holds the dense layers
+as ``w0, b0, w1, b1, ...`` (kernels shaped (inputs, outputs), float32); ``policy.json`` names the
+agent, the observation layout, the activations and the force limit. Running it needs numpy alone: the
+form in which a policy leaves Python.
 """
 
 from __future__ import annotations
@@ -14,13 +16,17 @@ from pathlib import Path
 import numpy as np
 
 from invpend.controllers.base import Controller
+from invpend.errors import PolicyError
+from invpend.files import atomic_write
 
-
-class PolicyError(ValueError):
-    """A policy folder is missing or unreadable."""
+FORMAT = "invpend-policy-1"
+OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
+WEIGHTS_FILE, META_FILE = "policy.npz", "policy.json"
 
 
 class PolicyController(Controller):
+    """``force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...)`` on the observation of :data:`OBSERVATION`."""
+
     name = "policy"
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], activations: list[str], force_limit: float):
@@ -31,7 +37,7 @@ class PolicyController(Controller):
     def action(self, obs: np.ndarray) -> float:
         """The normalised action in [-1, 1] for one observation."""
         h = np.asarray(obs, dtype=np.float32)
-        for (w, b), act in zip(self.weights, self.activations):
+        for (w, b), act in zip(self.weights, self.activations, strict=False):
             h = h @ w + b
             h = np.maximum(h, 0) if act == "relu" else np.tanh(h)
         return float(h[0])
@@ -42,16 +48,40 @@ class PolicyController(Controller):
         return self.action(obs) * self.force_limit
 
 
+def save_policy(out: Path, agent: str, force_limit: float, actor_params) -> None:
+    """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
+    as ``policy.npz`` and ``policy.json``, each atomically."""
+    params = actor_params["params"]
+    layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
+    arrays = {}
+    for i, name in enumerate(layers):
+        arrays[f"w{i}"] = np.asarray(params[name]["kernel"], dtype=np.float32)
+        arrays[f"b{i}"] = np.asarray(params[name]["bias"], dtype=np.float32)
+    meta = {
+        "format": FORMAT,
+        "agent": agent,
+        "observation": list(OBSERVATION),
+        "activations": ["relu"] * (len(layers) - 1) + ["tanh"],
+        "force_limit": force_limit,
+        "layers": len(layers),
+        "note": "force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...), kernels are (inputs, outputs)",
+    }
+    out = Path(out)
+    atomic_write(out / WEIGHTS_FILE, lambda f: np.savez(f, **arrays))
+    atomic_write(out / META_FILE, lambda f: f.write(json.dumps(meta, indent=2).encode()))
+
+
 def load_policy(run_dir: str | Path) -> PolicyController:
+    """The policy saved in ``run_dir``; :class:`~invpend.errors.PolicyError` if missing or corrupt."""
     run_dir = Path(run_dir)
-    meta_path, weights_path = run_dir / "policy.json", run_dir / "policy.npz"
+    meta_path, weights_path = run_dir / META_FILE, run_dir / WEIGHTS_FILE
     if not meta_path.is_file() or not weights_path.is_file():
-        raise PolicyError(f"no trained policy in {run_dir} (expected policy.json and policy.npz)")
+        raise PolicyError(f"no trained policy in {run_dir} (expected {META_FILE} and {WEIGHTS_FILE})")
     try:
         meta = json.loads(meta_path.read_text())
         with np.load(weights_path, allow_pickle=False) as z:
             layers = [(z[f"w{i}"], z[f"b{i}"]) for i in range(int(meta["layers"]))]
-        if meta.get("format") != "invpend-policy-1":
+        if meta.get("format") != FORMAT:
             raise PolicyError(f"policy in {run_dir} has an unknown format {meta.get('format')!r}")
         return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]))
     except PolicyError:

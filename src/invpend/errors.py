@@ -1,0 +1,34 @@
+"""The errors a user can cause: bad input, a corrupt file, a run folder that is not one.
+
+Every such error derives from :class:`InvpendError`; the ``invpend`` command turns these, and only
+these, into a one-line message with exit code 2, so that a bug still shows its traceback. Errors about
+a value also derive from :class:`ValueError`, as Python's own do.
+"""
+
+
+class InvpendError(Exception):
+    """Something the user can fix: reported as one line by the command line."""
+
+
+class InvalidValue(InvpendError, ValueError):
+    """A value is unknown, out of range, of the wrong type, or not finite."""
+
+
+class ParameterError(InvalidValue):
+    """A plant parameter is missing, unknown, non-finite or non-physical."""
+
+
+class ConfigError(InvalidValue):
+    """A configuration file is unreadable, has an unknown key or a bad value."""
+
+
+class CheckpointError(InvpendError):
+    """A checkpoint is missing, corrupt, or belongs to another configuration."""
+
+
+class PolicyError(InvpendError):
+    """A policy folder is missing, or its files are corrupt."""
+
+
+class UsageError(InvpendError):
+    """A command line that cannot be carried out (conflicting flags, a folder that cannot be written)."""

@@ -1,0 +1,74 @@
+"""What the paper's experiments produce and the report reads: the plan of a reproduction, one
+controller's runs over seeds, and summaries over seeds. A leaf: it imports nothing of invpend's, so
+that :mod:`invpend.experiments` and :mod:`invpend.report` both use it without importing each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+EXPERIMENTS = ("white-noise", "pulse")
+"""The paper's two experiments (section 4.2), 10 s each: Simulink's band-limited white noise on the
+cart, and a pulse train of 1 N from 5 s on."""
+EXPERIMENT_DURATION = 10.0
+
+
+@dataclass
+class Plan:
+    """What ``invpend reproduce`` runs."""
+
+    seeds: list[int]
+    """Seeds of every training group."""
+    paper_episodes: int = 200
+    """Episode budget of the paper's preset (it stays in the local optimum; the budget bounds it)."""
+    fast_episodes: int = 150
+    """Episode budget of the fast preset (stops at the first behavioural success)."""
+    quick: bool = False
+    """A quick run (fewer seeds and episodes): the report says so in its title."""
+
+    @classmethod
+    def full(cls, n_seeds: int = 5) -> Plan:
+        return cls(seeds=list(range(n_seeds)))
+
+    @classmethod
+    def quick_plan(cls, n_seeds: int = 2) -> Plan:
+        return cls(seeds=list(range(n_seeds)), paper_episodes=40, fast_episodes=60, quick=True)
+
+
+@dataclass
+class ControllerRuns:
+    """One controller in both experiments, over seeds (one entry for a classical controller)."""
+
+    label: str
+    """The controller's name in tables and file names."""
+    initial: str
+    """Where its experiments start: 'hanging' or 'upright'."""
+    metrics: dict = field(default_factory=dict)
+    """experiment -> list of metric dicts (:func:`invpend.evaluation.metrics`), one per seed."""
+    shown: dict = field(default_factory=dict)
+    """experiment -> the Trajectory drawn and saved (the first seed's)."""
+    seeds: list = field(default_factory=list)
+    """The seeds in the order of ``metrics``."""
+
+
+class Summary(NamedTuple):
+    """Median, smallest and largest of the finite values among ``total``; NaN where there are none."""
+
+    median: float
+    low: float
+    high: float
+    count: int
+    total: int
+
+
+def summary(values) -> Summary:
+    """The :class:`Summary` of ``values``, which may hold None and NaN (left out of the statistics)."""
+    values = list(values)
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if len(v) == 0:
+        return Summary(math.nan, math.nan, math.nan, 0, len(values))
+    return Summary(float(np.median(v)), float(v.min()), float(v.max()), len(v), len(values))
