@@ -5,6 +5,12 @@ over several seeds: median, range and wall time; optionally beside Stable-Baseli
     python bench/episodes_to_solve.py [--seeds 5] [--max-episodes 200] [--out bench-runs]
     python bench/episodes_to_solve.py --sb3 --sb3-seeds 3 --sb3-max-steps 60000   # needs the 'compare' extra
 
+The faithful comparison of the README (an hour or more on 2 cores; run the two side by side):
+
+    python bench/episodes_to_solve.py --presets paper --seeds 10 --max-episodes 1000 --out bench-runs/faithful
+    python bench/episodes_to_solve.py --skip-invpend --sb3 --sb3-seeds 5 --sb3-max-steps 100000 \
+        --out bench-runs/faithful
+
 A seed that never succeeds counts as "not solved" (listed, and kept out of the median). Runs are
 kept in --out and reused when the script runs again.
 """
@@ -50,7 +56,7 @@ def invpend_runs(agent, preset, seeds, max_episodes, out):
         rows = read_progress(folder / f"seed-{s}" / "progress.csv")
         e = results[s].first_success
         walls.append(rows[e - 1]["wall_s"] if e else rows[-1]["wall_s"])
-    paper = [results[s].first_paper for s in seeds]
+    paper = [results[s].first_paper_cumulative for s in seeds]
     return episodes, walls, paper
 
 
@@ -149,7 +155,7 @@ def main():
                                    [r[0] for r in res], [r[1] for r in res], ["n/a"] * len(res)))
     print(f"episodes to behavioural success, {args.seeds} seeds, at most {args.max_episodes} episodes\n")
     print("| agent | solved | median episodes | range | wall s to solve, median "
-          "| paper criterion first met (per seed) |")
+          "| paper criterion (cumulative average) first met, per seed |")
     print("| --- | ---: | ---: | ---: | ---: | --- |")
     for line in lines:
         print(line)

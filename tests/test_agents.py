@@ -6,6 +6,9 @@ import pytest
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
 from invpend.agents.replay import Transitions
+from invpend.params import PlantParams
+
+FORCE_LIMIT = PlantParams().force_limit
 
 
 def constant_critics(state, values):
@@ -30,7 +33,8 @@ def batch_of(rewards, terminal):
 def test_single_critic_target_by_hand():
     cfg = ddpg.AgentConfig.for_agent("ddpg")
     state = constant_critics(ddpg.agent_init(cfg, jax.random.PRNGKey(0)), [2.0])
-    y = ddpg.critic_target(cfg, ddpg.networks(cfg), state, batch_of([1.0, -0.5], [0.0, 1.0]), jax.random.PRNGKey(1))
+    y = ddpg.critic_target(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, batch_of([1.0, -0.5], [0.0, 1.0]),
+                           jax.random.PRNGKey(1))
     # y = r + 0.995 * (1 - terminal) * 2.0
     np.testing.assert_allclose(y, [1.0 + 0.995 * 2.0, -0.5], rtol=1e-6)
 
@@ -38,14 +42,15 @@ def test_single_critic_target_by_hand():
 def test_twin_target_takes_the_smaller_critic():
     cfg = ddpg.AgentConfig.for_agent("improved-ddpg", target_smoothing=False)
     state = constant_critics(ddpg.agent_init(cfg, jax.random.PRNGKey(0)), [2.0, -1.0])
-    y = ddpg.critic_target(cfg, ddpg.networks(cfg), state, batch_of([1.0, 3.0], [0.0, 0.0]), jax.random.PRNGKey(1))
+    y = ddpg.critic_target(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, batch_of([1.0, 3.0], [0.0, 0.0]),
+                           jax.random.PRNGKey(1))
     np.testing.assert_allclose(y, [1.0 - 0.995, 3.0 - 0.995], rtol=1e-6)
 
 
 def test_target_smoothing_noise_is_clipped():
     """With a huge sigma every noise sample is clipped to +-c, so the target action is known by hand."""
     cfg = ddpg.AgentConfig.for_agent("improved-ddpg", smoothing_sigma=1e6, smoothing_clip=0.5)
-    nets = ddpg.networks(cfg)
+    nets = ddpg.networks(cfg, FORCE_LIMIT)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     batch = batch_of([0.0] * 64, [0.0] * 64)
     key = jax.random.PRNGKey(7)
@@ -67,7 +72,7 @@ def test_update_reduces_critic_loss_on_a_fixed_batch():
     batch = Transitions(jax.random.normal(k, (128, 5)), jax.random.uniform(k, (128, 1), minval=-1, maxval=1),
                         jax.random.normal(k, (128,)), jax.random.normal(k, (128, 5)), jnp.zeros(128))
     cfg_fixed = cfg.replace(discount=0.0)  # the target is then the reward alone: a regression problem
-    step = jax.jit(lambda s, key: ddpg.update(cfg_fixed, s, batch, key))
+    step = jax.jit(lambda s, key: ddpg.update(cfg_fixed, ddpg.networks(cfg_fixed, FORCE_LIMIT), s, batch, key))
     losses = []
     for i in range(200):
         state, m = step(state, jax.random.PRNGKey(i))
@@ -80,7 +85,8 @@ def test_soft_target_update_moves_by_tau():
     cfg = ddpg.AgentConfig.for_agent("ddpg", tau=0.1)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     state = state._replace(actor_target=jax.tree_util.tree_map(jnp.zeros_like, state.actor))
-    new, _ = ddpg.update(cfg, state, batch_of([0.0] * 8, [0.0] * 8), jax.random.PRNGKey(1))
+    new, _ = ddpg.update(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, batch_of([0.0] * 8, [0.0] * 8),
+                         jax.random.PRNGKey(1))
     for t, a in zip(jax.tree_util.tree_leaves(new.actor_target), jax.tree_util.tree_leaves(new.actor), strict=False):
         np.testing.assert_allclose(t, 0.1 * a, rtol=1e-5, atol=1e-7)
 
@@ -89,8 +95,8 @@ def test_target_update_every_skips_updates():
     cfg = ddpg.AgentConfig.for_agent("ddpg", target_update_every=2)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     b = batch_of([1.0] * 8, [0.0] * 8)
-    s1, _ = ddpg.update(cfg, state, b, jax.random.PRNGKey(1))
-    s2, _ = ddpg.update(cfg, s1, b, jax.random.PRNGKey(2))
+    s1, _ = ddpg.update(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, b, jax.random.PRNGKey(1))
+    s2, _ = ddpg.update(cfg, ddpg.networks(cfg, FORCE_LIMIT), s1, b, jax.random.PRNGKey(2))
     leaf = lambda s: s.actor_target["params"]["Dense_2"]["kernel"]  # noqa: E731
     np.testing.assert_array_equal(leaf(s1), leaf(state))
     assert not np.array_equal(leaf(s2), leaf(s1))

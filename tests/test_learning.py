@@ -22,7 +22,7 @@ def test_improved_ddpg_learns_swing_up_and_balance(tmp_path):
     cfg = apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
                                    max_episodes=60, checkpoint_every=100), "fast")
     untrained = init_carry(cfg).agent.actor
-    states = jax.jit(make_policy_rollout(cfg))(untrained)
+    states, _, _ = jax.jit(make_policy_rollout(cfg))(untrained)
     assert not bool(episode_success(states, cfg))
 
     result = train(cfg, tmp_path / "run")

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from invpend.cli import main
+from invpend.params import PlantParams
 
 # A small, fast run: 200-step episodes, a small replay pool, the small pool on.
 FAST = """
@@ -87,7 +88,8 @@ def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
     carry, _ = load(out / "checkpoint.npz", init_carry(cfg))
     policy = load_policy(out)
     obs = np.random.default_rng(0).normal(size=(20, 5)).astype(np.float32)
-    jax_actions = np.asarray(networks(cfg.agent_config).actor.apply(carry.agent.actor, jnp.asarray(obs)))[:, 0]
+    actor = networks(cfg.agent_config, cfg.plant.force_limit).actor
+    jax_actions = np.asarray(actor.apply(carry.agent.actor, jnp.asarray(obs)))[:, 0]
     np_actions = np.array([policy.action(o) for o in obs])
     np.testing.assert_allclose(np_actions, jax_actions, atol=1e-5)
     capsys.readouterr()
@@ -244,7 +246,7 @@ def test_terminal_value_enters_the_target():
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     batch = Transitions(jnp.zeros((2, 5)), jnp.zeros((2, 1)), jnp.array([-100.0, -100.0]), jnp.zeros((2, 5)),
                         jnp.array([1.0, 1.0]))
-    y = ddpg.critic_target(cfg, ddpg.networks(cfg), state, batch, jax.random.PRNGKey(1))
+    y = ddpg.critic_target(cfg, ddpg.networks(cfg, PlantParams().force_limit), state, batch, jax.random.PRNGKey(1))
     np.testing.assert_allclose(y, -100.0 - 0.995 * 987.0, rtol=1e-6)
 
 

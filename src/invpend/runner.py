@@ -28,17 +28,21 @@ from invpend.config import from_dict, load_toml, to_toml
 from invpend.controllers.policy import save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.files import atomic_write
-from invpend.training import TrainConfig, init_carry, make_episode_fn
+from invpend.training import TrainConfig, init_carry, make_episode_fn, make_true_q0
 from invpend.xla import SINGLE_THREAD_XLA
 
 PROGRESS = {
     "episode": int, "steps": int, "updates": int, "reward": float, "avg_reward": float, "q0": float,
-    "paper_criterion": bool, "success": bool, "wall_s": float,
+    "paper_criterion": bool, "success": bool, "wall_s": float, "mean_reward": float,
+    "paper_criterion_cumulative": bool, "true_q0": float, "q0_hanging": float,
 }
 """The columns of ``progress.csv`` and their types, in order: the episode number (from 1), environment steps
-and gradient updates so far, the episode's reward, the paper's average reward (a window of
-``paper_window`` episodes), Episode Q0, whether the paper's criterion holds, whether the episode's
-deterministic success check passed, and the wall time since the run began."""
+and gradient updates so far, the episode's reward, its average over the last ``paper_window`` episodes
+(the MathWorks example's), Episode Q0 (the critic at the episode's start), whether the windowed paper
+criterion holds, whether the deterministic success check passed, the wall time since the run began, the
+mean reward over all episodes so far (the paper's own average), whether the paper's criterion holds on
+that, and, every ``true_q0_every`` episodes (empty otherwise), the true discounted return of the
+deterministic episode from hanging beside the critic's estimate there."""
 
 
 class Diverged(RuntimeError):
@@ -57,10 +61,18 @@ class RunResult:
 
     @property
     def first_paper(self) -> int | None:
+        """The first episode at which the windowed paper criterion held (the MathWorks example's average)."""
         return next((r["episode"] for r in self.rows if r["paper_criterion"]), None)
+
+    @property
+    def first_paper_cumulative(self) -> int | None:
+        """The first episode at which the paper's criterion held on its own, cumulative average."""
+        return next((r["episode"] for r in self.rows if r["paper_criterion_cumulative"]), None)
 
 
 def _format(value):
+    if value is None:
+        return ""
     if isinstance(value, bool):
         return str(int(value))
     if isinstance(value, float):
@@ -78,6 +90,8 @@ def write_progress(path: Path, rows: list[dict]) -> None:
 
 
 def _parse(kind, text: str):
+    if text == "":
+        return None
     return text == "1" if kind is bool else kind(text)
 
 
@@ -108,14 +122,19 @@ class _interrupt_flag:
         return False
 
 
-def _paper_criterion(rows, cfg):
-    window = [r["reward"] for r in rows[-cfg.paper_window:]]
-    avg = float(np.mean(window))
-    return avg, avg >= cfg.paper_threshold
+def _paper_averages(rows, cfg) -> dict:
+    """The windowed and the cumulative average rewards and whether each meets the paper's threshold."""
+    window = float(np.mean([r["reward"] for r in rows[-cfg.paper_window:]]))
+    cumulative = float(np.mean([r["reward"] for r in rows]))
+    return {"avg_reward": window, "paper_criterion": window >= cfg.paper_threshold, "mean_reward": cumulative,
+            "paper_criterion_cumulative": cumulative >= cfg.paper_threshold}
 
 
-_STOP_COLUMN = {"success": "success", "paper": "paper_criterion"}
-"""The progress column that ends a run under each stop rule."""
+def _stop_column(cfg: TrainConfig) -> str | None:
+    """The progress column that ends a run under its stop rule."""
+    if cfg.stop == "paper":
+        return "paper_criterion_cumulative" if cfg.paper_average == "cumulative" else "paper_criterion"
+    return "success" if cfg.stop == "success" else None
 
 
 def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
@@ -141,14 +160,17 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     carry, rows = _start(cfg, out, config_text, resume)
     write_progress(out / "progress.csv", rows)
     episode_fn = jax.jit(make_episode_fn(cfg))
+    true_q0_fn = jax.jit(make_true_q0(cfg))
     wall0 = time.perf_counter() - (rows[-1]["wall_s"] if rows else 0.0)
 
     def save(carry, rows):
         checkpoint.save(out / "checkpoint.npz", carry, {"config": config_text, "rows": rows})
         save_policy(out, cfg.agent, cfg.plant.force_limit, jax.device_get(carry.agent.actor))
 
+    stop_column = _stop_column(cfg)
+
     def stop_rule(row):
-        return cfg.stop if cfg.stop in ("success", "paper") and row[_STOP_COLUMN[cfg.stop]] else None
+        return cfg.stop if stop_column and row[stop_column] else None
 
     stopped = stop_rule(rows[-1]) if rows else None
     if stopped or len(rows) >= cfg.max_episodes:
@@ -164,19 +186,23 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                     f"the last good checkpoint ({saved_at} episodes) is kept in {out}"
                 )
             carry = new_carry
+            episode = len(rows) + 1
+            true_q0 = q0_hanging = None
+            if episode % cfg.true_q0_every == 0:
+                true_q0, q0_hanging = (float(v) for v in jax.device_get(true_q0_fn(carry.agent)))
             row = {
-                "episode": len(rows) + 1,
+                "episode": episode,
                 "steps": int(carry.steps),
                 "updates": int(carry.agent.updates),
                 "reward": float(stats.reward),
-                "avg_reward": 0.0,
                 "q0": float(stats.q0),
-                "paper_criterion": False,
                 "success": bool(stats.success),
                 "wall_s": round(time.perf_counter() - wall0, 3),
+                "true_q0": true_q0,
+                "q0_hanging": q0_hanging,
             }
             rows.append(row)
-            row["avg_reward"], row["paper_criterion"] = _paper_criterion(rows, cfg)
+            row.update(_paper_averages(rows, cfg))
             write_progress(out / "progress.csv", rows)
             if on_episode:
                 on_episode(row)

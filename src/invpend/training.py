@@ -35,9 +35,11 @@ from invpend.task import (
     initial_state,
     observation,
     transition,
+    wrap_angle,
 )
 
 STOP_RULES = ("success", "paper", "none")
+PAPER_AVERAGES = ("cumulative", "window")
 
 
 @dataclass(frozen=True)
@@ -57,9 +59,17 @@ class TrainConfig:
     checkpoint_every: int = 10
     """Write a checkpoint every this many episodes (and at the end, and on Ctrl-C)."""
     paper_threshold: float = -400.0
-    """The paper's stop value: average episode reward over the window at least this."""
+    """The paper's stop value: average episode reward at least this (paper section 4.1)."""
+    paper_average: str = "cumulative"
+    """Which average ``stop = "paper"`` uses: 'cumulative', "the current total rewards divided by training
+    episodes" (paper section 4.2), or 'window', the last ``paper_window`` episodes (the MathWorks example).
+    ``progress.csv`` records both."""
     paper_window: int = 5
-    """Episodes averaged for the paper's criterion (over the ones so far while fewer)."""
+    """Episodes averaged by the windowed criterion (over the ones so far while fewer)."""
+    true_q0_every: int = 10
+    """Every this many episodes, run the full deterministic 25 s episode from hanging and record its true
+    discounted return beside the critic's estimate there (``true_q0``, ``q0_hanging`` in ``progress.csv``):
+    the overestimation the twin critics address. 1: after every episode."""
     initial: str = "hanging"
     """Where training episodes start (:func:`invpend.task.initial_state`): 'hanging' (the paper's),
     'upright', 'random-hanging', 'random-upright' or 'anywhere'. The success check always starts hanging."""
@@ -81,7 +91,9 @@ class TrainConfig:
             raise InvalidValue(f"unknown agent {self.agent!r}; choose from {', '.join(ddpg.AGENTS)}")
         if self.stop not in STOP_RULES:
             raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
-        for name in ("max_episodes", "checkpoint_every", "paper_window"):
+        if self.paper_average not in PAPER_AVERAGES:
+            raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, got {self.paper_average!r}")
+        for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InvalidValue(f"{name} must be a whole number >= 1, got {v!r}")
@@ -132,22 +144,26 @@ def init_carry(cfg: TrainConfig) -> Carry:
     )
 
 
+def _actor_force(nets, actor_params, s, limit):
+    return nets.actor.apply(actor_params, observation(s)[None, :])[0, 0].astype(jnp.float64) * limit
+
+
 def make_policy_rollout(cfg: TrainConfig, start=None):
-    """A deterministic episode from ``start`` (default hanging): returns its states (T+1, 4)."""
-    nets = ddpg.networks(cfg.agent_config)
+    """A deterministic episode of ``max_steps`` from ``start`` (default hanging), which carries on past the
+    track's end: ``actor params -> (states (T+1, 4), rewards (T,), terminated (T,))``."""
+    nets = ddpg.networks(cfg.agent_config, cfg.plant.force_limit)
     c = constants(cfg.plant)
     limit = cfg.plant.force_limit
 
     def rollout(actor_params):
         def one(s, _):
-            a = nets.actor.apply(actor_params, observation(s)[None, :])[0, 0]
-            s2, _ = plant_step(s, a.astype(jnp.float64) * limit, 0.0, c, cfg.plant.substeps)
-            return s2, s2
+            s2, _, r, term, _ = transition(s, _actor_force(nets, actor_params, s, limit), 0.0, c, cfg.task,
+                                           cfg.plant.track_limit, cfg.plant.substeps)
+            return s2, (s2, r, term)
 
-        s0 = initial_state("hanging") if start is None else start
-        s0 = jnp.asarray(s0, jnp.float64)
-        _, states = jax.lax.scan(one, s0, None, length=cfg.task.max_steps)
-        return jnp.concatenate([s0[None], states])
+        s0 = jnp.asarray(initial_state("hanging") if start is None else start, jnp.float64)
+        _, (states, rewards, terminated) = jax.lax.scan(one, s0, None, length=cfg.task.max_steps)
+        return jnp.concatenate([s0[None], states]), rewards, terminated
 
     return rollout
 
@@ -157,16 +173,73 @@ def episode_success(states, cfg: TrainConfig):
     return behavioural_success(states, cfg.plant.track_limit, cfg.success_angle, cfg.success_within)
 
 
+def make_success_check(cfg: TrainConfig):
+    """The behavioural-success check, stopped as soon as its outcome is certain: ``actor params -> bool``.
+
+    It fails at the first state that leaves the track, or that is outside ``success_angle`` at or after
+    ``success_within``; otherwise it runs to the end. Same answer as :func:`episode_success` on the full
+    rollout, for a fraction of the steps while the agent is in the local optimum.
+    """
+    nets = ddpg.networks(cfg.agent_config, cfg.plant.force_limit)
+    c = constants(cfg.plant)
+    limit = cfg.plant.force_limit
+    within = int(round(cfg.success_within / CONTROL_PERIOD))
+
+    def check(actor_params):
+        def running(loop):
+            _, k, failed = loop
+            return (~failed) & (k < cfg.task.max_steps)
+
+        def one(loop):
+            s, k, _ = loop
+            s2, _ = plant_step(s, _actor_force(nets, actor_params, s, limit), 0.0, c, cfg.plant.substeps)
+            outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
+            failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
+            return s2, k + 1, failed
+
+        s0 = jnp.asarray(initial_state("hanging"), jnp.float64)
+        s, _, failed = jax.lax.while_loop(running, one, (s0, jnp.int32(0), jnp.bool_(False)))
+        return (~failed) & (jnp.abs(wrap_angle(s[2])) < cfg.success_angle)
+
+    return check
+
+
+def make_true_q0(cfg: TrainConfig):
+    """``agent state -> (true discounted return, critic's Q0)`` of the deterministic episode from hanging.
+
+    The return is that of the episode as training sees it: rewards up to and including the step that
+    leaves the track, then the bootstrapped ``terminal_value``; the 25 s cut is not terminal, and the value
+    beyond it (discounted by gamma^1250, about 0.002 at 0.995) is left out. The critic's estimate is the
+    smaller of the twin critics, as in its target.
+    """
+    ac = cfg.agent_config
+    nets = ddpg.networks(ac, cfg.plant.force_limit)
+    rollout = make_policy_rollout(cfg)
+
+    def true_q0(agent: ddpg.AgentState):
+        _, rewards, terminated = rollout(agent.actor)
+        alive = jnp.concatenate([jnp.ones(1, bool), ~jnp.cumsum(terminated).astype(bool)[:-1]])
+        discounts = ac.discount ** jnp.arange(rewards.shape[0], dtype=jnp.float64)
+        ret = jnp.sum(jnp.where(alive, discounts * rewards, 0.0))
+        ends = jnp.any(terminated)
+        t_end = jnp.argmax(terminated) + 1
+        ret = ret + jnp.where(ends, ac.discount ** t_end.astype(jnp.float64) * ac.terminal_value, 0.0)
+        q0 = ddpg.episode_q0(nets, agent, observation(jnp.asarray(initial_state("hanging"), jnp.float64)))
+        return ret, q0
+
+    return true_q0
+
+
 def make_episode_fn(cfg: TrainConfig):
     """The compiled episode for one seed: ``Carry -> (Carry, EpisodeStats)``."""
     ac = cfg.agent_config
-    nets = ddpg.networks(ac)
+    nets = ddpg.networks(ac, cfg.plant.force_limit)
     c = constants(cfg.plant)
     task = cfg.task
     limit = cfg.plant.force_limit
     steps_max = task.max_steps
     sqrt_dt = math.sqrt(CONTROL_PERIOD)
-    rollout = make_policy_rollout(cfg)
+    success_check = make_success_check(cfg)
 
     def env_step(loop):
         carry, s, t, done, ep_reward, episode, finite = loop
@@ -193,7 +266,7 @@ def make_episode_fn(cfg: TrainConfig):
 
         def learn(agent):
             batch = ddpg.sample_minibatch(ac, replay, carry.pools, k_batch)
-            agent, m = ddpg.update(ac, agent, batch, k_update)
+            agent, m = ddpg.update(ac, nets, agent, batch, k_update)
             ok = jnp.isfinite(m["critic_loss"]) & jnp.isfinite(m["actor_loss"]) & jnp.isfinite(m["q_mean"])
             return agent, ok
 
@@ -209,7 +282,7 @@ def make_episode_fn(cfg: TrainConfig):
     def episode_fn(carry: Carry):
         key, k_start = jax.random.split(carry.key)
         s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
-        q0 = ddpg.episode_q0(ac, carry.agent, observation(s0))
+        q0 = ddpg.episode_q0(nets, carry.agent, observation(s0))
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
         init = (carry, s0, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0), empty_transitions((steps_max,)),
                 jnp.bool_(True))
@@ -219,13 +292,12 @@ def make_episode_fn(cfg: TrainConfig):
         if ac.small_pool:
             pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)
             carry = carry._replace(pools=pools)
-        states = rollout(carry.agent.actor)
         stats = EpisodeStats(
             reward=ep_reward,
             length=length,
             q0=q0,
             finite=finite & jnp.isfinite(q0),
-            success=episode_success(states, cfg),
+            success=success_check(carry.agent.actor),
         )
         return carry, stats
 

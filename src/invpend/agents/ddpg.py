@@ -52,7 +52,22 @@ class AgentConfig:
     actor_lr: float = 5e-4
     """Adam learning rate of the actor (Table 2)."""
     grad_clip: float = 1.0
-    """Gradients are clipped to this global L2 norm (the example's GradientThreshold 1)."""
+    """The gradient threshold (the example's GradientThreshold 1); how it applies is ``grad_clip_method``."""
+    grad_clip_method: str = "per-parameter"
+    """'per-parameter' (MATLAB's default GradientThresholdMethod "l2norm"): each weight matrix and each bias
+    vector, of each critic on its own, is scaled down to L2 norm ``grad_clip`` if larger; 'global': the
+    global norm of all gradients together (optax's ``clip_by_global_norm``, much stricter); 'none'."""
+    l2_regularisation: float = 1e-4
+    """L2 regularisation factor on the weights, biases excluded: ``l2 * W`` is added to each weight's
+    gradient (MATLAB's default L2RegularizationFactor 1e-4). 0 switches it off."""
+    init: str = "glorot"
+    """Weight initialisation of every layer, biases zero: 'glorot' (uniform; MATLAB's default) or 'lecun'
+    (normal; flax's default)."""
+    critic_action: str = "newtons"
+    """What the critic's action input is: 'newtons' (the force; the MathWorks example, whose actor ends in its
+    scaling layer) or 'normalised' (the actor's output in [-1, 1])."""
+    critic_action_bias: bool = False
+    """Whether the critic's action path has a bias (the example: none; its bias learn rate is 0)."""
     discount: float = 0.995
     """gamma (Table 2; the MathWorks example used 0.99)."""
     tau: float = 1e-3
@@ -151,14 +166,15 @@ _RANGES = {
         "pool_splits", "pool_capacity", "pool_history")},
     **{name: (_non_negative, ">= 0") for name in (
         "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
-        "learning_starts")},
+        "learning_starts", "l2_regularisation")},
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
     "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
     "terminal_value": (math.isfinite, "finite"),
 }
 """The allowed range of each numeric field of :class:`AgentConfig` (a predicate and its words)."""
-_CHOICES = {"noise": ("ou", "gaussian")}
+_CHOICES = {"noise": ("ou", "gaussian"), "grad_clip_method": ("per-parameter", "global", "none"),
+            "init": ("glorot", "lecun"), "critic_action": ("newtons", "normalised")}
 
 
 def hanging_value(discount: float, task=None) -> float:
@@ -172,8 +188,14 @@ class Nets(NamedTuple):
     critic: Critic
 
 
-def networks(cfg: AgentConfig) -> Nets:
-    return Nets(Actor(tuple(cfg.hidden)), Critic(tuple(cfg.hidden)))
+def networks(cfg: AgentConfig, force_limit: float | None = None) -> Nets:
+    """The actor and the critic of ``cfg``. ``force_limit`` (N) scales the critic's action input when it
+    takes newtons (``critic_action = "newtons"``)."""
+    if cfg.critic_action == "newtons" and force_limit is None:
+        raise InvalidValue("a critic that takes the force in newtons needs the plant's force limit")
+    scale = float(force_limit) if cfg.critic_action == "newtons" else 1.0
+    hidden = tuple(cfg.hidden)
+    return Nets(Actor(hidden, cfg.init), Critic(hidden, cfg.init, scale, cfg.critic_action_bias))
 
 
 class AgentState(NamedTuple):
@@ -186,14 +208,47 @@ class AgentState(NamedTuple):
     updates: jax.Array  # gradient updates so far
 
 
+def clip_per_parameter(threshold: float, stacked: bool = False) -> optax.GradientTransformation:
+    """Scale each leaf's gradient down to L2 norm ``threshold`` if it is larger (MATLAB's "l2norm").
+
+    :param stacked: the leaves stack several networks along their first axis (the twin critics): each
+        network's slice is clipped on its own
+    """
+
+    def clip(g):
+        axes = tuple(range(1, g.ndim)) if stacked else None
+        norm = jnp.sqrt(jnp.sum(jnp.square(g), axis=axes, keepdims=stacked))
+        return g * jnp.minimum(1.0, threshold / jnp.maximum(norm, 1e-12))
+
+    def update(updates, state, params=None):
+        return jax.tree_util.tree_map(clip, updates), state
+
+    return optax.GradientTransformation(lambda params: optax.EmptyState(), update)
+
+
+def _weights_only(params):
+    """True for the weight matrices (kernels), False for the biases: L2 regularisation spares biases."""
+    return jax.tree_util.tree_map_with_path(lambda path, _: path[-1].key == "kernel", params)
+
+
+def _optimiser(cfg: AgentConfig, lr: float, stacked: bool) -> optax.GradientTransformation:
+    parts = []
+    if cfg.l2_regularisation > 0:  # added to the gradient before the threshold, as MATLAB does
+        parts.append(optax.add_decayed_weights(cfg.l2_regularisation, mask=_weights_only))
+    if cfg.grad_clip_method == "per-parameter":
+        parts.append(clip_per_parameter(cfg.grad_clip, stacked))
+    elif cfg.grad_clip_method == "global":
+        parts.append(optax.clip_by_global_norm(cfg.grad_clip))
+    return optax.chain(*parts, optax.adam(lr))
+
+
 def optimisers(cfg: AgentConfig):
-    actor = optax.chain(optax.clip_by_global_norm(cfg.grad_clip), optax.adam(cfg.actor_lr))
-    critic = optax.chain(optax.clip_by_global_norm(cfg.grad_clip), optax.adam(cfg.critic_lr))
-    return actor, critic
+    """Adam for the actor and for the critics (whose parameters are stacked), with regularisation and clipping."""
+    return _optimiser(cfg, cfg.actor_lr, stacked=False), _optimiser(cfg, cfg.critic_lr, stacked=True)
 
 
 def agent_init(cfg: AgentConfig, key) -> AgentState:
-    nets = networks(cfg)
+    nets = networks(cfg, 1.0)  # the action scale does not shape the parameters
     k_actor, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, OBS_DIM), jnp.float32)
     act = jnp.zeros((1, 1), jnp.float32)
@@ -240,12 +295,11 @@ def soft_update(target, online, tau):
     return jax.tree_util.tree_map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
 
 
-def update(cfg: AgentConfig, state: AgentState, batch: Transitions, key):
+def update(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
     """One gradient update of the critic(s) and the actor, then the soft target update.
 
     :return: (new state, metrics dict with critic_loss, actor_loss, q_mean)
     """
-    nets = networks(cfg)
     opt_a, opt_c = optimisers(cfg)
     y = jax.lax.stop_gradient(critic_target(cfg, nets, state, batch, key))
 
@@ -275,9 +329,8 @@ def update(cfg: AgentConfig, state: AgentState, batch: Transitions, key):
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
 
-def episode_q0(cfg: AgentConfig, state: AgentState, obs0):
+def episode_q0(nets: Nets, state: AgentState, obs0):
     """Episode Q0: the critics' (smallest) value at the initial observation and the actor's action there."""
-    nets = networks(cfg)
     obs = obs0[None, :]
     return jnp.min(q_values(nets, state.critic, obs, nets.actor.apply(state.actor, obs)))[()]
 

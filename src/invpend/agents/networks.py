@@ -3,8 +3,12 @@
 - Critic: observation -> FC128 -> ReLU -> FC200; action -> FC200; the two added -> ReLU -> FC1.
 - Actor: observation -> FC128 -> ReLU -> FC200 -> ReLU -> FC1 -> tanh (x force_limit outside).
 
-Networks work in float32 whatever JAX's default float is. The critic takes the normalised action in
-[-1, 1] (*ours*; the example feeds newtons).
+Networks work in float32 whatever JAX's default float is. Three details follow MATLAB's toolbox in
+the faithful configuration, each switchable (:class:`~invpend.agents.ddpg.AgentConfig`): the weights
+start Glorot-uniform with zero biases (the toolbox's default initialisers; flax's default is LeCun
+normal); the critic's action path has no bias (the example sets its bias learn rate to 0, and it starts
+at 0); and the critic sees the action in newtons (the example's actor ends in its scaling layer, so
+the critic's action input is the force).
 """
 
 from __future__ import annotations
@@ -13,24 +17,38 @@ import flax.linen as nn
 
 from invpend._jax import jnp
 
+INITIALISERS = {"glorot": nn.initializers.glorot_uniform(), "lecun": nn.initializers.lecun_normal()}
+"""Kernel initialisers by name: MATLAB's default ('glorot', uniform) and flax's ('lecun', normal)."""
+
+
+def _dense(n: int, init: str, use_bias: bool = True) -> nn.Dense:
+    return nn.Dense(n, use_bias=use_bias, kernel_init=INITIALISERS[init], param_dtype=jnp.float32,
+                    dtype=jnp.float32)
+
 
 class Actor(nn.Module):
     hidden: tuple[int, int] = (128, 200)
+    initialiser: str = "glorot"
 
     @nn.compact
     def __call__(self, obs):
         h = obs.astype(jnp.float32)
-        h = nn.relu(nn.Dense(self.hidden[0], param_dtype=jnp.float32, dtype=jnp.float32)(h))
-        h = nn.relu(nn.Dense(self.hidden[1], param_dtype=jnp.float32, dtype=jnp.float32)(h))
-        return jnp.tanh(nn.Dense(1, param_dtype=jnp.float32, dtype=jnp.float32)(h))
+        h = nn.relu(_dense(self.hidden[0], self.initialiser)(h))
+        h = nn.relu(_dense(self.hidden[1], self.initialiser)(h))
+        return jnp.tanh(_dense(1, self.initialiser)(h))
 
 
 class Critic(nn.Module):
     hidden: tuple[int, int] = (128, 200)
+    initialiser: str = "glorot"
+    action_scale: float = 1.0
+    """The critic sees the normalised action times this (the force limit: the action in newtons)."""
+    action_bias: bool = False
+    """Whether the action path's dense layer has a bias."""
 
     @nn.compact
     def __call__(self, obs, action):
-        dense = lambda n: nn.Dense(n, param_dtype=jnp.float32, dtype=jnp.float32)  # noqa: E731
-        h = nn.relu(dense(self.hidden[0])(obs.astype(jnp.float32)))
-        h = dense(self.hidden[1])(h) + dense(self.hidden[1])(action.astype(jnp.float32))
-        return dense(1)(nn.relu(h))[..., 0]
+        h = nn.relu(_dense(self.hidden[0], self.initialiser)(obs.astype(jnp.float32)))
+        a = action.astype(jnp.float32) * jnp.float32(self.action_scale)
+        h = _dense(self.hidden[1], self.initialiser)(h) + _dense(self.hidden[1], self.initialiser, self.action_bias)(a)
+        return _dense(1, self.initialiser)(nn.relu(h))[..., 0]
