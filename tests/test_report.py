@@ -34,7 +34,9 @@ def test_every_figure_table_and_trajectory(tiny_report):
             assert f"response-{c}-{exp}.png" in figures
             assert (out / "trajectories" / f"{c}-{exp}.csv").exists()
     tables = {p.name for p in (out / "tables").iterdir()}
-    assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv"}
+    assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv",
+                      "e_statistics.csv", "f_settled_intervals.csv", "g_overestimation.csv"}
+    assert {"solved-fast.png", "solved-paper.png", "overestimation-fast.png", "overestimation-paper.png"} <= figures
     md = (out / "report.md").read_text()
     assert "QUICK RUN" in md and "## Verdict" in md and "Where we disagree with the paper" in md
     for fig in figures:

@@ -253,12 +253,48 @@ def cmd_reproduce(args) -> int:
     from invpend.reproduce import Plan, reproduce
     from invpend.runner import Diverged
 
-    plan = Plan.quick_plan(args.seeds or 2) if args.quick else Plan.full(args.seeds or 5)
+    if args.backend == "ray":
+        from invpend.sweep import check_address
+
+        check_address(args.address)
+    elif args.address:
+        raise UsageError("--address goes with --backend ray")
+    plan = Plan.quick_plan(args.seeds or 3) if args.quick else Plan.full(args.seeds)
     try:
-        reproduce(out, plan, log=lambda text: print(text, file=sys.stderr, flush=True))
+        reproduce(out, plan, log=lambda text: print(text, file=sys.stderr, flush=True), backend=args.backend,
+                  workers=args.workers, address=args.address)
     except Diverged as e:
         print(f"invpend: error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from invpend.xla import single_threaded
+
+    single_threaded()
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from invpend.sweep import check_address, load_grid, run_sweep
+
+    jobs = load_grid(args.grid)  # every bad value is found here, before any run starts
+    if args.backend == "ray":
+        check_address(args.address)
+    elif args.address:
+        raise UsageError("--address goes with --backend ray")
+    out = _make_dir(Path(args.out))
+    check_writable(str(out / "results.csv"), "results")
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[last]}")) as bar:
+        task = bar.add_task(f"sweep ({args.backend})", total=len(jobs), last="")
+
+        def on_done(job, row):
+            bar.update(task, advance=1, last=f"{job.cell} seed {job.seed}: {row.get('status')}")
+
+        result = run_sweep(jobs, out, args.backend, args.workers, args.address, on_done=on_done)
+    failed = sum(not str(r.get("status", "")).startswith(("success", "paper", "max_episodes")) for r in result.rows)
+    solved = sum(bool(r.get("solved")) for r in result.rows)
+    print(f"{len(result.rows)} runs ({solved} solved, {failed} failed or diverged): {out / 'results.csv'}")
     return 0
 
 
@@ -319,9 +355,24 @@ def _add_train(sub) -> None:
 def _add_reproduce(sub) -> None:
     rep = sub.add_parser("reproduce", help="train both agents over seeds, run every experiment, write the report")
     rep.add_argument("--out", metavar="DIR", default="report", help="default ./report")
-    rep.add_argument("--seeds", type=_positive_int, metavar="N", help="seeds per agent (default 5; 2 with --quick)")
+    rep.add_argument("--seeds", type=_positive_int, metavar="N",
+                     help="seeds per group (default: 20 per fast-preset group, 10 per paper-preset agent; "
+                     "3 with --quick)")
     rep.add_argument("--quick", action="store_true", help="fewer seeds and episodes: about 5-10 minutes on 2 cores")
+    rep.add_argument("--workers", type=_positive_int, metavar="N", help="runs at a time (default: one per core)")
+    rep.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes (default) or Ray")
+    rep.add_argument("--address", metavar="ADDR", help="the Ray cluster (host:port); default: a Ray on this machine")
     rep.set_defaults(func=cmd_reproduce)
+
+
+def _add_sweep(sub) -> None:
+    sw = sub.add_parser("sweep", help="train a grid of configurations over seeds, locally or on a Ray cluster")
+    sw.add_argument("grid", metavar="GRID.toml", help="a run's config.toml layout plus preset and seeds; lists sweep")
+    sw.add_argument("--out", required=True, metavar="DIR", help="runs in DIR/<cell>/seed-N, table in DIR/results.csv")
+    sw.add_argument("--workers", type=_positive_int, metavar="N", help="runs at a time (default: one per core)")
+    sw.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes (default) or Ray")
+    sw.add_argument("--address", metavar="ADDR", help="the Ray cluster (host:port); default: a Ray on this machine")
+    sw.set_defaults(func=cmd_sweep)
 
 
 def _add_animate(sub) -> None:
@@ -341,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="invpend", description="Inverted-pendulum control with RL and classical controllers.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
-    for add in (_add_simulate, _add_train, _add_reproduce, _add_animate):
+    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_animate):
         add(sub)
     return parser
 

@@ -18,7 +18,7 @@ from invpend.training import TrainConfig
 
 SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
 
-__all__ = ["ConfigError", "SECTIONS", "from_dict", "load_toml", "resolve", "to_toml"]
+__all__ = ["ConfigError", "SECTIONS", "from_dict", "load_toml", "resolve", "same_config", "to_toml"]
 
 
 def _plain(value):
@@ -52,7 +52,8 @@ def _build(cls, table: dict, base, where: str):
         if isinstance(default, bool) != isinstance(v, bool) or (
             not isinstance(default, bool) and type(default) in (int, str) and type(v) is not type(default)
         ):
-            raise ConfigError(f"{where}.{key} must be {type(default).__name__}, got {v!r}")
+            name = key if where == "the configuration" else f"{where}.{key}"
+            raise ConfigError(f"{name} must be {type(default).__name__}, got {v!r}")
         values[key] = v
     try:
         return dataclasses.replace(base, **values)
@@ -87,6 +88,17 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
         "plant": _build(PlantParams, data.get("plant", {}), base.plant, "plant"),
     }
     return _build(TrainConfig, top, base, "the configuration").replace(**sections)
+
+
+def same_config(text_a: str, text_b: str) -> bool:
+    """Whether two configuration texts describe the same run: equal after parsing, so that a file written
+    before a field was added (its default then applies) still matches."""
+    if text_a == text_b:
+        return True
+    try:
+        return from_dict(tomllib.loads(text_a)) == from_dict(tomllib.loads(text_b))
+    except (tomllib.TOMLDecodeError, ConfigError):
+        return False
 
 
 def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:

@@ -1,5 +1,5 @@
-"""The paper's experiments (section 4.2) over seeds: training groups of either agent, then every
-controller in the white-noise and pulse experiments, 10 s each.
+"""The paper's experiments (section 4.2) over seeds: the training configurations of either agent, and
+every controller in the white-noise and pulse experiments, 10 s each.
 
 The reinforcement-learning controllers and energy-LQR start hanging and must swing up; the PID (as
 in the paper) and LQR start upright (:func:`invpend.controllers.registry.default_initial`). Each
@@ -9,19 +9,14 @@ the first seed that reached a behavioural success (the lowest seed number).
 
 from __future__ import annotations
 
-import shutil
-from pathlib import Path
-
 from invpend.agents.ddpg import IMPROVEMENTS, AgentConfig
 from invpend.controllers.policy import load_policy
 from invpend.controllers.registry import default_initial, make_controller
 from invpend.disturbances import scenario
-from invpend.errors import CheckpointError
 from invpend.evaluation import metrics, simulate
 from invpend.params import PlantParams
 from invpend.presets import apply_preset
 from invpend.results import EXPERIMENT_DURATION, EXPERIMENTS, ControllerRuns
-from invpend.runner import train_seeds
 from invpend.task import initial_state
 from invpend.training import TrainConfig
 
@@ -35,17 +30,6 @@ def train_config(agent: str, preset: str, max_episodes: int, **switches) -> Trai
     cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent, **switches),
                       max_episodes=max_episodes, checkpoint_every=25)
     return apply_preset(cfg, preset)
-
-
-def train_group(cfg: TrainConfig, seeds: list[int], folder: Path) -> dict:
-    """Train (or reuse, or resume) ``seeds`` of ``cfg`` in ``folder``; returns the runs by seed."""
-    if folder.exists():
-        try:
-            return train_seeds(cfg, seeds, folder, resume=True)
-        except CheckpointError:
-            # A run of another configuration (for example an earlier --quick): start this group anew.
-            shutil.rmtree(folder)
-    return train_seeds(cfg, seeds, folder, resume=False)
 
 
 def run_experiments(controller_factory, label: str, initial: str, seeds=(None,)) -> ControllerRuns:

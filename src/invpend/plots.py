@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 # MATLAB's default colour order, which the paper's Figs 9-14 use: x blue, theta red, x_dot yellow,
 # theta_dot purple.
 PAPER_COLOURS = {"x": "#0072BD", "theta": "#D95319", "x_dot": "#EDB120", "theta_dot": "#7E2F8E"}
+COLOURS = ["#0072BD", "#D95319", "#77AC30", "#7E2F8E"]
 LABELS = {"x": "x (m)", "theta": "θ (rad)", "x_dot": "ẋ (m/s)", "theta_dot": "θ̇ (rad/s)"}
 
 
@@ -60,7 +61,7 @@ def plot_training(groups: dict, path, title: str, paper_threshold: float, paper_
     :param groups: label -> {seed: :class:`~invpend.runner.RunResult`}
     """
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for (label, results), colour in zip(groups.items(), ["#0072BD", "#D95319", "#77AC30", "#7E2F8E"], strict=False):
+    for (label, results), colour in zip(groups.items(), COLOURS, strict=False):
         runs = [r.rows for r in results.values() if r.rows]
         if not runs:
             continue
@@ -82,6 +83,62 @@ def plot_training(groups: dict, path, title: str, paper_threshold: float, paper_
     axes[1].legend(fontsize=8, loc="lower right")
     axes[-1].set_xlabel("episode")
     axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_solved(episodes: dict, budget: int, path, title: str) -> None:
+    """The fraction of seeds solved by each episode, with exact 95 % binomial bands, one curve per agent.
+
+    :param episodes: label -> each seed's first successful episode (None: never)
+    """
+    from invpend.stats import solved_by_episode
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for (label, eps), colour in zip(episodes.items(), COLOURS, strict=False):
+        k, frac, low, high = solved_by_episode(eps, budget)
+        ax.step(k, frac, where="post", color=colour, label=f"{label} ({len(eps)} seeds)")
+        ax.fill_between(k, low, high, step="post", color=colour, alpha=0.15)
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("fraction of seeds solved")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_overestimation(groups: dict, path, title: str) -> None:
+    """The critic's Q0 at hanging (solid) and the true discounted return there (dashed) against the
+    episode, median over the seeds checked at that episode.
+
+    :param groups: label -> {seed: :class:`~invpend.runner.RunResult`}
+    """
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for (label, results), colour in zip(groups.items(), COLOURS, strict=False):
+        by_episode: dict[int, list] = {}
+        for r in results.values():
+            for row in r.rows:
+                if row.get("true_q0") is not None:
+                    by_episode.setdefault(row["episode"], []).append((row["q0_hanging"], row["true_q0"]))
+        if not by_episode:
+            continue
+        ep = np.array(sorted(by_episode))
+        q0 = np.array([np.median([v[0] for v in by_episode[e]]) for e in ep])
+        true = np.array([np.median([v[1] for v in by_episode[e]]) for e in ep])
+        ax.plot(ep, q0, color=colour, lw=1.2, label=f"{label}: critic's Q0")
+        ax.plot(ep, true, color=colour, lw=1.2, ls="--", label=f"{label}: true return")
+    ax.set_xlabel("training episode")
+    ax.set_ylabel("discounted value at hanging")
+    ax.grid(alpha=0.3)
+    if ax.lines:
+        ax.legend(fontsize=8, loc="lower right")
+    else:
+        ax.text(0.5, 0.5, "no checks yet (runs shorter than the check interval)", ha="center", transform=ax.transAxes)
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

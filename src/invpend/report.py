@@ -17,8 +17,9 @@ import numpy as np
 from markdown_it import MarkdownIt
 
 from invpend.agents.ddpg import AGENTS
-from invpend.plots import plot_overlay, plot_response, plot_training
+from invpend.plots import plot_overestimation, plot_overlay, plot_response, plot_solved, plot_training
 from invpend.results import EXPERIMENTS, ControllerRuns, Summary, summary
+from invpend.stats import Estimate, censored, interval, probability_of_improvement
 from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN
 from invpend.training import TrainConfig
 
@@ -90,43 +91,130 @@ def write_csv(path: Path, header, rows) -> None:
 
 
 def episodes_stats(results: dict):
-    """Episodes to the first success, to the paper's criterion (None where never) and wall s to success."""
+    """Episodes to the first success, to the paper's criterion on its cumulative average (None where never)
+    and wall s to success."""
     succ = [r.first_success for r in results.values()]
-    paper = [r.first_paper for r in results.values()]
+    paper = [r.first_paper_cumulative for r in results.values()]
     walls = [r.rows[r.first_success - 1]["wall_s"] for r in results.values() if r.first_success]
     return succ, paper, walls
 
 
-def verdict(training: dict, n_seeds: int) -> list[str]:
-    """Sentences computed from the numbers: which agent solved faster, and whether by more than the spread."""
+def _est(e: Estimate, digits: int = 3) -> str:
+    """'value [low–high]' of an estimate."""
+    if not math.isfinite(e.value):
+        return "—"
+    if not (math.isfinite(e.low) and math.isfinite(e.high)):
+        return fmt(e.value, digits)
+    return f"{fmt(e.value, digits)} [{fmt(e.low, digits)}–{fmt(e.high, digits)}]"
+
+
+def _difference(p: Estimate, better: str, worse: str, what: str) -> str:
+    """The sentence a probability of improvement supports: a difference only where its CI excludes 0.5."""
+    text = f"P({better} {what} {worse}) = {_est(p, 2)}"
+    if not math.isfinite(p.value):
+        return text + ": not measurable here (no values on one side)."
+    if not (math.isfinite(p.low) and math.isfinite(p.high)):
+        return text + ": too few seeds for an interval, so no difference is claimed."
+    if not p.excludes(0.5):
+        return text + ": the interval includes 0.5, so no difference is claimed."
+    winner, loser = (better, worse) if p.low > 0.5 else (worse, better)
+    return text + f": the interval excludes 0.5, so {winner} {what} {loser}."
+
+
+def episodes_to_success(results: dict, budget: int) -> list[float]:
+    """Each seed's episodes to success, a seed that never solved counted at ``budget``."""
+    return censored(episodes_stats(results)[0], budget)
+
+
+def verdict(training: dict, plan) -> list[str]:
+    """Sentences computed from confidence intervals over seeds (95 %, bootstrap): which agent learns faster
+    and holds the pole better, claimed only where the interval of the probability of improvement excludes 0.5."""
     lines = []
-    for preset in ("fast", "paper"):
+    for preset, budget in (("fast", plan.fast_episodes), ("paper", plan.paper_episodes)):
         a, b = training.get(("ddpg", preset)), training.get(("improved-ddpg", preset))
-        if a is None or b is None:
+        if not a or not b:
             continue
-        sa = [e for e in episodes_stats(a)[0] if e]
-        sb = [e for e in episodes_stats(b)[0] if e]
         name = "the paper's preset" if preset == "paper" else "our fast preset"
-        if not sa and not sb:
-            lines.append(f"With {name}, neither agent reached a behavioural success on any of {n_seeds} seeds "
-                         f"within its episode budget.")
-            continue
-        lines.append(f"With {name}, DDPG solved {len(sa)}/{len(a)} seeds and improved DDPG {len(sb)}/{len(b)}.")
-        if sa and sb:
-            lines.append(_faster(sa, sb, min(len(a), len(b))))
+        ea, eb = episodes_to_success(a, budget), episodes_to_success(b, budget)
+        sa, sb = (sum(r.first_success is not None for r in g.values()) for g in (a, b))
+        lines.append(
+            f"With {name} ({len(a)} DDPG and {len(b)} improved-DDPG seeds, at most {budget} episodes), DDPG solved "
+            f"{sa}/{len(a)} seeds and improved DDPG {sb}/{len(b)}. Episodes to success (IQM, 95 % CI; unsolved "
+            f"counted at {budget}): DDPG {_est(interval(ea, 'iqm'))}, improved DDPG {_est(interval(eb, 'iqm'))}. "
+            + _difference(probability_of_improvement(eb, ea), "improved DDPG", "DDPG", "needs fewer episodes than"))
     return lines
 
 
-def _faster(sa: list, sb: list, n_seeds: int) -> str:
-    ma, mb = float(np.median(sa)), float(np.median(sb))
-    if ma == mb:
-        return f"Both needed a median of {ma:g} episodes to solve."
-    faster = "improved DDPG" if mb < ma else "DDPG"
-    overlap = not (max(sa) < min(sb) or max(sb) < min(sa))
-    return (f"{faster} needed fewer episodes to solve (median {min(ma, mb):g} against {max(ma, mb):g}); "
-            + ("the ranges over seeds overlap, so the difference is not larger than the spread over seeds."
-               if overlap else "the ranges over seeds do not overlap: the difference is larger than the spread.")
-            + (f" With {n_seeds} seeds this is weak evidence either way." if n_seeds < 5 else ""))
+def holding_verdict(all_runs: list[ControllerRuns]) -> list[str]:
+    """Which agent's policy holds the pole closer to upright under each disturbance (settled max |θ|)."""
+    by_label = {r.label: r for r in all_runs}
+    if "ddpg" not in by_label or "improved-ddpg" not in by_label:
+        return []
+    lines = []
+    for exp in EXPERIMENTS:
+        a = [m["settled_max_abs_theta"] for m in by_label["ddpg"].metrics[exp]]
+        b = [m["settled_max_abs_theta"] for m in by_label["improved-ddpg"].metrics[exp]]
+        p = probability_of_improvement(b, a)
+        lines.append(f"{exp}, settled max |θ| of the fast-preset policies ({len(a)} and {len(b)} seeds): DDPG "
+                     f"{_est(interval(a, 'iqm'))} rad, improved DDPG {_est(interval(b, 'iqm'))} rad (IQM). "
+                     + _difference(p, "improved DDPG", "DDPG", "holds the pole closer than"))
+    return lines
+
+
+def statistics_rows(training: dict, ablation: dict, plan):
+    """Table (e): episodes to success per group, median and IQM with 95 % CIs, and the probability of
+    improvement against its reference (DDPG for improved DDPG; the full improved agent for a variant)."""
+    rows = []
+    for preset, budget in (("fast", plan.fast_episodes), ("paper", plan.paper_episodes)):
+        ref = training.get(("ddpg", preset))
+        for agent in AGENTS:
+            res = training.get((agent, preset))
+            if not res:
+                continue
+            e = episodes_to_success(res, budget)
+            p = probability_of_improvement(e, episodes_to_success(ref, budget)) if agent != "ddpg" else None
+            rows.append((f"{agent}, {preset} preset", len(res), sum(r.first_success is not None for r in res.values()),
+                         _est(interval(e, "median")), _est(interval(e, "iqm")),
+                         "—" if p is None else f"vs DDPG: {_est(p, 2)}"))
+    full = ablation.get("improved (all three)")
+    for variant, (results, _) in ablation.items():
+        if variant == "improved (all three)" or not full:
+            continue
+        e = episodes_to_success(results, plan.fast_episodes)
+        p = probability_of_improvement(e, episodes_to_success(full[0], plan.fast_episodes))
+        solved = sum(r.first_success is not None for r in results.values())
+        rows.append((f"{variant}, fast preset", len(results), solved,
+                     _est(interval(e, "median")), _est(interval(e, "iqm")), f"vs all three: {_est(p, 2)}"))
+    return rows
+
+
+SETTLED = ("settled_max_abs_theta", "settled_max_abs_x_dot", "settled_max_abs_theta_dot", "recovery_time_10pct")
+
+
+def settled_rows(all_runs: list[ControllerRuns]):
+    """Table (f): the agents' settled metrics in both experiments, IQM with 95 % CI over seeds."""
+    rows = []
+    for runs in all_runs:
+        if runs.label not in AGENTS:
+            continue
+        for exp in EXPERIMENTS:
+            rows.append((runs.label, exp, len(runs.metrics[exp]),
+                         *(_est(interval([m[k] for m in runs.metrics[exp]], "iqm")) for k in SETTLED)))
+    return rows
+
+
+def overestimation_rows(training: dict):
+    """Table (g): the critic's Q0 at hanging minus the true discounted return there, averaged over each
+    seed's checks, then its mean over seeds with a 95 % CI (positive: overestimation)."""
+    rows = []
+    for (agent, preset), results in sorted(training.items()):
+        per_seed = [float(np.mean(b)) for b in (_biases(r.rows) for r in results.values()) if b]
+        rows.append((agent, preset, len(per_seed), _est(interval(per_seed, "mean"), 3)))
+    return rows
+
+
+def _biases(rows) -> list[float]:
+    return [r["q0_hanging"] - r["true_q0"] for r in rows if r.get("true_q0") is not None]
 
 
 class Ours(NamedTuple):
@@ -192,12 +280,15 @@ def controller_rows(all_runs: list[ControllerRuns]):
 
 
 def training_rows(training: dict):
-    """Table (b): per agent and preset, seeds solved and episodes to success and to the paper's criterion."""
+    """Table (b): per agent and preset, seeds solved and episodes to success and to the paper's criterion
+    on either average."""
     rows = []
     for (agent, preset), results in sorted(training.items()):
         succ, paper, walls = episodes_stats(results)
+        window = [r.first_paper for r in results.values()]
         rows.append((agent, preset, len(results), sum(s is not None for s in succ), fmt_range(summary(succ)),
-                     sum(p is not None for p in paper), fmt_range(summary(paper)), fmt_range(summary(walls), 3)))
+                     sum(p is not None for p in paper), fmt_range(summary(paper)),
+                     sum(p is not None for p in window), fmt_range(summary(window)), fmt_range(summary(walls), 3)))
     return rows
 
 
@@ -215,8 +306,12 @@ def ablation_rows(ablation: dict):
 
 
 TABLE_A = ("figure", "paper DDPG", "ours DDPG", "paper improved DDPG", "ours improved DDPG")
-TABLE_B = ("agent", "preset", "seeds", "solved", "episodes to success", "met paper criterion",
-           "episodes to paper criterion", "wall s to success")
+TABLE_B = ("agent", "preset", "seeds", "solved", "episodes to success", "met paper criterion (cumulative)",
+           "episodes to it", "met windowed criterion (last 5)", "episodes to it", "wall s to success")
+TABLE_E = ("group", "seeds", "solved", "median [95 % CI]", "IQM [95 % CI]", "probability of improvement [95 % CI]")
+TABLE_F = ("agent", "experiment", "seeds", "settled max θ (rad)", "settled max ẋ (m/s)", "settled max θ̇ (rad/s)",
+           "recovery s (10 % band)")
+TABLE_G = ("agent", "preset", "seeds with checks", "mean Q0 − true return [95 % CI]")
 TABLE_C = ("variant", "seeds", "solved", "episodes to success", "wall s", "white noise settled max angle (rad)",
            "pulse recovery s (10 % band)", "balanced in pulse")
 CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wall s",
@@ -226,9 +321,9 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float) -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written."""
     out = Path(out)
-    figures, tables = out / "figures", out / "tables"
+    figures, tables_dir = out / "figures", out / "tables"
     traj_dir = out / "trajectories"
-    for d in (figures, tables, traj_dir):
+    for d in (figures, tables_dir, traj_dir):
         d.mkdir(parents=True, exist_ok=True)
     defaults = TrainConfig()
 
@@ -250,19 +345,30 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         plot_overlay({r.label: r.shown[exp] for r in all_runs}, figures / f"overlay-{exp}.png",
                      f"all controllers, {exp}")
 
-    comparison = paper_comparison(training, {r.label: r for r in all_runs})
-    table_a = [(f.label, fmt(f.ddpg), a.text(), fmt(f.improved), b.text()) for f, a, b in comparison]
-    table_b, table_c, table_d = training_rows(training), ablation_rows(ablation), controller_rows(all_runs)
-    write_csv(tables / "a_paper_vs_ours.csv", TABLE_A, table_a)
-    write_csv(tables / "b_episodes_to_solve.csv", TABLE_B, table_b)
-    write_csv(tables / "c_ablation.csv", CSV_C, table_c)
-    write_csv(tables / "d_controllers.csv", CONTROLLER_COLUMNS, table_d)
+    for preset, budget in (("fast", plan.fast_episodes), ("paper", plan.paper_episodes)):
+        groups = {agent: training[(agent, preset)] for agent in AGENTS if training.get((agent, preset))}
+        if groups:
+            plot_solved({a: [r.first_success for r in g.values()] for a, g in groups.items()}, budget,
+                        figures / f"solved-{preset}.png", f"fraction of seeds solved by episode k, {preset} preset")
+            plot_overestimation(groups, figures / f"overestimation-{preset}.png",
+                                f"critic's Q0 at hanging and the true return, {preset} preset")
 
-    md = markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict(training, len(plan.seeds)),
-                  disagreements(comparison), all_runs, defaults)
+    comparison = paper_comparison(training, {r.label: r for r in all_runs})
+    tables = {
+        "a": [(f.label, fmt(f.ddpg), a.text(), fmt(f.improved), b.text()) for f, a, b in comparison],
+        "b": training_rows(training), "c": ablation_rows(ablation), "d": controller_rows(all_runs),
+        "e": statistics_rows(training, ablation, plan), "f": settled_rows(all_runs), "g": overestimation_rows(training),
+    }
+    for key, name, header in (("a", "a_paper_vs_ours", TABLE_A), ("b", "b_episodes_to_solve", TABLE_B),
+                              ("c", "c_ablation", CSV_C), ("d", "d_controllers", CONTROLLER_COLUMNS),
+                              ("e", "e_statistics", TABLE_E), ("f", "f_settled_intervals", TABLE_F),
+                              ("g", "g_overestimation", TABLE_G)):
+        write_csv(tables_dir / f"{name}.csv", header, tables[key])
+    lines = verdict(training, plan) + holding_verdict(all_runs)
+    md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
-    return {"figures": sorted(figures.iterdir()), "tables": sorted(tables.iterdir())}
+    return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
 
 
 def _md_table(header, rows) -> str:
@@ -278,20 +384,19 @@ def _terms(defaults: TrainConfig) -> str:
         f"\"Episodes to success\" counts training episodes until the first behavioural success: a deterministic "
         f"(no exploration noise, no disturbance) 25 s episode from hanging that stays on the track, brings the pole "
         f"within |θ| < {BALANCE_ANGLE:g} rad by {SUCCESS_WITHIN:g} s and holds it there to the end. It is checked "
-        f"after every training episode. The paper's own criterion (average reward of the last "
-        f"{defaults.paper_window} episodes ≥ {threshold}) also fires on episodes that drive the cart off the track "
-        f"within half a second, a local optimum that scores better than hanging, so it is reported beside it, not "
-        f"instead of it.\n"
+        f"after every training episode. The paper's own criterion (an average reward ≥ {threshold}; the paper "
+        f"averages over all episodes so far, the MathWorks example over the last {defaults.paper_window}: both are "
+        f"reported) also fires on episodes that drive the cart off the track within half a second, a local optimum "
+        f"that scores better than hanging, so it is reported beside success, not instead of it.\n"
     )
 
 
-def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, differ, all_runs,
-             defaults: TrainConfig) -> str:
+def markdown(plan, wall_s, tables: dict, verdict_lines, differ, all_runs, defaults: TrainConfig) -> str:
     quick = " (QUICK RUN: fewer seeds and episodes; not the full reproduction)" if plan.quick else ""
-    seeds = ", ".join(map(str, plan.seeds))
+    seeds = f"{len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per paper-preset agent"
     parts = [
         f"# invpend: reproduction of Hu et al. (2023){quick}\n",
-        f"Seeds {seeds}; episode budgets: paper preset {plan.paper_episodes}, fast preset {plan.fast_episodes}; "
+        f"{seeds}; episode budgets: paper preset {plan.paper_episodes}, fast preset {plan.fast_episodes}; "
         f"this invocation took {wall_s / 60:.1f} min (finished training runs in `runs/` are reused, so a re-run is "
         f"faster than the first).\n",
         _terms(defaults),
@@ -299,7 +404,13 @@ def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, di
         "hyperparameters; the *fast preset* is ours (the value of hanging for ever bootstrapped after leaving the "
         "track, training episodes from random angles, a random warm-up, stronger Gaussian exploration).\n",
         "## Verdict\n",
+        "Computed from 95 % confidence intervals over seeds (stratified bootstrap, 2000 resamples). The "
+        "probability of improvement P(A needs fewer episodes than B) is the chance that a run of A beats a run "
+        "of B, ties counted half; a difference is claimed only where its interval excludes 0.5. The IQM "
+        "(interquartile mean) is the mean of the middle half of the seeds.\n",
         "\n".join(f"- {line}" for line in verdict_lines) + "\n",
+        "![solved by episode, fast preset](figures/solved-fast.png)\n\n"
+        "![solved by episode, paper preset](figures/solved-paper.png)\n",
         "## (a) The paper's figures and ours\n",
         "Experiment metrics for the agents use the fast preset's policies (the paper's preset never swung up here). "
         "Each of ours is first the settled value comparable with the paper's (maxima over t ≥ 5 s, when the pulses "
@@ -307,23 +418,36 @@ def markdown(plan, wall_s, table_a, table_b, table_c, table_d, verdict_lines, di
         f"pulse), then, after \"balance phase:\", the strict value: maxima over the whole balance phase, which for a "
         f"swing-up starts at the catch (the first moment from which |θ| < {BALANCE_ANGLE:g} rad holds to the end), "
         "and recovery in a 2 % band.\n",
-        _md_table(TABLE_A, table_a),
+        _md_table(TABLE_A, tables["a"]),
         f"Where we disagree with the paper (more than {AGREEMENT * 100:g} % apart, or no value):\n",
         ("\n".join(f"- {d}" for d in differ) if differ else "- nowhere") + "\n",
         "## (b) Episodes to the paper's criterion and to behavioural success\n",
-        _md_table(TABLE_B, table_b),
+        _md_table(TABLE_B, tables["b"]),
         "With the fast preset, training episodes start at rest at a random angle, so their rewards are not those "
         "of episodes from hanging; the success check always starts hanging. Shaded: the range over seeds (a seed "
         "stops at its first success, so later episodes show fewer seeds).\n",
         "![training, paper preset](figures/training-paper.png)\n\n"
         "![training, fast preset](figures/training-fast.png)\n",
         "## (c) Ablation of the improved agent's changes (fast preset)\n",
-        _md_table(TABLE_C, table_c),
+        _md_table(TABLE_C, tables["c"]),
         "## (d) All controllers side by side\n",
         "From the trajectories in `trajectories/` (for an agent: its first seed that solved). Recovery time: "
         "mean over the pulses after balance; — where |θ| does not settle within 2 % of the pulse's peak before "
         "the next pulse.\n",
-        _md_table(CONTROLLER_COLUMNS, table_d),
+        _md_table(CONTROLLER_COLUMNS, tables["d"]),
+        "## (e) Episodes to success with confidence intervals\n",
+        "Unsolved seeds are counted at the episode budget (their true value is larger).\n",
+        _md_table(TABLE_E, tables["e"]),
+        "## (f) The agents' settled metrics with confidence intervals (fast-preset policies)\n",
+        _md_table(TABLE_F, tables["f"]),
+        "## (g) Overestimation: the critic's Q0 against the true return\n",
+        f"Every {defaults.true_q0_every} training episodes the deterministic policy runs the full 25 s episode "
+        "from hanging; its discounted return (with the value bootstrapped after leaving the track) is compared "
+        "with the critic's Q0 at hanging (the smaller twin critic's). The paper's reason for twin critics is "
+        "that DDPG's critic overestimates.\n",
+        _md_table(TABLE_G, tables["g"]),
+        "![overestimation, fast preset](figures/overestimation-fast.png)\n\n"
+        "![overestimation, paper preset](figures/overestimation-paper.png)\n",
         "## Responses (x blue, θ red, ẋ yellow, θ̇ purple, as in the paper's Figs 9-14)\n",
     ]
     for exp in EXPERIMENTS:

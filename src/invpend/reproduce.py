@@ -1,5 +1,5 @@
-"""``invpend reproduce``: train everything the paper's comparison needs, run every controller in both
-experiments, and write the report."""
+"""``invpend reproduce``: train everything the paper's comparison needs through the sweep (on this
+machine's cores or a Ray cluster), run every controller in both experiments, and write the report."""
 
 from __future__ import annotations
 
@@ -8,36 +8,58 @@ from pathlib import Path
 
 from invpend import report
 from invpend.agents.ddpg import AGENTS
-from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config, train_group
+from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.results import Plan
+from invpend.sweep import Job, run_sweep
 
-__all__ = ["Plan", "reproduce"]
+__all__ = ["Plan", "jobs", "reproduce"]
 
 
-def reproduce(out: Path, plan: Plan, log=print) -> dict:
-    """Train both agents with both presets and the ablation (reusing finished runs, resuming unfinished
-    ones), run every controller in both experiments, and write the report into ``out``.
+def _ablation_cell(switches: dict) -> str:
+    return "improved-ddpg-fast-" + "-".join(f"no-{k}" for k in switches)
+
+
+def jobs(plan: Plan) -> list[Job]:
+    """Every training run of ``plan``: both agents with both presets, and the ablation's variants."""
+    out = []
+    for preset, budget, seeds in (("paper", plan.paper_episodes, plan.paper_seeds),
+                                  ("fast", plan.fast_episodes, plan.seeds)):
+        for agent in AGENTS:
+            cfg = train_config(agent, preset, budget)
+            out += [Job(f"{agent}-{preset}", (("agent", agent), ("preset", preset)), s, cfg.replace(seed=s))
+                    for s in seeds]
+    for switches in ABLATION.values():
+        if switches:
+            cfg = train_config("improved-ddpg", "fast", plan.fast_episodes, **switches)
+            settings = (("agent", "improved-ddpg"), ("preset", "fast"),
+                        *((f"agent_config.{k}", v) for k, v in switches.items()))
+            out += [Job(_ablation_cell(switches), settings, s, cfg.replace(seed=s)) for s in plan.seeds]
+    return out
+
+
+def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers: int | None = None,
+              address: str | None = None) -> dict:
+    """Train (reusing finished runs, resuming unfinished ones), run every controller in both experiments,
+    and write the report into ``out``; ``backend``, ``workers`` and ``address`` as for
+    :func:`invpend.sweep.run_sweep`.
 
     :return: the figures and tables written (:func:`invpend.report.build`)
     """
     t0 = time.perf_counter()
     out = Path(out)
-    runs_dir = out / "runs"
-    training = {}
-    for preset, budget in (("paper", plan.paper_episodes), ("fast", plan.fast_episodes)):
-        for agent in AGENTS:
-            log(f"training {agent}, {preset} preset, seeds {plan.seeds}, at most {budget} episodes")
-            training[(agent, preset)] = train_group(train_config(agent, preset, budget), plan.seeds,
-                                                    runs_dir / f"{agent}-{preset}")
-    ablation_results = {}
-    for variant, switches in ABLATION.items():
-        if not switches:
-            ablation_results[variant] = training[("improved-ddpg", "fast")]
-            continue
-        name = "improved-ddpg-fast-" + "-".join(f"no-{k}" for k in switches)
-        log(f"training the ablation: {variant}")
-        ablation_results[variant] = train_group(train_config("improved-ddpg", "fast", plan.fast_episodes, **switches),
-                                                plan.seeds, runs_dir / name)
+    todo = jobs(plan)
+    log(f"training {len(todo)} runs ({len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per "
+        f"paper-preset agent) on the {backend} backend")
+    done = []
+
+    def on_done(job, row):
+        done.append(job)
+        log(f"  [{len(done)}/{len(todo)}] {job.cell} seed {job.seed}: {row.get('status')}")
+
+    sweep = run_sweep(todo, out / "runs", backend, workers, address, replace_mismatched=True, on_done=on_done)
+    training = {(agent, preset): sweep.cell(f"{agent}-{preset}") for agent in AGENTS for preset in ("paper", "fast")}
+    ablation_results = {variant: sweep.cell(_ablation_cell(sw)) if sw else training[("improved-ddpg", "fast")]
+                        for variant, sw in ABLATION.items()}
     log("running the experiments")
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
     ablation = {variant: (results, agent_runs(variant, results)) for variant, results in ablation_results.items()}

@@ -19,23 +19,32 @@ EXPERIMENT_DURATION = 10.0
 
 @dataclass
 class Plan:
-    """What ``invpend reproduce`` runs."""
+    """What ``invpend reproduce`` runs: every training group stops at its first behavioural success."""
 
     seeds: list[int]
-    """Seeds of every training group."""
-    paper_episodes: int = 200
-    """Episode budget of the paper's preset (it stays in the local optimum; the budget bounds it)."""
+    """Seeds of every fast-preset group (both agents and the ablation's variants)."""
+    paper_seeds: list[int] | None = None
+    """Seeds of the paper-preset groups (default: ``seeds``)."""
+    paper_episodes: int = 1000
+    """Episode budget of the paper's preset."""
     fast_episodes: int = 150
-    """Episode budget of the fast preset (stops at the first behavioural success)."""
+    """Episode budget of the fast preset."""
     quick: bool = False
     """A quick run (fewer seeds and episodes): the report says so in its title."""
 
-    @classmethod
-    def full(cls, n_seeds: int = 5) -> Plan:
-        return cls(seeds=list(range(n_seeds)))
+    def __post_init__(self):
+        if self.paper_seeds is None:
+            self.paper_seeds = list(self.seeds)
 
     @classmethod
-    def quick_plan(cls, n_seeds: int = 2) -> Plan:
+    def full(cls, n_seeds: int | None = None) -> Plan:
+        """20 seeds per fast-preset group and 10 per paper-preset agent (``n_seeds`` for both if given)."""
+        if n_seeds is not None:
+            return cls(seeds=list(range(n_seeds)))
+        return cls(seeds=list(range(20)), paper_seeds=list(range(10)))
+
+    @classmethod
+    def quick_plan(cls, n_seeds: int = 3) -> Plan:
         return cls(seeds=list(range(n_seeds)), paper_episodes=40, fast_episodes=60, quick=True)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from invpend import checkpoint
 from invpend._jax import jax
-from invpend.config import from_dict, load_toml, to_toml
+from invpend.config import from_dict, load_toml, same_config, to_toml
 from invpend.controllers.policy import save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.files import atomic_write
@@ -142,7 +142,7 @@ def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
     template = init_carry(cfg)
     if resume and (out / "checkpoint.npz").exists():
         carry, meta = checkpoint.load(out / "checkpoint.npz", template)
-        if meta.get("config") != config_text:
+        if not same_config(meta.get("config", ""), config_text):
             raise CheckpointError(f"checkpoint in {out} was written with another configuration")
         return carry, meta["rows"]
     atomic_write(out / "config.toml", lambda f: f.write(config_text.encode()))

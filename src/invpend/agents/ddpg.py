@@ -61,13 +61,16 @@ class AgentConfig:
     """L2 regularisation factor on the weights, biases excluded: ``l2 * W`` is added to each weight's
     gradient (MATLAB's default L2RegularizationFactor 1e-4). 0 switches it off."""
     init: str = "glorot"
-    """Weight initialisation of every layer, biases zero: 'glorot' (uniform; MATLAB's default) or 'lecun'
-    (normal; flax's default)."""
+    """Weight initialisation of every layer, biases zero: 'glorot' (uniform; MATLAB's default), 'lecun'
+    (normal; flax's default) or 'torch' (PyTorch's layers' default range)."""
     critic_action: str = "newtons"
     """What the critic's action input is: 'newtons' (the force; the MathWorks example, whose actor ends in its
     scaling layer) or 'normalised' (the actor's output in [-1, 1])."""
     critic_action_bias: bool = False
     """Whether the critic's action path has a bias (the example: none; its bias learn rate is 0)."""
+    critic_action_input: str = "second-layer"
+    """Where the action enters the critic: 'second-layer' (the paper's separate action path, added before the
+    second ReLU) or 'input' (concatenated with the observation: a plain MLP, as Stable-Baselines3's critic)."""
     discount: float = 0.995
     """gamma (Table 2; the MathWorks example used 0.99)."""
     tau: float = 1e-3
@@ -174,7 +177,8 @@ _RANGES = {
 }
 """The allowed range of each numeric field of :class:`AgentConfig` (a predicate and its words)."""
 _CHOICES = {"noise": ("ou", "gaussian"), "grad_clip_method": ("per-parameter", "global", "none"),
-            "init": ("glorot", "lecun"), "critic_action": ("newtons", "normalised")}
+            "init": ("glorot", "lecun", "torch"), "critic_action": ("newtons", "normalised"),
+            "critic_action_input": ("second-layer", "input")}
 
 
 def hanging_value(discount: float, task=None) -> float:
@@ -195,7 +199,8 @@ def networks(cfg: AgentConfig, force_limit: float | None = None) -> Nets:
         raise InvalidValue("a critic that takes the force in newtons needs the plant's force limit")
     scale = float(force_limit) if cfg.critic_action == "newtons" else 1.0
     hidden = tuple(cfg.hidden)
-    return Nets(Actor(hidden, cfg.init), Critic(hidden, cfg.init, scale, cfg.critic_action_bias))
+    return Nets(Actor(hidden, cfg.init),
+                Critic(hidden, cfg.init, scale, cfg.critic_action_bias, cfg.critic_action_input == "input"))
 
 
 class AgentState(NamedTuple):

@@ -17,8 +17,14 @@ import flax.linen as nn
 
 from invpend._jax import jnp
 
-INITIALISERS = {"glorot": nn.initializers.glorot_uniform(), "lecun": nn.initializers.lecun_normal()}
-"""Kernel initialisers by name: MATLAB's default ('glorot', uniform) and flax's ('lecun', normal)."""
+INITIALISERS = {
+    "glorot": nn.initializers.glorot_uniform(),
+    "lecun": nn.initializers.lecun_normal(),
+    "torch": nn.initializers.variance_scaling(1 / 3, "fan_in", "uniform"),
+}
+"""Kernel initialisers by name: MATLAB's default ('glorot', uniform), flax's ('lecun', normal) and
+PyTorch's ('torch': U(-1/sqrt(fan_in), 1/sqrt(fan_in)), as Stable-Baselines3's layers start; biases
+start at zero in every case, where PyTorch draws them from the same range)."""
 
 
 def _dense(n: int, init: str, use_bias: bool = True) -> nn.Dense:
@@ -45,10 +51,18 @@ class Critic(nn.Module):
     """The critic sees the normalised action times this (the force limit: the action in newtons)."""
     action_bias: bool = False
     """Whether the action path's dense layer has a bias."""
+    action_at_input: bool = False
+    """Concatenate the action to the observation at the input (a plain MLP, as Stable-Baselines3's critic)
+    instead of the paper's separate action path into the second layer."""
 
     @nn.compact
     def __call__(self, obs, action):
-        h = nn.relu(_dense(self.hidden[0], self.initialiser)(obs.astype(jnp.float32)))
         a = action.astype(jnp.float32) * jnp.float32(self.action_scale)
+        if self.action_at_input:
+            h = jnp.concatenate([obs.astype(jnp.float32), a], axis=-1)
+            h = nn.relu(_dense(self.hidden[0], self.initialiser)(h))
+            h = nn.relu(_dense(self.hidden[1], self.initialiser)(h))
+            return _dense(1, self.initialiser)(h)[..., 0]
+        h = nn.relu(_dense(self.hidden[0], self.initialiser)(obs.astype(jnp.float32)))
         h = _dense(self.hidden[1], self.initialiser)(h) + _dense(self.hidden[1], self.initialiser, self.action_bias)(a)
         return _dense(1, self.initialiser)(nn.relu(h))[..., 0]
