@@ -10,22 +10,17 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax
-from invpend.agents.ddpg import AgentConfig
-from invpend.presets import apply_preset
-from invpend.runner import train
-from invpend.training import TrainConfig, episode_success, init_carry, make_policy_rollout
+from invpend.training import episode_success, init_carry, make_policy_rollout
 
 pytestmark = pytest.mark.slow
 
 
-def test_improved_ddpg_learns_swing_up_and_balance(tmp_path):
-    cfg = apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
-                                   max_episodes=60, checkpoint_every=100), "fast")
+def test_improved_ddpg_learns_swing_up_and_balance(trained_run):
+    result, cfg = trained_run
     untrained = init_carry(cfg).agent.actor
     states, _, _ = jax.jit(make_policy_rollout(cfg))(untrained)
     assert not bool(episode_success(states, cfg))
 
-    result = train(cfg, tmp_path / "run")
     assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"
     assert result.first_success <= 60
 
@@ -33,6 +28,6 @@ def test_improved_ddpg_learns_swing_up_and_balance(tmp_path):
     from invpend.controllers.policy import load_policy
     from invpend.evaluation import metrics, simulate
 
-    m = metrics(simulate(load_policy(tmp_path / "run"), duration=25.0))
+    m = metrics(simulate(load_policy(result.out), duration=25.0))
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
     assert np.isfinite(m["rms_force"])

@@ -317,7 +317,7 @@ def cmd_animate(args) -> int:
 def _add_simulate(sub) -> None:
     sim = sub.add_parser("simulate", help="run one controller on the plant and report the paper's metrics")
     sim.add_argument("--controller", default="energy-lqr",
-                     help="pid, lqr, energy-lqr (default), open-loop, or policy:DIR (a trained actor)")
+                     help="pid, lqr, energy-lqr (default), open-loop, policy:DIR (a trained actor) or onnx:FILE")
     sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
     sim.add_argument("--scenario", choices=SCENARIOS, default="none", help="disturbance (default none)")
     sim.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
@@ -375,6 +375,22 @@ def _add_sweep(sub) -> None:
     sw.set_defaults(func=cmd_sweep)
 
 
+def cmd_export(args) -> int:
+    from invpend.export import export
+
+    written = export(args.run, args.format, args.out)
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _add_export(sub) -> None:
+    ex = sub.add_parser("export", help="write a trained policy as ONNX or as a dependency-free C file")
+    ex.add_argument("run", metavar="DIR", help="a run folder, or one seed-N folder of a run of several seeds")
+    ex.add_argument("--format", required=True, help="onnx (policy.onnx) or c (policy.c and policy.h beside it)")
+    ex.add_argument("--out", required=True, metavar="PATH", help="the file to write")
+    ex.set_defaults(func=cmd_export)
+
+
 def _add_animate(sub) -> None:
     an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
     an.add_argument("--controller", default="energy-lqr", help="pid, lqr, energy-lqr (default) or policy:DIR")
@@ -392,7 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="invpend", description="Inverted-pendulum control with RL and classical controllers.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
-    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_animate):
+    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_export, _add_animate):
         add(sub)
     return parser
 

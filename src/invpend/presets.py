@@ -16,7 +16,8 @@
 
 from __future__ import annotations
 
-from invpend.agents.ddpg import hanging_value
+from invpend.agents import IMPROVEMENTS
+from invpend.agents.ddpg import AgentConfig, hanging_value
 from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
@@ -37,3 +38,15 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
         )
         return cfg.replace(agent_config=ac, initial="anywhere")
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
+
+
+def identify(cfg: TrainConfig) -> str:
+    """The name of the preset ``cfg`` was made with ('custom' if none matches): the agent's hyperparameters
+    and the training start as the preset sets them, the improved agent's switches as they are."""
+    for name in PRESETS:
+        switches = {k: getattr(cfg.agent_config, k) for k in IMPROVEMENTS}
+        base = TrainConfig(agent=cfg.agent, agent_config=AgentConfig.for_agent(cfg.agent, **switches))
+        ref = apply_preset(base, name)
+        if ref.agent_config == cfg.agent_config and ref.initial == cfg.initial:
+            return name
+    return "custom"

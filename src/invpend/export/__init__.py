@@ -1,0 +1,68 @@
+"""A trained actor taken out of Python: an ONNX graph (:mod:`~invpend.export.onnx_graph`) and a
+dependency-free C99 file (:mod:`~invpend.export.c_source`). Both take the raw state
+``[x, x_dot, theta, theta_dot]`` and give the force in newtons, the observation and the scaling inside."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from invpend.config import load_toml
+from invpend.controllers.policy import PolicyController, load_policy
+from invpend.errors import InvalidValue, InvpendError, PolicyError, UsageError
+from invpend.export.c_source import write_c
+from invpend.presets import identify
+
+FORMATS = ("onnx", "c")
+
+
+def policy_folder(run_dir: str | Path) -> Path:
+    """The folder holding the policy of a run: the run itself, or for a run of several seeds the first
+    ``seed-N`` folder that holds one (pass ``DIR/seed-N`` to pick another)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise PolicyError(f"{run_dir}: no such run folder")
+    if (run_dir / "policy.npz").is_file():
+        return run_dir
+    seeds = sorted((p for p in run_dir.glob("seed-*") if (p / "policy.npz").is_file()),
+                   key=lambda p: int(p.name.split("-", 1)[1]) if p.name.split("-", 1)[1].isdigit() else 0)
+    if not seeds:
+        raise PolicyError(f"no trained policy in {run_dir} (expected policy.npz, or seed-N folders holding one)")
+    return seeds[0]
+
+
+def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
+    """Write the policy of ``run_dir`` as ``fmt`` ('onnx': one file; 'c': ``out`` and its header beside it).
+
+    :return: the files written
+    """
+    if fmt not in FORMATS:
+        raise InvalidValue(f"unknown export format {fmt!r}; choose from {', '.join(FORMATS)}")
+    folder = policy_folder(run_dir)
+    policy: PolicyController = load_policy(folder)
+    meta = policy_metadata(folder)
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise UsageError(f"cannot write {out}: folder {out.parent} does not exist")
+    try:
+        if fmt == "c":
+            return write_c(policy, meta, out)
+        from invpend.export.onnx_graph import write_onnx  # onnx is an optional extra
+
+        return write_onnx(policy, meta, out)
+    except PermissionError:
+        raise UsageError(f"cannot write {out}: permission denied") from None
+
+
+def policy_metadata(folder: Path) -> dict:
+    """What the exported files record about where the policy came from."""
+    meta = json.loads((folder / "policy.json").read_text())
+    info = {"run": str(folder.resolve()), "agent": meta.get("agent", "?"), "force_limit": str(meta["force_limit"]),
+            "preset": "unknown", "plant": "unknown", "seed": "unknown"}
+    try:
+        cfg = load_toml(folder / "config.toml")
+    except InvpendError:
+        return info  # a policy copied out of its run folder: what it is, not where it came from
+    info.update(preset=identify(cfg), seed=str(cfg.seed),
+                plant=", ".join(f"{k}={getattr(cfg.plant, k)}" for k in cfg.plant.__dataclass_fields__))
+    return info

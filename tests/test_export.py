@@ -1,0 +1,138 @@
+"""invpend export: ONNX and C agree with the JAX actor on 10,000 random states, the C file compiles
+without warnings, and the C policy swings up and holds in the plant like the trained policy."""
+
+import ctypes
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from invpend._jax import jax, jnp
+from invpend.agents.ddpg import AgentConfig, networks
+from invpend.cli import main
+from invpend.config import to_toml
+from invpend.controllers.base import Controller
+from invpend.controllers.policy import load_policy, save_policy
+from invpend.evaluation import metrics, simulate
+from invpend.export import export
+from invpend.export.c_source import cost
+from invpend.task import observation
+from invpend.training import TrainConfig, init_carry
+
+CC = shutil.which("cc")
+needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine")
+FLAGS = ["-Wall", "-Wextra", "-std=c99", "-pedantic", "-Werror", "-O2"]
+
+
+@pytest.fixture(scope="module")
+def untrained(tmp_path_factory):
+    """A run folder holding a (randomly initialised) actor, its configuration and the JAX actor."""
+    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7)
+    actor = init_carry(cfg).agent.actor
+    run = tmp_path_factory.mktemp("untrained")
+    save_policy(run, cfg.agent, cfg.plant.force_limit, jax.device_get(actor))
+    (run / "config.toml").write_text(to_toml(cfg))
+    return run, cfg, actor
+
+
+def random_states(n=10_000, seed=0):
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array([-3.5, -5.0, -2 * math.pi, -15.0]), np.array([3.5, 5.0, 2 * math.pi, 15.0])
+    return rng.uniform(lo, hi, size=(n, 4)).astype(np.float32)
+
+
+def jax_forces(cfg, actor, states):
+    nets = networks(cfg.agent_config, cfg.plant.force_limit)
+    obs = observation(jnp.asarray(states, jnp.float64))
+    return np.asarray(nets.actor.apply(actor, obs))[:, 0] * cfg.plant.force_limit
+
+
+def compile_c(c_file, tmp_path):
+    lib = tmp_path / "libpolicy.so"
+    subprocess.run([CC, *FLAGS, "-shared", "-fPIC", str(c_file), "-o", str(lib), "-lm"], check=True,
+                   capture_output=True, text=True)
+    f = ctypes.CDLL(str(lib)).invpend_policy
+    f.argtypes, f.restype = [ctypes.POINTER(ctypes.c_float)], ctypes.c_float
+    return lambda s: f(np.ascontiguousarray(s, dtype=np.float32).ctypes.data_as(ctypes.POINTER(ctypes.c_float)))
+
+
+def test_onnx_matches_the_jax_actor(untrained, tmp_path):
+    ort = pytest.importorskip("onnxruntime", reason="the 'export' extra is not installed")
+    onnx = pytest.importorskip("onnx")
+    run, cfg, actor = untrained
+    path = tmp_path / "policy.onnx"
+    export(run, "onnx", path)
+    model = onnx.load(str(path))
+    onnx.checker.check_model(model, full_check=True)
+    assert model.opset_import[0].version >= 17
+    props = {p.key: p.value for p in model.metadata_props}
+    assert props["agent"] == "ddpg" and props["preset"] == "paper" and "cart_mass=0.46" in props["plant"]
+    states = random_states()
+    got = ort.InferenceSession(str(path)).run(None, {"state": states})[0][:, 0]
+    assert np.max(np.abs(got - jax_forces(cfg, actor, states))) < 1e-4
+
+
+@needs_cc
+def test_c_matches_the_jax_actor_and_compiles_cleanly(untrained, tmp_path):
+    run, cfg, actor = untrained
+    written = export(run, "c", tmp_path / "policy.c")
+    assert [p.name for p in written] == ["policy.c", "policy.h"]
+    text = (tmp_path / "policy.c").read_text()
+    assert "malloc" not in text and "#include <math.h>" in text and "static const float" in text
+    head = (tmp_path / "policy.h").read_text()
+    flash, macs = cost(load_policy(run))
+    assert f"{flash} bytes" in head and f"{macs} multiply-adds" in head and "20 ms" in head
+    policy = compile_c(tmp_path / "policy.c", tmp_path)
+    states = random_states()
+    got = np.array([policy(s) for s in states])
+    assert np.max(np.abs(got - jax_forces(cfg, actor, states))) < 1e-4
+
+
+class CPolicy(Controller):
+    name = "c-policy"
+
+    def __init__(self, f):
+        self.f = f
+
+    def __call__(self, t, state):
+        return float(self.f(np.asarray(state, dtype=np.float32)))
+
+
+@pytest.mark.slow
+@needs_cc
+def test_c_policy_swings_up_and_holds_like_the_trained_one(trained_run, tmp_path):
+    result, _ = trained_run
+    assert result.stopped_by == "success"
+    export(result.out, "c", tmp_path / "policy.c")
+    c_run = metrics(simulate(CPolicy(compile_c(tmp_path / "policy.c", tmp_path)), duration=25.0))
+    numpy_run = metrics(simulate(load_policy(result.out), duration=25.0))
+    assert c_run["balanced"] and not c_run["left_track"] and c_run["swing_up_time"] <= 5.0
+    assert c_run["swing_up_time"] == pytest.approx(numpy_run["swing_up_time"], abs=0.1)
+    assert c_run["max_abs_x"] == pytest.approx(numpy_run["max_abs_x"], rel=0.05, abs=0.02)
+
+
+@pytest.mark.slow
+def test_simulate_runs_an_exported_onnx_policy(trained_run, tmp_path, capsys):
+    pytest.importorskip("onnxruntime", reason="the 'export' extra is not installed")
+    result, _ = trained_run
+    assert main(["export", str(result.out), "--format", "onnx", "--out", str(tmp_path / "p.onnx")]) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--controller", f"onnx:{tmp_path / 'p.onnx'}", "--duration", "25", "--json"]) == 0
+    assert '"balanced": true' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["export", "/nonexistent-run", "--format", "c", "--out", "x.c"], "no such run folder"),
+    (["export", ".", "--format", "c", "--out", "x.c"], "no trained policy"),
+    (["export", "RUN", "--format", "pdf", "--out", "x.c"], "unknown export format"),
+    (["export", "RUN", "--format", "c", "--out", "/nonexistent-dir/x.c"], "does not exist"),
+    (["simulate", "--controller", "onnx:/nonexistent.onnx"], "no ONNX policy"),
+])
+def test_bad_export_input_is_one_line_and_exit_2(untrained, tmp_path, monkeypatch, capsys, argv, needle):
+    monkeypatch.chdir(tmp_path)
+    argv = [str(untrained[0]) if a == "RUN" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
