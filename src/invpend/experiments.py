@@ -28,7 +28,7 @@ ABLATION = {"improved (all three)": {}, **{f"without {label}": {k: False} for k,
 
 def train_config(agent: str, preset: str, max_episodes: int, **switches) -> TrainConfig:
     cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent, **switches),
-                      max_episodes=max_episodes, checkpoint_every=25)
+                      max_episodes=max_episodes, checkpoint_every=50)
     return apply_preset(cfg, preset)
 
 
