@@ -51,3 +51,61 @@ def test_metrics_recomputed_from_csv(tmp_path, params):
     for key in ("max_abs_x_dot", "max_abs_theta", "max_abs_theta_dot", "max_abs_x", "rms_force"):
         assert a[key] == pytest.approx(b[key], rel=1e-8)
     assert len(a["recovery_times"]) == 3
+
+
+def _pulse_signal(decay, level=0.0, noise=0.0, seed=0):
+    """theta at 20 ms: quiet (at ``level``, plus noise) until a pulse at 1 s, then ``decay(dt)`` on top."""
+    t = np.round(np.arange(0, 3, 0.02), 10)
+    rng = np.random.default_rng(seed)
+    after = np.clip(t - 1.0, 0, None)
+    theta = level + np.where(t >= 1.0, decay(after), 0.0) + noise * rng.standard_normal(len(t))
+    return t, theta
+
+
+def test_residual_recovery_of_an_exponential_decay():
+    from invpend.evaluation import residual_recovery_times
+
+    tau = 0.3
+    t, theta = _pulse_signal(lambda d: 0.05 * np.exp(-d / tau))
+    (rec,) = residual_recovery_times(t, theta, np.array([1.0]), 0.0)
+    # inside the 10 % band once exp(-d/tau) <= 0.1, i.e. d >= tau ln 10 = 0.691 s: the first sample is 0.70 s
+    assert rec == pytest.approx(0.70, abs=1e-9)
+
+
+def test_residual_recovery_of_a_damped_oscillation():
+    from invpend.evaluation import residual_recovery_times
+
+    tau = 0.25
+    t, theta = _pulse_signal(lambda d: 0.04 * np.exp(-d / tau) * np.cos(2 * np.pi * 2.0 * d))
+    (rec,) = residual_recovery_times(t, theta, np.array([1.0]), 0.0)
+    bound = tau * np.log(10)  # the envelope is inside the band from here on
+    assert bound - 0.25 <= rec <= bound + 0.02  # the last excursion outside is within a half period before it
+
+
+def test_residual_recovery_is_relative_to_the_level_before_the_pulse():
+    from invpend.evaluation import recovery_times, residual_recovery_times
+
+    t, theta = _pulse_signal(lambda d: 0.03 * np.exp(-d / 0.2), level=0.05)
+    (rec,) = residual_recovery_times(t, theta, np.array([1.0]), 0.0)
+    assert rec == pytest.approx(0.48, abs=1e-9)  # 0.2 ln 10 = 0.46 -> 0.48
+    assert math.isnan(recovery_times(t, theta, np.array([1.0]), 0.0)[0])  # |theta| itself never gets small
+
+
+def test_residual_recovery_with_noise_uses_the_residual_band():
+    from invpend.evaluation import residual_recovery_times
+
+    t, theta = _pulse_signal(lambda d: 0.05 * np.exp(-d / 0.2), noise=0.002)
+    (rec,) = residual_recovery_times(t, theta, np.array([1.0]), 0.0)
+    assert math.isfinite(rec) and 0.3 < rec < 0.8  # the band is 3 x the noise's RMS, not swamped by it
+
+
+def test_a_pulse_that_does_not_settle_is_censored(params):
+    from invpend.evaluation import residual_recovery_times
+
+    t, theta = _pulse_signal(lambda d: 0.02 * np.cos(2 * np.pi * d))  # undamped
+    assert math.isnan(residual_recovery_times(t, theta, np.array([1.0]), 0.0)[0])
+    from invpend.controllers import LQR
+
+    m = metrics(simulate(LQR(params), params, Pulse(), (0, 0, 0, 0), 11.0))
+    assert m["recovery_pulses"] == 3 and m["recovery_settled"] == sum(np.isfinite(m["recovery_times"]))
+    assert m["recovery_settled"] >= 2 and 1.0 < m["recovery_time"] < 2.0

@@ -7,17 +7,22 @@ Metrics, all computed from a :class:`Trajectory`:
 - **max |x_dot|, |theta|, |theta_dot|** ("fluctuation range") and **max |x|**: largest absolute values
   over the balance phase.
 - **recovery time** (only with pulses): for each pulse onset inside the balance phase, the window up
-  to the next onset (or the end); the pulse's peak deviation is the largest |theta| in that window;
-  the recovery time is from the onset to the last sample of the window at which |theta| exceeds
-  max(2 % of that peak, 1e-3 rad). NaN for a pulse after which theta never settles within its window.
-  Reported as the mean over pulses (each pulse's own value is in ``recovery_times``).
+  to the next onset (or the end). theta_before is the mean of theta over the 0.5 s before the onset,
+  and the deviation is |theta - theta_before|. The band is the largest of 10 % of the pulse's peak
+  deviation in its window, 3 x the RMS deviation over those 0.5 s (the residual motion the controller
+  had anyway), and 1e-3 rad. The recovery time runs from the onset to the first sample from which the
+  deviation stays inside the band to the window's end. A pulse after which it does not settle is
+  *censored* (NaN in ``recovery_times``: "more than the window"). ``recovery_time`` is the mean over the
+  pulses that settled, ``recovery_settled`` their number, ``recovery_pulses`` the number of pulses.
 - **RMS force**: root mean square of the applied (saturated) controller force over the whole run.
 - **settled maxima** (``settled_max_abs_*``, ours): the same maxima over t >= 5 s (the pulse's
   phase delay) when the pole is balanced by then. The balance phase of a swing-up starts the moment |theta|
   drops below 0.2 rad, so its maxima include the catch; the paper's figures describe the settled response
   "under the influence" of the disturbance, which these measure.
-- **recovery time, 10 % band** (``recovery_time_10pct``, ours): as the recovery time with a band of
-  10 % of the peak; the 2 % band is rarely reached before the next pulse on this non-minimum-phase plant.
+- **recovery time in a band of the peak** (``recovery_time_2pct``, ``recovery_time_10pct``): the first
+  definitions, kept beside it: |theta| itself must stay within 2 % (10 %) of that pulse's peak |theta|
+  (at least 1e-3 rad); NaN where it does not before the next pulse. Every controller keeps a small
+  residual motion, so these are rarely reached on this non-minimum-phase plant.
 - **left track**: whether |x| ever exceeded the track limit.
 """
 
@@ -38,6 +43,12 @@ from invpend.task import balance_start as _balance_index
 
 RECOVERY_FRACTION = 0.02
 RECOVERY_FLOOR = 1e-3
+RESIDUAL_BAND = 0.10
+"""The recovery band: at least this fraction of the pulse's peak deviation ..."""
+RESIDUAL_RMS = 3.0
+"""... and at least this many RMS of the deviation before the pulse."""
+RESIDUAL_BEFORE = 0.5
+"""Seconds before a pulse over which theta_before and the residual RMS are measured."""
 SETTLED_FROM = 5.0
 
 CSV_COLUMNS = ("t", "x", "x_dot", "theta", "theta_dot", "force", "disturbance")
@@ -154,6 +165,47 @@ def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: 
     return out
 
 
+def residual_recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: float) -> list[float]:
+    """Per-pulse recovery time relative to the residual motion before the pulse (see the module doc), for
+    onsets at or after ``start``; NaN for a pulse after which theta does not settle within its window."""
+    out = []
+    onsets = np.asarray(onsets)
+    for i, onset in enumerate(onsets):
+        if onset < start - 1e-9 or onset > t[-1]:
+            continue
+        end = onsets[i + 1] if i + 1 < len(onsets) else math.inf
+        before = (t >= onset - RESIDUAL_BEFORE - 1e-9) & (t < onset - 1e-9)
+        window = (t >= onset - 1e-9) & (t < end - 1e-9)
+        if not np.any(window) or not np.any(before):
+            continue
+        level = float(np.mean(theta[before]))
+        residual = float(np.sqrt(np.mean((theta[before] - level) ** 2)))
+        dev = np.abs(theta[window] - level)
+        band = max(RESIDUAL_BAND * float(dev.max()), RESIDUAL_RMS * residual, RECOVERY_FLOOR)
+        outside = np.nonzero(dev > band)[0]
+        if len(outside) == 0:
+            out.append(0.0)
+        elif outside[-1] == len(dev) - 1:
+            out.append(float("nan"))  # censored: still outside when the window ends
+        else:
+            out.append(float(t[window][outside[-1] + 1] - onset))
+    return out
+
+
+def _recovery(traj: Trajectory, theta: np.ndarray, start: float) -> dict:
+    rec = residual_recovery_times(traj.t, theta, traj.pulse_onsets, start)
+    settled = [r for r in rec if math.isfinite(r)]
+    bands = {f"recovery_time_{round(f * 100)}pct": recovery_times(traj.t, theta, traj.pulse_onsets, start, f)
+             for f in (RECOVERY_FRACTION, 0.10)}
+    return {
+        "recovery_times": rec,
+        "recovery_time": float(np.mean(settled)) if settled else float("nan"),
+        "recovery_settled": len(settled),
+        "recovery_pulses": len(rec),
+        **{k: float(np.mean(v)) if v else float("nan") for k, v in bands.items()},
+    }
+
+
 def metrics(traj: Trajectory) -> dict:
     """The metrics of one run (see the module doc for their definitions)."""
     theta = wrap_angle(traj.states[:, 2])
@@ -170,7 +222,10 @@ def metrics(traj: Trajectory) -> dict:
         "max_abs_theta_dot": nan,
         "max_abs_x": nan,
         "recovery_time": nan,
+        "recovery_settled": 0,
+        "recovery_pulses": 0,
         "recovery_times": [],
+        "recovery_time_2pct": nan,
         "recovery_time_10pct": nan,
         "settled_max_abs_x_dot": nan,
         "settled_max_abs_theta": nan,
@@ -188,11 +243,7 @@ def metrics(traj: Trajectory) -> dict:
             max_abs_x=float(np.max(np.abs(x[sl]))),
         )
         if len(traj.pulse_onsets):
-            rec = recovery_times(traj.t, theta, traj.pulse_onsets, float(traj.t[start]))
-            result["recovery_times"] = rec
-            result["recovery_time"] = float(np.mean(rec)) if rec else nan
-            rec10 = recovery_times(traj.t, theta, traj.pulse_onsets, float(traj.t[start]), 0.10)
-            result["recovery_time_10pct"] = float(np.mean(rec10)) if rec10 else nan
+            result.update(_recovery(traj, theta, float(traj.t[start])))
         settled = traj.t >= SETTLED_FROM - 1e-9
         if traj.t[start] <= SETTLED_FROM + 1e-9 and np.any(settled):
             result.update(

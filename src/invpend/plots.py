@@ -30,18 +30,37 @@ def _finish(fig, axes, names, path, title: str) -> None:
     plt.close(fig)
 
 
+ZOOM_FROM = 5.0
+"""The response figures' second column starts here (s): the disturbance phase, when the pulses start."""
+
+
 def plot_response(traj, path, title: str = "") -> None:
-    """x, theta (wrapped), x_dot and theta_dot against time, one panel each, like the paper's Figs 9-14."""
+    """x, theta (wrapped), x_dot and theta_dot against time, one panel each, like the paper's Figs 9-14;
+    for a run longer than 5 s, a second column zooms on t >= 5 s, where a swing-up no longer sets the scale."""
     series = {
         "x": traj.states[:, 0],
         "theta": wrap_angle(traj.states[:, 2]),
         "x_dot": traj.states[:, 1],
         "theta_dot": traj.states[:, 3],
     }
-    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
-    for ax, (name, values) in zip(axes, series.items(), strict=False):
-        ax.plot(traj.t, values, color=PAPER_COLOURS[name], lw=1.2)
-    _finish(fig, axes, series, path, title)
+    zoom = traj.t[-1] > ZOOM_FROM + 1.0
+    fig, grid = plt.subplots(4, 2 if zoom else 1, figsize=(13 if zoom else 8, 8), sharex="col", squeeze=False)
+    late = traj.t >= ZOOM_FROM - 1e-9
+    for row, (name, values) in enumerate(series.items()):
+        grid[row, 0].plot(traj.t, values, color=PAPER_COLOURS[name], lw=1.2)
+        if zoom:
+            grid[row, 1].plot(traj.t[late], values[late], color=PAPER_COLOURS[name], lw=1.2)
+            grid[row, 1].grid(alpha=0.3)
+            _mark_pulses(grid[row, 1], traj)
+    if zoom:
+        grid[0, 1].set_title(f"t ≥ {ZOOM_FROM:g} s: the disturbance phase")
+        grid[-1, 1].set_xlabel("t (s)")
+    _finish(fig, list(grid[:, 0]), series, path, title)
+
+
+def _mark_pulses(ax, traj) -> None:
+    for onset in getattr(traj, "pulse_onsets", ()):
+        ax.axvline(onset, color="k", lw=0.6, ls=":")
 
 
 def plot_overlay(trajectories: dict, path, title: str = "") -> None:

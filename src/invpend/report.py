@@ -47,18 +47,18 @@ PAPER = (
     PaperFigure("pulse: recovery time (s)", "pulse", "recovery time (s)", 1.725, 1.388),
 )
 # Each quantity is measured two ways (invpend.evaluation): (the settled value, comparable with the paper's;
-# the strict one over the whole balance phase). Maxima: over t >= 5 s / from the catch on; recovery: in a
-# 10 % band / in a 2 % band.
+# the strict one over the whole balance phase). Maxima: over t >= 5 s / from the catch on; recovery: relative
+# to the residual motion before each pulse / in a 2 % band of the peak.
 QUANTITIES = {
     "max speed (m/s)": ("settled_max_abs_x_dot", "max_abs_x_dot"),
     "max angle (rad)": ("settled_max_abs_theta", "max_abs_theta"),
     "max angular velocity (rad/s)": ("settled_max_abs_theta_dot", "max_abs_theta_dot"),
-    "recovery time (s)": ("recovery_time_10pct", "recovery_time"),
+    "recovery time (s)": ("recovery_time", "recovery_time_2pct"),
 }
 CONTROLLER_COLUMNS = ("controller", "experiment", "start", "balanced", "swing_up_time", "max_abs_x_dot",
-                      "max_abs_theta", "max_abs_theta_dot", "max_abs_x", "recovery_time", "rms_force",
-                      "settled_max_abs_x_dot", "settled_max_abs_theta", "settled_max_abs_theta_dot",
-                      "recovery_time_10pct")
+                      "max_abs_theta", "max_abs_theta_dot", "max_abs_x", "recovery_time", "recovery_settled",
+                      "recovery_pulses", "rms_force", "settled_max_abs_x_dot", "settled_max_abs_theta",
+                      "settled_max_abs_theta_dot", "recovery_time_2pct", "recovery_time_10pct")
 AGREEMENT = 0.25
 """Ours and the paper's agree when within this fraction of the paper's value."""
 
@@ -145,7 +145,7 @@ def verdict(training: dict, plan) -> list[str]:
     return lines
 
 
-def holding_verdict(all_runs: list[ControllerRuns]) -> list[str]:
+def holding_verdict(all_runs: list[ControllerRuns], preset: str = "fast") -> list[str]:
     """Which agent's policy holds the pole closer to upright under each disturbance (settled max |θ|)."""
     by_label = {r.label: r for r in all_runs}
     if "ddpg" not in by_label or "improved-ddpg" not in by_label:
@@ -155,7 +155,8 @@ def holding_verdict(all_runs: list[ControllerRuns]) -> list[str]:
         a = [m["settled_max_abs_theta"] for m in by_label["ddpg"].metrics[exp]]
         b = [m["settled_max_abs_theta"] for m in by_label["improved-ddpg"].metrics[exp]]
         p = probability_of_improvement(b, a)
-        lines.append(f"{exp}, settled max |θ| of the fast-preset policies ({len(a)} and {len(b)} seeds): DDPG "
+        lines.append(f"{exp}, settled max |θ| of the {preset}-preset policies ({len(a)} and {len(b)} seeds; "
+                     f"unbalanced ones left out): DDPG "
                      f"{_est(interval(a, 'iqm'))} rad, improved DDPG {_est(interval(b, 'iqm'))} rad (IQM). "
                      + _difference(p, "improved DDPG", "DDPG", "holds the pole closer than"))
     return lines
@@ -188,17 +189,17 @@ def statistics_rows(training: dict, ablation: dict, plan):
     return rows
 
 
-SETTLED = ("settled_max_abs_theta", "settled_max_abs_x_dot", "settled_max_abs_theta_dot", "recovery_time_10pct")
+SETTLED = ("settled_max_abs_theta", "settled_max_abs_x_dot", "settled_max_abs_theta_dot", "recovery_time")
 
 
-def settled_rows(all_runs: list[ControllerRuns]):
+def settled_rows(all_runs: list[ControllerRuns], preset: str):
     """Table (f): the agents' settled metrics in both experiments, IQM with 95 % CI over seeds."""
     rows = []
     for runs in all_runs:
         if runs.label not in AGENTS:
             continue
         for exp in EXPERIMENTS:
-            rows.append((runs.label, exp, len(runs.metrics[exp]),
+            rows.append((runs.label, preset, exp, len(runs.metrics[exp]),
                          *(_est(interval([m[k] for m in runs.metrics[exp]], "iqm")) for k in SETTLED)))
     return rows
 
@@ -298,7 +299,7 @@ def ablation_rows(ablation: dict):
     for variant, (results, runs) in ablation.items():
         succ, _, walls = episodes_stats(results)
         wn = summary(m["settled_max_abs_theta"] for m in runs.metrics["white-noise"])
-        pr = summary(m["recovery_time_10pct"] for m in runs.metrics["pulse"])
+        pr = summary(m["recovery_time"] for m in runs.metrics["pulse"])
         bal = sum(m["balanced"] for m in runs.metrics["pulse"])
         rows.append((variant, len(results), sum(s is not None for s in succ), fmt_range(summary(succ)),
                      fmt_range(summary(walls), 3), fmt_range(wn), fmt_range(pr), f"{bal}/{len(runs.metrics['pulse'])}"))
@@ -309,17 +310,23 @@ TABLE_A = ("figure", "paper DDPG", "ours DDPG", "paper improved DDPG", "ours imp
 TABLE_B = ("agent", "preset", "seeds", "solved", "episodes to success", "met paper criterion (cumulative)",
            "episodes to it", "met windowed criterion (last 5)", "episodes to it", "wall s to success")
 TABLE_E = ("group", "seeds", "solved", "median [95 % CI]", "IQM [95 % CI]", "probability of improvement [95 % CI]")
-TABLE_F = ("agent", "experiment", "seeds", "settled max θ (rad)", "settled max ẋ (m/s)", "settled max θ̇ (rad/s)",
-           "recovery s (10 % band)")
+TABLE_F = ("agent", "preset", "experiment", "seeds", "settled max θ (rad)", "settled max ẋ (m/s)",
+           "settled max θ̇ (rad/s)", "recovery s (pulses that settled)")
 TABLE_G = ("agent", "preset", "seeds with checks", "mean Q0 − true return [95 % CI]")
 TABLE_C = ("variant", "seeds", "solved", "episodes to success", "wall s", "white noise settled max angle (rad)",
-           "pulse recovery s (10 % band)", "balanced in pulse")
+           "pulse recovery s", "balanced in pulse")
 CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wall s",
-         "white noise settled max angle rad", "pulse recovery s (10 % band)", "balanced in pulse")
+         "white noise settled max angle rad", "pulse recovery s", "balanced in pulse")
 
 
-def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float) -> dict:
-    """Write every figure, table and both reports into ``out``; returns the paths written."""
+def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
+          faithful: list[ControllerRuns] = ()) -> dict:
+    """Write every figure, table and both reports into ``out``; returns the paths written.
+
+    :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
+    :param faithful: the agents with their paper-preset policies (labels 'ddpg', 'improved-ddpg'), which
+        table (a) compares with the paper's figures; the fast-preset ones where not given
+    """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"
     traj_dir = out / "trajectories"
@@ -353,18 +360,19 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
             plot_overestimation(groups, figures / f"overestimation-{preset}.png",
                                 f"critic's Q0 at hanging and the true return, {preset} preset")
 
-    comparison = paper_comparison(training, {r.label: r for r in all_runs})
+    comparison = paper_comparison(training, {r.label: r for r in (faithful or all_runs)})
     tables = {
         "a": [(f.label, fmt(f.ddpg), a.text(), fmt(f.improved), b.text()) for f, a, b in comparison],
         "b": training_rows(training), "c": ablation_rows(ablation), "d": controller_rows(all_runs),
-        "e": statistics_rows(training, ablation, plan), "f": settled_rows(all_runs), "g": overestimation_rows(training),
+        "e": statistics_rows(training, ablation, plan),
+        "f": settled_rows(all_runs, "fast") + settled_rows(faithful, "paper"), "g": overestimation_rows(training),
     }
     for key, name, header in (("a", "a_paper_vs_ours", TABLE_A), ("b", "b_episodes_to_solve", TABLE_B),
                               ("c", "c_ablation", CSV_C), ("d", "d_controllers", CONTROLLER_COLUMNS),
                               ("e", "e_statistics", TABLE_E), ("f", "f_settled_intervals", TABLE_F),
                               ("g", "g_overestimation", TABLE_G)):
         write_csv(tables_dir / f"{name}.csv", header, tables[key])
-    lines = verdict(training, plan) + holding_verdict(all_runs)
+    lines = verdict(training, plan) + holding_verdict(all_runs, "fast") + holding_verdict(list(faithful), "paper")
     md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
@@ -412,10 +420,12 @@ def markdown(plan, wall_s, tables: dict, verdict_lines, differ, all_runs, defaul
         "![solved by episode, fast preset](figures/solved-fast.png)\n\n"
         "![solved by episode, paper preset](figures/solved-paper.png)\n",
         "## (a) The paper's figures and ours\n",
-        "Experiment metrics for the agents use the fast preset's policies (the paper's preset never swung up here). "
-        "Each of ours is first the settled value comparable with the paper's (maxima over t ≥ 5 s, when the pulses "
-        "start; recovery: from a pulse's onset until |θ| stays within 10 % of that pulse's peak before the next "
-        f"pulse), then, after \"balance phase:\", the strict value: maxima over the whole balance phase, which for a "
+        "Experiment metrics for the agents use the paper preset's policies, the faithful reproduction (a seed that "
+        "did not swing up counts as not balanced). Each of ours is first the settled value comparable with the "
+        "paper's (maxima over t ≥ 5 s, when the pulses start; recovery: from a pulse's onset until θ stays, up to "
+        "the next pulse, within a band about its mean over the 0.5 s before the pulse: the largest of 10 % of the "
+        "pulse's peak deviation, 3 × the RMS deviation before it, and 1e-3 rad; the mean over the pulses that "
+        "settled), then, after \"balance phase:\", the strict value: maxima over the whole balance phase, which for a "
         f"swing-up starts at the catch (the first moment from which |θ| < {BALANCE_ANGLE:g} rad holds to the end), "
         "and recovery in a 2 % band.\n",
         _md_table(TABLE_A, tables["a"]),
@@ -432,13 +442,16 @@ def markdown(plan, wall_s, tables: dict, verdict_lines, differ, all_runs, defaul
         _md_table(TABLE_C, tables["c"]),
         "## (d) All controllers side by side\n",
         "From the trajectories in `trajectories/` (for an agent: its first seed that solved). Recovery time: "
-        "mean over the pulses after balance; — where |θ| does not settle within 2 % of the pulse's peak before "
-        "the next pulse.\n",
+        "mean over the pulses that settled (`recovery_settled` of `recovery_pulses`; the last pulse has only "
+        "the 1 s to the run's end); a pulse that does not settle before the next one is censored, not counted. "
+        "`recovery_time_2pct` and `_10pct`: the first definitions (|θ| within 2 % or 10 % of the pulse's peak), "
+        "— where any pulse does not settle.\n",
         _md_table(CONTROLLER_COLUMNS, tables["d"]),
         "## (e) Episodes to success with confidence intervals\n",
         "Unsolved seeds are counted at the episode budget (their true value is larger).\n",
         _md_table(TABLE_E, tables["e"]),
-        "## (f) The agents' settled metrics with confidence intervals (fast-preset policies)\n",
+        "## (f) The agents' settled metrics with confidence intervals\n",
+        "Seeds whose policy did not balance have no settled value and are left out (see the seed counts).\n",
         _md_table(TABLE_F, tables["f"]),
         "## (g) Overestimation: the critic's Q0 against the true return\n",
         f"Every {defaults.true_q0_every} training episodes the deterministic policy runs the full 25 s episode "

@@ -62,8 +62,9 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
                         for variant, sw in ABLATION.items()}
     log("running the experiments")
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
+    faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in AGENTS]
     ablation = {variant: (results, agent_runs(variant, results)) for variant, results in ablation_results.items()}
     wall = time.perf_counter() - t0
-    written = report.build(out, training, ablation, all_runs, plan, wall)
+    written = report.build(out, training, ablation, all_runs, plan, wall, faithful)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
     return written

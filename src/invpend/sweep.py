@@ -51,7 +51,7 @@ BACKENDS = ("local", "ray")
 GRID_ONLY = ("preset", "seeds")
 """Keys of a grid that are not part of a run's configuration."""
 POLICY_METRICS = ("balanced", "swing_up_time", "settled_max_abs_x_dot", "settled_max_abs_theta",
-                  "settled_max_abs_theta_dot", "max_abs_x", "recovery_time_10pct", "rms_force")
+                  "settled_max_abs_theta_dot", "max_abs_x", "recovery_time", "recovery_settled", "rms_force")
 """The trained policy's metrics recorded per experiment (:func:`invpend.evaluation.metrics`)."""
 RUN_COLUMNS = ("status", "solved", "episodes_to_success", "steps_to_success", "episodes_to_paper_window",
                "episodes_to_paper_cumulative", "episodes", "wall_s", "wall_s_to_success", "q0_bias")
