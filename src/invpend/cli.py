@@ -375,6 +375,45 @@ def _add_sweep(sub) -> None:
     sw.set_defaults(func=cmd_sweep)
 
 
+def cmd_robustness(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from invpend.plots import plot_robustness
+    from invpend.robustness import parse_axis, robustness_map, write_csv
+
+    axes = [parse_axis(g) for g in args.grid]
+    if len({a.name for a in axes}) != len(axes) or len(axes) > 2:
+        raise UsageError("give one or two --grid axes, each a different name")
+    out = _make_dir(Path(args.out))
+    check_writable(str(out / "robustness.csv"), "results")
+    maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration) for c in args.controller]
+    write_csv(out / "robustness.csv", maps)
+    table = Table(title=f"fraction of the grid held ({len(maps[0].points)} points, {args.scenario})")
+    for col in ("controller", "start", "held", "figure"):
+        table.add_column(col)
+    for i, m in enumerate(maps):
+        figure = out / f"map-{i}-{m.controller.replace(':', '-').replace('/', '_')}.png"
+        plot_robustness(m, figure)
+        table.add_row(m.controller, m.initial, f"{m.held_fraction:.0%}", str(figure))
+    Console().print(table)
+    return 0
+
+
+def _add_robustness(sub) -> None:
+    rb = sub.add_parser("robustness",
+                        help="maps of where controllers hold the pole on plants that differ from the model")
+    rb.add_argument("--controller", action="append", required=True, metavar="C",
+                    help="pid, lqr, energy-lqr or policy:DIR (repeatable)")
+    rb.add_argument("--grid", action="append", required=True, metavar="NAME=LO:HI:N",
+                    help="a plant parameter (LO, HI may end in x: times nominal), obs_noise or action_delay")
+    rb.add_argument("--out", required=True, metavar="DIR")
+    rb.add_argument("--scenario", choices=SCENARIOS, default="none")
+    rb.add_argument("--initial", choices=("hanging", "upright"), help="default: upright for pid and lqr, else hanging")
+    rb.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
+    rb.set_defaults(func=cmd_robustness)
+
+
 def cmd_export(args) -> int:
     from invpend.export import export
 
@@ -408,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="invpend", description="Inverted-pendulum control with RL and classical controllers.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
-    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_export, _add_animate):
+    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_robustness, _add_export, _add_animate):
         add(sub)
     return parser
 

@@ -161,3 +161,30 @@ def plot_overestimation(groups: dict, path, title: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_robustness(m, path) -> None:
+    """A robustness map: for two axes, a heatmap of the settled max |θ| where the pole is held (grey where
+    it is not); for one axis, held and settled max |θ| against it."""
+    held, late = m.results["held"], m.results["settled_max_abs_theta"]
+    title = f"{m.controller} (from {m.initial}): held on {np.mean(held):.0%} of the grid"
+    if len(m.axes) == 1:
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        x = np.asarray(m.axes[0].values)
+        ax.plot(x, np.where(held, late, np.nan), "o-", color=COLOURS[0], label="settled max |θ| (rad), where held")
+        ax.scatter(x[~held], np.zeros((~held).sum()), marker="x", color="k", label="not held")
+        ax.set_xlabel(m.axes[0].label)
+        ax.legend(fontsize=8)
+    else:
+        a, b = m.axes[0], m.axes[1]
+        grid = np.where(held, late, np.nan).reshape(len(a.values), len(b.values), -1)[..., 0]
+        fig, ax = plt.subplots(figsize=(6.5, 5))
+        ax.set_facecolor("#bbbbbb")
+        image = ax.pcolormesh(np.asarray(b.values), np.asarray(a.values), grid, shading="nearest", cmap="viridis")
+        fig.colorbar(image, ax=ax, label="settled max |θ| (rad); grey: not held")
+        ax.set_xlabel(b.label)
+        ax.set_ylabel(a.label)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

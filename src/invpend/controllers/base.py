@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from invpend._jax import jax, jnp
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD
 
@@ -27,6 +28,33 @@ class Controller:
 
     def __call__(self, t: float, state: np.ndarray) -> float:
         raise NotImplementedError
+
+
+class LawController(Controller):
+    """A controller whose law is one pure JAX function, ``law(memory, state) -> (memory, force)``, so that the
+    same code runs here step by step and, batched with ``vmap`` over plants, in :mod:`invpend.robustness`.
+
+    Subclasses give :meth:`law` and :meth:`initial_memory` (the integrators, the catch flag, ...).
+    """
+
+    def law(self):
+        """The pure function ``(memory, state) -> (memory, force in N)``; state is (x, x_dot, theta, theta_dot)."""
+        raise NotImplementedError
+
+    def initial_memory(self):
+        """The law's memory at the start of a run (a pytree of arrays)."""
+        return jnp.float64(0.0)
+
+    def reset(self) -> None:
+        self._memory = self.initial_memory()
+
+    def __call__(self, t, state):
+        if not hasattr(self, "_step"):
+            self._step = jax.jit(self.law())
+        if not hasattr(self, "_memory"):
+            self.reset()
+        self._memory, force = self._step(self._memory, jnp.asarray(state, dtype=jnp.float64))
+        return float(force)
 
 
 class OpenLoop(Controller):

@@ -14,14 +14,13 @@ through the plant's own equations, and LQR takes over inside a catch region near
 
 from __future__ import annotations
 
-import math
-
 import control
 import numpy as np
 
-from invpend.controllers.base import Controller
+from invpend._jax import jnp
+from invpend.controllers.base import LawController
 from invpend.params import PlantParams
-from invpend.plant import constants, force_for_cart_acceleration_jit, linearise
+from invpend.plant import constants, force_for_cart_acceleration, linearise
 from invpend.task import wrap_angle
 
 PAPER_Q = (1.0, 0.0, 5.0, 0.0)
@@ -41,7 +40,7 @@ def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray
     return np.linalg.eigvals(a - b @ gain.reshape(1, 4))
 
 
-class LQR(Controller):
+class LQR(LawController):
     """u = -K (x, x_dot, wrap(theta), theta_dot), saturated.
 
     :param params: the plant, linearised upright
@@ -56,13 +55,19 @@ class LQR(Controller):
         self.gain = lqr_gain(params, q, r)
         self.force_limit = params.force_limit
 
-    def __call__(self, t, state):
-        s = np.array(state, dtype=np.float64)
-        s[2] = wrap_angle(s[2])
-        return float(np.clip(-self.gain @ s, -self.force_limit, self.force_limit))
+        self.reset()
+
+    def law(self):
+        gain, limit = jnp.asarray(self.gain), self.force_limit
+
+        def lqr(memory, state):
+            s = state.at[2].set(wrap_angle(state[2]))
+            return memory, jnp.clip(-jnp.dot(gain, s), -limit, limit)
+
+        return lqr
 
 
-class EnergySwingUp(Controller):
+class EnergySwingUp(LawController):
     """Energy pumping towards the upright energy, a cart-centring term, and an LQR catch.
 
     :param params: the plant
@@ -99,32 +104,36 @@ class EnergySwingUp(Controller):
         self._constants = constants(p)
         self.reset()
 
-    def reset(self):
-        self.caught = False
+    def initial_memory(self):
+        return jnp.bool_(False)  # caught: LQR has taken over
 
-    def pole_energy(self, state) -> float:
-        theta, theta_dot = float(state[2]), float(state[3])
-        return 0.5 * self._inertia * theta_dot**2 + self._mgl * (math.cos(theta) - 1.0)
+    @property
+    def caught(self) -> bool:
+        return bool(self._memory)
+
+    def pole_energy(self, state):
+        """The pole's energy relative to upright at rest, in J (zero there)."""
+        return 0.5 * self._inertia * state[3] ** 2 + self._mgl * (jnp.cos(state[2]) - 1.0)
 
     def force_for_acceleration(self, state, x_ddot: float) -> float:
         """The cart force that gives cart acceleration ``x_ddot`` at ``state`` (the plant's own equations)."""
-        return float(force_for_cart_acceleration_jit(np.asarray(state, dtype=np.float64), x_ddot, self._constants))
+        return float(force_for_cart_acceleration(jnp.asarray(state, dtype=jnp.float64), x_ddot, self._constants))
 
-    def __call__(self, t, state):
-        theta = float(wrap_angle(float(state[2])))
-        energy = self.pole_energy(state)
-        near = abs(theta) < self.catch_angle and abs(energy) < self.catch_energy * 2 * self._mgl
-        if near:
-            self.caught = True
-        elif self.caught and abs(theta) > 2 * self.catch_angle:
-            self.caught = False  # lost it: pump again
-        if self.caught:
-            return self.lqr(t, state)
-        x, x_dot, theta_dot = float(state[0]), float(state[1]), float(state[3])
-        direction = theta_dot * math.cos(theta)
-        sign = 1.0 if direction >= 0 else -1.0  # sign(0) = +1 starts the swing from rest
+    def law(self):
+        lqr = self.lqr.law()
+        c, limit, k_e, a_max = self._constants, self.params.force_limit, self.energy_gain, self.max_acceleration
         k_x, k_v = self.centring
-        accel = self.energy_gain * energy * sign - k_x * x - k_v * x_dot
-        accel = float(np.clip(accel, -self.max_acceleration, self.max_acceleration))
-        u = self.force_for_acceleration(state, accel)
-        return float(np.clip(u, -self.params.force_limit, self.params.force_limit))
+        catch_angle, catch_energy = self.catch_angle, self.catch_energy * 2 * self._mgl
+
+        def energy_lqr(caught, state):
+            theta = wrap_angle(state[2])
+            energy = self.pole_energy(state)
+            near = (jnp.abs(theta) < catch_angle) & (jnp.abs(energy) < catch_energy)
+            lost = jnp.abs(theta) > 2 * catch_angle  # lost it: pump again
+            caught = near | (caught & ~lost)
+            sign = jnp.where(state[3] * jnp.cos(theta) >= 0, 1.0, -1.0)  # sign(0) = +1 starts the swing from rest
+            accel = jnp.clip(k_e * energy * sign - k_x * state[0] - k_v * state[1], -a_max, a_max)
+            pump = jnp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
+            return caught, jnp.where(caught, lqr(0.0, state)[1], pump)
+
+        return energy_lqr

@@ -13,9 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from invpend.controllers.base import Controller
+from invpend._jax import jnp
+from invpend.controllers.base import LawController
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.task import wrap_angle
 
@@ -27,7 +26,7 @@ class PIDGains:
     kd: float
 
 
-class DualLoopPID(Controller):
+class DualLoopPID(LawController):
     """:param displacement: gains of the cart-position loop (paper: 16, 5, 3)
     :param angle: gains of the pole-angle loop (paper: 125, 20, 6)
     :param force_limit: saturation in N
@@ -47,15 +46,25 @@ class DualLoopPID(Controller):
         self.force_limit, self.dt = force_limit, dt
         self.reset()
 
-    def reset(self):
-        self.int_x = 0.0
-        self.int_theta = 0.0
+    def initial_memory(self):
+        return jnp.zeros(2, jnp.float64)  # the integrals of x and of theta
 
-    def __call__(self, t, state):
-        x, x_dot, theta, theta_dot = (float(v) for v in state)
-        theta = float(wrap_angle(theta))
-        d, a = self.displacement, self.angle
-        u = (d.kp * x + d.ki * self.int_x + d.kd * x_dot) + (a.kp * theta + a.ki * self.int_theta + a.kd * theta_dot)
-        self.int_x += x * self.dt
-        self.int_theta += theta * self.dt
-        return float(np.clip(u, -self.force_limit, self.force_limit))
+    def law(self):
+        d, a, dt, limit = self.displacement, self.angle, self.dt, self.force_limit
+
+        def pid(integrals, state):
+            x, x_dot, theta_dot = state[0], state[1], state[3]
+            theta = wrap_angle(state[2])
+            u = (d.kp * x + d.ki * integrals[0] + d.kd * x_dot) + (
+                a.kp * theta + a.ki * integrals[1] + a.kd * theta_dot)
+            return integrals + dt * jnp.stack([x, theta]), jnp.clip(u, -limit, limit)
+
+        return pid
+
+    @property
+    def int_x(self) -> float:
+        return float(self._memory[0])
+
+    @property
+    def int_theta(self) -> float:
+        return float(self._memory[1])

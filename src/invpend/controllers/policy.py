@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from invpend._jax import jnp
 from invpend.controllers.base import Controller
 from invpend.errors import PolicyError
 from invpend.files import atomic_write
+from invpend.task import observation
 
 FORMAT = "invpend-policy-1"
 OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
@@ -46,6 +48,24 @@ class PolicyController(Controller):
         x, x_dot, theta, theta_dot = (float(v) for v in state)
         obs = np.array([math.sin(theta), math.cos(theta), theta_dot, x, x_dot], dtype=np.float32)
         return self.action(obs) * self.force_limit
+
+    def law(self):
+        """The same network as a pure JAX function ``(memory, state) -> (memory, force)``, for batched closed
+        loops (:mod:`invpend.robustness`); this numpy class stays the reference that needs nothing but numpy."""
+        layers = [(jnp.asarray(w), jnp.asarray(b)) for w, b in self.weights]
+        acts, limit = list(self.activations), self.force_limit
+
+        def policy(memory, state):
+            h = observation(state)
+            for (w, b), act in zip(layers, acts, strict=True):
+                h = h @ w + b
+                h = jnp.maximum(h, 0) if act == "relu" else jnp.tanh(h)
+            return memory, limit * h[0].astype(jnp.float64)
+
+        return policy
+
+    def initial_memory(self):
+        return 0.0
 
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params) -> None:
