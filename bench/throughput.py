@@ -37,6 +37,24 @@ def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
+    """Steps per second of real training with the paper's preset through the runner (success check after
+    every episode, true Q0 every 10th, progress files): its episodes are short while the agent sits in the
+    local optimum, so the per-episode costs weigh most here."""
+    import tempfile
+
+    from invpend.agents.ddpg import AgentConfig
+    from invpend.runner import train
+    from invpend.training import TrainConfig
+
+    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), max_episodes=episodes, stop="none",
+                      checkpoint_every=episodes)
+    marks = []
+    train(cfg, tempfile.mkdtemp(), on_episode=lambda row: marks.append((time.perf_counter(), row["steps"])))
+    (t0, s0), (t1, s1) = marks[0], marks[-1]  # from the end of the first episode: compilation excluded
+    return (s1 - s0) / (t1 - t0)
+
+
 def sb3_steps_per_second(steps: int) -> float:
     import torch
     from stable_baselines3 import TD3
@@ -59,6 +77,8 @@ def main():
     ap.add_argument("--steps", type=int, default=2500, help="SB3 steps to time")
     args = ap.parse_args()
     rows = [(f"invpend {a}", invpend_steps_per_second(a)) for a in ("ddpg", "improved-ddpg")]
+    rows += [(f"invpend {a}, paper preset through the runner", paper_preset_steps_per_second(a))
+             for a in ("ddpg", "improved-ddpg")]
     try:
         rows.append(("SB3 TD3", sb3_steps_per_second(args.steps)))
     except ImportError:

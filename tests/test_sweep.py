@@ -110,3 +110,14 @@ def test_ray_backend_gives_the_same_results_as_local(tmp_path):
     assert main(["sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray", "--workers", "2"]) == 0
     local, ray = _results(tmp_path / "local" / "results.csv"), _results(tmp_path / "ray" / "results.csv")
     assert local == ray and len(local) == 2
+
+
+def test_a_config_written_before_a_field_was_added_still_matches():
+    from invpend.config import same_config, to_toml
+    from invpend.training import TrainConfig
+
+    text = to_toml(TrainConfig())
+    older = "\n".join(line for line in text.splitlines() if not line.startswith("critic_action_input"))
+    assert older != text and same_config(older, text)
+    assert not same_config(text, to_toml(TrainConfig(max_episodes=7)))
+    assert not same_config("not = [valid", text)
