@@ -35,10 +35,11 @@ def test_every_figure_table_and_trajectory(tiny_report):
             assert (out / "trajectories" / f"{c}-{exp}.csv").exists()
     tables = {p.name for p in (out / "tables").iterdir()}
     assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv",
-                      "e_statistics.csv", "f_settled_intervals.csv", "g_overestimation.csv"}
+                      "e_statistics.csv", "f_settled_intervals.csv", "g_overestimation.csv", "h_robustness.csv"}
     assert {"solved-fast.png", "solved-paper.png", "overestimation-fast.png", "overestimation-paper.png"} <= figures
     md = (out / "report.md").read_text()
     assert "QUICK RUN" in md and "## Verdict" in md and "Where we disagree with the paper" in md
+    assert "## (h) Robustness" in md and "figures/robustness-mass-friction-energy-lqr.png" in md
     for fig in figures:
         assert f"figures/{fig}" in md
     html = (out / "report.html").read_text()

@@ -17,7 +17,14 @@ import numpy as np
 from markdown_it import MarkdownIt
 
 from invpend.agents.ddpg import AGENTS
-from invpend.plots import plot_overestimation, plot_overlay, plot_response, plot_solved, plot_training
+from invpend.plots import (
+    plot_overestimation,
+    plot_overlay,
+    plot_response,
+    plot_robustness,
+    plot_solved,
+    plot_training,
+)
 from invpend.results import EXPERIMENTS, ControllerRuns, Summary, summary
 from invpend.stats import Estimate, censored, interval, probability_of_improvement
 from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN
@@ -320,12 +327,13 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
-          faithful: list[ControllerRuns] = ()) -> dict:
+          faithful: list[ControllerRuns] = (), robustness: dict | None = None) -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 
     :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
     :param faithful: the agents with their paper-preset policies (labels 'ddpg', 'improved-ddpg'), which
         table (a) compares with the paper's figures; the fast-preset ones where not given
+    :param robustness: grid name -> [(label, :class:`~invpend.robustness.Map`)] for the robustness section
     """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"
@@ -374,9 +382,34 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         write_csv(tables_dir / f"{name}.csv", header, tables[key])
     lines = verdict(training, plan) + holding_verdict(all_runs, "fast") + holding_verdict(list(faithful), "paper")
     md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
+    if robustness:
+        md += robustness_section(robustness, figures, tables_dir)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
     return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
+
+
+def robustness_section(maps: dict, figures: Path, tables_dir: Path) -> str:
+    """Maps of every controller on each grid and the fraction of each grid held (Markdown)."""
+    rows, images = [], []
+    for grid, entries in maps.items():
+        for label, m in entries:
+            name = f"robustness-{grid}-{label.split(' ')[0]}.png"
+            plot_robustness(m, figures / name)
+            images.append(f"![{label}, {grid}](figures/{name})")
+            rows.append((grid, label, m.initial, len(m.points), f"{m.held_fraction:.0%}"))
+    header = ("grid", "controller", "start", "points", "held")
+    write_csv(tables_dir / "h_robustness.csv", header, rows)
+    axes = {g: " × ".join(a.name for a in entries[0][1].axes) for g, entries in maps.items()}
+    return "\n".join([
+        "\n## (h) Robustness: plants that are not the model\n",
+        "Every controller keeps its nominal design (or training); only the simulated plant changes: "
+        + "; ".join(f"**{g}**: {a}" for g, a in axes.items()) + ". Held: on the track, |θ| < 0.2 rad by 5 s and "
+        "from then to the end of 10 s without disturbance. Grey in a map: not held. The agents are the "
+        "fast-preset policies the figures show.\n",
+        _md_table(header, rows),
+        "\n\n".join(images) + "\n",
+    ])
 
 
 def _md_table(header, rows) -> str:

@@ -10,6 +10,7 @@ from invpend import report
 from invpend.agents.ddpg import AGENTS
 from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.results import Plan
+from invpend.robustness import parse_axis, robustness_map
 from invpend.sweep import Job, run_sweep
 
 __all__ = ["Plan", "jobs", "reproduce"]
@@ -64,7 +65,33 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
     faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in AGENTS]
     ablation = {variant: (results, agent_runs(variant, results)) for variant, results in ablation_results.items()}
+    log("robustness maps")
+    maps = robustness_maps(training, 8 if plan.quick else 12)
     wall = time.perf_counter() - t0
-    written = report.build(out, training, ablation, all_runs, plan, wall, faithful)
+    written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
     return written
+
+
+ROBUSTNESS_GRIDS = {
+    "mass-friction": ("pole_mass=0.5x:2x:{n}", "cart_friction=0:6x:{n}"),
+    "sensing": ("obs_noise=0:0.02:{n}", "action_delay=0:2:3"),
+}
+"""The report's two robustness grids: the plant's pole mass and cart friction, and the measurement noise
+and actuation delay of real hardware."""
+
+
+def robustness_maps(training: dict, n: int) -> dict:
+    """grid name -> the maps of every controller: the classical ones and each agent's fast-preset policy of
+    its lowest solved seed (the one the report's figures show)."""
+    controllers = [(name, name) for name in ("pid", "lqr", "energy-lqr")]
+    for agent in AGENTS:
+        runs = training.get((agent, "fast"), {})
+        solved = sorted(s for s, r in runs.items() if r.first_success)
+        if solved:
+            controllers.append((f"{agent} (fast preset)", f"policy:{runs[solved[0]].out}"))
+    maps = {}
+    for name, axes in ROBUSTNESS_GRIDS.items():
+        parsed = [parse_axis(a.format(n=n)) for a in axes]
+        maps[name] = [(label, robustness_map(c, parsed)) for label, c in controllers]
+    return maps
