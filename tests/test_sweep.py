@@ -121,3 +121,38 @@ def test_a_config_written_before_a_field_was_added_still_matches():
     assert older != text and same_config(older, text)
     assert not same_config(text, to_toml(TrainConfig(max_episodes=7)))
     assert not same_config("not = [valid", text)
+
+
+def test_workers_end_with_their_parent(tmp_path):
+    """A pool's worker gets SIGTERM when the process that started it dies, even by SIGKILL."""
+    pid_file = tmp_path / "worker.pid"
+    script = f"""
+import multiprocessing as mp, os, time
+from concurrent.futures import ProcessPoolExecutor
+from invpend.xla import worker_initializer
+
+def work(path):
+    open(path, "w").write(str(os.getpid()))
+    time.sleep(120)
+
+if __name__ == "__main__":
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=worker_initializer) as pool:
+        pool.submit(work, {str(pid_file)!r}).result()
+"""
+    (tmp_path / "parent.py").write_text(script)
+    parent = subprocess.Popen([sys.executable, str(tmp_path / "parent.py")])
+    deadline = time.time() + 60
+    while not (pid_file.exists() and pid_file.read_text()) and time.time() < deadline:
+        time.sleep(0.1)
+    worker = int(pid_file.read_text())
+    parent.kill()
+    parent.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    os.kill(worker, signal.SIGKILL)
+    pytest.fail("the worker outlived its parent")

@@ -29,7 +29,7 @@ from invpend.controllers.policy import save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.files import atomic_write
 from invpend.training import TrainConfig, init_carry, make_episode_fn, make_true_q0
-from invpend.xla import SINGLE_THREAD_XLA
+from invpend.xla import SINGLE_THREAD_XLA, worker_initializer
 
 PROGRESS = {
     "episode": int, "steps": int, "updates": int, "reward": float, "avg_reward": float, "q0": float,
@@ -246,7 +246,7 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
     env_before = os.environ.get("XLA_FLAGS")
     os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # workers inherit it before importing jax
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_initializer) as pool:
             futures = {pool.submit(_train_seed_in_process, job): seed for job, seed in zip(jobs, seeds, strict=False)}
             results = {}
             for fut in as_completed(futures):

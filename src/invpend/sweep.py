@@ -45,7 +45,7 @@ from invpend.results import EXPERIMENT_DURATION, EXPERIMENTS
 from invpend.runner import Diverged, RunResult, read_progress, train
 from invpend.task import initial_state
 from invpend.training import TrainConfig
-from invpend.xla import SINGLE_THREAD_XLA
+from invpend.xla import SINGLE_THREAD_XLA, worker_initializer
 
 BACKENDS = ("local", "ray")
 GRID_ONLY = ("preset", "seeds")
@@ -276,7 +276,7 @@ def _local(tasks, workers: int, on_done):
     before = os.environ.get("XLA_FLAGS")
     os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # spawned workers read it before importing JAX
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_initializer) as pool:
             futures = {pool.submit(_run_job_tuple, t): i for i, t in enumerate(tasks)}
             for fut in as_completed(futures):
                 on_done(futures[fut], fut.result())

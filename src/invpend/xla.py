@@ -1,9 +1,13 @@
-"""XLA's threading for training: one thread per process, since seeds run as processes, one per core.
+"""Worker processes for training: one XLA thread each, since seeds run as processes, one per core, and
+they end with the process that started them.
 
 This module imports nothing heavy: the flag must be set before JAX is first imported.
 """
 
+import ctypes
 import os
+import signal
+import sys
 
 SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
@@ -11,3 +15,14 @@ SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_thr
 def single_threaded() -> None:
     """Ask XLA for one compute thread, unless ``XLA_FLAGS`` is already set (JAX reads it on import)."""
     os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)
+
+
+def worker_initializer() -> None:
+    """For a pool's worker processes: when the parent dies (even by SIGKILL), the worker gets SIGTERM,
+    which a training run treats like Ctrl-C (it saves at the end of the episode and stops), instead of
+    training on as an orphan. Linux only; elsewhere a no-op."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
