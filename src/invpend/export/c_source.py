@@ -78,14 +78,16 @@ def source(policy: PolicyController, header_name: str) -> str:
     arrays, layers = [], []
     for i, ((w, b), act) in enumerate(zip(policy.weights, policy.activations, strict=True)):
         n_in, n_out = w.shape
-        arrays.append(f"/* layer {i}: {n_in} -> {n_out}, {act}; W{i}[k * {n_out} + j] multiplies input k into "
-                      f"output j */\nstatic const float W{i}[{n_in * n_out}] = {{\n    {_floats(w)}\n}};\n"
+        # Stored output by output (W{i}[j * n_in + k] multiplies input k into output j), so that the inner
+        # loop reads contiguous memory and the compiler can vectorise it.
+        arrays.append(f"/* layer {i}: {n_in} -> {n_out}, {act}; W{i}[j * {n_in} + k] multiplies input k into "
+                      f"output j */\nstatic const float W{i}[{n_in * n_out}] = {{\n    {_floats(w.T)}\n}};\n"
                       f"static const float B{i}[{n_out}] = {{\n    {_floats(b)}\n}};\n")
         src, dst = ("in", "out") if i % 2 == 0 else ("out", "in")
         activation = f"{dst}[j] = s > 0.0f ? s : 0.0f;" if act == "relu" else f"{dst}[j] = tanhf(s);"
         layers.append(f"""    for (j = 0; j < {n_out}; ++j) {{
         float s = B{i}[j];
-        for (k = 0; k < {n_in}; ++k) s += {src}[k] * W{i}[k * {n_out} + j];
+        for (k = 0; k < {n_in}; ++k) s += {src}[k] * W{i}[j * {n_in} + k];
         {activation}
     }}""")
     result = "out" if len(policy.weights) % 2 == 1 else "in"
