@@ -86,7 +86,8 @@ def write_progress(path: Path, rows: list[dict]) -> None:
     w.writerow(PROGRESS)
     for r in rows:
         w.writerow([_format(r[c]) for c in PROGRESS])
-    atomic_write(path, lambda f: f.write(buf.getvalue().encode()))
+    # Rebuilt from the checkpoint's rows on resume, so no fsync: it is rewritten after every episode.
+    atomic_write(path, lambda f: f.write(buf.getvalue().encode()), durable=False)
 
 
 def _parse(kind, text: str):
