@@ -80,14 +80,24 @@ def _format(value):
     return str(value)
 
 
-def write_progress(path: Path, rows: list[dict]) -> None:
+def _progress_line(row: dict) -> str:
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(PROGRESS)
-    for r in rows:
-        w.writerow([_format(r[c]) for c in PROGRESS])
-    # Rebuilt from the checkpoint's rows on resume, so no fsync: it is rewritten after every episode.
-    atomic_write(path, lambda f: f.write(buf.getvalue().encode()), durable=False)
+    csv.writer(buf, lineterminator="\n").writerow([_format(row[c]) for c in PROGRESS])
+    return buf.getvalue()
+
+
+def write_progress(path: Path, rows: list[dict]) -> None:
+    """The whole of ``progress.csv``, written atomically (at the start of a run, from the checkpoint's rows)."""
+    text = ",".join(PROGRESS) + "\n" + "".join(_progress_line(r) for r in rows)
+    # No fsync: the file is rebuilt from the checkpoint's rows whenever a run starts or resumes.
+    atomic_write(path, lambda f: f.write(text.encode()), durable=False)
+
+
+def append_progress(path: Path, row: dict) -> None:
+    """One more row of ``progress.csv`` (after each episode). A kill can cut the last line short; the next
+    start rewrites the file from the checkpoint, whose rows are the truth."""
+    with open(path, "a") as f:
+        f.write(_progress_line(row))
 
 
 def _parse(kind, text: str):
@@ -204,7 +214,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
             }
             rows.append(row)
             row.update(_paper_averages(rows, cfg))
-            write_progress(out / "progress.csv", rows)
+            append_progress(out / "progress.csv", row)
             if on_episode:
                 on_episode(row)
             stopped = stop_rule(row)
