@@ -18,7 +18,7 @@ from invpend.training import TrainConfig
 
 SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
 
-__all__ = ["ConfigError", "SECTIONS", "from_dict", "load_toml", "resolve", "same_config", "to_toml"]
+__all__ = ["ConfigError", "SECTIONS", "from_dict", "load_toml", "read_toml", "resolve", "same_config", "to_toml"]
 
 
 def _plain(value):
@@ -101,17 +101,22 @@ def same_config(text_a: str, text_b: str) -> bool:
         return False
 
 
-def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
+def read_toml(path: str | Path, what: str = "config") -> dict:
+    """The tables of a TOML file; :class:`~invpend.errors.ConfigError` (naming ``what`` file) if it is missing,
+    unreadable or not TOML."""
     try:
         with open(path, "rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f)
     except FileNotFoundError:
-        raise ConfigError(f"config file {path} does not exist") from None
+        raise ConfigError(f"{what} file {path} does not exist") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"config file {path} is not valid TOML: {e}") from None
+        raise ConfigError(f"{what} file {path} is not valid TOML: {e}") from None
     except OSError as e:
-        raise ConfigError(f"cannot read config file {path}: {e.strerror}") from None
-    return from_dict(data, base)
+        raise ConfigError(f"cannot read {what} file {path}: {e.strerror}") from None
+
+
+def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
+    return from_dict(read_toml(path), base)
 
 
 def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,

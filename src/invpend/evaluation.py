@@ -140,28 +140,36 @@ def balance_start(theta_wrapped: np.ndarray, angle: float = BALANCE_ANGLE) -> in
     return first if first < len(theta_wrapped) else None
 
 
-def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: float,
-                   fraction: float = RECOVERY_FRACTION) -> list[float]:
-    """Per-pulse recovery time (see the module doc) for onsets at or after ``start``."""
-    out = []
+def _pulse_windows(t: np.ndarray, onsets, start: float):
+    """(onset, mask of the samples from it to the next onset or the end) for each pulse at or after ``start``."""
     onsets = np.asarray(onsets)
     for i, onset in enumerate(onsets):
         if onset < start - 1e-9 or onset > t[-1]:
             continue
         end = onsets[i + 1] if i + 1 < len(onsets) else math.inf
         window = (t >= onset - 1e-9) & (t < end - 1e-9)
+        if np.any(window):
+            yield float(onset), window
+
+
+def _settling_time(tw: np.ndarray, dev: np.ndarray, band: float, onset: float) -> float:
+    """Time from ``onset`` until ``dev`` stays within ``band`` to the window's end; NaN if it never does."""
+    outside = np.nonzero(dev > band)[0]
+    if len(outside) == 0:
+        return 0.0
+    if outside[-1] == len(dev) - 1:
+        return float("nan")  # censored: still outside when the window ends
+    return float(tw[outside[-1] + 1] - onset)
+
+
+def recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray, start: float,
+                   fraction: float = RECOVERY_FRACTION) -> list[float]:
+    """Per-pulse recovery time in a band of ``fraction`` of the pulse's peak |theta| (the first definitions,
+    see the module doc), for onsets at or after ``start``."""
+    out = []
+    for onset, window in _pulse_windows(t, onsets, start):
         dev = np.abs(theta[window])
-        tw = t[window]
-        if len(dev) == 0:
-            continue
-        threshold = max(fraction * float(dev.max()), RECOVERY_FLOOR)
-        above = np.nonzero(dev > threshold)[0]
-        if len(above) == 0:
-            out.append(0.0)
-        elif above[-1] == len(dev) - 1:
-            out.append(float("nan"))  # still outside the band when the next pulse starts
-        else:
-            out.append(float(tw[above[-1] + 1] - onset))
+        out.append(_settling_time(t[window], dev, max(fraction * float(dev.max()), RECOVERY_FLOOR), onset))
     return out
 
 
@@ -169,26 +177,15 @@ def residual_recovery_times(t: np.ndarray, theta: np.ndarray, onsets: np.ndarray
     """Per-pulse recovery time relative to the residual motion before the pulse (see the module doc), for
     onsets at or after ``start``; NaN for a pulse after which theta does not settle within its window."""
     out = []
-    onsets = np.asarray(onsets)
-    for i, onset in enumerate(onsets):
-        if onset < start - 1e-9 or onset > t[-1]:
-            continue
-        end = onsets[i + 1] if i + 1 < len(onsets) else math.inf
+    for onset, window in _pulse_windows(t, onsets, start):
         before = (t >= onset - RESIDUAL_BEFORE - 1e-9) & (t < onset - 1e-9)
-        window = (t >= onset - 1e-9) & (t < end - 1e-9)
-        if not np.any(window) or not np.any(before):
+        if not np.any(before):
             continue
         level = float(np.mean(theta[before]))
         residual = float(np.sqrt(np.mean((theta[before] - level) ** 2)))
         dev = np.abs(theta[window] - level)
         band = max(RESIDUAL_BAND * float(dev.max()), RESIDUAL_RMS * residual, RECOVERY_FLOOR)
-        outside = np.nonzero(dev > band)[0]
-        if len(outside) == 0:
-            out.append(0.0)
-        elif outside[-1] == len(dev) - 1:
-            out.append(float("nan"))  # censored: still outside when the window ends
-        else:
-            out.append(float(t[window][outside[-1] + 1] - onset))
+        out.append(_settling_time(t[window], dev, band, onset))
     return out
 
 

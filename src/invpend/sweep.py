@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from invpend.agents.ddpg import AgentConfig
-from invpend.config import SECTIONS, from_dict, same_config, to_toml
+from invpend.config import SECTIONS, from_dict, read_toml, same_config, to_toml
 from invpend.controllers.policy import load_policy
 from invpend.disturbances import scenario
 from invpend.errors import ConfigError, InvpendError, UsageError
@@ -179,16 +179,7 @@ def grid_jobs(grid: dict) -> list[Job]:
 
 def load_grid(path: str | Path) -> list[Job]:
     """The runs of the grid file at ``path``."""
-    try:
-        with open(path, "rb") as f:
-            grid = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"grid file {path} does not exist") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"grid file {path} is not valid TOML: {e}") from None
-    except OSError as e:
-        raise ConfigError(f"cannot read grid file {path}: {e.strerror}") from None
-    return grid_jobs(grid)
+    return grid_jobs(read_toml(path, "grid"))
 
 
 # --- one run ----------------------------------------------------------------------------------------
