@@ -5,6 +5,7 @@ from __future__ import annotations
 import matplotlib
 import numpy as np
 
+from invpend.stats import solved_by_episode
 from invpend.task import wrap_angle
 
 matplotlib.use("Agg")
@@ -112,8 +113,6 @@ def plot_solved(episodes: dict, budget: int, path, title: str) -> None:
 
     :param episodes: label -> each seed's first successful episode (None: never)
     """
-    from invpend.stats import solved_by_episode
-
     fig, ax = plt.subplots(figsize=(8, 4))
     for (label, eps), colour in zip(episodes.items(), COLOURS, strict=False):
         k, frac, low, high = solved_by_episode(eps, budget)
