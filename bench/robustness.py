@@ -23,6 +23,7 @@ from invpend._jax import jax  # noqa: E402
 from invpend.agents.ddpg import AgentConfig  # noqa: E402
 from invpend.controllers.policy import load_policy, save_policy  # noqa: E402
 from invpend.evaluation import simulate  # noqa: E402
+from invpend.params import PlantParams  # noqa: E402
 from invpend.robustness import batched_closed_loop, grid_points, parse_axis  # noqa: E402
 from invpend.task import initial_state  # noqa: E402
 from invpend.training import TrainConfig, init_carry  # noqa: E402
@@ -53,20 +54,13 @@ def main():
     batched = len(points) / (time.perf_counter() - t0)
     t0 = time.perf_counter()
     for p in points[:args.loop_points]:
-        plant = policy_plant(p)
-        simulate(policy, plant, None, start, steps * 0.02)
+        simulate(policy, PlantParams().replace(**p), None, start, steps * 0.02)
     loop = args.loop_points / (time.perf_counter() - t0)
     print(f"10 s closed loops of a {len(policy.weights)}-layer policy, {len(points)} grid points\n")
     print("| evaluation | rollouts/s | ratio |\n| --- | ---: | ---: |")
     print(f"| batched (one vmapped, compiled call) | {batched:.1f} | {batched / loop:.0f}x |")
     print(f"| batched, first call (compile included) | {first:.1f} | {first / loop:.0f}x |")
     print(f"| loop: numpy policy, one plant at a time | {loop:.2f} | 1x |")
-
-
-def policy_plant(point):
-    from invpend.params import PlantParams
-
-    return PlantParams().replace(**point)
 
 
 if __name__ == "__main__":

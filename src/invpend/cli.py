@@ -253,12 +253,6 @@ def cmd_reproduce(args) -> int:
     from invpend.reproduce import Plan, reproduce
     from invpend.runner import Diverged
 
-    if args.backend == "ray":
-        from invpend.sweep import check_address
-
-        check_address(args.address)
-    elif args.address:
-        raise UsageError("--address goes with --backend ray")
     plan = Plan.quick_plan(args.seeds or 3) if args.quick else Plan.full(args.seeds)
     try:
         reproduce(out, plan, log=lambda text: print(text, file=sys.stderr, flush=True), backend=args.backend,
@@ -275,13 +269,9 @@ def cmd_sweep(args) -> int:
     single_threaded()
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from invpend.sweep import check_address, load_grid, run_sweep
+    from invpend.sweep import load_grid, run_sweep
 
     jobs = load_grid(args.grid)  # every bad value is found here, before any run starts
-    if args.backend == "ray":
-        check_address(args.address)
-    elif args.address:
-        raise UsageError("--address goes with --backend ray")
     out = _make_dir(Path(args.out))
     check_writable(str(out / "results.csv"), "results")
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),

@@ -235,6 +235,22 @@ def _train_seed_in_process(args):
     return result.stopped_by
 
 
+def in_processes(function, tasks: list, workers: int):
+    """Run ``function(task)`` for each task in a pool of ``workers`` spawned processes, each with one XLA
+    thread and ending with this process; yields (task index, result) as each finishes."""
+    before = os.environ.get("XLA_FLAGS")
+    os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # spawned workers read it before importing JAX
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                 initializer=worker_initializer) as pool:
+            futures = {pool.submit(function, t): i for i, t in enumerate(tasks)}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+    finally:
+        if before is None:
+            os.environ.pop("XLA_FLAGS", None)
+
+
 def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = False, workers: int | None = None,
                 on_progress=None):
     """Train several seeds, each into ``out/seed-N``, in parallel processes (one per core by default).
@@ -253,20 +269,11 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
                 on_progress(s, results[s].stopped_by)
         return results
     jobs = [(to_toml(cfg.replace(seed=s)), str(out / f"seed-{s}"), resume) for s in seeds]
-    ctx = mp.get_context("spawn")
-    env_before = os.environ.get("XLA_FLAGS")
-    os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # workers inherit it before importing jax
-    try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_initializer) as pool:
-            futures = {pool.submit(_train_seed_in_process, job): seed for job, seed in zip(jobs, seeds, strict=False)}
-            results = {}
-            for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                if on_progress:
-                    on_progress(futures[fut], results[futures[fut]])
-    finally:
-        if env_before is None:
-            os.environ.pop("XLA_FLAGS", None)
+    results = {}
+    for i, stopped_by in in_processes(_train_seed_in_process, jobs, workers):
+        results[seeds[i]] = stopped_by
+        if on_progress:
+            on_progress(seeds[i], stopped_by)
     return {s: RunResult(out / f"seed-{s}", read_progress(out / f"seed-{s}" / "progress.csv"), results[s])
             for s in seeds}
 

@@ -22,13 +22,11 @@ import dataclasses
 import itertools
 import json
 import math
-import multiprocessing as mp
 import os
 import re
 import shutil
 import socket
 import tomllib
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,10 +40,10 @@ from invpend.evaluation import metrics, simulate
 from invpend.files import atomic_write
 from invpend.presets import PRESETS, apply_preset
 from invpend.results import EXPERIMENT_DURATION, EXPERIMENTS
-from invpend.runner import Diverged, RunResult, read_progress, train
+from invpend.runner import Diverged, RunResult, in_processes, read_progress, train
 from invpend.task import initial_state
 from invpend.training import TrainConfig
-from invpend.xla import SINGLE_THREAD_XLA, worker_initializer
+from invpend.xla import SINGLE_THREAD_XLA
 
 BACKENDS = ("local", "ray")
 GRID_ONLY = ("preset", "seeds")
@@ -262,20 +260,6 @@ def check_address(address: str | None) -> None:
         raise UsageError(f"cannot reach a Ray cluster at {address}") from None
 
 
-def _local(tasks, workers: int, on_done):
-    ctx = mp.get_context("spawn")
-    before = os.environ.get("XLA_FLAGS")
-    os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # spawned workers read it before importing JAX
-    try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_initializer) as pool:
-            futures = {pool.submit(_run_job_tuple, t): i for i, t in enumerate(tasks)}
-            for fut in as_completed(futures):
-                on_done(futures[fut], fut.result())
-    finally:
-        if before is None:
-            os.environ.pop("XLA_FLAGS", None)
-
-
 def _ray(tasks, workers: int, address: str | None, on_done):
     try:
         import ray  # the optional 'cluster' extra
@@ -309,6 +293,8 @@ def run_sweep(jobs: list[Job], out: Path, backend: str = "local", workers: int |
     """
     if backend not in BACKENDS:
         raise UsageError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    if address and backend != "ray":
+        raise UsageError("--address goes with --backend ray")
     if not jobs:
         raise ConfigError("the grid has no runs")
     out = Path(out)
@@ -328,7 +314,8 @@ def run_sweep(jobs: list[Job], out: Path, backend: str = "local", workers: int |
         for i, t in enumerate(tasks):
             done(i, run_job(*t))
     else:
-        _local(tasks, workers, done)
+        for i, record in in_processes(_run_job_tuple, tasks, workers):
+            done(i, record)
     rows = [{"cell": j.cell, **dict(j.settings), "seed": j.seed, **records[i]} for i, j in enumerate(jobs)]
     write_results(out / "results.csv", jobs, rows)
     runs = {}
