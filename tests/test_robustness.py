@@ -59,7 +59,7 @@ def test_axes_parse_scaled_and_absolute():
 
 
 @pytest.mark.parametrize("grid,needle", [
-    ("wheel_size=1:2:3", "unknown grid axis"),
+    ("wheel_size=1:2:3", "unknown variable"),
     ("pole_mass=0.4:0.1:3", "LO must be below HI"),
     ("pole_mass=0.1:0.4:1", "at least 2"),
     ("pole_mass=-1:0.4:3", "pole_mass"),

@@ -85,7 +85,7 @@ def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
     out = tmp_path / "run"
     assert main(["train", "--config", str(fast_config), "--max-episodes", "2", "--out", str(out)]) == 0
     cfg = load_run_config(out)
-    carry, _ = load(out / "checkpoint.npz", init_carry(cfg))
+    carry, _, _ = load(out / "checkpoint.npz", init_carry(cfg))
     policy = load_policy(out)
     obs = np.random.default_rng(0).normal(size=(20, 5)).astype(np.float32)
     actor = networks(cfg.agent_config, cfg.plant.force_limit).actor
@@ -158,7 +158,7 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
         from invpend.runner import load_run_config
         from invpend.training import init_carry
 
-        _, meta = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
+        _, meta, _ = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
         assert len(meta["rows"]) == good and all(np.isfinite(r["q0"]) for r in meta["rows"])
 
 
@@ -184,6 +184,15 @@ def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     (["--max-episodes", "0"], ">= 1"),
     (["--resume", "/nonexistent-run"], "no such run folder"),
     (["--config", "/nonexistent.toml"], "does not exist"),
+    (["--eval-every", "-1"], ">= 0"),
+    (["--patience", "3"], "patience needs"),
+    (["--preset", "fast", "--patience", "2", "--stop", "none"], "patience needs"),
+    (["--randomize", "wheel=1:2"], "unknown variable 'wheel'"),
+    (["--randomize", "pole_mass=2x:1x"], "LO must be below HI"),
+    (["--randomize", "pole_mass=1x"], "expected NAME=LO:HI"),
+    (["--randomize", "action_delay=0:5"], "within 0 to 3"),
+    (["--randomize", "obs_noise=0:0.1", "--randomize", "obs_noise=0:0.2"], "twice"),
+    (["--randomize", "cart_mass=-1:1"], "cart_mass"),
 ])
 def test_bad_train_flags(capsys, tmp_path, argv, needle):
     assert main(["train", *argv, "--out", str(tmp_path / "o")] if "--resume" not in argv else ["train", *argv]) == 2
@@ -214,7 +223,7 @@ def test_presets(tmp_path, capsys):
     base = _improved_config()
     assert apply_preset(base, "paper") == base
     fast = apply_preset(base, "fast")
-    assert fast.initial == "anywhere" and fast.agent_config.random_steps == 1250
+    assert fast.initial == "anywhere" and fast.agent_config.random_steps == 1250 and fast.eval_every == 5
     assert fast.agent_config.terminal_value == pytest.approx(hanging_value(0.995), abs=1e-3)
     assert fast.agent_config.twin_critics == base.agent_config.twin_critics
     assert main(["train", "--preset", "fast", "--max-episodes", "1", "--out", str(tmp_path / "f"),
@@ -263,7 +272,7 @@ def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     from invpend.runner import load_run_config
     from invpend.training import init_carry
 
-    _, meta = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
+    _, meta, _ = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
     assert len(meta["rows"]) == done, "the checkpoint holds exactly the episodes in progress.csv"
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr

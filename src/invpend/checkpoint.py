@@ -31,23 +31,28 @@ def _trim(carry):
     return carry._replace(replay=carry.replay._replace(data=data))
 
 
-def save(path: Path, carry, meta: dict) -> None:
+def save(path: Path, carry, meta: dict, extra=None) -> None:
+    """Write ``carry``, the JSON-able ``meta`` and ``extra`` (any pytree of arrays, such as kept policies)."""
     leaves = jax.tree_util.tree_leaves(jax.device_get(_trim(carry)))
     arrays = {f"leaf_{i:04d}": np.asarray(a) for i, a in enumerate(leaves)}
+    for i, a in enumerate(jax.tree_util.tree_leaves(jax.device_get(extra))):
+        arrays[f"extra_{i:04d}"] = np.asarray(a)
     arrays["meta"] = np.array(json.dumps({"format": FORMAT, **meta}))
     atomic_write(Path(path), lambda f: np.savez(f, **arrays))
 
 
-def load(path: Path, template):
-    """The carry stored at ``path``, shaped like ``template`` (a fresh carry of the same config), and
-    its metadata. Raises :class:`CheckpointError` with a one-line reason."""
+def load(path: Path, template, extra_template=None):
+    """The carry stored at ``path``, shaped like ``template`` (a fresh carry of the same config), its
+    metadata and its extra pytree, shaped like ``extra_template`` (None if it has none). Raises
+    :class:`CheckpointError` with a one-line reason."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
-            stored = [z[f"leaf_{i:04d}"] for i in range(len(z.files) - 1)]
+            stored = [z[name] for name in sorted(f for f in z.files if f.startswith("leaf_"))]
+            stored_extra = [z[name] for name in sorted(f for f in z.files if f.startswith("extra_"))]
     except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError, json.JSONDecodeError) as e:
         raise CheckpointError(f"checkpoint {path} is corrupt or unreadable ({type(e).__name__})") from None
     if meta.get("format") != FORMAT:
@@ -74,4 +79,13 @@ def load(path: Path, template):
     carry = jax.tree_util.tree_unflatten(treedef, out)
     if size is not None and int(carry.replay.size) != size:
         raise CheckpointError(f"checkpoint {path} is inconsistent (replay size)")
-    return carry, meta
+    return carry, meta, _extra(path, stored_extra, extra_template)
+
+
+def _extra(path, stored: list, template):
+    if template is None or not stored:
+        return None
+    leaves, treedef = jax.tree_util.tree_flatten(template)
+    if len(stored) != len(leaves) or any(np.shape(a) != np.shape(b) for a, b in zip(stored, leaves, strict=True)):
+        raise CheckpointError(f"checkpoint {path} does not match this configuration (kept policies)")
+    return jax.tree_util.tree_unflatten(treedef, [jnp.asarray(a) for a in stored])

@@ -55,6 +55,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _count(text: str) -> int:
+    value = _int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
 def _seed_list(text: str) -> list[int]:
     try:
         seeds = [int(part) for part in text.split(",") if part.strip()]
@@ -181,7 +188,8 @@ def _train_target(args):
         raise UsageError("give --seed N or --seeds A,B,C, not both")
     cfg = resolve(args.agent, args.preset, args.config, {k: getattr(args, k) for k in IMPROVEMENTS},
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
-                  seed=args.seed)
+                  seed=args.seed, eval_every=args.eval_every, patience=args.patience,
+                  randomize=tuple(args.randomize) if args.randomize else None)
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
 
 
@@ -334,6 +342,15 @@ def _add_train(sub) -> None:
     tr.add_argument("--stop", help="success (default): first behavioural success; "
                     "paper: the paper's average-reward criterion; none: all episodes")
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
+    tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
+                    help="score the policy on the validation suite every K episodes and keep the best as policy.npz "
+                    "(default 5 with --preset fast, else 0: never)")
+    tr.add_argument("--patience", type=_count, metavar="N",
+                    help="with --stop success: stop N evaluations after the first success without a better score "
+                    "(default 0: at the first success)")
+    tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
+                    help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
+                    "(repeatable; LO, HI may end in x: times nominal)")
     tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
     for name, label in IMPROVEMENTS.items():

@@ -38,7 +38,7 @@ from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants, step_jit
-from invpend.task import BALANCE_ANGLE, wrap_angle
+from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
 from invpend.task import balance_start as _balance_index
 
 RECOVERY_FRACTION = 0.02
@@ -50,6 +50,7 @@ RESIDUAL_RMS = 3.0
 RESIDUAL_BEFORE = 0.5
 """Seconds before a pulse over which theta_before and the residual RMS are measured."""
 SETTLED_FROM = 5.0
+"""Settled maxima are taken over t >= this (s): the pulse train's start, after any swing-up's catch."""
 
 CSV_COLUMNS = ("t", "x", "x_dot", "theta", "theta_dot", "force", "disturbance")
 
@@ -249,3 +250,20 @@ def metrics(traj: Trajectory) -> dict:
                 settled_max_abs_theta_dot=float(np.max(np.abs(theta_dot[settled]))),
             )
     return result
+
+
+def held_metrics(states: np.ndarray, track_limits: np.ndarray) -> dict[str, np.ndarray]:
+    """For a batch of runs (states (runs, steps + 1, 4) from t = 0): held (never off the track, balanced within
+    0.2 rad by 5 s and to the end: the behavioural success), swing-up time (the balance phase's start) and the
+    settled max |theta| over t >= 5 s (the last sample of a shorter run; NaN where not held)."""
+    n = states.shape[1]
+    t = np.arange(n) * CONTROL_PERIOD
+    theta = wrap_angle(states[:, :, 2])
+    off = np.any(np.abs(states[:, :, 0]) > np.asarray(track_limits)[:, None], axis=1)
+    start = np.array([int(_balance_index(th)) for th in theta])
+    balanced = (start < n) & ~off
+    held = balanced & (start <= round(SUCCESS_WITHIN / CONTROL_PERIOD))
+    settled = t >= min(SETTLED_FROM, t[-1]) - 1e-9
+    swing_up = np.where(balanced, t[np.minimum(start, n - 1)], np.nan)
+    late = np.where(held, np.max(np.abs(theta[:, settled]), axis=1), np.nan)
+    return {"held": held, "swing_up_time": swing_up, "settled_max_abs_theta": late}

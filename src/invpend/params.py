@@ -20,7 +20,7 @@ CONTROL_PERIOD = 0.02
 """Ts: the controller acts every 20 ms with zero-order hold (MathWorks example). It is not a field of
 :class:`PlantParams` because the agents' discretised noise and the experiments' time bases assume it."""
 
-__all__ = ["CONTROL_PERIOD", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "field_names"]
+__all__ = ["CONTROL_PERIOD", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "centroid_inertia", "field_names"]
 
 
 @dataclass(frozen=True)
@@ -77,9 +77,7 @@ class PlantParams:
     @property
     def pole_centroid_inertia(self) -> float:
         """J_c, the pole's inertia about its centroid in kg*m^2."""
-        if self.pole_inertia == "point":
-            return 0.0
-        return self.pole_mass * self.pole_half_length**2 / 3.0
+        return centroid_inertia(self.pole_inertia, self.pole_mass, self.pole_half_length)
 
     def replace(self, **changes: Any) -> PlantParams:
         """A copy with some fields changed; unknown names raise :class:`ParameterError`."""
@@ -111,6 +109,12 @@ class PlantParams:
                 except ValueError:
                     raise ParameterError(f"{name} must be a number, got {raw!r}") from None
         return self.replace(**changes)
+
+
+def centroid_inertia(kind: str, mass, half_length):
+    """J_c of a pole of ``kind`` ('rod': a uniform rod of length 2l, m*l^2/3; 'point': 0); plain arithmetic,
+    so ``mass`` and ``half_length`` may be JAX values drawn inside a compiled episode."""
+    return 0.0 * mass if kind == "point" else mass * half_length**2 / 3.0
 
 
 def field_names() -> tuple[str, ...]:

@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from invpend._jax import jax, jnp
-from invpend.params import CONTROL_PERIOD, PlantParams
+from invpend.params import CONTROL_PERIOD, PlantParams, centroid_inertia
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "constants", "derivatives", "energy", "force_for_cart_acceleration",
            "linearise", "rollout", "saturate", "stacked_constants", "step"]
@@ -38,22 +38,25 @@ class PlantConstants(NamedTuple):
     force_limit: jax.Array
 
 
-def constants(params: PlantParams) -> PlantConstants:
-    """The plant's constants as float64 scalars."""
+def constants(params: PlantParams, **values) -> PlantConstants:
+    """The plant's constants as float64 scalars.
+
+    :param values: fields of ``params`` to override, possibly JAX values traced inside a compiled function
+        (a plant drawn afresh for each training episode); the pole's inertia follows its mass and length.
+    """
+    get = {f: jnp.asarray(values.get(f, getattr(params, f)), dtype=jnp.float64)
+           for f in ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction", "gravity",
+                     "force_limit")}
     return PlantConstants(
-        *(
-            jnp.asarray(v, dtype=jnp.float64)
-            for v in (
-                params.cart_mass,
-                params.pole_mass,
-                params.pole_half_length,
-                params.pole_centroid_inertia,
-                params.cart_friction,
-                params.pivot_friction,
-                params.gravity,
-                params.force_limit,
-            )
-        )
+        cart_mass=get["cart_mass"],
+        pole_mass=get["pole_mass"],
+        pole_half_length=get["pole_half_length"],
+        pole_centroid_inertia=jnp.asarray(
+            centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"]), jnp.float64),
+        cart_friction=get["cart_friction"],
+        pivot_friction=get["pivot_friction"],
+        gravity=get["gravity"],
+        force_limit=get["force_limit"],
     )
 
 

@@ -12,6 +12,8 @@
      agent meets the upright region from the first episodes (the success check still starts hanging);
   3. ``random_steps = 1250``: one episode's worth of uniformly random actions first, to fill the pool;
   4. Gaussian exploration noise of 0.2 (3 N) and tau = 5e-3, so values propagate within tens of episodes.
+
+  It also scores the policy on the validation suite every 5 episodes (``eval_every``) and keeps the best.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
             gaussian_sigma=0.2,
             tau=5e-3,
         )
-        return cfg.replace(agent_config=ac, initial="anywhere")
+        return cfg.replace(agent_config=ac, initial="anywhere", eval_every=5)
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 
 

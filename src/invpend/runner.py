@@ -2,8 +2,9 @@
 
 A run's folder holds ``config.toml`` (the whole resolved configuration), ``progress.csv`` (one row
 per episode: :data:`PROGRESS`), ``checkpoint.npz`` and the trained actor (``policy.npz`` with
-``policy.json``, :mod:`invpend.controllers.policy`). A run of several seeds has one such folder per
-seed, ``seed-N`` (:func:`find_runs`).
+``policy.json``, :mod:`invpend.controllers.policy`): the last one, or with ``eval_every`` the best-scoring
+one on the validation suite, beside ``last-policy`` and ``first-success-policy``. A run of several seeds
+has one such folder per seed, ``seed-N`` (:func:`find_runs`).
 """
 
 from __future__ import annotations
@@ -18,14 +19,15 @@ import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from invpend import checkpoint
+from invpend import checkpoint, validation
 from invpend._jax import jax
 from invpend.config import from_dict, load_toml, same_config, to_toml
-from invpend.controllers.policy import save_policy
+from invpend.controllers.policy import POLICY, save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.files import atomic_write
 from invpend.training import TrainConfig, init_carry, make_episode_fn, make_true_q0
@@ -34,7 +36,8 @@ from invpend.xla import SINGLE_THREAD_XLA, worker_initializer
 PROGRESS = {
     "episode": int, "steps": int, "updates": int, "reward": float, "avg_reward": float, "q0": float,
     "paper_criterion": bool, "success": bool, "wall_s": float, "mean_reward": float,
-    "paper_criterion_cumulative": bool, "true_q0": float, "q0_hanging": float,
+    "paper_criterion_cumulative": bool, "true_q0": float, "q0_hanging": float, "eval_score": float,
+    "eval_held": int,
 }
 """The columns of ``progress.csv`` and their types, in order: the episode number (from 1), environment steps
 and gradient updates so far, the episode's reward, its average over the last ``paper_window`` episodes
@@ -42,7 +45,12 @@ and gradient updates so far, the episode's reward, its average over the last ``p
 criterion holds, whether the deterministic success check passed, the wall time since the run began, the
 mean reward over all episodes so far (the paper's own average), whether the paper's criterion holds on
 that, and, every ``true_q0_every`` episodes (empty otherwise), the true discounted return of the
-deterministic episode from hanging beside the critic's estimate there."""
+deterministic episode from hanging beside the critic's estimate there, and, where the policy was scored on
+the validation suite (every ``eval_every`` episodes and at the first success), its score and how many of
+the suite's episodes it held (:mod:`invpend.validation`)."""
+
+KEPT = {"best": POLICY, "first_success": "first-success-policy"}
+"""The policies a scored run keeps besides its last (``last-policy``), and their file names."""
 
 
 class Diverged(RuntimeError):
@@ -82,7 +90,7 @@ def _format(value):
 
 def _progress_line(row: dict) -> str:
     buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow([_format(row[c]) for c in PROGRESS])
+    csv.writer(buf, lineterminator="\n").writerow([_format(row.get(c)) for c in PROGRESS])
     return buf.getvalue()
 
 
@@ -141,6 +149,21 @@ def _paper_averages(rows, cfg) -> dict:
             "paper_criterion_cumulative": cumulative >= cfg.paper_threshold}
 
 
+def _patience_spent(rows: list[dict], patience: int) -> bool:
+    """Whether ``patience`` evaluations have passed since the first success without a better score."""
+    best = since = None
+    for r in rows:
+        score = r.get("eval_score")
+        if score is not None:
+            improved = best is None or score > best
+            best = score if improved else best
+            if since is not None:
+                since = 0 if improved else since + 1
+        if since is None and r["success"]:
+            since = 0
+    return since is not None and since >= patience
+
+
 def _stop_column(cfg: TrainConfig) -> str | None:
     """The progress column that ends a run under its stop rule."""
     if cfg.stop == "paper":
@@ -149,15 +172,59 @@ def _stop_column(cfg: TrainConfig) -> str | None:
 
 
 def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
-    """The carry and progress rows a run starts from: its checkpoint when resuming, else fresh."""
+    """The carry, progress rows and kept policies (:data:`KEPT`) a run starts from: its checkpoint's when
+    resuming, else fresh."""
     template = init_carry(cfg)
+    kept = {name: template.agent.actor for name in KEPT}
     if resume and (out / "checkpoint.npz").exists():
-        carry, meta = checkpoint.load(out / "checkpoint.npz", template)
+        carry, meta, stored = checkpoint.load(out / "checkpoint.npz", template, kept)
         if not same_config(meta.get("config", ""), config_text):
             raise CheckpointError(f"checkpoint in {out} was written with another configuration")
-        return carry, meta["rows"]
+        return carry, meta["rows"], stored or kept
     atomic_write(out / "config.toml", lambda f: f.write(config_text.encode()))
-    return template, []
+    return template, [], kept
+
+
+class _Policies:
+    """Which policies a run keeps and writes. Without ``eval_every``: the last. With it, each policy scored
+    on the validation suite that beats every earlier score becomes the best (``policy``); the last and the
+    first successful one are written beside it. The kept ones live in the checkpoint, so a resumed run
+    keeps the same."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, rows: list[dict], kept: dict):
+        self.cfg, self.out, self.rows, self.kept = cfg, out, rows, kept
+        self.suite = jax.jit(validation.make_validation(cfg)) if cfg.eval_every else None
+
+    def best_score(self):
+        return max((r["eval_score"] for r in self.rows if r.get("eval_score") is not None), default=None)
+
+    def after_episode(self, episode: int, actor, first_success: bool) -> dict:
+        """Score ``actor`` if it is due (every ``eval_every`` episodes and at the first success) and keep it
+        as it deserves; the row's ``eval_score`` and ``eval_held``."""
+        result = {"eval_score": None, "eval_held": None}
+        if self.suite is not None and (episode % self.cfg.eval_every == 0 or first_success):
+            previous = self.best_score()
+            score, held = validation.score(self.suite(actor), self.cfg.plant.track_limit)
+            if previous is None or score > previous:
+                self.kept["best"] = actor
+            result = {"eval_score": score, "eval_held": held}
+        if first_success:
+            self.kept["first_success"] = actor
+        return result
+
+    def save(self, carry, config_text: str) -> None:
+        cfg, scored = self.cfg, self.suite is not None
+        checkpoint.save(self.out / "checkpoint.npz", carry, {"config": config_text, "rows": self.rows},
+                        self.kept if scored else None)
+        last = jax.device_get(carry.agent.actor)
+        write = partial(save_policy, self.out, cfg.agent, cfg.plant.force_limit)
+        if not scored:
+            write(last)
+            return
+        write(last, name="last-policy")
+        if any(r["success"] for r in self.rows):
+            write(jax.device_get(self.kept["first_success"]), name=KEPT["first_success"])
+        write(jax.device_get(self.kept["best"]) if self.best_score() is not None else last)
 
 
 def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) -> RunResult:
@@ -168,22 +235,20 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config_text = to_toml(cfg)
-    carry, rows = _start(cfg, out, config_text, resume)
+    carry, rows, kept = _start(cfg, out, config_text, resume)
     write_progress(out / "progress.csv", rows)
     episode_fn = jax.jit(make_episode_fn(cfg))
     true_q0_fn = jax.jit(make_true_q0(cfg))
+    policies = _Policies(cfg, out, rows, kept)
     wall0 = time.perf_counter() - (rows[-1]["wall_s"] if rows else 0.0)
-
-    def save(carry, rows):
-        checkpoint.save(out / "checkpoint.npz", carry, {"config": config_text, "rows": rows})
-        save_policy(out, cfg.agent, cfg.plant.force_limit, jax.device_get(carry.agent.actor))
-
     stop_column = _stop_column(cfg)
 
-    def stop_rule(row):
-        return cfg.stop if stop_column and row[stop_column] else None
+    def stop_rule():
+        if cfg.patience:
+            return "success" if _patience_spent(rows, cfg.patience) else None
+        return cfg.stop if stop_column and rows[-1][stop_column] else None
 
-    stopped = stop_rule(rows[-1]) if rows else None
+    stopped = stop_rule() if rows else None
     if stopped or len(rows) >= cfg.max_episodes:
         return RunResult(out, rows, stopped or "max_episodes")
     saved_at = len(rows)
@@ -198,6 +263,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                 )
             carry = new_carry
             episode = len(rows) + 1
+            first_success = bool(stats.success) and not any(r["success"] for r in rows)
             true_q0 = q0_hanging = None
             if episode % cfg.true_q0_every == 0:
                 true_q0, q0_hanging = (float(v) for v in jax.device_get(true_q0_fn(carry.agent)))
@@ -208,18 +274,19 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                 "reward": float(stats.reward),
                 "q0": float(stats.q0),
                 "success": bool(stats.success),
-                "wall_s": round(time.perf_counter() - wall0, 3),
                 "true_q0": true_q0,
                 "q0_hanging": q0_hanging,
+                **policies.after_episode(episode, carry.agent.actor, first_success),
+                "wall_s": round(time.perf_counter() - wall0, 3),
             }
             rows.append(row)
             row.update(_paper_averages(rows, cfg))
             append_progress(out / "progress.csv", row)
             if on_episode:
                 on_episode(row)
-            stopped = stop_rule(row)
+            stopped = stop_rule()
             if stopped or interrupted() or len(rows) % cfg.checkpoint_every == 0 or len(rows) >= cfg.max_episodes:
-                save(carry, rows)
+                policies.save(carry, config_text)
                 saved_at = len(rows)
             if stopped:
                 return RunResult(out, rows, stopped)

@@ -37,6 +37,7 @@ from invpend.task import (
     transition,
     wrap_angle,
 )
+from invpend.variation import delay_line, draw, empty_delay_line, fixed, measure, parse_range
 
 STOP_RULES = ("success", "paper", "none")
 PAPER_AVERAGES = ("cumulative", "window")
@@ -79,6 +80,18 @@ class TrainConfig:
     """Behavioural success: the pole must be within success_angle by this time (s) ..."""
     success_angle: float = BALANCE_ANGLE
     """... and stay within it to the end of the deterministic 25 s episode (rad)."""
+    eval_every: int = 0
+    """Every this many episodes, and at the first behavioural success, score the deterministic policy on the
+    validation suite (:mod:`invpend.validation`) and keep the best-scoring one as ``policy.npz`` (the last as
+    ``last-policy.npz``, the first successful one as ``first-success-policy.npz``). 0: no evaluation;
+    ``policy.npz`` is the last policy."""
+    patience: int = 0
+    """With ``stop = "success"`` and evaluation: stop this many evaluations after the first success without
+    a better score. 0: stop at the first success."""
+    randomize: tuple[str, ...] = ()
+    """Domain randomisation: ``NAME=LO:HI`` ranges (:mod:`invpend.variation`: plant parameters, ``obs_noise``,
+    ``action_delay``) from which each training episode's plant is drawn afresh, inside the compiled episode.
+    The success check and the validation suite stay on the nominal plant."""
     agent_config: ddpg.AgentConfig = ddpg.AgentConfig()
     """The agent's hyperparameters (its switches set by ``agent`` unless given explicitly)."""
     task: TaskConfig = TaskConfig()
@@ -103,6 +116,25 @@ class TrainConfig:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
             raise InvalidValue("success_within must be a positive number of seconds")
+        self._check_evaluation_and_randomisation()
+
+    def _check_evaluation_and_randomisation(self):
+        for name in ("eval_every", "patience"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise InvalidValue(f"{name} must be a whole number >= 0, got {v!r}")
+        if self.patience and not (self.eval_every and self.stop == "success"):
+            raise InvalidValue("patience needs stop = 'success' and eval_every >= 1 (it counts evaluations)")
+        names = [name for name, _, _ in self.randomization]
+        if len(set(names)) < len(names):
+            raise InvalidValue("randomize names a variable twice")
+
+    @property
+    def randomization(self) -> tuple[tuple[str, float, float], ...]:
+        """``randomize`` as (name, lo, hi) in absolute units, scaled ones resolved against ``plant``."""
+        if isinstance(self.randomize, str) or not all(isinstance(r, str) for r in self.randomize):
+            raise InvalidValue(f"randomize must be a list of 'NAME=LO:HI' strings, got {self.randomize!r}")
+        return tuple(parse_range(r, self.plant) for r in self.randomize)
 
     def replace(self, **changes) -> TrainConfig:
         return dataclasses.replace(self, **changes)
@@ -144,7 +176,8 @@ def init_carry(cfg: TrainConfig) -> Carry:
     )
 
 
-def _actor_force(nets, actor_params, s, limit):
+def actor_force(nets, actor_params, s, limit):
+    """The actor's force in N at state ``s``."""
     return nets.actor.apply(actor_params, observation(s)[None, :])[0, 0].astype(jnp.float64) * limit
 
 
@@ -157,7 +190,7 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
 
     def rollout(actor_params):
         def one(s, _):
-            s2, _, r, term, _ = transition(s, _actor_force(nets, actor_params, s, limit), 0.0, c, cfg.task,
+            s2, _, r, term, _ = transition(s, actor_force(nets, actor_params, s, limit), 0.0, c, cfg.task,
                                            cfg.plant.track_limit, cfg.plant.substeps)
             return s2, (s2, r, term)
 
@@ -192,7 +225,7 @@ def make_success_check(cfg: TrainConfig):
 
         def one(loop):
             s, k, _ = loop
-            s2, _ = plant_step(s, _actor_force(nets, actor_params, s, limit), 0.0, c, cfg.plant.substeps)
+            s2, _ = plant_step(s, actor_force(nets, actor_params, s, limit), 0.0, c, cfg.plant.substeps)
             outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
             return s2, k + 1, failed
@@ -231,20 +264,28 @@ def make_true_q0(cfg: TrainConfig):
 
 
 def make_episode_fn(cfg: TrainConfig):
-    """The compiled episode for one seed: ``Carry -> (Carry, EpisodeStats)``."""
+    """The compiled episode for one seed: ``Carry -> (Carry, EpisodeStats)``.
+
+    With ``cfg.randomize`` each episode first draws its plant (:func:`invpend.variation.draw`); the agent
+    then sees the state through that plant's sensor noise, and its commands act after that plant's delay.
+    Without it no random numbers are drawn for either, so a nominal run's numbers do not depend on this.
+    """
     ac = cfg.agent_config
     nets = ddpg.networks(ac, cfg.plant.force_limit)
-    c = constants(cfg.plant)
     task = cfg.task
     limit = cfg.plant.force_limit
     steps_max = task.max_steps
     sqrt_dt = math.sqrt(CONTROL_PERIOD)
     success_check = make_success_check(cfg)
+    ranges = cfg.randomization
+    nominal = fixed({}, cfg.plant)
 
-    def env_step(loop):
-        carry, s, t, done, ep_reward, episode, finite = loop
-        key, k_noise, k_batch, k_update = jax.random.split(carry.key, 4)
-        obs = observation(s)
+    def env_step(plant, loop):
+        carry, s, obs, pending, t, done, ep_reward, episode, finite = loop
+        if ranges:
+            key, k_noise, k_batch, k_update, k_sensor = jax.random.split(carry.key, 5)
+        else:
+            key, k_noise, k_batch, k_update = jax.random.split(carry.key, 4)
         a = nets.actor.apply(carry.agent.actor, obs[None, :])[0]
         eps = jax.random.normal(k_noise, (1,), jnp.float32)
         if ac.noise == "ou":
@@ -257,8 +298,13 @@ def make_episode_fn(cfg: TrainConfig):
         if ac.random_steps > 0:
             uniform = jax.random.uniform(k_noise, (1,), jnp.float32, -1.0, 1.0)
             action = jnp.where(carry.steps < ac.random_steps, uniform, action)
-        s2, obs2, r, term, _ = transition(s, action[0].astype(jnp.float64) * limit, 0.0, c, task,
-                                          cfg.plant.track_limit, cfg.plant.substeps)
+        force = action[0].astype(jnp.float64) * limit
+        if ranges:
+            pending, force = delay_line(pending, force, plant)
+        s2, obs2, r, term, _ = transition(s, force, 0.0, plant.constants, task, plant.track_limit,
+                                          cfg.plant.substeps)
+        if ranges:
+            obs2 = observation(measure(s2, plant, k_sensor))
         tr = Transitions(obs, action, r.astype(jnp.float32), obs2, term.astype(jnp.float32))
         replay = replay_add(carry.replay, tr)
         steps = carry.steps + 1
@@ -277,17 +323,22 @@ def make_episode_fn(cfg: TrainConfig):
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), episode, tr)
         carry = carry._replace(agent=agent, replay=replay, noise=noise, sigma=carry.sigma * (1.0 - ac.sigma_decay),
                                key=key, steps=steps)
-        return (carry, s2, t + 1, term, ep_reward + r, episode, finite & ok)
+        return (carry, s2, obs2, pending, t + 1, term, ep_reward + r, episode, finite & ok)
 
     def episode_fn(carry: Carry):
-        key, k_start = jax.random.split(carry.key)
+        if ranges:
+            key, k_start, k_plant, k_sensor = jax.random.split(carry.key, 4)
+            plant = draw(ranges, k_plant, cfg.plant)
+        else:
+            (key, k_start), plant = jax.random.split(carry.key), nominal
         s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
         q0 = ddpg.episode_q0(nets, carry.agent, observation(s0))
+        obs0 = observation(measure(s0, plant, k_sensor)) if ranges else observation(s0)
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
-        init = (carry, s0, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0), empty_transitions((steps_max,)),
-                jnp.bool_(True))
-        carry, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
-            lambda loop: (~loop[3]) & (loop[2] < steps_max), env_step, init
+        init = (carry, s0, obs0, empty_delay_line(), jnp.int32(0), jnp.bool_(False), jnp.float64(0.0),
+                empty_transitions((steps_max,)), jnp.bool_(True))
+        carry, _, _, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
+            lambda loop: (~loop[5]) & (loop[4] < steps_max), lambda loop: env_step(plant, loop), init
         )
         if ac.small_pool:
             pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)

@@ -23,7 +23,9 @@ from invpend.task import observation
 
 FORMAT = "invpend-policy-1"
 OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
-WEIGHTS_FILE, META_FILE = "policy.npz", "policy.json"
+POLICY = "policy"
+"""The name of a run's policy files (``policy.npz``, ``policy.json``): the policy it gives. A run that scores
+its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`invpend.training.TrainConfig`)."""
 
 
 class PolicyController(Controller):
@@ -68,15 +70,15 @@ class PolicyController(Controller):
         return 0.0
 
 
-def save_policy(out: Path, agent: str, force_limit: float, actor_params) -> None:
+def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: str = POLICY) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
-    as ``policy.npz`` and ``policy.json``, each atomically."""
+    as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
-    for i, name in enumerate(layers):
-        arrays[f"w{i}"] = np.asarray(params[name]["kernel"], dtype=np.float32)
-        arrays[f"b{i}"] = np.asarray(params[name]["bias"], dtype=np.float32)
+    for i, layer in enumerate(layers):
+        arrays[f"w{i}"] = np.asarray(params[layer]["kernel"], dtype=np.float32)
+        arrays[f"b{i}"] = np.asarray(params[layer]["bias"], dtype=np.float32)
     meta = {
         "format": FORMAT,
         "agent": agent,
@@ -87,16 +89,16 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params) -> None
         "note": "force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...), kernels are (inputs, outputs)",
     }
     out = Path(out)
-    atomic_write(out / WEIGHTS_FILE, lambda f: np.savez(f, **arrays))
-    atomic_write(out / META_FILE, lambda f: f.write(json.dumps(meta, indent=2).encode()))
+    atomic_write(out / f"{name}.npz", lambda f: np.savez(f, **arrays))
+    atomic_write(out / f"{name}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
 
-def load_policy(run_dir: str | Path) -> PolicyController:
-    """The policy saved in ``run_dir``; :class:`~invpend.errors.PolicyError` if missing or corrupt."""
+def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
+    """The policy ``name`` saved in ``run_dir``; :class:`~invpend.errors.PolicyError` if missing or corrupt."""
     run_dir = Path(run_dir)
-    meta_path, weights_path = run_dir / META_FILE, run_dir / WEIGHTS_FILE
+    meta_path, weights_path = run_dir / f"{name}.json", run_dir / f"{name}.npz"
     if not meta_path.is_file() or not weights_path.is_file():
-        raise PolicyError(f"no trained policy in {run_dir} (expected {META_FILE} and {WEIGHTS_FILE})")
+        raise PolicyError(f"no trained policy in {run_dir} (expected {meta_path.name} and {weights_path.name})")
     try:
         meta = json.loads(meta_path.read_text())
         with np.load(weights_path, allow_pickle=False) as z:
@@ -110,9 +112,11 @@ def load_policy(run_dir: str | Path) -> PolicyController:
         raise PolicyError(f"policy in {run_dir} is corrupt or unreadable ({type(e).__name__})") from None
 
 
-def load_policy_controller(run_dir: str | Path, params=None) -> PolicyController:
-    """``policy:DIR`` of ``invpend simulate``; the force limit is the plant's if given."""
-    ctl = load_policy(run_dir)
+def load_policy_controller(path: str | Path, params=None) -> PolicyController:
+    """``policy:PATH`` of the command line: a run folder's policy, or one ``NAME.npz`` of it (such as
+    ``last-policy.npz``); the force limit is the plant's if given."""
+    path = Path(path)
+    ctl = load_policy(path.parent, path.stem) if path.suffix == ".npz" else load_policy(path)
     if params is not None:
         ctl.force_limit = params.force_limit
     return ctl

@@ -33,7 +33,8 @@ def default_initial(name: str) -> str:
 def make_controller(name: str, params: PlantParams = PlantParams(), forces: np.ndarray | None = None) -> Controller:
     """The controller ``name`` for the plant ``params``.
 
-    :param name: one of :data:`CONTROLLERS`, ``policy:DIR`` (the policy saved in a run folder) or
+    :param name: one of :data:`CONTROLLERS`, ``policy:DIR`` (the policy saved in a run folder; ``policy:DIR/NAME.npz``
+        for another it kept) or
         ``onnx:FILE`` (an exported policy, run by onnxruntime)
     :param forces: the open loop's forces, one per control step
     """

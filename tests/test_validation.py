@@ -1,0 +1,139 @@
+"""Keeping the best policy: the validation suite, its score, patience, and the policies a scored run keeps."""
+
+import math
+
+import numpy as np
+import pytest
+
+from invpend._jax import jax
+from invpend.agents.ddpg import AgentConfig
+from invpend.controllers.policy import load_policy
+from invpend.disturbances import PAPER_NOISE_SEED, WhiteNoise
+from invpend.evaluation import simulate
+from invpend.params import PlantParams
+from invpend.runner import _patience_spent, read_progress, train
+from invpend.task import TaskConfig
+from invpend.training import TrainConfig, init_carry
+from invpend.validation import SUITE, make_validation, score
+
+SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
+    "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200))
+
+
+def test_the_suite_shares_no_seed_with_the_experiments():
+    seeds = [d.seed for d in SUITE.values() if isinstance(d, WhiteNoise)]
+    assert sorted(seeds) == [1, 2, 3] and PAPER_NOISE_SEED not in seeds
+    assert len(SUITE) == 5
+
+
+def test_the_suite_runs_batched_like_the_step_by_step_simulation(tmp_path):
+    from invpend.controllers.policy import save_policy
+
+    cfg = SMALL.replace(seed=4)
+    actor = init_carry(cfg).agent.actor
+    states = np.asarray(jax.jit(make_validation(cfg))(actor))
+    assert states.shape == (5, 201, 4)
+    save_policy(tmp_path, cfg.agent, 15.0, jax.device_get(actor))
+    policy = load_policy(tmp_path)
+    for i, disturbance in enumerate(SUITE.values()):
+        ref = simulate(policy, PlantParams(), disturbance, duration=4.0).states
+        np.testing.assert_allclose(states[i], ref, atol=1e-4)
+
+
+def _run(theta_after, off_track=False):
+    """25 s from hanging that is upright from 1 s on with |theta| = theta_after after 5 s."""
+    t = np.arange(1251) * 0.02
+    theta = np.where(t < 1.0, math.pi, np.where(t < 5.0, 0.1, theta_after))
+    states = np.zeros((1251, 4))
+    states[:, 2] = theta
+    if off_track:
+        states[600:, 0] = 4.0
+    return states
+
+
+def test_holding_all_of_the_suite_outscores_any_that_does_not():
+    steady = np.stack([_run(0.01)] * 5)
+    shaky = np.stack([_run(0.15)] * 5)
+    one_lost = np.stack([_run(0.001)] * 4 + [_run(0.001, off_track=True)])
+    s_steady, s_shaky, s_lost = (score(s, 3.5) for s in (steady, shaky, one_lost))
+    assert s_steady == (pytest.approx(-0.01), 5) and s_shaky == (pytest.approx(-0.15), 5)
+    assert s_lost[1] == 4 and s_lost[0] == pytest.approx(-(4 * 0.001 + math.pi) / 5)
+    assert s_steady[0] > s_shaky[0] > s_lost[0]
+
+
+def _rows(*marks):
+    """Progress rows from (success, eval_score or None) pairs."""
+    return [{"success": success, "eval_score": score} for success, score in marks]
+
+
+def test_patience_counts_evaluations_after_the_first_success():
+    rows = _rows((False, -3.0), (False, None), (True, -0.5), (True, None), (True, -0.6), (True, -0.4),
+                 (True, -0.45), (False, -3.0))
+    assert not _patience_spent(rows[:5], 2)  # one evaluation without improvement since the first success
+    assert not _patience_spent(rows[:6], 2)  # -0.4 improved: the count starts again
+    assert not _patience_spent(rows[:7], 2)
+    assert _patience_spent(rows[:8], 2)
+    assert _patience_spent(rows[:5], 1)
+    assert not _patience_spent(_rows((False, -3.0), (False, -2.0)), 1)  # no success yet
+
+
+@pytest.mark.slow
+def test_a_scored_run_keeps_its_best_last_and_first_success_policies_across_a_resume(tmp_path):
+    cfg = SMALL.replace(seed=1, max_episodes=6, stop="none", eval_every=2, checkpoint_every=2)
+    straight = train(cfg, tmp_path / "straight")
+    rows = read_progress(tmp_path / "straight/progress.csv")
+    scored = [r for r in rows if r["eval_score"] is not None]
+    assert [r["episode"] for r in scored] == [2, 4, 6]
+    assert straight.stopped_by == "max_episodes"
+    best_score, _ = score(_suite_states(load_policy(tmp_path / "straight"), cfg), 3.5)
+    assert best_score == pytest.approx(max(r["eval_score"] for r in scored), abs=1e-4)
+    last_score, _ = score(_suite_states(load_policy(tmp_path / "straight", "last-policy"), cfg), 3.5)
+    assert last_score == pytest.approx(scored[-1]["eval_score"], abs=1e-4)
+    if all(r["eval_score"] <= scored[0]["eval_score"] for r in scored):  # a tie is no improvement: the 2nd is kept
+        best, last = load_policy(tmp_path / "straight"), load_policy(tmp_path / "straight", "last-policy")
+        assert not np.array_equal(best.weights[0][0], last.weights[0][0])
+    assert not (tmp_path / "straight/first-success-policy.npz").exists()  # no success in 6 short episodes
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_3(row):
+        if row["episode"] == 3:
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(cfg, tmp_path / "resumed", on_episode=stop_after_3)  # the checkpoint holds 2 episodes
+    train(cfg, tmp_path / "resumed", resume=True)
+    for name in ("policy", "last-policy"):
+        a, b = load_policy(tmp_path / "straight", name), load_policy(tmp_path / "resumed", name)
+        for (wa, ba), (wb, bb) in zip(a.weights, b.weights, strict=True):
+            np.testing.assert_array_equal(wa, wb)
+            np.testing.assert_array_equal(ba, bb)
+
+
+def _suite_states(policy, cfg):
+    """The suite run by a saved policy through the robustness module's closed loop (an independent path)."""
+    from invpend.robustness import batched_closed_loop
+    from invpend.validation import suite_forces
+
+    forces = suite_forces(cfg.task.max_steps)
+    return np.stack([batched_closed_loop(policy, [{}], f, (0.0, 0.0, math.pi, 0.0))[0] for f in forces])
+
+
+@pytest.mark.slow
+def test_the_best_policy_beats_the_first_success_on_the_suite(tmp_path):
+    """Fast preset, seed 0: its first success holds 3 of the suite's 5 episodes; training on with patience
+    finds one that holds all five."""
+    from invpend.presets import apply_preset
+
+    cfg = apply_preset(TrainConfig(seed=0, max_episodes=80), "fast").replace(patience=2)
+    result = train(cfg, tmp_path / "run")
+    rows = result.rows
+    first = next(r for r in rows if r["success"])
+    best = max((r for r in rows if r["eval_score"] is not None), key=lambda r: r["eval_score"])
+    assert result.stopped_by == "success" and first["eval_score"] is not None
+    assert best["eval_held"] == 5 and best["eval_score"] > first["eval_score"]
+    kept, _ = score(_suite_states(load_policy(tmp_path / "run"), cfg), 3.5)
+    assert kept == pytest.approx(best["eval_score"], abs=1e-4)
+    first_kept, _ = score(_suite_states(load_policy(tmp_path / "run", "first-success-policy"), cfg), 3.5)
+    assert first_kept == pytest.approx(first["eval_score"], abs=1e-4)
