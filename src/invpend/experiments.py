@@ -10,7 +10,7 @@ the first seed that reached a behavioural success (the lowest seed number).
 from __future__ import annotations
 
 from invpend.agents.ddpg import IMPROVEMENTS, AgentConfig
-from invpend.controllers.policy import load_policy
+from invpend.controllers.policy import POLICY, load_policy
 from invpend.controllers.registry import default_initial, make_controller
 from invpend.disturbances import scenario
 from invpend.evaluation import metrics, simulate
@@ -51,7 +51,9 @@ def classical_runs() -> list[ControllerRuns]:
     return [run_experiments(lambda _, n=name: make_controller(n, p), name, default_initial(name)) for name in CLASSICAL]
 
 
-def agent_runs(label: str, results: dict) -> ControllerRuns:
-    """Experiments with every seed's trained policy; the seeds that succeeded come first."""
-    order = sorted(results, key=lambda s: (results[s].first_success is None, s))
-    return run_experiments(lambda s: load_policy(results[s].out), label, "hanging", seeds=order)
+def agent_runs(label: str, results: dict, policy: str = POLICY) -> ControllerRuns:
+    """Experiments with every seed's trained policy (``policy``: which of the policies a run keeps; seeds
+    without it are left out); the seeds that succeeded come first."""
+    have = [s for s in results if (results[s].out / f"{policy}.npz").is_file()]
+    order = sorted(have, key=lambda s: (results[s].first_success is None, s))
+    return run_experiments(lambda s: load_policy(results[s].out, policy), label, "hanging", seeds=order)

@@ -327,13 +327,15 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
-          faithful: list[ControllerRuns] = (), robustness: dict | None = None) -> dict:
+          faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None) -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 
     :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
     :param faithful: the agents with their paper-preset policies (labels 'ddpg', 'improved-ddpg'), which
         table (a) compares with the paper's figures; the fast-preset ones where not given
     :param robustness: grid name -> [(label, :class:`~invpend.robustness.Map`)] for the robustness section
+    :param kept: per agent, (its runs with the first-success policies, with the kept best ones)
+    :param held: grid name -> group ('nominal', 'randomised') -> each seed's held fraction of the grid
     """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"
@@ -382,15 +384,56 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         write_csv(tables_dir / f"{name}.csv", header, tables[key])
     lines = verdict(training, plan) + holding_verdict(all_runs, "fast") + holding_verdict(list(faithful), "paper")
     md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
+    if kept:
+        rows = kept_rows(kept)
+        write_csv(tables_dir / "i_best_vs_first_success.csv", TABLE_I, rows)
+        md += kept_section(rows, plan)
     if robustness:
-        md += robustness_section(robustness, figures, tables_dir)
+        md += robustness_section(robustness, figures, tables_dir, held)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
     return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
 
 
-def robustness_section(maps: dict, figures: Path, tables_dir: Path) -> str:
-    """Maps of every controller on each grid and the fraction of each grid held (Markdown)."""
+TABLE_I = ("agent", "experiment", "metric", "seeds", "first success: median [95% CI]", "best: median [95% CI]",
+           "best − first, per seed: median [95% CI]", "seeds lower with the best")
+KEPT_METRICS = ("settled_max_abs_theta", "settled_max_abs_x_dot", "recovery_time")
+
+
+def kept_rows(kept) -> list[tuple]:
+    """Table (i): each agent's settled metrics with the first-success policy and with the kept best one, paired
+    by seed (the same runs)."""
+    rows = []
+    for first, best in kept:
+        seeds = [s for s in first.seeds if s in best.seeds]
+        for exp in EXPERIMENTS:
+            for key in KEPT_METRICS:
+                if key == "recovery_time" and exp != "pulse":
+                    continue
+                a = [first.metrics[exp][first.seeds.index(s)][key] for s in seeds]
+                b = [best.metrics[exp][best.seeds.index(s)][key] for s in seeds]
+                diff = [y - x for x, y in zip(a, b, strict=True) if math.isfinite(x) and math.isfinite(y)]
+                rows.append((best.label, exp, key, len(seeds), _est(interval(a, "median")), _est(interval(b, "median")),
+                             _est(interval(diff, "median")), f"{sum(d < 0 for d in diff)} of {len(diff)}"))
+    return rows
+
+
+def kept_section(rows, plan) -> str:
+    return "\n".join([
+        "\n## (i) The kept policy against the first success\n",
+        "The fast-preset agents score their policy on a validation suite (five 25 s episodes from hanging: no "
+        "disturbance, white noise with seeds 1, 2, 3, and the pulse train; no seed shared with the experiments) "
+        f"every 5 episodes and at the first success, train on until {plan.patience} evaluations pass without a "
+        "better score, and keep the best. Every agent in this report uses its kept policy; here each seed's kept "
+        "policy is compared with the same run's policy at its first success, in the experiments. Lower is "
+        "better; an improvement is claimed where the interval of the per-seed difference lies below 0.\n",
+        _md_table(TABLE_I, rows),
+    ])
+
+
+def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict | None = None) -> str:
+    """Maps of every controller on each grid, the fraction of each grid held, and the randomised agent's
+    fractions over seeds beside the nominal one's (Markdown)."""
     rows, images = [], []
     for grid, entries in maps.items():
         for label, m in entries:
@@ -406,10 +449,31 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path) -> str:
         "Every controller keeps its nominal design (or training); only the simulated plant changes: "
         + "; ".join(f"**{g}**: {a}" for g, a in axes.items()) + ". Held: on the track, |θ| < 0.2 rad by 5 s and "
         "from then to the end of 10 s without disturbance. Grey in a map: not held. The agents are the "
-        "fast-preset policies the figures show.\n",
+        "fast-preset policies of their lowest solved seed; *randomised* was trained with each episode's plant "
+        "drawn from the grids' ranges (pole mass, cart friction, measurement noise, delay), its success check "
+        "and validation on the nominal plant.\n",
         _md_table(header, rows),
+        randomised_section(held, tables_dir) if held else "",
         "\n\n".join(images) + "\n",
     ])
+
+
+TABLE_H2 = ("grid", "improved DDPG", "seeds", "held: median [95% CI]", "each seed")
+
+
+def randomised_section(held: dict, tables_dir: Path) -> str:
+    """The held fractions of improved DDPG trained with and without domain randomisation, over seeds."""
+    rows, lines = [], []
+    for grid, groups in held.items():
+        for group, fractions in groups.items():
+            rows.append((grid, group, len(fractions), _est(interval(fractions, "median"), 2),
+                         " ".join(f"{f:.0%}" for f in fractions)))
+        p = probability_of_improvement(groups["randomised"], groups["nominal"], lower_is_better=False)
+        seeds = f"{len(groups['randomised'])} and {len(groups['nominal'])} seeds"
+        lines.append(f"{grid} ({seeds}): " + _difference(p, "randomised", "nominal", "holds more of the grid than"))
+    write_csv(tables_dir / "h_randomised.csv", TABLE_H2, rows)
+    return "\n".join(["\nDomain randomisation, over seeds (each seed's kept policy):\n", _md_table(TABLE_H2, rows),
+                      "\n".join(f"- {line}" for line in lines) + "\n"])
 
 
 def _md_table(header, rows) -> str:

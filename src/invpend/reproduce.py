@@ -11,6 +11,7 @@ from invpend.agents.ddpg import AGENTS
 from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.results import Plan
 from invpend.robustness import parse_axis, robustness_map
+from invpend.runner import KEPT
 from invpend.sweep import Job, run_sweep
 
 __all__ = ["Plan", "jobs", "reproduce"]
@@ -20,15 +21,28 @@ def _ablation_cell(switches: dict) -> str:
     return "improved-ddpg-fast-" + "-".join(f"no-{k}" for k in switches)
 
 
+RANDOMISED = "improved-ddpg-fast-randomised"
+"""The cell of improved DDPG trained with domain randomisation."""
+RANDOMISATION = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2")
+"""The ranges its training plants are drawn from: those of the robustness grids (:data:`ROBUSTNESS_GRIDS`)."""
+
+
 def jobs(plan: Plan) -> list[Job]:
-    """Every training run of ``plan``: both agents with both presets, and the ablation's variants."""
+    """Every training run of ``plan``: both agents with both presets, the ablation's variants, and improved
+    DDPG with domain randomisation."""
     out = []
     for preset, budget, seeds in (("paper", plan.paper_episodes, plan.paper_seeds),
                                   ("fast", plan.fast_episodes, plan.seeds)):
         for agent in AGENTS:
             cfg = train_config(agent, preset, budget)
+            if preset == "fast":
+                cfg = cfg.replace(patience=plan.patience)
             out += [Job(f"{agent}-{preset}", (("agent", agent), ("preset", preset)), s, cfg.replace(seed=s))
                     for s in seeds]
+    cfg = train_config("improved-ddpg", "fast", plan.randomised_episodes).replace(patience=plan.patience,
+                                                                                 randomize=RANDOMISATION)
+    settings = (("agent", "improved-ddpg"), ("preset", "fast"), ("randomize", " ".join(RANDOMISATION)))
+    out += [Job(RANDOMISED, settings, s, cfg.replace(seed=s)) for s in plan.randomised_seeds]
     for switches in ABLATION.values():
         if switches:
             cfg = train_config("improved-ddpg", "fast", plan.fast_episodes, **switches)
@@ -61,14 +75,20 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     training = {(agent, preset): sweep.cell(f"{agent}-{preset}") for agent in AGENTS for preset in ("paper", "fast")}
     ablation_results = {variant: sweep.cell(_ablation_cell(sw)) if sw else training[("improved-ddpg", "fast")]
                         for variant, sw in ABLATION.items()}
+    randomised = sweep.cell(RANDOMISED)
     log("running the experiments")
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
     faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in AGENTS]
+    first_success = [agent_runs(agent, training[(agent, "fast")], KEPT["first_success"]) for agent in AGENTS]
     ablation = {variant: (results, agent_runs(variant, results)) for variant, results in ablation_results.items()}
     log("robustness maps")
-    maps = robustness_maps(training, 8 if plan.quick else 12)
+    n = 8 if plan.quick else 12
+    maps = robustness_maps(training, randomised, n)
+    held = held_by_seed({"nominal": training[("improved-ddpg", "fast")], "randomised": randomised},
+                        len(plan.randomised_seeds), n)
     wall = time.perf_counter() - t0
-    written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps)
+    written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
+                           kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
     return written
 
@@ -81,17 +101,25 @@ ROBUSTNESS_GRIDS = {
 and actuation delay of real hardware."""
 
 
-def robustness_maps(training: dict, n: int) -> dict:
-    """grid name -> the maps of every controller: the classical ones and each agent's fast-preset policy of
-    its lowest solved seed (the one the report's figures show)."""
+def _grids(n: int) -> dict:
+    return {name: [parse_axis(a.format(n=n)) for a in axes] for name, axes in ROBUSTNESS_GRIDS.items()}
+
+
+def robustness_maps(training: dict, randomised: dict, n: int) -> dict:
+    """grid name -> the maps of every controller: the classical ones, each agent's fast-preset policy of its
+    lowest solved seed (the one the report's figures show) and the randomised agent's of its lowest."""
     controllers = [(name, name) for name in ("pid", "lqr", "energy-lqr")]
-    for agent in AGENTS:
-        runs = training.get((agent, "fast"), {})
+    groups = [(f"{agent} (fast preset)", training.get((agent, "fast"), {})) for agent in AGENTS]
+    for label, runs in [*groups, ("improved-ddpg-randomised (fast preset)", randomised)]:
         solved = sorted(s for s, r in runs.items() if r.first_success)
         if solved:
-            controllers.append((f"{agent} (fast preset)", f"policy:{runs[solved[0]].out}"))
-    maps = {}
-    for name, axes in ROBUSTNESS_GRIDS.items():
-        parsed = [parse_axis(a.format(n=n)) for a in axes]
-        maps[name] = [(label, robustness_map(c, parsed)) for label, c in controllers]
-    return maps
+            controllers.append((label, f"policy:{runs[solved[0]].out}"))
+    return {name: [(label, robustness_map(c, axes)) for label, c in controllers] for name, axes in _grids(n).items()}
+
+
+def held_by_seed(groups: dict, n_seeds: int, n: int) -> dict:
+    """grid name -> group -> the fraction of the grid each of the group's first ``n_seeds`` seeds holds."""
+    grids = _grids(n)
+    return {name: {group: [robustness_map(f"policy:{runs[s].out}", axes).held_fraction
+                           for s in sorted(runs)[:n_seeds]] for group, runs in groups.items()}
+            for name, axes in grids.items()}

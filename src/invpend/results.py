@@ -29,12 +29,23 @@ class Plan:
     """Episode budget of the paper's preset."""
     fast_episodes: int = 150
     """Episode budget of the fast preset."""
+    patience: int = 4
+    """The fast-preset agents (nominal and randomised) stop this many validation-suite evaluations (every 5
+    episodes) after their first success without a better score, and keep the best-scoring policy."""
+    randomised_seeds: list[int] | None = None
+    """Seeds of improved DDPG trained with domain randomisation (default: the first 5 of ``seeds``)."""
+    randomised_episodes: int | None = None
+    """Episode budget of the randomised training (default: ``fast_episodes``)."""
     quick: bool = False
     """A quick run (fewer seeds and episodes): the report says so in its title."""
 
     def __post_init__(self):
         if self.paper_seeds is None:
             self.paper_seeds = list(self.seeds)
+        if self.randomised_seeds is None:
+            self.randomised_seeds = list(self.seeds[:5])
+        if self.randomised_episodes is None:
+            self.randomised_episodes = self.fast_episodes
 
     @classmethod
     def full(cls, n_seeds: int | None = None) -> Plan:
@@ -45,7 +56,8 @@ class Plan:
 
     @classmethod
     def quick_plan(cls, n_seeds: int = 3) -> Plan:
-        return cls(seeds=list(range(n_seeds)), paper_episodes=40, fast_episodes=60, quick=True)
+        return cls(seeds=list(range(n_seeds)), paper_episodes=40, fast_episodes=60, patience=1, randomised_seeds=[0],
+                   randomised_episodes=100, quick=True)
 
 
 @dataclass
