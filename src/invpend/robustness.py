@@ -81,8 +81,10 @@ def batched_closed_loop(controller: LawController, points: list[dict], disturban
     keys = jax.random.split(jax.random.PRNGKey(seed), len(points))
     dist = jnp.asarray(disturbance_forces, jnp.float64)
 
+    noisy = any(p.get("obs_noise", 0.0) > 0 for p in points)
+
     def one(v, key):
-        return closed_loop(law, memory0, start, dist, v, key, nominal.substeps)
+        return closed_loop(law, memory0, start, dist, v, key, nominal.substeps, noisy)
 
     return np.asarray(jax.jit(jax.vmap(one))(_variations(points, nominal), keys))
 

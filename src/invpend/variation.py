@@ -117,19 +117,27 @@ def empty_delay_line():
     return jnp.zeros(MAX_DELAY + 1, jnp.float64)
 
 
-def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int):
+def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int, noisy: bool = True):
     """One closed loop of ``law(memory, measured state) -> (memory, force)`` on the plant ``v`` from ``start``,
-    with ``disturbance`` (N, one value per control step): the states (steps + 1, 4). Pure, for ``vmap``."""
+    with ``disturbance`` (N, one value per control step): the states (steps + 1, 4). Pure, for ``vmap``.
+
+    :param noisy: whether to draw the sensor noise (static); False skips the draws for a batch in which no
+        plant has any, which is most of the cost of a small policy's loop beside its network.
+    """
+    steps = disturbance.shape[0]
+    if noisy:  # one draw for the whole run rather than a key per step
+        noise = v.obs_noise * jax.random.normal(key, (steps, 4), jnp.float64)
+    else:
+        noise = jnp.zeros((steps, 4), jnp.float64)
 
     def tick(carry, inputs):
         s, memory, pending = carry
-        f_dist, k = inputs
-        memory, u = law(memory, measure(s, v, k))
+        f_dist, e = inputs
+        memory, u = law(memory, s + e)
         pending, acting = delay_line(pending, u, v)
         s2, _ = step(s, acting, f_dist, v.constants, substeps)
         return (s2, memory, pending), s2
 
     s0 = jnp.asarray(start, jnp.float64)
-    keys = jax.random.split(key, disturbance.shape[0])
-    _, states = jax.lax.scan(tick, (s0, memory0, empty_delay_line()), (disturbance, keys))
+    _, states = jax.lax.scan(tick, (s0, memory0, empty_delay_line()), (disturbance, noise))
     return jnp.concatenate([s0[None], states])

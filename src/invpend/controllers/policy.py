@@ -58,7 +58,7 @@ class PolicyController(Controller):
         acts, limit = list(self.activations), self.force_limit
 
         def policy(memory, state):
-            h = observation(state)
+            h = observation(state).astype(jnp.float32)  # as the numpy reference: float32 throughout
             for (w, b), act in zip(layers, acts, strict=True):
                 h = h @ w + b
                 h = jnp.maximum(h, 0) if act == "relu" else jnp.tanh(h)
