@@ -6,6 +6,7 @@ from invpend._jax import jax, jnp
 from invpend.agents import ddpg
 from invpend.agents.replay import (
     Transitions,
+    _ranked_median,
     empty_transitions,
     evaluate_small_pool,
     pools_init,
@@ -58,6 +59,26 @@ def test_median_rule_and_recursive_settlement():
     assert int(accepted) == 0
     assert sorted(np.asarray(pools.score).tolist()) == [4.0, 10.0]
     assert int(pools.history_count) == 12
+
+
+def test_the_running_median_is_nanmedian_of_the_history_also_when_the_ring_wraps():
+    """The sorted copy of the history gives the same median as sorting the whole history (as the first
+    implementation did), bit for bit, through episodes of 1 to 4 valid scores and a ring that wraps."""
+    rng = np.random.default_rng(0)
+    pools = pools_init(20, 5, 7)
+    settle = jax.jit(lambda p, ep, n: pools_settle(p, ep, n, 4))
+    for _ in range(40):
+        length = int(rng.integers(1, 21))
+        rewards = np.round(rng.normal(size=20) * 3, 1)  # rounded: ties occur
+        pools, _ = settle(pools, episode_with_rewards(rewards), jnp.int32(length))
+        seen = np.asarray(pools.history)
+        ranked = np.asarray(pools.ranked)
+        finite = np.sort(seen[~np.isnan(seen)])
+        np.testing.assert_array_equal(ranked[: len(finite)], finite)
+        assert np.all(np.isinf(ranked[len(finite):]))
+        median = _ranked_median(pools.ranked, jnp.minimum(pools.history_count, 7))
+        assert float(median) == float(jnp.nanmedian(pools.history))
+    assert int(pools.history_count) > 7  # the ring wrapped
 
 
 def test_minibatch_mixing():

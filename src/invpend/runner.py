@@ -185,6 +185,12 @@ def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
     return template, [], kept
 
 
+def _compiled(function, *example):
+    """``function`` compiled now for arguments shaped like ``example``: a run pays for compiling what it calls
+    only every few episodes at its start, not in the middle of its episodes."""
+    return jax.jit(function).lower(*example).compile()
+
+
 class _Policies:
     """Which policies a run keeps and writes. Without ``eval_every``: the last. With it, each policy scored
     on the validation suite that beats every earlier score becomes the best (``policy``); the last and the
@@ -193,7 +199,7 @@ class _Policies:
 
     def __init__(self, cfg: TrainConfig, out: Path, rows: list[dict], kept: dict):
         self.cfg, self.out, self.rows, self.kept = cfg, out, rows, kept
-        self.suite = jax.jit(validation.make_validation(cfg)) if cfg.eval_every else None
+        self.suite = _compiled(validation.make_validation(cfg), kept["best"]) if cfg.eval_every else None
 
     def best_score(self):
         return max((r["eval_score"] for r in self.rows if r.get("eval_score") is not None), default=None)
@@ -238,7 +244,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     carry, rows, kept = _start(cfg, out, config_text, resume)
     write_progress(out / "progress.csv", rows)
     episode_fn = jax.jit(make_episode_fn(cfg))
-    true_q0_fn = jax.jit(make_true_q0(cfg))
+    true_q0_fn = _compiled(make_true_q0(cfg), carry.agent)
     policies = _Policies(cfg, out, rows, kept)
     wall0 = time.perf_counter() - (rows[-1]["wall_s"] if rows else 0.0)
     stop_column = _stop_column(cfg)

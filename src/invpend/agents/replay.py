@@ -76,6 +76,7 @@ class SmallPools(NamedTuple):
     length: jax.Array  # (slots,) int32: transitions held by each slot, 0 if empty
     score: jax.Array  # (slots,) float32
     history: jax.Array  # (history,) float32 scores seen so far, NaN where unused (a ring when full)
+    ranked: jax.Array  # (history,) the same scores sorted ascending, +inf where unused: the median in O(1)
     history_count: jax.Array  # int32: scores seen so far
 
 
@@ -86,6 +87,7 @@ def pools_init(capacity: int, slot_size: int, history: int) -> SmallPools:
         jnp.zeros(slots, jnp.int32),
         jnp.full(slots, -jnp.inf, jnp.float32),
         jnp.full(history, jnp.nan, jnp.float32),
+        jnp.full(history, jnp.inf, jnp.float32),
         jnp.int32(0),
     )
 
@@ -115,6 +117,35 @@ def split_episode(episode: Transitions, length, n: int, slot_size: int):
     return jax.tree_util.tree_map(lambda a: a[idx], episode), lengths
 
 
+def _ranked_remove(ranked, values):
+    """``ranked`` without one occurrence of each finite value of ``values`` (those are in it)."""
+
+    def remove(i, r):
+        at = jnp.searchsorted(r, values[i], side="left")
+        shifted = jnp.concatenate([r[1:], jnp.full(1, jnp.inf, r.dtype)])
+        return jnp.where(jnp.isfinite(values[i]) & (jnp.arange(r.shape[0]) >= at), shifted, r)
+
+    return jax.lax.fori_loop(0, values.shape[0], remove, ranked)
+
+
+def _ranked_insert(ranked, values):
+    """``ranked`` with the finite ``values`` merged in, still sorted (room for them is ensured by the caller).
+    A merge by ranks: each old element moves up by the new ones below it, each new one by the old ones."""
+    new = jnp.sort(jnp.where(jnp.isfinite(values), values, jnp.inf))
+    size, n = ranked.shape[0], new.shape[0]
+    to_old = jnp.arange(size) + jnp.searchsorted(new, ranked, side="left")
+    to_new = jnp.arange(n) + jnp.searchsorted(ranked, new, side="right")
+    merged = jnp.full(size + n, jnp.inf, ranked.dtype).at[to_old].set(ranked).at[to_new].set(new)
+    return merged[:size]
+
+
+def _ranked_median(ranked, count):
+    """The median of the first ``count`` entries of ``ranked``, computed as ``jnp.nanmedian`` computes it."""
+    lo = ranked[jnp.maximum(count - 1, 0) // 2]
+    hi = ranked[count // 2]
+    return jnp.where(count > 0, lo * 0.5 + hi * 0.5, jnp.nan)
+
+
 def pools_settle(p: SmallPools, episode: Transitions, length, n: int) -> tuple[SmallPools, jax.Array]:
     """Steps 1-4 of the module doc for one finished episode. Returns the pools and how many small
     pools were accepted into the effective pool."""
@@ -122,13 +153,18 @@ def pools_settle(p: SmallPools, episode: Transitions, length, n: int) -> tuple[S
     chunks, lengths = split_episode(episode, length, n, slot_size)
     scores = evaluate_small_pool(chunks.reward, lengths)
     valid = lengths > 0
-    # Record the new scores in the history, then take the running median over all seen so far.
+    # Record the new scores in the history, then take the running median over all seen so far. The sorted copy
+    # makes the median a lookup: sorting the whole history every episode (1e5 entries) cost more than short
+    # episodes themselves.
     hist_len = p.history.shape[0]
     order = jnp.cumsum(valid) - 1
     positions = jnp.where(valid, (p.history_count + order) % hist_len, hist_len)  # hist_len: dropped
+    overwritten = jnp.where(valid, p.history.at[positions].get(mode="fill", fill_value=jnp.nan), jnp.nan)
+    ranked = jax.lax.cond(jnp.any(jnp.isfinite(overwritten)), _ranked_remove, lambda r, _: r, p.ranked, overwritten)
+    ranked = _ranked_insert(ranked, jnp.where(valid, scores, jnp.inf))
     history = p.history.at[positions].set(scores, mode="drop")
     count = p.history_count + jnp.sum(valid).astype(jnp.int32)
-    median = jnp.nanmedian(history)
+    median = _ranked_median(ranked, jnp.minimum(count, hist_len))
     accept = valid & (scores >= median)
 
     def insert(k, state):
@@ -149,7 +185,7 @@ def pools_settle(p: SmallPools, episode: Transitions, length, n: int) -> tuple[S
         )
         return pools, accepted + do.astype(jnp.int32)
 
-    p = p._replace(history=history, history_count=count)
+    p = p._replace(history=history, ranked=ranked, history_count=count)
     p, accepted = jax.lax.fori_loop(0, n, insert, (p, jnp.int32(0)))
     return p, accepted
 
