@@ -23,15 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from invpend.experiments import train_config
+from invpend.reproduce import RANDOMISATION, ROBUSTNESS_GRIDS
 from invpend.robustness import parse_axis, robustness_map
 from invpend.stats import interval, probability_of_improvement
 from invpend.sweep import Job, run_sweep
 
-RANGES = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2")
 GRIDS = {
     "all four": ("pole_mass=0.5x:2x:6", "cart_friction=0:6x:6", "obs_noise=0:0.02:5", "action_delay=0:2:3"),
-    "mass x friction": ("pole_mass=0.5x:2x:12", "cart_friction=0:6x:12"),
-    "noise x delay": ("obs_noise=0:0.02:12", "action_delay=0:2:3"),
+    **{name: tuple(a.format(n=12) for a in axes) for name, axes in ROBUSTNESS_GRIDS.items()},
 }
 
 
@@ -45,7 +44,7 @@ def main():
     args = ap.parse_args()
     out = Path(args.out)
     base = train_config("improved-ddpg", "fast", args.max_episodes).replace(patience=args.patience)
-    cells = {"nominal": base, "randomised": base.replace(randomize=RANGES)}
+    cells = {"nominal": base, "randomised": base.replace(randomize=RANDOMISATION)}
     jobs = [Job(cell, (("randomize", cfg.randomize),), s, cfg.replace(seed=s))
             for cell, cfg in cells.items() for s in range(args.seeds)]
     sweep = run_sweep(jobs, out / "runs", workers=args.workers,

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from invpend import report
 from invpend.agents.ddpg import AGENTS
+from invpend.controllers.policy import POLICY
 from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.results import Plan
 from invpend.robustness import parse_axis, robustness_map
@@ -44,8 +45,8 @@ def jobs(plan: Plan) -> list[Job]:
     settings = (("agent", "improved-ddpg"), ("preset", "fast"), ("randomize", " ".join(RANDOMISATION)))
     out += [Job(RANDOMISED, settings, s, cfg.replace(seed=s)) for s in plan.randomised_seeds]
     for switches in ABLATION.values():
-        if switches:
-            cfg = train_config("improved-ddpg", "fast", plan.fast_episodes, **switches)
+        if switches:  # stopped at the first success, whose policy they keep: the ablation compares those
+            cfg = train_config("improved-ddpg", "fast", plan.fast_episodes, **switches).replace(eval_every=0)
             settings = (("agent", "improved-ddpg"), ("preset", "fast"),
                         *((f"agent_config.{k}", v) for k, v in switches.items()))
             out += [Job(_ablation_cell(switches), settings, s, cfg.replace(seed=s)) for s in plan.seeds]
@@ -80,7 +81,8 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
     faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in AGENTS]
     first_success = [agent_runs(agent, training[(agent, "fast")], KEPT["first_success"]) for agent in AGENTS]
-    ablation = {variant: (results, agent_runs(variant, results)) for variant, results in ablation_results.items()}
+    ablation = {variant: (results, agent_runs(variant, results, POLICY if sw else KEPT["first_success"]))
+                for (variant, results), sw in zip(ablation_results.items(), ABLATION.values(), strict=True)}
     log("robustness maps")
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
