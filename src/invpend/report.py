@@ -462,17 +462,21 @@ TABLE_H2 = ("grid", "improved DDPG", "seeds", "held: median [95% CI]", "each see
 
 
 def randomised_section(held: dict, tables_dir: Path) -> str:
-    """The held fractions of improved DDPG trained with and without domain randomisation, over seeds."""
+    """The held fractions of improved DDPG trained with and without domain randomisation, and of the nominal
+    runs' first-success policies, over seeds."""
     rows, lines = [], []
     for grid, groups in held.items():
         for group, fractions in groups.items():
             rows.append((grid, group, len(fractions), _est(interval(fractions, "median"), 2),
                          " ".join(f"{f:.0%}" for f in fractions)))
-        p = probability_of_improvement(groups["randomised"], groups["nominal"], lower_is_better=False)
-        seeds = f"{len(groups['randomised'])} and {len(groups['nominal'])} seeds"
-        lines.append(f"{grid} ({seeds}): " + _difference(p, "randomised", "nominal", "holds more of the grid than"))
+        for better, worse in (("randomised", "nominal"), ("nominal", "nominal, first success")):
+            p = probability_of_improvement(groups[better], groups[worse], lower_is_better=False)
+            seeds = f"{len(groups[better])} and {len(groups[worse])} seeds"
+            lines.append(f"{grid} ({seeds}): " + _difference(p, better, worse, "holds more of the grid than"))
     write_csv(tables_dir / "h_randomised.csv", TABLE_H2, rows)
-    return "\n".join(["\nDomain randomisation, over seeds (each seed's kept policy):\n", _md_table(TABLE_H2, rows),
+    return "\n".join(["\nDomain randomisation, over seeds: improved DDPG trained on the nominal plant and with "
+                      "randomisation, each seed's kept policy, and the nominal runs' policies at their first "
+                      "success:\n", _md_table(TABLE_H2, rows),
                       "\n".join(f"- {line}" for line in lines) + "\n"])
 
 

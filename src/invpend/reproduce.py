@@ -86,8 +86,9 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     log("robustness maps")
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
-    held = held_by_seed({"nominal": training[("improved-ddpg", "fast")], "randomised": randomised},
-                        len(plan.randomised_seeds), n)
+    nominal = training[("improved-ddpg", "fast")]
+    held = held_by_seed({"nominal, first success": (nominal, KEPT["first_success"]), "nominal": (nominal, POLICY),
+                         "randomised": (randomised, POLICY)}, len(plan.randomised_seeds), n)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
                            kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held)
@@ -120,8 +121,12 @@ def robustness_maps(training: dict, randomised: dict, n: int) -> dict:
 
 
 def held_by_seed(groups: dict, n_seeds: int, n: int) -> dict:
-    """grid name -> group -> the fraction of the grid each of the group's first ``n_seeds`` seeds holds."""
-    grids = _grids(n)
-    return {name: {group: [robustness_map(f"policy:{runs[s].out}", axes).held_fraction
-                           for s in sorted(runs)[:n_seeds]] for group, runs in groups.items()}
-            for name, axes in grids.items()}
+    """grid name -> group -> the fraction of the grid each of the group's first ``n_seeds`` seeds holds with
+    its policy ``name`` (groups: name -> (runs, policy name)); seeds without that policy are left out."""
+    def fractions(runs, policy, axes):
+        folders = [runs[s].out for s in sorted(runs)[:n_seeds]]
+        return [robustness_map(f"policy:{f}/{policy}.npz", axes).held_fraction for f in folders
+                if (f / f"{policy}.npz").is_file()]
+
+    return {name: {group: fractions(runs, policy, axes) for group, (runs, policy) in groups.items()}
+            for name, axes in _grids(n).items()}
