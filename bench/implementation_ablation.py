@@ -24,6 +24,8 @@ from invpend.sweep import Job, run_sweep  # noqa: E402
 from invpend.training import TrainConfig  # noqa: E402
 
 SB3_CRITIC = {"critic_action_input": "input", "critic_action": "normalised", "critic_action_bias": True}
+SB3_ALL = {"actor_lr": 1e-3, "grad_clip_method": "none", "l2_regularisation": 0.0, "sigma_decay": 0.0, "init": "torch",
+           **SB3_CRITIC}
 ROWS = {
     "ddpg-paper": ("faithful (MATLAB's semantics)", {}),
     "sb3-actor-lr": ("actor learning rate 1e-3, as SB3's one rate", {"actor_lr": 1e-3}),
@@ -32,8 +34,10 @@ ROWS = {
     "sb3-no-sigma-decay": ("OU sigma does not decay", {"sigma_decay": 0.0}),
     "sb3-critic": ("SB3's critic: action at the input, normalised, with bias", SB3_CRITIC),
     "sb3-init": ("PyTorch's initial weight range", {"init": "torch"}),
-    "sb3-all": ("all of SB3's choices above", {"actor_lr": 1e-3, "grad_clip_method": "none", "l2_regularisation": 0.0,
-                                              "sigma_decay": 0.0, "init": "torch", **SB3_CRITIC}),
+    "sb3-warmup": ("uniformly random actions for the first 128 steps, as SB3 before learning_starts",
+                   {"random_steps": 128}),
+    "sb3-all": ("all of SB3's choices above but the warm-up", SB3_ALL),
+    "sb3-all-warmup": ("all of SB3's choices above", {**SB3_ALL, "random_steps": 128}),
 }
 
 

@@ -1,0 +1,89 @@
+"""Domain randomisation: plants drawn inside the compiled episode, within their ranges, reproducibly; the
+delay line and the sensor; a randomised agent still learns."""
+
+import numpy as np
+import pytest
+
+from invpend._jax import jax, jnp
+from invpend.agents.ddpg import AgentConfig
+from invpend.params import PlantParams
+from invpend.task import TaskConfig
+from invpend.training import TrainConfig, init_carry, make_episode_fn
+from invpend.variation import delay_line, draw, empty_delay_line, fixed, parse_range
+
+RANGES = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2")
+
+
+def test_draws_stay_in_their_ranges_and_differ_by_key():
+    nominal = PlantParams()
+    ranges = tuple(parse_range(r, nominal) for r in RANGES)
+    draws = [draw(ranges, jax.random.PRNGKey(k), nominal) for k in range(200)]
+    mass = np.array([float(v.constants.pole_mass) for v in draws])
+    friction = np.array([float(v.constants.cart_friction) for v in draws])
+    noise = np.array([float(v.obs_noise) for v in draws])
+    delay = np.array([int(v.delay) for v in draws])
+    assert 0.1 <= mass.min() and mass.max() <= 0.4 and np.ptp(mass) > 0.2
+    assert 0.0 <= friction.min() and friction.max() <= 0.48
+    assert 0.0 <= noise.min() and noise.max() <= 0.02
+    assert set(delay) == {0, 1, 2}
+    # the pole's inertia follows its drawn mass, as PlantParams computes it
+    v = draws[0]
+    assert float(v.constants.pole_centroid_inertia) == pytest.approx(
+        nominal.replace(pole_mass=float(v.constants.pole_mass)).pole_centroid_inertia)
+    # untouched parameters stay nominal
+    assert all(float(d.constants.cart_mass) == nominal.cart_mass for d in draws)
+
+
+def test_the_delay_line_hands_on_the_command_of_delay_steps_ago():
+    v = fixed({"action_delay": 2})
+    pending, acting = empty_delay_line(), []
+    for u in (1.0, 2.0, 3.0, 4.0):
+        pending, now = delay_line(pending, jnp.float64(u), v)
+        acting.append(float(now))
+    assert acting == [0.0, 0.0, 1.0, 2.0]
+
+
+SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
+    "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200), seed=5)
+
+
+def _episodes(cfg, n=3):
+    fn = jax.jit(make_episode_fn(cfg))
+    carry, out = init_carry(cfg), []
+    for _ in range(n):
+        carry, stats = fn(carry)
+        out.append((float(stats.reward), int(stats.length)))
+    return out
+
+
+@pytest.mark.slow
+def test_randomised_training_is_reproducible_and_differs_from_nominal():
+    randomised = SMALL.replace(randomize=RANGES)
+    a, b = _episodes(randomised), _episodes(randomised)
+    assert a == b
+    assert a != _episodes(SMALL)
+    # the drawn plant is the one simulated: a far heavier, draggier plant changes the episodes
+    heavy = SMALL.replace(randomize=("cart_mass=3x:3.01x", "cart_friction=20x:20.1x"))
+    assert _episodes(heavy) != _episodes(SMALL.replace(randomize=("cart_mass=1x:1.0001x",)))
+
+
+def test_randomize_round_trips_through_the_config(tmp_path):
+    import tomllib
+
+    from invpend.config import from_dict, to_toml
+
+    cfg = SMALL.replace(randomize=RANGES)
+    assert from_dict(tomllib.loads(to_toml(cfg))) == cfg
+    assert 'randomize = [' in to_toml(cfg)
+
+
+@pytest.mark.slow
+def test_a_randomised_agent_learns_to_swing_up(tmp_path):
+    """Fast preset with every range of the robustness grids: seed 0 solves the nominal success check within
+    80 episodes (measured: 59)."""
+    from invpend.presets import apply_preset
+    from invpend.runner import train
+
+    cfg = apply_preset(TrainConfig(seed=0, max_episodes=80, randomize=RANGES), "fast")
+    result = train(cfg, tmp_path / "run")
+    assert result.stopped_by == "success" and result.first_success <= 80
