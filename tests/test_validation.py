@@ -137,3 +137,15 @@ def test_the_best_policy_beats_the_first_success_on_the_suite(tmp_path):
     assert kept == pytest.approx(best["eval_score"], abs=1e-4)
     first_kept, _ = score(_suite_states(load_policy(tmp_path / "run", "first-success-policy"), cfg), 3.5)
     assert first_kept == pytest.approx(first["eval_score"], abs=1e-4)
+
+
+def test_a_progress_file_from_before_the_evaluation_columns_still_reads(tmp_path):
+    from invpend.runner import PROGRESS
+
+    old = [c for c in PROGRESS if c not in ("eval_score", "eval_held")]
+    values = {"episode": "1", "steps": "30", "updates": "30", "reward": "-190.5", "avg_reward": "-190.5", "q0": "-3.0",
+              "paper_criterion": "1", "success": "0", "wall_s": "0.5", "mean_reward": "-190.5",
+              "paper_criterion_cumulative": "1", "true_q0": "", "q0_hanging": ""}
+    (tmp_path / "progress.csv").write_text(",".join(old) + "\n" + ",".join(values[c] for c in old) + "\n")
+    (row,) = read_progress(tmp_path / "progress.csv")
+    assert row["eval_score"] is None and row["eval_held"] is None and row["reward"] == -190.5

@@ -115,8 +115,9 @@ def _parse(kind, text: str):
 
 
 def read_progress(path: Path) -> list[dict]:
+    """The rows of ``progress.csv``; a column that a file written before it existed lacks reads as empty."""
     with open(path, newline="") as f:
-        return [{c: _parse(kind, r[c]) for c, kind in PROGRESS.items()} for r in csv.DictReader(f)]
+        return [{c: _parse(kind, r.get(c) or "") for c, kind in PROGRESS.items()} for r in csv.DictReader(f)]
 
 
 class _interrupt_flag:
