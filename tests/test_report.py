@@ -36,7 +36,7 @@ def test_every_figure_table_and_trajectory(tiny_report):
     tables = {p.name for p in (out / "tables").iterdir()}
     assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv",
                       "e_statistics.csv", "f_settled_intervals.csv", "g_overestimation.csv", "h_robustness.csv",
-                      "h_randomised.csv", "i_best_vs_first_success.csv"}
+                      "h_randomised.csv", "i_kept_vs_first_success.csv"}
     assert {"solved-fast.png", "solved-paper.png", "overestimation-fast.png", "overestimation-paper.png"} <= figures
     md = (out / "report.md").read_text()
     assert "QUICK RUN" in md and "## Verdict" in md and "Where we disagree with the paper" in md

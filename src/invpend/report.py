@@ -384,19 +384,19 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         write_csv(tables_dir / f"{name}.csv", header, tables[key])
     lines = verdict(training, plan) + holding_verdict(all_runs, "fast") + holding_verdict(list(faithful), "paper")
     md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
-    if kept:
-        rows = kept_rows(kept)
-        write_csv(tables_dir / "i_best_vs_first_success.csv", TABLE_I, rows)
-        md += kept_section(rows, plan)
     if robustness:
         md += robustness_section(robustness, figures, tables_dir, held)
+    if kept:
+        rows = kept_rows(kept)
+        write_csv(tables_dir / "i_kept_vs_first_success.csv", TABLE_I, rows)
+        md += kept_section(rows, plan)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
     return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
 
 
-TABLE_I = ("agent", "experiment", "metric", "seeds", "first success: median [95% CI]", "best: median [95% CI]",
-           "best − first, per seed: median [95% CI]", "seeds lower with the best")
+TABLE_I = ("agent", "experiment", "metric", "seeds", "first success: median [95% CI]", "kept: median [95% CI]",
+           "kept − first, per seed: median [95% CI]", "seeds lower with the kept policy")
 KEPT_METRICS = ("settled_max_abs_theta", "settled_max_abs_x_dot", "recovery_time")
 
 
@@ -423,10 +423,12 @@ def kept_section(rows, plan) -> str:
         "\n## (i) The kept policy against the first success\n",
         "The fast-preset agents score their policy on a validation suite (five 25 s episodes from hanging: no "
         "disturbance, white noise with seeds 1, 2, 3, and the pulse train; no seed shared with the experiments) "
-        f"every 5 episodes and at the first success, train on until {plan.patience} evaluations pass without a "
-        "better score, and keep the best. Every agent in this report uses its kept policy; here each seed's kept "
-        "policy is compared with the same run's policy at its first success, in the experiments. Lower is "
-        "better; an improvement is claimed where the interval of the per-seed difference lies below 0.\n",
+        f"every 5 episodes and at the first success, train on until {plan.patience} "
+        f"evaluation{'s' if plan.patience != 1 else ''} pass without a better score, and keep the best. Every agent "
+        "in this report uses its kept policy; here each seed's kept policy is compared with the same run's policy "
+        "at its first success, in the experiments. Lower is better, and a difference is real where the interval "
+        "of the per-seed difference excludes 0; a recovery time of 0 means the pulse moved θ no more than the "
+        "motion the policy had before it (a jittery policy recovers \"at once\").\n",
         _md_table(TABLE_I, rows),
     ])
 
@@ -461,15 +463,21 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict |
 TABLE_H2 = ("grid", "improved DDPG", "seeds", "held: median [95% CI]", "each seed")
 
 
+def _percent(e: Estimate) -> str:
+    if not math.isfinite(e.value):
+        return "—"
+    return f"{e.value:.0%} [{e.low:.0%}–{e.high:.0%}]"
+
+
 def randomised_section(held: dict, tables_dir: Path) -> str:
     """The held fractions of improved DDPG trained with and without domain randomisation, and of the nominal
     runs' first-success policies, over seeds."""
     rows, lines = [], []
     for grid, groups in held.items():
         for group, fractions in groups.items():
-            rows.append((grid, group, len(fractions), _est(interval(fractions, "median"), 2),
+            rows.append((grid, group, len(fractions), _percent(interval(fractions, "median")),
                          " ".join(f"{f:.0%}" for f in fractions)))
-        for better, worse in (("randomised", "nominal"), ("nominal", "nominal, first success")):
+        for better, worse in (("randomised (kept)", "nominal (kept)"), ("nominal (kept)", "nominal (first success)")):
             p = probability_of_improvement(groups[better], groups[worse], lower_is_better=False)
             seeds = f"{len(groups[better])} and {len(groups[worse])} seeds"
             lines.append(f"{grid} ({seeds}): " + _difference(p, better, worse, "holds more of the grid than"))

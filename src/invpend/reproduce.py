@@ -87,8 +87,9 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
     nominal = training[("improved-ddpg", "fast")]
-    held = held_by_seed({"nominal, first success": (nominal, KEPT["first_success"]), "nominal": (nominal, POLICY),
-                         "randomised": (randomised, POLICY)}, len(plan.randomised_seeds), n)
+    held = held_by_seed({"nominal (first success)": (nominal, KEPT["first_success"]),
+                         "nominal (kept)": (nominal, POLICY), "randomised (kept)": (randomised, POLICY)},
+                        len(plan.randomised_seeds), n)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
                            kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held)
