@@ -10,8 +10,8 @@ P(a randomised seed holds more of the grid than a nominal one).
 
     python bench/domain_randomisation.py [--seeds 5] [--out bench-runs/randomisation] [--patience 4]
 
-Training goes through the sweep, so a second call reuses finished runs. On 2 cores, 5 seeds each: about
-15-25 minutes. Writes ``OUT/held.json``.
+Training goes through the sweep, so a second call reuses finished runs. On 2 cores, 5 seeds each: about 25
+minutes with patience 4, 30 with patience 10. Writes ``OUT/held.json``.
 """
 
 from __future__ import annotations
