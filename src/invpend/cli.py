@@ -229,14 +229,14 @@ def _train_with_bar(cfg, out, resume):
                   TextColumn("{task.fields[info]}"), transient=False) as bar:
         task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
 
-        scored = []
+        latest = {"validation": ""}  # the last evaluation's result, shown until the next one
 
         def on_episode(row):
             if row.get("eval_score") is not None:
-                scored.append(f"  validation {row['eval_held']}/5 held, score {row['eval_score']:.3f}")
+                latest["validation"] = f"  validation {row['eval_held']}/5 held, score {row['eval_score']:.3f}"
             bar.update(task, completed=row["episode"], info=(
                 f"reward {row['reward']:9.1f}  avg {row['avg_reward']:9.1f}  "
-                f"success {'yes' if row['success'] else 'no'}" + (scored[-1] if scored else "")))
+                f"success {'yes' if row['success'] else 'no'}" + latest["validation"]))
 
         return train(cfg, out, resume=resume, on_episode=on_episode)
 

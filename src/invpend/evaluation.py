@@ -38,7 +38,7 @@ from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants, step_jit
-from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
+from invpend.task import BALANCE_ANGLE, behavioural_success, wrap_angle
 from invpend.task import balance_start as _balance_index
 
 RECOVERY_FRACTION = 0.02
@@ -262,7 +262,7 @@ def held_metrics(states: np.ndarray, track_limits: np.ndarray) -> dict[str, np.n
     off = np.any(np.abs(states[:, :, 0]) > np.asarray(track_limits)[:, None], axis=1)
     start = np.array([int(_balance_index(th)) for th in theta])
     balanced = (start < n) & ~off
-    held = balanced & (start <= round(SUCCESS_WITHIN / CONTROL_PERIOD))
+    held = np.array([bool(behavioural_success(s, limit)) for s, limit in zip(states, track_limits, strict=True)])
     settled = t >= min(SETTLED_FROM, t[-1]) - 1e-9
     swing_up = np.where(balanced, t[np.minimum(start, n - 1)], np.nan)
     late = np.where(held, np.max(np.abs(theta[:, settled]), axis=1), np.nan)

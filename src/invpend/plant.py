@@ -45,19 +45,9 @@ def constants(params: PlantParams, **values) -> PlantConstants:
         (a plant drawn afresh for each training episode); the pole's inertia follows its mass and length.
     """
     get = {f: jnp.asarray(values.get(f, getattr(params, f)), dtype=jnp.float64)
-           for f in ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction", "gravity",
-                     "force_limit")}
-    return PlantConstants(
-        cart_mass=get["cart_mass"],
-        pole_mass=get["pole_mass"],
-        pole_half_length=get["pole_half_length"],
-        pole_centroid_inertia=jnp.asarray(
-            centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"]), jnp.float64),
-        cart_friction=get["cart_friction"],
-        pivot_friction=get["pivot_friction"],
-        gravity=get["gravity"],
-        force_limit=get["force_limit"],
-    )
+           for f in PlantConstants._fields if f != "pole_centroid_inertia"}
+    inertia = centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"])
+    return PlantConstants(**get, pole_centroid_inertia=jnp.asarray(inertia, jnp.float64))
 
 
 def stacked_constants(params: list[PlantParams]) -> PlantConstants:

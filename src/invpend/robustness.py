@@ -84,7 +84,7 @@ def batched_closed_loop(controller: LawController, points: list[dict], disturban
     noisy = any(p.get("obs_noise", 0.0) > 0 for p in points)
 
     def one(v, key):
-        return closed_loop(law, memory0, start, dist, v, key, nominal.substeps, noisy)
+        return closed_loop(law, memory0, start, dist, v, key if noisy else None, nominal.substeps)
 
     return np.asarray(jax.jit(jax.vmap(one))(_variations(points, nominal), keys))
 

@@ -245,7 +245,8 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     carry, rows, kept = _start(cfg, out, config_text, resume)
     write_progress(out / "progress.csv", rows)
     episode_fn = jax.jit(make_episode_fn(cfg))
-    true_q0_fn = _compiled(make_true_q0(cfg), carry.agent)
+    # compiled only if some episode will call it
+    true_q0_fn = _compiled(make_true_q0(cfg), carry.agent) if cfg.max_episodes >= cfg.true_q0_every else None
     policies = _Policies(cfg, out, rows, kept)
     wall0 = time.perf_counter() - (rows[-1]["wall_s"] if rows else 0.0)
     stop_column = _stop_column(cfg)

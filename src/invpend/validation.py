@@ -47,13 +47,12 @@ def make_validation(cfg: TrainConfig):
     forces = jnp.asarray(suite_forces(cfg.task.max_steps))
     plant = fixed({}, cfg.plant)
     start = initial_state("hanging")
-    key = jax.random.PRNGKey(0)  # unused: the nominal plant has no sensor noise
 
     def states(actor_params):
         def law(memory, s):
             return memory, actor_force(nets, actor_params, s, limit)
 
-        return jax.vmap(lambda d: closed_loop(law, 0.0, start, d, plant, key, cfg.plant.substeps, noisy=False))(forces)
+        return jax.vmap(lambda d: closed_loop(law, 0.0, start, d, plant, None, cfg.plant.substeps))(forces)
 
     return states
 

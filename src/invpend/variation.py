@@ -117,15 +117,15 @@ def empty_delay_line():
     return jnp.zeros(MAX_DELAY + 1, jnp.float64)
 
 
-def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int, noisy: bool = True):
+def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int):
     """One closed loop of ``law(memory, measured state) -> (memory, force)`` on the plant ``v`` from ``start``,
     with ``disturbance`` (N, one value per control step): the states (steps + 1, 4). Pure, for ``vmap``.
 
-    :param noisy: whether to draw the sensor noise (static); False skips the draws for a batch in which no
-        plant has any, which is most of the cost of a small policy's loop beside its network.
+    :param key: draws the sensor noise; None for a batch in which no plant has any: the draws are most of the
+        cost of a small policy's loop beside its network.
     """
     steps = disturbance.shape[0]
-    if noisy:  # one draw for the whole run rather than a key per step
+    if key is not None:  # one draw for the whole run rather than a key per step
         noise = v.obs_noise * jax.random.normal(key, (steps, 4), jnp.float64)
     else:
         noise = jnp.zeros((steps, 4), jnp.float64)
