@@ -41,10 +41,16 @@ def main():
     ap.add_argument("--patience", type=int, default=4, help="evaluations after the first success (every 5 episodes)")
     ap.add_argument("--max-episodes", type=int, default=200)
     ap.add_argument("--workers", type=int)
+    ap.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
+                    help="the randomised agent's ranges (repeatable; default: the report's)")
+    ap.add_argument("--past-commands", type=int, default=0,
+                    help="the randomised agent's own last commands in its observation (default 0)")
     args = ap.parse_args()
     out = Path(args.out)
     base = train_config("improved-ddpg", "fast", args.max_episodes).replace(patience=args.patience)
-    cells = {"nominal": base, "randomised": base.replace(randomize=RANDOMISATION)}
+    randomised = base.replace(randomize=tuple(args.randomize or RANDOMISATION),
+                              agent_config=base.agent_config.replace(past_commands=args.past_commands))
+    cells = {"nominal": base, "randomised": randomised}
     jobs = [Job(cell, (("randomize", cfg.randomize),), s, cfg.replace(seed=s))
             for cell, cfg in cells.items() for s in range(args.seeds)]
     sweep = run_sweep(jobs, out / "runs", workers=args.workers,

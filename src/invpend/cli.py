@@ -186,7 +186,8 @@ def _train_target(args):
         return cfg, seeds, Path(args.resume), True
     if args.seeds and args.seed is not None:
         raise UsageError("give --seed N or --seeds A,B,C, not both")
-    cfg = resolve(args.agent, args.preset, args.config, {k: getattr(args, k) for k in IMPROVEMENTS},
+    agent_values = {k: getattr(args, k) for k in IMPROVEMENTS} | {"past_commands": args.past_commands}
+    cfg = resolve(args.agent, args.preset, args.config, agent_values,
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None)
@@ -355,6 +356,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")
+    tr.add_argument("--past-commands", type=_count, dest="past_commands", metavar="K",
+                    help="the agent also observes its own last K commands (default 0); for a plant with "
+                    "action_delay, K at least the delay makes the delayed plant Markov")
     tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
     for name, label in IMPROVEMENTS.items():

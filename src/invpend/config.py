@@ -122,7 +122,7 @@ def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
 def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,
             **top: Any) -> TrainConfig:
     """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``,
-    then the improved agent's ``switches`` (:data:`~invpend.agents.ddpg.IMPROVEMENTS`), then ``top``-level
+    then the agent's ``switches`` (:data:`~invpend.agents.ddpg.IMPROVEMENTS`, ``past_commands``), then ``top``-level
     values such as ``max_episodes``; a value of None leaves the layer below it."""
     cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
     if config_file:

@@ -224,7 +224,8 @@ class _Policies:
         checkpoint.save(self.out / "checkpoint.npz", carry, {"config": config_text, "rows": self.rows},
                         self.kept if scored else None)
         last = jax.device_get(carry.agent.actor)
-        write = partial(save_policy, self.out, cfg.agent, cfg.plant.force_limit)
+        write = partial(save_policy, self.out, cfg.agent, cfg.plant.force_limit,
+                        past_commands=cfg.agent_config.past_commands)
         if not scored:
             write(last)
             return

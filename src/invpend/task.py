@@ -74,6 +74,18 @@ def observation(state):
     return jnp.stack([jnp.sin(theta), jnp.cos(theta), theta_dot, x, x_dot], axis=-1).astype(jnp.float32)
 
 
+def agent_observation(state, commands):
+    """The :func:`observation` followed by the agent's last commands (normalised, newest first; shape (k,)):
+    what an agent with ``past_commands = k`` sees. With k = 0 it is the observation itself."""
+    obs = observation(state)
+    return jnp.concatenate([obs, commands.astype(obs.dtype)], axis=-1) if commands.shape[-1] else obs
+
+
+def remember(commands, action):
+    """The last commands with ``action`` (normalised) pushed in front and the oldest dropped."""
+    return jnp.concatenate([jnp.reshape(action, (1,)).astype(commands.dtype), commands])[:commands.shape[0]]
+
+
 def out_of_track(state, track_limit: float = PlantParams.track_limit):
     """Whether the cart is beyond the track's end, |x| > track_limit."""
     return jnp.abs(state[..., 0]) > track_limit

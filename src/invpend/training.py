@@ -31,9 +31,10 @@ from invpend.task import (
     INITIAL_STATES,
     SUCCESS_WITHIN,
     TaskConfig,
+    agent_observation,
     behavioural_success,
     initial_state,
-    observation,
+    remember,
     transition,
     wrap_angle,
 )
@@ -176,9 +177,20 @@ def init_carry(cfg: TrainConfig) -> Carry:
     )
 
 
-def actor_force(nets, actor_params, s, limit):
-    """The actor's force in N at state ``s``."""
-    return nets.actor.apply(actor_params, observation(s)[None, :])[0, 0].astype(jnp.float64) * limit
+def actor_law(nets, actor_params, limit: float):
+    """The deterministic actor as a controller's law, ``(last commands, state) -> (last commands, force in N)``;
+    the memory (the agent's ``past_commands`` last normalised commands) starts as :func:`no_commands`."""
+
+    def law(commands, s):
+        a = nets.actor.apply(actor_params, agent_observation(s, commands)[None, :])[0, 0]
+        return remember(commands, a), a.astype(jnp.float64) * limit
+
+    return law
+
+
+def no_commands(cfg: TrainConfig):
+    """The agent's memory of its commands at the start of an episode: none yet, zeros."""
+    return jnp.zeros(cfg.agent_config.past_commands, jnp.float32)
 
 
 def make_policy_rollout(cfg: TrainConfig, start=None):
@@ -189,13 +201,16 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
     limit = cfg.plant.force_limit
 
     def rollout(actor_params):
-        def one(s, _):
-            s2, _, r, term, _ = transition(s, actor_force(nets, actor_params, s, limit), 0.0, c, cfg.task,
-                                           cfg.plant.track_limit, cfg.plant.substeps)
-            return s2, (s2, r, term)
+        law = actor_law(nets, actor_params, limit)
+
+        def one(loop, _):
+            s, commands = loop
+            commands, force = law(commands, s)
+            s2, _, r, term, _ = transition(s, force, 0.0, c, cfg.task, cfg.plant.track_limit, cfg.plant.substeps)
+            return (s2, commands), (s2, r, term)
 
         s0 = jnp.asarray(initial_state("hanging") if start is None else start, jnp.float64)
-        _, (states, rewards, terminated) = jax.lax.scan(one, s0, None, length=cfg.task.max_steps)
+        _, (states, rewards, terminated) = jax.lax.scan(one, (s0, no_commands(cfg)), None, length=cfg.task.max_steps)
         return jnp.concatenate([s0[None], states]), rewards, terminated
 
     return rollout
@@ -219,19 +234,22 @@ def make_success_check(cfg: TrainConfig):
     within = int(round(cfg.success_within / CONTROL_PERIOD))
 
     def check(actor_params):
+        law = actor_law(nets, actor_params, limit)
+
         def running(loop):
-            _, k, failed = loop
+            _, _, k, failed = loop
             return (~failed) & (k < cfg.task.max_steps)
 
         def one(loop):
-            s, k, _ = loop
-            s2, _ = plant_step(s, actor_force(nets, actor_params, s, limit), 0.0, c, cfg.plant.substeps)
+            s, commands, k, _ = loop
+            commands, force = law(commands, s)
+            s2, _ = plant_step(s, force, 0.0, c, cfg.plant.substeps)
             outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
-            return s2, k + 1, failed
+            return s2, commands, k + 1, failed
 
         s0 = jnp.asarray(initial_state("hanging"), jnp.float64)
-        s, _, failed = jax.lax.while_loop(running, one, (s0, jnp.int32(0), jnp.bool_(False)))
+        s, _, _, failed = jax.lax.while_loop(running, one, (s0, no_commands(cfg), jnp.int32(0), jnp.bool_(False)))
         return (~failed) & (jnp.abs(wrap_angle(s[2])) < cfg.success_angle)
 
     return check
@@ -257,7 +275,8 @@ def make_true_q0(cfg: TrainConfig):
         ends = jnp.any(terminated)
         t_end = jnp.argmax(terminated) + 1
         ret = ret + jnp.where(ends, ac.discount ** t_end.astype(jnp.float64) * ac.terminal_value, 0.0)
-        q0 = ddpg.episode_q0(nets, agent, observation(jnp.asarray(initial_state("hanging"), jnp.float64)))
+        s0 = jnp.asarray(initial_state("hanging"), jnp.float64)
+        q0 = ddpg.episode_q0(nets, agent, agent_observation(s0, no_commands(cfg)))
         return ret, q0
 
     return true_q0
@@ -280,12 +299,16 @@ def make_episode_fn(cfg: TrainConfig):
     ranges = cfg.randomization
     nominal = fixed({}, cfg.plant)
 
+    def seen(s, plant, k_sensor, commands):
+        """What the agent observes of state ``s``: through the plant's sensor noise when randomised."""
+        return agent_observation(measure(s, plant, k_sensor) if ranges else s, commands)
+
     def env_step(plant, loop):
-        carry, s, obs, pending, t, done, ep_reward, episode, finite = loop
+        carry, s, obs, pending, commands, t, done, ep_reward, episode, finite = loop
         if ranges:
             key, k_noise, k_batch, k_update, k_sensor = jax.random.split(carry.key, 5)
         else:
-            key, k_noise, k_batch, k_update = jax.random.split(carry.key, 4)
+            (key, k_noise, k_batch, k_update), k_sensor = jax.random.split(carry.key, 4), None
         a = nets.actor.apply(carry.agent.actor, obs[None, :])[0]
         eps = jax.random.normal(k_noise, (1,), jnp.float32)
         if ac.noise == "ou":
@@ -301,10 +324,9 @@ def make_episode_fn(cfg: TrainConfig):
         force = action[0].astype(jnp.float64) * limit
         if ranges:
             pending, force = delay_line(pending, force, plant)
-        s2, obs2, r, term, _ = transition(s, force, 0.0, plant.constants, task, plant.track_limit,
-                                          cfg.plant.substeps)
-        if ranges:
-            obs2 = observation(measure(s2, plant, k_sensor))
+        s2, _, r, term, _ = transition(s, force, 0.0, plant.constants, task, plant.track_limit, cfg.plant.substeps)
+        commands = remember(commands, action)
+        obs2 = seen(s2, plant, k_sensor, commands)
         tr = Transitions(obs, action, r.astype(jnp.float32), obs2, term.astype(jnp.float32))
         replay = replay_add(carry.replay, tr)
         steps = carry.steps + 1
@@ -323,7 +345,7 @@ def make_episode_fn(cfg: TrainConfig):
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), episode, tr)
         carry = carry._replace(agent=agent, replay=replay, noise=noise, sigma=carry.sigma * (1.0 - ac.sigma_decay),
                                key=key, steps=steps)
-        return (carry, s2, obs2, pending, t + 1, term, ep_reward + r, episode, finite & ok)
+        return (carry, s2, obs2, pending, commands, t + 1, term, ep_reward + r, episode, finite & ok)
 
     def episode_fn(carry: Carry):
         if ranges:
@@ -332,13 +354,14 @@ def make_episode_fn(cfg: TrainConfig):
         else:
             (key, k_start), plant = jax.random.split(carry.key), nominal
         s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
-        q0 = ddpg.episode_q0(nets, carry.agent, observation(s0))
-        obs0 = observation(measure(s0, plant, k_sensor)) if ranges else observation(s0)
+        commands = no_commands(cfg)
+        q0 = ddpg.episode_q0(nets, carry.agent, agent_observation(s0, commands))
+        obs0 = seen(s0, plant, k_sensor if ranges else None, commands)
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
-        init = (carry, s0, obs0, empty_delay_line(), jnp.int32(0), jnp.bool_(False), jnp.float64(0.0),
-                empty_transitions((steps_max,)), jnp.bool_(True))
-        carry, _, _, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
-            lambda loop: (~loop[5]) & (loop[4] < steps_max), lambda loop: env_step(plant, loop), init
+        init = (carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0),
+                empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
+        carry, _, _, _, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
+            lambda loop: (~loop[6]) & (loop[5] < steps_max), lambda loop: env_step(plant, loop), init
         )
         if ac.small_pool:
             pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)

@@ -22,7 +22,7 @@ from invpend.disturbances import NoDisturbance, Pulse, WhiteNoise
 from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD
 from invpend.task import initial_state
-from invpend.training import TrainConfig, actor_force
+from invpend.training import TrainConfig, actor_law, no_commands
 from invpend.variation import closed_loop, fixed
 
 SUITE = {
@@ -49,10 +49,9 @@ def make_validation(cfg: TrainConfig):
     start = initial_state("hanging")
 
     def states(actor_params):
-        def law(memory, s):
-            return memory, actor_force(nets, actor_params, s, limit)
-
-        return jax.vmap(lambda d: closed_loop(law, 0.0, start, d, plant, None, cfg.plant.substeps))(forces)
+        law = actor_law(nets, actor_params, limit)
+        memory0 = no_commands(cfg)
+        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, None, cfg.plant.substeps))(forces)
 
     return states
 

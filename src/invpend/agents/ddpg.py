@@ -120,6 +120,11 @@ class AgentConfig:
     makes leaving no better than never swinging up (:func:`hanging_value`)."""
     hidden: tuple[int, int] = (128, 200)
     """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
+    past_commands: int = 0
+    """*Ours*, an option: how many of the agent's own last commands (normalised, newest first) follow the five
+    state features in its observation (:func:`invpend.task.agent_observation`). Under an action delay the
+    commands still in flight are part of the plant's state, and a controller knows what it commanded. 0 (the
+    paper's): the five features alone."""
 
     def __post_init__(self):
         for name, (ok, rule) in _RANGES.items():
@@ -131,6 +136,11 @@ class AgentConfig:
                 raise InvalidValue(f"{name} must be one of {options}, got {getattr(self, name)!r}")
         if self.minibatch > self.replay_capacity:
             raise InvalidValue("minibatch must not exceed replay_capacity")
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of the agent's observation."""
+        return OBS_DIM + self.past_commands
 
     @property
     def n_critics(self) -> int:
@@ -170,6 +180,7 @@ _RANGES = {
     **{name: (_non_negative, ">= 0") for name in (
         "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
         "learning_starts", "l2_regularisation")},
+    "past_commands": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
     "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
@@ -255,7 +266,7 @@ def optimisers(cfg: AgentConfig):
 def agent_init(cfg: AgentConfig, key) -> AgentState:
     nets = networks(cfg, 1.0)  # the action scale does not shape the parameters
     k_actor, k_critic = jax.random.split(key)
-    obs = jnp.zeros((1, OBS_DIM), jnp.float32)
+    obs = jnp.zeros((1, cfg.obs_dim), jnp.float32)
     act = jnp.zeros((1, 1), jnp.float32)
     actor = nets.actor.init(k_actor, obs)
     critic = jax.vmap(lambda k: nets.critic.init(k, obs, act))(jax.random.split(k_critic, cfg.n_critics))
@@ -343,9 +354,9 @@ def episode_q0(nets: Nets, state: AgentState, obs0):
 def init_pools(cfg: AgentConfig, episode_steps: int) -> SmallPools:
     slot = -(-episode_steps // cfg.pool_splits)
     if not cfg.small_pool:
-        return pools_init(slot, slot, 1)  # a token pool: keeps the state's shape uniform
-    return pools_init(cfg.pool_capacity, slot, cfg.pool_history)
+        return pools_init(slot, slot, 1, cfg.obs_dim)  # a token pool: keeps the state's shape uniform
+    return pools_init(cfg.pool_capacity, slot, cfg.pool_history, cfg.obs_dim)
 
 
 def init_replay(cfg: AgentConfig) -> Replay:
-    return replay_init(cfg.replay_capacity)
+    return replay_init(cfg.replay_capacity, cfg.obs_dim)

@@ -36,11 +36,11 @@ class Transitions(NamedTuple):
     terminal: jax.Array  # 1.0 where the episode terminated (left the track); truncation is not terminal
 
 
-def empty_transitions(shape: tuple[int, ...]) -> Transitions:
+def empty_transitions(shape: tuple[int, ...], obs_dim: int = OBS_DIM) -> Transitions:
     f = jnp.float32
     return Transitions(
-        jnp.zeros(shape + (OBS_DIM,), f), jnp.zeros(shape + (1,), f), jnp.zeros(shape, f),
-        jnp.zeros(shape + (OBS_DIM,), f), jnp.zeros(shape, f),
+        jnp.zeros(shape + (obs_dim,), f), jnp.zeros(shape + (1,), f), jnp.zeros(shape, f),
+        jnp.zeros(shape + (obs_dim,), f), jnp.zeros(shape, f),
     )
 
 
@@ -54,8 +54,8 @@ class Replay(NamedTuple):
         return self.data.reward.shape[-1]
 
 
-def replay_init(capacity: int) -> Replay:
-    return Replay(empty_transitions((capacity,)), jnp.int32(0), jnp.int32(0))
+def replay_init(capacity: int, obs_dim: int = OBS_DIM) -> Replay:
+    return Replay(empty_transitions((capacity,), obs_dim), jnp.int32(0), jnp.int32(0))
 
 
 def replay_add(buf: Replay, t: Transitions) -> Replay:
@@ -80,10 +80,10 @@ class SmallPools(NamedTuple):
     history_count: jax.Array  # int32: scores seen so far
 
 
-def pools_init(capacity: int, slot_size: int, history: int) -> SmallPools:
+def pools_init(capacity: int, slot_size: int, history: int, obs_dim: int = OBS_DIM) -> SmallPools:
     slots = max(1, capacity // slot_size)
     return SmallPools(
-        empty_transitions((slots, slot_size)),
+        empty_transitions((slots, slot_size), obs_dim),
         jnp.zeros(slots, jnp.int32),
         jnp.full(slots, -jnp.inf, jnp.float32),
         jnp.full(history, jnp.nan, jnp.float32),

@@ -12,7 +12,8 @@ from invpend.errors import PolicyError, UsageError
 
 
 class OnnxController(Controller):
-    """The force from an ONNX graph with input ``state`` [batch, 4] and output ``force`` [batch, 1] (N)."""
+    """The force from an ONNX graph with input ``state`` [batch, 4] and output ``force`` [batch, 1] (N); a
+    second input ``past_forces`` [batch, K] gets the controller's last K forces (newest first)."""
 
     name = "onnx"
 
@@ -29,13 +30,24 @@ class OnnxController(Controller):
         except Exception as e:  # onnxruntime raises its own exception types for an unreadable graph
             raise PolicyError(f"{path} is not a readable ONNX policy ({type(e).__name__})") from None
         inputs = self.session.get_inputs()
-        if len(inputs) != 1 or inputs[0].shape[-1] != 4:
-            raise PolicyError(f"{path} does not take a state [batch, 4]")
+        if not 1 <= len(inputs) <= 2 or inputs[0].shape[-1] != 4 or (
+                len(inputs) == 2 and not isinstance(inputs[1].shape[-1], int)):
+            raise PolicyError(f"{path} does not take a state [batch, 4] (and past forces [batch, K])")
         self.input = inputs[0].name
+        self.past = (inputs[1].name, inputs[1].shape[-1]) if len(inputs) == 2 else None
+        self.reset()
 
-    def forces(self, states: np.ndarray) -> np.ndarray:
-        """Forces (N) for a batch of states (batch, 4)."""
-        return self.session.run(None, {self.input: np.asarray(states, dtype=np.float32)})[0][:, 0]
+    def reset(self) -> None:
+        self.past_forces = np.zeros((1, self.past[1] if self.past else 0), np.float32)
+
+    def forces(self, states: np.ndarray, past_forces: np.ndarray | None = None) -> np.ndarray:
+        """Forces (N) for a batch of states (batch, 4) and, for a graph that reads them, the past forces."""
+        feed = {self.input: np.asarray(states, dtype=np.float32)}
+        if self.past:
+            feed[self.past[0]] = np.asarray(past_forces, dtype=np.float32)
+        return self.session.run(None, feed)[0][:, 0]
 
     def __call__(self, t, state):
-        return float(self.forces(np.asarray(state, dtype=np.float32)[None, :])[0])
+        force = float(self.forces(np.asarray(state, dtype=np.float32)[None, :], self.past_forces)[0])
+        self.past_forces = np.concatenate([[[force]], self.past_forces], axis=1)[:, :self.past_forces.shape[1]]
+        return force

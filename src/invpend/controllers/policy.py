@@ -2,7 +2,8 @@
 
 The format (``invpend-policy-1``) is two files in a run folder: ``policy.npz`` holds the dense layers
 as ``w0, b0, w1, b1, ...`` (kernels shaped (inputs, outputs), float32); ``policy.json`` names the
-agent, the observation layout, the activations and the force limit. Running it needs numpy alone: the
+agent, the observation layout, the activations, the force limit and ``past_commands``, how many of its own
+last commands the policy reads after the five state features (0 if absent). Running it needs numpy alone: the
 form in which a policy leaves Python.
 """
 
@@ -19,7 +20,7 @@ from invpend._jax import jnp
 from invpend.controllers.base import Controller
 from invpend.errors import PolicyError
 from invpend.files import atomic_write
-from invpend.task import observation
+from invpend.task import agent_observation, remember
 
 FORMAT = "invpend-policy-1"
 OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
@@ -29,17 +30,25 @@ its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`in
 
 
 class PolicyController(Controller):
-    """``force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...)`` on the observation of :data:`OBSERVATION`."""
+    """``force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...)`` on the observation of :data:`OBSERVATION`,
+    followed by the policy's last ``past_commands`` normalised outputs, newest first (zeros at the start: call
+    :meth:`reset` before a run)."""
 
     name = "policy"
 
-    def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], activations: list[str], force_limit: float):
+    def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], activations: list[str], force_limit: float,
+                 past_commands: int = 0):
         self.weights = weights
         self.activations = activations
         self.force_limit = float(force_limit)
+        self.past_commands = int(past_commands)
+        self.reset()
+
+    def reset(self) -> None:
+        self.commands = np.zeros(self.past_commands, np.float32)
 
     def action(self, obs: np.ndarray) -> float:
-        """The normalised action in [-1, 1] for one observation."""
+        """The normalised action in [-1, 1] for one observation (the state features and the last commands)."""
         h = np.asarray(obs, dtype=np.float32)
         for (w, b), act in zip(self.weights, self.activations, strict=False):
             h = h @ w + b
@@ -48,31 +57,35 @@ class PolicyController(Controller):
 
     def __call__(self, t, state):
         x, x_dot, theta, theta_dot = (float(v) for v in state)
-        obs = np.array([math.sin(theta), math.cos(theta), theta_dot, x, x_dot], dtype=np.float32)
-        return self.action(obs) * self.force_limit
+        features = np.array([math.sin(theta), math.cos(theta), theta_dot, x, x_dot], dtype=np.float32)
+        a = self.action(np.concatenate([features, self.commands]))
+        self.commands = np.concatenate([np.float32([a]), self.commands])[:self.past_commands]
+        return a * self.force_limit
 
     def law(self):
-        """The same network as a pure JAX function ``(memory, state) -> (memory, force)``, for batched closed
-        loops (:mod:`invpend.robustness`); this numpy class stays the reference that needs nothing but numpy."""
+        """The same network as a pure JAX function ``(last commands, state) -> (last commands, force)``, for
+        batched closed loops (:mod:`invpend.robustness`); this numpy class stays the reference that needs
+        nothing but numpy."""
         layers = [(jnp.asarray(w), jnp.asarray(b)) for w, b in self.weights]
         acts, limit = list(self.activations), self.force_limit
 
-        def policy(memory, state):
-            h = observation(state).astype(jnp.float32)  # as the numpy reference: float32 throughout
+        def policy(commands, state):
+            h = agent_observation(state, commands)  # float32 throughout, as the numpy reference
             for (w, b), act in zip(layers, acts, strict=True):
                 h = h @ w + b
                 h = jnp.maximum(h, 0) if act == "relu" else jnp.tanh(h)
-            return memory, limit * h[0].astype(jnp.float64)
+            return remember(commands, h[0]), limit * h[0].astype(jnp.float64)
 
         return policy
 
     def initial_memory(self):
-        return 0.0
+        return jnp.zeros(self.past_commands, jnp.float32)
 
 
-def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: str = POLICY) -> None:
+def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: str = POLICY,
+                past_commands: int = 0) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
-    as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically."""
+    as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
@@ -82,7 +95,8 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: s
     meta = {
         "format": FORMAT,
         "agent": agent,
-        "observation": list(OBSERVATION),
+        "observation": list(OBSERVATION) + [f"command[t-{i}]" for i in range(1, past_commands + 1)],
+        "past_commands": past_commands,
         "activations": ["relu"] * (len(layers) - 1) + ["tanh"],
         "force_limit": force_limit,
         "layers": len(layers),
@@ -105,7 +119,11 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
             layers = [(z[f"w{i}"], z[f"b{i}"]) for i in range(int(meta["layers"]))]
         if meta.get("format") != FORMAT:
             raise PolicyError(f"policy in {run_dir} has an unknown format {meta.get('format')!r}")
-        return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]))
+        past = meta.get("past_commands", 0)
+        if not (isinstance(past, int) and past >= 0 and layers and layers[0][0].shape[0] == len(OBSERVATION) + past):
+            raise PolicyError(f"policy in {run_dir}: its first layer does not take {len(OBSERVATION)} state features "
+                              f"and past_commands = {past!r} commands")
+        return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past)
     except PolicyError:
         raise
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, json.JSONDecodeError) as e:

@@ -1,5 +1,7 @@
 """The actor as an ONNX graph (opset 17), observation and force scaling inside: input ``state``
-``[batch, 4]`` float32 (x, x_dot, theta, theta_dot), output ``force`` ``[batch, 1]`` in newtons."""
+``[batch, 4]`` float32 (x, x_dot, theta, theta_dot), output ``force`` ``[batch, 1]`` in newtons. A policy
+that reads its own last K commands (``past_commands``) takes a second input, ``past_forces`` ``[batch, K]``:
+the forces it returned at the last K calls, newest first, zeros at the start; the graph holds no state."""
 
 from __future__ import annotations
 
@@ -27,8 +29,14 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
         helper.make_node("Sin", ["theta"], ["sin_theta"]),
         helper.make_node("Cos", ["theta"], ["cos_theta"]),
         helper.make_node("Gather", ["state", "rest_cols"], ["theta_dot_x_x_dot"], axis=1),
-        helper.make_node("Concat", ["sin_theta", "cos_theta", "theta_dot_x_x_dot"], ["h0"], axis=1),
     ]
+    features = ["sin_theta", "cos_theta", "theta_dot_x_x_dot"]
+    inputs = [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])]
+    if policy.past_commands:
+        nodes.append(helper.make_node("Div", ["past_forces", "force_limit"], ["past_commands"]))
+        features.append("past_commands")
+        inputs.append(helper.make_tensor_value_info("past_forces", TensorProto.FLOAT, ["batch", policy.past_commands]))
+    nodes.append(helper.make_node("Concat", features, ["h0"], axis=1))
     h = "h0"
     for i, ((w, b), act) in enumerate(zip(policy.weights, policy.activations, strict=True)):
         inits += [numpy_helper.from_array(w.astype(np.float32), f"W{i}"),
@@ -39,8 +47,7 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
         h = f"h{i + 1}"
     nodes.append(helper.make_node("Mul", [h, "force_limit"], ["force"]))
     g = helper.make_graph(
-        nodes, "invpend_policy",
-        [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])],
+        nodes, "invpend_policy", inputs,
         [helper.make_tensor_value_info("force", TensorProto.FLOAT, ["batch", 1])],
         initializer=inits,
     )
