@@ -44,13 +44,22 @@ def main():
     ap.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="the randomised agent's ranges (repeatable; default: the report's)")
     ap.add_argument("--past-commands", type=int, default=0,
-                    help="the randomised agent's own last commands in its observation (default 0)")
+                    help="both agents observe their own last K commands (default 0)")
+    ap.add_argument("--nominal-past-commands", type=int,
+                    help="the nominal agent's K, if it differs from --past-commands")
+    ap.add_argument("--validate-on", default="nominal", choices=("nominal", "randomised"),
+                    help="where the randomised agent's validation suite runs (default nominal)")
     args = ap.parse_args()
     out = Path(args.out)
     base = train_config("improved-ddpg", "fast", args.max_episodes).replace(patience=args.patience)
-    randomised = base.replace(randomize=tuple(args.randomize or RANDOMISATION),
-                              agent_config=base.agent_config.replace(past_commands=args.past_commands))
-    cells = {"nominal": base, "randomised": randomised}
+
+    def observing(k):
+        return base.replace(agent_config=base.agent_config.replace(past_commands=k))
+
+    nominal_k = args.past_commands if args.nominal_past_commands is None else args.nominal_past_commands
+    cells = {"nominal": observing(nominal_k),
+             "randomised": observing(args.past_commands).replace(
+        randomize=tuple(args.randomize or RANDOMISATION), validate_on=args.validate_on)}
     jobs = [Job(cell, (("randomize", cfg.randomize),), s, cfg.replace(seed=s))
             for cell, cfg in cells.items() for s in range(args.seeds)]
     sweep = run_sweep(jobs, out / "runs", workers=args.workers,

@@ -12,7 +12,6 @@ import pytest
 
 from invpend._jax import jax, jnp
 from invpend.agents.ddpg import AgentConfig
-from invpend.cli import main
 from invpend.config import to_toml
 from invpend.controllers.policy import load_policy, save_policy
 from invpend.errors import PolicyError
@@ -134,8 +133,9 @@ def test_c_updates_the_callers_past_forces(run_folder, tmp_path):
     np.testing.assert_allclose(past, got[-1:-K - 1:-1], atol=1e-6)  # shifted in, newest first
 
 
-def test_a_bad_count_is_refused(capsys):
-    assert main(["train", "--past-commands", "-1"]) == 2
-    assert "past-commands" in capsys.readouterr().err
-    with pytest.raises(Exception, match="past_commands"):
-        AgentConfig(past_commands=1.5)
+def test_a_count_that_is_not_a_whole_number_is_refused():
+    from invpend.errors import InvalidValue
+
+    for bad in (1.5, -1, True):
+        with pytest.raises(InvalidValue, match="past_commands"):
+            AgentConfig(past_commands=bad)

@@ -193,6 +193,9 @@ def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     (["--randomize", "action_delay=0:5"], "within 0 to 3"),
     (["--randomize", "obs_noise=0:0.1", "--randomize", "obs_noise=0:0.2"], "twice"),
     (["--randomize", "cart_mass=-1:1"], "cart_mass"),
+    (["--validate-on", "randomised"], "needs randomize"),
+    (["--validate-on", "anywhere", "--randomize", "obs_noise=0:0.1"], "validate_on must be one of"),
+    (["--past-commands", "-1"], ">= 0"),
 ])
 def test_bad_train_flags(capsys, tmp_path, argv, needle):
     assert main(["train", *argv, "--out", str(tmp_path / "o")] if "--resume" not in argv else ["train", *argv]) == 2

@@ -14,7 +14,7 @@ from invpend.params import PlantParams
 from invpend.runner import _patience_spent, read_progress, train
 from invpend.task import TaskConfig
 from invpend.training import TrainConfig, init_carry
-from invpend.validation import SUITE, make_validation, score
+from invpend.validation import DRAWN_PLANTS, SUITE, drawn_plants, make_validation, score, track_limits
 
 SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
     "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200))
@@ -38,6 +38,37 @@ def test_the_suite_runs_batched_like_the_step_by_step_simulation(tmp_path):
     for i, disturbance in enumerate(SUITE.values()):
         ref = simulate(policy, PlantParams(), disturbance, duration=4.0).states
         np.testing.assert_allclose(states[i], ref, atol=1e-4)
+
+
+RANGES = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2", "track_limit=2:3.5")
+
+
+def test_a_randomised_run_also_validates_on_fixed_drawn_plants():
+    nominal = SMALL.replace(seed=4, randomize=RANGES)
+    cfg = nominal.replace(validate_on="randomised")
+    actor = init_carry(cfg).agent.actor
+    states = np.asarray(jax.jit(make_validation(cfg))(actor))
+    n = len(SUITE) * (1 + DRAWN_PLANTS)
+    assert states.shape == (n, 201, 4) and track_limits(cfg).shape == (n,)
+    # the nominal plant's five come first, as the nominal suite computes them
+    np.testing.assert_array_equal(states[:5], np.asarray(jax.jit(make_validation(nominal))(actor)))
+    # the drawn plants: within the ranges, varied, the same at every call; their tracks are the drawn ones
+    plants = drawn_plants(cfg)
+    mass, delay = np.asarray(plants.constants.pole_mass), np.asarray(plants.delay)
+    assert 0.1 <= mass.min() and mass.max() <= 0.4 and np.ptp(mass) > 0.1 and len(set(delay)) > 1
+    np.testing.assert_array_equal(mass, np.asarray(drawn_plants(cfg).constants.pole_mass))
+    np.testing.assert_array_equal(track_limits(cfg)[5:], np.repeat(np.asarray(plants.track_limit), 5))
+    # each drawn plant is simulated: its episodes differ from the nominal ones
+    assert not np.allclose(states[5:10], states[:5])
+
+
+def test_validating_on_drawn_plants_needs_ranges():
+    from invpend.errors import InvalidValue
+
+    with pytest.raises(InvalidValue, match="randomize"):
+        SMALL.replace(validate_on="randomised")
+    with pytest.raises(InvalidValue, match="validate_on"):
+        SMALL.replace(validate_on="everywhere", randomize=RANGES)
 
 
 def _run(theta_after, off_track=False):

@@ -190,7 +190,7 @@ def _train_target(args):
     cfg = resolve(args.agent, args.preset, args.config, agent_values,
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
-                  randomize=tuple(args.randomize) if args.randomize else None)
+                  randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on)
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
 
 
@@ -224,6 +224,7 @@ def cmd_train(args) -> int:
 def _train_with_bar(cfg, out, resume):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from invpend import validation
     from invpend.runner import train
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -231,10 +232,11 @@ def _train_with_bar(cfg, out, resume):
         task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
 
         latest = {"validation": ""}  # the last evaluation's result, shown until the next one
+        episodes = len(validation.track_limits(cfg))
 
         def on_episode(row):
             if row.get("eval_score") is not None:
-                latest["validation"] = f"  validation {row['eval_held']}/5 held, score {row['eval_score']:.3f}"
+                latest["validation"] = f"  validation {row['eval_held']}/{episodes} held, score {row['eval_score']:.3f}"
             bar.update(task, completed=row["episode"], info=(
                 f"reward {row['reward']:9.1f}  avg {row['avg_reward']:9.1f}  "
                 f"success {'yes' if row['success'] else 'no'}" + latest["validation"]))
@@ -356,6 +358,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")
+    tr.add_argument("--validate-on", dest="validate_on", metavar="WHERE",
+                    help="nominal (default): the validation suite on the nominal plant; randomised: also on "
+                    "8 fixed plants drawn from the --randomize ranges")
     tr.add_argument("--past-commands", type=_count, dest="past_commands", metavar="K",
                     help="the agent also observes its own last K commands (default 0); for a plant with "
                     "action_delay, K at least the delay makes the delayed plant Markov")

@@ -201,6 +201,7 @@ class _Policies:
     def __init__(self, cfg: TrainConfig, out: Path, rows: list[dict], kept: dict):
         self.cfg, self.out, self.rows, self.kept = cfg, out, rows, kept
         self.suite = _compiled(validation.make_validation(cfg), kept["best"]) if cfg.eval_every else None
+        self.track_limits = validation.track_limits(cfg)
 
     def best_score(self):
         return max((r["eval_score"] for r in self.rows if r.get("eval_score") is not None), default=None)
@@ -211,7 +212,7 @@ class _Policies:
         result = {"eval_score": None, "eval_held": None}
         if self.suite is not None and (episode % self.cfg.eval_every == 0 or first_success):
             previous = self.best_score()
-            score, held = validation.score(self.suite(actor), self.cfg.plant.track_limit)
+            score, held = validation.score(self.suite(actor), self.track_limits)
             if previous is None or score > previous:
                 self.kept["best"] = actor
             result = {"eval_score": score, "eval_held": held}

@@ -42,6 +42,7 @@ from invpend.variation import delay_line, draw, empty_delay_line, fixed, measure
 
 STOP_RULES = ("success", "paper", "none")
 PAPER_AVERAGES = ("cumulative", "window")
+VALIDATE_ON = ("nominal", "randomised")
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,11 @@ class TrainConfig:
     randomize: tuple[str, ...] = ()
     """Domain randomisation: ``NAME=LO:HI`` ranges (:mod:`invpend.variation`: plant parameters, ``obs_noise``,
     ``action_delay``) from which each training episode's plant is drawn afresh, inside the compiled episode.
-    The success check and the validation suite stay on the nominal plant."""
+    The success check stays on the nominal plant, and the validation suite too unless ``validate_on``."""
+    validate_on: str = "nominal"
+    """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (with ``randomize``: also
+    on plants drawn from its ranges, :func:`invpend.validation.drawn_plants`), so that a randomised run keeps
+    the policy that does best on the plants it was trained for."""
     agent_config: ddpg.AgentConfig = ddpg.AgentConfig()
     """The agent's hyperparameters (its switches set by ``agent`` unless given explicitly)."""
     task: TaskConfig = TaskConfig()
@@ -129,6 +134,10 @@ class TrainConfig:
         names = [name for name, _, _ in self.randomization]
         if len(set(names)) < len(names):
             raise InvalidValue("randomize names a variable twice")
+        if self.validate_on not in VALIDATE_ON:
+            raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {self.validate_on!r}")
+        if self.validate_on == "randomised" and not self.randomize:
+            raise InvalidValue("validate_on = 'randomised' needs randomize ranges to draw the plants from")
 
     @property
     def randomization(self) -> tuple[tuple[str, float, float], ...]:

@@ -4,6 +4,11 @@ Five deterministic 25 s episodes from hanging on the nominal plant: no disturban
 with seeds 1, 2 and 3, and the paper's pulse train. None shares a seed with the report's experiments
 (white noise with seed 23341), so a policy chosen here is not chosen on the numbers it is judged by.
 
+A run trained with domain randomisation may also validate on the plants it was trained for
+(``validate_on = "randomised"``): the same five episodes on each of :data:`DRAWN_PLANTS` plants drawn from its
+``randomize`` ranges (sensor noise and delay included) with a fixed key, the same plants at every evaluation
+and in every run of that configuration, beside the nominal plant.
+
 Score (larger is better): minus the mean over the suite of the settled max |theta| (t >= 5 s, rad) of each
 episode, counting an episode that is not held (:func:`invpend.evaluation.held_metrics`) at pi, the largest
 wrapped angle. A held episode's settled max |theta| is below 0.2 rad, so a policy that holds every episode
@@ -23,7 +28,7 @@ from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD
 from invpend.task import initial_state
 from invpend.training import TrainConfig, actor_law, no_commands
-from invpend.variation import closed_loop, fixed
+from invpend.variation import Variation, closed_loop, draw, fixed
 
 SUITE = {
     "no disturbance": NoDisturbance(),
@@ -33,6 +38,10 @@ SUITE = {
     "pulse train": Pulse(),
 }
 """The validation episodes and their disturbances."""
+DRAWN_PLANTS = 8
+"""Plants beside the nominal one in a validation on the randomised plants."""
+PLANTS_SEED = 4242
+"""Draws those plants and their sensor noise (the robustness maps' noise uses seed 0)."""
 
 
 def suite_forces(steps: int) -> np.ndarray:
@@ -40,24 +49,49 @@ def suite_forces(steps: int) -> np.ndarray:
     return np.stack([d.forces(steps, CONTROL_PERIOD) for d in SUITE.values()])
 
 
+def drawn_plants(cfg: TrainConfig) -> Variation | None:
+    """The plants of a validation on the randomised plants, stacked; None for the nominal suite alone."""
+    if cfg.validate_on != "randomised":
+        return None
+    keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED), DRAWN_PLANTS)
+    return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *[draw(cfg.randomization, k, cfg.plant)
+                                                                       for k in keys])
+
+
+def track_limits(cfg: TrainConfig) -> np.ndarray:
+    """Each suite episode's track limit, in the order of :func:`make_validation`'s states."""
+    plants = drawn_plants(cfg)
+    drawn = [] if plants is None else np.repeat(np.asarray(plants.track_limit), len(SUITE))
+    return np.concatenate([np.full(len(SUITE), cfg.plant.track_limit), drawn])
+
+
 def make_validation(cfg: TrainConfig):
-    """``actor params -> states (episodes, steps + 1, 4)`` of the suite, all episodes in one vmapped loop."""
+    """``actor params -> states (episodes, steps + 1, 4)`` of the suite, all episodes in one vmapped loop: the
+    nominal plant's five, then five for each drawn plant."""
     nets = ddpg.networks(cfg.agent_config, cfg.plant.force_limit)
     limit = cfg.plant.force_limit
     forces = jnp.asarray(suite_forces(cfg.task.max_steps))
-    plant = fixed({}, cfg.plant)
+    nominal, plants = fixed({}, cfg.plant), drawn_plants(cfg)
     start = initial_state("hanging")
+    memory0 = no_commands(cfg)
+
+    def on(law, plant, key):
+        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant.substeps))(forces)
 
     def states(actor_params):
         law = actor_law(nets, actor_params, limit)
-        memory0 = no_commands(cfg)
-        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, None, cfg.plant.substeps))(forces)
+        runs = on(law, nominal, None)
+        if plants is None:
+            return runs
+        keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED + 1), DRAWN_PLANTS)
+        drawn = jax.vmap(lambda v, k: on(law, v, k))(plants, keys)
+        return jnp.concatenate([runs, drawn.reshape((-1,) + drawn.shape[2:])])
 
     return states
 
 
-def score(states: np.ndarray, track_limit: float) -> tuple[float, int]:
-    """(the suite's score, how many of its episodes were held)."""
-    m = held_metrics(np.asarray(states), np.full(states.shape[0], track_limit))
+def score(states: np.ndarray, track_limit) -> tuple[float, int]:
+    """(the suite's score, how many of its episodes were held); ``track_limit``: one, or each episode's."""
+    m = held_metrics(np.asarray(states), np.broadcast_to(track_limit, states.shape[:1]))
     per_episode = np.where(m["held"], m["settled_max_abs_theta"], math.pi)
     return -float(np.mean(per_episode)), int(np.sum(m["held"]))
