@@ -1,14 +1,17 @@
 """Does domain randomisation make the learned controller hold up on plants that are not its model?
 
-Trains improved DDPG with the fast preset on N seeds twice: on the nominal plant, and with each training
-episode's plant drawn from the grid's ranges (``--randomize``, the success check and the validation suite
-nominal). Both keep their best policy on the validation suite, with the same patience. Then runs every
-seed's policy, and PID, LQR (from upright) and energy-LQR, over the grid (pole mass 0.5x-2x, cart
-friction 0-6x, obs_noise 0-0.02, action_delay 0-2 steps; 10 s from hanging) and over the report's two 2-D
-grids, and prints the fraction held: per agent the median over seeds with its bootstrap interval, and
-P(a randomised seed holds more of the grid than a nominal one).
+Trains improved DDPG with the fast preset on N seeds twice: on the nominal plant, and as the report's
+randomised agent: each training episode's plant drawn from the grid's ranges (``--randomize``), observing
+its last 2 commands (``--past-commands``), validated on the nominal plant and 8 drawn ones
+(``--validate-on randomised``); its success check stays nominal. Both keep their best policy on their
+validation suite, with the same patience. Then runs every seed's policy, and PID, LQR (from upright) and
+energy-LQR, over the grid (pole mass 0.5x-2x, cart friction 0-6x, obs_noise 0-0.02, action_delay 0-2
+steps; 10 s from hanging) and over the report's two 2-D grids, and prints the fraction held: per agent the
+median over seeds with its bootstrap interval, and P(a randomised seed holds more of the grid than a
+nominal one); then how steadily each holds at the grid's largest delay.
 
     python bench/domain_randomisation.py [--seeds 5] [--out bench-runs/randomisation] [--patience 4]
+        [--past-commands K] [--nominal-past-commands K] [--validate-on nominal|randomised]
 
 Training goes through the sweep, so a second call reuses finished runs. On 2 cores, 5 seeds each: about 25
 minutes with patience 4, 30 with patience 10. Writes ``OUT/held.json``.
@@ -18,12 +21,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
 from invpend.experiments import train_config
-from invpend.reproduce import RANDOMISATION, ROBUSTNESS_GRIDS
+from invpend.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS, ROBUSTNESS_GRIDS
 from invpend.robustness import parse_axis, robustness_map
 from invpend.stats import interval, probability_of_improvement
 from invpend.sweep import Job, run_sweep
@@ -43,12 +47,12 @@ def main():
     ap.add_argument("--workers", type=int)
     ap.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="the randomised agent's ranges (repeatable; default: the report's)")
-    ap.add_argument("--past-commands", type=int, default=0,
-                    help="both agents observe their own last K commands (default 0)")
-    ap.add_argument("--nominal-past-commands", type=int,
-                    help="the nominal agent's K, if it differs from --past-commands")
-    ap.add_argument("--validate-on", default="nominal", choices=("nominal", "randomised"),
-                    help="where the randomised agent's validation suite runs (default nominal)")
+    ap.add_argument("--past-commands", type=int, default=RANDOMISED_PAST_COMMANDS,
+                    help="the randomised agent observes its own last K commands (default: the report's, "
+                    f"{RANDOMISED_PAST_COMMANDS})")
+    ap.add_argument("--nominal-past-commands", type=int, default=0, help="the nominal agent's K (default 0)")
+    ap.add_argument("--validate-on", default="randomised", choices=("nominal", "randomised"),
+                    help="where the randomised agent's validation suite runs (default: the report's, randomised)")
     args = ap.parse_args()
     out = Path(args.out)
     base = train_config("improved-ddpg", "fast", args.max_episodes).replace(patience=args.patience)
@@ -56,24 +60,26 @@ def main():
     def observing(k):
         return base.replace(agent_config=base.agent_config.replace(past_commands=k))
 
-    nominal_k = args.past_commands if args.nominal_past_commands is None else args.nominal_past_commands
-    cells = {"nominal": observing(nominal_k),
-             "randomised": observing(args.past_commands).replace(
-        randomize=tuple(args.randomize or RANDOMISATION), validate_on=args.validate_on)}
+    cells = {"nominal": observing(args.nominal_past_commands),
+             "randomised": observing(args.past_commands).replace(randomize=tuple(args.randomize or RANDOMISATION),
+                                                                 validate_on=args.validate_on)}
     jobs = [Job(cell, (("randomize", cfg.randomize),), s, cfg.replace(seed=s))
             for cell, cfg in cells.items() for s in range(args.seeds)]
     sweep = run_sweep(jobs, out / "runs", workers=args.workers,
                       on_done=lambda job, row: print(f"  {job.cell} seed {job.seed}: {row.get('status')}", flush=True))
     policies = {cell: {s: r.out for s, r in sweep.cell(cell).items() if (r.out / "policy.npz").is_file()}
                 for cell in cells}
-    results = {}
+    results, steadiness = {}, {}
     for grid, axes in GRIDS.items():
         parsed = [parse_axis(a) for a in axes]
         held = {name: robustness_map(name, parsed).held_fraction for name in ("pid", "lqr", "energy-lqr")}
         for cell, folders in policies.items():
-            held[cell] = {s: robustness_map(f"policy:{folder}", parsed).held_fraction for s, folder in folders.items()}
+            maps = {seed: robustness_map(f"policy:{folder}", parsed) for seed, folder in folders.items()}
+            held[cell] = {seed: m.held_fraction for seed, m in maps.items()}
+            if grid == "all four":
+                steadiness[cell] = {seed: _steadiness(m) for seed, m in maps.items()}
         results[grid] = held
-    (out / "held.json").write_text(json.dumps(results, indent=2))
+    (out / "held.json").write_text(json.dumps({**results, "steadiness at the largest delay": steadiness}, indent=2))
     print(f"\nimproved DDPG, fast preset, best policy (patience {args.patience}), {args.seeds} seeds per agent; "
           "held fraction of each grid (10 s from hanging; PID and LQR from upright)\n")
     print("| grid | points | PID | LQR | energy-LQR | nominal agent: median [95% CI] | randomised agent | "
@@ -81,14 +87,32 @@ def main():
     print("| --- | ---: | ---: | ---: | ---: | --- | --- | --- |")
     for grid, held in results.items():
         points = int(np.prod([len(parse_axis(a).values) for a in GRIDS[grid]]))
-        nominal, randomised = list(held["nominal"].values()), list(held["randomised"].values())
-        n, r = interval(nominal, "median"), interval(randomised, "median")
-        p = probability_of_improvement(randomised, nominal, lower_is_better=False)
+        p, n, r = _compare(held["randomised"], held["nominal"], lower_is_better=False)
         print(f"| {grid} | {points} | {held['pid']:.0%} | {held['lqr']:.0%} | {held['energy-lqr']:.0%} | "
               f"{n.value:.0%} [{n.low:.0%}-{n.high:.0%}] | {r.value:.0%} [{r.low:.0%}-{r.high:.0%}] | "
               f"{p.value:.2f} [{p.low:.2f}-{p.high:.2f}] |")
     for cell, folders in policies.items():
         print(f"{cell}: " + ", ".join(f"seed {s} {results['all four'][cell][s]:.0%}" for s in sorted(folders)))
+    p, n, r = _compare(steadiness["randomised"], steadiness["nominal"], lower_is_better=True)
+    print(f"\nat the largest delay of the four-way grid, median over its points of the settled max |theta| (rad, "
+          f"pi where not held): nominal {n.value:.3f} [{n.low:.3f}-{n.high:.3f}], randomised {r.value:.3f} "
+          f"[{r.low:.3f}-{r.high:.3f}]; P(randomised steadier) = {p.value:.2f} [{p.low:.2f}-{p.high:.2f}]")
+    for cell, values in steadiness.items():
+        print(f"{cell}: " + ", ".join(f"seed {s} {v:.3f}" for s, v in sorted(values.items())))
+
+
+def _steadiness(m) -> float:
+    """Median, over the map's points at its largest delay, of the settled max |theta| (pi where not held)."""
+    delay = np.array([p["action_delay"] for p in m.points])
+    late = np.where(m.results["held"], m.results["settled_max_abs_theta"], math.pi)
+    return float(np.median(late[delay == delay.max()]))
+
+
+def _compare(better: dict, worse: dict, lower_is_better: bool):
+    """(P(a seed of ``better`` beats one of ``worse``), the median of each with its interval)."""
+    a, b = list(better.values()), list(worse.values())
+    return (probability_of_improvement(a, b, lower_is_better=lower_is_better), interval(b, "median"),
+            interval(a, "median"))
 
 
 if __name__ == "__main__":

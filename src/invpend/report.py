@@ -327,7 +327,8 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
-          faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None) -> dict:
+          faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None,
+          randomised_recipe: str = "") -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 
     :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
@@ -386,7 +387,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     lines = verdict(training, plan) + holding_verdict(all_runs, "fast") + holding_verdict(list(faithful), "paper")
     md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
     if robustness:
-        md += robustness_section(robustness, figures, tables_dir, held)
+        md += robustness_section(robustness, figures, tables_dir, held, randomised_recipe)
     if kept:
         rows = kept_rows(kept)
         write_csv(tables_dir / "i_kept_vs_first_success.csv", TABLE_I, rows)
@@ -434,9 +435,11 @@ def kept_section(rows, plan) -> str:
     ])
 
 
-def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict | None = None) -> str:
+def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict | None = None,
+                       randomised_recipe: str = "") -> str:
     """Maps of every controller on each grid, the fraction of each grid held, and the randomised agent's
-    fractions over seeds beside the nominal one's (Markdown)."""
+    fractions over seeds beside the nominal one's (Markdown); ``randomised_recipe`` says how that agent was
+    trained."""
     rows, images = [], []
     for grid, entries in maps.items():
         for label, m in entries:
@@ -452,9 +455,8 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict |
         "Every controller keeps its nominal design (or training); only the simulated plant changes: "
         + "; ".join(f"**{g}**: {a}" for g, a in axes.items()) + ". Held: on the track, |θ| < 0.2 rad by 5 s and "
         "from then to the end of 10 s without disturbance. Grey in a map: not held. The agents are the "
-        "fast-preset policies of their lowest solved seed; *randomised* was trained with each episode's plant "
-        "drawn from the grids' ranges (pole mass, cart friction, measurement noise, delay), its success check "
-        "and validation on the nominal plant.\n",
+        "fast-preset policies of their lowest solved seed"
+        + (f"; *randomised* was trained with {randomised_recipe}" if randomised_recipe else "") + ".\n",
         _md_table(header, rows),
         randomised_section(held, tables_dir) if held else "",
         "\n\n".join(images) + "\n",

@@ -26,6 +26,14 @@ RANDOMISED = "improved-ddpg-fast-randomised"
 """The cell of improved DDPG trained with domain randomisation."""
 RANDOMISATION = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2")
 """The ranges its training plants are drawn from: those of the robustness grids (:data:`ROBUSTNESS_GRIDS`)."""
+RANDOMISED_PAST_COMMANDS = 2
+"""The randomised agent observes its last this many commands, the largest delay it is trained on: with them
+the delayed plant's state is observable (the nominal agents keep the paper's observation)."""
+RANDOMISED_RECIPE = (f"each episode's plant drawn from the grids' ranges ({', '.join(RANDOMISATION)}), observing "
+                     f"its last {RANDOMISED_PAST_COMMANDS} commands, and keeping the policy that scored best on the "
+                     "validation suite over the nominal plant and 8 plants drawn from those ranges; its success "
+                     "check stays on the nominal plant")
+"""How the randomised agent is trained, in the report's words."""
 
 
 def jobs(plan: Plan) -> list[Job]:
@@ -40,8 +48,9 @@ def jobs(plan: Plan) -> list[Job]:
                 cfg = cfg.replace(patience=plan.patience)
             out += [Job(f"{agent}-{preset}", (("agent", agent), ("preset", preset)), s, cfg.replace(seed=s))
                     for s in seeds]
-    cfg = train_config("improved-ddpg", "fast", plan.randomised_episodes).replace(patience=plan.patience,
-                                                                                 randomize=RANDOMISATION)
+    cfg = train_config("improved-ddpg", "fast", plan.randomised_episodes)
+    cfg = cfg.replace(patience=plan.patience, randomize=RANDOMISATION, validate_on="randomised",
+                      agent_config=cfg.agent_config.replace(past_commands=RANDOMISED_PAST_COMMANDS))
     settings = (("agent", "improved-ddpg"), ("preset", "fast"), ("randomize", " ".join(RANDOMISATION)))
     out += [Job(RANDOMISED, settings, s, cfg.replace(seed=s)) for s in plan.randomised_seeds]
     for switches in ABLATION.values():
@@ -92,7 +101,8 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
                         len(plan.randomised_seeds), n)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
-                           kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held)
+                           kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held,
+                           randomised_recipe=RANDOMISED_RECIPE)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
     return written
 

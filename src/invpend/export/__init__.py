@@ -1,6 +1,7 @@
 """A trained actor taken out of Python: an ONNX graph (:mod:`~invpend.export.onnx_graph`) and a
 dependency-free C99 file (:mod:`~invpend.export.c_source`). Both take the raw state
-``[x, x_dot, theta, theta_dot]`` and give the force in newtons, the observation and the scaling inside."""
+``[x, x_dot, theta, theta_dot]`` and give the force in newtons, the observation and the scaling inside; a
+policy that observes its own last K commands also takes the last K forces it gave."""
 
 from __future__ import annotations
 
