@@ -139,3 +139,23 @@ def test_a_count_that_is_not_a_whole_number_is_refused():
     for bad in (1.5, -1, True):
         with pytest.raises(InvalidValue, match="past_commands"):
             AgentConfig(past_commands=bad)
+
+
+@pytest.mark.slow
+def test_a_randomised_agent_that_observes_its_commands_learns(tmp_path):
+    """Fast preset, the report's randomised agent (every range of the robustness grids, its last 2 commands
+    observed, validated on drawn plants): seed 1 solves the nominal success check within 60 episodes
+    (measured: 26), and its policy file reads its commands."""
+    from invpend.presets import apply_preset
+    from invpend.reproduce import RANDOMISATION
+    from invpend.runner import train
+
+    cfg = apply_preset(TrainConfig(seed=1, max_episodes=60, randomize=RANDOMISATION, validate_on="randomised"),
+                       "fast")
+    cfg = cfg.replace(agent_config=cfg.agent_config.replace(past_commands=K))
+    result = train(cfg, tmp_path / "run")
+    assert result.stopped_by == "success" and result.first_success <= 60
+    policy = load_policy(result.out)
+    assert policy.past_commands == K
+    traj = simulate(policy, duration=10.0)
+    assert np.all(np.abs(np.mod(traj.states[250:, 2] + np.pi, 2 * np.pi) - np.pi) < 0.2)
