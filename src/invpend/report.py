@@ -336,7 +336,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         table (a) compares with the paper's figures; the fast-preset ones where not given
     :param robustness: grid name -> [(label, :class:`~invpend.robustness.Map`)] for the robustness section
     :param kept: per agent, (its runs with the first-success policies, with the kept best ones)
-    :param held: grid name -> group ('nominal (first success)', 'nominal (kept)', 'randomised (kept)') -> each
+    :param held: grid name -> group (:data:`HELD_GROUPS`) -> each
         seed's held fraction of the grid
     """
     out = Path(out)
@@ -464,6 +464,8 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict |
 
 
 TABLE_H2 = ("grid", "improved DDPG", "seeds", "held: median [95% CI]", "each seed")
+HELD_GROUPS = ("nominal (first success)", "nominal (kept)", "randomised (kept)")
+"""The groups of seeds whose held fractions section (h) compares, in the order of its table."""
 
 
 def _percent(e: Estimate) -> str:
@@ -480,7 +482,8 @@ def randomised_section(held: dict, tables_dir: Path) -> str:
         for group, fractions in groups.items():
             rows.append((grid, group, len(fractions), _percent(interval(fractions, "median")),
                          " ".join(f"{f:.0%}" for f in fractions)))
-        for better, worse in (("randomised (kept)", "nominal (kept)"), ("nominal (kept)", "nominal (first success)")):
+        first_success, kept, randomised = HELD_GROUPS
+        for better, worse in ((randomised, kept), (kept, first_success)):
             p = probability_of_improvement(groups[better], groups[worse], lower_is_better=False)
             seeds = f"{len(groups[better])} and {len(groups[worse])} seeds"
             lines.append(f"{grid} ({seeds}): " + _difference(p, better, worse, "holds more of the grid than"))

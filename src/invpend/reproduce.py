@@ -96,8 +96,8 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
     nominal = training[("improved-ddpg", "fast")]
-    held = held_by_seed({"nominal (first success)": (nominal, KEPT["first_success"]),
-                         "nominal (kept)": (nominal, POLICY), "randomised (kept)": (randomised, POLICY)},
+    held = held_by_seed(dict(zip(report.HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
+                                                       (randomised, POLICY)], strict=True)),
                         len(plan.randomised_seeds), n)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
