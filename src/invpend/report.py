@@ -336,8 +336,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         table (a) compares with the paper's figures; the fast-preset ones where not given
     :param robustness: grid name -> [(label, :class:`~invpend.robustness.Map`)] for the robustness section
     :param kept: per agent, (its runs with the first-success policies, with the kept best ones)
-    :param held: grid name -> group (:data:`HELD_GROUPS`) -> each
-        seed's held fraction of the grid
+    :param held: grid name -> group (:data:`HELD_GROUPS`) -> each seed's held fraction of the grid
     """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"

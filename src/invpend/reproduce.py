@@ -14,6 +14,7 @@ from invpend.results import Plan
 from invpend.robustness import parse_axis, robustness_map
 from invpend.runner import KEPT
 from invpend.sweep import Job, run_sweep
+from invpend.validation import DRAWN_PLANTS
 
 __all__ = ["Plan", "jobs", "reproduce"]
 
@@ -31,8 +32,8 @@ RANDOMISED_PAST_COMMANDS = 2
 the delayed plant's state is observable (the nominal agents keep the paper's observation)."""
 RANDOMISED_RECIPE = (f"each episode's plant drawn from the grids' ranges ({', '.join(RANDOMISATION)}), observing "
                      f"its last {RANDOMISED_PAST_COMMANDS} commands, and keeping the policy that scored best on the "
-                     "validation suite over the nominal plant and 8 plants drawn from those ranges; its success "
-                     "check stays on the nominal plant")
+                     f"validation suite over the nominal plant and {DRAWN_PLANTS} plants drawn from those ranges; its "
+                     "success check stays on the nominal plant")
 """How the randomised agent is trained, in the report's words."""
 
 

@@ -74,6 +74,7 @@ def make_validation(cfg: TrainConfig):
     nominal, plants = fixed({}, cfg.plant), drawn_plants(cfg)
     start = initial_state("hanging")
     memory0 = no_commands(cfg)
+    noise_keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED + 1), DRAWN_PLANTS)
 
     def on(law, plant, key):
         return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant.substeps))(forces)
@@ -83,8 +84,7 @@ def make_validation(cfg: TrainConfig):
         runs = on(law, nominal, None)
         if plants is None:
             return runs
-        keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED + 1), DRAWN_PLANTS)
-        drawn = jax.vmap(lambda v, k: on(law, v, k))(plants, keys)
+        drawn = jax.vmap(lambda v, k: on(law, v, k))(plants, noise_keys)
         return jnp.concatenate([runs, drawn.reshape((-1,) + drawn.shape[2:])])
 
     return states
