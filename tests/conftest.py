@@ -26,3 +26,13 @@ def trained_run(tmp_path_factory):
     cfg = apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
                                    max_episodes=60, checkpoint_every=100), "fast")
     return train(cfg, tmp_path_factory.mktemp("trained") / "run"), cfg
+
+
+@pytest.fixture
+def float64():
+    """JAX's float64 for tests of the building blocks (the plant, the episode, the pools), in the precision the
+    trainer runs them in. invpend's entry points enter this scope themselves; nothing is set globally."""
+    from invpend._jax import float64_scope
+
+    with float64_scope():
+        yield

@@ -8,6 +8,8 @@ from invpend.agents import ddpg
 from invpend.agents.replay import Transitions
 from invpend.params import PlantParams
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 FORCE_LIMIT = PlantParams().force_limit
 
 

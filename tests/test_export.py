@@ -21,6 +21,8 @@ from invpend.export.c_source import cost
 from invpend.task import observation
 from invpend.training import TrainConfig, init_carry
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 CC = shutil.which("cc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine")
 FLAGS = ["-Wall", "-Wextra", "-std=c99", "-pedantic", "-Werror", "-O2"]

@@ -20,6 +20,8 @@ from invpend.export import export
 from invpend.task import TaskConfig, agent_observation, observation, remember
 from invpend.training import TrainConfig, actor_law, init_carry, make_episode_fn, no_commands
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 K = 2
 CFG = TrainConfig(agent="improved-ddpg", seed=3, task=TaskConfig(max_steps=60),
                   agent_config=AgentConfig.for_agent("improved-ddpg", replay_capacity=5000, pool_capacity=600,

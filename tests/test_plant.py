@@ -19,6 +19,8 @@ from invpend.plant import (
     step_jit,
 )
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 
 def reference_rhs(params: PlantParams, force: float):
     """The equations of docs/task.md written out again, independently of invpend.plant, for scipy."""

@@ -11,6 +11,8 @@ from invpend.task import TaskConfig
 from invpend.training import TrainConfig, init_carry, make_episode_fn
 from invpend.variation import delay_line, draw, empty_delay_line, fixed, parse_range
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 RANGES = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2")
 
 

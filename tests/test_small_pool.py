@@ -1,6 +1,7 @@
 """The recursive small experience pool: splitting, scoring, the median rule, settlement and mixing."""
 
 import numpy as np
+import pytest
 
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
@@ -16,6 +17,8 @@ from invpend.agents.replay import (
     replay_init,
     split_episode,
 )
+
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def episode_with_rewards(rewards, steps=20):

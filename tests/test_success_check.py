@@ -21,6 +21,8 @@ from invpend.training import (
     make_true_q0,
 )
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 
 def config(**changes):
     cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"))

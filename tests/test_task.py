@@ -5,6 +5,8 @@ import pytest
 
 from invpend.task import TaskConfig, initial_state, observation, out_of_track, reward, wrap_angle
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 
 def test_wrap_angle_range():
     th = np.array([0.0, math.pi, -math.pi, 3 * math.pi, 2 * math.pi + 0.1, -0.1])

@@ -6,12 +6,17 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 
 import numpy as np
 import pytest
 
+from invpend._jax import jax
 from invpend.cli import main
 from invpend.params import PlantParams
+from invpend.runner import load_run_config
+
+pytestmark = pytest.mark.usefixtures("float64")
 
 # A small, fast run: 200-step episodes, a small replay pool, the small pool on.
 FAST = """
@@ -71,6 +76,10 @@ def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
         assert (tmp_path / "a" / name).exists()
     text = (tmp_path / "a/config.toml").read_text()
     assert 'agent = "improved-ddpg"' in text and "max_steps = 200" in text and "twin_critics = true" in text
+    # what the numbers depend on besides the configuration, ignored when the file is read back as one
+    provenance = tomllib.loads(text)["provenance"]
+    assert provenance["jax"] == jax.__version__ and provenance["jaxlib"] and provenance["cpu"] and provenance["xla_isa"]
+    assert load_run_config(tmp_path / "a").max_episodes == 4
 
 
 @pytest.mark.slow

@@ -16,6 +16,8 @@ from invpend.task import TaskConfig
 from invpend.training import TrainConfig, init_carry
 from invpend.validation import DRAWN_PLANTS, SUITE, drawn_plants, make_validation, score, track_limits
 
+pytestmark = pytest.mark.usefixtures("float64")
+
 SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
     "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200))
 

@@ -1,4 +1,5 @@
-"""Reading and writing a run's whole configuration as TOML. Unknown keys are an error."""
+"""Reading and writing a run's whole configuration as TOML. Unknown keys are an error, except the table
+``[provenance]`` that a run's ``config.toml`` ends with (:mod:`invpend.provenance`): a record, not a setting."""
 
 from __future__ import annotations
 
@@ -17,12 +18,21 @@ from invpend.task import TaskConfig
 from invpend.training import TrainConfig
 
 SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
+PROVENANCE = "provenance"
 
-__all__ = ["ConfigError", "SECTIONS", "from_dict", "load_toml", "read_toml", "resolve", "same_config", "to_toml"]
+__all__ = ["ConfigError", "PROVENANCE", "SECTIONS", "from_dict", "load_toml", "provenance_toml", "read_toml", "resolve",
+           "same_config", "to_toml"]
 
 
 def _plain(value):
     return list(value) if isinstance(value, tuple) else value
+
+
+def provenance_toml() -> str:
+    """The ``[provenance]`` table of this process (:func:`invpend.provenance.record`), for a run's ``config.toml``."""
+    from invpend.provenance import record
+
+    return tomli_w.dumps({PROVENANCE: record()})
 
 
 def to_toml(cfg: TrainConfig) -> str:
@@ -67,7 +77,7 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
     With a new ``agent`` the agent's switches follow it unless the tables set them.
     """
     base = base or TrainConfig()
-    top = {k: v for k, v in data.items() if k not in SECTIONS}
+    top = {k: v for k, v in data.items() if k not in SECTIONS and k != PROVENANCE}
     _check_keys(top, TrainConfig, "the configuration")
     for name in SECTIONS:
         if name in data and not isinstance(data[name], dict):

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from invpend._jax import jax
+from invpend._jax import float64, jax
 from invpend.animation import draw_cart_pole
 from invpend.disturbances import Disturbance, NoDisturbance
 from invpend.errors import InvalidValue
@@ -60,6 +60,7 @@ class CartPoleSwingUpEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_PERIOD))}
 
+    @float64
     def __init__(
         self,
         params: PlantParams | None = None,
@@ -105,6 +106,7 @@ class CartPoleSwingUpEnv(gym.Env):
         )
         return self._obs(), {"state": self.state.copy()}
 
+    @float64
     def step(self, action):
         a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from invpend._jax import float64
 from invpend.controllers.base import Controller
 from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
 from invpend.errors import InvalidValue
@@ -87,6 +88,7 @@ class Trajectory:
         )
 
 
+@float64
 def simulate(
     controller: Controller,
     params: PlantParams = PlantParams(),

@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from invpend._jax import jax, jnp
+from invpend._jax import float64, jax, jnp
 from invpend.params import CONTROL_PERIOD, PlantParams, centroid_inertia
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "constants", "derivatives", "energy", "force_for_cart_acceleration",
@@ -39,21 +39,31 @@ class PlantConstants(NamedTuple):
 
 
 def constants(params: PlantParams, **values) -> PlantConstants:
-    """The plant's constants as float64 scalars.
+    """The plant's constants: numpy float64 scalars, or JAX arrays of the default float type where an
+    override is a JAX value. Numpy keeps them float64 until a compiled function takes them, which then
+    computes in its own precision (float64 in :func:`invpend._jax.float64_scope`).
 
     :param values: fields of ``params`` to override, possibly JAX values traced inside a compiled function
         (a plant drawn afresh for each training episode); the pole's inertia follows its mass and length.
     """
-    get = {f: jnp.asarray(values.get(f, getattr(params, f)), dtype=jnp.float64)
+    traced = any(isinstance(v, jax.Array) for v in values.values())
+    xp, dtype = (jnp, float) if traced else (np, np.float64)
+    get = {f: xp.asarray(values.get(f, getattr(params, f)), dtype=dtype)
            for f in PlantConstants._fields if f != "pole_centroid_inertia"}
     inertia = centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"])
-    return PlantConstants(**get, pole_centroid_inertia=jnp.asarray(inertia, jnp.float64))
+    return PlantConstants(**get, pole_centroid_inertia=xp.asarray(inertia, dtype))
 
 
 def stacked_constants(params: list[PlantParams]) -> PlantConstants:
     """Constants of several plants stacked along a leading axis, for ``jax.vmap`` over plants."""
     each = [constants(p) for p in params]
-    return PlantConstants(*(jnp.stack(column) for column in zip(*each, strict=False)))
+    return PlantConstants(*(np.stack(column) for column in zip(*each, strict=False)))
+
+
+def _staged(c: PlantConstants) -> PlantConstants:
+    # As JAX values, so that arithmetic between constants is compiled with the rest of the step rather than
+    # done by numpy at trace time: XLA rounds it the same way whether the constants are drawn or fixed.
+    return PlantConstants(*(jnp.asarray(v) for v in c))
 
 
 def saturate(force, c: PlantConstants):
@@ -63,6 +73,7 @@ def saturate(force, c: PlantConstants):
 def derivatives(state, force, c: PlantConstants):
     """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
     x_dot, theta, theta_dot = state[1], state[2], state[3]
+    c = _staged(c)
     m, l = c.pole_mass, c.pole_half_length
     sin, cos = jnp.sin(theta), jnp.cos(theta)
     # The 2x2 mass matrix is solved in closed form: its determinant is
@@ -100,7 +111,7 @@ def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: f
         k4 = derivatives(s + h * k3, total, c)
         return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
 
-    state, _ = jax.lax.scan(rk4, jnp.asarray(state, dtype=jnp.float64), None, length=substeps)
+    state, _ = jax.lax.scan(rk4, jnp.asarray(state, dtype=float), None, length=substeps)
     return state, applied
 
 
@@ -111,7 +122,7 @@ def rollout(state, forces, disturbances, c: PlantConstants, substeps: int = 10, 
         s, _ = step(s, fd[0], fd[1], c, substeps, dt)
         return s, s
 
-    _, states = jax.lax.scan(one, jnp.asarray(state, dtype=jnp.float64), jnp.stack([forces, disturbances], axis=1))
+    _, states = jax.lax.scan(one, jnp.asarray(state, dtype=float), jnp.stack([forces, disturbances], axis=1))
     return states
 
 
@@ -129,6 +140,7 @@ def force_for_cart_acceleration(state, x_ddot, c: PlantConstants):
 def energy(state, c: PlantConstants):
     """Total mechanical energy in J, potential zero at the hinge height (conserved without friction and force)."""
     x_dot, theta, theta_dot = state[1], state[2], state[3]
+    c = _staged(c)
     m, l = c.pole_mass, c.pole_half_length
     kinetic = (
         0.5 * (c.cart_mass + m) * x_dot**2
@@ -138,15 +150,17 @@ def energy(state, c: PlantConstants):
     return kinetic + m * c.gravity * l * jnp.cos(theta)
 
 
+@float64
 def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time (A, B) of ds/dt = A s + B u about ``state`` with u = 0 (default: upright at rest)."""
     c = constants(params)
-    s0 = jnp.asarray(state, dtype=jnp.float64)
+    s0 = jnp.asarray(state, dtype=float)
     a = jax.jacfwd(lambda s: derivatives(s, 0.0, c))(s0)
-    b = jax.jacfwd(lambda u: derivatives(s0, u, c))(jnp.float64(0.0))
+    b = jax.jacfwd(lambda u: derivatives(s0, u, c))(jnp.asarray(0.0, float))
     return np.asarray(a), np.asarray(b).reshape(4, 1)
 
 
-step_jit = jax.jit(step, static_argnames=("substeps",))
-rollout_jit = jax.jit(rollout, static_argnames=("substeps",))
-force_for_cart_acceleration_jit = jax.jit(force_for_cart_acceleration)
+# Compiled forms for eager callers, in float64 whatever the caller's JAX setting.
+step_jit = float64(jax.jit(step, static_argnames=("substeps",)))
+rollout_jit = float64(jax.jit(rollout, static_argnames=("substeps",)))
+force_for_cart_acceleration_jit = float64(jax.jit(force_for_cart_acceleration))

@@ -1,15 +1,15 @@
-"""Response and training figures in the paper's style (matplotlib, Agg backend)."""
+"""Response and training figures in the paper's style.
+
+Figures are made with matplotlib's object API (``Figure``), not pyplot, so drawing them chooses no backend
+and leaves the user's matplotlib state as it was."""
 
 from __future__ import annotations
 
-import matplotlib
 import numpy as np
+from matplotlib.figure import Figure
 
 from invpend.stats import solved_by_episode
 from invpend.task import wrap_angle
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 
 # MATLAB's default colour order, which the paper's Figs 9-14 use: x blue, theta red, x_dot yellow,
 # theta_dot purple.
@@ -18,8 +18,14 @@ COLOURS = ["#0072BD", "#D95319", "#77AC30", "#7E2F8E"]
 LABELS = {"x": "x (m)", "theta": "θ (rad)", "x_dot": "ẋ (m/s)", "theta_dot": "θ̇ (rad/s)"}
 
 
+def _subplots(figsize, *grid, **kwargs):
+    """A figure and its axes, as ``pyplot.subplots`` gives them, with no pyplot state."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*grid, **kwargs)
+
+
 def _finish(fig, axes, names, path, title: str) -> None:
-    """Label the four state panels, add the title, save and close."""
+    """Label the four state panels, add the title and save."""
     for ax, name in zip(axes, names, strict=False):
         ax.set_ylabel(LABELS[name])
         ax.grid(alpha=0.3)
@@ -28,7 +34,6 @@ def _finish(fig, axes, names, path, title: str) -> None:
         axes[0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 ZOOM_FROM = 5.0
@@ -45,7 +50,7 @@ def plot_response(traj, path, title: str = "") -> None:
         "theta_dot": traj.states[:, 3],
     }
     zoom = traj.t[-1] > ZOOM_FROM + 1.0
-    fig, grid = plt.subplots(4, 2 if zoom else 1, figsize=(13 if zoom else 8, 8), sharex="col", squeeze=False)
+    fig, grid = _subplots((13 if zoom else 8, 8), 4, 2 if zoom else 1, sharex="col", squeeze=False)
     late = traj.t >= ZOOM_FROM - 1e-9
     for row, (name, values) in enumerate(series.items()):
         grid[row, 0].plot(traj.t, values, color=PAPER_COLOURS[name], lw=1.2)
@@ -66,7 +71,7 @@ def _mark_pulses(ax, traj) -> None:
 
 def plot_overlay(trajectories: dict, path, title: str = "") -> None:
     """Several controllers' responses on shared axes: one panel per state variable."""
-    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    fig, axes = _subplots((8, 8), 4, 1, sharex=True)
     for label, traj in trajectories.items():
         values = [traj.states[:, 0], wrap_angle(traj.states[:, 2]), traj.states[:, 1], traj.states[:, 3]]
         for ax, v in zip(axes, values, strict=False):
@@ -80,7 +85,7 @@ def plot_training(groups: dict, path, title: str, paper_threshold: float, paper_
 
     :param groups: label -> {seed: :class:`~invpend.runner.RunResult`}
     """
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axes = _subplots((8, 8), 3, 1, sharex=True)
     for (label, results), colour in zip(groups.items(), COLOURS, strict=False):
         runs = [r.rows for r in results.values() if r.rows]
         if not runs:
@@ -105,7 +110,6 @@ def plot_training(groups: dict, path, title: str, paper_threshold: float, paper_
     axes[0].set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def plot_solved(episodes: dict, budget: int, path, title: str) -> None:
@@ -113,7 +117,7 @@ def plot_solved(episodes: dict, budget: int, path, title: str) -> None:
 
     :param episodes: label -> each seed's first successful episode (None: never)
     """
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = _subplots((8, 4))
     for (label, eps), colour in zip(episodes.items(), COLOURS, strict=False):
         k, frac, low, high = solved_by_episode(eps, budget)
         ax.step(k, frac, where="post", color=colour, label=f"{label} ({len(eps)} seeds)")
@@ -126,7 +130,6 @@ def plot_solved(episodes: dict, budget: int, path, title: str) -> None:
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def plot_overestimation(groups: dict, path, title: str) -> None:
@@ -135,7 +138,7 @@ def plot_overestimation(groups: dict, path, title: str) -> None:
 
     :param groups: label -> {seed: :class:`~invpend.runner.RunResult`}
     """
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = _subplots((8, 4))
     for (label, results), colour in zip(groups.items(), COLOURS, strict=False):
         by_episode: dict[int, list] = {}
         for r in results.values():
@@ -159,7 +162,6 @@ def plot_overestimation(groups: dict, path, title: str) -> None:
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def plot_robustness(m, path) -> None:
@@ -168,7 +170,7 @@ def plot_robustness(m, path) -> None:
     held, late = m.results["held"], m.results["settled_max_abs_theta"]
     title = f"{m.controller} (from {m.initial}): held on {np.mean(held):.0%} of the grid"
     if len(m.axes) == 1:
-        fig, ax = plt.subplots(figsize=(7, 3.5))
+        fig, ax = _subplots((7, 3.5))
         x = np.asarray(m.axes[0].values)
         ax.plot(x, np.where(held, late, np.nan), "o-", color=COLOURS[0], label="settled max |θ| (rad), where held")
         ax.scatter(x[~held], np.zeros((~held).sum()), marker="x", color="k", label="not held")
@@ -177,7 +179,7 @@ def plot_robustness(m, path) -> None:
     else:
         a, b = m.axes[0], m.axes[1]
         grid = np.where(held, late, np.nan).reshape(len(a.values), len(b.values), -1)[..., 0]
-        fig, ax = plt.subplots(figsize=(6.5, 5))
+        fig, ax = _subplots((6.5, 5))
         ax.set_facecolor("#bbbbbb")
         image = ax.pcolormesh(np.asarray(b.values), np.asarray(a.values), grid, shading="nearest", cmap="viridis")
         fig.colorbar(image, ax=ax, label="settled max |θ| (rad); grey: not held")
@@ -186,4 +188,3 @@ def plot_robustness(m, path) -> None:
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)

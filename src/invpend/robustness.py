@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from invpend._jax import jax, jnp
+from invpend._jax import float64, jax, jnp
 from invpend.controllers.base import LawController
 from invpend.controllers.registry import default_initial, make_controller
 from invpend.disturbances import scenario
@@ -69,6 +69,7 @@ def _variations(points: list[dict], nominal: PlantParams):
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *each)
 
 
+@float64
 def batched_closed_loop(controller: LawController, points: list[dict], disturbance_forces: np.ndarray, start,
                         nominal: PlantParams = PlantParams(), seed: int = 0) -> np.ndarray:
     """The closed loop of ``controller`` on every grid point at once: states (points, steps + 1, 4).
@@ -79,7 +80,7 @@ def batched_closed_loop(controller: LawController, points: list[dict], disturban
     """
     law, memory0 = controller.law(), controller.initial_memory()
     keys = jax.random.split(jax.random.PRNGKey(seed), len(points))
-    dist = jnp.asarray(disturbance_forces, jnp.float64)
+    dist = jnp.asarray(disturbance_forces, float)
 
     noisy = any(p.get("obs_noise", 0.0) > 0 for p in points)
 
@@ -104,6 +105,7 @@ class Map:
         return float(np.mean(self.results["held"]))
 
 
+@float64
 def robustness_map(controller: str, axes: list[Axis], scenario_name: str = "none", initial: str | None = None,
                    duration: float = 10.0, nominal: PlantParams = PlantParams(), seed: int = 0) -> Map:
     """Run ``controller`` (a name of :mod:`invpend.controllers.registry`) on every point of the grid."""

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from invpend import checkpoint, validation
-from invpend._jax import jax
-from invpend.config import from_dict, load_toml, same_config, to_toml
+from invpend._jax import float64, jax
+from invpend.config import from_dict, load_toml, provenance_toml, same_config, to_toml
 from invpend.controllers.policy import POLICY, save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.files import atomic_write
@@ -182,7 +182,8 @@ def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
         if not same_config(meta.get("config", ""), config_text):
             raise CheckpointError(f"checkpoint in {out} was written with another configuration")
         return carry, meta["rows"], stored or kept
-    atomic_write(out / "config.toml", lambda f: f.write(config_text.encode()))
+    record = f"{config_text}\n{provenance_toml()}"
+    atomic_write(out / "config.toml", lambda f: f.write(record.encode()))
     return template, [], kept
 
 
@@ -236,8 +237,10 @@ class _Policies:
         write(jax.device_get(self.kept["best"]) if self.best_score() is not None else last)
 
 
+@float64
 def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) -> RunResult:
-    """Train one seed into ``out``; with ``resume``, continue from ``out/checkpoint.npz``.
+    """Train one seed into ``out``; with ``resume``, continue from ``out/checkpoint.npz``. The plant runs in
+    float64, in a scope that ends with the call (:mod:`invpend._jax`), so ``on_episode`` runs in it too.
 
     :param on_episode: called with each new progress row (for a progress bar)
     """

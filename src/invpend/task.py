@@ -126,13 +126,13 @@ def initial_state(kind: str, rng=None, noise: float = 0.05):
 
     def uniform(low, high, shape):
         if use_jax:
-            return jax.random.uniform(rng, shape, jnp.float64, low, high)
+            return jax.random.uniform(rng, shape, float, low, high)
         return rng.uniform(low, high, size=shape)
 
     theta = math.pi if kind.endswith("hanging") else 0.0
     if kind == "anywhere":
         theta = uniform(-math.pi, math.pi, ())
-    state = xp.array([0.0, 0.0, theta, 0.0], dtype=xp.float64)
+    state = xp.array([0.0, 0.0, theta, 0.0], dtype=float if use_jax else np.float64)
     if kind.startswith("random"):
         state = state + uniform(-noise, noise, (4,))
     return state

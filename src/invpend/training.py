@@ -192,7 +192,7 @@ def actor_law(nets, actor_params, limit: float):
 
     def law(commands, s):
         a = nets.actor.apply(actor_params, agent_observation(s, commands)[None, :])[0, 0]
-        return remember(commands, a), a.astype(jnp.float64) * limit
+        return remember(commands, a), a.astype(float) * limit
 
     return law
 
@@ -218,7 +218,7 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
             s2, _, r, term, _ = transition(s, force, 0.0, c, cfg.task, cfg.plant.track_limit, cfg.plant.substeps)
             return (s2, commands), (s2, r, term)
 
-        s0 = jnp.asarray(initial_state("hanging") if start is None else start, jnp.float64)
+        s0 = jnp.asarray(initial_state("hanging") if start is None else start, float)
         _, (states, rewards, terminated) = jax.lax.scan(one, (s0, no_commands(cfg)), None, length=cfg.task.max_steps)
         return jnp.concatenate([s0[None], states]), rewards, terminated
 
@@ -257,7 +257,7 @@ def make_success_check(cfg: TrainConfig):
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
             return s2, commands, k + 1, failed
 
-        s0 = jnp.asarray(initial_state("hanging"), jnp.float64)
+        s0 = jnp.asarray(initial_state("hanging"), float)
         s, _, _, failed = jax.lax.while_loop(running, one, (s0, no_commands(cfg), jnp.int32(0), jnp.bool_(False)))
         return (~failed) & (jnp.abs(wrap_angle(s[2])) < cfg.success_angle)
 
@@ -279,12 +279,12 @@ def make_true_q0(cfg: TrainConfig):
     def true_q0(agent: ddpg.AgentState):
         _, rewards, terminated = rollout(agent.actor)
         alive = jnp.concatenate([jnp.ones(1, bool), ~jnp.cumsum(terminated).astype(bool)[:-1]])
-        discounts = ac.discount ** jnp.arange(rewards.shape[0], dtype=jnp.float64)
+        discounts = ac.discount ** jnp.arange(rewards.shape[0], dtype=float)
         ret = jnp.sum(jnp.where(alive, discounts * rewards, 0.0))
         ends = jnp.any(terminated)
         t_end = jnp.argmax(terminated) + 1
-        ret = ret + jnp.where(ends, ac.discount ** t_end.astype(jnp.float64) * ac.terminal_value, 0.0)
-        s0 = jnp.asarray(initial_state("hanging"), jnp.float64)
+        ret = ret + jnp.where(ends, ac.discount ** t_end.astype(float) * ac.terminal_value, 0.0)
+        s0 = jnp.asarray(initial_state("hanging"), float)
         q0 = ddpg.episode_q0(nets, agent, agent_observation(s0, no_commands(cfg)))
         return ret, q0
 
@@ -306,7 +306,7 @@ def make_episode_fn(cfg: TrainConfig):
     sqrt_dt = math.sqrt(CONTROL_PERIOD)
     success_check = make_success_check(cfg)
     ranges = cfg.randomization
-    nominal = fixed({}, cfg.plant)
+    nominal = jax.tree_util.tree_map(jnp.asarray, fixed({}, cfg.plant))
 
     def seen(s, plant, k_sensor, commands):
         """What the agent observes of state ``s``: through the plant's sensor noise when randomised."""
@@ -330,7 +330,7 @@ def make_episode_fn(cfg: TrainConfig):
         if ac.random_steps > 0:
             uniform = jax.random.uniform(k_noise, (1,), jnp.float32, -1.0, 1.0)
             action = jnp.where(carry.steps < ac.random_steps, uniform, action)
-        force = action[0].astype(jnp.float64) * limit
+        force = action[0].astype(float) * limit
         if ranges:
             pending, force = delay_line(pending, force, plant)
         s2, _, r, term, _ = transition(s, force, 0.0, plant.constants, task, plant.track_limit, cfg.plant.substeps)
@@ -367,7 +367,7 @@ def make_episode_fn(cfg: TrainConfig):
         q0 = ddpg.episode_q0(nets, carry.agent, agent_observation(s0, commands))
         obs0 = seen(s0, plant, k_sensor if ranges else None, commands)
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
-        init = (carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False), jnp.float64(0.0),
+        init = (carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False), jnp.asarray(0.0, float),
                 empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
         carry, _, _, _, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
             lambda loop: (~loop[6]) & (loop[5] < steps_max), lambda loop: env_step(plant, loop), init

@@ -18,6 +18,8 @@ import dataclasses
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from invpend._jax import jax, jnp
 from invpend.errors import InvalidValue, ParameterError
 from invpend.params import PlantParams
@@ -83,10 +85,13 @@ class Variation(NamedTuple):
 
 
 def fixed(values: dict, nominal: PlantParams = PlantParams()) -> Variation:
-    """The variation that sets each named variable of ``values`` (the others nominal)."""
+    """The variation that sets each named variable of ``values`` (the others nominal), as numpy values (see
+    :func:`invpend.plant.constants`)."""
     plant = {k: v for k, v in values.items() if k in PLANT_VARIABLES}
-    return Variation(constants(nominal, **plant), jnp.float64(plant.get("track_limit", nominal.track_limit)),
-                     jnp.float64(values.get("obs_noise", 0.0)), jnp.int32(round(values.get("action_delay", 0))))
+    xp, real = (jnp, float) if any(isinstance(v, jax.Array) for v in values.values()) else (np, np.float64)
+    delay = values.get("action_delay", 0)
+    return Variation(constants(nominal, **plant), xp.asarray(plant.get("track_limit", nominal.track_limit), real),
+                     xp.asarray(values.get("obs_noise", 0.0), real), xp.int32(xp.round(delay)))
 
 
 def draw(ranges: tuple[tuple[str, float, float], ...], key, nominal: PlantParams = PlantParams()) -> Variation:
@@ -97,13 +102,13 @@ def draw(ranges: tuple[tuple[str, float, float], ...], key, nominal: PlantParams
         if name == "action_delay":
             values[name] = jax.random.randint(k, (), math.ceil(lo), math.floor(hi) + 1)
         else:
-            values[name] = jax.random.uniform(k, (), jnp.float64, lo, hi)
+            values[name] = jax.random.uniform(k, (), float, lo, hi)
     return fixed(values, nominal)
 
 
 def measure(state, v: Variation, key):
     """The state as a sensor with the variation's noise reads it."""
-    return state + v.obs_noise * jax.random.normal(key, (4,), jnp.float64)
+    return state + v.obs_noise * jax.random.normal(key, (4,), float)
 
 
 def delay_line(pending, command, v: Variation):
@@ -114,7 +119,7 @@ def delay_line(pending, command, v: Variation):
 
 
 def empty_delay_line():
-    return jnp.zeros(MAX_DELAY + 1, jnp.float64)
+    return jnp.zeros(MAX_DELAY + 1, float)
 
 
 def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int):
@@ -126,9 +131,9 @@ def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: i
     """
     steps = disturbance.shape[0]
     if key is not None:  # one draw for the whole run rather than a key per step
-        noise = v.obs_noise * jax.random.normal(key, (steps, 4), jnp.float64)
+        noise = v.obs_noise * jax.random.normal(key, (steps, 4), float)
     else:
-        noise = jnp.zeros((steps, 4), jnp.float64)
+        noise = jnp.zeros((steps, 4), float)
 
     def tick(carry, inputs):
         s, memory, pending = carry
@@ -138,6 +143,6 @@ def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: i
         s2, _ = step(s, acting, f_dist, v.constants, substeps)
         return (s2, memory, pending), s2
 
-    s0 = jnp.asarray(start, jnp.float64)
+    s0 = jnp.asarray(start, float)
     _, states = jax.lax.scan(tick, (s0, memory0, empty_delay_line()), (disturbance, noise))
     return jnp.concatenate([s0[None], states])

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from invpend._jax import jax, jnp
+from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD
 
@@ -43,17 +43,19 @@ class LawController(Controller):
 
     def initial_memory(self):
         """The law's memory at the start of a run (a pytree of arrays)."""
-        return jnp.float64(0.0)
+        return jnp.asarray(0.0, float)
 
+    @float64
     def reset(self) -> None:
         self._memory = self.initial_memory()
 
+    @float64
     def __call__(self, t, state):
         if not hasattr(self, "_step"):
             self._step = jax.jit(self.law())
         if not hasattr(self, "_memory"):
             self.reset()
-        self._memory, force = self._step(self._memory, jnp.asarray(state, dtype=jnp.float64))
+        self._memory, force = self._step(self._memory, jnp.asarray(state, dtype=float))
         return float(force)
 
 

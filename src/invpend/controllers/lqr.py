@@ -17,7 +17,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from invpend._jax import jnp
+from invpend._jax import float64, jnp
 from invpend.controllers.base import LawController
 from invpend.params import PlantParams
 from invpend.plant import constants, force_for_cart_acceleration, linearise
@@ -80,6 +80,7 @@ class EnergySwingUp(LawController):
 
     name = "energy-lqr"
 
+    @float64
     def __init__(
         self,
         params: PlantParams = PlantParams(),
@@ -115,9 +116,10 @@ class EnergySwingUp(LawController):
         """The pole's energy relative to upright at rest, in J (zero there)."""
         return 0.5 * self._inertia * state[3] ** 2 + self._mgl * (jnp.cos(state[2]) - 1.0)
 
+    @float64
     def force_for_acceleration(self, state, x_ddot: float) -> float:
         """The cart force that gives cart acceleration ``x_ddot`` at ``state`` (the plant's own equations)."""
-        return float(force_for_cart_acceleration(jnp.asarray(state, dtype=jnp.float64), x_ddot, self._constants))
+        return float(force_for_cart_acceleration(jnp.asarray(state, dtype=float), x_ddot, self._constants))
 
     def law(self):
         lqr = self.lqr.law()

@@ -47,7 +47,7 @@ class DualLoopPID(LawController):
         self.reset()
 
     def initial_memory(self):
-        return jnp.zeros(2, jnp.float64)  # the integrals of x and of theta
+        return jnp.zeros(2, float)  # the integrals of x and of theta
 
     def law(self):
         d, a, dt, limit = self.displacement, self.angle, self.dt, self.force_limit

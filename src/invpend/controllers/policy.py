@@ -74,7 +74,7 @@ class PolicyController(Controller):
             for (w, b), act in zip(layers, acts, strict=True):
                 h = h @ w + b
                 h = jnp.maximum(h, 0) if act == "relu" else jnp.tanh(h)
-            return remember(commands, h[0]), limit * h[0].astype(jnp.float64)
+            return remember(commands, h[0]), limit * h[0].astype(float)
 
         return policy
 

@@ -1,0 +1,70 @@
+"""The runs of the learning tests, in one place: the tests train one seed each, and
+``bench/learning_budgets.py`` trains many seeds of the same runs, natively and with XLA capped at AVX, to
+measure the distribution each budget is derived from.
+
+XLA compiles for the host CPU, so a seed's trajectory differs from machine to machine (in the last digits
+at first, then in everything); a budget must hold for the distribution, not for one seed. Each budget below
+is the worst episode count measured over the seeds of both runs, plus a margin (see ``MEASURED``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from invpend.agents.ddpg import AgentConfig
+from invpend.presets import apply_preset
+from invpend.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS
+from invpend.training import TrainConfig
+
+
+@dataclass(frozen=True)
+class Setup:
+    """One learning test's run."""
+
+    seed: int
+    """The seed the test trains."""
+    budget: int
+    """The test's episode budget: training stops there (``max_episodes``) and the test then fails."""
+    patience: int = 0
+    """Validations without improvement before a scored run stops (0: stop at the first success)."""
+
+    def config(self, seed: int | None = None, max_episodes: int | None = None) -> TrainConfig:
+        raise NotImplementedError
+
+
+def _fast(seed: int, max_episodes: int, **fields) -> TrainConfig:
+    return apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
+                                    seed=seed, max_episodes=max_episodes, checkpoint_every=100, **fields), "fast")
+
+
+@dataclass(frozen=True)
+class Nominal(Setup):
+    """Improved DDPG, fast preset, on the nominal plant."""
+
+    def config(self, seed=None, max_episodes=None):
+        cfg = _fast(self.seed if seed is None else seed, max_episodes or self.budget)
+        return cfg.replace(patience=self.patience) if self.patience else cfg
+
+
+@dataclass(frozen=True)
+class Randomised(Setup):
+    """Improved DDPG, fast preset, each episode's plant drawn from every range of the robustness grids; with
+    ``past_commands`` its last commands observed and the policies validated on drawn plants."""
+
+    past_commands: int = 0
+
+    def config(self, seed=None, max_episodes=None):
+        cfg = _fast(self.seed if seed is None else seed, max_episodes or self.budget, randomize=RANDOMISATION)
+        if self.past_commands:
+            cfg = cfg.replace(validate_on="randomised",
+                              agent_config=cfg.agent_config.replace(past_commands=self.past_commands))
+        return cfg
+
+
+SETUPS: dict[str, Setup] = {
+    "nominal": Nominal(seed=0, budget=60),
+    "randomised": Randomised(seed=0, budget=80),
+    "randomised-commands": Randomised(seed=1, budget=60, past_commands=RANDOMISED_PAST_COMMANDS),
+    "nominal-patience": Nominal(seed=0, budget=80, patience=2),
+}
+"""The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""
