@@ -135,3 +135,24 @@ def test_vmap_over_states_and_plants():
         single, _ = step_jit(states[i], 3.0, 0.0, constants(p), substeps=10)
         np.testing.assert_allclose(batched[i], single, atol=1e-14)
     assert len({float(v) for v in batched[:, 1]}) == 3
+
+
+def test_the_float_plant_is_the_jax_plant():
+    """The environment's numba-compiled plant (invpend.plant_float) compiles the same equations and RK4 as the
+    JAX plant: over random trajectories of both inertia kinds the two agree to 1e-10."""
+    from invpend import plant_float
+
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for k in range(20):
+        params = PlantParams(pole_inertia="rod" if k % 2 else "point", pivot_friction=0.01 * (k % 3),
+                             pole_mass=rng.uniform(0.1, 0.4), cart_friction=rng.uniform(0, 0.5))
+        c_jax, c_float = constants(params), plant_float.constants(params)
+        s = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-math.pi, math.pi), rng.uniform(-3, 3)])
+        forces, dist = rng.uniform(-20, 20, 50), rng.normal(0, 1, 50)  # beyond the force limit too
+        ours = np.asarray(rollout_jit(s, forces, dist, c_jax, substeps=params.substeps))
+        for t in range(50):
+            s, applied = plant_float.step(s, forces[t], dist[t], c_float, params.substeps)
+            assert applied == np.clip(forces[t], -params.force_limit, params.force_limit)
+            worst = max(worst, float(np.max(np.abs(s - ours[t]))))
+    assert worst < 1e-10, f"the two plants differ by {worst:.3g}"

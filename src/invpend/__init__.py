@@ -14,7 +14,8 @@ def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="invpend.env:CartPoleSwingUpEnv", max_episode_steps=None)
+        register(id=ENV_ID, entry_point="invpend.env:CartPoleSwingUpEnv", max_episode_steps=None,
+                 vector_entry_point="invpend.vector_env:CartPoleSwingUpVectorEnv")
 
 
 _register()

@@ -9,17 +9,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from invpend._jax import float64, jax
+from invpend import plant_float
 from invpend.animation import draw_cart_pole
 from invpend.disturbances import Disturbance, NoDisturbance
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
-from invpend.plant import constants
 from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, transition
-
-# One compiled call per step: plant, observation, reward and termination together (eager jnp
-# operations cost tens of microseconds each).
-_transition = jax.jit(transition, static_argnames=("task", "track_limit", "substeps"))
 
 
 class CartPoleSwingUpEnv(gym.Env):
@@ -60,7 +55,6 @@ class CartPoleSwingUpEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_PERIOD))}
 
-    @float64
     def __init__(
         self,
         params: PlantParams | None = None,
@@ -83,7 +77,7 @@ class CartPoleSwingUpEnv(gym.Env):
         self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
         self.render_mode = render_mode
         self.dt = CONTROL_PERIOD
-        self._constants = constants(self.params)
+        self._constants = plant_float.constants(self.params)
         # Unbounded entries get float32's largest value, as Gymnasium's CartPole does: an infinite
         # bound makes check_env warn and some libraries' normalisers fail.
         big = np.finfo(np.float32).max
@@ -106,20 +100,19 @@ class CartPoleSwingUpEnv(gym.Env):
         )
         return self._obs(), {"state": self.state.copy()}
 
-    @float64
     def step(self, action):
-        a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        a = min(max(float(np.asarray(action, dtype=np.float64).reshape(-1)[0]), -1.0), 1.0)
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
-        nxt, obs, r, terminated, applied = jax.device_get(_transition(
-            self.state, a * self.params.force_limit, d, self._constants, task=self.task,
-            track_limit=self.params.track_limit, substeps=self.params.substeps
-        ))
-        self.state = np.asarray(nxt)
+        # the plant's equations compiled by numba for one plant: a JAX call per step would cost more in
+        # dispatch than the step's arithmetic (the vector environment batches the JAX plant instead)
+        self.state, obs, r, terminated, applied = transition(
+            self.state, a * self.params.force_limit, d, self._constants, self.task, self.params.track_limit,
+            self.params.substeps, plant_step=plant_float.step)
         self._steps += 1
         terminated = bool(terminated)
         truncated = (not terminated) and self._steps >= self.max_episode_steps
         info = {"state": self.state.copy(), "force": float(applied), "disturbance": d}
-        return np.asarray(obs, dtype=np.float32), float(r), terminated, truncated, info
+        return obs, float(r), terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":

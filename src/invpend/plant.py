@@ -21,8 +21,8 @@ import numpy as np
 from invpend._jax import float64, jax, jnp
 from invpend.params import CONTROL_PERIOD, PlantParams, centroid_inertia
 
-__all__ = ["CONTROL_PERIOD", "PlantConstants", "constants", "derivatives", "energy", "force_for_cart_acceleration",
-           "linearise", "rollout", "saturate", "stacked_constants", "step"]
+__all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
+           "force_for_cart_acceleration", "linearise", "rk4", "rollout", "saturate", "stacked_constants", "step"]
 
 
 class PlantConstants(NamedTuple):
@@ -70,12 +70,13 @@ def saturate(force, c: PlantConstants):
     return jnp.clip(force, -c.force_limit, c.force_limit)
 
 
-def derivatives(state, force, c: PlantConstants):
-    """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
-    x_dot, theta, theta_dot = state[1], state[2], state[3]
-    c = _staged(c)
+def accelerations(x_dot, sin, cos, theta_dot, force, c: PlantConstants):
+    """(x'', theta'') for total cart force ``force`` at an angle given by its sine and cosine.
+
+    Plain arithmetic on its arguments, the one home of the equations: :func:`derivatives` calls it on JAX
+    values, and :mod:`invpend.plant_float` compiles this same function with numba for one plant in floats.
+    """
     m, l = c.pole_mass, c.pole_half_length
-    sin, cos = jnp.sin(theta), jnp.cos(theta)
     # The 2x2 mass matrix is solved in closed form: its determinant is
     # m l^2 (M + m sin^2) + J_c (M + m) > 0 for any angle, so no pivoting is needed.
     a11 = c.cart_mass + m
@@ -84,9 +85,25 @@ def derivatives(state, force, c: PlantConstants):
     rhs1 = force - c.cart_friction * x_dot + m * l * sin * theta_dot**2
     rhs2 = m * c.gravity * l * sin - c.pivot_friction * theta_dot
     det = a11 * a22 - a12 * a12
-    x_ddot = (a22 * rhs1 - a12 * rhs2) / det
-    theta_ddot = (a11 * rhs2 - a12 * rhs1) / det
+    return (a22 * rhs1 - a12 * rhs2) / det, (a11 * rhs2 - a12 * rhs1) / det
+
+
+def derivatives(state, force, c: PlantConstants):
+    """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
+    x_dot, theta, theta_dot = state[1], state[2], state[3]
+    x_ddot, theta_ddot = accelerations(x_dot, jnp.sin(theta), jnp.cos(theta), theta_dot, force, _staged(c))
     return jnp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
+
+
+def rk4(s, total, c: PlantConstants, h):
+    """One classical Runge-Kutta step of length ``h`` of ds/dt = :func:`derivatives` ``(s, total, c)``:
+    arithmetic on arrays, shared like :func:`accelerations` with the numba-compiled plant (which binds
+    ``derivatives`` to its own)."""
+    k1 = derivatives(s, total, c)
+    k2 = derivatives(s + 0.5 * h * k1, total, c)
+    k3 = derivatives(s + 0.5 * h * k2, total, c)
+    k4 = derivatives(s + h * k3, total, c)
+    return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
@@ -104,14 +121,10 @@ def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: f
     total = applied + disturbance
     h = dt / substeps
 
-    def rk4(s, _):
-        k1 = derivatives(s, total, c)
-        k2 = derivatives(s + 0.5 * h * k1, total, c)
-        k3 = derivatives(s + 0.5 * h * k2, total, c)
-        k4 = derivatives(s + h * k3, total, c)
-        return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
+    def substep(s, _):
+        return rk4(s, total, c, h), None
 
-    state, _ = jax.lax.scan(rk4, jnp.asarray(state, dtype=float), None, length=substeps)
+    state, _ = jax.lax.scan(substep, jnp.asarray(state, dtype=float), None, length=substeps)
     return state, applied
 
 

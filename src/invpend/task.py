@@ -62,16 +62,24 @@ def _is_numpy(value) -> bool:
     return isinstance(value, (float, int, np.ndarray, np.floating))
 
 
+def _xp(value):
+    """numpy for numpy values (the environment's float path), else jax.numpy (traced or batched)."""
+    return np if _is_numpy(value) else jnp
+
+
 def wrap_angle(theta):
     """theta wrapped to (-pi, pi]; works on numpy and JAX arrays alike."""
-    xp = np if _is_numpy(theta) else jnp
-    return math.pi - xp.mod(math.pi - theta, 2 * math.pi)
+    return math.pi - _xp(theta).mod(math.pi - theta, 2 * math.pi)
 
 
 def observation(state):
     """[sin theta, cos theta, theta_dot, x, x_dot] (5 values, float32)."""
+    xp = _xp(state)
     x, x_dot, theta, theta_dot = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
-    return jnp.stack([jnp.sin(theta), jnp.cos(theta), theta_dot, x, x_dot], axis=-1).astype(jnp.float32)
+    features = [xp.sin(theta), xp.cos(theta), theta_dot, x, x_dot]
+    if xp is np and state.ndim == 1:  # one state of the environment: stacking numpy scalars costs microseconds
+        return np.array(features, dtype=np.float32)
+    return xp.stack(features, axis=-1).astype(xp.float32)
 
 
 def agent_observation(state, commands):
@@ -88,7 +96,7 @@ def remember(commands, action):
 
 def out_of_track(state, track_limit: float = PlantParams.track_limit):
     """Whether the cart is beyond the track's end, |x| > track_limit."""
-    return jnp.abs(state[..., 0]) > track_limit
+    return _xp(state).abs(state[..., 0]) > track_limit
 
 
 def reward(next_state, applied_force, task: TaskConfig, track_limit: float = PlantParams.track_limit):
@@ -99,10 +107,15 @@ def reward(next_state, applied_force, task: TaskConfig, track_limit: float = Pla
     return -task.reward_scale * cost - task.out_of_track_penalty * out_of_track(next_state, track_limit)
 
 
-def transition(state, force, disturbance, c, task: TaskConfig, track_limit: float, substeps: int = 10):
+def transition(state, force, disturbance, c, task: TaskConfig, track_limit: float, substeps: int = 10,
+               plant_step=step):
     """One environment step: the plant's step, then the observation, the Eq. 20 reward and termination
-    (pure, for ``jax.jit``): returns (next state, observation, reward, terminated, applied force)."""
-    nxt, applied = step(state, force, disturbance, c, substeps)
+    (pure, for ``jax.jit``): returns (next state, observation, reward, terminated, applied force).
+
+    :param plant_step: :func:`invpend.plant.step` (JAX), or :func:`invpend.plant_float.step` for one plant
+        in floats, with which everything after the plant's step is numpy
+    """
+    nxt, applied = plant_step(state, force, disturbance, c, substeps)
     terminated = out_of_track(nxt, track_limit)
     return nxt, observation(nxt), reward(nxt, applied, task, track_limit), terminated, applied
 
@@ -141,7 +154,7 @@ def initial_state(kind: str, rng=None, noise: float = 0.05):
 def balance_start(theta_wrapped, angle: float = BALANCE_ANGLE):
     """Index of the first sample from which |theta| < angle holds to the end; ``len(theta)`` if the last
     sample is outside. Works on numpy and JAX arrays (theta already wrapped)."""
-    xp = np if _is_numpy(theta_wrapped) else jnp
+    xp = _xp(theta_wrapped)
     outside = xp.abs(theta_wrapped) >= angle
     index = xp.arange(theta_wrapped.shape[0])
     return xp.max(xp.where(outside, index, -1)) + 1
@@ -151,7 +164,7 @@ def behavioural_success(states, track_limit: float = PlantParams.track_limit, an
                         within: float = SUCCESS_WITHIN):
     """Behavioural success of one deterministic episode, from its states (the initial one included):
     the cart never leaves the track, and |theta| < ``angle`` from ``within`` seconds at the latest to the end."""
-    xp = np if _is_numpy(states) else jnp
+    xp = _xp(states)
     off = xp.any(xp.abs(states[:, 0]) > track_limit)
     start = balance_start(wrap_angle(states[:, 2]), angle)
     return (~off) & (start <= int(round(within / CONTROL_PERIOD))) & (start < states.shape[0])

@@ -1,0 +1,126 @@
+"""A native vector environment: N copies of the swing-up task stepped by one compiled, vmapped call.
+
+``gym.make_vec(invpend.ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")`` makes one. The
+plant, reward and termination are those of :func:`invpend.task.transition`, batched with ``jax.vmap``
+over the states and, if ``params`` is a list, over the plants too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from invpend._jax import float64, jax, jnp
+from invpend.disturbances import Disturbance, NoDisturbance
+from invpend.env import CartPoleSwingUpEnv
+from invpend.errors import InvalidValue
+from invpend.params import CONTROL_PERIOD, PlantParams
+from invpend.plant import stacked_constants
+from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, transition
+
+
+def _batched_transition(task: TaskConfig, substeps: int):
+    """:func:`invpend.task.transition` over a batch, its results packed into one float64 array (N, 12) of next
+    state, observation, reward, terminated and applied force: one transfer back per step instead of five."""
+
+    def one(state, force, disturbance, c, track_limit):
+        nxt, obs, reward, terminated, applied = transition(state, force, disturbance, c, task, track_limit, substeps)
+        return jnp.concatenate([nxt, obs.astype(nxt.dtype), jnp.stack([reward, terminated, applied]).astype(nxt.dtype)])
+
+    return jax.jit(jax.vmap(one))
+
+
+class CartPoleSwingUpVectorEnv(VectorEnv):
+    """``num_envs`` swing-up environments (:class:`~invpend.env.CartPoleSwingUpEnv`: the same spaces, reward,
+    starting states and episode end per copy) stepped together.
+
+    Autoreset follows Gymnasium's default (``AutoresetMode.NEXT_STEP``): the step after a copy's episode
+    ends resets that copy, ignores its action and returns its first observation with reward 0.
+    ``info`` holds ``state`` (num_envs, 4), ``force`` and ``disturbance`` (num_envs,).
+
+    :param num_envs: how many copies
+    :param params: one plant for all copies, or a sequence of ``num_envs`` plants (one per copy, the same
+        ``substeps``), batched with ``vmap``
+    :param disturbance: force on each cart, drawn per copy and episode from the environment's generator
+    :param initial: starting state, as for the single environment
+    :param initial_noise: half-width of the random initial perturbation
+    :param task: reward weights and episode length
+    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    @float64
+    def __init__(self, num_envs: int = 1, params: PlantParams | Sequence[PlantParams] | None = None,
+                 disturbance: Disturbance | None = None, initial: str = "hanging", initial_noise: float = 0.05,
+                 task: TaskConfig | None = None, max_episode_steps: int | None = None, render_mode: str | None = None):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise InvalidValue(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        if initial not in INITIAL_STATES:
+            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        if render_mode is not None:
+            raise InvalidValue("the vector environment does not render; use the single one")
+        plants = [params or PlantParams()] * num_envs if not isinstance(params, Sequence) else list(params)
+        if len(plants) != num_envs:
+            raise InvalidValue(f"params holds {len(plants)} plants for {num_envs} environments")
+        if len({p.substeps for p in plants}) != 1:
+            raise InvalidValue("every plant of a vector environment needs the same substeps")
+        self.num_envs = num_envs
+        self.params = plants
+        self.task = task if task is not None else TaskConfig()
+        self.disturbance = disturbance if disturbance is not None else NoDisturbance()
+        self.initial, self.initial_noise = initial, float(initial_noise)
+        self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
+        self.render_mode = None
+        self.dt = CONTROL_PERIOD
+        # on the device once, rather than converted at every step
+        self._constants = jax.device_put(stacked_constants(plants))
+        self._track_limits = jax.device_put(np.array([p.track_limit for p in plants]))
+        self._force_limits = np.array([p.force_limit for p in plants])
+        self._step_all = _batched_transition(self.task, plants[0].substeps)
+        single = CartPoleSwingUpEnv(plants[0], task=self.task)
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.state = np.zeros((num_envs, 4))
+        self._steps = np.zeros(num_envs, np.int64)
+        self._disturbance_forces = np.zeros((num_envs, self.max_episode_steps))
+        self._ended = np.zeros(num_envs, bool)
+
+    def _start(self, which: np.ndarray) -> None:
+        for i in np.flatnonzero(which):
+            self.state[i] = initial_state(self.initial, self.np_random, self.initial_noise)
+            self._disturbance_forces[i] = self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random)
+        self._steps[which] = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._start(np.ones(self.num_envs, bool))
+        self._ended[:] = False
+        return observation(self.state), {"state": self.state.copy()}
+
+    @float64
+    def step(self, actions):
+        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs), -1.0, 1.0)
+        now = np.minimum(self._steps, self.max_episode_steps - 1)
+        d = self._disturbance_forces[np.arange(self.num_envs), now]
+        out = np.array(self._step_all(self.state, a * self._force_limits, d, self._constants, self._track_limits))
+        nxt, obs, rewards, applied = out[:, :4], out[:, 4:9].astype(np.float32), out[:, 9], out[:, 11]
+        terminated = out[:, 10] > 0
+        self._steps += 1
+        truncated = ~terminated & (self._steps >= self.max_episode_steps)
+        restart = self._ended
+        if restart.any():  # Gymnasium's next-step autoreset: these copies start afresh instead
+            self.state = nxt
+            self._start(restart)
+            nxt = self.state
+            obs[restart] = observation(nxt[restart])
+            rewards[restart], terminated[restart], truncated[restart] = 0.0, False, False
+        self.state = nxt
+        self._ended = terminated | truncated
+        info = {"state": nxt.copy(), "force": applied, "disturbance": d}
+        return obs, rewards, terminated, truncated, info

@@ -1,0 +1,86 @@
+"""The functional JAX environment (gymnax's interface, the 'functional' extra): the Gymnasium environment's
+task step for step, a batch of plants in one vmap, gymnax's autoreset, and the caller's precision."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnax")
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from gymnax.environments.environment import Environment  # noqa: E402
+
+from invpend.env import CartPoleSwingUpEnv  # noqa: E402
+from invpend.functional import CartPoleSwingUp  # noqa: E402
+from invpend.params import PlantParams  # noqa: E402
+from invpend.plant import stacked_constants  # noqa: E402
+
+
+def _rollout(env, params, actions):
+    key = jax.random.PRNGKey(0)
+    def body(state, inputs):
+        k, a = inputs
+        obs, state, reward, terminated, truncated, info = env.step(k, state, a, params)
+        return state, (obs, reward, terminated, truncated, info["final_observation"])
+
+    obs0, state = env.reset(key, params)
+    return jax.lax.scan(body, state, (jax.random.split(key, len(actions)), actions))[1]
+
+
+def test_it_is_a_gymnax_environment_with_its_spaces():
+    env = CartPoleSwingUp()
+    assert isinstance(env, Environment)
+    assert env.action_space().shape == (1,) and env.observation_space(env.default_params).shape == (5,)
+    obs, state = env.reset(jax.random.PRNGKey(0), env.default_params)
+    assert obs.shape == (5,) and float(obs[1]) == pytest.approx(-1.0)  # hanging: cos(theta) = -1
+
+
+def test_steps_as_the_gymnasium_environment():
+    """Under jax.enable_x64, 150 random actions from hanging: the observations and rewards of the Gymnasium
+    environment (numba's plant there, JAX's here)."""
+    actions = np.random.default_rng(0).uniform(-1, 1, (150, 1)).astype(np.float32)
+    with jax.enable_x64(True):
+        env = CartPoleSwingUp()
+        _, rewards, terminated, _, final = jax.jit(_rollout, static_argnums=0)(env, env.default_params, actions)
+    gym_env = CartPoleSwingUpEnv()
+    gym_env.reset(seed=0)
+    for t, a in enumerate(actions):
+        o, r, term, _, _ = gym_env.step(a)
+        np.testing.assert_allclose(final[t], o, atol=1e-6)
+        assert abs(float(rewards[t]) - r) < 1e-8 and bool(terminated[t]) == term
+        if term:
+            break
+    assert t >= 50
+
+
+def test_a_batch_of_plants_in_one_vmap():
+    env = CartPoleSwingUp()
+    masses = (0.1, 0.2, 0.4)
+    params = env.default_params.replace(plant=stacked_constants([PlantParams(pole_mass=m) for m in masses]),
+                                        track_limit=jnp.full(3, 3.5), max_steps_in_episode=jnp.full(3, 1250))
+    push = jnp.ones((40, 1))
+    obs, rewards, _, _, _ = jax.jit(jax.vmap(lambda p: _rollout(env, p, push)))(params)
+    assert obs.shape == (3, 40, 5)
+    assert len({round(float(theta_dot), 4) for theta_dot in obs[:, -1, 2]}) == 3  # each pole swings its own way
+    one = env.default_params.replace(plant=stacked_constants([PlantParams(pole_mass=0.4)]))
+    single = jax.tree_util.tree_map(lambda v: v[0], one.plant)
+    obs_one, _, _, _, _ = _rollout(env, one.replace(plant=single), push)
+    np.testing.assert_allclose(obs[2], obs_one, atol=1e-5)
+
+
+def test_an_ended_episode_restarts_and_keeps_its_last_observation():
+    env = CartPoleSwingUp()
+    params = env.default_params.replace(max_steps_in_episode=10)
+    obs, _, _, truncated, final = _rollout(env, params, jnp.ones((12, 1)))
+    assert bool(truncated[9]) and not bool(truncated[8])
+    assert float(obs[9][1]) == pytest.approx(-1.0)  # hanging again
+    assert float(final[9][1]) != pytest.approx(-1.0)  # where the pushed pole was
+
+
+def test_it_computes_in_the_callers_precision():
+    env = CartPoleSwingUp()
+    obs, state = env.reset(jax.random.PRNGKey(0), env.default_params)
+    assert state.physics.dtype == jnp.float32
+    with jax.enable_x64(True):
+        _, state = env.reset(jax.random.PRNGKey(0), env.default_params)
+        assert state.physics.dtype == jnp.float64
