@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from invpend._jax import jax, jnp
+from invpend._jax import float64, jax, jnp
 from invpend.params import PlantParams
 from invpend.plant import constants, rollout
 
@@ -56,6 +56,7 @@ def best_time(fn, repeats):
     return min(times)
 
 
+@float64  # the plant as invpend's entry points run it
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plants", type=int, default=10_000)

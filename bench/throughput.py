@@ -19,6 +19,13 @@ single_threaded()  # before JAX is imported
 
 
 def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
+    from invpend._jax import float64_scope
+
+    with float64_scope():  # as the trainer runs the episode
+        return _episode_rate(agent, episodes)
+
+
+def _episode_rate(agent: str, episodes: int) -> float:
     from invpend._jax import jax
     from invpend.agents.ddpg import AgentConfig
     from invpend.params import PlantParams

@@ -16,15 +16,14 @@ def rng():
 
 @pytest.fixture(scope="session")
 def trained_run(tmp_path_factory):
-    """Improved DDPG, fast preset, seed 0, trained to its first behavioural success (about a minute):
-    ``(RunResult, TrainConfig)``. Shared by the learning and the export tests."""
-    from invpend.agents.ddpg import AgentConfig
-    from invpend.presets import apply_preset
-    from invpend.runner import train
-    from invpend.training import TrainConfig
+    """Improved DDPG, fast preset, trained to its first behavioural success within its budget (the setup
+    ``nominal`` of ``learning_setups.py``; about half a minute): ``(RunResult, TrainConfig)``. Shared by the
+    learning and the export tests."""
+    from learning_setups import SETUPS
 
-    cfg = apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
-                                   max_episodes=60, checkpoint_every=100), "fast")
+    from invpend.runner import train
+
+    cfg = SETUPS["nominal"].config()
     return train(cfg, tmp_path_factory.mktemp("trained") / "run"), cfg
 
 

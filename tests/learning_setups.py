@@ -4,7 +4,12 @@ measure the distribution each budget is derived from.
 
 XLA compiles for the host CPU, so a seed's trajectory differs from machine to machine (in the last digits
 at first, then in everything); a budget must hold for the distribution, not for one seed. Each budget below
-is the worst episode count measured over the seeds of both runs, plus a margin (see ``MEASURED``).
+is 1.5 times the worst episode count measured over the seeds of both runs, rounded up to ten (``MEASURED``).
+
+A randomised agent that does not observe its past commands is not among them: with a delay of up to two
+steps its problem is not Markov, and its episodes to the first success have a long tail (AVX, seeds 0-9:
+37, 120, 84, 154, 34, 91, 97, 85, more than 197, 32), so no budget of a few minutes holds for every seed.
+The report's randomised agent observes its commands and is the setup ``randomised-commands``.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ class Setup:
     """The test's episode budget: training stops there (``max_episodes``) and the test then fails."""
     patience: int = 0
     """Validations without improvement before a scored run stops (0: stop at the first success)."""
+    kept_holds: int = 0
+    """How many of the validation suite's episodes the kept policy holds at least (the worst seed measured)."""
 
     def config(self, seed: int | None = None, max_episodes: int | None = None) -> TrainConfig:
         raise NotImplementedError
@@ -61,10 +68,16 @@ class Randomised(Setup):
         return cfg
 
 
+MEASURED: dict[str, dict[str, list[int | None]]] = {
+    "nominal": {"AVX": [24, 30, 29, 33, 103, 27, 17, 51, 18, 73]},
+    "randomised-commands": {"AVX": [43, 102, 44, 66, 55, 61, 55, 56, 25, 28]},
+}
+"""Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
+0-9, by ``python bench/learning_budgets.py --isa native`` (an Intel Xeon with AVX-512) and ``--isa AVX``."""
+
 SETUPS: dict[str, Setup] = {
-    "nominal": Nominal(seed=0, budget=60),
-    "randomised": Randomised(seed=0, budget=80),
-    "randomised-commands": Randomised(seed=1, budget=60, past_commands=RANDOMISED_PAST_COMMANDS),
+    "nominal": Nominal(seed=0, budget=160),
+    "randomised-commands": Randomised(seed=1, budget=160, past_commands=RANDOMISED_PAST_COMMANDS),
     "nominal-patience": Nominal(seed=0, budget=80, patience=2),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

@@ -103,6 +103,7 @@ class CPolicy(Controller):
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 @needs_cc
 def test_c_policy_swings_up_and_holds_like_the_trained_one(trained_run, tmp_path):
     result, _ = trained_run
@@ -116,6 +117,7 @@ def test_c_policy_swings_up_and_holds_like_the_trained_one(trained_run, tmp_path
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 def test_simulate_runs_an_exported_onnx_policy(trained_run, tmp_path, capsys):
     pytest.importorskip("onnxruntime", reason="the 'export' extra is not installed")
     result, _ = trained_run

@@ -1,18 +1,17 @@
 """The agent learns: improved DDPG with the fast preset swings the pole up from hanging and balances it
-(behavioural success, :func:`invpend.task.behavioural_success`, a deterministic 25 s episode) within 60
-training episodes.
-
-On the development machine seed 0 succeeds at episode 26 (seeds 0-2: 26, 30, 23); the untrained
-actor never does. About a minute on one core.
+(behavioural success, :func:`invpend.task.behavioural_success`, a deterministic 25 s episode) within the
+budget of the setup ``nominal`` (``learning_setups.py``, where it is derived from seeds measured on two
+instruction sets); the untrained actor never does.
 """
 
 import numpy as np
 import pytest
+from learning_setups import SETUPS
 
 from invpend._jax import jax
 from invpend.training import episode_success, init_carry, make_policy_rollout
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.learning, pytest.mark.usefixtures("float64")]
 
 
 def test_improved_ddpg_learns_swing_up_and_balance(trained_run):
@@ -22,7 +21,7 @@ def test_improved_ddpg_learns_swing_up_and_balance(trained_run):
     assert not bool(episode_success(states, cfg))
 
     assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"
-    assert result.first_success <= 60
+    assert result.first_success <= SETUPS["nominal"].budget
 
     # The exported policy, run outside JAX on the plant, swings up and balances too.
     from invpend.controllers.policy import load_policy

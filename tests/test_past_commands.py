@@ -144,19 +144,18 @@ def test_a_count_that_is_not_a_whole_number_is_refused():
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 def test_a_randomised_agent_that_observes_its_commands_learns(tmp_path):
     """Fast preset, the report's randomised agent (every range of the robustness grids, its last 2 commands
-    observed, validated on drawn plants): seed 1 solves the nominal success check within 60 episodes
-    (measured: 26), and its policy file reads its commands."""
-    from invpend.presets import apply_preset
-    from invpend.reproduce import RANDOMISATION
+    observed, validated on drawn plants; the setup ``randomised-commands``): it solves the nominal success
+    check within the budget derived in ``learning_setups.py``, and its policy file reads its commands."""
+    from learning_setups import SETUPS
+
     from invpend.runner import train
 
-    cfg = apply_preset(TrainConfig(seed=1, max_episodes=60, randomize=RANDOMISATION, validate_on="randomised"),
-                       "fast")
-    cfg = cfg.replace(agent_config=cfg.agent_config.replace(past_commands=K))
-    result = train(cfg, tmp_path / "run")
-    assert result.stopped_by == "success" and result.first_success <= 60
+    setup = SETUPS["randomised-commands"]
+    result = train(setup.config(), tmp_path / "run")
+    assert result.stopped_by == "success" and result.first_success <= setup.budget
     policy = load_policy(result.out)
     assert policy.past_commands == K
     traj = simulate(policy, duration=10.0)

@@ -1,5 +1,6 @@
 """Domain randomisation: plants drawn inside the compiled episode, within their ranges, reproducibly; the
-delay line and the sensor; a randomised agent still learns."""
+delay line and the sensor. That a randomised agent learns is tested with the report's randomised agent
+(``test_past_commands.py``; why not this one: ``learning_setups.py``)."""
 
 import numpy as np
 import pytest
@@ -77,15 +78,3 @@ def test_randomize_round_trips_through_the_config(tmp_path):
     cfg = SMALL.replace(randomize=RANGES)
     assert from_dict(tomllib.loads(to_toml(cfg))) == cfg
     assert 'randomize = [' in to_toml(cfg)
-
-
-@pytest.mark.slow
-def test_a_randomised_agent_learns_to_swing_up(tmp_path):
-    """Fast preset with every range of the robustness grids: seed 0 solves the nominal success check within
-    80 episodes (measured: 59)."""
-    from invpend.presets import apply_preset
-    from invpend.runner import train
-
-    cfg = apply_preset(TrainConfig(seed=0, max_episodes=80, randomize=RANGES), "fast")
-    result = train(cfg, tmp_path / "run")
-    assert result.stopped_by == "success" and result.first_success <= 80

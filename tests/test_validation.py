@@ -154,18 +154,22 @@ def _suite_states(policy, cfg):
 
 
 @pytest.mark.slow
-def test_the_best_policy_beats_the_first_success_on_the_suite(tmp_path):
-    """Fast preset, seed 0: its first success holds 3 of the suite's 5 episodes; training on with patience
-    finds one that holds all five."""
-    from invpend.presets import apply_preset
+@pytest.mark.learning
+def test_the_kept_policy_is_the_best_on_the_suite(tmp_path):
+    """Fast preset, trained on with patience after the first success (the setup ``nominal-patience``): the run
+    stops within its budget, the policy it keeps is the best-scored one and holds the suite (see
+    ``learning_setups.py`` for the budget and the held count over seeds), and the kept files score as their
+    rows say."""
+    from learning_setups import SETUPS
 
-    cfg = apply_preset(TrainConfig(seed=0, max_episodes=80), "fast").replace(patience=2)
+    setup = SETUPS["nominal-patience"]
+    cfg = setup.config()
     result = train(cfg, tmp_path / "run")
     rows = result.rows
     first = next(r for r in rows if r["success"])
     best = max((r for r in rows if r["eval_score"] is not None), key=lambda r: r["eval_score"])
     assert result.stopped_by == "success" and first["eval_score"] is not None
-    assert best["eval_held"] == 5 and best["eval_score"] > first["eval_score"]
+    assert best["eval_held"] >= setup.kept_holds and best["eval_score"] >= first["eval_score"]
     kept, _ = score(_suite_states(load_policy(tmp_path / "run"), cfg), 3.5)
     assert kept == pytest.approx(best["eval_score"], abs=1e-4)
     first_kept, _ = score(_suite_states(load_policy(tmp_path / "run", "first-success-policy"), cfg), 3.5)
