@@ -162,6 +162,30 @@ class Carry(NamedTuple):
     steps: jax.Array  # environment steps so far
 
 
+class EpisodeLoop(NamedTuple):
+    """The state of one episode's ``lax.while_loop``, step to step."""
+
+    carry: Carry
+    state: jax.Array
+    """The plant's true state (x, x_dot, theta, theta_dot)."""
+    obs: jax.Array
+    """What the agent observes of it (sensor noise and past commands included)."""
+    pending: jax.Array
+    """The delay line: forces commanded but not yet applied."""
+    commands: jax.Array
+    """The agent's last ``past_commands`` normalised commands, newest first."""
+    t: jax.Array
+    """Steps taken in this episode."""
+    done: jax.Array
+    """The cart left the track on the last step."""
+    reward: jax.Array
+    """The episode's reward so far."""
+    episode: Transitions
+    """The episode's transitions, for the small experience pools."""
+    finite: jax.Array
+    """No NaN or inf in the losses or Q so far."""
+
+
 class EpisodeStats(NamedTuple):
     reward: jax.Array
     length: jax.Array
@@ -312,8 +336,8 @@ def make_episode_fn(cfg: TrainConfig):
         """What the agent observes of state ``s``: through the plant's sensor noise when randomised."""
         return agent_observation(measure(s, plant, k_sensor) if ranges else s, commands)
 
-    def env_step(plant, loop):
-        carry, s, obs, pending, commands, t, done, ep_reward, episode, finite = loop
+    def env_step(plant, loop: EpisodeLoop) -> EpisodeLoop:
+        carry, s, obs, pending, commands, t = loop.carry, loop.state, loop.obs, loop.pending, loop.commands, loop.t
         if ranges:
             key, k_noise, k_batch, k_update, k_sensor = jax.random.split(carry.key, 5)
         else:
@@ -351,10 +375,10 @@ def make_episode_fn(cfg: TrainConfig):
             return agent, jnp.bool_(True)
 
         agent, ok = jax.lax.cond(ready, learn, skip, carry.agent)
-        episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), episode, tr)
+        episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
         carry = carry._replace(agent=agent, replay=replay, noise=noise, sigma=carry.sigma * (1.0 - ac.sigma_decay),
                                key=key, steps=steps)
-        return (carry, s2, obs2, pending, commands, t + 1, term, ep_reward + r, episode, finite & ok)
+        return EpisodeLoop(carry, s2, obs2, pending, commands, t + 1, term, loop.reward + r, episode, loop.finite & ok)
 
     def episode_fn(carry: Carry):
         if ranges:
@@ -367,11 +391,11 @@ def make_episode_fn(cfg: TrainConfig):
         q0 = ddpg.episode_q0(nets, carry.agent, agent_observation(s0, commands))
         obs0 = seen(s0, plant, k_sensor if ranges else None, commands)
         carry = carry._replace(noise=jnp.float32(0.0), key=key)
-        init = (carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False), jnp.asarray(0.0, float),
-                empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
-        carry, _, _, _, _, length, _, ep_reward, episode, finite = jax.lax.while_loop(
-            lambda loop: (~loop[6]) & (loop[5] < steps_max), lambda loop: env_step(plant, loop), init
-        )
+        init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False),
+                           jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
+        end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
+                                 init)
+        carry, length, ep_reward, episode, finite = end.carry, end.t, end.reward, end.episode, end.finite
         if ac.small_pool:
             pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)
             carry = carry._replace(pools=pools)
