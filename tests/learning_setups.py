@@ -71,6 +71,7 @@ class Randomised(Setup):
 MEASURED: dict[str, dict[str, list[int | None]]] = {
     "nominal": {"AVX": [24, 30, 29, 33, 103, 27, 17, 51, 18, 73]},
     "randomised-commands": {"AVX": [43, 102, 44, 66, 55, 61, 55, 56, 25, 28]},
+    "nominal-patience": {"AVX": [40, 55, 50, 50, 115, 40, 45, 60, 40, 95]},  # the kept policy held 5/5 on each
 }
 """Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
 0-9, by ``python bench/learning_budgets.py --isa native`` (an Intel Xeon with AVX-512) and ``--isa AVX``."""
@@ -78,6 +79,6 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
 SETUPS: dict[str, Setup] = {
     "nominal": Nominal(seed=0, budget=160),
     "randomised-commands": Randomised(seed=1, budget=160, past_commands=RANDOMISED_PAST_COMMANDS),
-    "nominal-patience": Nominal(seed=0, budget=80, patience=2),
+    "nominal-patience": Nominal(seed=0, budget=180, patience=2, kept_holds=5),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

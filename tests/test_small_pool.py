@@ -17,12 +17,13 @@ from invpend.agents.replay import (
     replay_init,
     split_episode,
 )
+from invpend.task import OBS_DIM
 
 pytestmark = pytest.mark.usefixtures("float64")
 
 
 def episode_with_rewards(rewards, steps=20):
-    ep = empty_transitions((steps,))
+    ep = empty_transitions((steps,), OBS_DIM)
     r = jnp.zeros(steps, jnp.float32).at[: len(rewards)].set(jnp.asarray(rewards, jnp.float32))
     return ep._replace(reward=r)
 
@@ -42,7 +43,7 @@ def test_evaluation_function_is_mean_reward():
 
 def test_median_rule_and_recursive_settlement():
     # capacity for 2 small pools of 5 transitions
-    pools = pools_init(10, 5, 100)
+    pools = pools_init(10, 5, 100, OBS_DIM)
     # episode 1: pools scoring 1, 2, 3, 4 (median 2.5): the two best are accepted
     ep = episode_with_rewards([1] * 5 + [2] * 5 + [3] * 5 + [4] * 5)
     pools, accepted = pools_settle(pools, ep, jnp.int32(20), 4)
@@ -68,7 +69,7 @@ def test_the_running_median_is_nanmedian_of_the_history_also_when_the_ring_wraps
     """The sorted copy of the history gives the same median as sorting the whole history (as the first
     implementation did), bit for bit, through episodes of 1 to 4 valid scores and a ring that wraps."""
     rng = np.random.default_rng(0)
-    pools = pools_init(20, 5, 7)
+    pools = pools_init(20, 5, 7, OBS_DIM)
     settle = jax.jit(lambda p, ep, n: pools_settle(p, ep, n, 4))
     for _ in range(40):
         length = int(rng.integers(1, 21))
@@ -86,11 +87,11 @@ def test_the_running_median_is_nanmedian_of_the_history_also_when_the_ring_wraps
 
 def test_minibatch_mixing():
     cfg = ddpg.AgentConfig.for_agent("improved-ddpg", minibatch=16, pool_fraction=0.25, replay_capacity=100)
-    replay = replay_init(100)
+    replay = replay_init(100, OBS_DIM)
     for _ in range(50):
         replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(-1.0), jnp.zeros(5),
                                                 jnp.float32(0)))
-    pools = pools_init(40, 10, 100)
+    pools = pools_init(40, 10, 100, OBS_DIM)
     # Fewer than a minibatch in the effective pool: all from the main pool.
     ep = episode_with_rewards([7.0] * 10, steps=10)
     pools, _ = pools_settle(pools, ep, jnp.int32(10), 1)
@@ -108,7 +109,7 @@ def test_minibatch_mixing():
 
 
 def test_replay_is_a_fifo_ring():
-    replay = replay_init(3)
+    replay = replay_init(3, OBS_DIM)
     for i in range(5):
         replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(i), jnp.zeros(5),
                                                 jnp.float32(0)))

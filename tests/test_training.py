@@ -289,3 +289,18 @@ def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
     assert rows_without_wall(progress) == rows_without_wall(ref / "progress.csv")
+
+
+def test_seed_folders_are_ordered_by_number(tmp_path):
+    from invpend.config import to_toml
+    from invpend.files import seed_folders
+    from invpend.runner import find_runs
+    from invpend.training import TrainConfig
+
+    for seed in (10, 2, 1):
+        (tmp_path / f"seed-{seed}").mkdir()
+        (tmp_path / f"seed-{seed}" / "config.toml").write_text(to_toml(TrainConfig(seed=seed)))
+    (tmp_path / "seed-notes").mkdir()  # not a seed folder
+    assert [p.name for p in seed_folders(tmp_path)] == ["seed-1", "seed-2", "seed-10"]
+    cfg, seeds = find_runs(tmp_path)
+    assert seeds == [1, 2, 10] and cfg.seed == 1

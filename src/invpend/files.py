@@ -7,6 +7,12 @@ import tempfile
 from pathlib import Path
 
 
+def seed_folders(folder: Path) -> list[Path]:
+    """The ``seed-N`` folders of a run of several seeds, ordered by N (``seed-2`` before ``seed-10``)."""
+    found = [p for p in Path(folder).glob("seed-*") if p.is_dir() and p.name[len("seed-"):].isdigit()]
+    return sorted(found, key=lambda p: int(p.name[len("seed-"):]))
+
+
 def atomic_write(path: Path, write, durable: bool = True) -> None:
     """Call ``write(file)`` on a temporary file beside ``path``, fsync, then rename it over ``path``.
 

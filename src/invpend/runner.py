@@ -29,7 +29,7 @@ from invpend._jax import float64, jax
 from invpend.config import from_dict, load_toml, provenance_toml, same_config, to_toml
 from invpend.controllers.policy import POLICY, save_policy
 from invpend.errors import CheckpointError, UsageError
-from invpend.files import atomic_write
+from invpend.files import atomic_write, seed_folders
 from invpend.training import TrainConfig, init_carry, make_episode_fn, make_true_q0
 from invpend.xla import SINGLE_THREAD_XLA, worker_initializer
 
@@ -371,7 +371,7 @@ def find_runs(folder: Path) -> tuple[TrainConfig, list[int] | None]:
     folder = Path(folder)
     if not folder.is_dir():
         raise UsageError(f"{folder}: no such run folder")
-    seed_dirs = sorted((p for p in folder.glob("seed-*") if p.is_dir()), key=lambda p: p.name)
+    seed_dirs = seed_folders(folder)
     if seed_dirs:
         return load_run_config(seed_dirs[0]), [int(p.name.split("-", 1)[1]) for p in seed_dirs]
     return load_run_config(folder), None

@@ -18,6 +18,11 @@ from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import step
 
+OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
+"""The names of the observation's values, in order (:func:`observation`)."""
+OBS_DIM = len(OBSERVATION)
+"""The observation's size; an agent with ``past_commands = k`` sees ``OBS_DIM + k`` values."""
+
 INITIAL_STATES = ("hanging", "upright", "random-hanging", "random-upright", "anywhere")
 """Where an episode starts, at rest: see :func:`initial_state`."""
 
@@ -73,7 +78,7 @@ def wrap_angle(theta):
 
 
 def observation(state):
-    """[sin theta, cos theta, theta_dot, x, x_dot] (5 values, float32)."""
+    """[sin theta, cos theta, theta_dot, x, x_dot] (:data:`OBSERVATION`, float32)."""
     xp = _xp(state)
     x, x_dot, theta, theta_dot = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
     features = [xp.sin(theta), xp.cos(theta), theta_dot, x, x_dot]

@@ -20,7 +20,6 @@ from invpend._jax import jax, jnp
 from invpend.agents import AGENTS, IMPROVEMENTS
 from invpend.agents.networks import Actor, Critic
 from invpend.agents.replay import (
-    OBS_DIM,
     Replay,
     SmallPools,
     Transitions,
@@ -31,7 +30,7 @@ from invpend.agents.replay import (
     replay_sample,
 )
 from invpend.errors import InvalidValue
-from invpend.task import TaskConfig
+from invpend.task import OBS_DIM, TaskConfig
 
 __all__ = ["AGENTS", "IMPROVEMENTS", "AgentConfig", "AgentState", "agent_init", "critic_target", "episode_q0",
            "hanging_value", "networks", "sample_minibatch", "update"]

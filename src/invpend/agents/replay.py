@@ -25,8 +25,6 @@ from typing import NamedTuple
 
 from invpend._jax import jax, jnp
 
-OBS_DIM = 5
-
 
 class Transitions(NamedTuple):
     obs: jax.Array
@@ -36,7 +34,7 @@ class Transitions(NamedTuple):
     terminal: jax.Array  # 1.0 where the episode terminated (left the track); truncation is not terminal
 
 
-def empty_transitions(shape: tuple[int, ...], obs_dim: int = OBS_DIM) -> Transitions:
+def empty_transitions(shape: tuple[int, ...], obs_dim: int) -> Transitions:
     f = jnp.float32
     return Transitions(
         jnp.zeros(shape + (obs_dim,), f), jnp.zeros(shape + (1,), f), jnp.zeros(shape, f),
@@ -54,7 +52,7 @@ class Replay(NamedTuple):
         return self.data.reward.shape[-1]
 
 
-def replay_init(capacity: int, obs_dim: int = OBS_DIM) -> Replay:
+def replay_init(capacity: int, obs_dim: int) -> Replay:
     return Replay(empty_transitions((capacity,), obs_dim), jnp.int32(0), jnp.int32(0))
 
 
@@ -80,7 +78,7 @@ class SmallPools(NamedTuple):
     history_count: jax.Array  # int32: scores seen so far
 
 
-def pools_init(capacity: int, slot_size: int, history: int, obs_dim: int = OBS_DIM) -> SmallPools:
+def pools_init(capacity: int, slot_size: int, history: int, obs_dim: int) -> SmallPools:
     slots = max(1, capacity // slot_size)
     return SmallPools(
         empty_transitions((slots, slot_size), obs_dim),

@@ -20,10 +20,9 @@ from invpend._jax import jnp
 from invpend.controllers.base import Controller
 from invpend.errors import PolicyError
 from invpend.files import atomic_write
-from invpend.task import agent_observation, remember
+from invpend.task import OBSERVATION, agent_observation, remember
 
 FORMAT = "invpend-policy-1"
-OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
 POLICY = "policy"
 """The name of a run's policy files (``policy.npz``, ``policy.json``): the policy it gives. A run that scores
 its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`invpend.training.TrainConfig`)."""

@@ -12,6 +12,7 @@ from invpend.config import load_toml
 from invpend.controllers.policy import PolicyController, load_policy
 from invpend.errors import InvalidValue, InvpendError, PolicyError, UsageError
 from invpend.export.c_source import write_c
+from invpend.files import seed_folders
 from invpend.presets import identify
 
 FORMATS = ("onnx", "c")
@@ -25,8 +26,7 @@ def policy_folder(run_dir: str | Path) -> Path:
         raise PolicyError(f"{run_dir}: no such run folder")
     if (run_dir / "policy.npz").is_file():
         return run_dir
-    seeds = sorted((p for p in run_dir.glob("seed-*") if (p / "policy.npz").is_file()),
-                   key=lambda p: int(p.name.split("-", 1)[1]) if p.name.split("-", 1)[1].isdigit() else 0)
+    seeds = [p for p in seed_folders(run_dir) if (p / "policy.npz").is_file()]
     if not seeds:
         raise PolicyError(f"no trained policy in {run_dir} (expected policy.npz, or seed-N folders holding one)")
     return seeds[0]

@@ -12,6 +12,7 @@ import numpy as np
 from invpend.controllers.policy import PolicyController
 from invpend.files import atomic_write
 from invpend.params import CONTROL_PERIOD
+from invpend.task import OBS_DIM
 
 
 def _c_float(v: float) -> str:
@@ -95,7 +96,7 @@ def _past_code(policy: PolicyController) -> tuple[str, str]:
     if not k:
         return "", ""
     read = f"""    /* ... then its last {k} commands, normalised as in training. */
-    for (k = 0; k < {k}; ++k) in[5 + k] = past_forces[k] / INVPEND_POLICY_FORCE_LIMIT_N;
+    for (k = 0; k < {k}; ++k) in[{OBS_DIM} + k] = past_forces[k] / INVPEND_POLICY_FORCE_LIMIT_N;
 """
     shift = f"""    for (k = {k} - 1; k > 0; --k) past_forces[k] = past_forces[k - 1];
     past_forces[0] = force;
