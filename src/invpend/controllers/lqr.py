@@ -21,10 +21,14 @@ from invpend._jax import float64, jnp
 from invpend.controllers.base import LawController
 from invpend.params import PlantParams
 from invpend.plant import constants, force_for_cart_acceleration, linearise
-from invpend.task import wrap_angle
+from invpend.task import TaskConfig, wrap_angle
 
-PAPER_Q = (1.0, 0.0, 5.0, 0.0)
-PAPER_R = 0.05
+_REWARD = TaskConfig()
+PAPER_Q = (_REWARD.x_weight, 0.0, _REWARD.theta_weight, 0.0)
+"""LQR's weights on (x, x_dot, theta, theta_dot): the reward's, from :class:`~invpend.task.TaskConfig` (its
+overall factor ``reward_scale`` scales Q and R alike and leaves the gain as it is)."""
+PAPER_R = _REWARD.force_weight
+"""LQR's weight on the force: the reward's."""
 
 
 def lqr_gain(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> np.ndarray:
