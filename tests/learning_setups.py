@@ -69,16 +69,20 @@ class Randomised(Setup):
 
 
 MEASURED: dict[str, dict[str, list[int | None]]] = {
-    "nominal": {"AVX": [24, 30, 29, 33, 103, 27, 17, 51, 18, 73]},
-    "randomised-commands": {"AVX": [43, 102, 44, 66, 55, 61, 55, 56, 25, 28]},
-    "nominal-patience": {"AVX": [40, 55, 50, 50, 115, 40, 45, 60, 40, 95]},  # the kept policy held 5/5 on each
+    "nominal": {"native": [21, 31, 16, 87, 16, 18, 26, 72, 21, 35],
+                "AVX": [24, 30, 29, 33, 103, 27, 17, 51, 18, 73]},
+    "randomised-commands": {"native": [67, 26, 112, 32, 56, 56, 33, 55, 40, 29],
+                            "AVX": [43, 102, 44, 66, 55, 61, 55, 56, 25, 28]},
+    # the kept policy held all 5 of the suite's episodes on each of the 20
+    "nominal-patience": {"native": [45, 65, 45, 110, 25, 25, 45, 80, 45, 55],
+                         "AVX": [40, 55, 50, 50, 115, 40, 45, 60, 40, 95]},
 }
 """Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
 0-9, by ``python bench/learning_budgets.py --isa native`` (an Intel Xeon with AVX-512) and ``--isa AVX``."""
 
 SETUPS: dict[str, Setup] = {
     "nominal": Nominal(seed=0, budget=160),
-    "randomised-commands": Randomised(seed=1, budget=160, past_commands=RANDOMISED_PAST_COMMANDS),
+    "randomised-commands": Randomised(seed=1, budget=170, past_commands=RANDOMISED_PAST_COMMANDS),
     "nominal-patience": Nominal(seed=0, budget=180, patience=2, kept_holds=5),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

@@ -30,3 +30,14 @@ def test_improved_ddpg_learns_swing_up_and_balance(trained_run):
     m = metrics(simulate(load_policy(result.out), duration=25.0))
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
     assert np.isfinite(m["rms_force"])
+
+
+def test_each_budget_is_derived_from_its_measured_seeds():
+    """The budgets are 1.5 times the worst of at least 10 seeds on each of two instruction sets, rounded up."""
+    from learning_setups import MEASURED
+
+    assert set(MEASURED) == set(SETUPS)
+    for name, runs in MEASURED.items():
+        assert set(runs) == {"native", "AVX"} and all(len(seeds) >= 10 and None not in seeds for seeds in runs.values())
+        worst = max(max(seeds) for seeds in runs.values())
+        assert SETUPS[name].budget == -(-int(1.5 * worst) // 10) * 10, name
