@@ -43,12 +43,13 @@ def test_using_invpend_leaves_jax_in_float32(tmp_path):
     assert _jax_default_float() == np.float32
 
 
-@pytest.mark.parametrize("module", ["invpend", "invpend.env", "invpend.runner", "invpend.plots", "invpend.report"])
-def test_importing_changes_no_global_state(module):
-    code = (f"import jax, matplotlib; backend = matplotlib.get_backend(); import {module}; "
-            "import jax.numpy as jnp; "
-            "assert jnp.zeros(1).dtype == 'float32', jnp.zeros(1).dtype; "
-            "assert matplotlib.get_backend() == backend, (backend, matplotlib.get_backend())")
+def test_importing_changes_no_global_state():
+    code = ("import jax, matplotlib, importlib; import jax.numpy as jnp; backend = matplotlib.get_backend()\n"
+            "for module in ('invpend', 'invpend.env', 'invpend.vector_env', 'invpend.runner', 'invpend.plots',"
+            " 'invpend.report'):\n"
+            "    importlib.import_module(module)\n"
+            "    assert jnp.zeros(1).dtype == 'float32', (module, jnp.zeros(1).dtype)\n"
+            "    assert matplotlib.get_backend() == backend, (module, backend, matplotlib.get_backend())")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr.strip().splitlines()[-1]
 
