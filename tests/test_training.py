@@ -304,3 +304,12 @@ def test_seed_folders_are_ordered_by_number(tmp_path):
     assert [p.name for p in seed_folders(tmp_path)] == ["seed-1", "seed-2", "seed-10"]
     cfg, seeds = find_runs(tmp_path)
     assert seeds == [1, 2, 10] and cfg.seed == 1
+
+
+def test_a_run_status_reads_back_from_its_results_value():
+    from invpend.runner import RunStatus
+
+    assert RunStatus.of("success") is RunStatus.SUCCESS and RunStatus.of("max_episodes").finished
+    assert RunStatus.of("failed: checkpoint in x was written with another configuration") is RunStatus.FAILED
+    assert not RunStatus.of("diverged").finished and not RunStatus.INTERRUPTED.finished
+    assert f"{RunStatus.FAILED}: reason" == "failed: reason" and str(RunStatus.PAPER) == "paper"

@@ -198,7 +198,7 @@ def cmd_train(args) -> int:
     from invpend.xla import single_threaded
 
     single_threaded()
-    from invpend.runner import Diverged, train_seeds
+    from invpend.runner import Diverged, RunStatus, train_seeds
 
     cfg, seeds, out, resume = _train_target(args)
     try:
@@ -213,7 +213,7 @@ def cmd_train(args) -> int:
         else:
             result = _train_with_bar(cfg, out, resume)
             _print_summary({cfg.seed: result})
-            if result.stopped_by == "interrupted":
+            if result.stopped_by == RunStatus.INTERRUPTED:
                 return EXIT_INTERRUPTED
     except Diverged as e:
         print(f"invpend: error: {e}", file=sys.stderr)
@@ -284,6 +284,7 @@ def cmd_sweep(args) -> int:
     single_threaded()
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from invpend.runner import RunStatus
     from invpend.sweep import load_grid, run_sweep
 
     jobs = load_grid(args.grid)  # every bad value is found here, before any run starts
@@ -297,7 +298,7 @@ def cmd_sweep(args) -> int:
             bar.update(task, advance=1, last=f"{job.cell} seed {job.seed}: {row.get('status')}")
 
         result = run_sweep(jobs, out, args.backend, args.workers, args.address, on_done=on_done)
-    failed = sum(not str(r.get("status", "")).startswith(("success", "paper", "max_episodes")) for r in result.rows)
+    failed = sum(not RunStatus.of(str(r.get("status", RunStatus.FAILED))).finished for r in result.rows)
     solved = sum(bool(r.get("solved")) for r in result.rows)
     print(f"{len(result.rows)} runs ({solved} solved, {failed} failed or diverged): {out / 'results.csv'}")
     return 0

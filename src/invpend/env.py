@@ -1,6 +1,8 @@
 """The Gymnasium environment: swing-up and balance of the paper's cart-pole.
 
-Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported.
+Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported, with a native vector form for
+``gym.make_vec`` (:mod:`invpend.vector_env`). One copy steps the plant's equations compiled by numba
+(:mod:`invpend.plant_float`): a compiled JAX call per step would cost more in dispatch than in arithmetic.
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from enum import StrEnum
 from functools import partial
 from pathlib import Path
 
@@ -53,6 +54,31 @@ KEPT = {"best": POLICY, "first_success": "first-success-policy"}
 """The policies a scored run keeps besides its last (``last-policy``), and their file names."""
 
 
+class RunStatus(StrEnum):
+    """How a run ended. ``results.csv`` writes the value; a failed run's is followed by ``": "`` and the reason."""
+
+    SUCCESS = "success"
+    """Stopped by its stop rule: the first behavioural success, or the patience after it."""
+    PAPER = "paper"
+    """Stopped by the paper's average-reward criterion."""
+    MAX_EPISODES = "max_episodes"
+    INTERRUPTED = "interrupted"
+    """Ctrl-C or SIGTERM: checkpointed, to be resumed."""
+    DIVERGED = "diverged"
+    FAILED = "failed"
+    """Could not run (a bad configuration, a corrupt checkpoint)."""
+
+    @classmethod
+    def of(cls, text: str) -> RunStatus:
+        """The status a ``results.csv`` value records (``"failed: reason"`` is FAILED)."""
+        return cls.FAILED if text.startswith(f"{cls.FAILED.value}:") else cls(text)
+
+    @property
+    def finished(self) -> bool:
+        """The run trained to its end (its numbers count), as opposed to interrupted, diverged or failed."""
+        return self in (RunStatus.SUCCESS, RunStatus.PAPER, RunStatus.MAX_EPISODES)
+
+
 class Diverged(RuntimeError):
     """A loss or Q value became NaN or infinite; the last good checkpoint is kept."""
 
@@ -61,7 +87,7 @@ class Diverged(RuntimeError):
 class RunResult:
     out: Path
     rows: list[dict]
-    stopped_by: str  # 'success', 'paper', 'max_episodes', 'interrupted'
+    stopped_by: RunStatus
 
     @property
     def first_success(self) -> int | None:
@@ -263,7 +289,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
 
     stopped = stop_rule() if rows else None
     if stopped or len(rows) >= cfg.max_episodes:
-        return RunResult(out, rows, stopped or "max_episodes")
+        return RunResult(out, rows, RunStatus(stopped or RunStatus.MAX_EPISODES))
     saved_at = len(rows)
     with _interrupt_flag() as interrupted:
         while len(rows) < cfg.max_episodes:
@@ -302,10 +328,10 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                 policies.save(carry, config_text)
                 saved_at = len(rows)
             if stopped:
-                return RunResult(out, rows, stopped)
+                return RunResult(out, rows, RunStatus(stopped))
             if interrupted():
-                return RunResult(out, rows, "interrupted")
-    return RunResult(out, rows, "max_episodes")
+                return RunResult(out, rows, RunStatus.INTERRUPTED)
+    return RunResult(out, rows, RunStatus.MAX_EPISODES)
 
 
 def _train_seed_in_process(args):

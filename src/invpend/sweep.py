@@ -40,7 +40,7 @@ from invpend.evaluation import metrics, simulate
 from invpend.files import atomic_write
 from invpend.presets import PRESETS, apply_preset
 from invpend.results import EXPERIMENT_DURATION, EXPERIMENTS
-from invpend.runner import Diverged, RunResult, in_processes, read_progress, train
+from invpend.runner import Diverged, RunResult, RunStatus, in_processes, read_progress, train
 from invpend.task import initial_state
 from invpend.training import TrainConfig
 from invpend.xla import SINGLE_THREAD_XLA
@@ -232,12 +232,12 @@ def run_job(cfg_text: str, folder: str, replace_mismatched: bool = False) -> dic
         result = train(cfg, out, resume=True)
         status = result.stopped_by
     except Diverged:
-        status = "diverged"
+        status = RunStatus.DIVERGED
         result = RunResult(out, read_progress(out / "progress.csv"), status)
     except InvpendError as e:
-        return {"status": f"failed: {e}"}
+        return {"status": f"{RunStatus.FAILED}: {e}"}
     record = {**_summary(result, status), **_policy_metrics(out)}
-    if status != "interrupted":
+    if status != RunStatus.INTERRUPTED:
         atomic_write(cached, lambda f: f.write(json.dumps(record, indent=1).encode()))
     return record
 
@@ -322,7 +322,8 @@ def run_sweep(jobs: list[Job], out: Path, backend: str = "local", workers: int |
     for j, row in zip(jobs, rows, strict=True):
         progress = j.folder(out) / "progress.csv"
         if progress.is_file():
-            runs[(j.cell, j.seed)] = RunResult(j.folder(out), read_progress(progress), row.get("status", ""))
+            status = RunStatus.of(str(row.get("status", RunStatus.FAILED)))
+            runs[(j.cell, j.seed)] = RunResult(j.folder(out), read_progress(progress), status)
     return SweepResult(rows, runs)
 
 
