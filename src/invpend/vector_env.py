@@ -22,15 +22,20 @@ from invpend.plant import stacked_constants
 from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation, transition
 
 
-def _batched_transition(task: TaskConfig, substeps: int):
-    """:func:`invpend.task.transition` over a batch, its results packed into one float64 array (N, 12) of next
-    state, observation, reward, terminated and applied force: one transfer back per step instead of five."""
+def _batched_transition(task: TaskConfig, plants: list[PlantParams]):
+    """:func:`invpend.task.transition` over a batch of states, ``(states, forces, disturbances) -> (N, 12)``: the
+    next state, observation, reward, terminated and applied force packed into one float64 array (one transfer
+    back per step instead of five). The plants are fixed for the environment's life, so they are compiled in
+    rather than passed at every step (each argument costs dispatch time)."""
+    c, track_limits = stacked_constants(plants), np.array([p.track_limit for p in plants])
 
     def one(state, force, disturbance, c, track_limit):
-        nxt, obs, reward, terminated, applied = transition(state, force, disturbance, c, task, track_limit, substeps)
+        nxt, obs, reward, terminated, applied = transition(state, force, disturbance, c, task, track_limit,
+                                                           plants[0].substeps)
         return jnp.concatenate([nxt, obs.astype(nxt.dtype), jnp.stack([reward, terminated, applied]).astype(nxt.dtype)])
 
-    return jax.jit(jax.vmap(one))
+    batched = jax.vmap(one)
+    return jax.jit(lambda states, forces, disturbances: batched(states, forces, disturbances, c, track_limits))
 
 
 class CartPoleSwingUpVectorEnv(VectorEnv):
@@ -76,11 +81,8 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
         self.render_mode = None
         self.dt = CONTROL_PERIOD
-        # on the device once, rather than converted at every step
-        self._constants = jax.device_put(stacked_constants(plants))
-        self._track_limits = jax.device_put(np.array([p.track_limit for p in plants]))
         self._force_limits = np.array([p.force_limit for p in plants])
-        self._step_all = _batched_transition(self.task, plants[0].substeps)
+        self._step_all = _batched_transition(self.task, plants)
         single = CartPoleSwingUpEnv(plants[0], task=self.task)
         self.single_observation_space = single.observation_space
         self.single_action_space = single.action_space
@@ -108,7 +110,7 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs), -1.0, 1.0)
         now = np.minimum(self._steps, self.max_episode_steps - 1)
         d = self._disturbance_forces[np.arange(self.num_envs), now]
-        out = np.array(self._step_all(self.state, a * self._force_limits, d, self._constants, self._track_limits))
+        out = np.array(self._step_all(self.state, a * self._force_limits, d))
         nxt, obs, rewards, applied = out[:, :4], out[:, 4:9].astype(np.float32), out[:, 9], out[:, 11]
         terminated = out[:, 10] > 0
         self._steps += 1
