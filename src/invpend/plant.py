@@ -38,6 +38,12 @@ class PlantConstants(NamedTuple):
     force_limit: jax.Array
 
 
+def array_namespace(values: dict):
+    """(jax.numpy, the default float) if any of ``values`` is a JAX value (drawn inside a compiled function),
+    else (numpy, float64): the form of the plant's numbers made from them."""
+    return (jnp, float) if any(isinstance(v, jax.Array) for v in values.values()) else (np, np.float64)
+
+
 def constants(params: PlantParams, **values) -> PlantConstants:
     """The plant's constants: numpy float64 scalars, or JAX arrays of the default float type where an
     override is a JAX value. Numpy keeps them float64 until a compiled function takes them, which then
@@ -46,8 +52,7 @@ def constants(params: PlantParams, **values) -> PlantConstants:
     :param values: fields of ``params`` to override, possibly JAX values traced inside a compiled function
         (a plant drawn afresh for each training episode); the pole's inertia follows its mass and length.
     """
-    traced = any(isinstance(v, jax.Array) for v in values.values())
-    xp, dtype = (jnp, float) if traced else (np, np.float64)
+    xp, dtype = array_namespace(values)
     get = {f: xp.asarray(values.get(f, getattr(params, f)), dtype=dtype)
            for f in PlantConstants._fields if f != "pole_centroid_inertia"}
     inertia = centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"])

@@ -63,13 +63,9 @@ class TaskConfig:
                 raise InvalidValue(f"{name} must be a finite number >= 0, got {value!r}")
 
 
-def _is_numpy(value) -> bool:
-    return isinstance(value, (float, int, np.ndarray, np.floating))
-
-
 def _xp(value):
     """numpy for numpy values (the environment's float path), else jax.numpy (traced or batched)."""
-    return np if _is_numpy(value) else jnp
+    return np if isinstance(value, (float, int, np.ndarray, np.floating)) else jnp
 
 
 def wrap_angle(theta):

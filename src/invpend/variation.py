@@ -18,12 +18,10 @@ import dataclasses
 import math
 from typing import NamedTuple
 
-import numpy as np
-
 from invpend._jax import jax, jnp
 from invpend.errors import InvalidValue, ParameterError
 from invpend.params import PlantParams
-from invpend.plant import PlantConstants, constants, step
+from invpend.plant import PlantConstants, array_namespace, constants, step
 
 IMPERFECTIONS = ("obs_noise", "action_delay")
 MAX_DELAY = 3
@@ -88,7 +86,7 @@ def fixed(values: dict, nominal: PlantParams = PlantParams()) -> Variation:
     """The variation that sets each named variable of ``values`` (the others nominal), as numpy values (see
     :func:`invpend.plant.constants`)."""
     plant = {k: v for k, v in values.items() if k in PLANT_VARIABLES}
-    xp, real = (jnp, float) if any(isinstance(v, jax.Array) for v in values.values()) else (np, np.float64)
+    xp, real = array_namespace(values)
     delay = values.get("action_delay", 0)
     return Variation(constants(nominal, **plant), xp.asarray(plant.get("track_limit", nominal.track_limit), real),
                      xp.asarray(values.get("obs_noise", 0.0), real), xp.int32(xp.round(delay)))

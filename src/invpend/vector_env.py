@@ -58,7 +58,6 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    @float64
     def __init__(self, num_envs: int = 1, params: PlantParams | Sequence[PlantParams] | None = None,
                  disturbance: Disturbance | None = None, initial: str = "hanging", initial_noise: float = 0.05,
                  task: TaskConfig | None = None, max_episode_steps: int | None = None, render_mode: str | None = None):
@@ -115,14 +114,11 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         terminated = out[:, 10] > 0
         self._steps += 1
         truncated = ~terminated & (self._steps >= self.max_episode_steps)
-        restart = self._ended
+        self.state, restart = nxt, self._ended
         if restart.any():  # Gymnasium's next-step autoreset: these copies start afresh instead
-            self.state = nxt
             self._start(restart)
-            nxt = self.state
-            obs[restart] = observation(nxt[restart])
+            obs[restart] = observation(self.state[restart])
             rewards[restart], terminated[restart], truncated[restart] = 0.0, False, False
-        self.state = nxt
         self._ended = terminated | truncated
-        info = {"state": nxt.copy(), "force": applied, "disturbance": d}
+        info = {"state": self.state.copy(), "force": applied, "disturbance": d}
         return obs, rewards, terminated, truncated, info

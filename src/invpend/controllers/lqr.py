@@ -84,7 +84,6 @@ class EnergySwingUp(LawController):
 
     name = "energy-lqr"
 
-    @float64
     def __init__(
         self,
         params: PlantParams = PlantParams(),
