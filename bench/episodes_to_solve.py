@@ -40,7 +40,7 @@ def summarise(name, episodes, walls, paper_first):
 
 
 def invpend_runs(agent, preset, seeds, max_episodes, out):
-    from invpend.agents.ddpg import AgentConfig
+    from invpend.agents.config import AgentConfig
     from invpend.presets import apply_preset
     from invpend.runner import read_progress, train_seeds
     from invpend.training import TrainConfig
@@ -67,7 +67,7 @@ def sb3_run(algo, seed, max_steps):
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
-    from invpend.agents.ddpg import AgentConfig
+    from invpend.agents.config import AgentConfig
     from invpend.env import CartPoleSwingUpEnv
     from invpend.params import CONTROL_PERIOD
     from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle

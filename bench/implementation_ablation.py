@@ -17,7 +17,7 @@ from invpend.xla import single_threaded
 
 single_threaded()  # before JAX is imported
 
-from invpend.agents.ddpg import AgentConfig  # noqa: E402
+from invpend.agents.config import AgentConfig  # noqa: E402
 from invpend.presets import apply_preset  # noqa: E402
 from invpend.stats import censored, interval  # noqa: E402
 from invpend.sweep import Job, run_sweep  # noqa: E402

@@ -20,7 +20,7 @@ single_threaded()  # one core for each side, before JAX is imported
 import numpy as np  # noqa: E402
 
 from invpend._jax import jax  # noqa: E402
-from invpend.agents.ddpg import AgentConfig  # noqa: E402
+from invpend.agents.config import AgentConfig  # noqa: E402
 from invpend.controllers.policy import load_policy, save_policy  # noqa: E402
 from invpend.evaluation import simulate  # noqa: E402
 from invpend.params import PlantParams  # noqa: E402

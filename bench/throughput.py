@@ -27,7 +27,7 @@ def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
 
 def _episode_rate(agent: str, episodes: int) -> float:
     from invpend._jax import jax
-    from invpend.agents.ddpg import AgentConfig
+    from invpend.agents.config import AgentConfig
     from invpend.params import PlantParams
     from invpend.training import TrainConfig, init_carry, make_episode_fn
 
@@ -50,7 +50,7 @@ def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
     local optimum, so the per-episode costs weigh most here."""
     import tempfile
 
-    from invpend.agents.ddpg import AgentConfig
+    from invpend.agents.config import AgentConfig
     from invpend.runner import train
     from invpend.training import TrainConfig
 

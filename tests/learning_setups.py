@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.presets import apply_preset
 from invpend.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS
 from invpend.training import TrainConfig

@@ -5,6 +5,8 @@ import pytest
 
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
+from invpend.agents.actor_critic import q_values
+from invpend.agents.config import AgentConfig
 from invpend.agents.replay import Transitions
 from invpend.params import PlantParams
 
@@ -33,7 +35,7 @@ def batch_of(rewards, terminal):
 
 
 def test_single_critic_target_by_hand():
-    cfg = ddpg.AgentConfig.for_agent("ddpg")
+    cfg = AgentConfig.for_agent("ddpg")
     state = constant_critics(ddpg.agent_init(cfg, jax.random.PRNGKey(0)), [2.0])
     y = ddpg.critic_target(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, batch_of([1.0, -0.5], [0.0, 1.0]),
                            jax.random.PRNGKey(1))
@@ -42,7 +44,7 @@ def test_single_critic_target_by_hand():
 
 
 def test_twin_target_takes_the_smaller_critic():
-    cfg = ddpg.AgentConfig.for_agent("improved-ddpg", target_smoothing=False)
+    cfg = AgentConfig.for_agent("improved-ddpg", target_smoothing=False)
     state = constant_critics(ddpg.agent_init(cfg, jax.random.PRNGKey(0)), [2.0, -1.0])
     y = ddpg.critic_target(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, batch_of([1.0, 3.0], [0.0, 0.0]),
                            jax.random.PRNGKey(1))
@@ -51,7 +53,7 @@ def test_twin_target_takes_the_smaller_critic():
 
 def test_target_smoothing_noise_is_clipped():
     """With a huge sigma every noise sample is clipped to +-c, so the target action is known by hand."""
-    cfg = ddpg.AgentConfig.for_agent("improved-ddpg", smoothing_sigma=1e6, smoothing_clip=0.5)
+    cfg = AgentConfig.for_agent("improved-ddpg", smoothing_sigma=1e6, smoothing_clip=0.5)
     nets = ddpg.networks(cfg, FORCE_LIMIT)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     batch = batch_of([0.0] * 64, [0.0] * 64)
@@ -59,7 +61,7 @@ def test_target_smoothing_noise_is_clipped():
     mu = nets.actor.apply(state.actor_target, batch.next_obs)
     signs = jnp.sign(jax.random.normal(key, mu.shape, jnp.float32))
     a_hand = jnp.clip(mu + 0.5 * signs, -1, 1)
-    q_hand = jnp.min(ddpg.q_values(nets, state.critic_target, batch.next_obs, a_hand), axis=0)
+    q_hand = jnp.min(q_values(nets.critic, state.critic_target, batch.next_obs, a_hand), axis=0)
     y = ddpg.critic_target(cfg, nets, state, batch, key)
     np.testing.assert_allclose(y, 0.995 * q_hand, rtol=1e-5)
     # and smoothing changes the target relative to no smoothing
@@ -68,7 +70,7 @@ def test_target_smoothing_noise_is_clipped():
 
 
 def test_update_reduces_critic_loss_on_a_fixed_batch():
-    cfg = ddpg.AgentConfig.for_agent("improved-ddpg", tau=1.0)
+    cfg = AgentConfig.for_agent("improved-ddpg", tau=1.0)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     k = jax.random.PRNGKey(3)
     batch = Transitions(jax.random.normal(k, (128, 5)), jax.random.uniform(k, (128, 1), minval=-1, maxval=1),
@@ -84,7 +86,7 @@ def test_update_reduces_critic_loss_on_a_fixed_batch():
 
 
 def test_soft_target_update_moves_by_tau():
-    cfg = ddpg.AgentConfig.for_agent("ddpg", tau=0.1)
+    cfg = AgentConfig.for_agent("ddpg", tau=0.1)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     state = state._replace(actor_target=jax.tree_util.tree_map(jnp.zeros_like, state.actor))
     new, _ = ddpg.update(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, batch_of([0.0] * 8, [0.0] * 8),
@@ -94,7 +96,7 @@ def test_soft_target_update_moves_by_tau():
 
 
 def test_target_update_every_skips_updates():
-    cfg = ddpg.AgentConfig.for_agent("ddpg", target_update_every=2)
+    cfg = AgentConfig.for_agent("ddpg", target_update_every=2)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     b = batch_of([1.0] * 8, [0.0] * 8)
     s1, _ = ddpg.update(cfg, ddpg.networks(cfg, FORCE_LIMIT), state, b, jax.random.PRNGKey(1))
@@ -105,7 +107,7 @@ def test_target_update_every_skips_updates():
 
 
 def test_network_shapes_follow_the_paper():
-    cfg = ddpg.AgentConfig.for_agent("improved-ddpg")
+    cfg = AgentConfig.for_agent("improved-ddpg")
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     a = state.actor["params"]
     assert [a[f"Dense_{i}"]["kernel"].shape for i in range(3)] == [(5, 128), (128, 200), (200, 1)]
@@ -119,4 +121,4 @@ def test_network_shapes_follow_the_paper():
                                  dict(pool_fraction=1.5)])
 def test_bad_agent_config(bad):
     with pytest.raises(ValueError):
-        ddpg.AgentConfig(**bad)
+        AgentConfig(**bad)

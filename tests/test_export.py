@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax, jnp
-from invpend.agents.ddpg import AgentConfig, networks
+from invpend.agents.config import AgentConfig
+from invpend.agents.ddpg import networks
 from invpend.cli import main
 from invpend.config import to_toml
 from invpend.controllers.base import Controller

@@ -9,6 +9,8 @@ import pytest
 
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
+from invpend.agents.actor_critic import clip_per_parameter, optimiser
+from invpend.agents.config import AgentConfig
 from invpend.agents.networks import Critic
 from invpend.params import PlantParams
 from invpend.presets import apply_preset
@@ -19,7 +21,7 @@ FORCE_LIMIT = PlantParams().force_limit
 
 def test_per_parameter_clip_scales_each_leaf_on_its_own():
     grads = {"big": jnp.full((4,), 5.0), "small": jnp.array([0.3, 0.4])}  # norms 10 and 0.5
-    out, _ = ddpg.clip_per_parameter(1.0).update(grads, optax.EmptyState())
+    out, _ = clip_per_parameter(1.0).update(grads, optax.EmptyState())
     assert float(jnp.linalg.norm(out["big"])) == pytest.approx(1.0)
     np.testing.assert_allclose(out["big"], np.full(4, 0.5))
     np.testing.assert_allclose(out["small"], grads["small"])  # below the threshold: untouched
@@ -27,7 +29,7 @@ def test_per_parameter_clip_scales_each_leaf_on_its_own():
 
 def test_per_parameter_clip_treats_each_twin_critic_alone():
     g = jnp.stack([jnp.full((3, 3), 1.0), jnp.full((3, 3), 0.01)])  # critic 0 norm 3, critic 1 norm 0.03
-    out, _ = ddpg.clip_per_parameter(1.0, stacked=True).update(g, optax.EmptyState())
+    out, _ = clip_per_parameter(1.0, stacked=True).update(g, optax.EmptyState())
     assert float(jnp.linalg.norm(out[0])) == pytest.approx(1.0)
     np.testing.assert_allclose(out[1], g[1])
     global_clip, _ = optax.clip_by_global_norm(1.0).update(g, optax.EmptyState())
@@ -35,9 +37,9 @@ def test_per_parameter_clip_treats_each_twin_critic_alone():
 
 
 def test_l2_regularisation_reaches_weights_not_biases():
-    cfg = ddpg.AgentConfig.for_agent("ddpg", l2_regularisation=1e-2, grad_clip_method="none")
+    cfg = AgentConfig.for_agent("ddpg", l2_regularisation=1e-2, grad_clip_method="none")
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
-    opt_actor, _ = ddpg.optimisers(cfg)
+    opt_actor = optimiser(cfg, cfg.actor_lr)
     params = jax.tree_util.tree_map(lambda p: p + 1.0, state.actor)  # biases non-zero too
     zero = jax.tree_util.tree_map(jnp.zeros_like, params)
     updates, _ = opt_actor.update(zero, opt_actor.init(params), params)
@@ -47,7 +49,7 @@ def test_l2_regularisation_reaches_weights_not_biases():
 
 
 def test_glorot_uniform_initialisation_and_zero_biases():
-    cfg = ddpg.AgentConfig.for_agent("ddpg")
+    cfg = AgentConfig.for_agent("ddpg")
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     w = state.actor["params"]["Dense_1"]["kernel"]  # 128 x 200
     bound = math.sqrt(6 / (128 + 200))
@@ -58,7 +60,7 @@ def test_glorot_uniform_initialisation_and_zero_biases():
 
 
 def test_critic_action_path_has_no_bias_and_takes_newtons():
-    cfg = ddpg.AgentConfig.for_agent("ddpg")
+    cfg = AgentConfig.for_agent("ddpg")
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     assert "bias" not in state.critic["params"]["Dense_2"]  # the action path
     assert "bias" in ddpg.agent_init(cfg.replace(critic_action_bias=True), jax.random.PRNGKey(0)).critic[
@@ -73,7 +75,7 @@ def test_critic_action_path_has_no_bias_and_takes_newtons():
 
 
 def test_paper_preset_has_matlab_semantics_and_fast_changes_four_values():
-    paper = apply_preset(TrainConfig(agent="ddpg", agent_config=ddpg.AgentConfig.for_agent("ddpg")), "paper")
+    paper = apply_preset(TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg")), "paper")
     ac = paper.agent_config
     assert (ac.grad_clip_method, ac.l2_regularisation, ac.init, ac.critic_action, ac.critic_action_bias) == (
         "per-parameter", 1e-4, "glorot", "newtons", False)

@@ -22,7 +22,7 @@ def test_using_invpend_leaves_jax_in_float32(tmp_path):
     import jax
 
     import invpend
-    from invpend.agents.ddpg import AgentConfig
+    from invpend.agents.config import AgentConfig
     from invpend.controllers.registry import make_controller
     from invpend.evaluation import simulate
     from invpend.robustness import parse_axis, robustness_map

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax, jnp
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.config import to_toml
 from invpend.controllers.policy import load_policy, save_policy
 from invpend.errors import PolicyError
@@ -62,9 +62,9 @@ def run_folder(tmp_path_factory):
 
 
 def _jax_forces(actor, states):
-    from invpend.agents.ddpg import networks
+    from invpend.agents.interface import policy_network
 
-    law = jax.jit(actor_law(networks(CFG.agent_config, CFG.plant.force_limit), actor, CFG.plant.force_limit))
+    law = jax.jit(actor_law(policy_network(CFG.agent_config), actor, CFG.plant.force_limit))
     memory, out = no_commands(CFG), []
     for s in states:
         memory, f = law(memory, jnp.asarray(s, jnp.float64))

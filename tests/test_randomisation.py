@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax, jnp
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.params import PlantParams
 from invpend.task import TaskConfig
 from invpend.training import TrainConfig, init_carry, make_episode_fn

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.cli import main
 from invpend.controllers.policy import load_policy, save_policy
 from invpend.controllers.registry import make_controller

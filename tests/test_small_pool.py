@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax, jnp
-from invpend.agents import ddpg
+from invpend.agents.config import AgentConfig
 from invpend.agents.replay import (
     Transitions,
     _ranked_median,
@@ -15,6 +15,7 @@ from invpend.agents.replay import (
     pools_size,
     replay_add,
     replay_init,
+    sample_minibatch,
     split_episode,
 )
 from invpend.task import OBS_DIM
@@ -86,7 +87,7 @@ def test_the_running_median_is_nanmedian_of_the_history_also_when_the_ring_wraps
 
 
 def test_minibatch_mixing():
-    cfg = ddpg.AgentConfig.for_agent("improved-ddpg", minibatch=16, pool_fraction=0.25, replay_capacity=100)
+    cfg = AgentConfig.for_agent("improved-ddpg", minibatch=16, pool_fraction=0.25, replay_capacity=100)
     replay = replay_init(100, OBS_DIM)
     for _ in range(50):
         replay = replay_add(replay, Transitions(jnp.zeros(5), jnp.zeros(1), jnp.float32(-1.0), jnp.zeros(5),
@@ -95,17 +96,17 @@ def test_minibatch_mixing():
     # Fewer than a minibatch in the effective pool: all from the main pool.
     ep = episode_with_rewards([7.0] * 10, steps=10)
     pools, _ = pools_settle(pools, ep, jnp.int32(10), 1)
-    batch = ddpg.sample_minibatch(cfg, replay, pools, jax.random.PRNGKey(0))
+    batch = sample_minibatch(cfg, replay, pools, jax.random.PRNGKey(0))
     assert int(jnp.sum(batch.reward == 7.0)) == 0
     # At least a minibatch: exactly round(0.25 * 16) = 4 come from it.
     pools, _ = pools_settle(pools, ep, jnp.int32(10), 1)
     assert int(pools_size(pools)) == 20
     for seed in range(5):
-        batch = ddpg.sample_minibatch(cfg, replay, pools, jax.random.PRNGKey(seed))
+        batch = sample_minibatch(cfg, replay, pools, jax.random.PRNGKey(seed))
         assert int(jnp.sum(batch.reward == 7.0)) == 4 and int(jnp.sum(batch.reward == -1.0)) == 12
     # Without the small pool, never.
     plain = cfg.replace(small_pool=False)
-    assert int(jnp.sum(ddpg.sample_minibatch(plain, replay, pools, jax.random.PRNGKey(0)).reward == 7.0)) == 0
+    assert int(jnp.sum(sample_minibatch(plain, replay, pools, jax.random.PRNGKey(0)).reward == 7.0)) == 0
 
 
 def test_replay_is_a_fifo_ring():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import PolicyController
 from invpend.env import CartPoleSwingUpEnv
 from invpend.params import PlantParams

@@ -187,7 +187,7 @@ def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
 
 
 @pytest.mark.parametrize("argv,needle", [
-    (["--agent", "sac"], "invalid choice"),
+    (["--agent", "ppo"], "invalid choice"),
     (["--seeds", "0,x"], "comma-separated"),
     (["--seeds", "1,1"], "distinct"),
     (["--max-episodes", "0"], ">= 1"),
@@ -229,7 +229,7 @@ def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
 
 @pytest.mark.slow
 def test_presets(tmp_path, capsys):
-    from invpend.agents.ddpg import hanging_value
+    from invpend.agents.config import hanging_value
     from invpend.presets import apply_preset
 
     base = _improved_config()
@@ -246,7 +246,7 @@ def test_presets(tmp_path, capsys):
 
 
 def _improved_config():
-    from invpend.agents.ddpg import AgentConfig
+    from invpend.agents.config import AgentConfig
     from invpend.training import TrainConfig
 
     return TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"))
@@ -261,9 +261,10 @@ def _write(tmp_path, text):
 def test_terminal_value_enters_the_target():
     from invpend._jax import jax, jnp
     from invpend.agents import ddpg
+    from invpend.agents.config import AgentConfig
     from invpend.agents.replay import Transitions
 
-    cfg = ddpg.AgentConfig.for_agent("ddpg", terminal_value=-987.0)
+    cfg = AgentConfig.for_agent("ddpg", terminal_value=-987.0)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
     batch = Transitions(jnp.zeros((2, 5)), jnp.zeros((2, 1)), jnp.array([-100.0, -100.0]), jnp.zeros((2, 5)),
                         jnp.array([1.0, 1.0]))

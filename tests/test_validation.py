@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from invpend._jax import jax
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import load_policy
 from invpend.disturbances import PAPER_NOISE_SEED, WhiteNoise
 from invpend.evaluation import simulate

@@ -339,8 +339,9 @@ def _add_simulate(sub) -> None:
 
 
 def _add_train(sub) -> None:
-    tr = sub.add_parser("train", help="train DDPG or improved DDPG to swing up and balance")
-    tr.add_argument("--agent", choices=AGENTS, default="improved-ddpg", help="default improved-ddpg")
+    tr = sub.add_parser("train", help="train an agent (DDPG, improved DDPG, TD3, SAC) to swing up and balance")
+    tr.add_argument("--agent", choices=AGENTS, default="improved-ddpg", help="; ".join(
+        f"{name}: {r.summary}" for name, r in AGENTS.items()) + " (default improved-ddpg)")
     tr.add_argument("--preset", default="paper",
                     help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes")
     tr.add_argument("--seed", type=_int, help="one seed (default 0)")
@@ -369,7 +370,8 @@ def _add_train(sub) -> None:
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
     for name, label in IMPROVEMENTS.items():
         tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
-                        default=None, help=f"switch the improved agent's {label} on or off")
+                        default=None, help=f"switch the {label} on or off (improved DDPG's change; "
+                        "the other agents' defaults: see --agent)")
     tr.set_defaults(func=cmd_train)
 
 

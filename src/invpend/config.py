@@ -10,7 +10,8 @@ from typing import Any
 
 import tomli_w
 
-from invpend.agents.ddpg import IMPROVEMENTS, AgentConfig
+from invpend.agents import IMPROVEMENTS, registration
+from invpend.agents.config import AgentConfig, applies
 from invpend.errors import ConfigError, InvalidValue
 from invpend.params import PlantParams
 from invpend.presets import apply_preset
@@ -74,7 +75,8 @@ def _build(cls, table: dict, base, where: str):
 def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainConfig:
     """A :class:`TrainConfig` from nested tables (as TOML gives), on top of ``base``.
 
-    With a new ``agent`` the agent's switches follow it unless the tables set them.
+    With a new ``agent`` its defaults replace the old agent's (its switches, and what its registration sets),
+    the other values the new agent reads carry over, unless the tables set them.
     """
     base = base or TrainConfig()
     top = {k: v for k, v in data.items() if k not in SECTIONS and k != PROVENANCE}
@@ -86,9 +88,10 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
     if not isinstance(agent, str):
         raise ConfigError(f"agent must be a string, got {agent!r}")
     try:
+        own = set(IMPROVEMENTS) | set(registration(agent).defaults) | set(registration(base.agent).defaults)
         agent_base = AgentConfig.for_agent(agent, **{
             f.name: getattr(base.agent_config, f.name) for f in dataclasses.fields(AgentConfig)
-            if f.name not in IMPROVEMENTS
+            if f.name not in own and applies(agent, f.name)
         }) if agent != base.agent else base.agent_config
     except InvalidValue as e:
         raise ConfigError(str(e)) from None
@@ -132,7 +135,7 @@ def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
 def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,
             **top: Any) -> TrainConfig:
     """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``,
-    then the agent's ``switches`` (:data:`~invpend.agents.ddpg.IMPROVEMENTS`, ``past_commands``), then ``top``-level
+    then the agent's ``switches`` (:data:`~invpend.agents.IMPROVEMENTS`, ``past_commands``), then ``top``-level
     values such as ``max_episodes``; a value of None leaves the layer below it."""
     cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
     if config_file:

@@ -9,7 +9,8 @@ the first seed that reached a behavioural success (the lowest seed number).
 
 from __future__ import annotations
 
-from invpend.agents.ddpg import IMPROVEMENTS, AgentConfig
+from invpend.agents import IMPROVEMENTS
+from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import POLICY, load_policy
 from invpend.controllers.registry import default_initial, make_controller
 from invpend.disturbances import scenario

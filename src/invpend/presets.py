@@ -19,7 +19,7 @@
 from __future__ import annotations
 
 from invpend.agents import IMPROVEMENTS
-from invpend.agents.ddpg import AgentConfig, hanging_value
+from invpend.agents.config import AgentConfig, applies, hanging_value
 from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
@@ -27,17 +27,14 @@ PRESETS = ("paper", "fast")
 
 
 def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
-    """``cfg`` with the recipe ``name`` applied on top (the agent's switches are left as they are)."""
+    """``cfg`` with the recipe ``name`` applied on top (the agent's switches are left as they are; of the recipe's
+    hyperparameters, those the agent reads)."""
     if name == "paper":
         return cfg
     if name == "fast":
-        ac = cfg.agent_config.replace(
-            terminal_value=round(hanging_value(cfg.agent_config.discount, cfg.task), 3),
-            random_steps=cfg.task.max_steps,
-            noise="gaussian",
-            gaussian_sigma=0.2,
-            tau=5e-3,
-        )
+        values = {"terminal_value": round(hanging_value(cfg.agent_config.discount, cfg.task), 3),
+                  "random_steps": cfg.task.max_steps, "noise": "gaussian", "gaussian_sigma": 0.2, "tau": 5e-3}
+        ac = cfg.agent_config.replace(**{k: v for k, v in values.items() if applies(cfg.agent, k)})
         return cfg.replace(agent_config=ac, initial="anywhere", eval_every=5)
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from markdown_it import MarkdownIt
 
-from invpend.agents.ddpg import AGENTS
+from invpend.agents import AGENTS
 from invpend.plots import (
     plot_overestimation,
     plot_overlay,

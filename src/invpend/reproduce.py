@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from invpend import report
-from invpend.agents.ddpg import AGENTS
+from invpend.agents import AGENTS
 from invpend.controllers.policy import POLICY
 from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.results import Plan

@@ -31,7 +31,7 @@ from invpend.config import from_dict, load_toml, provenance_toml, same_config, t
 from invpend.controllers.policy import POLICY, save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.files import atomic_write, seed_folders
-from invpend.training import TrainConfig, init_carry, make_episode_fn, make_true_q0
+from invpend.training import TrainConfig, init_carry, make_episode_fn, make_true_q0, policy_params
 from invpend.xla import SINGLE_THREAD_XLA, worker_initializer
 
 PROGRESS = {
@@ -202,7 +202,7 @@ def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
     """The carry, progress rows and kept policies (:data:`KEPT`) a run starts from: its checkpoint's when
     resuming, else fresh."""
     template = init_carry(cfg)
-    kept = {name: template.agent.actor for name in KEPT}
+    kept = {name: policy_params(cfg, template) for name in KEPT}
     if resume and (out / "checkpoint.npz").exists():
         carry, meta, stored = checkpoint.load(out / "checkpoint.npz", template, kept)
         if not same_config(meta.get("config", ""), config_text):
@@ -251,7 +251,7 @@ class _Policies:
         cfg, scored = self.cfg, self.suite is not None
         checkpoint.save(self.out / "checkpoint.npz", carry, {"config": config_text, "rows": self.rows},
                         self.kept if scored else None)
-        last = jax.device_get(carry.agent.actor)
+        last = jax.device_get(policy_params(cfg, carry))
         write = partial(save_policy, self.out, cfg.agent, cfg.plant.force_limit,
                         past_commands=cfg.agent_config.past_commands)
         if not scored:
@@ -315,7 +315,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                 "success": bool(stats.success),
                 "true_q0": true_q0,
                 "q0_hanging": q0_hanging,
-                **policies.after_episode(episode, carry.agent.actor, first_success),
+                **policies.after_episode(episode, policy_params(cfg, carry), first_success),
                 "wall_s": round(time.perf_counter() - wall0, 3),
             }
             rows.append(row)

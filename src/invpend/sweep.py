@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from invpend.agents.ddpg import AgentConfig
+from invpend.agents.config import AgentConfig
 from invpend.config import SECTIONS, from_dict, read_toml, same_config, to_toml
 from invpend.controllers.policy import load_policy
 from invpend.disturbances import scenario

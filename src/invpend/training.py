@@ -19,9 +19,21 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from invpend import agents
 from invpend._jax import jax, jnp
-from invpend.agents import ddpg
-from invpend.agents.replay import Replay, SmallPools, Transitions, empty_transitions, pools_settle, replay_add
+from invpend.agents.config import AgentConfig, check_applies
+from invpend.agents.interface import policy_network
+from invpend.agents.replay import (
+    Replay,
+    SmallPools,
+    Transitions,
+    empty_transitions,
+    init_pools,
+    init_replay,
+    pools_settle,
+    replay_add,
+    sample_minibatch,
+)
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants
@@ -50,7 +62,7 @@ class TrainConfig:
     """How a run is trained: the agent's hyperparameters and the loop around them."""
 
     agent: str = "improved-ddpg"
-    """'ddpg' or 'improved-ddpg'."""
+    """The agent's name (:data:`invpend.agents.AGENTS`): 'ddpg', 'improved-ddpg', 'td3' or 'sac'."""
     seed: int = 0
     """Seeds the networks' initialisation, the exploration noise and the minibatches."""
     max_episodes: int = 500
@@ -98,16 +110,16 @@ class TrainConfig:
     """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (with ``randomize``: also
     on plants drawn from its ranges, :func:`invpend.validation.drawn_plants`), so that a randomised run keeps
     the policy that does best on the plants it was trained for."""
-    agent_config: ddpg.AgentConfig = ddpg.AgentConfig()
-    """The agent's hyperparameters (its switches set by ``agent`` unless given explicitly)."""
+    agent_config: AgentConfig = AgentConfig()
+    """The agent's hyperparameters (:meth:`AgentConfig.for_agent` gives an agent's defaults); a field the agent
+    does not read must keep the dataclass's default."""
     task: TaskConfig = TaskConfig()
     """Reward weights and episode length."""
     plant: PlantParams = PlantParams()
     """The plant trained on."""
 
     def __post_init__(self):
-        if self.agent not in ddpg.AGENTS:
-            raise InvalidValue(f"unknown agent {self.agent!r}; choose from {', '.join(ddpg.AGENTS)}")
+        check_applies(self.agent, self.agent_config)
         if self.stop not in STOP_RULES:
             raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
         if self.paper_average not in PAPER_AVERAGES:
@@ -153,11 +165,12 @@ class TrainConfig:
 class Carry(NamedTuple):
     """Everything a run carries from one episode to the next (one seed)."""
 
-    agent: ddpg.AgentState
+    agent: NamedTuple
+    """The agent's learnable state (:attr:`invpend.agents.interface.Agent.init`)."""
     replay: Replay
     pools: SmallPools
-    noise: jax.Array  # OU state, normalised action units
-    sigma: jax.Array  # current exploration sigma
+    explore: NamedTuple | tuple
+    """The state of its exploration (:attr:`invpend.agents.interface.Agent.exploration`)."""
     key: jax.Array
     steps: jax.Array  # environment steps so far
 
@@ -198,24 +211,23 @@ def init_carry(cfg: TrainConfig) -> Carry:
     key = jax.random.PRNGKey(cfg.seed)
     k_agent, k_run = jax.random.split(key)
     ac = cfg.agent_config
-    sigma = ac.ou_sigma / cfg.plant.force_limit if ac.noise == "ou" else ac.gaussian_sigma
-    return Carry(
-        ddpg.agent_init(ac, k_agent),
-        ddpg.init_replay(ac),
-        ddpg.init_pools(ac, cfg.task.max_steps),
-        jnp.float32(0.0),
-        jnp.float32(sigma),
-        k_run,
-        jnp.int32(0),
-    )
+    agent = agents.get(cfg.agent)
+    return Carry(agent.init(ac, k_agent), init_replay(ac), init_pools(ac, cfg.task.max_steps),
+                 agent.exploration(ac, cfg.plant.force_limit), k_run, jnp.int32(0))
 
 
-def actor_law(nets, actor_params, limit: float):
-    """The deterministic actor as a controller's law, ``(last commands, state) -> (last commands, force in N)``;
-    the memory (the agent's ``past_commands`` last normalised commands) starts as :func:`no_commands`."""
+def policy_params(cfg: TrainConfig, carry: Carry) -> dict:
+    """The parameters of the run's deterministic policy now (a :func:`~invpend.agents.interface.policy_network`'s)."""
+    return agents.get(cfg.agent).policy(carry.agent)
+
+
+def actor_law(actor, actor_params, limit: float):
+    """The deterministic policy (``actor``, a :func:`~invpend.agents.interface.policy_network`, with
+    ``actor_params``) as a controller's law, ``(last commands, state) -> (last commands, force in N)``; the memory
+    (the agent's ``past_commands`` last normalised commands) starts as :func:`no_commands`."""
 
     def law(commands, s):
-        a = nets.actor.apply(actor_params, agent_observation(s, commands)[None, :])[0, 0]
+        a = actor.apply(actor_params, agent_observation(s, commands)[None, :])[0, 0]
         return remember(commands, a), a.astype(float) * limit
 
     return law
@@ -229,12 +241,12 @@ def no_commands(cfg: TrainConfig):
 def make_policy_rollout(cfg: TrainConfig, start=None):
     """A deterministic episode of ``max_steps`` from ``start`` (default hanging), which carries on past the
     track's end: ``actor params -> (states (T+1, 4), rewards (T,), terminated (T,))``."""
-    nets = ddpg.networks(cfg.agent_config, cfg.plant.force_limit)
+    actor = policy_network(cfg.agent_config)
     c = constants(cfg.plant)
     limit = cfg.plant.force_limit
 
     def rollout(actor_params):
-        law = actor_law(nets, actor_params, limit)
+        law = actor_law(actor, actor_params, limit)
 
         def one(loop, _):
             s, commands = loop
@@ -261,13 +273,13 @@ def make_success_check(cfg: TrainConfig):
     ``success_within``; otherwise it runs to the end. Same answer as :func:`episode_success` on the full
     rollout, for a fraction of the steps while the agent is in the local optimum.
     """
-    nets = ddpg.networks(cfg.agent_config, cfg.plant.force_limit)
+    actor = policy_network(cfg.agent_config)
     c = constants(cfg.plant)
     limit = cfg.plant.force_limit
     within = int(round(cfg.success_within / CONTROL_PERIOD))
 
     def check(actor_params):
-        law = actor_law(nets, actor_params, limit)
+        law = actor_law(actor, actor_params, limit)
 
         def running(loop):
             _, _, k, failed = loop
@@ -297,11 +309,12 @@ def make_true_q0(cfg: TrainConfig):
     smaller of the twin critics, as in its target.
     """
     ac = cfg.agent_config
-    nets = ddpg.networks(ac, cfg.plant.force_limit)
+    agent_fns = agents.get(cfg.agent)
+    nets = agent_fns.networks(ac, cfg.plant.force_limit)
     rollout = make_policy_rollout(cfg)
 
-    def true_q0(agent: ddpg.AgentState):
-        _, rewards, terminated = rollout(agent.actor)
+    def true_q0(agent):
+        _, rewards, terminated = rollout(agent_fns.policy(agent))
         alive = jnp.concatenate([jnp.ones(1, bool), ~jnp.cumsum(terminated).astype(bool)[:-1]])
         discounts = ac.discount ** jnp.arange(rewards.shape[0], dtype=float)
         ret = jnp.sum(jnp.where(alive, discounts * rewards, 0.0))
@@ -309,10 +322,31 @@ def make_true_q0(cfg: TrainConfig):
         t_end = jnp.argmax(terminated) + 1
         ret = ret + jnp.where(ends, ac.discount ** t_end.astype(float) * ac.terminal_value, 0.0)
         s0 = jnp.asarray(initial_state("hanging"), float)
-        q0 = ddpg.episode_q0(nets, agent, agent_observation(s0, no_commands(cfg)))
+        q0 = agent_fns.q0(nets, agent, agent_observation(s0, no_commands(cfg)))
         return ret, q0
 
     return true_q0
+
+
+def make_learning(cfg: TrainConfig, nets):
+    """``(agent state, main pool, small pools, key, key) -> (agent state, all metrics finite)``: the
+    ``updates_per_step`` gradient updates of one environment step, each from its own minibatch."""
+    ac = cfg.agent_config
+    agent_fns = agents.get(cfg.agent)
+
+    def one_update(agent, replay, pools, k_batch, k_update):
+        batch = sample_minibatch(ac, replay, pools, k_batch)
+        agent, metrics = agent_fns.update(ac, nets, agent, batch, k_update)
+        return agent, jnp.all(jnp.isfinite(jnp.stack(list(metrics.values()))))
+
+    def learn(agent, replay, pools, k_batch, k_update):
+        if ac.updates_per_step == 1:
+            return one_update(agent, replay, pools, k_batch, k_update)
+        keys = (jax.random.split(k_batch, ac.updates_per_step), jax.random.split(k_update, ac.updates_per_step))
+        agent, ok = jax.lax.scan(lambda a, k: one_update(a, replay, pools, *k), agent, keys)
+        return agent, jnp.all(ok)
+
+    return learn
 
 
 def make_episode_fn(cfg: TrainConfig):
@@ -323,14 +357,15 @@ def make_episode_fn(cfg: TrainConfig):
     Without it no random numbers are drawn for either, so a nominal run's numbers do not depend on this.
     """
     ac = cfg.agent_config
-    nets = ddpg.networks(ac, cfg.plant.force_limit)
+    agent_fns = agents.get(cfg.agent)
+    nets = agent_fns.networks(ac, cfg.plant.force_limit)
     task = cfg.task
     limit = cfg.plant.force_limit
     steps_max = task.max_steps
-    sqrt_dt = math.sqrt(CONTROL_PERIOD)
     success_check = make_success_check(cfg)
     ranges = cfg.randomization
     nominal = jax.tree_util.tree_map(jnp.asarray, fixed({}, cfg.plant))
+    learn = make_learning(cfg, nets)
 
     def seen(s, plant, k_sensor, commands):
         """What the agent observes of state ``s``: through the plant's sensor noise when randomised."""
@@ -342,15 +377,7 @@ def make_episode_fn(cfg: TrainConfig):
             key, k_noise, k_batch, k_update, k_sensor = jax.random.split(carry.key, 5)
         else:
             (key, k_noise, k_batch, k_update), k_sensor = jax.random.split(carry.key, 4), None
-        a = nets.actor.apply(carry.agent.actor, obs[None, :])[0]
-        eps = jax.random.normal(k_noise, (1,), jnp.float32)
-        if ac.noise == "ou":
-            noise = carry.noise + ac.ou_theta * (0.0 - carry.noise) * CONTROL_PERIOD + carry.sigma * sqrt_dt * eps[0]
-            explore = noise
-        else:
-            noise = carry.noise
-            explore = carry.sigma * eps[0]
-        action = jnp.clip(a + explore, -1.0, 1.0).astype(jnp.float32)
+        action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, k_noise)
         if ac.random_steps > 0:
             uniform = jax.random.uniform(k_noise, (1,), jnp.float32, -1.0, 1.0)
             action = jnp.where(carry.steps < ac.random_steps, uniform, action)
@@ -365,19 +392,10 @@ def make_episode_fn(cfg: TrainConfig):
         steps = carry.steps + 1
         ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
 
-        def learn(agent):
-            batch = ddpg.sample_minibatch(ac, replay, carry.pools, k_batch)
-            agent, m = ddpg.update(ac, nets, agent, batch, k_update)
-            ok = jnp.isfinite(m["critic_loss"]) & jnp.isfinite(m["actor_loss"]) & jnp.isfinite(m["q_mean"])
-            return agent, ok
-
-        def skip(agent):
-            return agent, jnp.bool_(True)
-
-        agent, ok = jax.lax.cond(ready, learn, skip, carry.agent)
+        agent, ok = jax.lax.cond(ready, lambda a: learn(a, replay, carry.pools, k_batch, k_update),
+                                 lambda a: (a, jnp.bool_(True)), carry.agent)
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
-        carry = carry._replace(agent=agent, replay=replay, noise=noise, sigma=carry.sigma * (1.0 - ac.sigma_decay),
-                               key=key, steps=steps)
+        carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps)
         return EpisodeLoop(carry, s2, obs2, pending, commands, t + 1, term, loop.reward + r, episode, loop.finite & ok)
 
     def episode_fn(carry: Carry):
@@ -388,9 +406,9 @@ def make_episode_fn(cfg: TrainConfig):
             (key, k_start), plant = jax.random.split(carry.key), nominal
         s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
         commands = no_commands(cfg)
-        q0 = ddpg.episode_q0(nets, carry.agent, agent_observation(s0, commands))
+        q0 = agent_fns.q0(nets, carry.agent, agent_observation(s0, commands))
         obs0 = seen(s0, plant, k_sensor if ranges else None, commands)
-        carry = carry._replace(noise=jnp.float32(0.0), key=key)
+        carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=key)
         init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False),
                            jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
         end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
@@ -404,7 +422,7 @@ def make_episode_fn(cfg: TrainConfig):
             length=length,
             q0=q0,
             finite=finite & jnp.isfinite(q0),
-            success=success_check(carry.agent.actor),
+            success=success_check(agent_fns.policy(carry.agent)),
         )
         return carry, stats
 

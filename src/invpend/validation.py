@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from invpend._jax import jax, jnp
-from invpend.agents import ddpg
+from invpend.agents.interface import policy_network
 from invpend.disturbances import NoDisturbance, Pulse, WhiteNoise
 from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD
@@ -68,7 +68,7 @@ def track_limits(cfg: TrainConfig) -> np.ndarray:
 def make_validation(cfg: TrainConfig):
     """``actor params -> states (episodes, steps + 1, 4)`` of the suite, all episodes in one vmapped loop: the
     nominal plant's five, then five for each drawn plant."""
-    nets = ddpg.networks(cfg.agent_config, cfg.plant.force_limit)
+    actor = policy_network(cfg.agent_config)
     limit = cfg.plant.force_limit
     forces = jnp.asarray(suite_forces(cfg.task.max_steps))
     nominal, plants = fixed({}, cfg.plant), drawn_plants(cfg)
@@ -80,7 +80,7 @@ def make_validation(cfg: TrainConfig):
         return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant.substeps))(forces)
 
     def states(actor_params):
-        law = actor_law(nets, actor_params, limit)
+        law = actor_law(actor, actor_params, limit)
         runs = on(law, nominal, None)
         if plants is None:
             return runs

@@ -1,8 +1,70 @@
-"""The agents: DDPG and the paper's improved DDPG (:mod:`~invpend.agents.ddpg`), their networks and
-experience pools. Only names live here, so that the command line can list them without loading JAX."""
+"""The agents, registered by name. Only names and defaults live here, so that the command line can list them
+without loading JAX; :func:`get` imports an agent's module.
 
-AGENTS = ("ddpg", "improved-ddpg")
-"""DDPG has none of :data:`IMPROVEMENTS`; improved DDPG has all three."""
+An agent is one module that defines ``AGENT``, an :class:`~invpend.agents.interface.Agent`: pure functions to
+initialise it, act (exploring), update it from a minibatch, and give its deterministic policy. Adding one is
+that module, one entry in :data:`AGENTS` and its tests (``docs/architecture.md``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Registration:
+    """Where an agent lives and how it is configured."""
+
+    module: str
+    """Its module under ``invpend.agents``, which defines ``AGENT``."""
+    summary: str
+    """One line for the command line's help and the report."""
+    defaults: dict = field(default_factory=dict)
+    """Its :class:`~invpend.agents.config.AgentConfig` values that differ from the dataclass's defaults."""
+    ignores: frozenset = frozenset()
+    """The :class:`~invpend.agents.config.AgentConfig` fields it does not read: setting one is an error."""
+
+
+_DETERMINISTIC_ONLY = frozenset({"noise", "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "target_smoothing",
+                                 "smoothing_sigma", "smoothing_clip"})
+"""Exploration noise on a deterministic actor and the smoothing of its target action: a stochastic actor explores
+by sampling itself."""
+_SAC_ONLY = frozenset({"entropy_coefficient", "target_entropy"})
+
+AGENTS = {
+    "ddpg": Registration(
+        "ddpg", "DDPG (Lillicrap et al. 2016), the paper's baseline",
+        ignores=_SAC_ONLY | {"policy_delay"}),
+    "improved-ddpg": Registration(
+        "ddpg", "the paper's improved DDPG: twin critics, target smoothing, small pool",
+        defaults={"twin_critics": True, "target_smoothing": True, "small_pool": True},
+        ignores=_SAC_ONLY | {"policy_delay"}),
+    "td3": Registration(
+        "td3", "TD3 (Fujimoto et al. 2018): twin critics, target smoothing, delayed actor and targets",
+        defaults={"twin_critics": True, "target_smoothing": True, "noise": "gaussian", "gaussian_sigma": 0.1},
+        ignores=_SAC_ONLY | {"target_update_every"}),
+    "sac": Registration(
+        "sac", "SAC (Haarnoja et al. 2018): squashed Gaussian actor, twin critics, automatic entropy tuning",
+        defaults={"twin_critics": True},
+        ignores=_DETERMINISTIC_ONLY | {"policy_delay"}),
+}
+"""Every agent by name (``--agent``)."""
+
 IMPROVEMENTS = {"twin_critics": "twin critics", "target_smoothing": "target smoothing", "small_pool": "small pool"}
-"""The improved agent's three changes: the :class:`~invpend.agents.ddpg.AgentConfig` switch of each and its
-name in prose."""
+"""The improved agent's three changes: the :class:`~invpend.agents.config.AgentConfig` switch of each and its
+name in prose. DDPG has none of them, improved DDPG all three."""
+
+
+def registration(name: str) -> Registration:
+    """The registration of agent ``name``; :class:`~invpend.errors.InvalidValue` if there is none."""
+    if name not in AGENTS:
+        from invpend.errors import InvalidValue
+
+        raise InvalidValue(f"unknown agent {name!r}; choose from {', '.join(AGENTS)}")
+    return AGENTS[name]
+
+
+def get(name: str):
+    """The :class:`~invpend.agents.interface.Agent` registered as ``name``."""
+    return importlib.import_module(f"invpend.agents.{registration(name).module}").AGENT

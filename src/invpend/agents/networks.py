@@ -4,7 +4,7 @@
 - Actor: observation -> FC128 -> ReLU -> FC200 -> ReLU -> FC1 -> tanh (x force_limit outside).
 
 Networks work in float32 whatever JAX's default float is. Three details follow MATLAB's toolbox in
-the faithful configuration, each switchable (:class:`~invpend.agents.ddpg.AgentConfig`): the weights
+the faithful configuration, each switchable (:class:`~invpend.agents.config.AgentConfig`): the weights
 start Glorot-uniform with zero biases (the toolbox's default initialisers; flax's default is LeCun
 normal); the critic's action path has no bias (the example sets its bias learn rate to 0, and it starts
 at 0); and the critic sees the action in newtons (the example's actor ends in its scaling layer, so
@@ -66,3 +66,19 @@ class Critic(nn.Module):
         h = nn.relu(_dense(self.hidden[0], self.initialiser)(obs.astype(jnp.float32)))
         h = _dense(self.hidden[1], self.initialiser)(h) + _dense(self.hidden[1], self.initialiser, self.action_bias)(a)
         return _dense(1, self.initialiser)(nn.relu(h))[..., 0]
+
+
+class GaussianActor(nn.Module):
+    """SAC's actor: the :class:`Actor`'s layers with two outputs, the mean and the log standard deviation of a
+    Gaussian before the tanh. Its first output's column of the last layer is the deterministic policy's."""
+
+    hidden: tuple[int, int] = (128, 200)
+    initialiser: str = "glorot"
+
+    @nn.compact
+    def __call__(self, obs):
+        h = obs.astype(jnp.float32)
+        h = nn.relu(_dense(self.hidden[0], self.initialiser)(h))
+        h = nn.relu(_dense(self.hidden[1], self.initialiser)(h))
+        out = _dense(2, self.initialiser)(h)
+        return out[..., :1], out[..., 1:]

@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from invpend._jax import jax, jnp
+from invpend.agents.config import AgentConfig
 
 
 class Transitions(NamedTuple):
@@ -196,3 +197,31 @@ def pools_sample(p: SmallPools, key, n: int) -> Transitions:
     slot = jax.random.choice(k_slot, weights.shape[0], (n,), p=weights / jnp.sum(weights))
     within = jax.random.randint(k_idx, (n,), 0, jnp.maximum(p.length[slot], 1))
     return jax.tree_util.tree_map(lambda a: a[slot, within], p.data)
+
+
+def init_replay(cfg: AgentConfig) -> Replay:
+    """The main pool of ``cfg``'s capacity."""
+    return replay_init(cfg.replay_capacity, cfg.obs_dim)
+
+
+def init_pools(cfg: AgentConfig, episode_steps: int) -> SmallPools:
+    """The small pools of ``cfg`` (a token pool without ``small_pool``: the state's shape stays uniform)."""
+    slot = -(-episode_steps // cfg.pool_splits)
+    if not cfg.small_pool:
+        return pools_init(slot, slot, 1, cfg.obs_dim)
+    return pools_init(cfg.pool_capacity, slot, cfg.pool_history, cfg.obs_dim)
+
+
+def sample_minibatch(cfg: AgentConfig, replay: Replay, pools: SmallPools | None, key) -> Transitions:
+    """A minibatch from the main pool, with ``pool_draws`` of it from the effective pool once that
+    holds at least a minibatch."""
+    k_main, k_pool = jax.random.split(key)
+    main = replay_sample(replay, k_main, cfg.minibatch)
+    if cfg.pool_draws == 0 or pools is None:
+        return main
+    extra = pools_sample(pools, k_pool, cfg.pool_draws)
+    ready = pools_size(pools) >= cfg.minibatch
+    keep = cfg.minibatch - cfg.pool_draws
+    return jax.tree_util.tree_map(
+        lambda m, e: jnp.concatenate([m[:keep], jnp.where(ready, e, m[keep:])]), main, extra
+    )
