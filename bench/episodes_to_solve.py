@@ -1,9 +1,11 @@
-"""Episodes to solve (the first behavioural success, :func:`invpend.task.behavioural_success`), DDPG and
-improved DDPG, each preset,
-over several seeds: median, range and wall time; optionally beside Stable-Baselines3's DDPG and TD3.
+"""Episodes to solve (the first behavioural success, :func:`invpend.task.behavioural_success`), invpend's agents,
+each preset, over several seeds: median, range and wall time; optionally beside peers from other libraries:
+Stable-Baselines3's DDPG and TD3 (with the paper's settings) and SBX's (Stable-Baselines-JAX) SAC and CrossQ (with
+their defaults), each checked for behavioural success after every training episode.
 
-    python bench/episodes_to_solve.py [--seeds 5] [--max-episodes 200] [--out bench-runs]
-    python bench/episodes_to_solve.py --sb3 --sb3-seeds 3 --sb3-max-steps 60000   # needs the 'compare' extra
+    python bench/episodes_to_solve.py [--seeds 5] [--max-episodes 200] [--agents ddpg,improved-ddpg,td3,sac]
+    python bench/episodes_to_solve.py --skip-invpend --sb3 --sb3-algos sbx-sac,sbx-crossq --initial anywhere
+        # the peers as the fast preset trains: episodes start at rest at a random angle (needs 'compare')
 
 The faithful comparison of the README (an hour or more on 2 cores; run the two side by side):
 
@@ -60,28 +62,43 @@ def invpend_runs(agent, preset, seeds, max_episodes, out):
     return episodes, walls, paper
 
 
-def sb3_run(algo, seed, max_steps):
-    """Train SB3 DDPG or TD3 with the paper's networks, checking behavioural success after each episode."""
+def peer_model(algo, env, seed):
+    """SB3's DDPG or TD3 with the paper's networks and settings ('ddpg', 'td3'), or SBX's SAC or CrossQ with
+    their defaults ('sbx-sac', 'sbx-crossq')."""
+    if algo.startswith("sbx-"):
+        import sbx
+
+        cls = {"sbx-sac": sbx.SAC, "sbx-crossq": sbx.CrossQ}[algo]
+        return cls("MlpPolicy", env, seed=seed, verbose=0)
     import torch
     from stable_baselines3 import DDPG, TD3
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
     from invpend.agents.config import AgentConfig
-    from invpend.env import CartPoleSwingUpEnv
     from invpend.params import CONTROL_PERIOD
-    from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
 
     torch.set_num_threads(1)
-    env = CartPoleSwingUpEnv()
     ac = AgentConfig()  # the paper's settings
     noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), np.full(1, ac.ou_sigma / env.params.force_limit),
                                          theta=ac.ou_theta, dt=CONTROL_PERIOD)
     cls = DDPG if algo == "ddpg" else TD3
-    model = cls("MlpPolicy", env, learning_rate=ac.critic_lr, buffer_size=ac.replay_capacity,
-                learning_starts=ac.learning_starts, batch_size=ac.minibatch, tau=ac.tau, gamma=ac.discount,
-                train_freq=1, gradient_steps=1, action_noise=noise, policy_kwargs={"net_arch": list(ac.hidden)},
-                seed=seed, verbose=0)
+    return cls("MlpPolicy", env, learning_rate=ac.critic_lr, buffer_size=ac.replay_capacity,
+               learning_starts=ac.learning_starts, batch_size=ac.minibatch, tau=ac.tau, gamma=ac.discount,
+               train_freq=1, gradient_steps=1, action_noise=noise, policy_kwargs={"net_arch": list(ac.hidden)},
+               seed=seed, verbose=0)
+
+
+def sb3_run(algo, seed, max_steps, initial="hanging"):
+    """Train a peer (:func:`peer_model`) on episodes that start at ``initial``, checking behavioural success
+    (from hanging) after each episode: (episodes to success or None, wall s, steps)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from invpend.env import CartPoleSwingUpEnv
+    from invpend.params import CONTROL_PERIOD
+    from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
+
+    env = CartPoleSwingUpEnv(initial=initial)
+    model = peer_model(algo, env, seed)
 
     check_env = CartPoleSwingUpEnv()
 
@@ -120,7 +137,7 @@ def sb3_run(algo, seed, max_steps):
     model.set_env(Monitor(env))
     check = Check()
     model.learn(total_timesteps=max_steps, callback=check)
-    return check.first, getattr(check, "wall", time.perf_counter() - check.t0)
+    return check.first, getattr(check, "wall", time.perf_counter() - check.t0), model.num_timesteps
 
 
 def main():
@@ -130,10 +147,12 @@ def main():
     ap.add_argument("--presets", default="paper,fast")
     ap.add_argument("--agents", default="ddpg,improved-ddpg")
     ap.add_argument("--out", default="bench-runs")
-    ap.add_argument("--sb3", action="store_true", help="also SB3 DDPG and TD3 (the paper's preset)")
+    ap.add_argument("--sb3", action="store_true", help="also the peers of --sb3-algos")
     ap.add_argument("--sb3-seeds", type=int, default=3)
     ap.add_argument("--sb3-max-steps", type=int, default=60_000)
-    ap.add_argument("--sb3-algos", default="ddpg,td3")
+    ap.add_argument("--sb3-algos", default="ddpg,td3", help="of ddpg, td3 (SB3), sbx-sac, sbx-crossq (SBX)")
+    ap.add_argument("--initial", default="hanging", help="where the peers' training episodes start (the fast "
+                    "preset's: anywhere)")
     ap.add_argument("--skip-invpend", action="store_true", help="only the SB3 runs")
     args = ap.parse_args()
     out = Path(args.out)
@@ -149,9 +168,11 @@ def main():
             lines.append(summarise(f"invpend {agent}, preset {preset}", episodes, walls, paper))
     if args.sb3:
         for algo in args.sb3_algos.split(","):
-            res = [sb3_run(algo, s, args.sb3_max_steps) for s in range(args.sb3_seeds)]
-            record[f"sb3-{algo}"] = {"episodes": [r[0] for r in res], "wall_s": [r[1] for r in res]}
-            lines.append(summarise(f"SB3 {algo.upper()} (paper's settings, ≤{args.sb3_max_steps:,} steps)",
+            res = [sb3_run(algo, s, args.sb3_max_steps, args.initial) for s in range(args.sb3_seeds)]
+            record[f"{algo}-{args.initial}"] = {"episodes": [r[0] for r in res], "wall_s": [r[1] for r in res],
+                                                "steps": [r[2] for r in res]}
+            settings = "defaults" if algo.startswith("sbx-") else "paper's settings"
+            lines.append(summarise(f"{algo} ({settings}, from {args.initial}, ≤{args.sb3_max_steps:,} steps)",
                                    [r[0] for r in res], [r[1] for r in res], ["n/a"] * len(res)))
     print(f"episodes to behavioural success, {args.seeds} seeds, at most {args.max_episodes} episodes\n")
     print("| agent | solved | median episodes | range | wall s to solve, median "
@@ -160,7 +181,7 @@ def main():
     for line in lines:
         print(line)
     out.mkdir(parents=True, exist_ok=True)
-    sb3_name = f"episodes_to_solve-sb3-{args.sb3_algos.replace(',', '-')}.json"
+    sb3_name = f"episodes_to_solve-peers-{args.sb3_algos.replace(',', '-')}-{args.initial}.json"
     name = "episodes_to_solve.json" if not args.skip_invpend else sb3_name
     (out / name).write_text(json.dumps(record, indent=2))
 

@@ -1,8 +1,13 @@
 """Training throughput: environment steps per second with one gradient update per step, invpend's
-compiled episode against Stable-Baselines3's TD3 on the same environment, with the same hidden layers
-(128, 200) and minibatch (128), one core each, side by side in one run.
+compiled episode against Stable-Baselines3's TD3 and SBX's (Stable-Baselines-JAX) TD3 and SAC on the same
+environment, with the same hidden layers (128, 200) and minibatch (128), one core each, side by side in one run.
 
-    python bench/throughput.py [--steps 2500]      # needs the 'compare' extra for SB3
+    python bench/throughput.py [--steps 2500]      # needs the 'compare' extra for SB3 and SBX
+    python bench/throughput.py --against b1c8277   # also another commit's trainer, in the same run
+
+With ``--against`` the other commit is checked out into a temporary worktree and each trainer's rate is measured
+in its own process, ours and theirs alternating three times; the best of each is kept, which is what the
+machine's noise leaves least disturbed.
 
 The track is made endless for the measurement so that every episode runs its full length on both
 sides; the ratio is what carries to another machine.
@@ -62,6 +67,56 @@ def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
     return (s1 - s0) / (t1 - t0)
 
 
+def sbx_steps_per_second(algorithm: str, steps: int) -> float:
+    import sbx
+
+    from invpend.env import CartPoleSwingUpEnv
+    from invpend.params import PlantParams
+
+    env = CartPoleSwingUpEnv(params=PlantParams(track_limit=1e9))
+    model = getattr(sbx, algorithm)("MlpPolicy", env, learning_starts=128, batch_size=128, train_freq=1,
+                                    gradient_steps=1, policy_kwargs={"net_arch": [128, 200]}, seed=0, verbose=0)
+    model.learn(total_timesteps=256)  # compile
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - t0)
+
+
+def _rate_in_process(agent: str, src: str | None) -> float:
+    """``agent``'s episode rate measured in a fresh process, on the invpend in ``src`` (None: this one)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=src) if src else os.environ
+    out = subprocess.run([sys.executable, __file__, "--rate", agent], env=env, capture_output=True, text=True,
+                         check=True)
+    return float(out.stdout.split()[-1])
+
+
+def against(commit: str, agents=("ddpg", "improved-ddpg"), rounds: int = 3) -> list[tuple[str, float, float]]:
+    """(agent, our best rate, the commit's best rate), measured alternately in separate processes."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    tree = Path(tempfile.mkdtemp()) / "ref"
+    subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", str(tree), commit], check=True,
+                   capture_output=True)
+    try:
+        rows = []
+        for agent in agents:
+            ours, theirs = [], []
+            for _ in range(rounds):
+                ours.append(_rate_in_process(agent, str(root / "src")))
+                theirs.append(_rate_in_process(agent, str(tree / "src")))
+            rows.append((agent, max(ours), max(theirs)))
+        return rows
+    finally:
+        subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)], capture_output=True)
+
+
 def sb3_steps_per_second(steps: int) -> float:
     import torch
     from stable_baselines3 import TD3
@@ -81,15 +136,26 @@ def sb3_steps_per_second(steps: int) -> float:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=2500, help="SB3 steps to time")
+    ap.add_argument("--steps", type=int, default=2500, help="SB3 and SBX steps to time")
+    ap.add_argument("--against", metavar="COMMIT", help="also measure this commit's trainer (DDPG, improved DDPG)")
+    ap.add_argument("--rate", help=argparse.SUPPRESS)  # one agent's episode rate, for --against's processes
     args = ap.parse_args()
-    rows = [(f"invpend {a}", invpend_steps_per_second(a)) for a in ("ddpg", "improved-ddpg")]
+    if args.rate:
+        print(invpend_steps_per_second(args.rate))
+        return
+    if args.against:
+        print(f"| agent | this tree, steps/s | {args.against}, steps/s | ratio |")
+        print("| --- | ---: | ---: | ---: |")
+        for agent, ours, theirs in against(args.against):
+            print(f"| {agent} | {ours:,.0f} | {theirs:,.0f} | {ours / theirs:.3f} |")
+    rows = [(f"invpend {a}", invpend_steps_per_second(a)) for a in ("ddpg", "improved-ddpg", "td3", "sac")]
     rows += [(f"invpend {a}, paper preset through the runner", paper_preset_steps_per_second(a))
              for a in ("ddpg", "improved-ddpg")]
     try:
+        rows += [(f"SBX {a}", sbx_steps_per_second(a, args.steps)) for a in ("TD3", "SAC")]
         rows.append(("SB3 TD3", sb3_steps_per_second(args.steps)))
     except ImportError:
-        print("(Stable-Baselines3 not installed: pip install -e '.[compare]')")
+        print("(Stable-Baselines3 or SBX not installed: pip install -e '.[compare]')")
     base = rows[-1][1] if rows[-1][0] == "SB3 TD3" else None
     print("| trainer | env steps/s (1 update each) | ratio to SB3 TD3 |")
     print("| --- | ---: | ---: |")

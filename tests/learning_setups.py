@@ -34,22 +34,24 @@ class Setup:
     """Validations without improvement before a scored run stops (0: stop at the first success)."""
     kept_holds: int = 0
     """How many of the validation suite's episodes the kept policy holds at least (the worst seed measured)."""
+    agent: str = "improved-ddpg"
+    """The agent trained."""
 
     def config(self, seed: int | None = None, max_episodes: int | None = None) -> TrainConfig:
         raise NotImplementedError
 
 
-def _fast(seed: int, max_episodes: int, **fields) -> TrainConfig:
-    return apply_preset(TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"),
-                                    seed=seed, max_episodes=max_episodes, checkpoint_every=100, **fields), "fast")
+def _fast(agent: str, seed: int, max_episodes: int, **fields) -> TrainConfig:
+    return apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), seed=seed,
+                                    max_episodes=max_episodes, checkpoint_every=100, **fields), "fast")
 
 
 @dataclass(frozen=True)
 class Nominal(Setup):
-    """Improved DDPG, fast preset, on the nominal plant."""
+    """The agent (improved DDPG unless told), fast preset, on the nominal plant."""
 
     def config(self, seed=None, max_episodes=None):
-        cfg = _fast(self.seed if seed is None else seed, max_episodes or self.budget)
+        cfg = _fast(self.agent, self.seed if seed is None else seed, max_episodes or self.budget)
         return cfg.replace(patience=self.patience) if self.patience else cfg
 
 
@@ -61,7 +63,8 @@ class Randomised(Setup):
     past_commands: int = 0
 
     def config(self, seed=None, max_episodes=None):
-        cfg = _fast(self.seed if seed is None else seed, max_episodes or self.budget, randomize=RANDOMISATION)
+        cfg = _fast(self.agent, self.seed if seed is None else seed, max_episodes or self.budget,
+                    randomize=RANDOMISATION)
         if self.past_commands:
             cfg = cfg.replace(validate_on="randomised",
                               agent_config=cfg.agent_config.replace(past_commands=self.past_commands))
@@ -84,5 +87,7 @@ SETUPS: dict[str, Setup] = {
     "nominal": Nominal(seed=0, budget=160),
     "randomised-commands": Randomised(seed=1, budget=170, past_commands=RANDOMISED_PAST_COMMANDS),
     "nominal-patience": Nominal(seed=0, budget=180, patience=2, kept_holds=5),
+    "td3": Nominal(seed=0, budget=0, agent="td3"),
+    "sac": Nominal(seed=0, budget=0, agent="sac"),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

@@ -20,7 +20,7 @@ def tiny_report(tmp_path_factory):
     return out
 
 
-CONTROLLERS = ("ddpg", "improved-ddpg", "pid", "lqr", "energy-lqr")
+CONTROLLERS = ("ddpg", "improved-ddpg", "td3", "sac", "pid", "lqr", "energy-lqr")
 
 
 def test_every_figure_table_and_trajectory(tiny_report):
@@ -36,12 +36,20 @@ def test_every_figure_table_and_trajectory(tiny_report):
     tables = {p.name for p in (out / "tables").iterdir()}
     assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv",
                       "e_statistics.csv", "f_settled_intervals.csv", "g_overestimation.csv", "h_robustness.csv",
-                      "h_randomised.csv", "i_kept_vs_first_success.csv"}
+                      "h_randomised.csv", "i_kept_vs_first_success.csv", "j_agents.csv",
+                      "j_agents_pairs.csv"}
     assert {"solved-fast.png", "solved-paper.png", "overestimation-fast.png", "overestimation-paper.png"} <= figures
     md = (out / "report.md").read_text()
     assert "QUICK RUN" in md and "## Verdict" in md and "Where we disagree with the paper" in md
     assert "## (h) Robustness" in md and "figures/robustness-mass-friction-energy-lqr.png" in md
     assert "Domain randomisation, over seeds" in md and "## (i) The kept policy against the first success" in md
+    assert "## (j) Every agent with the fast preset" in md
+    with open(out / "tables" / "j_agents.csv") as f:
+        assert [r["agent"] for r in csv.DictReader(f)] == ["ddpg", "improved-ddpg", "td3", "sac"]
+    with open(out / "tables" / "j_agents_pairs.csv") as f:
+        pairs = list(csv.DictReader(f))
+    assert len(pairs) == 6 * (3 + 2) and {p["metric"] for p in pairs} >= {"episodes to success",
+                                                                           "held fraction, mass-friction"}
     for fig in figures:
         assert f"figures/{fig}" in md
     html = (out / "report.html").read_text()
@@ -80,4 +88,4 @@ def test_rerun_reuses_finished_training(tiny_report, capsys):
     before = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
     reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None)
     after = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
-    assert before == after and len(before) == 8
+    assert before == after and len(before) == 10

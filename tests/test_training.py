@@ -177,6 +177,8 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
     ("[agent_config]\ndiscount = 2.0\n", "discount"),
     ("max_episodes = 'many'\n", "max_episodes"),
     ("this is not toml", "not valid TOML"),
+    ("agent = 'sac'\n[agent_config]\nou_sigma = 0.3\n", "ou_sigma does not apply to agent sac"),
+    ("agent = 'td3'\n[agent_config]\nupdates_per_step = 0\n", "updates_per_step must be a whole number >= 1"),
 ])
 def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     p = tmp_path / "c.toml"
@@ -205,6 +207,7 @@ def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     (["--validate-on", "randomised"], "needs randomize"),
     (["--validate-on", "anywhere", "--randomize", "obs_noise=0:0.1"], "validate_on must be one of"),
     (["--past-commands", "-1"], ">= 0"),
+    (["--agent", "sac", "--target-smoothing"], "target_smoothing does not apply to agent sac"),
 ])
 def test_bad_train_flags(capsys, tmp_path, argv, needle):
     assert main(["train", *argv, "--out", str(tmp_path / "o")] if "--resume" not in argv else ["train", *argv]) == 2

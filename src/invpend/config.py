@@ -51,9 +51,10 @@ def _check_keys(table: dict, cls, where: str) -> None:
             raise ConfigError(f"unknown key {key!r} in {where}; known: {', '.join(sorted(known))}")
 
 
-def _build(cls, table: dict, base, where: str):
+def _build(cls, table: dict, base, where: str, also: dict | None = None):
+    """``base`` with the values of ``table`` (checked against ``cls``'s fields and their types) and ``also``."""
     _check_keys(table, cls, where)
-    values = {}
+    values = dict(also or {})
     for key, v in table.items():
         default = getattr(base, key)
         if isinstance(default, tuple):
@@ -100,7 +101,7 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
         "task": _build(TaskConfig, data.get("task", {}), base.task, "task"),
         "plant": _build(PlantParams, data.get("plant", {}), base.plant, "plant"),
     }
-    return _build(TrainConfig, top, base, "the configuration").replace(**sections)
+    return _build(TrainConfig, top, base, "the configuration", also=sections)
 
 
 def same_config(text_a: str, text_b: str) -> bool:

@@ -328,7 +328,7 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
           faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None,
-          randomised_recipe: str = "") -> dict:
+          randomised_recipe: str = "", held_agents=None) -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 
     :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
@@ -337,6 +337,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     :param robustness: grid name -> [(label, :class:`~invpend.robustness.Map`)] for the robustness section
     :param kept: per agent, (its runs with the first-success policies, with the kept best ones)
     :param held: grid name -> group (:data:`HELD_GROUPS`) -> each seed's held fraction of the grid
+    :param held_agents: grid name -> agent -> each seed's held fraction of the grid with its kept fast-preset policy
     """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"
@@ -391,6 +392,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         rows = kept_rows(kept)
         write_csv(tables_dir / "i_kept_vs_first_success.csv", TABLE_I, rows)
         md += kept_section(rows, plan)
+    md += agents_section(training, all_runs, plan, tables_dir, held_agents)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
     return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
@@ -431,6 +433,74 @@ def kept_section(rows, plan) -> str:
         "of the per-seed difference excludes 0; a recovery time of 0 means the pulse moved θ no more than the "
         "motion the policy had before it (a jittery policy recovers \"at once\").\n",
         _md_table(TABLE_I, rows),
+    ])
+
+
+TABLE_J1 = ("agent", "seeds", "solved", "episodes: median [95% CI]", "episodes: IQM [95% CI]",
+            "steps to success: median [95% CI]", "wall s to success: median [95% CI]")
+TABLE_J2 = ("metric", "A", "B", "P(A better than B) [95% CI]", "verdict")
+AGENT_METRICS = (("episodes to success", None, True), ("settled max |θ|, white noise", "white-noise", True),
+                 ("settled max |θ|, pulse", "pulse", True))
+"""The comparisons of section (j): (name, experiment or None for episodes to success, lower is better)."""
+
+
+def _agent_values(metric, training: dict, by_label: dict, agent: str, budget: int) -> list[float]:
+    _, experiment, _ = metric
+    if experiment is None:
+        return episodes_to_success(training.get((agent, "fast"), {}), budget)
+    runs = by_label.get(agent)
+    return [m["settled_max_abs_theta"] for m in runs.metrics[experiment]] if runs else []
+
+
+def agents_rows(training: dict, all_runs: list[ControllerRuns], plan, held_agents=None):
+    """Tables (j): every agent with the fast preset (episodes, steps and wall time to success), and the
+    probability that one agent beats another, pair by pair, on episodes to success, the settled max |θ| in each
+    experiment and (with ``held_agents``) the held fraction of each robustness grid."""
+    names = [a for a in AGENTS if training.get((a, "fast"))]
+    summary_rows = []
+    for agent in names:
+        res = training[(agent, "fast")]
+        first = [r.first_success for r in res.values()]
+        steps = [r.rows[f - 1]["steps"] for r, f in zip(res.values(), first, strict=True) if f]
+        walls = [r.rows[f - 1]["wall_s"] for r, f in zip(res.values(), first, strict=True) if f]
+        e = episodes_to_success(res, plan.fast_episodes)
+        summary_rows.append((agent, len(res), sum(f is not None for f in first), _est(interval(e, "median")),
+                             _est(interval(e, "iqm")), _est(interval(steps, "median")),
+                             _est(interval(walls, "median"))))
+    by_label = {r.label: r for r in all_runs}
+    metrics = [(name, lambda a, m=(name, exp, low): _agent_values(m, training, by_label, a, plan.fast_episodes), low)
+               for name, exp, low in AGENT_METRICS]
+    for grid, groups in (held_agents or {}).items():
+        metrics.append((f"held fraction, {grid}", lambda a, g=groups: g.get(a, []), False))
+    pairs = []
+    for name, values, lower in metrics:
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                p = probability_of_improvement(values(a), values(b), lower_is_better=lower)
+                what = "is better on this metric than"
+                pairs.append((name, a, b, _est(p, 2), _difference(p, a, b, what).split(": ", 1)[-1]))
+    return summary_rows, pairs
+
+
+def agents_section(training: dict, all_runs: list[ControllerRuns], plan, tables_dir: Path, held_agents=None) -> str:
+    summary_rows, pairs = agents_rows(training, all_runs, plan, held_agents)
+    if not summary_rows:
+        return ""
+    write_csv(tables_dir / "j_agents.csv", TABLE_J1, summary_rows)
+    write_csv(tables_dir / "j_agents_pairs.csv", TABLE_J2, pairs)
+    held_text = (f" and the fraction of each robustness grid held by each seed's kept policy (the first "
+                 f"{len(plan.randomised_seeds)} seeds)" if held_agents else "")
+    return "\n".join([
+        "\n## (j) Every agent with the fast preset\n",
+        f"All agents train with the same preset, networks, minibatch and budget ({plan.fast_episodes} episodes), "
+        "each over the same seeds, and keep their best-scored policy. Steps and wall time are counted to the "
+        "first success (wall time from the run's start, compilation included). Below, P(A better than B) is the "
+        "probability that a run of A beats a run of B, ties counted half, on episodes to success (fewer is "
+        f"better), the settled max |θ| in each experiment (smaller is better; seeds that did not balance left "
+        f"out){held_text}; a difference is claimed only where the interval excludes 0.5.\n",
+        _md_table(TABLE_J1, summary_rows),
+        "",
+        _md_table(TABLE_J2, pairs),
     ])
 
 

@@ -23,6 +23,9 @@ def _ablation_cell(switches: dict) -> str:
     return "improved-ddpg-fast-" + "-".join(f"no-{k}" for k in switches)
 
 
+PAPER_AGENTS = ("ddpg", "improved-ddpg")
+"""The agents the paper compares, trained with its preset too; every agent of :data:`~invpend.agents.AGENTS` is
+trained with the fast preset."""
 RANDOMISED = "improved-ddpg-fast-randomised"
 """The cell of improved DDPG trained with domain randomisation."""
 RANDOMISATION = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", "action_delay=0:2")
@@ -38,12 +41,12 @@ RANDOMISED_RECIPE = (f"each episode's plant drawn from the grids' ranges ({', '.
 
 
 def jobs(plan: Plan) -> list[Job]:
-    """Every training run of ``plan``: both agents with both presets, the ablation's variants, and improved
-    DDPG with domain randomisation."""
+    """Every training run of ``plan``: the paper's agents with its preset, every agent with the fast preset, the
+    ablation's variants, and improved DDPG with domain randomisation."""
     out = []
-    for preset, budget, seeds in (("paper", plan.paper_episodes, plan.paper_seeds),
-                                  ("fast", plan.fast_episodes, plan.seeds)):
-        for agent in AGENTS:
+    for preset, budget, seeds, names in (("paper", plan.paper_episodes, plan.paper_seeds, PAPER_AGENTS),
+                                         ("fast", plan.fast_episodes, plan.seeds, tuple(AGENTS))):
+        for agent in names:
             cfg = train_config(agent, preset, budget)
             if preset == "fast":
                 cfg = cfg.replace(patience=plan.patience)
@@ -83,13 +86,14 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
         log(f"  [{len(done)}/{len(todo)}] {job.cell} seed {job.seed}: {row.get('status')}")
 
     sweep = run_sweep(todo, out / "runs", backend, workers, address, replace_mismatched=True, on_done=on_done)
-    training = {(agent, preset): sweep.cell(f"{agent}-{preset}") for agent in AGENTS for preset in ("paper", "fast")}
+    training = {(agent, "fast"): sweep.cell(f"{agent}-fast") for agent in AGENTS}
+    training |= {(agent, "paper"): sweep.cell(f"{agent}-paper") for agent in PAPER_AGENTS}
     ablation_results = {variant: sweep.cell(_ablation_cell(sw)) if sw else training[("improved-ddpg", "fast")]
                         for variant, sw in ABLATION.items()}
     randomised = sweep.cell(RANDOMISED)
     log("running the experiments")
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
-    faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in AGENTS]
+    faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in PAPER_AGENTS]
     first_success = [agent_runs(agent, training[(agent, "fast")], KEPT["first_success"]) for agent in AGENTS]
     ablation = {variant: (results, agent_runs(variant, results, POLICY if sw else KEPT["first_success"]))
                 for (variant, results), sw in zip(ablation_results.items(), ABLATION.values(), strict=True)}
@@ -100,10 +104,12 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     held = held_by_seed(dict(zip(report.HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
                                                        (randomised, POLICY)], strict=True)),
                         len(plan.randomised_seeds), n)
+    held_agents = held_by_seed({agent: (training[(agent, "fast")], POLICY) for agent in AGENTS},
+                               len(plan.randomised_seeds), n)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
                            kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held,
-                           randomised_recipe=RANDOMISED_RECIPE)
+                           randomised_recipe=RANDOMISED_RECIPE, held_agents=held_agents)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
     return written
 

@@ -20,7 +20,8 @@ def critic_network(cfg: AgentConfig, force_limit: float | None) -> Critic:
     if cfg.critic_action == "newtons" and force_limit is None:
         raise InvalidValue("a critic that takes the force in newtons needs the plant's force limit")
     scale = float(force_limit) if cfg.critic_action == "newtons" else 1.0
-    return Critic(tuple(cfg.hidden), cfg.init, scale, cfg.critic_action_bias, cfg.critic_action_input == "input")
+    return Critic(tuple(cfg.hidden), cfg.init, scale, cfg.critic_action_bias, cfg.critic_action_input == "input",
+                  cfg.critic_layer_norm)
 
 
 def init_critics(cfg: AgentConfig, critic: Critic, key) -> dict:

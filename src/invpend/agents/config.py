@@ -52,6 +52,9 @@ class AgentConfig:
     critic_action_input: str = "second-layer"
     """Where the action enters the critic: 'second-layer' (the paper's separate action path, added before the
     second ReLU) or 'input' (concatenated with the observation: a plain MLP, as Stable-Baselines3's critic)."""
+    critic_layer_norm: bool = False
+    """*Ours*, an option: layer normalisation in the critics before each hidden ReLU (DroQ's and RLPD's), for
+    ``updates_per_step`` above 1."""
     discount: float = 0.995
     """gamma (Table 2; the MathWorks example used 0.99)."""
     tau: float = 1e-3

@@ -54,18 +54,24 @@ class Critic(nn.Module):
     action_at_input: bool = False
     """Concatenate the action to the observation at the input (a plain MLP, as Stable-Baselines3's critic)
     instead of the paper's separate action path into the second layer."""
+    layer_norm: bool = False
+    """Layer normalisation before each hidden ReLU (as DroQ's and RLPD's critics), which keeps the critic stable
+    under many updates per environment step."""
+
+    def _norm(self, h):
+        return nn.LayerNorm(dtype=jnp.float32, param_dtype=jnp.float32)(h) if self.layer_norm else h
 
     @nn.compact
     def __call__(self, obs, action):
         a = action.astype(jnp.float32) * jnp.float32(self.action_scale)
         if self.action_at_input:
             h = jnp.concatenate([obs.astype(jnp.float32), a], axis=-1)
-            h = nn.relu(_dense(self.hidden[0], self.initialiser)(h))
-            h = nn.relu(_dense(self.hidden[1], self.initialiser)(h))
+            h = nn.relu(self._norm(_dense(self.hidden[0], self.initialiser)(h)))
+            h = nn.relu(self._norm(_dense(self.hidden[1], self.initialiser)(h)))
             return _dense(1, self.initialiser)(h)[..., 0]
-        h = nn.relu(_dense(self.hidden[0], self.initialiser)(obs.astype(jnp.float32)))
+        h = nn.relu(self._norm(_dense(self.hidden[0], self.initialiser)(obs.astype(jnp.float32))))
         h = _dense(self.hidden[1], self.initialiser)(h) + _dense(self.hidden[1], self.initialiser, self.action_bias)(a)
-        return _dense(1, self.initialiser)(nn.relu(h))[..., 0]
+        return _dense(1, self.initialiser)(nn.relu(self._norm(h)))[..., 0]
 
 
 class GaussianActor(nn.Module):

@@ -1,0 +1,79 @@
+"""What each lever of a sample-efficient recipe contributes: variants of the fast preset, each trained over
+seeds to its first behavioural success, reported in episodes, environment steps and wall time to success
+(median and IQM with 95 % bootstrap intervals; unsolved seeds counted at the budget).
+
+    python bench/efficient_recipe.py --seeds 10 [--variants sac,sac-utd4-ln] [--out bench-runs/efficient]
+
+Runs are kept in --out (one folder per variant and seed) and reused when the script runs again, so variants
+can be added one at a time. Wall time is the run's own, from its start (compilation included), on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from invpend.xla import single_threaded  # noqa: E402  (light: no JAX yet)
+
+single_threaded()
+
+VARIANTS = {
+    # name: (agent, preset, AgentConfig overrides)
+    "improved-ddpg": ("improved-ddpg", "fast", {}),
+    "td3": ("td3", "fast", {}),
+    "sac": ("sac", "fast", {}),
+    "sac-utd4": ("sac", "fast", {"updates_per_step": 4}),
+    "sac-utd4-ln": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True}),
+    "sac-utd8-ln": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True}),
+    "sac-utd4-ln-mb256": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True, "minibatch": 256}),
+    "improved-ddpg-utd4-ln": ("improved-ddpg", "fast", {"updates_per_step": 4, "critic_layer_norm": True}),
+    "td3-utd4-ln": ("td3", "fast", {"updates_per_step": 4, "critic_layer_norm": True}),
+    "efficient": ("sac", "efficient", {}),
+}
+"""The variants measured; each names its agent, the preset it starts from and what it changes."""
+
+
+def config(name: str, seed: int, budget: int):
+    from invpend.config import resolve
+
+    agent, preset, overrides = VARIANTS[name]
+    cfg = resolve(agent, preset, max_episodes=budget, seed=seed)
+    # every variant stops at its first success: the recipe is judged by episodes to success alone
+    return cfg.replace(agent_config=cfg.agent_config.replace(**overrides), eval_every=0, patience=0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--max-episodes", type=int, default=100)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--out", default="bench-runs/efficient")
+    args = ap.parse_args()
+    from invpend.stats import censored, interval
+    from invpend.sweep import Job, run_sweep
+
+    names = args.variants.split(",")
+    unknown = [n for n in names if n not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"unknown variant {unknown[0]!r}; choose from {', '.join(VARIANTS)}")
+    jobs = [Job(n, (("variant", n),), s, config(n, s, args.max_episodes)) for n in names for s in range(args.seeds)]
+    sweep = run_sweep(jobs, Path(args.out), workers=args.workers, replace_mismatched=True)
+    print(f"\n{args.seeds} seeds a variant, budget {args.max_episodes} episodes (unsolved counted at the budget)\n")
+    print("| variant | solved | episodes, median [95% CI] | episodes, IQM [95% CI] | steps, median | "
+          "wall s to success, median [95% CI] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    fmt = lambda e, d=1: f"{e.value:.{d}f} [{e.low:.{d}f}, {e.high:.{d}f}]"  # noqa: E731
+    for n in names:
+        rows = [r for r in sweep.rows if r["cell"] == n]
+        episodes = [r["episodes_to_success"] for r in rows]
+        solved = [e for e in episodes if e is not None]
+        steps = [r["steps_to_success"] for r in rows if r["steps_to_success"] is not None]
+        walls = [r["wall_s_to_success"] for r in rows if r["wall_s_to_success"] is not None]
+        e = censored(episodes, args.max_episodes)
+        print(f"| {n} | {len(solved)}/{len(rows)} | {fmt(interval(e, 'median'))} | {fmt(interval(e, 'iqm'))} | "
+              f"{interval(steps, 'median').value:.0f} | {fmt(interval(walls, 'median'), 0)} |")
+
+
+if __name__ == "__main__":
+    main()

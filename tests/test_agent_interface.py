@@ -1,0 +1,133 @@
+"""Every registered agent keeps the interface's promises (:class:`invpend.agents.interface.Agent`), and TD3's
+and SAC's own parts do what their papers say."""
+
+import math
+
+import numpy as np
+import pytest
+
+from invpend import agents
+from invpend._jax import jax, jnp
+from invpend.agents import AGENTS, sac, td3
+from invpend.agents.config import AgentConfig, check_applies
+from invpend.agents.interface import policy_network
+from invpend.agents.replay import Transitions
+from invpend.errors import InvalidValue
+from invpend.params import PlantParams
+
+pytestmark = pytest.mark.usefixtures("float64")
+
+FORCE_LIMIT = PlantParams().force_limit
+
+
+def batch(n=16, seed=0):
+    rng = np.random.default_rng(seed)
+    f = lambda *shape: jnp.asarray(rng.normal(size=shape), jnp.float32)  # noqa: E731
+    return Transitions(f(n, 5), jnp.clip(f(n, 1), -1, 1), f(n), f(n, 5), jnp.zeros(n, jnp.float32))
+
+
+@pytest.mark.parametrize("name", list(AGENTS))
+def test_an_agent_acts_updates_and_gives_a_policy_of_one_shape(name):
+    agent, cfg = agents.get(name), AgentConfig.for_agent(name, minibatch=16)
+    nets = agent.networks(cfg, FORCE_LIMIT)
+    state = agent.init(cfg, jax.random.PRNGKey(0))
+    explore = agent.episode_start(agent.exploration(cfg, FORCE_LIMIT))
+    obs = jnp.ones(5, jnp.float32)
+    actions = [agent.act(cfg, nets, state, explore, obs, jax.random.PRNGKey(k))[0] for k in range(20)]
+    assert all(a.shape == (1,) and a.dtype == jnp.float32 and -1 <= float(a[0]) <= 1 for a in actions)
+    assert len({float(a[0]) for a in actions}) > 1  # it explores
+
+    new, metrics = jax.jit(lambda s, b, k: agent.update(cfg, nets, s, b, k))(state, batch(), jax.random.PRNGKey(1))
+    assert jax.tree_util.tree_structure(new) == jax.tree_util.tree_structure(state)
+    assert int(new.updates) == 1 and all(np.isfinite(float(v)) for v in metrics.values())
+
+    policy = agent.policy(new)
+    reference = policy_network(cfg).init(jax.random.PRNGKey(0), obs[None])
+    assert jax.tree_util.tree_map(jnp.shape, policy) == jax.tree_util.tree_map(jnp.shape, reference)
+    a = policy_network(cfg).apply(policy, obs[None])
+    assert a.shape == (1, 1) and abs(float(a[0, 0])) <= 1
+    assert np.isfinite(float(agent.q0(nets, new, obs)))
+
+
+def test_sac_policy_is_the_squashed_mean():
+    cfg = AgentConfig.for_agent("sac")
+    nets = sac.networks(cfg, FORCE_LIMIT)
+    state = sac.init(cfg, jax.random.PRNGKey(3))
+    obs = jnp.asarray(np.random.default_rng(0).normal(size=(32, 5)), jnp.float32)
+    mean, _ = nets.actor.apply(state.actor, obs)
+    np.testing.assert_allclose(policy_network(cfg).apply(sac.policy(state), obs), jnp.tanh(mean), atol=1e-6)
+
+
+def test_sac_log_probability_is_the_squashed_gaussian_density():
+    cfg = AgentConfig.for_agent("sac")
+    nets = sac.networks(cfg, FORCE_LIMIT)
+    state = sac.init(cfg, jax.random.PRNGKey(0))
+    obs = jnp.ones((1, 5), jnp.float32)
+    action, log_prob = sac.sample(nets, state.actor, obs, jax.random.PRNGKey(5))
+    mean, log_std = (float(v[0, 0]) for v in nets.actor.apply(state.actor, obs))
+    u, std = math.atanh(float(action[0, 0])), math.exp(log_std)
+    density = -0.5 * ((u - mean) / std) ** 2 - math.log(std * math.sqrt(2 * math.pi)) - math.log(1 - math.tanh(u) ** 2)
+    assert float(log_prob[0]) == pytest.approx(density, abs=1e-3)
+
+
+def test_sac_lowers_alpha_while_the_policy_is_more_random_than_its_target():
+    cfg = AgentConfig.for_agent("sac", target_entropy=-1.0)
+    nets = sac.networks(cfg, FORCE_LIMIT)
+    state = sac.init(cfg, jax.random.PRNGKey(0))
+    # a wide policy (std 0.8 before the tanh, nearly uniform after it): entropy near log 2, above -1
+    last = state.actor["params"]["Dense_2"]
+    wide = {"params": {**state.actor["params"], "Dense_2": {"kernel": last["kernel"] * 0,
+                                                            "bias": jnp.array([0.0, math.log(0.8)], jnp.float32)}}}
+    new, _ = sac.update(cfg, nets, state._replace(actor=wide), batch(), jax.random.PRNGKey(1))
+    assert float(new.log_alpha) < float(state.log_alpha)
+    # a narrow one (log std -10): entropy far below -1, alpha rises
+    narrow = {"params": {**wide["params"], "Dense_2": {"kernel": last["kernel"] * 0,
+                                                       "bias": jnp.array([0.0, -10.0], jnp.float32)}}}
+    new, _ = sac.update(cfg, nets, state._replace(actor=narrow), batch(), jax.random.PRNGKey(1))
+    assert float(new.log_alpha) > float(state.log_alpha)
+
+
+def test_td3_updates_actor_and_targets_every_second_step_and_the_critics_every_step():
+    cfg = AgentConfig.for_agent("td3", tau=0.5)
+    nets = td3.AGENT.networks(cfg, FORCE_LIMIT)
+    s0 = td3.AGENT.init(cfg, jax.random.PRNGKey(0))
+    step = jax.jit(lambda s, k: td3.update(cfg, nets, s, batch(), k))
+    s1, m1 = step(s0, jax.random.PRNGKey(1))
+    s2, m2 = step(s1, jax.random.PRNGKey(2))
+
+    def same(a, b):
+        return all(bool(jnp.array_equal(x, y)) for x, y in zip(jax.tree_util.tree_leaves(a),
+                                                               jax.tree_util.tree_leaves(b), strict=True))
+
+    assert not same(s1.critic, s0.critic) and not same(s2.critic, s1.critic)
+    assert same(s1.actor, s0.actor) and same(s1.actor_target, s0.actor_target) and same(s1.critic_target,
+                                                                                         s0.critic_target)
+    assert float(m1["actor_loss"]) == 0.0
+    assert not same(s2.actor, s1.actor) and not same(s2.actor_target, s1.actor_target)
+    assert not same(s2.critic_target, s1.critic_target) and float(m2["actor_loss"]) != 0.0
+
+
+def test_registered_defaults():
+    assert AgentConfig.for_agent("ddpg").n_critics == 1
+    td3_cfg = AgentConfig.for_agent("td3")
+    assert (td3_cfg.twin_critics, td3_cfg.target_smoothing, td3_cfg.policy_delay, td3_cfg.noise,
+            td3_cfg.gaussian_sigma, td3_cfg.small_pool) == (True, True, 2, "gaussian", 0.1, False)
+    assert AgentConfig.for_agent("sac").n_critics == 2
+
+
+@pytest.mark.parametrize("agent, changes, needle", [
+    ("sac", {"target_smoothing": True}, "target_smoothing does not apply to agent sac"),
+    ("sac", {"noise": "gaussian"}, "noise does not apply"),
+    ("ddpg", {"entropy_coefficient": 0.5}, "read by sac"),
+    ("td3", {"target_update_every": 3}, "does not apply to agent td3"),
+])
+def test_a_setting_the_agent_does_not_read_is_refused(agent, changes, needle):
+    with pytest.raises(InvalidValue, match=needle):
+        check_applies(agent, AgentConfig.for_agent(agent, **changes))
+
+
+@pytest.mark.parametrize("bad", [{"updates_per_step": 0}, {"policy_delay": 1.5}, {"entropy_coefficient": 0.0},
+                                 {"target_entropy": math.inf}])
+def test_bad_agent_values(bad):
+    with pytest.raises(InvalidValue):
+        AgentConfig(**bad)
