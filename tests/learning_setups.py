@@ -10,6 +10,12 @@ A randomised agent that does not observe its past commands is not among them: wi
 steps its problem is not Markov, and its episodes to the first success have a long tail (AVX, seeds 0-9:
 37, 120, 84, 154, 34, 91, 97, 85, more than 197, 32), so no budget of a few minutes holds for every seed.
 The report's randomised agent observes its commands and is the setup ``randomised-commands``.
+
+TD3 has no learning test of its own: with the fast preset its episodes to the first success have a long tail
+(AVX, seeds 0-9: 95, 19, 95, 130, 72, 122, 26, 125, 83, 120), which would make its budget about 200 episodes,
+minutes in every CI pass. Its update is improved DDPG's critic and actor steps (tested here through improved
+DDPG) with the actor and targets delayed, which ``tests/test_agent_interface.py`` tests; ``invpend reproduce``
+measures it over 20 seeds.
 """
 
 from __future__ import annotations
@@ -79,6 +85,8 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
     # the kept policy held all 5 of the suite's episodes on each of the 20
     "nominal-patience": {"native": [45, 65, 45, 110, 25, 25, 45, 80, 45, 55],
                          "AVX": [40, 55, 50, 50, 115, 40, 45, 60, 40, 95]},
+    "sac": {"native": [31, 37, 17, 33, 20, 16, 10, 50, 29, 31],
+            "AVX": [17, 25, 12, 21, 44, 26, 17, 54, 40, 46]},
 }
 """Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
 0-9, by ``python bench/learning_budgets.py --isa native`` (an Intel Xeon with AVX-512) and ``--isa AVX``."""
@@ -87,7 +95,6 @@ SETUPS: dict[str, Setup] = {
     "nominal": Nominal(seed=0, budget=160),
     "randomised-commands": Randomised(seed=1, budget=170, past_commands=RANDOMISED_PAST_COMMANDS),
     "nominal-patience": Nominal(seed=0, budget=180, patience=2, kept_holds=5),
-    "td3": Nominal(seed=0, budget=0, agent="td3"),
-    "sac": Nominal(seed=0, budget=0, agent="sac"),
+    "sac": Nominal(seed=0, budget=90, agent="sac"),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

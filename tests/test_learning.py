@@ -41,3 +41,18 @@ def test_each_budget_is_derived_from_its_measured_seeds():
         assert set(runs) == {"native", "AVX"} and all(len(seeds) >= 10 and None not in seeds for seeds in runs.values())
         worst = max(max(seeds) for seeds in runs.values())
         assert SETUPS[name].budget == -(-int(1.5 * worst) // 10) * 10, name
+
+
+def test_sac_learns_swing_up_and_balance(tmp_path):
+    """SAC, fast preset, seed 0 of the setup ``sac``: its deterministic policy (the squashed mean) swings up and
+    balances within the budget derived from its seeds, and so does the policy file it writes."""
+    from invpend.controllers.policy import load_policy
+    from invpend.evaluation import metrics, simulate
+    from invpend.runner import train
+
+    setup = SETUPS["sac"]
+    result = train(setup.config(), tmp_path / "sac")
+    assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"
+    assert result.first_success <= setup.budget
+    m = metrics(simulate(load_policy(result.out), duration=25.0))
+    assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]

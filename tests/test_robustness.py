@@ -54,8 +54,20 @@ def test_axes_parse_scaled_and_absolute():
     assert parse_axis("pole_mass=0.1:0.4:4").values == pytest.approx((0.1, 0.2, 0.3, 0.4))
     assert parse_axis("pole_mass=0.5x:2x:2").values == pytest.approx((0.1, 0.4))
     assert parse_axis("action_delay=0:3:4").values == (0.0, 1.0, 2.0, 3.0)
-    m = robustness_map("lqr", [parse_axis("force_limit=1:15:3")])
-    assert m.results["held"].tolist() == [True, True, True] and m.initial == "upright"
+    m = robustness_map("lqr", [parse_axis("force_limit=4:15:3")])
+    assert m.results["held"].tolist() == [True, True, True] and (m.initial, m.scenario) == ("tilted", "pulse")
+
+
+def test_a_map_excites_its_controller_and_an_absurd_plant_is_not_held():
+    """Started exactly upright with no disturbance nothing moves, and every plant looks held; the map's default
+    (tilted start, pulse train) tells the nominal plant from one with a pole 20 times heavier and 8 times longer."""
+    axes = [parse_axis("pole_mass=1x:20x:2"), parse_axis("pole_half_length=1x:8x:2")]
+    idle = robustness_map("pid", axes, "none", "upright")
+    assert idle.results["held"].all() and np.nanmax(idle.results["settled_max_abs_theta"]) == 0.0
+    for controller in ("pid", "lqr"):
+        m = robustness_map(controller, axes)
+        held = dict(zip([(p["pole_mass"], p["pole_half_length"]) for p in m.points], m.results["held"], strict=True))
+        assert held[min(held)] and not held[max(held)], controller
 
 
 @pytest.mark.parametrize("grid,needle", [
@@ -80,4 +92,5 @@ def test_cli_writes_maps_csv_and_the_held_fraction(tmp_path, capsys):
     with open(tmp_path / "robustness.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2 * 9 and {r["controller"] for r in rows} == {"lqr", "energy-lqr"}
+    assert {(r["initial"], r["scenario"]) for r in rows} == {("tilted", "pulse"), ("hanging", "pulse")}
     assert len(list(tmp_path.glob("map-*.png"))) == 2

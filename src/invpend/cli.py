@@ -343,7 +343,8 @@ def _add_train(sub) -> None:
     tr.add_argument("--agent", choices=AGENTS, default="improved-ddpg", help="; ".join(
         f"{name}: {r.summary}" for name, r in AGENTS.items()) + " (default improved-ddpg)")
     tr.add_argument("--preset", default="paper",
-                    help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes")
+                    help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes; "
+                    "efficient: ours, the fast preset with several updates per step (fewer episodes, more compute)")
     tr.add_argument("--seed", type=_int, help="one seed (default 0)")
     tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
     tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
@@ -412,7 +413,7 @@ def cmd_robustness(args) -> int:
     check_writable(str(out / "robustness.csv"), "results")
     maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration) for c in args.controller]
     write_csv(out / "robustness.csv", maps)
-    table = Table(title=f"fraction of the grid held ({len(maps[0].points)} points, {args.scenario})")
+    table = Table(title=f"fraction of the grid held ({len(maps[0].points)} points, under {maps[0].scenario})")
     for col in ("controller", "start", "held", "figure"):
         table.add_column(col)
     for i, m in enumerate(maps):
@@ -431,8 +432,10 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--grid", action="append", required=True, metavar="NAME=LO:HI:N",
                     help="a plant parameter (LO, HI may end in x: times nominal), obs_noise or action_delay")
     rb.add_argument("--out", required=True, metavar="DIR")
-    rb.add_argument("--scenario", choices=SCENARIOS, default="none")
-    rb.add_argument("--initial", choices=("hanging", "upright"), help="default: upright for pid and lqr, else hanging")
+    rb.add_argument("--scenario", choices=SCENARIOS, default="pulse",
+                    help="the disturbance every point runs under (default pulse: every map excites its controller)")
+    rb.add_argument("--initial", choices=("hanging", "upright", "tilted"),
+                    help="default: tilted (0.1 rad off upright) for pid and lqr, else hanging")
     rb.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
     rb.set_defaults(func=cmd_robustness)
 

@@ -14,6 +14,10 @@
   4. Gaussian exploration noise of 0.2 (3 N) and tau = 5e-3, so values propagate within tens of episodes.
 
   It also scores the policy on the validation suite every 5 episodes (``eval_every``) and keeps the best.
+- ``efficient`` (*ours*): the fast preset, plus what makes an agent learn from fewer episodes
+  (:data:`EFFICIENT`, measured lever by lever by ``bench/efficient_recipe.py``): ``updates_per_step``
+  gradient updates per environment step, critics with layer normalisation that stay stable under them (DroQ's,
+  RLPD's), and no random warm-up (the random episodes of the fast preset's warm-up count as episodes).
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ from invpend.agents.config import AgentConfig, applies, hanging_value
 from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
-PRESETS = ("paper", "fast")
+PRESETS = ("paper", "fast", "efficient")
+EFFICIENT = {"updates_per_step": 4, "critic_layer_norm": True, "random_steps": 0}
+"""What the efficient preset changes on top of the fast one."""
 
 
 def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
@@ -36,6 +42,9 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
                   "random_steps": cfg.task.max_steps, "noise": "gaussian", "gaussian_sigma": 0.2, "tau": 5e-3}
         ac = cfg.agent_config.replace(**{k: v for k, v in values.items() if applies(cfg.agent, k)})
         return cfg.replace(agent_config=ac, initial="anywhere", eval_every=5)
+    if name == "efficient":
+        fast = apply_preset(cfg, "fast")
+        return fast.replace(agent_config=fast.agent_config.replace(**EFFICIENT))
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 
 

@@ -27,7 +27,7 @@ from invpend.plots import (
 )
 from invpend.results import EXPERIMENTS, ControllerRuns, Summary, summary
 from invpend.stats import Estimate, censored, interval, probability_of_improvement
-from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN
+from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, TILT
 from invpend.training import TrainConfig
 
 
@@ -515,15 +515,17 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict |
             name = f"robustness-{grid}-{label.split(' ')[0]}.png"
             plot_robustness(m, figures / name)
             images.append(f"![{label}, {grid}](figures/{name})")
-            rows.append((grid, label, m.initial, len(m.points), f"{m.held_fraction:.0%}"))
-    header = ("grid", "controller", "start", "points", "held")
+            rows.append((grid, label, m.initial, m.scenario, len(m.points), f"{m.held_fraction:.0%}"))
+    header = ("grid", "controller", "start", "disturbance", "points", "held")
     write_csv(tables_dir / "h_robustness.csv", header, rows)
     axes = {g: " × ".join(a.name for a in entries[0][1].axes) for g, entries in maps.items()}
     return "\n".join([
         "\n## (h) Robustness: plants that are not the model\n",
         "Every controller keeps its nominal design (or training); only the simulated plant changes: "
-        + "; ".join(f"**{g}**: {a}" for g, a in axes.items()) + ". Held: on the track, |θ| < 0.2 rad by 5 s and "
-        "from then to the end of 10 s without disturbance. Grey in a map: not held. The agents are the "
+        + "; ".join(f"**{g}**: {a}" for g, a in axes.items()) + f". Held: on the track, |θ| < {BALANCE_ANGLE:g} rad by {SUCCESS_WITHIN:g} s and from then to the end of 10 s. "
+        "Every map excites its controller: each point runs under the disturbance the table names (the pulse train: "
+        "1 N from 5 s on), and the balance controllers start tilted "
+        f"{TILT:g} rad from upright, not exactly upright. Grey in a map: not held. The agents are the "
         "fast-preset policies of their lowest solved seed"
         + (f"; *randomised* was trained with {randomised_recipe}" if randomised_recipe else "") + ".\n",
         _md_table(header, rows),

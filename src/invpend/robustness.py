@@ -5,7 +5,10 @@ in one compiled call), and maps of where it still holds the pole.
 A grid axis is ``NAME=LO:HI:N``: N values from LO to HI of one of :mod:`invpend.variation`'s variables
 (a plant parameter, ``obs_noise`` or ``action_delay``; ``pole_mass=0.5x:2x:16`` in multiples of nominal).
 
-The controllers are designed for, or trained on, the nominal plant; only the simulated plant changes.
+The controllers are designed for, or trained on, the nominal plant; only the simulated plant changes. Every map
+excites its controller: by default it runs under the pulse train (:data:`EXCITATION`), and a balance controller
+starts from the 'tilted' state (:data:`~invpend.task.TILT` off upright), not exactly upright, where it would have
+nothing to do on any plant.
 """
 
 from __future__ import annotations
@@ -25,6 +28,16 @@ from invpend.errors import InvalidValue
 from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.task import initial_state
+
+EXCITATION = "pulse"
+"""The disturbance a map runs under unless told: the paper's pulse train, 1 N from 5 s on."""
+
+
+def default_start(controller: str) -> str:
+    """Where a map's closed loop starts: 'tilted' for the balance controllers, which start upright in the
+    experiments, and hanging for the others (which must swing up)."""
+    initial = default_initial(controller)
+    return "tilted" if initial == "upright" else initial
 from invpend.variation import closed_loop, fixed, parse_range
 
 
@@ -99,6 +112,13 @@ class Map:
     axes: list[Axis]
     points: list[dict]
     results: dict[str, np.ndarray]
+    scenario: str = EXCITATION
+    """The disturbance it ran under."""
+
+    @property
+    def excitation(self) -> str:
+        """What excited the controller, in words."""
+        return f"from {self.initial}, under {self.scenario}"
 
     @property
     def held_fraction(self) -> float:
@@ -106,21 +126,22 @@ class Map:
 
 
 @float64
-def robustness_map(controller: str, axes: list[Axis], scenario_name: str = "none", initial: str | None = None,
+def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCITATION, initial: str | None = None,
                    duration: float = 10.0, nominal: PlantParams = PlantParams(), seed: int = 0) -> Map:
-    """Run ``controller`` (a name of :mod:`invpend.controllers.registry`) on every point of the grid."""
+    """Run ``controller`` (a name of :mod:`invpend.controllers.registry`) on every point of the grid, from
+    ``initial`` (default :func:`default_start`) under the disturbance ``scenario_name``."""
     ctl = make_controller(controller, nominal)
     if not hasattr(ctl, "law"):
         raise InvalidValue(f"controller {controller!r} has no batched form; use a feedback controller")
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
-    initial = initial or default_initial(controller)
+    initial = initial or default_start(controller)
     points = grid_points(axes)
     n = int(round(duration / CONTROL_PERIOD))
     dist = scenario(scenario_name).forces(n, CONTROL_PERIOD, np.random.default_rng(seed))
     states = batched_closed_loop(ctl, points, dist, initial_state(initial), nominal, seed)
     track = np.array([p.get("track_limit", nominal.track_limit) for p in points])
-    return Map(controller, initial, axes, points, held_metrics(states, track))
+    return Map(controller, initial, axes, points, held_metrics(states, track), scenario_name)
 
 
 def write_csv(path, maps: list[Map]) -> None:
@@ -128,8 +149,8 @@ def write_csv(path, maps: list[Map]) -> None:
     names = [a.name for a in maps[0].axes]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["controller", "initial", *names, "held", "swing_up_time", "settled_max_abs_theta"])
+        w.writerow(["controller", "initial", "scenario", *names, "held", "swing_up_time", "settled_max_abs_theta"])
         for m in maps:
             for i, p in enumerate(m.points):
-                w.writerow([m.controller, m.initial, *(p[k] for k in names), bool(m.results["held"][i]),
+                w.writerow([m.controller, m.initial, m.scenario, *(p[k] for k in names), bool(m.results["held"][i]),
                             m.results["swing_up_time"][i], m.results["settled_max_abs_theta"][i]])

@@ -23,9 +23,12 @@ OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
 OBS_DIM = len(OBSERVATION)
 """The observation's size; an agent with ``past_commands = k`` sees ``OBS_DIM + k`` values."""
 
-INITIAL_STATES = ("hanging", "upright", "random-hanging", "random-upright", "anywhere")
+INITIAL_STATES = ("hanging", "upright", "tilted", "random-hanging", "random-upright", "anywhere")
 """Where an episode starts, at rest: see :func:`initial_state`."""
 
+TILT = 0.1
+"""The 'tilted' start's angle (rad): a balance controller's test starts from there, not exactly upright, where
+a controller has nothing to do (*ours*)."""
 BALANCE_ANGLE = 0.2
 """|theta| below this (rad) counts as balanced: in behavioural success and in the balance phase."""
 SUCCESS_WITHIN = 5.0
@@ -124,7 +127,8 @@ def transition(state, force, disturbance, c, task: TaskConfig, track_limit: floa
 def initial_state(kind: str, rng=None, noise: float = 0.05):
     """A starting state (x, x_dot, theta, theta_dot) at rest.
 
-    :param kind: 'hanging' (theta = pi), 'upright' (theta = 0), 'random-hanging' / 'random-upright'
+    :param kind: 'hanging' (theta = pi), 'upright' (theta = 0), 'tilted' (theta = :data:`TILT`),
+        'random-hanging' / 'random-upright'
         (each of the four state variables perturbed by U(-noise, noise), *ours*), or 'anywhere' (theta
         uniform on the circle, *ours*: a curriculum for training)
     :param rng: the source of the random kinds: a numpy ``Generator`` (a numpy array is returned) or a
@@ -143,7 +147,7 @@ def initial_state(kind: str, rng=None, noise: float = 0.05):
             return jax.random.uniform(rng, shape, float, low, high)
         return rng.uniform(low, high, size=shape)
 
-    theta = math.pi if kind.endswith("hanging") else 0.0
+    theta = math.pi if kind.endswith("hanging") else TILT if kind == "tilted" else 0.0
     if kind == "anywhere":
         theta = uniform(-math.pi, math.pi, ())
     state = xp.array([0.0, 0.0, theta, 0.0], dtype=float if use_jax else np.float64)
