@@ -34,6 +34,24 @@ def test_simulate_table_and_set(capsys):
     assert code == 0 and "swing_up_time" in stdout
 
 
+def test_a_robustness_map_point_is_reproduced_by_simulate(capsys):
+    """``--set`` changes the simulated plant only; the controller keeps the model it was designed for, as in the
+    maps. ``--model`` designs it for another."""
+    from invpend.robustness import parse_axis, robustness_map
+
+    m = robustness_map("lqr", [parse_axis("pole_mass=0.2:0.6:2")])
+    on_map = float(m.results["settled_max_abs_theta"][1])
+
+    def settled(*extra):
+        code, stdout, _ = run(capsys, "simulate", "--controller", "lqr", "--set", "pole_mass=0.6", "--initial",
+                              "tilted", "--scenario", "pulse", "--json", *extra)
+        assert code == 0
+        return json.loads(stdout)["settled_max_abs_theta"]
+
+    assert settled() == pytest.approx(on_map, rel=1e-9)
+    assert settled("--model", "pole_mass=0.6") != pytest.approx(on_map, rel=1e-3)
+
+
 def test_open_loop_from_forces_file(tmp_path, capsys):
     forces = tmp_path / "f.csv"
     forces.write_text("force\n" + "\n".join(["1.0"] * 50) + "\n")

@@ -132,13 +132,14 @@ def _closed_loop(args, forces=None):
     from invpend.task import initial_state
 
     params = PlantParams().with_assignments(args.set or [])
+    model = PlantParams().with_assignments(args.model or [])  # what the controller is designed for or assumes
     duration = args.duration
     if duration is None:
         from invpend.params import CONTROL_PERIOD
 
         duration = len(forces) * CONTROL_PERIOD if forces is not None else 10.0
     initial = args.initial or default_initial(args.controller)
-    controller = make_controller(args.controller, params, forces)
+    controller = make_controller(args.controller, model, forces)
     traj = simulate(controller, params, scenario(args.scenario, args.seed), initial_state(initial), duration)
     return params, initial, duration, traj
 
@@ -327,11 +328,15 @@ def _add_simulate(sub) -> None:
     sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
     sim.add_argument("--scenario", choices=SCENARIOS, default="none", help="disturbance (default none)")
     sim.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
-    sim.add_argument("--initial", choices=("hanging", "upright"),
+    sim.add_argument("--initial", choices=("hanging", "upright", "tilted"),
                      help="starting state (default: upright for pid and lqr, hanging otherwise)")
     sim.add_argument("--duration", type=_positive_float, metavar="SECONDS",
                      help="length of the run (default 10 s; open loop: the forces file's length)")
-    sim.add_argument("--set", action="append", metavar="NAME=VALUE", help="a plant parameter (repeatable)")
+    sim.add_argument("--set", action="append", metavar="NAME=VALUE",
+                     help="a parameter of the simulated plant (repeatable); the controller keeps its model")
+    sim.add_argument("--model", action="append", metavar="NAME=VALUE",
+                     help="a parameter of the model the controller is designed for (LQR, energy-LQR) or assumes "
+                     "(the force limit a policy scales by); default: the nominal plant, as in the robustness maps")
     sim.add_argument("--out", metavar="traj.csv", help="write the trajectory as CSV")
     sim.add_argument("--plot", metavar="traj.png", help="draw x, θ, ẋ, θ̇ against time")
     sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -465,6 +470,7 @@ def _add_animate(sub) -> None:
     an.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
     an.add_argument("--fps", type=_positive_int, default=25)
     an.add_argument("--set", action="append", metavar="NAME=VALUE")
+    an.add_argument("--model", action="append", metavar="NAME=VALUE")
     an.add_argument("--out", required=True, metavar="pend.gif")
     an.set_defaults(func=cmd_animate)
 

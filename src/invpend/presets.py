@@ -16,8 +16,9 @@
   It also scores the policy on the validation suite every 5 episodes (``eval_every``) and keeps the best.
 - ``efficient`` (*ours*): the fast preset, plus what makes an agent learn from fewer episodes
   (:data:`EFFICIENT`, measured lever by lever by ``bench/efficient_recipe.py``): ``updates_per_step``
-  gradient updates per environment step, critics with layer normalisation that stay stable under them (DroQ's,
-  RLPD's), and no random warm-up (the random episodes of the fast preset's warm-up count as episodes).
+  gradient updates per environment step and critics with layer normalisation that stay stable under them
+  (DroQ's, RLPD's). The fast preset's random warm-up stays: without it SAC needed more episodes, not fewer
+  (seeds 0-5: 76, 45, 73, more than 80, 19, 34), its early policy driving off the track in short episodes.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
 PRESETS = ("paper", "fast", "efficient")
-EFFICIENT = {"updates_per_step": 4, "critic_layer_norm": True, "random_steps": 0}
+EFFICIENT = {"updates_per_step": 4, "critic_layer_norm": True}
 """What the efficient preset changes on top of the fast one."""
 
 

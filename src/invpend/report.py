@@ -522,9 +522,10 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict |
     return "\n".join([
         "\n## (h) Robustness: plants that are not the model\n",
         "Every controller keeps its nominal design (or training); only the simulated plant changes: "
-        + "; ".join(f"**{g}**: {a}" for g, a in axes.items()) + f". Held: on the track, |θ| < {BALANCE_ANGLE:g} rad by {SUCCESS_WITHIN:g} s and from then to the end of 10 s. "
-        "Every map excites its controller: each point runs under the disturbance the table names (the pulse train: "
-        "1 N from 5 s on), and the balance controllers start tilted "
+        + "; ".join(f"**{g}**: {a}" for g, a in axes.items())
+        + f". Held: on the track, |θ| < {BALANCE_ANGLE:g} rad by {SUCCESS_WITHIN:g} s and from then to the end of "
+        "10 s. Every map excites its controller: each point runs under the disturbance the table names (the "
+        "pulse train: 1 N from 5 s on), and the balance controllers start tilted "
         f"{TILT:g} rad from upright, not exactly upright. Grey in a map: not held. The agents are the "
         "fast-preset policies of their lowest solved seed"
         + (f"; *randomised* was trained with {randomised_recipe}" if randomised_recipe else "") + ".\n",

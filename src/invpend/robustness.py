@@ -28,6 +28,7 @@ from invpend.errors import InvalidValue
 from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.task import initial_state
+from invpend.variation import closed_loop, fixed, parse_range
 
 EXCITATION = "pulse"
 """The disturbance a map runs under unless told: the paper's pulse train, 1 N from 5 s on."""
@@ -38,7 +39,6 @@ def default_start(controller: str) -> str:
     experiments, and hanging for the others (which must swing up)."""
     initial = default_initial(controller)
     return "tilted" if initial == "upright" else initial
-from invpend.variation import closed_loop, fixed, parse_range
 
 
 @dataclass(frozen=True)
