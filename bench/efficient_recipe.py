@@ -25,6 +25,7 @@ VARIANTS = {
     "sac-utd4": ("sac", "fast", {"updates_per_step": 4}),
     "sac-utd4-ln": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True}),
     "sac-utd8-ln": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True}),
+    "sac-utd16-ln": ("sac", "fast", {"updates_per_step": 16, "critic_layer_norm": True}),
     "sac-utd4-ln-mb256": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True, "minibatch": 256}),
     "improved-ddpg-utd4-ln": ("improved-ddpg", "fast", {"updates_per_step": 4, "critic_layer_norm": True}),
     "td3-utd4-ln": ("td3", "fast", {"updates_per_step": 4, "critic_layer_norm": True}),
@@ -33,6 +34,7 @@ VARIANTS = {
     "sac-utd8-ln-rs0": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "random_steps": 0}),
     "improved-ddpg-utd4-ln-rs0": ("improved-ddpg", "fast", {"updates_per_step": 4, "critic_layer_norm": True,
                                                             "random_steps": 0}),
+    "efficient": ("sac", "efficient", {}),
 }
 """The variants measured; each names its agent, the preset it starts from and what it changes."""
 

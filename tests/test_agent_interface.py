@@ -131,3 +131,17 @@ def test_a_setting_the_agent_does_not_read_is_refused(agent, changes, needle):
 def test_bad_agent_values(bad):
     with pytest.raises(InvalidValue):
         AgentConfig(**bad)
+
+
+@pytest.mark.parametrize("name", list(AGENTS))
+def test_every_preset_applies_to_every_agent(name):
+    from invpend.presets import EFFICIENT, PRESETS, apply_preset, identify
+    from invpend.training import TrainConfig
+
+    base = TrainConfig(agent=name, agent_config=AgentConfig.for_agent(name))
+    for preset in PRESETS:
+        cfg = apply_preset(base, preset)  # a preset sets only what the agent reads
+        assert identify(cfg) == preset
+    efficient, fast = apply_preset(base, "efficient"), apply_preset(base, "fast")
+    assert efficient.agent_config == fast.agent_config.replace(**EFFICIENT) and efficient.initial == "anywhere"
+    assert (fast.agent_config.noise == "gaussian") == (name != "sac")
