@@ -32,7 +32,11 @@ def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
 
 def _episode_rate(agent: str, episodes: int) -> float:
     from invpend._jax import jax
-    from invpend.agents.config import AgentConfig
+
+    try:
+        from invpend.agents.config import AgentConfig
+    except ImportError:  # a commit from before the agent interface (``--against``)
+        from invpend.agents.ddpg import AgentConfig
     from invpend.params import PlantParams
     from invpend.training import TrainConfig, init_carry, make_episode_fn
 
