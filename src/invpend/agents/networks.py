@@ -32,15 +32,20 @@ def _dense(n: int, init: str, use_bias: bool = True) -> nn.Dense:
                     dtype=jnp.float32)
 
 
+def _trunk(hidden: tuple[int, int], init: str, obs):
+    """The actors' two hidden ReLU layers (called inside a compact module: its Dense_0 and Dense_1)."""
+    h = obs.astype(jnp.float32)
+    h = nn.relu(_dense(hidden[0], init)(h))
+    return nn.relu(_dense(hidden[1], init)(h))
+
+
 class Actor(nn.Module):
     hidden: tuple[int, int] = (128, 200)
     initialiser: str = "glorot"
 
     @nn.compact
     def __call__(self, obs):
-        h = obs.astype(jnp.float32)
-        h = nn.relu(_dense(self.hidden[0], self.initialiser)(h))
-        h = nn.relu(_dense(self.hidden[1], self.initialiser)(h))
+        h = _trunk(self.hidden, self.initialiser, obs)  # first, so that its layers are Dense_0 and Dense_1
         return jnp.tanh(_dense(1, self.initialiser)(h))
 
 
@@ -83,8 +88,6 @@ class GaussianActor(nn.Module):
 
     @nn.compact
     def __call__(self, obs):
-        h = obs.astype(jnp.float32)
-        h = nn.relu(_dense(self.hidden[0], self.initialiser)(h))
-        h = nn.relu(_dense(self.hidden[1], self.initialiser)(h))
+        h = _trunk(self.hidden, self.initialiser, obs)
         out = _dense(2, self.initialiser)(h)
         return out[..., :1], out[..., 1:]
