@@ -33,7 +33,8 @@ def test_an_agent_acts_updates_and_gives_a_policy_of_one_shape(name):
     state = agent.init(cfg, jax.random.PRNGKey(0))
     explore = agent.episode_start(agent.exploration(cfg, FORCE_LIMIT))
     obs = jnp.ones(5, jnp.float32)
-    actions = [agent.act(cfg, nets, state, explore, obs, jax.random.PRNGKey(k))[0] for k in range(20)]
+    act = jax.jit(lambda key: agent.act(cfg, nets, state, explore, obs, key)[0])
+    actions = [act(jax.random.PRNGKey(k)) for k in range(20)]
     assert all(a.shape == (1,) and a.dtype == jnp.float32 and -1 <= float(a[0]) <= 1 for a in actions)
     assert len({float(a[0]) for a in actions}) > 1  # it explores
 
@@ -78,12 +79,13 @@ def test_sac_lowers_alpha_while_the_policy_is_more_random_than_its_target():
     last = state.actor["params"]["Dense_2"]
     wide = {"params": {**state.actor["params"], "Dense_2": {"kernel": last["kernel"] * 0,
                                                             "bias": jnp.array([0.0, math.log(0.8)], jnp.float32)}}}
-    new, _ = sac.update(cfg, nets, state._replace(actor=wide), batch(), jax.random.PRNGKey(1))
+    update = jax.jit(lambda s: sac.update(cfg, nets, s, batch(), jax.random.PRNGKey(1))[0])
+    new = update(state._replace(actor=wide))
     assert float(new.log_alpha) < float(state.log_alpha)
     # a narrow one (log std -10): entropy far below -1, alpha rises
     narrow = {"params": {**wide["params"], "Dense_2": {"kernel": last["kernel"] * 0,
                                                        "bias": jnp.array([0.0, -10.0], jnp.float32)}}}
-    new, _ = sac.update(cfg, nets, state._replace(actor=narrow), batch(), jax.random.PRNGKey(1))
+    new = update(state._replace(actor=narrow))
     assert float(new.log_alpha) > float(state.log_alpha)
 
 
