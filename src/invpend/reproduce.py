@@ -101,11 +101,12 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
     nominal = training[("improved-ddpg", "fast")]
-    held = held_by_seed(dict(zip(report.HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
-                                                       (randomised, POLICY)], strict=True)),
-                        len(plan.randomised_seeds), n)
-    held_agents = held_by_seed({agent: (training[(agent, "fast")], POLICY) for agent in AGENTS},
-                               len(plan.randomised_seeds), n)
+    suite_groups = dict(zip(report.HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
+                                                 (randomised, POLICY)], strict=True))
+    agent_groups = {agent: (training[(agent, "fast")], POLICY) for agent in AGENTS}
+    both = held_by_seed({**suite_groups, **agent_groups}, len(plan.randomised_seeds), n)  # each map once
+    held, held_agents = ({grid: {g: by_group[g] for g in groups} for grid, by_group in both.items()}
+                         for groups in (suite_groups, agent_groups))
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
                            kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held,
@@ -140,11 +141,18 @@ def robustness_maps(training: dict, randomised: dict, n: int) -> dict:
 
 def held_by_seed(groups: dict, n_seeds: int, n: int) -> dict:
     """grid name -> group -> the fraction of the grid each of the group's first ``n_seeds`` seeds holds with
-    its policy ``name`` (groups: name -> (runs, policy name)); seeds without that policy are left out."""
-    def fractions(runs, policy, axes):
-        folders = [runs[s].out for s in sorted(runs)[:n_seeds]]
-        return [robustness_map(f"policy:{f}/{policy}.npz", axes).held_fraction for f in folders
-                if (f / f"{policy}.npz").is_file()]
+    its policy ``name`` (groups: name -> (runs, policy name)); seeds without that policy are left out. A policy
+    that two groups share (the nominal agent's kept one is an agent's too) is mapped once."""
+    maps: dict[tuple[str, str], float] = {}
 
-    return {name: {group: fractions(runs, policy, axes) for group, (runs, policy) in groups.items()}
+    def held(controller, grid, axes):
+        if (controller, grid) not in maps:
+            maps[(controller, grid)] = robustness_map(controller, axes).held_fraction
+        return maps[(controller, grid)]
+
+    def fractions(runs, policy, grid, axes):
+        folders = [runs[s].out for s in sorted(runs)[:n_seeds]]
+        return [held(f"policy:{f}/{policy}.npz", grid, axes) for f in folders if (f / f"{policy}.npz").is_file()]
+
+    return {name: {group: fractions(runs, policy, name, axes) for group, (runs, policy) in groups.items()}
             for name, axes in _grids(n).items()}
