@@ -11,7 +11,7 @@ from invpend.agents.networks import Critic
 from invpend.errors import InvalidValue
 
 __all__ = ["clip_per_parameter", "critic_network", "init_critics", "optimiser", "q_values", "regress_critics",
-           "soft_update"]
+           "soft_update", "soft_update_where", "td_target"]
 
 
 def critic_network(cfg: AgentConfig, force_limit: float | None) -> Critic:
@@ -88,3 +88,15 @@ def regress_critics(cfg: AgentConfig, critic: Critic, params, opt_state, obs, ac
 
 def soft_update(target, online, tau):
     return jax.tree_util.tree_map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def soft_update_where(due, target, online, tau):
+    """:func:`soft_update` where ``due`` (a traced bool), else ``target`` as it is."""
+    return jax.tree_util.tree_map(lambda n, o: jnp.where(due, n, o), soft_update(target, online, tau), target)
+
+
+def td_target(cfg: AgentConfig, batch, next_value):
+    """y = r + gamma * (the next state's value, or ``terminal_value`` after leaving the track): truncation at the
+    episode's end is not terminal, so it bootstraps ``next_value``."""
+    after = (1.0 - batch.terminal) * next_value + batch.terminal * cfg.terminal_value
+    return batch.reward + cfg.discount * after

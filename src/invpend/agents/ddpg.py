@@ -21,7 +21,8 @@ from invpend.agents.actor_critic import (
     optimiser,
     q_values,
     regress_critics,
-    soft_update,
+    soft_update_where,
+    td_target,
 )
 from invpend.agents.config import AgentConfig
 from invpend.agents.interface import Agent, policy_network
@@ -104,9 +105,8 @@ def critic_target(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transi
         eps = jnp.clip(cfg.smoothing_sigma * jax.random.normal(key, next_action.shape, jnp.float32),
                        -cfg.smoothing_clip, cfg.smoothing_clip)
         next_action = jnp.clip(next_action + eps, -1.0, 1.0)
-    q_next = jnp.min(q_values(nets.critic, state.critic_target, batch.next_obs, next_action), axis=0)
-    after = (1.0 - batch.terminal) * q_next + batch.terminal * cfg.terminal_value
-    return batch.reward + cfg.discount * after
+    return td_target(cfg, batch, jnp.min(q_values(nets.critic, state.critic_target, batch.next_obs, next_action),
+                                         axis=0))
 
 
 def critic_step(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
@@ -132,10 +132,8 @@ def actor_step(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitio
 
 def target_step(cfg: AgentConfig, state: AgentState, due) -> AgentState:
     """The soft update of both targets where ``due``, else the targets as they are."""
-    pick = lambda new, old: jax.tree_util.tree_map(lambda n, o: jnp.where(due, n, o), new, old)  # noqa: E731
-    return state._replace(actor_target=pick(soft_update(state.actor_target, state.actor, cfg.tau), state.actor_target),
-                          critic_target=pick(soft_update(state.critic_target, state.critic, cfg.tau),
-                                             state.critic_target))
+    return state._replace(actor_target=soft_update_where(due, state.actor_target, state.actor, cfg.tau),
+                          critic_target=soft_update_where(due, state.critic_target, state.critic, cfg.tau))
 
 
 def update(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):

@@ -20,7 +20,8 @@ from invpend.agents.actor_critic import (
     optimiser,
     q_values,
     regress_critics,
-    soft_update,
+    soft_update_where,
+    td_target,
 )
 from invpend.agents.config import AgentConfig
 from invpend.agents.interface import Agent
@@ -104,9 +105,7 @@ def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, ke
     alpha = jnp.exp(state.log_alpha)
     next_action, next_log_prob = sample(nets, state.actor, batch.next_obs, k_next)
     q_next = jnp.min(q_values(nets.critic, state.critic_target, batch.next_obs, next_action), axis=0)
-    soft = q_next - alpha * next_log_prob
-    y = jax.lax.stop_gradient(batch.reward + cfg.discount * ((1.0 - batch.terminal) * soft
-                                                             + batch.terminal * cfg.terminal_value))
+    y = jax.lax.stop_gradient(td_target(cfg, batch, q_next - alpha * next_log_prob))
     critic, critic_opt, c_loss, q = regress_critics(cfg, nets.critic, state.critic, state.critic_opt, batch.obs,
                                                     batch.action, y)
 
@@ -125,9 +124,7 @@ def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, ke
     log_alpha = optax.apply_updates(state.log_alpha, alpha_updates)
 
     n = state.updates + 1
-    due = (n % cfg.target_update_every) == 0
-    target = jax.tree_util.tree_map(lambda new, old: jnp.where(due, new, old),
-                                    soft_update(state.critic_target, critic, cfg.tau), state.critic_target)
+    target = soft_update_where((n % cfg.target_update_every) == 0, state.critic_target, critic, cfg.tau)
     new = SACState(actor, critic, target, log_alpha, actor_opt, critic_opt, alpha_opt, n)
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
