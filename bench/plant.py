@@ -12,9 +12,10 @@ from __future__ import annotations
 import argparse
 import time
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from invpend._jax import float64, jax, jnp
 from invpend.params import PlantParams
 from invpend.plant import constants, rollout
 
@@ -56,8 +57,12 @@ def best_time(fn, repeats):
     return min(times)
 
 
-@float64  # the plant as invpend's entry points run it
 def main():
+    with jax.enable_x64(True):  # the plant as invpend's entry points run it
+        _main()
+
+
+def _main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plants", type=int, default=10_000)
     ap.add_argument("--steps", type=int, default=200)

@@ -17,9 +17,9 @@ from invpend.xla import single_threaded
 
 single_threaded()  # one core for each side, before JAX is imported
 
+import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from invpend._jax import jax  # noqa: E402
 from invpend.agents.config import AgentConfig  # noqa: E402
 from invpend.controllers.policy import load_policy, save_policy  # noqa: E402
 from invpend.evaluation import simulate  # noqa: E402

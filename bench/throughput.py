@@ -24,14 +24,14 @@ single_threaded()  # before JAX is imported
 
 
 def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
-    from invpend._jax import float64_scope
+    import jax
 
-    with float64_scope():  # as the trainer runs the episode
+    with jax.enable_x64(True):  # as the trainer runs the episode
         return _episode_rate(agent, episodes)
 
 
 def _episode_rate(agent: str, episodes: int) -> float:
-    from invpend._jax import jax
+    import jax
 
     try:
         from invpend.agents.config import AgentConfig

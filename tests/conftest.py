@@ -31,7 +31,7 @@ def trained_run(tmp_path_factory):
 def float64():
     """JAX's float64 for tests of the building blocks (the plant, the episode, the pools), in the precision the
     trainer runs them in. invpend's entry points enter this scope themselves; nothing is set globally."""
-    from invpend._jax import float64_scope
+    import jax
 
-    with float64_scope():
+    with jax.enable_x64(True):
         yield

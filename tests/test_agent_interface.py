@@ -3,11 +3,12 @@ and SAC's own parts do what their papers say."""
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from invpend import agents
-from invpend._jax import jax, jnp
 from invpend.agents import AGENTS, sac, td3
 from invpend.agents.config import AgentConfig, check_applies
 from invpend.agents.interface import policy_network

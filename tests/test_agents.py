@@ -1,9 +1,10 @@
 """Critic targets against hand-computed values, the update, and the networks' shapes."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.agents import ddpg
 from invpend.agents.actor_critic import q_values
 from invpend.agents.config import AgentConfig

@@ -6,10 +6,11 @@ import math
 import shutil
 import subprocess
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.agents.config import AgentConfig
 from invpend.agents.ddpg import networks
 from invpend.cli import main

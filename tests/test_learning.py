@@ -4,11 +4,11 @@ budget of the setup ``nominal`` (``learning_setups.py``, where it is derived fro
 instruction sets); the untrained actor never does.
 """
 
+import jax
 import numpy as np
 import pytest
 from learning_setups import SETUPS
 
-from invpend._jax import jax
 from invpend.training import episode_success, init_carry, make_policy_rollout
 
 pytestmark = [pytest.mark.slow, pytest.mark.learning, pytest.mark.usefixtures("float64")]

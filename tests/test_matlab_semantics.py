@@ -3,11 +3,12 @@ initialisation, a bias-free action path, and the critic seeing the force in newt
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.agents import ddpg
 from invpend.agents.actor_critic import clip_per_parameter, optimiser
 from invpend.agents.config import AgentConfig

@@ -5,10 +5,11 @@ import csv
 import os
 import signal
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.config import resolve
 from invpend.runner import train
 from invpend.task import TaskConfig

@@ -15,7 +15,13 @@ def test_field_names_are_the_documented_ones():
     assert set(field_names()) == {
         "cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction",
         "gravity", "force_limit", "track_limit", "pole_inertia", "substeps",
+        "coulomb_friction", "actuator_lag", "force_deadband",
     }
+
+
+def test_the_effects_of_real_rigs_are_off_by_default():
+    p = PlantParams()
+    assert (p.coulomb_friction, p.actuator_lag, p.force_deadband) == (0.0, 0.0, 0.0)
 
 
 def test_rod_and_point_inertia():
@@ -30,6 +36,7 @@ def test_rod_and_point_inertia():
         ("cart_friction", -0.01), ("pivot_friction", -1.0), ("force_limit", 0.0), ("track_limit", -3.0),
         ("cart_mass", math.nan), ("pole_mass", math.inf), ("substeps", 0), ("substeps", 2.5),
         ("pole_inertia", "disc"), ("gravity", "heavy"),
+        ("actuator_lag", -0.01), ("coulomb_friction", -0.5), ("force_deadband", -1.0), ("force_deadband", 15.0),
     ],
 )
 def test_bad_values_name_the_field(field, value):

@@ -7,10 +7,11 @@ import json
 import shutil
 import subprocess
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.agents.config import AgentConfig
 from invpend.config import to_toml
 from invpend.controllers.policy import load_policy, save_policy

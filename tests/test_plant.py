@@ -2,12 +2,13 @@
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from invpend._jax import jax, jnp
-from invpend.params import PlantParams
+from invpend.params import COULOMB_SPEED, PlantParams
 from invpend.plant import (
     constants,
     derivatives,
@@ -21,26 +22,33 @@ from invpend.plant import (
 
 pytestmark = pytest.mark.usefixtures("float64")
 
+TOL_DRY = 3e-5
+"""With dry friction the smooth sign turns within ~v_c = 1 cm/s each time the cart's speed crosses zero, and
+RK4 needs shorter steps there: at 40 substeps the deviation measured 9.1e-6 over these 10 s (at the
+default 10 substeps, 3.6e-3)."""
+
 
 def reference_rhs(params: PlantParams, force: float):
     """The equations of docs/task.md written out again, independently of invpend.plant, for scipy."""
-    M, m, l, b, bp, g = (params.cart_mass, params.pole_mass, params.pole_half_length,
-                         params.cart_friction, params.pivot_friction, params.gravity)
+    M, m, l, b, bp, g, fc = (params.cart_mass, params.pole_mass, params.pole_half_length,
+                             params.cart_friction, params.pivot_friction, params.gravity, params.coulomb_friction)
     J = params.pole_centroid_inertia
 
     def rhs(t, s):
         x, xd, th, thd = s
         mass = np.array([[M + m, m * l * math.cos(th)], [m * l * math.cos(th), J + m * l * l]])
-        f = np.array([force - b * xd + m * l * math.sin(th) * thd**2, m * g * l * math.sin(th) - bp * thd])
+        dry = fc * math.tanh(xd / COULOMB_SPEED)
+        f = np.array([force - b * xd - dry + m * l * math.sin(th) * thd**2, m * g * l * math.sin(th) - bp * thd])
         xdd, thdd = np.linalg.solve(mass, f)
         return [xd, xdd, thd, thdd]
 
     return rhs
 
 
-@pytest.mark.parametrize("inertia", ["rod", "point"])
-def test_agrees_with_solve_ivp_over_10_s_of_random_forcing(inertia):
-    params = PlantParams(pole_inertia=inertia, pivot_friction=0.01)
+@pytest.mark.parametrize("inertia,dry,substeps,tolerance",
+                         [("rod", 0.0, 10, 1e-7), ("point", 0.0, 10, 1e-7), ("rod", 0.8, 40, TOL_DRY)])
+def test_agrees_with_solve_ivp_over_10_s_of_random_forcing(inertia, dry, substeps, tolerance):
+    params = PlantParams(pole_inertia=inertia, pivot_friction=0.01, coulomb_friction=dry, substeps=substeps)
     rng = np.random.default_rng(1)
     n = 500  # 10 s of 20 ms steps
     forces = rng.uniform(-params.force_limit, params.force_limit, n)
@@ -55,7 +63,7 @@ def test_agrees_with_solve_ivp_over_10_s_of_random_forcing(inertia):
         s = sol.y[:, -1]
         ref[k] = s
     err = np.max(np.abs(ours - ref))
-    assert err < 1e-7, f"max deviation from solve_ivp {err:.3g}"
+    assert err < tolerance, f"max deviation from solve_ivp {err:.3g}"
     # the run really exercised the nonlinear range
     assert np.ptp(ours[:, 2]) > 1.0
 
@@ -146,7 +154,8 @@ def test_the_float_plant_is_the_jax_plant():
     worst = 0.0
     for k in range(20):
         params = PlantParams(pole_inertia="rod" if k % 2 else "point", pivot_friction=0.01 * (k % 3),
-                             pole_mass=rng.uniform(0.1, 0.4), cart_friction=rng.uniform(0, 0.5))
+                             pole_mass=rng.uniform(0.1, 0.4), cart_friction=rng.uniform(0, 0.5),
+                             coulomb_friction=rng.uniform(0, 1) * (k % 2))
         c_jax, c_float = constants(params), plant_float.constants(params)
         s = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-math.pi, math.pi), rng.uniform(-3, 3)])
         forces, dist = rng.uniform(-20, 20, 50), rng.normal(0, 1, 50)  # beyond the force limit too

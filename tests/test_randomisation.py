@@ -2,10 +2,11 @@
 delay line and the sensor. That a randomised agent learns is tested with the report's randomised agent
 (``test_past_commands.py``; why not this one: ``learning_setups.py``)."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.agents.config import AgentConfig
 from invpend.params import PlantParams
 from invpend.task import TaskConfig
@@ -23,6 +24,9 @@ def test_draws_stay_in_their_ranges_and_differ_by_key():
     draws = [draw(ranges, jax.random.PRNGKey(k), nominal) for k in range(200)]
     mass = np.array([float(v.constants.pole_mass) for v in draws])
     friction = np.array([float(v.constants.cart_friction) for v in draws])
+    lags = [float(draw((parse_range("actuator_lag=0.01:0.05"),), jax.random.PRNGKey(k)).constants.actuator_lag)
+            for k in range(20)]
+    assert 0.01 <= min(lags) and max(lags) <= 0.05 and np.ptp(lags) > 0.02
     noise = np.array([float(v.obs_noise) for v in draws])
     delay = np.array([int(v.delay) for v in draws])
     assert 0.1 <= mass.min() and mass.max() <= 0.4 and np.ptp(mass) > 0.2
@@ -68,6 +72,18 @@ def test_randomised_training_is_reproducible_and_differs_from_nominal():
     # the drawn plant is the one simulated: a far heavier, draggier plant changes the episodes
     heavy = SMALL.replace(randomize=("cart_mass=3x:3.01x", "cart_friction=20x:20.1x"))
     assert _episodes(heavy) != _episodes(SMALL.replace(randomize=("cart_mass=1x:1.0001x",)))
+
+
+@pytest.mark.slow
+def test_the_effects_of_real_rigs_are_drawn_and_act_in_training():
+    """Drawn inside the compiled episode (traced, unlike a fixed plant's): a lagged, dead-zoned actuator and dry
+    friction change the episodes, and a range at zero gives the nominal ones."""
+    rig = ("actuator_lag=0.03:0.05", "force_deadband=1:2", "coulomb_friction=0.5:1")
+    nominal = _episodes(SMALL)
+    rigged = _episodes(SMALL.replace(randomize=rig))
+    assert rigged != nominal and all(np.isfinite(r) for r, _ in rigged)
+    near_zero = ("actuator_lag=0:1e-12", "force_deadband=0:1e-12", "coulomb_friction=0:1e-12")
+    np.testing.assert_allclose(_episodes(SMALL.replace(randomize=near_zero)), nominal, rtol=1e-6)
 
 
 def test_randomize_round_trips_through_the_config(tmp_path):

@@ -2,10 +2,10 @@
 
 import csv
 
+import jax
 import numpy as np
 import pytest
 
-from invpend._jax import jax
 from invpend.agents.config import AgentConfig
 from invpend.cli import main
 from invpend.controllers.policy import load_policy, save_policy
@@ -50,6 +50,16 @@ def test_delay_and_noise_degrade_the_loop():
     np.testing.assert_array_equal(states, again)  # noise is seeded
 
 
+def test_the_effects_of_real_rigs_degrade_the_loop():
+    """The actuator's lag and dead zone and the cart's dry friction act in the maps: LQR's settled swing grows
+    with the lag, and each effect at its largest here loses the pole."""
+    for axis in ("actuator_lag=0:0.1:5", "force_deadband=0:4:3", "coulomb_friction=0:3:3"):
+        m = robustness_map("lqr", [parse_axis(axis)])
+        held, swing = m.results["held"], m.results["settled_max_abs_theta"]
+        assert held[0] and not held[-1], axis
+        assert np.all(np.diff(swing[held]) > 0), axis
+
+
 def test_axes_parse_scaled_and_absolute():
     assert parse_axis("pole_mass=0.1:0.4:4").values == pytest.approx((0.1, 0.2, 0.3, 0.4))
     assert parse_axis("pole_mass=0.5x:2x:2").values == pytest.approx((0.1, 0.4))
@@ -78,6 +88,8 @@ def test_a_map_excites_its_controller_and_an_absurd_plant_is_not_held():
     ("action_delay=0:5:3", "within 0 to 3"),
     ("obs_noise=0.5x:1:3", "only a plant parameter"),
     ("pole_mass", "NAME=LO:HI:N"),
+    ("actuator_lag=-0.01:0.05:3", "actuator_lag must not be negative"),
+    ("force_deadband=0:20:3", "below force_limit"),
 ])
 def test_bad_grids_are_exit_2(tmp_path, capsys, grid, needle):
     assert main(["robustness", "--controller", "lqr", "--grid", grid, "--out", str(tmp_path)]) == 2

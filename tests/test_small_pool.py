@@ -1,9 +1,10 @@
 """The recursive small experience pool: splitting, scoring, the median rule, settlement and mixing."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from invpend._jax import jax, jnp
 from invpend.agents.config import AgentConfig
 from invpend.agents.replay import (
     Transitions,

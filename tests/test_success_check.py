@@ -3,10 +3,10 @@ discounted return the environment gives the same policy."""
 
 import math
 
+import jax
 import numpy as np
 import pytest
 
-from invpend._jax import jax
 from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import PolicyController
 from invpend.env import CartPoleSwingUpEnv

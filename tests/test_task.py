@@ -42,7 +42,7 @@ def test_initial_states(rng):
 
 
 def test_initial_state_from_a_jax_key_matches_its_kind():
-    from invpend._jax import jax
+    import jax
 
     key = jax.random.PRNGKey(0)
     s = np.asarray(jax.jit(lambda k: initial_state("random-hanging", k, 0.05))(key))
@@ -53,7 +53,8 @@ def test_initial_state_from_a_jax_key_matches_its_kind():
 
 
 def test_balance_start_and_success_agree_on_numpy_and_jax():
-    from invpend._jax import jnp
+    import jax.numpy as jnp
+
     from invpend.task import balance_start, behavioural_success
 
     theta = np.array([3.0, 1.0, 0.3, 0.1, -0.1, 0.05])

@@ -8,10 +8,10 @@ import sys
 import time
 import tomllib
 
+import jax
 import numpy as np
 import pytest
 
-from invpend._jax import jax
 from invpend.cli import main
 from invpend.params import PlantParams
 from invpend.runner import load_run_config
@@ -84,7 +84,8 @@ def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
 
 @pytest.mark.slow
 def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
-    from invpend._jax import jnp
+    import jax.numpy as jnp
+
     from invpend.agents.ddpg import networks
     from invpend.checkpoint import load
     from invpend.controllers.policy import load_policy
@@ -262,7 +263,9 @@ def _write(tmp_path, text):
 
 
 def test_terminal_value_enters_the_target():
-    from invpend._jax import jax, jnp
+    import jax
+    import jax.numpy as jnp
+
     from invpend.agents import ddpg
     from invpend.agents.config import AgentConfig
     from invpend.agents.replay import Transitions

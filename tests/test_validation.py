@@ -2,10 +2,10 @@
 
 import math
 
+import jax
 import numpy as np
 import pytest
 
-from invpend._jax import jax
 from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import load_policy
 from invpend.disturbances import PAPER_NOISE_SEED, WhiteNoise

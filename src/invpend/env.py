@@ -45,7 +45,9 @@ class CartPoleSwingUpEnv(gym.Env):
     steps (default 1250: 25 s at 20 ms); the cut is a time limit, not a terminal state.
 
     ## Arguments
-    :param params: the plant (:class:`~invpend.params.PlantParams`, Table 1 by default)
+    :param params: the plant (:class:`~invpend.params.PlantParams`, Table 1 by default), with the effects of
+        real rigs it sets: dry friction on the cart, and the actuator's dead zone and lag between the action
+        and the force (:mod:`invpend.actuator`; ``info["force"]`` is the force that acted)
     :param disturbance: force on the cart (:mod:`invpend.disturbances`; none by default); a random
         source with ``seed=None`` draws anew each episode from the environment's generator
     :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright', 'anywhere'
@@ -87,6 +89,7 @@ class CartPoleSwingUpEnv(gym.Env):
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.state = initial_state("hanging")
+        self._motor = 0.0
         self._steps = 0
         self._disturbance_forces = np.zeros(self.max_episode_steps)
 
@@ -96,6 +99,7 @@ class CartPoleSwingUpEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.state = initial_state(self.initial, self.np_random, self.initial_noise)
+        self._motor = 0.0
         self._steps = 0
         self._disturbance_forces = np.asarray(
             self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random), dtype=np.float64
@@ -107,8 +111,9 @@ class CartPoleSwingUpEnv(gym.Env):
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
         # the plant's equations compiled by numba for one plant: a JAX call per step would cost more in
         # dispatch than the step's arithmetic (the vector environment batches the JAX plant instead)
+        self._motor, force = plant_float.actuate(self._motor, a * self.params.force_limit, self._constants)
         self.state, obs, r, terminated, applied = transition(
-            self.state, a * self.params.force_limit, d, self._constants, self.task, self.params.track_limit,
+            self.state, force, d, self._constants, self.task, self.params.track_limit,
             self.params.substeps, plant_step=plant_float.step)
         self._steps += 1
         terminated = bool(terminated)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from invpend import plant_float
 from invpend._jax import float64
 from invpend.controllers.base import Controller
 from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
@@ -114,12 +115,14 @@ def simulate(
     forces = np.full(n + 1, np.nan)
     states[0] = np.asarray(initial_state, dtype=np.float64)
     controller.reset()
+    float_constants, motor = plant_float.constants(params), 0.0
     last = n
     for k in range(n):
         u = float(controller(k * dt, states[k]))
         if not math.isfinite(u):
             raise InvalidValue(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
-        nxt, applied = step_jit(states[k], u, dist[k], c, substeps=params.substeps, dt=dt)
+        motor, force = plant_float.actuate(motor, u, float_constants, dt)
+        nxt, applied = step_jit(states[k], force, dist[k], c, substeps=params.substeps, dt=dt)
         forces[k] = float(applied)
         states[k + 1] = np.asarray(nxt)
         if stop_off_track and abs(states[k + 1, 0]) > params.track_limit:

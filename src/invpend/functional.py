@@ -31,6 +31,7 @@ try:
 except ImportError as e:  # pragma: no cover - depends on the extra
     raise ImportError("invpend.functional needs gymnax: pip install 'invpend[functional]'") from e
 
+from invpend.actuator import actuate
 from invpend.errors import InvalidValue
 from invpend.params import PlantParams
 from invpend.plant import PlantConstants, constants
@@ -41,10 +42,12 @@ __all__ = ["CartPoleSwingUp", "EnvParams", "EnvState"]
 
 @struct.dataclass
 class EnvState(environment.EnvState):
-    """The plant's state and the step count."""
+    """The plant's state, the actuator's force and the step count."""
 
     physics: jax.Array
     """(x, x_dot, theta, theta_dot)."""
+    motor: jax.Array
+    """The actuator's force in N (:func:`invpend.actuator.actuate`), 0 at rest."""
     time: int
 
 
@@ -87,14 +90,15 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
 
     def step_env(self, key: jax.Array, state: EnvState, action, params: EnvParams
                  ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict[Any, Any]]:
-        force = jnp.clip(jnp.reshape(action, ()), -1.0, 1.0) * params.plant.force_limit
+        command = jnp.clip(jnp.reshape(action, ()), -1.0, 1.0) * params.plant.force_limit
+        motor, force = actuate(state.motor, command, params.plant)
         nxt, obs, reward, terminated, applied = transition(state.physics, force, 0.0, params.plant, self.task,
                                                            params.track_limit, self.substeps)
-        return obs, EnvState(physics=nxt, time=state.time + 1), reward, terminated, {"force": applied}
+        return obs, EnvState(physics=nxt, motor=motor, time=state.time + 1), reward, terminated, {"force": applied}
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
         physics = jnp.asarray(initial_state(self.initial, key, self.initial_noise), dtype=float)
-        return observation(physics), EnvState(physics=physics, time=0)
+        return observation(physics), EnvState(physics=physics, motor=jnp.zeros((), physics.dtype), time=0)
 
     def get_obs(self, state: EnvState, params=None, key=None) -> jax.Array:
         return observation(state.physics)

@@ -16,11 +16,17 @@ from invpend.errors import ParameterError
 
 POLE_INERTIA_KINDS = ("rod", "point")
 
+COULOMB_SPEED = 0.01
+"""v_c in m/s: the cart speed at which the smooth Coulomb friction reaches tanh(1) = 76 % of F_c. Small
+against the swing-up's speeds (about 1 m/s), large enough for RK4 at 2 ms (F_c/v_c over the cart's mass
+stays far inside its stability region for F_c up to a few N)."""
+
 CONTROL_PERIOD = 0.02
 """Ts: the controller acts every 20 ms with zero-order hold (MathWorks example). It is not a field of
 :class:`PlantParams` because the agents' discretised noise and the experiments' time bases assume it."""
 
-__all__ = ["CONTROL_PERIOD", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "centroid_inertia", "field_names"]
+__all__ = ["CONTROL_PERIOD", "COULOMB_SPEED", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "centroid_inertia",
+           "field_names"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,18 @@ class PlantParams:
     """'rod': uniform rod of length 2l, inertia m*l^2/3 about its centroid (*ours*); 'point': inertia 0."""
     substeps: int = 10
     """RK4 substeps per control period (*ours*: 10 substeps of 2 ms at Ts = 20 ms)."""
+    coulomb_friction: float = 0.0
+    """Dry friction F_c on the cart in N, force -F_c*tanh(x_dot/v_c) with v_c = :data:`COULOMB_SPEED`
+    (a smooth sign, after Andersson, Söderberg and Björklund 2007; no stiction). Real rails: up to about 1 N.
+    The sign turns each time the cart's speed crosses zero, which RK4 resolves with shorter steps: against
+    an independent integrator over 10 s, 3.6e-3 at the default 10 substeps, 9.1e-6 at 40
+    (``tests/test_plant.py``). *Ours*: none by default."""
+    actuator_lag: float = 0.0
+    """Time constant in s of a first-order actuator: the force follows the saturated command with this lag
+    (motor and amplifier; up to about 50 ms on a DC-motor-driven cart). *Ours*: none by default."""
+    force_deadband: float = 0.0
+    """Commands with |u| below this many N give no force, larger ones lose it (Simulink's Dead Zone block:
+    static friction in the motor and gear). Below ``force_limit``. *Ours*: none by default."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -67,12 +85,18 @@ class PlantParams:
             if not math.isfinite(value):
                 raise ParameterError(f"{f.name} must be finite, got {value!r}")
             object.__setattr__(self, f.name, float(value))
+        self._check_ranges()
+
+    def _check_ranges(self) -> None:
         for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("cart_friction", "pivot_friction"):
+        for name in ("cart_friction", "pivot_friction", "coulomb_friction", "actuator_lag", "force_deadband"):
             if getattr(self, name) < 0:
                 raise ParameterError(f"{name} must not be negative, got {getattr(self, name)!r}")
+        if self.force_deadband >= self.force_limit:
+            raise ParameterError(f"force_deadband ({self.force_deadband:g} N) must be below force_limit "
+                                 f"({self.force_limit:g} N): no command could move the cart")
 
     @property
     def pole_centroid_inertia(self) -> float:

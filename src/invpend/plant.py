@@ -3,11 +3,13 @@
 State ``s = (x, x_dot, theta, theta_dot)``: x > 0 to the right, theta = 0 upright, theta = pi hanging,
 theta > 0 leans the pole's top towards +x. With J_c the pole's inertia about its centroid (``docs/task.md``)::
 
-    (M + m) x'' + m l cos(theta) theta'' - m l sin(theta) theta'^2 = u + d - b x'
+    (M + m) x'' + m l cos(theta) theta'' - m l sin(theta) theta'^2 = u + d - b x' - F_c tanh(x'/v_c)
     m l cos(theta) x'' + (J_c + m l^2) theta'' - m g l sin(theta) = -b_p theta'
 
-u is the controller's force, saturated to +-force_limit; d is a disturbance force on the cart, not
-saturated. Every function is a pure ``jax.numpy`` function of (state, force, disturbance, constants),
+u is the actuator's force (:mod:`invpend.actuator` makes it from the controller's command: dead zone,
+saturation to +-force_limit, lag); d is a disturbance force on the cart, not saturated; F_c is dry friction.
+
+Every function is a pure ``jax.numpy`` function of (state, force, disturbance, constants),
 so the Gymnasium environment, the compiled training loop and the evaluation share this one code, and
 ``jax.vmap`` batches it over states or over plants.
 """
@@ -19,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from invpend._jax import float64, jax, jnp
-from invpend.params import CONTROL_PERIOD, PlantParams, centroid_inertia
+from invpend.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
            "force_for_cart_acceleration", "linearise", "rk4", "rollout", "saturate", "stacked_constants", "step"]
@@ -36,6 +38,9 @@ class PlantConstants(NamedTuple):
     pivot_friction: jax.Array
     gravity: jax.Array
     force_limit: jax.Array
+    coulomb_friction: jax.Array
+    actuator_lag: jax.Array
+    force_deadband: jax.Array
 
 
 def array_namespace(values: dict):
@@ -53,7 +58,9 @@ def constants(params: PlantParams, **values) -> PlantConstants:
         (a plant drawn afresh for each training episode); the pole's inertia follows its mass and length.
     """
     xp, dtype = array_namespace(values)
-    get = {f: xp.asarray(values.get(f, getattr(params, f)), dtype=dtype)
+    # Fields not drawn stay numpy constants, so that a plant term known to be zero is left out of the
+    # compiled step (is_static_zero) whether or not other fields are drawn.
+    get = {f: xp.asarray(values[f], dtype=dtype) if f in values else np.asarray(getattr(params, f), np.float64)
            for f in PlantConstants._fields if f != "pole_centroid_inertia"}
     inertia = centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"])
     return PlantConstants(**get, pole_centroid_inertia=xp.asarray(inertia, dtype))
@@ -63,6 +70,11 @@ def stacked_constants(params: list[PlantParams]) -> PlantConstants:
     """Constants of several plants stacked along a leading axis, for ``jax.vmap`` over plants."""
     each = [constants(p) for p in params]
     return PlantConstants(*(np.stack(column) for column in zip(*each, strict=False)))
+
+
+def is_static_zero(value) -> bool:
+    """``value`` is zero, and known to be when a function is traced (a constant of the plant, not drawn)."""
+    return not isinstance(value, jax.core.Tracer) and bool(np.all(np.asarray(value) == 0))
 
 
 def _staged(c: PlantConstants) -> PlantConstants:
@@ -76,7 +88,8 @@ def saturate(force, c: PlantConstants):
 
 
 def accelerations(x_dot, sin, cos, theta_dot, force, c: PlantConstants):
-    """(x'', theta'') for total cart force ``force`` at an angle given by its sine and cosine.
+    """(x'', theta'') for total cart force ``force`` (dry friction included) at an angle given by its sine
+    and cosine.
 
     Plain arithmetic on its arguments, the one home of the equations: :func:`derivatives` calls it on JAX
     values, and :mod:`invpend.plant_float` compiles this same function with numba for one plant in floats.
@@ -96,7 +109,13 @@ def accelerations(x_dot, sin, cos, theta_dot, force, c: PlantConstants):
 def derivatives(state, force, c: PlantConstants):
     """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
     x_dot, theta, theta_dot = state[1], state[2], state[3]
-    x_ddot, theta_ddot = accelerations(x_dot, jnp.sin(theta), jnp.cos(theta), theta_dot, force, _staged(c))
+    # Dry friction only where a plant may have it: its term (zero when F_c = 0) would still change how XLA
+    # contracts the equations' products into fused multiply-adds, and with it the last bits of every run.
+    dry = not is_static_zero(c.coulomb_friction)
+    c = _staged(c)
+    if dry:
+        force = force - c.coulomb_friction * jnp.tanh(x_dot / COULOMB_SPEED)
+    x_ddot, theta_ddot = accelerations(x_dot, jnp.sin(theta), jnp.cos(theta), theta_dot, force, c)
     return jnp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
 
 
@@ -171,7 +190,9 @@ def energy(state, c: PlantConstants):
 @float64
 def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time (A, B) of ds/dt = A s + B u about ``state`` with u = 0 (default: upright at rest)."""
-    c = constants(params)
+    # Dry friction has no linearisation at rest: the slope of its smooth sign, F_c/v_c, is an artefact of
+    # the smoothing, and would show up in A as a large viscous friction.
+    c = constants(params)._replace(coulomb_friction=np.float64(0.0))
     s0 = jnp.asarray(state, dtype=float)
     a = jax.jacfwd(lambda s: derivatives(s, 0.0, c))(s0)
     b = jax.jacfwd(lambda u: derivatives(s0, u, c))(jnp.asarray(0.0, float))

@@ -2,9 +2,10 @@
 environment's step, where a compiled JAX call per step would cost more in dispatch than in arithmetic.
 
 Nothing here restates the physics: numba compiles :func:`invpend.plant.accelerations` and
-:func:`invpend.plant.rk4` themselves; this module only binds them to ``math.sin``/``math.cos`` and numpy
-arrays. ``tests/test_plant.py`` checks that both paths agree to 1e-10 over random trajectories. numba
-caches the compiled code on disk, so a new process pays for compiling once.
+:func:`invpend.plant.rk4` themselves, and :func:`invpend.actuator.stages`; this module only binds them to
+``math.sin``/``math.cos``/``math.tanh`` and numpy. ``tests/test_plant.py`` checks that both paths agree to
+1e-10 over random trajectories. numba caches the compiled code on disk, so a new process pays for
+compiling once.
 """
 
 from __future__ import annotations
@@ -15,23 +16,29 @@ import types
 import numba
 import numpy as np
 
-from invpend import plant
-from invpend.params import CONTROL_PERIOD
+from invpend import actuator, plant
+from invpend.params import CONTROL_PERIOD, COULOMB_SPEED
 
-__all__ = ["constants", "step"]
+__all__ = ["actuate", "constants", "step"]
 
 _accelerations = numba.njit(cache=True)(plant.accelerations)
 
 
 @numba.njit(cache=True)
 def _derivatives(s, total, c):
-    x_ddot, theta_ddot = _accelerations(s[1], math.sin(s[2]), math.cos(s[2]), s[3], total, c)
+    force = total - c.coulomb_friction * math.tanh(s[1] / COULOMB_SPEED)  # as plant.derivatives does
+    x_ddot, theta_ddot = _accelerations(s[1], math.sin(s[2]), math.cos(s[2]), s[3], force, c)
     return np.array([s[1], x_ddot, s[3], theta_ddot])
 
 
 # plant.rk4's own code, its name ``derivatives`` bound to the float one above.
 _rk4 = numba.njit(cache=True)(types.FunctionType(plant.rk4.__code__, {**plant.rk4.__globals__,
                                                                        "derivatives": _derivatives}, "rk4"))
+
+
+# actuator.stages' own code with numpy for its array namespace.
+_actuate = numba.njit(cache=True)(types.FunctionType(actuator.stages.__code__, {**actuator.stages.__globals__,
+                                                                              "xp": np}, "stages"))
 
 
 @numba.njit(cache=True)
@@ -48,6 +55,11 @@ def _step(state, force, disturbance, c, substeps, dt):
 def constants(params) -> plant.PlantConstants:
     """The plant's constants as Python floats, the form the compiled step takes."""
     return plant.PlantConstants(*(float(v) for v in plant.constants(params)))
+
+
+def actuate(motor: float, command: float, c: plant.PlantConstants, dt: float = CONTROL_PERIOD) -> tuple[float, float]:
+    """:func:`invpend.actuator.actuate` for one plant in floats: (motor force at the period's end, mean force)."""
+    return _actuate(float(motor), float(command), c, float(dt))
 
 
 def step(state: np.ndarray, force: float, disturbance: float, c: plant.PlantConstants, substeps: int = 10,

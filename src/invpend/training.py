@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 from invpend import agents
 from invpend._jax import jax, jnp
+from invpend.actuator import actuate
 from invpend.agents.config import AgentConfig, check_applies
 from invpend.agents.interface import policy_network
 from invpend.agents.replay import (
@@ -185,6 +186,8 @@ class EpisodeLoop(NamedTuple):
     """What the agent observes of it (sensor noise and past commands included)."""
     pending: jax.Array
     """The delay line: forces commanded but not yet applied."""
+    motor: jax.Array
+    """The actuator's force (:func:`invpend.actuator.actuate`)."""
     commands: jax.Array
     """The agent's last ``past_commands`` normalised commands, newest first."""
     t: jax.Array
@@ -233,6 +236,11 @@ def actor_law(actor, actor_params, limit: float):
     return law
 
 
+def at_rest():
+    """The actuator's force at the start of an episode."""
+    return jnp.zeros((), float)
+
+
 def no_commands(cfg: TrainConfig):
     """The agent's memory of its commands at the start of an episode: none yet, zeros."""
     return jnp.zeros(cfg.agent_config.past_commands, jnp.float32)
@@ -249,13 +257,15 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
         law = actor_law(actor, actor_params, limit)
 
         def one(loop, _):
-            s, commands = loop
-            commands, force = law(commands, s)
+            s, motor, commands = loop
+            commands, command = law(commands, s)
+            motor, force = actuate(motor, command, c)
             s2, _, r, term, _ = transition(s, force, 0.0, c, cfg.task, cfg.plant.track_limit, cfg.plant.substeps)
-            return (s2, commands), (s2, r, term)
+            return (s2, motor, commands), (s2, r, term)
 
         s0 = jnp.asarray(initial_state("hanging") if start is None else start, float)
-        _, (states, rewards, terminated) = jax.lax.scan(one, (s0, no_commands(cfg)), None, length=cfg.task.max_steps)
+        _, (states, rewards, terminated) = jax.lax.scan(one, (s0, at_rest(), no_commands(cfg)), None,
+                                                        length=cfg.task.max_steps)
         return jnp.concatenate([s0[None], states]), rewards, terminated
 
     return rollout
@@ -282,19 +292,21 @@ def make_success_check(cfg: TrainConfig):
         law = actor_law(actor, actor_params, limit)
 
         def running(loop):
-            _, _, k, failed = loop
+            _, _, _, k, failed = loop
             return (~failed) & (k < cfg.task.max_steps)
 
         def one(loop):
-            s, commands, k, _ = loop
-            commands, force = law(commands, s)
+            s, motor, commands, k, _ = loop
+            commands, command = law(commands, s)
+            motor, force = actuate(motor, command, c)
             s2, _ = plant_step(s, force, 0.0, c, cfg.plant.substeps)
             outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
-            return s2, commands, k + 1, failed
+            return s2, motor, commands, k + 1, failed
 
         s0 = jnp.asarray(initial_state("hanging"), float)
-        s, _, _, failed = jax.lax.while_loop(running, one, (s0, no_commands(cfg), jnp.int32(0), jnp.bool_(False)))
+        s, _, _, _, failed = jax.lax.while_loop(running, one, (s0, at_rest(), no_commands(cfg), jnp.int32(0),
+                                                               jnp.bool_(False)))
         return (~failed) & (jnp.abs(wrap_angle(s[2])) < cfg.success_angle)
 
     return check
@@ -384,6 +396,7 @@ def make_episode_fn(cfg: TrainConfig):
         force = action[0].astype(float) * limit
         if ranges:
             pending, force = delay_line(pending, force, plant)
+        motor, force = actuate(loop.motor, force, plant.constants)
         s2, _, r, term, _ = transition(s, force, 0.0, plant.constants, task, plant.track_limit, cfg.plant.substeps)
         commands = remember(commands, action)
         obs2 = seen(s2, plant, k_sensor, commands)
@@ -396,7 +409,8 @@ def make_episode_fn(cfg: TrainConfig):
                                  lambda a: (a, jnp.bool_(True)), carry.agent)
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
         carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps)
-        return EpisodeLoop(carry, s2, obs2, pending, commands, t + 1, term, loop.reward + r, episode, loop.finite & ok)
+        return EpisodeLoop(carry, s2, obs2, pending, motor, commands, t + 1, term, loop.reward + r, episode,
+                           loop.finite & ok)
 
     def episode_fn(carry: Carry):
         if ranges:
@@ -409,7 +423,7 @@ def make_episode_fn(cfg: TrainConfig):
         q0 = agent_fns.q0(nets, carry.agent, agent_observation(s0, commands))
         obs0 = seen(s0, plant, k_sensor if ranges else None, commands)
         carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=key)
-        init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), commands, jnp.int32(0), jnp.bool_(False),
+        init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), at_rest(), commands, jnp.int32(0), jnp.bool_(False),
                            jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
         end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
                                  init)

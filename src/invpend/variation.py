@@ -1,7 +1,8 @@
 """How the simulated plant may differ from its model: which quantities can vary, their ranges, a plant
 drawn at random inside a compiled function, and the closed loop under those differences.
 
-A variable is a plant parameter (``pole_mass``, ``cart_friction``, ...) or one of two imperfections of real
+A variable is a plant parameter (``pole_mass``, ``cart_friction``, ``coulomb_friction``, the actuator's
+``actuator_lag`` and ``force_deadband``, ...) or one of two imperfections of real
 hardware that the model does not have: ``obs_noise``, Gaussian noise of this standard deviation on every
 measured state variable, and ``action_delay``, whole control steps between the controller's output and
 the force (0 to :data:`MAX_DELAY`). ``force_limit`` is the actuator's limit; the controller still believes
@@ -19,6 +20,7 @@ import math
 from typing import NamedTuple
 
 from invpend._jax import jax, jnp
+from invpend.actuator import actuate
 from invpend.errors import InvalidValue, ParameterError
 from invpend.params import PlantParams
 from invpend.plant import PlantConstants, array_namespace, constants, step
@@ -134,13 +136,15 @@ def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: i
         noise = jnp.zeros((steps, 4), float)
 
     def tick(carry, inputs):
-        s, memory, pending = carry
+        s, memory, pending, motor = carry
         f_dist, e = inputs
         memory, u = law(memory, s + e)
         pending, acting = delay_line(pending, u, v)
-        s2, _ = step(s, acting, f_dist, v.constants, substeps)
-        return (s2, memory, pending), s2
+        motor, force = actuate(motor, acting, v.constants)
+        s2, _ = step(s, force, f_dist, v.constants, substeps)
+        return (s2, memory, pending, motor), s2
 
     s0 = jnp.asarray(start, float)
-    _, states = jax.lax.scan(tick, (s0, memory0, empty_delay_line()), (disturbance, noise))
+    at_rest = jnp.zeros((), s0.dtype)
+    _, states = jax.lax.scan(tick, (s0, memory0, empty_delay_line(), at_rest), (disturbance, noise))
     return jnp.concatenate([s0[None], states])

@@ -14,6 +14,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from invpend._jax import float64, jax, jnp
+from invpend.actuator import actuate
 from invpend.disturbances import Disturbance, NoDisturbance
 from invpend.env import CartPoleSwingUpEnv
 from invpend.errors import InvalidValue
@@ -23,19 +24,23 @@ from invpend.task import INITIAL_STATES, TaskConfig, initial_state, observation,
 
 
 def _batched_transition(task: TaskConfig, plants: list[PlantParams]):
-    """:func:`invpend.task.transition` over a batch of states, ``(states, forces, disturbances) -> (N, 12)``: the
-    next state, observation, reward, terminated and applied force packed into one float64 array (one transfer
-    back per step instead of five). The plants are fixed for the environment's life, so they are compiled in
+    """:func:`invpend.actuator.actuate` and :func:`invpend.task.transition` over a batch of states,
+    ``(states, motors, commands, disturbances) -> (N, 13)``: the next state, observation, reward, terminated,
+    applied force and the actuator's next force packed into one float64 array (one transfer back per step
+    instead of six). The plants are fixed for the environment's life, so they are compiled in
     rather than passed at every step (each argument costs dispatch time)."""
     c, track_limits = stacked_constants(plants), np.array([p.track_limit for p in plants])
 
-    def one(state, force, disturbance, c, track_limit):
+    def one(state, motor, command, disturbance, c, track_limit):
+        motor, force = actuate(motor, command, c)
         nxt, obs, reward, terminated, applied = transition(state, force, disturbance, c, task, track_limit,
                                                            plants[0].substeps)
-        return jnp.concatenate([nxt, obs.astype(nxt.dtype), jnp.stack([reward, terminated, applied]).astype(nxt.dtype)])
+        scalars = jnp.stack([reward, terminated, applied, motor]).astype(nxt.dtype)
+        return jnp.concatenate([nxt, obs.astype(nxt.dtype), scalars])
 
     batched = jax.vmap(one)
-    return jax.jit(lambda states, forces, disturbances: batched(states, forces, disturbances, c, track_limits))
+    return jax.jit(lambda states, motors, commands, disturbances: batched(states, motors, commands, disturbances, c,
+                                                                          track_limits))
 
 
 class CartPoleSwingUpVectorEnv(VectorEnv):
@@ -88,6 +93,7 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.state = np.zeros((num_envs, 4))
+        self._motors = np.zeros(num_envs)
         self._steps = np.zeros(num_envs, np.int64)
         self._disturbance_forces = np.zeros((num_envs, self.max_episode_steps))
         self._ended = np.zeros(num_envs, bool)
@@ -97,6 +103,7 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
             self.state[i] = initial_state(self.initial, self.np_random, self.initial_noise)
             self._disturbance_forces[i] = self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random)
         self._steps[which] = 0
+        self._motors[which] = 0.0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -109,8 +116,9 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs), -1.0, 1.0)
         now = np.minimum(self._steps, self.max_episode_steps - 1)
         d = self._disturbance_forces[np.arange(self.num_envs), now]
-        out = np.array(self._step_all(self.state, a * self._force_limits, d))
+        out = np.array(self._step_all(self.state, self._motors, a * self._force_limits, d))
         nxt, obs, rewards, applied = out[:, :4], out[:, 4:9].astype(np.float32), out[:, 9], out[:, 11]
+        self._motors = out[:, 12]
         terminated = out[:, 10] > 0
         self._steps += 1
         truncated = ~terminated & (self._steps >= self.max_episode_steps)
