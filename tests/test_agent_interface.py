@@ -148,3 +148,8 @@ def test_every_preset_applies_to_every_agent(name):
     efficient, fast = apply_preset(base, "efficient"), apply_preset(base, "fast")
     assert efficient.agent_config == fast.agent_config.replace(**EFFICIENT) and efficient.initial == "anywhere"
     assert (fast.agent_config.noise == "gaussian") == (name != "sac")
+    hardware = apply_preset(base, "hardware")
+    assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"
+    drawn = {n for n, _, _ in hardware.randomization}
+    assert {"actuator_lag", "coulomb_friction", "force_deadband", "x_resolution", "theta_counts",
+            "pivot_friction", "action_delay", "obs_noise"} <= drawn and hardware.estimates_velocities

@@ -15,7 +15,7 @@ def test_field_names_are_the_documented_ones():
     assert set(field_names()) == {
         "cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction",
         "gravity", "force_limit", "track_limit", "pole_inertia", "substeps",
-        "coulomb_friction", "actuator_lag", "force_deadband",
+        "coulomb_friction", "actuator_lag", "force_deadband", "x_resolution", "theta_counts",
     }
 
 

@@ -419,12 +419,12 @@ def cmd_robustness(args) -> int:
     maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration) for c in args.controller]
     write_csv(out / "robustness.csv", maps)
     table = Table(title=f"fraction of the grid held ({len(maps[0].points)} points, under {maps[0].scenario})")
-    for col in ("controller", "start", "held", "figure"):
+    for col in ("controller", "start", "velocities", "held", "figure"):
         table.add_column(col)
     for i, m in enumerate(maps):
         figure = out / f"map-{i}-{m.controller.replace(':', '-').replace('/', '_')}.png"
         plot_robustness(m, figure)
-        table.add_row(m.controller, m.initial, f"{m.held_fraction:.0%}", str(figure))
+        table.add_row(m.controller, m.initial, m.velocities, f"{m.held_fraction:.0%}", str(figure))
     Console().print(table)
     return 0
 

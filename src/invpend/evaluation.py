@@ -40,6 +40,7 @@ from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants, step_jit
+from invpend.sensing import estimated_state, read_positions, uses_encoders
 from invpend.task import BALANCE_ANGLE, behavioural_success, wrap_angle
 from invpend.task import balance_start as _balance_index
 
@@ -99,12 +100,18 @@ def simulate(
     dt: float = CONTROL_PERIOD,
     rng: np.random.Generator | None = None,
     stop_off_track: bool = False,
+    estimate: bool | None = None,
 ) -> Trajectory:
     """Run ``controller`` on the plant for ``duration`` seconds.
 
     :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
         termination); by default the run continues so that every experiment has the same length.
+    :param estimate: the controller sees encoder positions and velocities estimated from them
+        (:mod:`invpend.sensing`); by default when the plant has an encoder or the controller is a policy
+        trained so
     """
+    if estimate is None:
+        estimate = uses_encoders(params) or getattr(controller, "estimates_velocities", False)
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
@@ -116,9 +123,14 @@ def simulate(
     states[0] = np.asarray(initial_state, dtype=np.float64)
     controller.reset()
     float_constants, motor = plant_float.constants(params), 0.0
+    previous = np.asarray(read_positions(states[0], c)) if estimate else None
     last = n
     for k in range(n):
-        u = float(controller(k * dt, states[k]))
+        seen = states[k]
+        if estimate:
+            now = np.asarray(read_positions(seen, c))
+            seen, previous = np.asarray(estimated_state(previous, now, dt)), now
+        u = float(controller(k * dt, seen))
         if not math.isfinite(u):
             raise InvalidValue(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
         motor, force = plant_float.actuate(motor, u, float_constants, dt)

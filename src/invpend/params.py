@@ -66,6 +66,13 @@ class PlantParams:
     force_deadband: float = 0.0
     """Commands with |u| below this many N give no force, larger ones lose it (Simulink's Dead Zone block:
     static friction in the motor and gear). Below ``force_limit``. *Ours*: none by default."""
+    x_resolution: float = 0.0
+    """The cart's encoder: metres per count, x measured as the nearest count (0: x exact). A rig's linear
+    encoder or a motor encoder through pinion and gear gives about 1e-5 to 1e-4 m. *Ours*: exact by default."""
+    theta_counts: float = math.inf
+    """The pole's encoder: counts per revolution, theta measured as the nearest count (inf: theta exact).
+    Rigs use 1,024 to 4,096 (quadrature of 256 to 1,024 lines). With either encoder set, every controller
+    sees velocities estimated from the measured positions (:mod:`invpend.sensing`). *Ours*: exact by default."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -82,7 +89,7 @@ class PlantParams:
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value):
+            if not math.isfinite(value) and not (f.name == "theta_counts" and value == math.inf):
                 raise ParameterError(f"{f.name} must be finite, got {value!r}")
             object.__setattr__(self, f.name, float(value))
         self._check_ranges()
@@ -91,12 +98,21 @@ class PlantParams:
         for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("cart_friction", "pivot_friction", "coulomb_friction", "actuator_lag", "force_deadband"):
+        if self.theta_counts <= 0:
+            raise ParameterError(f"theta_counts must be positive (counts per revolution; inf for an exact angle), "
+                                 f"got {self.theta_counts!r}")
+        for name in ("cart_friction", "pivot_friction", "coulomb_friction", "actuator_lag", "force_deadband",
+                     "x_resolution"):
             if getattr(self, name) < 0:
                 raise ParameterError(f"{name} must not be negative, got {getattr(self, name)!r}")
         if self.force_deadband >= self.force_limit:
             raise ParameterError(f"force_deadband ({self.force_deadband:g} N) must be below force_limit "
                                  f"({self.force_limit:g} N): no command could move the cart")
+
+    @property
+    def has_encoders(self) -> bool:
+        """x or theta is measured by an encoder that quantises it (and velocities are then estimated)."""
+        return self.x_resolution > 0 or self.theta_counts != math.inf
 
     @property
     def pole_centroid_inertia(self) -> float:

@@ -41,6 +41,8 @@ class PlantConstants(NamedTuple):
     coulomb_friction: jax.Array
     actuator_lag: jax.Array
     force_deadband: jax.Array
+    x_resolution: jax.Array
+    theta_counts: jax.Array
 
 
 def array_namespace(values: dict):

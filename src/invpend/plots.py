@@ -168,7 +168,8 @@ def plot_robustness(m, path) -> None:
     """A robustness map: for two axes, a heatmap of the settled max |θ| where the pole is held (grey where
     it is not); for one axis, held and settled max |θ| against it."""
     held, late = m.results["held"], m.results["settled_max_abs_theta"]
-    title = f"{m.controller} (from {m.initial}): held on {np.mean(held):.0%} of the grid"
+    seen = ", velocities estimated" if m.velocities == "estimated" else ""
+    title = f"{m.controller} (from {m.initial}{seen}): held on {np.mean(held):.0%} of the grid"
     if len(m.axes) == 1:
         fig, ax = _subplots((7, 3.5))
         x = np.asarray(m.axes[0].values)

@@ -19,6 +19,11 @@
   gradient updates per environment step and critics with layer normalisation that stay stable under them
   (DroQ's, RLPD's). The fast preset's random warm-up stays: without it SAC needed more episodes, not fewer
   (seeds 0-5: 76, 45, 73, more than 80, 19, 34), its early policy driving off the track in short episodes.
+- ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
+  plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
+  encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
+  :data:`HARDWARE_PAST_COMMANDS` commands, and keeping the policy that scores best on the validation suite
+  over the nominal plant and plants drawn from those ranges.
 """
 
 from __future__ import annotations
@@ -28,9 +33,17 @@ from invpend.agents.config import AgentConfig, applies, hanging_value
 from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
-PRESETS = ("paper", "fast", "efficient")
+PRESETS = ("paper", "fast", "efficient", "hardware")
 EFFICIENT = {"updates_per_step": 4, "critic_layer_norm": True}
 """What the efficient preset changes on top of the fast one."""
+HARDWARE = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "pivot_friction=0:0.005", "coulomb_friction=0:1",
+            "actuator_lag=0:0.05", "force_deadband=0:1", "x_resolution=0:1e-4", "theta_counts=1024:4096",
+            "obs_noise=0:0.005", "action_delay=0:1")
+"""The ranges the hardware preset draws each training episode's plant from: the robustness grids' plants and
+the effects of real rigs (``docs/task.md``), all at once."""
+HARDWARE_PAST_COMMANDS = 3
+"""The hardware agent observes its last this many commands: the delay's and enough of the lagged actuator's
+history that its force is observable."""
 
 
 def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
@@ -46,6 +59,10 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
     if name == "efficient":
         fast = apply_preset(cfg, "fast")
         return fast.replace(agent_config=fast.agent_config.replace(**EFFICIENT))
+    if name == "hardware":
+        fast = apply_preset(cfg, "fast")
+        return fast.replace(randomize=HARDWARE, validate_on="randomised",
+                            agent_config=fast.agent_config.replace(past_commands=HARDWARE_PAST_COMMANDS))
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 
 
@@ -56,6 +73,7 @@ def identify(cfg: TrainConfig) -> str:
         switches = {k: getattr(cfg.agent_config, k) for k in IMPROVEMENTS}
         base = TrainConfig(agent=cfg.agent, agent_config=AgentConfig.for_agent(cfg.agent, **switches))
         ref = apply_preset(base, name)
-        if ref.agent_config == cfg.agent_config and ref.initial == cfg.initial:
+        if ref.agent_config == cfg.agent_config and ref.initial == cfg.initial and (
+                not ref.randomize or ref.randomize == cfg.randomize):
             return name
     return "custom"

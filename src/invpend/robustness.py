@@ -27,6 +27,7 @@ from invpend.disturbances import scenario
 from invpend.errors import InvalidValue
 from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD, PlantParams
+from invpend.sensing import uses_encoders
 from invpend.task import initial_state
 from invpend.variation import closed_loop, fixed, parse_range
 
@@ -84,13 +85,19 @@ def _variations(points: list[dict], nominal: PlantParams):
 
 @float64
 def batched_closed_loop(controller: LawController, points: list[dict], disturbance_forces: np.ndarray, start,
-                        nominal: PlantParams = PlantParams(), seed: int = 0) -> np.ndarray:
+                        nominal: PlantParams = PlantParams(), seed: int = 0,
+                        estimate: bool | None = None) -> np.ndarray:
     """The closed loop of ``controller`` on every grid point at once: states (points, steps + 1, 4).
 
     One compiled ``lax.scan`` over the steps (:func:`invpend.variation.closed_loop`), ``vmap`` over the
     points: the plant's constants, the measurement noise (seeded per point) and the delay differ per point;
     the disturbance is shared.
+
+    :param estimate: the controller sees velocities estimated from encoder positions; by default
+        :func:`estimates_velocities`
     """
+    if estimate is None:
+        estimate = estimates_velocities(controller, points, nominal)
     law, memory0 = controller.law(), controller.initial_memory()
     keys = jax.random.split(jax.random.PRNGKey(seed), len(points))
     dist = jnp.asarray(disturbance_forces, float)
@@ -98,9 +105,16 @@ def batched_closed_loop(controller: LawController, points: list[dict], disturban
     noisy = any(p.get("obs_noise", 0.0) > 0 for p in points)
 
     def one(v, key):
-        return closed_loop(law, memory0, start, dist, v, key if noisy else None, nominal.substeps)
+        return closed_loop(law, memory0, start, dist, v, key if noisy else None, nominal.substeps, estimate)
 
     return np.asarray(jax.jit(jax.vmap(one))(_variations(points, nominal), keys))
+
+
+def estimates_velocities(controller, points: list[dict], nominal: PlantParams) -> bool:
+    """Every controller of a map estimates velocities from encoder positions when a point has an encoder, and
+    a policy trained so always does (:mod:`invpend.sensing`)."""
+    names = {name for p in points for name, value in p.items() if value != getattr(PlantParams, name, None)}
+    return uses_encoders(nominal, names) or getattr(controller, "estimates_velocities", False)
 
 
 @dataclass
@@ -114,11 +128,14 @@ class Map:
     results: dict[str, np.ndarray]
     scenario: str = EXCITATION
     """The disturbance it ran under."""
+    velocities: str = "state"
+    """'state' (the controller sees the state's velocities) or 'estimated' (from encoder positions)."""
 
     @property
     def excitation(self) -> str:
-        """What excited the controller, in words."""
-        return f"from {self.initial}, under {self.scenario}"
+        """What excited the controller, and what it saw, in words."""
+        seen = ", velocities estimated from encoders" if self.velocities == "estimated" else ""
+        return f"from {self.initial}, under {self.scenario}{seen}"
 
     @property
     def held_fraction(self) -> float:
@@ -139,9 +156,11 @@ def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCIT
     points = grid_points(axes)
     n = int(round(duration / CONTROL_PERIOD))
     dist = scenario(scenario_name).forces(n, CONTROL_PERIOD, np.random.default_rng(seed))
-    states = batched_closed_loop(ctl, points, dist, initial_state(initial), nominal, seed)
+    estimate = estimates_velocities(ctl, points, nominal)
+    states = batched_closed_loop(ctl, points, dist, initial_state(initial), nominal, seed, estimate)
     track = np.array([p.get("track_limit", nominal.track_limit) for p in points])
-    return Map(controller, initial, axes, points, held_metrics(states, track), scenario_name)
+    return Map(controller, initial, axes, points, held_metrics(states, track), scenario_name,
+               "estimated" if estimate else "state")
 
 
 def write_csv(path, maps: list[Map]) -> None:
@@ -149,8 +168,10 @@ def write_csv(path, maps: list[Map]) -> None:
     names = [a.name for a in maps[0].axes]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["controller", "initial", "scenario", *names, "held", "swing_up_time", "settled_max_abs_theta"])
+        w.writerow(["controller", "initial", "scenario", "velocities", *names, "held", "swing_up_time",
+                    "settled_max_abs_theta"])
         for m in maps:
             for i, p in enumerate(m.points):
-                w.writerow([m.controller, m.initial, m.scenario, *(p[k] for k in names), bool(m.results["held"][i]),
+                w.writerow([m.controller, m.initial, m.scenario, m.velocities, *(p[k] for k in names),
+                            bool(m.results["held"][i]),
                             m.results["swing_up_time"][i], m.results["settled_max_abs_theta"][i]])

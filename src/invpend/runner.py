@@ -253,7 +253,8 @@ class _Policies:
                         self.kept if scored else None)
         last = jax.device_get(policy_params(cfg, carry))
         write = partial(save_policy, self.out, cfg.agent, cfg.plant.force_limit,
-                        past_commands=cfg.agent_config.past_commands)
+                        past_commands=cfg.agent_config.past_commands,
+                        estimates_velocities=cfg.estimates_velocities)
         if not scored:
             write(last)
             return

@@ -39,6 +39,7 @@ from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants
 from invpend.plant import step as plant_step
+from invpend.sensing import estimated_state, read_positions, uses_encoders, with_estimator
 from invpend.task import (
     BALANCE_ANGLE,
     INITIAL_STATES,
@@ -153,6 +154,13 @@ class TrainConfig:
             raise InvalidValue("validate_on = 'randomised' needs randomize ranges to draw the plants from")
 
     @property
+    def estimates_velocities(self) -> bool:
+        """The agent sees encoder positions and velocities estimated from them (:mod:`invpend.sensing`): the
+        plant, or a randomised range, has an encoder. Its policy file records it, and its export holds the
+        estimator."""
+        return uses_encoders(self.plant, [name for name, _, _ in self.randomization])
+
+    @property
     def randomization(self) -> tuple[tuple[str, float, float], ...]:
         """``randomize`` as (name, lo, hi) in absolute units, scaled ones resolved against ``plant``."""
         if isinstance(self.randomize, str) or not all(isinstance(r, str) for r in self.randomize):
@@ -188,6 +196,8 @@ class EpisodeLoop(NamedTuple):
     """The delay line: forces commanded but not yet applied."""
     motor: jax.Array
     """The actuator's force (:func:`invpend.actuator.actuate`)."""
+    positions: jax.Array
+    """The encoders' last reading (x, theta), for the velocity estimate (:mod:`invpend.sensing`)."""
     commands: jax.Array
     """The agent's last ``past_commands`` normalised commands, newest first."""
     t: jax.Array
@@ -236,6 +246,14 @@ def actor_law(actor, actor_params, limit: float):
     return law
 
 
+def sensed_law(cfg: TrainConfig, law, c, start):
+    """The policy's law as it runs on the run's plant: (law, initial memory), behind the encoders and the
+    velocity estimator when the run has them."""
+    if cfg.estimates_velocities:
+        return with_estimator(law, no_commands(cfg), start, c)
+    return law, no_commands(cfg)
+
+
 def at_rest():
     """The actuator's force at the start of an episode."""
     return jnp.zeros((), float)
@@ -253,18 +271,19 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
     c = constants(cfg.plant)
     limit = cfg.plant.force_limit
 
+    s0 = jnp.asarray(initial_state("hanging") if start is None else start, float)
+
     def rollout(actor_params):
-        law = actor_law(actor, actor_params, limit)
+        law, memory0 = sensed_law(cfg, actor_law(actor, actor_params, limit), c, s0)
 
         def one(loop, _):
-            s, motor, commands = loop
-            commands, command = law(commands, s)
+            s, motor, memory = loop
+            memory, command = law(memory, s)
             motor, force = actuate(motor, command, c)
             s2, _, r, term, _ = transition(s, force, 0.0, c, cfg.task, cfg.plant.track_limit, cfg.plant.substeps)
-            return (s2, motor, commands), (s2, r, term)
+            return (s2, motor, memory), (s2, r, term)
 
-        s0 = jnp.asarray(initial_state("hanging") if start is None else start, float)
-        _, (states, rewards, terminated) = jax.lax.scan(one, (s0, at_rest(), no_commands(cfg)), None,
+        _, (states, rewards, terminated) = jax.lax.scan(one, (s0, at_rest(), memory0), None,
                                                         length=cfg.task.max_steps)
         return jnp.concatenate([s0[None], states]), rewards, terminated
 
@@ -288,24 +307,25 @@ def make_success_check(cfg: TrainConfig):
     limit = cfg.plant.force_limit
     within = int(round(cfg.success_within / CONTROL_PERIOD))
 
+    s0 = jnp.asarray(initial_state("hanging"), float)
+
     def check(actor_params):
-        law = actor_law(actor, actor_params, limit)
+        law, memory0 = sensed_law(cfg, actor_law(actor, actor_params, limit), c, s0)
 
         def running(loop):
             _, _, _, k, failed = loop
             return (~failed) & (k < cfg.task.max_steps)
 
         def one(loop):
-            s, motor, commands, k, _ = loop
-            commands, command = law(commands, s)
+            s, motor, memory, k, _ = loop
+            memory, command = law(memory, s)
             motor, force = actuate(motor, command, c)
             s2, _ = plant_step(s, force, 0.0, c, cfg.plant.substeps)
             outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
-            return s2, motor, commands, k + 1, failed
+            return s2, motor, memory, k + 1, failed
 
-        s0 = jnp.asarray(initial_state("hanging"), float)
-        s, _, _, _, failed = jax.lax.while_loop(running, one, (s0, at_rest(), no_commands(cfg), jnp.int32(0),
+        s, _, _, _, failed = jax.lax.while_loop(running, one, (s0, at_rest(), memory0, jnp.int32(0),
                                                                jnp.bool_(False)))
         return (~failed) & (jnp.abs(wrap_angle(s[2])) < cfg.success_angle)
 
@@ -379,9 +399,16 @@ def make_episode_fn(cfg: TrainConfig):
     nominal = jax.tree_util.tree_map(jnp.asarray, fixed({}, cfg.plant))
     learn = make_learning(cfg, nets)
 
-    def seen(s, plant, k_sensor, commands):
-        """What the agent observes of state ``s``: through the plant's sensor noise when randomised."""
-        return agent_observation(measure(s, plant, k_sensor) if ranges else s, commands)
+    estimate = cfg.estimates_velocities
+
+    def seen(s, plant, k_sensor, commands, positions):
+        """What the agent observes of state ``s`` (through the plant's sensor noise when randomised, and its
+        encoders when it has them), and the encoders' reading for the next estimate."""
+        measured = measure(s, plant, k_sensor) if ranges else s
+        if estimate:
+            now = read_positions(measured, plant.constants)
+            measured, positions = estimated_state(positions, now), now
+        return agent_observation(measured, commands), positions
 
     def env_step(plant, loop: EpisodeLoop) -> EpisodeLoop:
         carry, s, obs, pending, commands, t = loop.carry, loop.state, loop.obs, loop.pending, loop.commands, loop.t
@@ -399,7 +426,7 @@ def make_episode_fn(cfg: TrainConfig):
         motor, force = actuate(loop.motor, force, plant.constants)
         s2, _, r, term, _ = transition(s, force, 0.0, plant.constants, task, plant.track_limit, cfg.plant.substeps)
         commands = remember(commands, action)
-        obs2 = seen(s2, plant, k_sensor, commands)
+        obs2, positions = seen(s2, plant, k_sensor, commands, loop.positions)
         tr = Transitions(obs, action, r.astype(jnp.float32), obs2, term.astype(jnp.float32))
         replay = replay_add(carry.replay, tr)
         steps = carry.steps + 1
@@ -409,8 +436,8 @@ def make_episode_fn(cfg: TrainConfig):
                                  lambda a: (a, jnp.bool_(True)), carry.agent)
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
         carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps)
-        return EpisodeLoop(carry, s2, obs2, pending, motor, commands, t + 1, term, loop.reward + r, episode,
-                           loop.finite & ok)
+        return EpisodeLoop(carry, s2, obs2, pending, motor, positions, commands, t + 1, term, loop.reward + r,
+                           episode, loop.finite & ok)
 
     def episode_fn(carry: Carry):
         if ranges:
@@ -421,9 +448,11 @@ def make_episode_fn(cfg: TrainConfig):
         s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
         commands = no_commands(cfg)
         q0 = agent_fns.q0(nets, carry.agent, agent_observation(s0, commands))
-        obs0 = seen(s0, plant, k_sensor if ranges else None, commands)
+        first = read_positions(s0, plant.constants) if estimate else jnp.zeros(2, float)
+        obs0, positions = seen(s0, plant, k_sensor if ranges else None, commands, first)
         carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=key)
-        init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), at_rest(), commands, jnp.int32(0), jnp.bool_(False),
+        init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), at_rest(), positions, commands, jnp.int32(0),
+                           jnp.bool_(False),
                            jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
         end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
                                  init)

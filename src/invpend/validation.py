@@ -77,7 +77,8 @@ def make_validation(cfg: TrainConfig):
     noise_keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED + 1), DRAWN_PLANTS)
 
     def on(law, plant, key):
-        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant.substeps))(forces)
+        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant.substeps,
+                                              cfg.estimates_velocities))(forces)
 
     def states(actor_params):
         law = actor_law(actor, actor_params, limit)

@@ -24,6 +24,7 @@ from invpend.actuator import actuate
 from invpend.errors import InvalidValue, ParameterError
 from invpend.params import PlantParams
 from invpend.plant import PlantConstants, array_namespace, constants, step
+from invpend.sensing import with_estimator
 
 IMPERFECTIONS = ("obs_noise", "action_delay")
 MAX_DELAY = 3
@@ -122,18 +123,23 @@ def empty_delay_line():
     return jnp.zeros(MAX_DELAY + 1, float)
 
 
-def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int):
+def closed_loop(law, memory0, start, disturbance, v: Variation, key, substeps: int, estimate: bool = False):
     """One closed loop of ``law(memory, measured state) -> (memory, force)`` on the plant ``v`` from ``start``,
     with ``disturbance`` (N, one value per control step): the states (steps + 1, 4). Pure, for ``vmap``.
 
     :param key: draws the sensor noise; None for a batch in which no plant has any: the draws are most of the
         cost of a small policy's loop beside its network.
+    :param estimate: the law sees encoder positions and velocities estimated from them
+        (:mod:`invpend.sensing`) instead of the state
     """
     steps = disturbance.shape[0]
     if key is not None:  # one draw for the whole run rather than a key per step
         noise = v.obs_noise * jax.random.normal(key, (steps, 4), float)
     else:
         noise = jnp.zeros((steps, 4), float)
+
+    if estimate:
+        law, memory0 = with_estimator(law, memory0, start, v.constants)
 
     def tick(carry, inputs):
         s, memory, pending, motor = carry

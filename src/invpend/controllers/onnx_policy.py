@@ -12,8 +12,9 @@ from invpend.errors import PolicyError, UsageError
 
 
 class OnnxController(Controller):
-    """The force from an ONNX graph with input ``state`` [batch, 4] and output ``force`` [batch, 1] (N); a
-    second input ``past_forces`` [batch, K] gets the controller's last K forces (newest first)."""
+    """The force from an ONNX graph with input ``state`` [batch, 4] (or ``positions`` and ``past_positions``
+    [batch, 2] for a policy that estimates velocities) and output ``force`` [batch, 1] (N); a further input
+    ``past_forces`` [batch, K] gets the controller's last K forces (newest first)."""
 
     name = "onnx"
 
@@ -30,24 +31,39 @@ class OnnxController(Controller):
         except Exception as e:  # onnxruntime raises its own exception types for an unreadable graph
             raise PolicyError(f"{path} is not a readable ONNX policy ({type(e).__name__})") from None
         inputs = self.session.get_inputs()
-        if not 1 <= len(inputs) <= 2 or inputs[0].shape[-1] != 4 or (
-                len(inputs) == 2 and not isinstance(inputs[1].shape[-1], int)):
-            raise PolicyError(f"{path} does not take a state [batch, 4] (and past forces [batch, K])")
-        self.input = inputs[0].name
-        self.past = (inputs[1].name, inputs[1].shape[-1]) if len(inputs) == 2 else None
+        self.estimates_velocities = bool(inputs) and inputs[0].name == "positions"
+        """The graph takes encoder positions and estimates the velocities itself (``onnx_graph``)."""
+        sensed = inputs[:2] if self.estimates_velocities else inputs[:1]
+        rest = inputs[len(sensed):]
+        if not sensed or any(i.shape[-1] != (2 if self.estimates_velocities else 4) for i in sensed) or (
+                self.estimates_velocities and len(sensed) != 2) or len(rest) > 1 or (
+                rest and not isinstance(rest[0].shape[-1], int)):
+            raise PolicyError(f"{path} does not take a state [batch, 4] or positions and past positions [batch, 2] "
+                              "(and past forces [batch, K])")
+        self.inputs = [i.name for i in sensed]
+        self.past = (rest[0].name, rest[0].shape[-1]) if rest else None
         self.reset()
 
     def reset(self) -> None:
         self.past_forces = np.zeros((1, self.past[1] if self.past else 0), np.float32)
+        self.past_positions = None
 
-    def forces(self, states: np.ndarray, past_forces: np.ndarray | None = None) -> np.ndarray:
-        """Forces (N) for a batch of states (batch, 4) and, for a graph that reads them, the past forces."""
-        feed = {self.input: np.asarray(states, dtype=np.float32)}
+    def forces(self, sensed: list[np.ndarray], past_forces: np.ndarray | None = None) -> np.ndarray:
+        """Forces (N) for a batch: ``sensed`` is [states (batch, 4)], or [positions, past positions (batch, 2)]
+        for a graph that estimates velocities; and, for a graph that reads them, the past forces."""
+        feed = {name: np.asarray(v, dtype=np.float32) for name, v in zip(self.inputs, sensed, strict=True)}
         if self.past:
             feed[self.past[0]] = np.asarray(past_forces, dtype=np.float32)
         return self.session.run(None, feed)[0][:, 0]
 
     def __call__(self, t, state):
-        force = float(self.forces(np.asarray(state, dtype=np.float32)[None, :], self.past_forces)[0])
+        state = np.asarray(state, dtype=np.float32)[None, :]
+        if self.estimates_velocities:  # the closed loop's state holds the encoders' readings; the graph estimates
+            positions = state[:, [0, 2]]
+            past = positions if self.past_positions is None else self.past_positions
+            sensed, self.past_positions = [positions, past], positions
+        else:
+            sensed = [state]
+        force = float(self.forces(sensed, self.past_forces)[0])
         self.past_forces = np.concatenate([[[force]], self.past_forces], axis=1)[:, :self.past_forces.shape[1]]
         return force

@@ -2,9 +2,10 @@
 
 The format (``invpend-policy-1``) is two files in a run folder: ``policy.npz`` holds the dense layers
 as ``w0, b0, w1, b1, ...`` (kernels shaped (inputs, outputs), float32); ``policy.json`` names the
-agent, the observation layout, the activations, the force limit and ``past_commands``, how many of its own
-last commands the policy reads after the five state features (0 if absent). Running it needs numpy alone: the
-form in which a policy leaves Python.
+agent, the observation layout, the activations, the force limit, ``past_commands``, how many of its own
+last commands the policy reads after the five state features (0 if absent), and ``velocities``, whether
+it was trained on the state's velocities or on estimates from encoder positions ('state' if absent).
+Running it needs numpy alone: the form in which a policy leaves Python.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ from invpend.files import atomic_write
 from invpend.task import OBSERVATION, agent_observation, remember
 
 FORMAT = "invpend-policy-1"
+VELOCITIES = {False: "state", True: "estimated"}
+"""``policy.json``'s ``velocities``: the policy was trained on the state's velocities, or on velocities
+estimated from encoder positions (:mod:`invpend.sensing`), which every closed loop and its export then give it."""
 POLICY = "policy"
 """The name of a run's policy files (``policy.npz``, ``policy.json``): the policy it gives. A run that scores
 its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`invpend.training.TrainConfig`)."""
@@ -36,11 +40,14 @@ class PolicyController(Controller):
     name = "policy"
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], activations: list[str], force_limit: float,
-                 past_commands: int = 0):
+                 past_commands: int = 0, estimates_velocities: bool = False):
         self.weights = weights
         self.activations = activations
         self.force_limit = float(force_limit)
         self.past_commands = int(past_commands)
+        self.estimates_velocities = bool(estimates_velocities)
+        """Trained on velocities estimated from encoder positions: the closed loops give it those
+        (:mod:`invpend.sensing`), and its export estimates them itself."""
         self.reset()
 
     def reset(self) -> None:
@@ -82,9 +89,10 @@ class PolicyController(Controller):
 
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: str = POLICY,
-                past_commands: int = 0) -> None:
+                past_commands: int = 0, estimates_velocities: bool = False) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
-    as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's."""
+    as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's;
+    ``estimates_velocities``: it was trained on velocities estimated from encoder positions."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
@@ -98,6 +106,7 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: s
         "past_commands": past_commands,
         "activations": ["relu"] * (len(layers) - 1) + ["tanh"],
         "force_limit": force_limit,
+        "velocities": VELOCITIES[estimates_velocities],
         "layers": len(layers),
         "note": "force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...), kernels are (inputs, outputs)",
     }
@@ -122,7 +131,11 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         if not (isinstance(past, int) and past >= 0 and layers and layers[0][0].shape[0] == len(OBSERVATION) + past):
             raise PolicyError(f"policy in {run_dir}: its first layer does not take {len(OBSERVATION)} state features "
                               f"and past_commands = {past!r} commands")
-        return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past)
+        velocities = meta.get("velocities", "state")
+        if velocities not in VELOCITIES.values():
+            raise PolicyError(f"policy in {run_dir}: unknown velocities {velocities!r}")
+        return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past,
+                                velocities == "estimated")
     except PolicyError:
         raise
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, json.JSONDecodeError) as e:

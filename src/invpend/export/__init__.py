@@ -1,7 +1,9 @@
 """A trained actor taken out of Python: an ONNX graph (:mod:`~invpend.export.onnx_graph`) and a
 dependency-free C99 file (:mod:`~invpend.export.c_source`). Both take the raw state
 ``[x, x_dot, theta, theta_dot]`` and give the force in newtons, the observation and the scaling inside; a
-policy that observes its own last K commands also takes the last K forces it gave."""
+policy that observes its own last K commands also takes the last K forces it gave, and one trained on
+velocities estimated from encoders takes the encoders' readings (now and at the last call) instead of the
+state and estimates the velocities inside (:mod:`invpend.sensing`)."""
 
 from __future__ import annotations
 

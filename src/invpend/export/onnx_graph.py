@@ -1,7 +1,12 @@
 """The actor as an ONNX graph (opset 17), observation and force scaling inside: input ``state``
 ``[batch, 4]`` float32 (x, x_dot, theta, theta_dot), output ``force`` ``[batch, 1]`` in newtons. A policy
 that reads its own last K commands (``past_commands``) takes a second input, ``past_forces`` ``[batch, K]``:
-the forces it returned at the last K calls, newest first, zeros at the start; the graph holds no state."""
+the forces it returned at the last K calls, newest first, zeros at the start; the graph holds no state.
+
+A policy trained on velocities estimated from encoder positions (``velocities = "estimated"``) takes what
+the encoders give instead of ``state``: ``positions`` [batch, 2] (x in m, theta in rad, as read now) and
+``past_positions`` [batch, 2] (as read at the last call; at the first, the first reading itself), and
+estimates the velocities inside the graph as the closed loops in training did (:mod:`invpend.sensing`)."""
 
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ from onnx import TensorProto, helper, numpy_helper
 
 from invpend.controllers.policy import PolicyController
 from invpend.files import atomic_write
+from invpend.params import CONTROL_PERIOD
 
 OPSET = 17
 
@@ -24,14 +30,16 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
         numpy_helper.from_array(np.array([3, 0, 1], np.int64), "rest_cols"),
         numpy_helper.from_array(np.array(float(meta["force_limit"]), np.float32), "force_limit"),
     ]
-    nodes = [
+    inputs, nodes = [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])], []
+    if policy.estimates_velocities:
+        inputs, nodes = _velocity_estimator(inits)
+    nodes += [
         helper.make_node("Gather", ["state", "theta_col"], ["theta"], axis=1),
         helper.make_node("Sin", ["theta"], ["sin_theta"]),
         helper.make_node("Cos", ["theta"], ["cos_theta"]),
         helper.make_node("Gather", ["state", "rest_cols"], ["theta_dot_x_x_dot"], axis=1),
     ]
     features = ["sin_theta", "cos_theta", "theta_dot_x_x_dot"]
-    inputs = [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])]
     if policy.past_commands:
         nodes.append(helper.make_node("Div", ["past_forces", "force_limit"], ["past_commands"]))
         features.append("past_commands")
@@ -52,12 +60,37 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
         initializer=inits,
     )
     model = helper.make_model(g, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="invpend",
-                              doc_string="state [x (m), x_dot (m/s), theta (rad, 0 upright), theta_dot (rad/s)] "
-                                         "-> force on the cart (N); call every 20 ms, hold the force")
+                              doc_string=_doc(policy))
     model.ir_version = 8  # readable by onnxruntime releases of the last few years
     helper.set_model_props(model, {k: str(v) for k, v in meta.items()})
     onnx.checker.check_model(model, full_check=True)
     return model
+
+
+def _velocity_estimator(inits: list) -> tuple[list, list]:
+    """The inputs ``positions`` and ``past_positions`` and the nodes that make ``state`` of them:
+    (x, (x - x_past) / Ts, theta, (theta - theta_past) / Ts)."""
+    inits += [numpy_helper.from_array(np.array(CONTROL_PERIOD, np.float32), "period"),
+              numpy_helper.from_array(np.array([0], np.int64), "x_col"),
+              numpy_helper.from_array(np.array([1], np.int64), "angle_col")]
+    inputs = [helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", 2])
+              for name in ("positions", "past_positions")]
+    nodes = [helper.make_node("Sub", ["positions", "past_positions"], ["moved"]),
+             helper.make_node("Div", ["moved", "period"], ["rates"]),
+             helper.make_node("Gather", ["positions", "x_col"], ["x_read"], axis=1),
+             helper.make_node("Gather", ["rates", "x_col"], ["x_rate"], axis=1),
+             helper.make_node("Gather", ["positions", "angle_col"], ["theta_read"], axis=1),
+             helper.make_node("Gather", ["rates", "angle_col"], ["theta_rate"], axis=1),
+             helper.make_node("Concat", ["x_read", "x_rate", "theta_read", "theta_rate"], ["state"], axis=1)]
+    return inputs, nodes
+
+
+def _doc(policy: PolicyController) -> str:
+    period = f"call every {CONTROL_PERIOD * 1000:g} ms, hold the force"
+    if policy.estimates_velocities:
+        return ("positions [x (m), theta (rad, 0 upright)] as the encoders read them now, past_positions as read "
+                f"at the last call -> force on the cart (N); velocities estimated inside; {period}")
+    return f"state [x (m), x_dot (m/s), theta (rad, 0 upright), theta_dot (rad/s)] -> force on the cart (N); {period}"
 
 
 def write_onnx(policy: PolicyController, meta: dict, out: Path) -> list[Path]:

@@ -1,0 +1,66 @@
+"""What a controller on a rig knows of the state: encoder counts of x and theta, and velocities estimated
+from them.
+
+A rig measures positions only: the cart's encoder counts ``x_resolution`` m, the pole's ``theta_counts``
+per revolution (:class:`~invpend.params.PlantParams`), and each position reads as the nearest count.
+Velocities are then the controller's own estimate, the backward difference of the last two measured
+positions over the control period, (p_k - p_(k-1)) / Ts: an estimate half a period late, whose
+quantum is one count per period (for 4,096 counts a revolution, 0.077 rad/s). The first estimate of a run
+is zero (the rig starts at rest).
+
+The estimator belongs to the controller, not to the plant, and a closed loop runs it for every controller
+alike (classical laws and policies) whenever the plant has an encoder, or the policy was trained with
+one: the comparison is fair, and a policy's export holds the same estimator (:mod:`invpend.export`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from invpend._jax import jnp
+from invpend.params import CONTROL_PERIOD, PlantParams
+
+__all__ = ["estimated_state", "read_positions", "uses_encoders", "with_estimator"]
+
+
+def _nearest_count(value, resolution):
+    # resolution 0 (exact) divides by the smallest positive float, not by zero, and multiplies back by 0
+    steps = jnp.round(value / jnp.maximum(resolution, 1e-300))
+    return jnp.where(resolution > 0, steps * resolution, value)
+
+
+def read_positions(state, c):
+    """(x, theta) as the encoders read them: each the nearest count (exact where a resolution is 0 or inf).
+
+    :param state: (x, x_dot, theta, theta_dot), possibly with sensor noise already added
+    :param c: the plant's constants (:func:`invpend.plant.constants`): ``x_resolution``, ``theta_counts``
+    """
+    return jnp.stack([_nearest_count(state[0], c.x_resolution),
+                      _nearest_count(state[2], 2 * math.pi / c.theta_counts)])
+
+
+def estimated_state(previous, positions, dt=CONTROL_PERIOD):
+    """The state a controller works with: the measured positions and their backward differences,
+    (x, (x - x_prev)/dt, theta, (theta - theta_prev)/dt)."""
+    rate = (positions - previous) / dt
+    return jnp.stack([positions[0], rate[0], positions[1], rate[1]])
+
+
+def with_estimator(law, memory0, start, c):
+    """``law(memory, state) -> (memory, force)`` behind the encoders and the estimator: (the law that takes the
+    true, or noisy, state and gives the law its estimate; its initial memory). The memory gains the last
+    reading, the first one that of ``start`` so that the first estimate is zero."""
+
+    def estimating(memory, state):
+        previous, inner = memory
+        now = read_positions(state, c)
+        inner, force = law(inner, estimated_state(previous, now))
+        return (now, inner), force
+
+    return estimating, (read_positions(jnp.asarray(start, float), c), memory0)
+
+
+def uses_encoders(plant: PlantParams, variables=()) -> bool:
+    """Velocities are estimated: the plant has an encoder, or one of ``variables`` (the names of drawn or
+    mapped quantities) is an encoder's resolution."""
+    return plant.has_encoders or any(name in ("x_resolution", "theta_counts") for name in variables)
