@@ -16,7 +16,9 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def tiny_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None)
+    docs = tmp_path_factory.mktemp("docs")
+    reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None,
+              command="invpend reproduce --quick", publish=docs)
     return out
 
 
@@ -59,6 +61,17 @@ def test_every_figure_table_and_trajectory(tiny_report):
     with open(out / "tables" / "a_paper_vs_ours.csv") as f:
         rows = list(csv.reader(f))
     assert rows[1][:2] == ["training episodes to its criterion", "235"]
+
+
+def test_the_results_page_names_what_produced_it_and_is_published_with_its_figures(tiny_report):
+    page = (tiny_report / "results.md").read_text()
+    assert page.startswith("# Results\n") and "| command | `invpend reproduce --quick` |" in page
+    assert "| commit | `" in page and "| machine | " in page and "1 seeds per fast-preset group" in page
+    assert "\n### Verdict" in page and "# invpend: reproduction" not in page  # the report, one level down
+    docs = next(p for p in tiny_report.parent.iterdir() if p.name.startswith("docs"))
+    assert (docs / "results.md").read_text() == page
+    shown = {line.split("](figures/")[1].rstrip(")") for line in page.splitlines() if "](figures/" in line}
+    assert shown and shown <= {p.name for p in (docs / "figures").iterdir()}
 
 
 def test_controller_table_recomputed_from_trajectories(tiny_report):

@@ -266,13 +266,16 @@ def cmd_reproduce(args) -> int:
     single_threaded()
     out = _make_dir(Path(args.out))
     check_writable(str(out / "report.md"), "report")
+    if args.publish is not None and not args.publish.is_dir():
+        raise UsageError(f"--publish {args.publish}: no such folder")
     from invpend.reproduce import Plan, reproduce
     from invpend.runner import Diverged
 
     plan = Plan.quick_plan(args.seeds or 3) if args.quick else Plan.full(args.seeds)
     try:
         reproduce(out, plan, log=lambda text: print(text, file=sys.stderr, flush=True), backend=args.backend,
-                  workers=args.workers, address=args.address)
+                  workers=args.workers, address=args.address, command=" ".join(["invpend", *sys.argv[1:]]),
+                  publish=args.publish)
     except Diverged as e:
         print(f"invpend: error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -391,6 +394,8 @@ def _add_reproduce(sub) -> None:
     rep.add_argument("--workers", type=_positive_int, metavar="N", help="runs at a time (default: one per core)")
     rep.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes (default) or Ray")
     rep.add_argument("--address", metavar="ADDR", help="the Ray cluster (host:port); default: a Ray on this machine")
+    rep.add_argument("--publish", metavar="DOCS", type=Path,
+                     help="also copy the results page and its figures into the documentation folder DOCS (docs)")
     rep.set_defaults(func=cmd_reproduce)
 
 

@@ -48,6 +48,22 @@ def _version(package: str) -> str:
         return "not installed"
 
 
+def commit() -> str:
+    """The git commit of invpend's source tree ('+dirty' with uncommitted changes; 'unknown' outside a git
+    checkout, such as an installed wheel)."""
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=here, capture_output=True, text=True,
+                              timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def record() -> dict[str, str]:
     """The provenance of numbers computed in this process now."""
     cpu, host = _cpuinfo()

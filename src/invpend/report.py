@@ -328,7 +328,7 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
           faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None,
-          randomised_recipe: str = "", held_agents=None) -> dict:
+          randomised_recipe: str = "", held_agents=None, command: str = "") -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 
     :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
@@ -338,6 +338,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     :param kept: per agent, (its runs with the first-success policies, with the kept best ones)
     :param held: grid name -> group (:data:`HELD_GROUPS`) -> each seed's held fraction of the grid
     :param held_agents: grid name -> agent -> each seed's held fraction of the grid with its kept fast-preset policy
+    :param command: the command line that produced it, named on the results page
     """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"
@@ -395,7 +396,34 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     md += agents_section(training, all_runs, plan, tables_dir, held_agents)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(to_html(md))
+    (out / RESULTS_PAGE).write_text(results_page(md, plan, command))
     return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
+
+
+RESULTS_PAGE = "results.md"
+"""The documentation site's results page, written beside ``report.md`` (``invpend reproduce --publish``
+copies it and its figures into the site)."""
+
+
+def results_page(md: str, plan, command: str) -> str:
+    """The report as the documentation site's results page: what produced it first (the command, the commit,
+    the machine, the seeds), then the report itself under it."""
+    from invpend import provenance
+
+    facts = provenance.record()
+    seeds = (f"{len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per paper-preset agent, "
+             f"{len(plan.randomised_seeds)} randomised")
+    header = ["# Results\n",
+              "This page is written by the program, not by hand: every number and figure below comes from one "
+              "run of `invpend reproduce`.\n",
+              "| | |\n| --- | --- |",
+              f"| command | `{command or 'invpend reproduce'}` |",
+              f"| commit | `{provenance.commit()}` |",
+              f"| machine | {facts['cpu']} ({facts['platform']}, XLA compiled for {facts['xla_isa']}) |",
+              f"| software | invpend {facts['invpend']}, Python {facts['python']}, jax {facts['jax']} |",
+              f"| seeds | {seeds}{' (a quick run, not the full reproduction)' if plan.quick else ''} |\n"]
+    body = md.split("\n", 1)[1] if md.startswith("# ") else md
+    return "\n".join(header) + "\n" + body.replace("\n## ", "\n### ").replace("\n# ", "\n## ")
 
 
 TABLE_I = ("agent", "experiment", "metric", "seeds", "first success: median [95% CI]", "kept: median [95% CI]",

@@ -3,6 +3,8 @@ machine's cores or a Ray cluster), run every controller in both experiments, and
 
 from __future__ import annotations
 
+import re
+import shutil
 import time
 from pathlib import Path
 
@@ -67,10 +69,13 @@ def jobs(plan: Plan) -> list[Job]:
 
 
 def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers: int | None = None,
-              address: str | None = None) -> dict:
+              address: str | None = None, command: str = "", publish: Path | None = None) -> dict:
     """Train (reusing finished runs, resuming unfinished ones), run every controller in both experiments,
     and write the report into ``out``; ``backend``, ``workers`` and ``address`` as for
     :func:`invpend.sweep.run_sweep`.
+
+    :param command: the command line, named on the results page
+    :param publish: a documentation folder (``docs``) to copy the results page and its figures into
 
     :return: the figures and tables written (:func:`invpend.report.build`)
     """
@@ -110,9 +115,23 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
                            kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held,
-                           randomised_recipe=RANDOMISED_RECIPE, held_agents=held_agents)
+                           randomised_recipe=RANDOMISED_RECIPE, held_agents=held_agents, command=command)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
+    if publish is not None:
+        log(f"results page published to {publish_results(out, Path(publish))}")
     return written
+
+
+def publish_results(out: Path, docs: Path) -> Path:
+    """Copy the results page of the report in ``out`` into the documentation folder ``docs``, with the
+    figures it shows (into ``docs/figures``, where the page finds them)."""
+    page = (out / report.RESULTS_PAGE).read_text()
+    (docs / "figures").mkdir(parents=True, exist_ok=True)
+    for name in sorted(set(re.findall(r"\]\(figures/([^)]+)\)", page))):
+        shutil.copyfile(out / "figures" / name, docs / "figures" / name)
+    target = docs / report.RESULTS_PAGE
+    target.write_text(page)
+    return target
 
 
 ROBUSTNESS_GRIDS = {
