@@ -39,13 +39,17 @@ def test_every_figure_table_and_trajectory(tiny_report):
     assert tables == {"a_paper_vs_ours.csv", "b_episodes_to_solve.csv", "c_ablation.csv", "d_controllers.csv",
                       "e_statistics.csv", "f_settled_intervals.csv", "g_overestimation.csv", "h_robustness.csv",
                       "h_randomised.csv", "i_kept_vs_first_success.csv", "j_agents.csv",
-                      "j_agents_pairs.csv"}
+                      "j_agents_pairs.csv", "k_rig.csv"}
     assert {"solved-fast.png", "solved-paper.png", "overestimation-fast.png", "overestimation-paper.png"} <= figures
     md = (out / "report.md").read_text()
     assert "QUICK RUN" in md and "## Verdict" in md and "Where we disagree with the paper" in md
     assert "## (h) Robustness" in md and "figures/robustness-mass-friction-energy-lqr.png" in md
     assert "Domain randomisation, over seeds" in md and "## (i) The kept policy against the first success" in md
-    assert "## (j) Every agent with the fast preset" in md
+    assert "## (j) Every agent with the fast preset" in md and "## (k) The effects of real rigs" in md
+    with open(out / "tables" / "k_rig.csv") as f:
+        rig = list(csv.DictReader(f))
+    assert {r["grid"] for r in rig} == {"rig-actuator", "rig-sensing", "rig-all"}
+    assert {r["controller"] for r in rig} >= {"energy-LQR", "improved DDPG, hardware (kept)"}
     with open(out / "tables" / "j_agents.csv") as f:
         assert [r["agent"] for r in csv.DictReader(f)] == ["ddpg", "improved-ddpg", "td3", "sac"]
     with open(out / "tables" / "j_agents_pairs.csv") as f:
@@ -101,4 +105,4 @@ def test_rerun_reuses_finished_training(tiny_report, capsys):
     before = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
     reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None)
     after = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
-    assert before == after and len(before) == 10
+    assert before == after and len(before) == 11

@@ -18,7 +18,9 @@ import sys
 from pathlib import Path
 
 from invpend.agents import AGENTS, IMPROVEMENTS
+from invpend.controllers.registry import help_text as controller_help
 from invpend.disturbances import PAPER_NOISE_SEED, SCENARIOS
+from invpend.disturbances import help_text as scenario_help
 from invpend.errors import InvpendError, UsageError
 
 EXIT_USAGE = 2
@@ -326,10 +328,9 @@ def cmd_animate(args) -> int:
 
 def _add_simulate(sub) -> None:
     sim = sub.add_parser("simulate", help="run one controller on the plant and report the paper's metrics")
-    sim.add_argument("--controller", default="energy-lqr",
-                     help="pid, lqr, energy-lqr (default), open-loop, policy:DIR (a trained actor) or onnx:FILE")
+    sim.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
     sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
-    sim.add_argument("--scenario", choices=SCENARIOS, default="none", help="disturbance (default none)")
+    sim.add_argument("--scenario", choices=SCENARIOS, default="none", help=scenario_help("none"))
     sim.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
     sim.add_argument("--initial", choices=("hanging", "upright", "tilted"),
                      help="starting state (default: upright for pid and lqr, hanging otherwise)")
@@ -438,7 +439,7 @@ def _add_robustness(sub) -> None:
     rb = sub.add_parser("robustness",
                         help="maps of where controllers hold the pole on plants that differ from the model")
     rb.add_argument("--controller", action="append", required=True, metavar="C",
-                    help="pid, lqr, energy-lqr or policy:DIR (repeatable)")
+                    help=f"{controller_help()} (repeatable; a map needs a feedback controller, not open-loop)")
     rb.add_argument("--grid", action="append", required=True, metavar="NAME=LO:HI:N",
                     help="a plant parameter (LO, HI may end in x: times nominal), obs_noise or action_delay")
     rb.add_argument("--out", required=True, metavar="DIR")
@@ -468,7 +469,7 @@ def _add_export(sub) -> None:
 
 def _add_animate(sub) -> None:
     an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
-    an.add_argument("--controller", default="energy-lqr", help="pid, lqr, energy-lqr (default) or policy:DIR")
+    an.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
     an.add_argument("--scenario", choices=SCENARIOS, default="none")
     an.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED)
     an.add_argument("--initial", choices=("hanging", "upright"))

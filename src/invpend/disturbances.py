@@ -141,18 +141,24 @@ class Sum(Disturbance):
         return Sum(self.parts + (other,))
 
 
-SCENARIOS = ("none", "white-noise", "pulse")
+SCENARIOS = {
+    "none": ("no disturbance", lambda seed: NoDisturbance()),
+    "white-noise": ("Simulink's band-limited white noise on the cart, the paper's", lambda seed: WhiteNoise(seed=seed)),
+    "pulse": ("the paper's pulse train: 1 N, 0.4 s every 2 s from 5 s", lambda seed: Pulse()),
+}
+"""The paper's experiments by name: (what it is, ``seed -> Disturbance``)."""
+
+
+def help_text(default: str | None = None) -> str:
+    """``--scenario``'s help, from :data:`SCENARIOS`."""
+    return "; ".join(f"{n}: {what}{' (the default)' if n == default else ''}" for n, (what, _) in SCENARIOS.items())
 
 
 def scenario(name: str, seed: int = PAPER_NOISE_SEED) -> Disturbance:
-    """The disturbance of one of the paper's experiments: 'none', 'white-noise' or 'pulse'."""
-    if name == "none":
-        return NoDisturbance()
-    if name == "white-noise":
-        return WhiteNoise(seed=seed)
-    if name == "pulse":
-        return Pulse()
-    raise InvalidValue(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    """The disturbance of one of the paper's experiments (:data:`SCENARIOS`)."""
+    if name not in SCENARIOS:
+        raise InvalidValue(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+    return SCENARIOS[name][1](seed)
 
 
 def pulse_onsets(disturbance: Disturbance, duration: float) -> np.ndarray:

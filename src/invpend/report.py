@@ -328,7 +328,7 @@ CSV_C = ("variant (fast preset)", "seeds", "solved", "episodes to success", "wal
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
           faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None,
-          randomised_recipe: str = "", held_agents=None, command: str = "") -> dict:
+          randomised_recipe: str = "", held_agents=None, command: str = "", rig=None) -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 
     :param all_runs: every controller in both experiments (the agents with their fast-preset policies)
@@ -339,6 +339,8 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     :param held: grid name -> group (:data:`HELD_GROUPS`) -> each seed's held fraction of the grid
     :param held_agents: grid name -> agent -> each seed's held fraction of the grid with its kept fast-preset policy
     :param command: the command line that produced it, named on the results page
+    :param rig: (grid name -> [(label, Map)], grid name -> group -> each seed's held fraction) on the grids of
+        real rigs' effects, for section (k)
     """
     out = Path(out)
     figures, tables_dir = out / "figures", out / "tables"
@@ -389,15 +391,24 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
     md = markdown(plan, wall_s, tables, lines, disagreements(comparison), all_runs, defaults)
     if robustness:
         md += robustness_section(robustness, figures, tables_dir, held, randomised_recipe)
+    md += _later_sections(training, all_runs, plan, figures, tables_dir, kept, held_agents, rig)
+    (out / "report.md").write_text(md)
+    (out / "report.html").write_text(to_html(md))
+    (out / RESULTS_PAGE).write_text(results_page(md, plan, command))
+    return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
+
+
+def _later_sections(training, all_runs, plan, figures: Path, tables_dir: Path, kept, held_agents, rig) -> str:
+    """Sections (i) to (k): the kept policies, every agent side by side, the effects of real rigs."""
+    md = ""
     if kept:
         rows = kept_rows(kept)
         write_csv(tables_dir / "i_kept_vs_first_success.csv", TABLE_I, rows)
         md += kept_section(rows, plan)
     md += agents_section(training, all_runs, plan, tables_dir, held_agents)
-    (out / "report.md").write_text(md)
-    (out / "report.html").write_text(to_html(md))
-    (out / RESULTS_PAGE).write_text(results_page(md, plan, command))
-    return {"figures": sorted(figures.iterdir()), "tables": sorted(tables_dir.iterdir())}
+    if rig:
+        md += rig_section(*rig, figures, tables_dir)
+    return md
 
 
 RESULTS_PAGE = "results.md"
@@ -559,6 +570,47 @@ def robustness_section(maps: dict, figures: Path, tables_dir: Path, held: dict |
         + (f"; *randomised* was trained with {randomised_recipe}" if randomised_recipe else "") + ".\n",
         _md_table(header, rows),
         randomised_section(held, tables_dir) if held else "",
+        "\n\n".join(images) + "\n",
+    ])
+
+
+TABLE_K = ("grid", "controller", "seeds", "held: median [95% CI]", "each seed")
+RIG_GROUP = "hardware (kept)"
+"""The group of section (k) compared with the others: improved DDPG trained with ``--preset hardware``."""
+
+
+def rig_section(maps: dict, held: dict, figures: Path, tables_dir: Path) -> str:
+    """Section (k): energy-LQR and improved DDPG trained on the nominal plant, with randomisation and with the
+    hardware preset, on grids of the effects of real rigs; held fractions over seeds, and whether the
+    hardware agent holds more than the others."""
+    rows, lines, images, grids = [], [], [], []
+    for grid, entries in maps.items():
+        m0 = entries[0][1]
+        grids.append(f"**{grid}**: " + " × ".join(a.name for a in m0.axes)
+                     + (f", on a rig with {', '.join(f'{k} = {v:g}' for k, v in m0.base.items())}" if m0.base else ""))
+        for label, m in entries:
+            name = f"rig-{grid}-{label}.png"
+            plot_robustness(m, figures / name)
+            images.append(f"![{label}, {grid}](figures/{name})")
+            if label == "energy-lqr":
+                rows.append((grid, "energy-LQR", 1, f"{m.held_fraction:.0%}", f"{m.held_fraction:.0%}"))
+        groups = held.get(grid, {})
+        for group, fractions in groups.items():
+            rows.append((grid, f"improved DDPG, {group}", len(fractions), _percent(interval(fractions, "median")),
+                         " ".join(f"{f:.0%}" for f in fractions)))
+        for other in (g for g in groups if g != RIG_GROUP):
+            p = probability_of_improvement(groups[RIG_GROUP], groups[other], lower_is_better=False)
+            seeds = f"{len(groups[RIG_GROUP])} and {len(groups[other])} seeds"
+            lines.append(f"{grid} ({seeds}): " + _difference(p, RIG_GROUP, other, "holds more of the grid than"))
+    write_csv(tables_dir / "k_rig.csv", TABLE_K, rows)
+    return "\n".join([
+        "\n## (k) The effects of real rigs\n",
+        "Each point runs 10 s from hanging under the pulse train, on a plant with the effects of a real rig: "
+        + "; ".join(grids) + ". Where a point has an encoder, every controller sees the readings and velocities "
+        "estimated from them. *hardware* was trained with `--preset hardware` (every effect drawn at once, "
+        "its last commands observed, validated on drawn plants); each seed's kept policy is mapped.\n",
+        _md_table(TABLE_K, rows),
+        "\n".join(f"- {line}" for line in lines) + "\n",
         "\n\n".join(images) + "\n",
     ])
 

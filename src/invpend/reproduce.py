@@ -35,6 +35,8 @@ RANDOMISATION = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "obs_noise=0:0.02", 
 RANDOMISED_PAST_COMMANDS = 2
 """The randomised agent observes its last this many commands, the largest delay it is trained on: with them
 the delayed plant's state is observable (the nominal agents keep the paper's observation)."""
+HARDWARE_CELL = "improved-ddpg-hardware"
+"""The cell of improved DDPG trained with ``--preset hardware``, on every effect of a real rig at once."""
 RANDOMISED_RECIPE = (f"each episode's plant drawn from the grids' ranges ({', '.join(RANDOMISATION)}), observing "
                      f"its last {RANDOMISED_PAST_COMMANDS} commands, and keeping the policy that scored best on the "
                      f"validation suite over the nominal plant and {DRAWN_PLANTS} plants drawn from those ranges; its "
@@ -59,6 +61,9 @@ def jobs(plan: Plan) -> list[Job]:
                       agent_config=cfg.agent_config.replace(past_commands=RANDOMISED_PAST_COMMANDS))
     settings = (("agent", "improved-ddpg"), ("preset", "fast"), ("randomize", " ".join(RANDOMISATION)))
     out += [Job(RANDOMISED, settings, s, cfg.replace(seed=s)) for s in plan.randomised_seeds]
+    cfg = train_config("improved-ddpg", "hardware", plan.randomised_episodes).replace(patience=plan.patience)
+    out += [Job(HARDWARE_CELL, (("agent", "improved-ddpg"), ("preset", "hardware")), s, cfg.replace(seed=s))
+            for s in plan.randomised_seeds]
     for switches in ABLATION.values():
         if switches:  # stopped at the first success, whose policy they keep: the ablation compares those
             cfg = train_config("improved-ddpg", "fast", plan.fast_episodes, **switches).replace(eval_every=0)
@@ -96,6 +101,7 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     ablation_results = {variant: sweep.cell(_ablation_cell(sw)) if sw else training[("improved-ddpg", "fast")]
                         for variant, sw in ABLATION.items()}
     randomised = sweep.cell(RANDOMISED)
+    hardware = sweep.cell(HARDWARE_CELL)
     log("running the experiments")
     all_runs = [agent_runs(agent, training[(agent, "fast")]) for agent in AGENTS] + classical_runs()
     faithful = [agent_runs(agent, training[(agent, "paper")]) for agent in PAPER_AGENTS]
@@ -112,10 +118,14 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     both = held_by_seed({**suite_groups, **agent_groups}, len(plan.randomised_seeds), n)  # each map once
     held, held_agents = ({grid: {g: by_group[g] for g in groups} for grid, by_group in both.items()}
                          for groups in (suite_groups, agent_groups))
+    log("the effects of real rigs")
+    rig_groups = {"nominal (kept)": (nominal, POLICY), "randomised (kept)": (randomised, POLICY),
+                  "hardware (kept)": (hardware, POLICY)}
+    rig = rig_maps(hardware, n), held_by_seed(rig_groups, len(plan.randomised_seeds), n, RIG_GRIDS)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,
                            kept=list(zip(first_success, all_runs[:len(AGENTS)], strict=True)), held=held,
-                           randomised_recipe=RANDOMISED_RECIPE, held_agents=held_agents, command=command)
+                           randomised_recipe=RANDOMISED_RECIPE, held_agents=held_agents, command=command, rig=rig)
     log(f"report written to {out / 'report.html'} and {out / 'report.md'} in {wall / 60:.1f} min")
     if publish is not None:
         log(f"results page published to {publish_results(out, Path(publish))}")
@@ -142,8 +152,31 @@ ROBUSTNESS_GRIDS = {
 and actuation delay of real hardware."""
 
 
-def _grids(n: int) -> dict:
-    return {name: [parse_axis(a.format(n=n)) for a in axes] for name, axes in ROBUSTNESS_GRIDS.items()}
+RIG = {"coulomb_friction": 0.5, "theta_counts": 2048, "x_resolution": 5e-5, "pivot_friction": 0.002}
+"""The rig of the report's all-effects grid: dry friction, encoders and hinge friction at every point."""
+RIG_GRIDS = {
+    "rig-actuator": (("actuator_lag=0:0.05:{n}", "coulomb_friction=0:1:{n}"), {}),
+    "rig-sensing": (("theta_counts=512:4096:{n}", "action_delay=0:2:3"), {}),
+    "rig-all": (("actuator_lag=0:0.05:{n}", "force_deadband=0:1:{n}"), RIG),
+}
+"""Section (k)'s grids, name -> (axes, variables set at every point): the actuator's lag against dry friction,
+the pole's encoder against a delay, and lag against a dead zone on a rig with every other effect."""
+
+
+def _grids(n: int, grids: dict | None = None) -> dict:
+    """name -> (axes, base) of ``grids`` (default :data:`ROBUSTNESS_GRIDS`, which set nothing else)."""
+    grids = grids if grids is not None else {name: (axes, {}) for name, axes in ROBUSTNESS_GRIDS.items()}
+    return {name: ([parse_axis(a.format(n=n)) for a in axes], base) for name, (axes, base) in grids.items()}
+
+
+def rig_maps(hardware: dict, n: int) -> dict:
+    """grid name -> the maps on :data:`RIG_GRIDS` of energy-LQR and of the hardware agent's lowest solved seed."""
+    controllers = [("energy-lqr", "energy-lqr")]
+    solved = sorted(s for s, r in hardware.items() if r.first_success)
+    if solved:
+        controllers.append(("improved-ddpg-hardware", f"policy:{hardware[solved[0]].out}"))
+    return {name: [(label, robustness_map(c, axes, base=base)) for label, c in controllers]
+            for name, (axes, base) in _grids(n, RIG_GRIDS).items()}
 
 
 def robustness_maps(training: dict, randomised: dict, n: int) -> dict:
@@ -155,23 +188,26 @@ def robustness_maps(training: dict, randomised: dict, n: int) -> dict:
         solved = sorted(s for s, r in runs.items() if r.first_success)
         if solved:
             controllers.append((label, f"policy:{runs[solved[0]].out}"))
-    return {name: [(label, robustness_map(c, axes)) for label, c in controllers] for name, axes in _grids(n).items()}
+    return {name: [(label, robustness_map(c, axes)) for label, c in controllers]
+            for name, (axes, _) in _grids(n).items()}
 
 
-def held_by_seed(groups: dict, n_seeds: int, n: int) -> dict:
+def held_by_seed(groups: dict, n_seeds: int, n: int, grids: dict | None = None) -> dict:
     """grid name -> group -> the fraction of the grid each of the group's first ``n_seeds`` seeds holds with
     its policy ``name`` (groups: name -> (runs, policy name)); seeds without that policy are left out. A policy
-    that two groups share (the nominal agent's kept one is an agent's too) is mapped once."""
+    that two groups share (the nominal agent's kept one is an agent's too) is mapped once. ``grids`` as for
+    :func:`_grids`."""
     maps: dict[tuple[str, str], float] = {}
 
-    def held(controller, grid, axes):
+    def held(controller, grid, axes, base):
         if (controller, grid) not in maps:
-            maps[(controller, grid)] = robustness_map(controller, axes).held_fraction
+            maps[(controller, grid)] = robustness_map(controller, axes, base=base).held_fraction
         return maps[(controller, grid)]
 
-    def fractions(runs, policy, grid, axes):
+    def fractions(runs, policy, grid, axes, base):
         folders = [runs[s].out for s in sorted(runs)[:n_seeds]]
-        return [held(f"policy:{f}/{policy}.npz", grid, axes) for f in folders if (f / f"{policy}.npz").is_file()]
+        return [held(f"policy:{f}/{policy}.npz", grid, axes, base) for f in folders
+                if (f / f"{policy}.npz").is_file()]
 
-    return {name: {group: fractions(runs, policy, name, axes) for group, (runs, policy) in groups.items()}
-            for name, axes in _grids(n).items()}
+    return {name: {group: fractions(runs, policy, name, axes, base) for group, (runs, policy) in groups.items()}
+            for name, (axes, base) in _grids(n, grids).items()}

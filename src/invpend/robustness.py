@@ -16,7 +16,7 @@ from __future__ import annotations
 import csv
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -130,12 +130,15 @@ class Map:
     """The disturbance it ran under."""
     velocities: str = "state"
     """'state' (the controller sees the state's velocities) or 'estimated' (from encoder positions)."""
+    base: dict = field(default_factory=dict)
+    """Variables set at every point beside the axes'."""
 
     @property
     def excitation(self) -> str:
         """What excited the controller, and what it saw, in words."""
         seen = ", velocities estimated from encoders" if self.velocities == "estimated" else ""
-        return f"from {self.initial}, under {self.scenario}{seen}"
+        rig = f", with {', '.join(f'{k}={v:g}' for k, v in self.base.items())}" if self.base else ""
+        return f"from {self.initial}, under {self.scenario}{seen}{rig}"
 
     @property
     def held_fraction(self) -> float:
@@ -144,23 +147,31 @@ class Map:
 
 @float64
 def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCITATION, initial: str | None = None,
-                   duration: float = 10.0, nominal: PlantParams = PlantParams(), seed: int = 0) -> Map:
+                   duration: float = 10.0, nominal: PlantParams = PlantParams(), seed: int = 0,
+                   base: dict | None = None) -> Map:
     """Run ``controller`` (a name of :mod:`invpend.controllers.registry`) on every point of the grid, from
-    ``initial`` (default :func:`default_start`) under the disturbance ``scenario_name``."""
+    ``initial`` (default :func:`default_start`) under the disturbance ``scenario_name``.
+
+    :param base: variables (:data:`invpend.variation.VARIABLES`) set at every point beside the axes', such as
+        the other effects of a rig; the controller is still designed for ``nominal``
+    """
     ctl = make_controller(controller, nominal)
     if not hasattr(ctl, "law"):
         raise InvalidValue(f"controller {controller!r} has no batched form; use a feedback controller")
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
     initial = initial or default_start(controller)
-    points = grid_points(axes)
+    base = dict(base or {})
+    for name in base:
+        parse_range(f"{name}={base[name]}:{base[name] + 1}", nominal)  # a known variable with a valid value
+    points = [{**base, **p} for p in grid_points(axes)]
     n = int(round(duration / CONTROL_PERIOD))
     dist = scenario(scenario_name).forces(n, CONTROL_PERIOD, np.random.default_rng(seed))
     estimate = estimates_velocities(ctl, points, nominal)
     states = batched_closed_loop(ctl, points, dist, initial_state(initial), nominal, seed, estimate)
     track = np.array([p.get("track_limit", nominal.track_limit) for p in points])
     return Map(controller, initial, axes, points, held_metrics(states, track), scenario_name,
-               "estimated" if estimate else "state")
+               "estimated" if estimate else "state", base)
 
 
 def write_csv(path, maps: list[Map]) -> None:

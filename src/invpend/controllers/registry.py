@@ -1,54 +1,94 @@
-"""Controllers by name, as the command line and the experiments name them, and where each starts."""
+"""Controllers by name, as the command line and the experiments name them, and where each starts: one
+dict, :data:`CONTROLLERS`, from which ``--controller``'s help is built. Light to import (the command line
+parses its arguments without JAX): each controller's module loads when one is made."""
 
 from __future__ import annotations
 
-import numpy as np
+from typing import NamedTuple
 
-from invpend.controllers.base import Controller, OpenLoop
-from invpend.controllers.lqr import LQR, EnergySwingUp
-from invpend.controllers.onnx_policy import OnnxController
-from invpend.controllers.pid import DualLoopPID
-from invpend.controllers.policy import load_policy_controller
 from invpend.errors import InvalidValue
 from invpend.params import PlantParams
 
-CONTROLLERS = ("pid", "lqr", "energy-lqr", "open-loop")
+
+class Registration(NamedTuple):
+    summary: str
+    """What it is, in a few words (for ``--help``)."""
+    start: str
+    """Where an experiment with it starts: 'upright' (the linear balance controllers, as the paper starts its
+    PID) or 'hanging'."""
+    make: object
+    """``(plant, forces) -> Controller``, importing its module when called."""
+
+
+def _pid(params, forces):
+    from invpend.controllers.pid import DualLoopPID
+
+    return DualLoopPID(force_limit=params.force_limit)
+
+
+def _lqr(params, forces):
+    from invpend.controllers.lqr import LQR
+
+    return LQR(params)
+
+
+def _energy_lqr(params, forces):
+    from invpend.controllers.lqr import EnergySwingUp
+
+    return EnergySwingUp(params)
+
+
+def _open_loop(params, forces):
+    from invpend.controllers.base import OpenLoop
+
+    if forces is None:
+        raise InvalidValue("the open-loop controller needs forces")
+    return OpenLoop(forces)
+
+
+CONTROLLERS = {
+    "pid": Registration("the paper's dual-loop PID, a balance controller", "upright", _pid),
+    "lqr": Registration("LQR on the reward's weights, a balance controller", "upright", _lqr),
+    "energy-lqr": Registration("energy swing-up with an LQR catch", "hanging", _energy_lqr),
+    "open-loop": Registration("a forces file replayed", "hanging", _open_loop),
+}
 """The built-in controllers; ``policy:DIR`` names a trained actor, ``onnx:FILE`` an exported one."""
-STARTS_UPRIGHT = ("pid", "lqr")
-"""Linear balance controllers start upright (as the paper starts its PID); the others start hanging."""
+PREFIXES = {"policy:DIR": "a trained policy, DIR/NAME.npz for another it kept", "onnx:FILE": "an exported policy"}
+
+
+def help_text(default: str | None = None) -> str:
+    """``--controller``'s help, from :data:`CONTROLLERS` and :data:`PREFIXES`."""
+    names = [f"{n}: {r.summary}{' (the default)' if n == default else ''}" for n, r in CONTROLLERS.items()]
+    return "; ".join(names + [f"{p}: {what}" for p, what in PREFIXES.items()])
 
 
 def check_name(name: str) -> str:
     """``name`` if it names a controller, else :class:`~invpend.errors.InvalidValue`."""
-    if name in CONTROLLERS or name.startswith(("policy:", "onnx:")):
+    if name in CONTROLLERS or name.startswith(tuple(p.split(":")[0] + ":" for p in PREFIXES)):
         return name
-    raise InvalidValue(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}, policy:DIR or onnx:FILE")
+    raise InvalidValue(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}, "
+                       f"{' or '.join(PREFIXES)}")
 
 
 def default_initial(name: str) -> str:
-    """Where an experiment with ``name`` starts: 'upright' for the linear balance controllers, else 'hanging'."""
-    return "upright" if name in STARTS_UPRIGHT else "hanging"
+    """Where an experiment with ``name`` starts (:attr:`Registration.start`; a policy starts hanging)."""
+    return CONTROLLERS[name].start if name in CONTROLLERS else "hanging"
 
 
-def make_controller(name: str, params: PlantParams = PlantParams(), forces: np.ndarray | None = None) -> Controller:
+def make_controller(name: str, params: PlantParams = PlantParams(), forces=None):
     """The controller ``name`` for the plant ``params``.
 
-    :param name: one of :data:`CONTROLLERS`, ``policy:DIR`` (the policy saved in a run folder; ``policy:DIR/NAME.npz``
-        for another it kept) or
-        ``onnx:FILE`` (an exported policy, run by onnxruntime)
+    :param name: one of :data:`CONTROLLERS`, ``policy:DIR`` (the policy saved in a run folder;
+        ``policy:DIR/NAME.npz`` for another it kept) or ``onnx:FILE`` (an exported policy, run by onnxruntime)
     :param forces: the open loop's forces, one per control step
     """
     check_name(name)
-    if name == "pid":
-        return DualLoopPID(force_limit=params.force_limit)
-    if name == "lqr":
-        return LQR(params)
-    if name == "energy-lqr":
-        return EnergySwingUp(params)
-    if name == "open-loop":
-        if forces is None:
-            raise InvalidValue("the open-loop controller needs forces")
-        return OpenLoop(forces)
+    if name in CONTROLLERS:
+        return CONTROLLERS[name].make(params, forces)
     if name.startswith("onnx:"):
+        from invpend.controllers.onnx_policy import OnnxController
+
         return OnnxController(name.split(":", 1)[1])
+    from invpend.controllers.policy import load_policy_controller
+
     return load_policy_controller(name.split(":", 1)[1], params)
