@@ -156,3 +156,10 @@ if __name__ == "__main__":
         time.sleep(0.1)
     os.kill(worker, signal.SIGKILL)
     pytest.fail("the worker outlived its parent")
+
+
+def test_the_policy_metrics_are_fields_of_the_metrics():
+    from invpend.evaluation import METRICS
+    from invpend.sweep import POLICY_METRICS
+
+    assert set(POLICY_METRICS) <= set(METRICS)

@@ -107,14 +107,14 @@ def _json_safe(value):
     return value
 
 
-def _print_metrics(title: str, m: dict) -> None:
+def _print_metrics(title: str, m) -> None:
     from rich.console import Console
     from rich.table import Table
 
     table = Table(title=title)
     table.add_column("metric")
     table.add_column("value", justify="right")
-    for key, value in m.items():
+    for key, value in m.as_dict().items():
         if isinstance(value, float):
             text = "—" if math.isnan(value) else f"{value:.4g}"
         elif isinstance(value, list):
@@ -170,7 +170,7 @@ def cmd_simulate(args) -> int:
         plot_response(traj, args.plot, f"{args.controller}, {args.scenario}, from {initial}")
     if args.json:
         record = {"controller": args.controller, "scenario": args.scenario, "initial": initial, "duration": duration,
-                  **m}
+                  **m.as_dict()}
         print(json.dumps(_json_safe(record)))
     else:
         _print_metrics(f"{args.controller} · {args.scenario} · from {initial} · {duration:g} s", m)
@@ -353,7 +353,9 @@ def _add_train(sub) -> None:
         f"{name}: {r.summary}" for name, r in AGENTS.items()) + " (default improved-ddpg)")
     tr.add_argument("--preset", default="paper",
                     help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes; "
-                    "efficient: ours, the fast preset with several updates per step (fewer episodes, more compute)")
+                    "efficient: ours, the fast preset with several updates per step (fewer episodes, more compute); "
+                    "hardware: ours, the fast preset on plants drawn from every effect of a real rig at once, "
+                    "observing its last 3 commands, validated on drawn plants")
     tr.add_argument("--seed", type=_int, help="one seed (default 0)")
     tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
     tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
@@ -391,7 +393,7 @@ def _add_reproduce(sub) -> None:
     rep.add_argument("--seeds", type=_positive_int, metavar="N",
                      help="seeds per group (default: 20 per fast-preset group, 10 per paper-preset agent; "
                      "3 with --quick)")
-    rep.add_argument("--quick", action="store_true", help="fewer seeds and episodes: about 5-10 minutes on 2 cores")
+    rep.add_argument("--quick", action="store_true", help="fewer seeds and episodes: about 12 minutes on 2 cores")
     rep.add_argument("--workers", type=_positive_int, metavar="N", help="runs at a time (default: one per core)")
     rep.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes (default) or Ray")
     rep.add_argument("--address", metavar="ADDR", help="the Ray cluster (host:port); default: a Ray on this machine")

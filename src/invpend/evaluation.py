@@ -29,7 +29,7 @@ Metrics, all computed from a :class:`Trajectory`:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -221,7 +221,64 @@ def _recovery(traj: Trajectory, theta: np.ndarray, start: float) -> dict:
     }
 
 
-def metrics(traj: Trajectory) -> dict:
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """The closed-loop metrics of one run (the module doc and ``docs/task.md`` define them). The fields are the
+    columns, in the report's order: :data:`METRICS` names them and :data:`TABLED` those that are one number;
+    ``m[name]`` reads a field by name, for the tables' loops over columns."""
+
+    balanced: bool
+    """A balance phase starts and the cart never leaves the track."""
+    swing_up_time: float = NAN
+    """The first time from which |theta| < the balance angle holds to the end (s)."""
+    max_abs_x_dot: float = NAN
+    """Max |x_dot| over the balance phase (m/s)."""
+    max_abs_theta: float = NAN
+    """Max |theta| over the balance phase (rad)."""
+    max_abs_theta_dot: float = NAN
+    """Max |theta_dot| over the balance phase (rad/s)."""
+    max_abs_x: float = NAN
+    """Max |x| over the balance phase (m)."""
+    recovery_time: float = NAN
+    """Mean over the pulses that settled of the time to settle in the recovery band (s)."""
+    recovery_settled: int = 0
+    """Pulses that settled."""
+    recovery_pulses: int = 0
+    """Pulses in the balance phase."""
+    rms_force: float = NAN
+    """RMS of the applied force over the run (N)."""
+    settled_max_abs_x_dot: float = NAN
+    """Max |x_dot| over t >= 5 s (m/s)."""
+    settled_max_abs_theta: float = NAN
+    """Max |theta| over t >= 5 s (rad)."""
+    settled_max_abs_theta_dot: float = NAN
+    """Max |theta_dot| over t >= 5 s (rad/s)."""
+    recovery_time_2pct: float = NAN
+    """Mean time until |theta| stays within 2 % of the pulse's peak (s)."""
+    recovery_time_10pct: float = NAN
+    """Mean time until |theta| stays within 10 % of the pulse's peak (s)."""
+    recovery_times: list = field(default_factory=list)
+    """Each pulse's recovery time, NaN where it did not settle."""
+    left_track: bool = False
+    """The cart left the track at some sample."""
+
+    def __getitem__(self, name: str):
+        return getattr(self, name)
+
+    def as_dict(self) -> dict:
+        return {name: getattr(self, name) for name in METRICS}
+
+
+METRICS = tuple(f.name for f in fields(Metrics))
+"""Every metric's name, in the report's order."""
+TABLED = tuple(name for name in METRICS if name not in ("recovery_times", "left_track"))
+"""The metrics that are one number each, the columns of the report's controller table."""
+
+
+def metrics(traj: Trajectory) -> Metrics:
     """The metrics of one run (see the module doc for their definitions)."""
     theta = wrap_angle(traj.states[:, 2])
     x, x_dot, theta_dot = traj.states[:, 0], traj.states[:, 1], traj.states[:, 3]
@@ -266,7 +323,7 @@ def metrics(traj: Trajectory) -> dict:
                 settled_max_abs_theta=float(np.max(np.abs(theta[settled]))),
                 settled_max_abs_theta_dot=float(np.max(np.abs(theta_dot[settled]))),
             )
-    return result
+    return Metrics(**result)
 
 
 def held_metrics(states: np.ndarray, track_limits: np.ndarray) -> dict[str, np.ndarray]:

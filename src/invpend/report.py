@@ -17,6 +17,7 @@ import numpy as np
 from markdown_it import MarkdownIt
 
 from invpend.agents import AGENTS
+from invpend.evaluation import TABLED
 from invpend.plots import (
     plot_overestimation,
     plot_overlay,
@@ -62,10 +63,7 @@ QUANTITIES = {
     "max angular velocity (rad/s)": ("settled_max_abs_theta_dot", "max_abs_theta_dot"),
     "recovery time (s)": ("recovery_time", "recovery_time_2pct"),
 }
-CONTROLLER_COLUMNS = ("controller", "experiment", "start", "balanced", "swing_up_time", "max_abs_x_dot",
-                      "max_abs_theta", "max_abs_theta_dot", "max_abs_x", "recovery_time", "recovery_settled",
-                      "recovery_pulses", "rms_force", "settled_max_abs_x_dot", "settled_max_abs_theta",
-                      "settled_max_abs_theta_dot", "recovery_time_2pct", "recovery_time_10pct")
+CONTROLLER_COLUMNS = ("controller", "experiment", "start", *TABLED)
 AGREEMENT = 0.25
 """Ours and the paper's agree when within this fraction of the paper's value."""
 
