@@ -40,7 +40,7 @@ from invpend.disturbances import Disturbance, NoDisturbance, pulse_onsets
 from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants, step_jit
-from invpend.sensing import estimated_state, read_positions, uses_encoders
+from invpend.sensing import estimates_for, read_positions, sense
 from invpend.task import BALANCE_ANGLE, behavioural_success, wrap_angle
 from invpend.task import balance_start as _balance_index
 
@@ -111,7 +111,7 @@ def simulate(
         trained so
     """
     if estimate is None:
-        estimate = uses_encoders(params) or getattr(controller, "estimates_velocities", False)
+        estimate = estimates_for(controller, params)
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
@@ -128,8 +128,7 @@ def simulate(
     for k in range(n):
         seen = states[k]
         if estimate:
-            now = np.asarray(read_positions(seen, c))
-            seen, previous = np.asarray(estimated_state(previous, now, dt)), now
+            seen, previous = (np.asarray(v) for v in sense(previous, seen, c, dt))
         u = float(controller(k * dt, seen))
         if not math.isfinite(u):
             raise InvalidValue(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
@@ -285,24 +284,10 @@ def metrics(traj: Trajectory) -> Metrics:
     applied = traj.force[np.isfinite(traj.force)]
     left_track = bool(np.any(np.abs(x) > traj.track_limit))
     start = balance_start(theta)
-    nan = float("nan")
+    # what a run without a balance phase has; the dataclass's defaults (NaN, no pulses) give the rest
     result = {
         "balanced": start is not None and not left_track,
-        "swing_up_time": nan,
-        "max_abs_x_dot": nan,
-        "max_abs_theta": nan,
-        "max_abs_theta_dot": nan,
-        "max_abs_x": nan,
-        "recovery_time": nan,
-        "recovery_settled": 0,
-        "recovery_pulses": 0,
-        "recovery_times": [],
-        "recovery_time_2pct": nan,
-        "recovery_time_10pct": nan,
-        "settled_max_abs_x_dot": nan,
-        "settled_max_abs_theta": nan,
-        "settled_max_abs_theta_dot": nan,
-        "rms_force": float(np.sqrt(np.mean(applied**2))) if len(applied) else nan,
+        "rms_force": float(np.sqrt(np.mean(applied**2))) if len(applied) else NAN,
         "left_track": left_track,
     }
     if start is not None:

@@ -20,6 +20,7 @@ try:
 except ImportError as e:  # pragma: no cover - depends on the extra
     raise ImportError("invpend.mujoco_plant needs mujoco: pip install 'invpend[compare]'") from e
 
+from invpend import plant_float
 from invpend._jax import float64
 from invpend.params import CONTROL_PERIOD, PlantParams
 
@@ -60,6 +61,8 @@ class MujocoCartPole:
 
     def __init__(self, params: PlantParams = PlantParams(), timestep: float = 5e-4):
         self.params = params
+        # invpend's actuator without its lag (MuJoCo's filter actuator lags): the dead zone and the limit
+        self._amplifier = plant_float.constants(params.replace(actuator_lag=0.0))
         self.model = mujoco.MjModel.from_xml_string(model_xml(params, timestep))
         self.data = mujoco.MjData(self.model)
         self.substeps = int(round(CONTROL_PERIOD / timestep))
@@ -78,8 +81,7 @@ class MujocoCartPole:
     def step(self, command: float, disturbance: float = 0.0) -> np.ndarray:
         """One control period under ``command`` (N, before the dead zone and the limit) and a disturbance
         force on the cart; the state after it."""
-        band = self.params.force_deadband
-        self.data.ctrl[0] = command - math.copysign(min(abs(command), band), command)
+        self.data.ctrl[0] = plant_float.actuate(0.0, command, self._amplifier)[1]
         self.data.qfrc_applied[0] = disturbance
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, self.data)
@@ -95,11 +97,11 @@ def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, 
     from invpend.disturbances import NoDisturbance, pulse_onsets
     from invpend.evaluation import Trajectory
     from invpend.plant import constants
-    from invpend.sensing import estimated_state, read_positions, uses_encoders
+    from invpend.sensing import estimates_for, read_positions, sense
 
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     if estimate is None:
-        estimate = uses_encoders(params) or getattr(controller, "estimates_velocities", False)
+        estimate = estimates_for(controller, params)
     n = int(round(duration / CONTROL_PERIOD))
     forces = np.asarray(disturbance.forces(n, CONTROL_PERIOD, None), dtype=np.float64)
     engine, c = MujocoCartPole(params, timestep), constants(params)
@@ -111,8 +113,7 @@ def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, 
     for k in range(n):
         seen = states[k]
         if estimate:
-            now = np.asarray(read_positions(seen, c))
-            seen, previous = np.asarray(estimated_state(previous, now)), now
+            seen, previous = (np.asarray(v) for v in sense(previous, seen, c))
         pending = [float(controller(k * CONTROL_PERIOD, seen))] + pending[:-1]
         states[k + 1] = engine.step(pending[delay], forces[k])
         applied[k] = float(engine.data.actuator_force[0])

@@ -76,6 +76,8 @@ def stacked_constants(params: list[PlantParams]) -> PlantConstants:
 
 def is_static_zero(value) -> bool:
     """``value`` is zero, and known to be when a function is traced (a constant of the plant, not drawn)."""
+    if isinstance(value, float):  # the float plant's constants, checked at every step: no array round trip
+        return value == 0.0
     return not isinstance(value, jax.core.Tracer) and bool(np.all(np.asarray(value) == 0))
 
 

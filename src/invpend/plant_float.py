@@ -59,6 +59,10 @@ def constants(params) -> plant.PlantConstants:
 
 def actuate(motor: float, command: float, c: plant.PlantConstants, dt: float = CONTROL_PERIOD) -> tuple[float, float]:
     """:func:`invpend.actuator.actuate` for one plant in floats: (motor force at the period's end, mean force)."""
+    if actuator.is_ideal(c):
+        # as actuator.actuate does: an ideal actuator passes the command on (saturated here, as its stages would
+        # give it bit for bit), without the compiled call, which would cost the environment's step a fifth
+        return motor, min(max(float(command), -c.force_limit), c.force_limit)
     return _actuate(float(motor), float(command), c, float(dt))
 
 

@@ -593,13 +593,8 @@ def rig_section(maps: dict, held: dict, figures: Path, tables_dir: Path) -> str:
             if label == "energy-lqr":
                 rows.append((grid, "energy-LQR", 1, f"{m.held_fraction:.0%}", f"{m.held_fraction:.0%}"))
         groups = held.get(grid, {})
-        for group, fractions in groups.items():
-            rows.append((grid, f"improved DDPG, {group}", len(fractions), _percent(interval(fractions, "median")),
-                         " ".join(f"{f:.0%}" for f in fractions)))
-        for other in (g for g in groups if g != RIG_GROUP):
-            p = probability_of_improvement(groups[RIG_GROUP], groups[other], lower_is_better=False)
-            seeds = f"{len(groups[RIG_GROUP])} and {len(groups[other])} seeds"
-            lines.append(f"{grid} ({seeds}): " + _difference(p, RIG_GROUP, other, "holds more of the grid than"))
+        rows += [_held_row(grid, f"improved DDPG, {group}", fractions) for group, fractions in groups.items()]
+        lines += [_holds_more(grid, groups, RIG_GROUP, other) for other in groups if other != RIG_GROUP]
     write_csv(tables_dir / "k_rig.csv", TABLE_K, rows)
     return "\n".join([
         "\n## (k) The effects of real rigs\n",
@@ -624,19 +619,28 @@ def _percent(e: Estimate) -> str:
     return f"{e.value:.0%} [{e.low:.0%}–{e.high:.0%}]"
 
 
+def _held_row(grid: str, label: str, fractions: list[float]) -> tuple:
+    """One row of a held-fractions table: grid, who, seeds, the median with its interval, each seed's."""
+    return (grid, label, len(fractions), _percent(interval(fractions, "median")),
+            " ".join(f"{f:.0%}" for f in fractions))
+
+
+def _holds_more(grid: str, groups: dict, better: str, worse: str) -> str:
+    """The sentence on whether group ``better`` holds more of ``grid`` than ``worse``, over their seeds."""
+    p = probability_of_improvement(groups[better], groups[worse], lower_is_better=False)
+    seeds = f"{len(groups[better])} and {len(groups[worse])} seeds"
+    return f"{grid} ({seeds}): " + _difference(p, better, worse, "holds more of the grid than")
+
+
 def randomised_section(held: dict, tables_dir: Path) -> str:
     """The held fractions of improved DDPG trained with and without domain randomisation, and of the nominal
     runs' first-success policies, over seeds."""
     rows, lines = [], []
     for grid, groups in held.items():
-        for group, fractions in groups.items():
-            rows.append((grid, group, len(fractions), _percent(interval(fractions, "median")),
-                         " ".join(f"{f:.0%}" for f in fractions)))
+        rows += [_held_row(grid, group, fractions) for group, fractions in groups.items()]
         first_success, kept, randomised = HELD_GROUPS
-        for better, worse in ((randomised, kept), (kept, first_success)):
-            p = probability_of_improvement(groups[better], groups[worse], lower_is_better=False)
-            seeds = f"{len(groups[better])} and {len(groups[worse])} seeds"
-            lines.append(f"{grid} ({seeds}): " + _difference(p, better, worse, "holds more of the grid than"))
+        pairs = ((randomised, kept), (kept, first_success))
+        lines += [_holds_more(grid, groups, better, worse) for better, worse in pairs]
     write_csv(tables_dir / "h_randomised.csv", TABLE_H2, rows)
     return "\n".join(["\nDomain randomisation, over seeds: improved DDPG trained on the nominal plant and with "
                       "randomisation, each seed's kept policy, and the nominal runs' policies at their first "

@@ -27,7 +27,7 @@ from invpend.disturbances import scenario
 from invpend.errors import InvalidValue
 from invpend.evaluation import held_metrics
 from invpend.params import CONTROL_PERIOD, PlantParams
-from invpend.sensing import uses_encoders
+from invpend.sensing import estimates_for
 from invpend.task import initial_state
 from invpend.variation import closed_loop, fixed, parse_range
 
@@ -114,7 +114,7 @@ def estimates_velocities(controller, points: list[dict], nominal: PlantParams) -
     """Every controller of a map estimates velocities from encoder positions when a point has an encoder, and
     a policy trained so always does (:mod:`invpend.sensing`)."""
     names = {name for p in points for name, value in p.items() if value != getattr(PlantParams, name, None)}
-    return uses_encoders(nominal, names) or getattr(controller, "estimates_velocities", False)
+    return estimates_for(controller, nominal, names)
 
 
 @dataclass

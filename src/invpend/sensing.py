@@ -20,7 +20,7 @@ import math
 from invpend._jax import jnp
 from invpend.params import CONTROL_PERIOD, PlantParams
 
-__all__ = ["estimated_state", "read_positions", "uses_encoders", "with_estimator"]
+__all__ = ["estimated_state", "estimates_for", "read_positions", "sense", "uses_encoders", "with_estimator"]
 
 
 def _nearest_count(value, resolution):
@@ -46,6 +46,13 @@ def estimated_state(previous, positions, dt=CONTROL_PERIOD):
     return jnp.stack([positions[0], rate[0], positions[1], rate[1]])
 
 
+def sense(previous, state, c, dt=CONTROL_PERIOD):
+    """One reading and estimate: (the state a controller works with, the reading to keep for the next one)
+    from the encoders' reading of ``state`` and the ``previous`` reading."""
+    now = read_positions(state, c)
+    return estimated_state(previous, now, dt), now
+
+
 def with_estimator(law, memory0, start, c):
     """``law(memory, state) -> (memory, force)`` behind the encoders and the estimator: (the law that takes the
     true, or noisy, state and gives the law its estimate; its initial memory). The memory gains the last
@@ -53,8 +60,8 @@ def with_estimator(law, memory0, start, c):
 
     def estimating(memory, state):
         previous, inner = memory
-        now = read_positions(state, c)
-        inner, force = law(inner, estimated_state(previous, now))
+        estimate, now = sense(previous, state, c)
+        inner, force = law(inner, estimate)
         return (now, inner), force
 
     return estimating, (read_positions(jnp.asarray(start, float), c), memory0)
@@ -64,3 +71,9 @@ def uses_encoders(plant: PlantParams, variables=()) -> bool:
     """Velocities are estimated: the plant has an encoder, or one of ``variables`` (the names of drawn or
     mapped quantities) is an encoder's resolution."""
     return plant.has_encoders or any(name in ("x_resolution", "theta_counts") for name in variables)
+
+
+def estimates_for(controller, plant: PlantParams, variables=()) -> bool:
+    """A closed loop gives ``controller`` estimated velocities: the plant (or one of ``variables``, the names
+    of drawn or mapped quantities) has an encoder, or the controller is a policy trained on estimates."""
+    return uses_encoders(plant, variables) or getattr(controller, "estimates_velocities", False)

@@ -39,7 +39,7 @@ from invpend.errors import InvalidValue
 from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants
 from invpend.plant import step as plant_step
-from invpend.sensing import estimated_state, read_positions, uses_encoders, with_estimator
+from invpend.sensing import read_positions, sense, uses_encoders, with_estimator
 from invpend.task import (
     BALANCE_ANGLE,
     INITIAL_STATES,
@@ -406,8 +406,7 @@ def make_episode_fn(cfg: TrainConfig):
         encoders when it has them), and the encoders' reading for the next estimate."""
         measured = measure(s, plant, k_sensor) if ranges else s
         if estimate:
-            now = read_positions(measured, plant.constants)
-            measured, positions = estimated_state(positions, now), now
+            measured, positions = sense(positions, measured, plant.constants)
         return agent_observation(measured, commands), positions
 
     def env_step(plant, loop: EpisodeLoop) -> EpisodeLoop:
