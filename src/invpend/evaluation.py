@@ -45,7 +45,11 @@ from invpend.task import BALANCE_ANGLE, behavioural_success, wrap_angle
 from invpend.task import balance_start as _balance_index
 
 RECOVERY_FRACTION = 0.02
+"""The strict recovery band: |theta| within this fraction of the pulse's peak (``recovery_time_2pct``)."""
+PEAK_BANDS = (RECOVERY_FRACTION, 0.10)
+"""The fractions of the peak of the first recovery definitions, kept beside the residual one."""
 RECOVERY_FLOOR = 1e-3
+"""The narrowest recovery band (rad)."""
 RESIDUAL_BAND = 0.10
 """The recovery band: at least this fraction of the pulse's peak deviation ..."""
 RESIDUAL_RMS = 3.0
@@ -210,7 +214,7 @@ def _recovery(traj: Trajectory, theta: np.ndarray, start: float) -> dict:
     rec = residual_recovery_times(traj.t, theta, traj.pulse_onsets, start)
     settled = [r for r in rec if math.isfinite(r)]
     bands = {f"recovery_time_{round(f * 100)}pct": recovery_times(traj.t, theta, traj.pulse_onsets, start, f)
-             for f in (RECOVERY_FRACTION, 0.10)}
+             for f in PEAK_BANDS}
     return {
         "recovery_times": rec,
         "recovery_time": float(np.mean(settled)) if settled else float("nan"),

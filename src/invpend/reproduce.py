@@ -10,6 +10,7 @@ from pathlib import Path
 
 from invpend import report
 from invpend.agents import AGENTS
+from invpend.analysis import HELD_GROUPS, RIG_GROUP
 from invpend.controllers.policy import POLICY
 from invpend.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.results import Plan
@@ -112,15 +113,15 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
     nominal = training[("improved-ddpg", "fast")]
-    suite_groups = dict(zip(report.HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
+    suite_groups = dict(zip(HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
                                                  (randomised, POLICY)], strict=True))
     agent_groups = {agent: (training[(agent, "fast")], POLICY) for agent in AGENTS}
     both = held_by_seed({**suite_groups, **agent_groups}, len(plan.randomised_seeds), n)  # each map once
     held, held_agents = ({grid: {g: by_group[g] for g in groups} for grid, by_group in both.items()}
                          for groups in (suite_groups, agent_groups))
     log("the effects of real rigs")
-    rig_groups = {"nominal (kept)": (nominal, POLICY), "randomised (kept)": (randomised, POLICY),
-                  "hardware (kept)": (hardware, POLICY)}
+    rig_groups = {HELD_GROUPS[1]: (nominal, POLICY), HELD_GROUPS[2]: (randomised, POLICY),
+                  RIG_GROUP: (hardware, POLICY)}
     rig = rig_maps(hardware, n), held_by_seed(rig_groups, len(plan.randomised_seeds), n, RIG_GRIDS)
     wall = time.perf_counter() - t0
     written = report.build(out, training, ablation, all_runs, plan, wall, faithful, maps,

@@ -33,6 +33,8 @@ from invpend.variation import closed_loop, fixed, parse_range
 
 EXCITATION = "pulse"
 """The disturbance a map runs under unless told: the paper's pulse train, 1 N from 5 s on."""
+MAP_DURATION = 10.0
+"""How long each point of a map runs unless told (s): the experiments' length."""
 
 
 def default_start(controller: str) -> str:
@@ -147,7 +149,7 @@ class Map:
 
 @float64
 def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCITATION, initial: str | None = None,
-                   duration: float = 10.0, nominal: PlantParams = PlantParams(), seed: int = 0,
+                   duration: float = MAP_DURATION, nominal: PlantParams = PlantParams(), seed: int = 0,
                    base: dict | None = None) -> Map:
     """Run ``controller`` (a name of :mod:`invpend.controllers.registry`) on every point of the grid, from
     ``initial`` (default :func:`default_start`) under the disturbance ``scenario_name``.
