@@ -6,7 +6,7 @@
    a real rig alone and with all of them together; held (behavioural success) and the settled max |theta| in
    each engine. MuJoCo's dry friction is its own (a constraint with stiction), not invpend's smooth sign.
 
-    python bench/independent_engine.py [--controller lqr --controller energy-lqr --controller policy:DIR ...]
+    python bench/independent_engine.py [--controller lqr --controller policy:DIR ...] [--rig actuator_lag=0.05 ...]
 """
 
 from __future__ import annotations
@@ -26,7 +26,12 @@ from invpend.task import behavioural_success, initial_state
 
 RIG = {"actuator_lag": 0.03, "coulomb_friction": 0.5, "force_deadband": 0.5, "theta_counts": 2048,
        "x_resolution": 5e-5, "pivot_friction": 0.002}
-EFFECTS = {"none": {}, **{f"{k}={v:g}": {k: v} for k, v in RIG.items()}, "all together": RIG}
+"""The rig of the closed-loop check (``--rig NAME=VALUE`` changes one effect)."""
+
+
+def effects(rig: dict) -> dict:
+    """Each effect alone, then all together."""
+    return {"none": {}, **{f"{k}={v:g}": {k: v} for k, v in rig.items()}, "all together": rig}
 
 
 def open_loop(kw: dict, substeps: int = 40, timestep: float = 1e-4) -> float:
@@ -56,7 +61,15 @@ def closed_loop(controller: str, kw: dict) -> tuple:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", action="append", help="as in invpend simulate (default: lqr, energy-lqr)")
+    ap.add_argument("--rig", action="append", default=[], metavar="NAME=VALUE",
+                    help=f"one effect of the rig (default {', '.join(f'{k}={v:g}' for k, v in RIG.items())})")
     args = ap.parse_args()
+    rig = dict(RIG)
+    for item in args.rig:
+        name, _, value = item.partition("=")
+        if name not in RIG:
+            ap.error(f"--rig {item}: choose from {', '.join(RIG)}")
+        rig[name] = float(value)
     print("| open loop, 2 s of random forces | max state deviation |\n| --- | ---: |")
     for name, kw in {"nominal": {}, "point-mass pole": {"pole_inertia": "point"},
                      "frictions": {"cart_friction": 0.3, "pivot_friction": 0.005},
@@ -64,10 +77,23 @@ def main() -> None:
         print(f"| {name} | {open_loop(kw):.2e} |")
     print("\n| controller | effect | held: invpend | held: MuJoCo | settled max abs theta: invpend | MuJoCo |")
     print("| --- | --- | --- | --- | ---: | ---: |")
-    for controller in args.controller or ["lqr", "energy-lqr"]:
-        for name, kw in EFFECTS.items():
+    controllers = args.controller or ["lqr", "energy-lqr"]
+    held = {}
+    for controller in controllers:
+        for name, kw in effects(rig).items():
             ours, ours_theta, theirs, theirs_theta = closed_loop(controller, kw)
             print(f"| {controller} | {name} | {ours} | {theirs} | {ours_theta:.4f} | {theirs_theta:.4f} |")
+            held[controller, name] = (ours, theirs)
+    print("\n| controller | effects alone held in both engines | all together: invpend | MuJoCo |")
+    print("| --- | ---: | --- | --- |")
+    alone = [n for n in effects(rig) if n not in ("none", "all together")]
+    for controller in controllers:
+        both = sum(all(held[controller, n]) for n in alone)
+        print(f"| {controller} | {both} of {len(alone)} | {held[controller, 'all together'][0]} | "
+              f"{held[controller, 'all together'][1]} |")
+    n = sum(all(held[c, "all together"]) for c in controllers)
+    print(f"\nall effects together ({', '.join(f'{k}={v:g}' for k, v in rig.items())}): held in both engines by "
+          f"{n} of {len(controllers)} controllers")
 
 
 if __name__ == "__main__":

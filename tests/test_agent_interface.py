@@ -150,6 +150,11 @@ def test_every_preset_applies_to_every_agent(name):
     assert (fast.agent_config.noise == "gaussian") == (name != "sac")
     hardware = apply_preset(base, "hardware")
     assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"
+    assert hardware.eval_every == 1 and hardware.patience == 50  # scored every episode, trained on 50 after the best
+    from invpend.config import resolve
+
+    assert resolve("sac", "hardware", stop="none").patience == 0  # its patience belongs to the success rule
+    assert resolve("sac", "hardware", patience=7).patience == 7
     drawn = {n for n, _, _ in hardware.randomization}
     assert {"actuator_lag", "coulomb_friction", "force_deadband", "x_resolution", "theta_counts",
             "pivot_friction", "action_delay", "obs_noise"} <= drawn and hardware.estimates_velocities

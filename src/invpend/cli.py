@@ -355,7 +355,7 @@ def _add_train(sub) -> None:
                     help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes; "
                     "efficient: ours, the fast preset with several updates per step (fewer episodes, more compute); "
                     "hardware: ours, the fast preset on plants drawn from every effect of a real rig at once, "
-                    "observing its last 3 commands, validated on drawn plants")
+                    "observing its last 3 commands, validated on drawn plants after every episode")
     tr.add_argument("--seed", type=_int, help="one seed (default 0)")
     tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
     tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
@@ -365,10 +365,10 @@ def _add_train(sub) -> None:
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
     tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
                     help="score the policy on the validation suite every K episodes and keep the best as policy.npz "
-                    "(default 5 with --preset fast, else 0: never)")
+                    "(default 5 with --preset fast or efficient, 1 with hardware, else 0: never)")
     tr.add_argument("--patience", type=_count, metavar="N",
                     help="with --stop success: stop N evaluations after the first success without a better score "
-                    "(default 0: at the first success)")
+                    "(default 50 with --preset hardware, else 0: at the first success)")
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")

@@ -144,4 +144,7 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     switches = {k: v for k, v in (switches or {}).items() if v is not None}
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
-    return cfg.replace(**{k: v for k, v in top.items() if v is not None})
+    values = {k: v for k, v in top.items() if v is not None}
+    if values.get("stop", cfg.stop) != "success" and "patience" not in values:
+        values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
+    return cfg.replace(**values)

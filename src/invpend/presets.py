@@ -23,7 +23,8 @@
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
   encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
   :data:`HARDWARE_PAST_COMMANDS` commands, and keeping the policy that scores best on the validation suite
-  over the nominal plant and plants drawn from those ranges.
+  over the nominal plant and plants drawn from those ranges, scored after every episode
+  (:data:`HARDWARE_EVAL_EVERY`) until :data:`HARDWARE_PATIENCE` pass without a better score.
 """
 
 from __future__ import annotations
@@ -44,6 +45,12 @@ the effects of real rigs (``docs/task.md``), all at once."""
 HARDWARE_PAST_COMMANDS = 3
 """The hardware agent observes its last this many commands: the delay's and enough of the lagged actuator's
 history that its force is observable."""
+HARDWARE_EVAL_EVERY = 1
+"""The hardware agent is scored on the validation suite after every episode: on drawn plants the score swings
+from one episode to the next (SAC, seed 0: 37, 27, 28, 11, 14, 35, 37, 35, 45, 0 of 45 over episodes 26-35),
+and the kept policy is the best of them."""
+HARDWARE_PATIENCE = 50
+"""... and trains on until this many evaluations (episodes) pass without a better score."""
 
 
 def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
@@ -61,7 +68,8 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
         return fast.replace(agent_config=fast.agent_config.replace(**EFFICIENT))
     if name == "hardware":
         fast = apply_preset(cfg, "fast")
-        return fast.replace(randomize=HARDWARE, validate_on="randomised",
+        return fast.replace(randomize=HARDWARE, validate_on="randomised", eval_every=HARDWARE_EVAL_EVERY,
+                            patience=HARDWARE_PATIENCE,
                             agent_config=fast.agent_config.replace(past_commands=HARDWARE_PAST_COMMANDS))
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 

@@ -62,7 +62,8 @@ def jobs(plan: Plan) -> list[Job]:
                       agent_config=cfg.agent_config.replace(past_commands=RANDOMISED_PAST_COMMANDS))
     settings = (("agent", "improved-ddpg"), ("preset", "fast"), ("randomize", " ".join(RANDOMISATION)))
     out += [Job(RANDOMISED, settings, s, cfg.replace(seed=s)) for s in plan.randomised_seeds]
-    cfg = train_config("improved-ddpg", "hardware", plan.randomised_episodes).replace(patience=plan.patience)
+    cfg = train_config("improved-ddpg", "hardware", plan.randomised_episodes)
+    cfg = cfg.replace(patience=plan.hardware_patience or cfg.patience)
     out += [Job(HARDWARE_CELL, (("agent", "improved-ddpg"), ("preset", "hardware")), s, cfg.replace(seed=s))
             for s in plan.randomised_seeds]
     for switches in ABLATION.values():

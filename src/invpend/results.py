@@ -32,6 +32,9 @@ class Plan:
     patience: int = 4
     """The fast-preset agents (nominal and randomised) stop this many validation-suite evaluations (every 5
     episodes) after their first success without a better score, and keep the best-scoring policy."""
+    hardware_patience: int | None = None
+    """Evaluations (one per episode) the hardware agent trains on without a better score (default: the hardware
+    preset's, :data:`~invpend.presets.HARDWARE_PATIENCE`)."""
     randomised_seeds: list[int] | None = None
     """Seeds of improved DDPG trained with domain randomisation (default: the first 5 of ``seeds``)."""
     randomised_episodes: int | None = None
@@ -56,8 +59,8 @@ class Plan:
 
     @classmethod
     def quick_plan(cls, n_seeds: int = 3) -> Plan:
-        return cls(seeds=list(range(n_seeds)), paper_episodes=40, fast_episodes=60, patience=1, randomised_seeds=[0],
-                   randomised_episodes=100, quick=True)
+        return cls(seeds=list(range(n_seeds)), paper_episodes=40, fast_episodes=60, patience=1, hardware_patience=10,
+                   randomised_seeds=[0], randomised_episodes=100, quick=True)
 
 
 @dataclass
