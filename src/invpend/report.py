@@ -21,8 +21,6 @@ from invpend import analysis, evaluation, stats
 from invpend.agents import AGENTS
 from invpend.analysis import (
     AGREEMENT,
-    CONTROLLER_COLUMNS,
-    HELD_GROUPS,
     Claim,
     Column,
     Count,
@@ -52,7 +50,7 @@ from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, TILT
 from invpend.training import TrainConfig
 from invpend.validation import SUITE
 
-__all__ = ["CONTROLLER_COLUMNS", "HELD_GROUPS", "RESULTS_PAGE", "build", "results_page", "to_html"]
+__all__ = ["RESULTS_PAGE", "build", "results_page", "to_html"]
 
 # --- cells -------------------------------------------------------------------------------------------------
 
@@ -205,7 +203,7 @@ def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRu
         table (a) compares with the paper's figures; the fast-preset ones where not given
     :param robustness: grid name -> [(label, :class:`~invpend.robustness.Map`)] for the robustness section
     :param kept: per agent, (its runs with the first-success policies, with the kept best ones)
-    :param held: grid name -> group (:data:`HELD_GROUPS`) -> each seed's held fraction of the grid
+    :param held: grid name -> group (:data:`~invpend.analysis.HELD_GROUPS`) -> each seed's held fraction of the grid
     :param held_agents: grid name -> agent -> each seed's held fraction of the grid with its kept fast-preset policy
     :param command: the command line that produced it, named on the results page
     :param rig: (grid name -> [(label, Map)], grid name -> group -> each seed's held fraction) on the grids of

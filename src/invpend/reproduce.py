@@ -114,8 +114,8 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
     nominal = training[("improved-ddpg", "fast")]
-    suite_groups = dict(zip(HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY),
-                                                 (randomised, POLICY)], strict=True))
+    suite_groups = dict(zip(HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY), (randomised, POLICY)],
+                            strict=True))
     agent_groups = {agent: (training[(agent, "fast")], POLICY) for agent in AGENTS}
     both = held_by_seed({**suite_groups, **agent_groups}, len(plan.randomised_seeds), n)  # each map once
     held, held_agents = ({grid: {g: by_group[g] for g in groups} for grid, by_group in both.items()}
