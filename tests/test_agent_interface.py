@@ -151,6 +151,7 @@ def test_every_preset_applies_to_every_agent(name):
     hardware = apply_preset(base, "hardware")
     assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"
     assert hardware.eval_every == 1 and hardware.patience == 50  # scored every episode, trained on 50 after the best
+    assert hardware.randomize_from == "success"  # the swing-up learnt on the nominal plant first
     from invpend.config import resolve
 
     assert resolve("sac", "hardware", stop="none").patience == 0  # its patience belongs to the success rule

@@ -54,11 +54,11 @@ SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
     "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200), seed=5)
 
 
-def _episodes(cfg, n=3):
+def _episodes(cfg, n=3, drawn=True):
     fn = jax.jit(make_episode_fn(cfg))
     carry, out = init_carry(cfg), []
     for _ in range(n):
-        carry, stats = fn(carry)
+        carry, stats = fn(carry, drawn)
         out.append((float(stats.reward), int(stats.length)))
     return out
 
@@ -84,6 +84,18 @@ def test_the_effects_of_real_rigs_are_drawn_and_act_in_training():
     assert rigged != nominal and all(np.isfinite(r) for r, _ in rigged)
     near_zero = ("actuator_lag=0:1e-12", "force_deadband=0:1e-12", "coulomb_friction=0:1e-12")
     np.testing.assert_allclose(_episodes(SMALL.replace(randomize=near_zero)), nominal, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_the_curriculum_trains_on_the_nominal_plant_until_the_plants_are_drawn():
+    """With ``randomize_from = "success"`` an episode not yet on drawn plants runs on the nominal plant, whatever
+    the ranges; once drawn, the episodes are those of a run randomised from the start."""
+    heavy = SMALL.replace(randomize=("cart_mass=3x:3.01x", "cart_friction=20x:20.1x"), randomize_from="success")
+    light = heavy.replace(randomize=("pole_mass=0.5x:0.51x",))
+    before = _episodes(heavy, drawn=False)
+    assert before == _episodes(light, drawn=False)
+    assert before != _episodes(heavy, drawn=True)
+    assert _episodes(heavy, drawn=True) == _episodes(heavy.replace(randomize_from="start"))
 
 
 def test_randomize_round_trips_through_the_config(tmp_path):

@@ -207,6 +207,8 @@ def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     (["--randomize", "cart_mass=-1:1"], "cart_mass"),
     (["--validate-on", "randomised"], "needs randomize"),
     (["--validate-on", "anywhere", "--randomize", "obs_noise=0:0.1"], "validate_on must be one of"),
+    (["--randomize-from", "success"], "randomize_from needs randomize"),
+    (["--randomize-from", "later", "--randomize", "obs_noise=0:0.1"], "randomize_from must be one of"),
     (["--past-commands", "-1"], ">= 0"),
     (["--agent", "sac", "--target-smoothing"], "target_smoothing does not apply to agent sac"),
 ])

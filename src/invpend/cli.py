@@ -193,7 +193,8 @@ def _train_target(args):
     cfg = resolve(args.agent, args.preset, args.config, agent_values,
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
-                  randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on)
+                  randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
+                  randomize_from=args.randomize_from)
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
 
 
@@ -372,6 +373,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")
+    tr.add_argument("--randomize-from", dest="randomize_from", metavar="WHEN",
+                    help="start: drawn plants from the first episode (default); success: the nominal plant until "
+                    "the first behavioural success, then drawn plants (a curriculum; --preset hardware's)")
     tr.add_argument("--validate-on", dest="validate_on", metavar="WHERE",
                     help="nominal (default): the validation suite on the nominal plant; randomised: also on "
                     "8 fixed plants drawn from the --randomize ranges")

@@ -24,7 +24,9 @@
   encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
   :data:`HARDWARE_PAST_COMMANDS` commands, and keeping the policy that scores best on the validation suite
   over the nominal plant and plants drawn from those ranges, scored after every episode
-  (:data:`HARDWARE_EVAL_EVERY`) until :data:`HARDWARE_PATIENCE` pass without a better score.
+  (:data:`HARDWARE_EVAL_EVERY`) until :data:`HARDWARE_PATIENCE` pass without a better score. The drawn plants
+  begin at the first behavioural success (:data:`HARDWARE_RANDOMIZE_FROM`): the swing-up is learnt on the
+  nominal plant first.
 """
 
 from __future__ import annotations
@@ -45,6 +47,12 @@ the effects of real rigs (``docs/task.md``), all at once."""
 HARDWARE_PAST_COMMANDS = 3
 """The hardware agent observes its last this many commands: the delay's and enough of the lagged actuator's
 history that its force is observable."""
+HARDWARE_RANDOMIZE_FROM = "success"
+"""A curriculum: the hardware agent learns the swing-up on the nominal plant (observing through encoders and its
+past commands as it will on the rig), and trains on drawn plants from its first behavioural success on. Measured
+(improved DDPG, seeds 0-4, ``docs/benchmarks.md``): the best validation scores rose from 32, 34, 34, 21 and 22 of
+45 held to 38, 40, 39, 30 and 36, and the policies held every effect together in both engines on 5 of 5 seeds,
+against 3 of 5 with drawn plants from the first episode."""
 HARDWARE_EVAL_EVERY = 1
 """The hardware agent is scored on the validation suite after every episode: on drawn plants the score swings
 from one episode to the next (SAC, seed 0: 37, 27, 28, 11, 14, 35, 37, 35, 45, 0 of 45 over episodes 26-35),
@@ -68,8 +76,8 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
         return fast.replace(agent_config=fast.agent_config.replace(**EFFICIENT))
     if name == "hardware":
         fast = apply_preset(cfg, "fast")
-        return fast.replace(randomize=HARDWARE, validate_on="randomised", eval_every=HARDWARE_EVAL_EVERY,
-                            patience=HARDWARE_PATIENCE,
+        return fast.replace(randomize=HARDWARE, randomize_from=HARDWARE_RANDOMIZE_FROM, validate_on="randomised",
+                            eval_every=HARDWARE_EVAL_EVERY, patience=HARDWARE_PATIENCE,
                             agent_config=fast.agent_config.replace(past_commands=HARDWARE_PAST_COMMANDS))
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
 

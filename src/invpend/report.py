@@ -390,9 +390,9 @@ def rig_section(maps: dict, result: analysis.Analysis, figures: Path) -> str:
         "\n## (k) The effects of real rigs\n",
         f"Each point runs {MAP_DURATION:g} s from hanging under the pulse train, on a plant with the effects of a "
         "real rig: " + "; ".join(grids) + ". Where a point has an encoder, every controller sees the readings and "
-        "velocities estimated from them. *hardware* was trained with `--preset hardware` (every effect drawn at "
-        "once, its last commands observed, validated on drawn plants after every episode); each seed's kept policy "
-        "is mapped.\n",
+        "velocities estimated from them. *hardware* was trained with `--preset hardware` (the swing-up learnt on "
+        "the nominal plant, then every effect drawn at once; its last commands observed, validated on drawn plants "
+        "after every episode); each seed's kept policy is mapped.\n",
         md_table(result.tables["k"]),
         bullets(held_line(h) for h in result.claims["k"]),
         "\n\n".join(images) + "\n",

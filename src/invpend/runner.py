@@ -294,7 +294,8 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     saved_at = len(rows)
     with _interrupt_flag() as interrupted:
         while len(rows) < cfg.max_episodes:
-            new_carry, stats = episode_fn(carry)
+            drawn = cfg.randomize_from == "start" or any(r["success"] for r in rows)
+            new_carry, stats = episode_fn(carry, drawn)
             stats = jax.device_get(stats)
             if not bool(stats.finite):
                 raise Diverged(

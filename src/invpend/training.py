@@ -57,6 +57,7 @@ from invpend.variation import delay_line, draw, empty_delay_line, fixed, measure
 STOP_RULES = ("success", "paper", "none")
 PAPER_AVERAGES = ("cumulative", "window")
 VALIDATE_ON = ("nominal", "randomised")
+RANDOMIZE_FROM = ("start", "success")
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,9 @@ class TrainConfig:
     """Domain randomisation: ``NAME=LO:HI`` ranges (:mod:`invpend.variation`: plant parameters, ``obs_noise``,
     ``action_delay``) from which each training episode's plant is drawn afresh, inside the compiled episode.
     The success check stays on the nominal plant, and the validation suite too unless ``validate_on``."""
+    randomize_from: str = "start"
+    """When the drawn plants begin: 'start' (from the first episode) or 'success' (a curriculum: the nominal plant
+    until the first behavioural success, so that the swing-up is learnt on one plant, then drawn plants)."""
     validate_on: str = "nominal"
     """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (with ``randomize``: also
     on plants drawn from its ranges, :func:`invpend.validation.drawn_plants`), so that a randomised run keeps
@@ -152,6 +156,11 @@ class TrainConfig:
             raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {self.validate_on!r}")
         if self.validate_on == "randomised" and not self.randomize:
             raise InvalidValue("validate_on = 'randomised' needs randomize ranges to draw the plants from")
+        if self.randomize_from not in RANDOMIZE_FROM:
+            raise InvalidValue(f"randomize_from must be one of {', '.join(RANDOMIZE_FROM)}, "
+                               f"got {self.randomize_from!r}")
+        if self.randomize_from != "start" and not self.randomize:
+            raise InvalidValue("randomize_from needs randomize ranges to draw the plants from")
 
     @property
     def estimates_velocities(self) -> bool:
@@ -382,11 +391,13 @@ def make_learning(cfg: TrainConfig, nets):
 
 
 def make_episode_fn(cfg: TrainConfig):
-    """The compiled episode for one seed: ``Carry -> (Carry, EpisodeStats)``.
+    """The compiled episode for one seed: ``(Carry, drawn) -> (Carry, EpisodeStats)``.
 
     With ``cfg.randomize`` each episode first draws its plant (:func:`invpend.variation.draw`); the agent
     then sees the state through that plant's sensor noise, and its commands act after that plant's delay.
     Without it no random numbers are drawn for either, so a nominal run's numbers do not depend on this.
+    ``drawn`` (default True) is read only with ``cfg.randomize_from = "success"``: False trains the episode on
+    the nominal plant, with the same draws.
     """
     ac = cfg.agent_config
     agent_fns = agents.get(cfg.agent)
@@ -438,10 +449,12 @@ def make_episode_fn(cfg: TrainConfig):
         return EpisodeLoop(carry, s2, obs2, pending, motor, positions, commands, t + 1, term, loop.reward + r,
                            episode, loop.finite & ok)
 
-    def episode_fn(carry: Carry):
+    def episode_fn(carry: Carry, drawn=True):
         if ranges:
             key, k_start, k_plant, k_sensor = jax.random.split(carry.key, 4)
             plant = draw(ranges, k_plant, cfg.plant)
+            if cfg.randomize_from != "start":
+                plant = jax.tree_util.tree_map(lambda d, n: jnp.where(drawn, d, n), plant, nominal)
         else:
             (key, k_start), plant = jax.random.split(carry.key), nominal
         s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
