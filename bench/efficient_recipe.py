@@ -34,6 +34,8 @@ VARIANTS = {
     "sac-utd8-ln-rs0": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "random_steps": 0}),
     "improved-ddpg-utd4-ln-rs0": ("improved-ddpg", "fast", {"updates_per_step": 4, "critic_layer_norm": True,
                                                             "random_steps": 0}),
+    "sac-utd4-ln-rs250": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True, "random_steps": 250}),
+    "sac-utd8-ln-rs250": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "random_steps": 250}),
     "efficient": ("sac", "efficient", {}),
 }
 """The variants measured; each names its agent, the preset it starts from and what it changes."""

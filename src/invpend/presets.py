@@ -50,9 +50,9 @@ history that its force is observable."""
 HARDWARE_RANDOMIZE_FROM = "success"
 """A curriculum: the hardware agent learns the swing-up on the nominal plant (observing through encoders and its
 past commands as it will on the rig), and trains on drawn plants from its first behavioural success on. Measured
-(improved DDPG, seeds 0-4, ``docs/benchmarks.md``): the best validation scores rose from 32, 34, 34, 21 and 22 of
-45 held to 38, 40, 39, 30 and 36, and the policies held every effect together in both engines on 5 of 5 seeds,
-against 3 of 5 with drawn plants from the first episode."""
+(improved DDPG, seeds 0-9, ``docs/benchmarks.md``): its policies held every effect of a rig together in invpend
+and in MuJoCo on 10 of 10 seeds, against 6 of 10 with drawn plants from the first episode, and their best
+validation scores rose from a median of 30 to 38 of 45 held."""
 HARDWARE_EVAL_EVERY = 1
 """The hardware agent is scored on the validation suite after every episode: on drawn plants the score swings
 from one episode to the next (SAC, seed 0: 37, 27, 28, 11, 14, 35, 37, 35, 45, 0 of 45 over episodes 26-35),
