@@ -92,10 +92,10 @@ def test_the_curriculum_trains_on_the_nominal_plant_until_the_plants_are_drawn()
     the ranges; once drawn, the episodes are those of a run randomised from the start."""
     heavy = SMALL.replace(randomize=("cart_mass=3x:3.01x", "cart_friction=20x:20.1x"), randomize_from="success")
     light = heavy.replace(randomize=("pole_mass=0.5x:0.51x",))
-    before = _episodes(heavy, drawn=False)
+    before, after = _episodes(heavy, drawn=False), _episodes(heavy, drawn=True)
     assert before == _episodes(light, drawn=False)
-    assert before != _episodes(heavy, drawn=True)
-    assert _episodes(heavy, drawn=True) == _episodes(heavy.replace(randomize_from="start"))
+    assert before != after
+    assert after == _episodes(heavy.replace(randomize_from="start"))
 
 
 def test_randomize_round_trips_through_the_config(tmp_path):

@@ -292,10 +292,10 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     if stopped or len(rows) >= cfg.max_episodes:
         return RunResult(out, rows, RunStatus(stopped or RunStatus.MAX_EPISODES))
     saved_at = len(rows)
+    solved = any(r["success"] for r in rows)  # the curriculum's switch and the first success both read it
     with _interrupt_flag() as interrupted:
         while len(rows) < cfg.max_episodes:
-            drawn = cfg.randomize_from == "start" or any(r["success"] for r in rows)
-            new_carry, stats = episode_fn(carry, drawn)
+            new_carry, stats = episode_fn(carry, cfg.randomize_from == "start" or solved)
             stats = jax.device_get(stats)
             if not bool(stats.finite):
                 raise Diverged(
@@ -304,7 +304,8 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                 )
             carry = new_carry
             episode = len(rows) + 1
-            first_success = bool(stats.success) and not any(r["success"] for r in rows)
+            first_success = bool(stats.success) and not solved
+            solved = solved or first_success
             true_q0 = q0_hanging = None
             if episode % cfg.true_q0_every == 0:
                 true_q0, q0_hanging = (float(v) for v in jax.device_get(true_q0_fn(carry.agent)))
