@@ -36,6 +36,9 @@ VARIANTS = {
                                                             "random_steps": 0}),
     "sac-utd4-ln-rs250": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True, "random_steps": 250}),
     "sac-utd8-ln-rs250": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "random_steps": 250}),
+    "sac-n3": ("sac", "fast", {"n_step": 3}),
+    "sac-utd8-ln-n3": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "n_step": 3}),
+    "improved-ddpg-n3": ("improved-ddpg", "fast", {"n_step": 3}),
     "efficient": ("sac", "efficient", {}),
 }
 """The variants measured; each names its agent, the preset it starts from and what it changes."""

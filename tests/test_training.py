@@ -180,6 +180,7 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
     ("this is not toml", "not valid TOML"),
     ("agent = 'sac'\n[agent_config]\nou_sigma = 0.3\n", "ou_sigma does not apply to agent sac"),
     ("agent = 'td3'\n[agent_config]\nupdates_per_step = 0\n", "updates_per_step must be a whole number >= 1"),
+    ("agent = 'sac'\n[agent_config]\nn_step = 0\n", "n_step must be a whole number >= 1"),
 ])
 def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     p = tmp_path / "c.toml"

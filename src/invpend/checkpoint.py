@@ -27,7 +27,7 @@ __all__ = ["FORMAT", "CheckpointError", "load", "save"]
 def _trim(carry):
     """The replay pool is saved only up to its fill level (it is mostly empty early in a run)."""
     size = int(carry.replay.size)
-    data = type(carry.replay.data)(*(np.asarray(a)[:size] for a in carry.replay.data))
+    data = type(carry.replay.data)(*(None if a is None else np.asarray(a)[:size] for a in carry.replay.data))
     return carry._replace(replay=carry.replay._replace(data=data))
 
 

@@ -438,7 +438,11 @@ def make_episode_fn(cfg: TrainConfig):
         commands = remember(commands, action)
         obs2, positions = seen(s2, plant, k_sensor, commands, loop.positions)
         tr = Transitions(obs, action, r.astype(jnp.float32), obs2, term.astype(jnp.float32))
-        replay = replay_add(carry.replay, tr)
+        if ac.n_step > 1:
+            ends = (term | (t + 1 >= steps_max)).astype(jnp.float32)
+            replay = replay_add(carry.replay, tr._replace(last=ends))
+        else:
+            replay = replay_add(carry.replay, tr)
         steps = carry.steps + 1
         ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
 

@@ -97,6 +97,8 @@ def soft_update_where(due, target, online, tau):
 
 def td_target(cfg: AgentConfig, batch, next_value):
     """y = r + gamma * (the next state's value, or ``terminal_value`` after leaving the track): truncation at the
-    episode's end is not terminal, so it bootstraps ``next_value``."""
+    episode's end is not terminal, so it bootstraps ``next_value``. In an n-step minibatch r sums
+    ``batch.horizon`` rewards and gamma^horizon discounts the value."""
     after = (1.0 - batch.terminal) * next_value + batch.terminal * cfg.terminal_value
-    return batch.reward + cfg.discount * after
+    discount = cfg.discount if batch.horizon is None else cfg.discount ** batch.horizon.astype(jnp.float32)
+    return batch.reward + discount * after

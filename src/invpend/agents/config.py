@@ -77,6 +77,11 @@ class AgentConfig:
     updates_per_step: int = 1
     """Gradient updates per environment step that updates (*ours*, an option; REDQ's and DroQ's
     "update-to-data ratio"): each draws its own minibatch."""
+    n_step: int = 1
+    """*Ours*, an option: n-step returns (Sutton 1988; as in Rainbow and D4PG). Each target sums the next
+    ``n_step`` rewards of the main pool, discounted, then bootstraps gamma^n times the value there; fewer rewards
+    where the episode ends (or the pool's newest transition comes) first. Transitions drawn from the small pool
+    stay one-step. 1: one-step targets (the paper's)."""
     policy_delay: int = 2
     """TD3: the actor and the target networks are updated every this many critic updates."""
     entropy_coefficient: float = 1.0
@@ -172,7 +177,7 @@ _RANGES = {
         "learning_starts", "l2_regularisation")},
     "past_commands": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
     **{name: (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "a whole number >= 1")
-       for name in ("updates_per_step", "policy_delay")},
+       for name in ("updates_per_step", "policy_delay", "n_step")},
     "target_entropy": (math.isfinite, "finite"),
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),

@@ -33,13 +33,19 @@ class Transitions(NamedTuple):
     reward: jax.Array
     next_obs: jax.Array
     terminal: jax.Array  # 1.0 where the episode terminated (left the track); truncation is not terminal
+    last: jax.Array | None = None
+    """1.0 where the transition is its episode's last (terminated or truncated); kept only for n-step returns."""
+    horizon: jax.Array | None = None
+    """In an n-step minibatch: the steps each ``reward`` sums, so that the target bootstraps gamma^horizon times
+    the value at ``next_obs``. None: one step."""
 
 
-def empty_transitions(shape: tuple[int, ...], obs_dim: int) -> Transitions:
+def empty_transitions(shape: tuple[int, ...], obs_dim: int, ends: bool = False) -> Transitions:
+    """Zeros for ``shape`` transitions; ``ends``: with the :attr:`Transitions.last` flags."""
     f = jnp.float32
     return Transitions(
         jnp.zeros(shape + (obs_dim,), f), jnp.zeros(shape + (1,), f), jnp.zeros(shape, f),
-        jnp.zeros(shape + (obs_dim,), f), jnp.zeros(shape, f),
+        jnp.zeros(shape + (obs_dim,), f), jnp.zeros(shape, f), jnp.zeros(shape, f) if ends else None,
     )
 
 
@@ -53,8 +59,8 @@ class Replay(NamedTuple):
         return self.data.reward.shape[-1]
 
 
-def replay_init(capacity: int, obs_dim: int) -> Replay:
-    return Replay(empty_transitions((capacity,), obs_dim), jnp.int32(0), jnp.int32(0))
+def replay_init(capacity: int, obs_dim: int, ends: bool = False) -> Replay:
+    return Replay(empty_transitions((capacity,), obs_dim, ends), jnp.int32(0), jnp.int32(0))
 
 
 def replay_add(buf: Replay, t: Transitions) -> Replay:
@@ -66,6 +72,26 @@ def replay_add(buf: Replay, t: Transitions) -> Replay:
 def replay_sample(buf: Replay, key, n: int) -> Transitions:
     idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
     return jax.tree_util.tree_map(lambda a: a[idx], buf.data)
+
+
+def replay_sample_n_step(buf: Replay, key, n: int, steps: int, discount: float) -> Transitions:
+    """``n`` transitions drawn as :func:`replay_sample` draws them, each with the discounted sum of its next
+    ``steps`` rewards (``horizon`` of them: fewer where its episode ends, or the pool's newest transition comes,
+    first) and the ``next_obs`` and ``terminal`` of the last one summed. Needs a pool with ``last`` flags."""
+    idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
+    cap = buf.capacity
+    ahead = (buf.pointer - 1 - idx) % cap  # transitions stored after idx: the ring runs oldest to newest
+    offsets = jnp.arange(steps)
+    at = (idx[:, None] + offsets[None, :]) % cap
+    last = buf.data.last[at]
+    ended_before = (jnp.cumsum(last, axis=1) - last) > 0
+    summed = (offsets[None, :] <= ahead[:, None]) & ~ended_before
+    weights = jnp.asarray([discount**k for k in range(steps)], jnp.float32)
+    reward = jnp.sum(jnp.where(summed, weights * buf.data.reward[at], 0.0), axis=1)
+    horizon = jnp.sum(summed, axis=1).astype(jnp.int32)
+    final = at[jnp.arange(n), horizon - 1]
+    d = buf.data
+    return Transitions(d.obs[idx], d.action[idx], reward, d.next_obs[final], d.terminal[final], horizon=horizon)
 
 
 class SmallPools(NamedTuple):
@@ -200,8 +226,8 @@ def pools_sample(p: SmallPools, key, n: int) -> Transitions:
 
 
 def init_replay(cfg: AgentConfig) -> Replay:
-    """The main pool of ``cfg``'s capacity."""
-    return replay_init(cfg.replay_capacity, cfg.obs_dim)
+    """The main pool of ``cfg``'s capacity (with episode ends for n-step returns)."""
+    return replay_init(cfg.replay_capacity, cfg.obs_dim, ends=cfg.n_step > 1)
 
 
 def init_pools(cfg: AgentConfig, episode_steps: int) -> SmallPools:
@@ -216,10 +242,15 @@ def sample_minibatch(cfg: AgentConfig, replay: Replay, pools: SmallPools | None,
     """A minibatch from the main pool, with ``pool_draws`` of it from the effective pool once that
     holds at least a minibatch."""
     k_main, k_pool = jax.random.split(key)
-    main = replay_sample(replay, k_main, cfg.minibatch)
+    if cfg.n_step > 1:
+        main = replay_sample_n_step(replay, k_main, cfg.minibatch, cfg.n_step, cfg.discount)
+    else:
+        main = replay_sample(replay, k_main, cfg.minibatch)
     if cfg.pool_draws == 0 or pools is None:
         return main
     extra = pools_sample(pools, k_pool, cfg.pool_draws)
+    if cfg.n_step > 1:
+        extra = extra._replace(horizon=jnp.ones(cfg.pool_draws, jnp.int32))
     ready = pools_size(pools) >= cfg.minibatch
     keep = cfg.minibatch - cfg.pool_draws
     return jax.tree_util.tree_map(
