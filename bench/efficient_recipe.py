@@ -39,6 +39,7 @@ VARIANTS = {
     "sac-n3": ("sac", "fast", {"n_step": 3}),
     "sac-utd8-ln-n3": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "n_step": 3}),
     "improved-ddpg-n3": ("improved-ddpg", "fast", {"n_step": 3}),
+    "sac-utd8-ln-h64": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "hidden": (64, 64)}),
     "efficient": ("sac", "efficient", {}),
 }
 """The variants measured; each names its agent, the preset it starts from and what it changes."""
