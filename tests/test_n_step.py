@@ -1,13 +1,11 @@
 """n-step returns: the minibatch's sums against a direct computation over the pool's episodes, the target's
 discount, one-step runs unchanged, and an n-step run that resumes exactly."""
 
-import os
-import signal
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from run_files import interrupt_after, progress_without_wall
 
 from invpend.agents.actor_critic import td_target
 from invpend.agents.config import AgentConfig
@@ -97,8 +95,6 @@ def test_bad_n_step_is_refused(bad):
 @pytest.mark.slow
 @pytest.mark.parametrize("agent", ["improved-ddpg", "sac"])
 def test_an_n_step_run_learns_finite_values_and_resumes_exactly(agent, tmp_path):
-    import csv
-
     from invpend.config import resolve
     from invpend.runner import train
     from invpend.task import TaskConfig
@@ -109,15 +105,7 @@ def test_an_n_step_run_learns_finite_values_and_resumes_exactly(agent, tmp_path)
     whole = train(cfg, tmp_path / "whole")
     assert len(whole.rows) == 4 and all(np.isfinite(r["q0"]) for r in whole.rows)
 
-    def stop_after_two(row):
-        if row["episode"] == 2:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    train(cfg, tmp_path / "stopped", on_episode=stop_after_two)
+    train(cfg, tmp_path / "stopped", on_episode=interrupt_after(2))
     train(cfg, tmp_path / "stopped", resume=True)
-
-    def rows(path):
-        with open(path) as f:
-            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
-
-    assert rows(tmp_path / "whole/progress.csv") == rows(tmp_path / "stopped/progress.csv")
+    assert progress_without_wall(tmp_path / "whole/progress.csv") == progress_without_wall(
+        tmp_path / "stopped/progress.csv")

@@ -1,14 +1,11 @@
 """TD3 and SAC as runs: a run stopped by Ctrl-C resumes exactly where it stopped, the same seed gives the same
 numbers, and the policy a run writes is its deterministic policy, in the policy file and in ONNX."""
 
-import csv
-import os
-import signal
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from run_files import interrupt_after, progress_without_wall
 
 from invpend.config import resolve
 from invpend.runner import train
@@ -23,25 +20,16 @@ def config(agent):
                        agent_config=cfg.agent_config.replace(random_steps=300))
 
 
-def rows(path):
-    with open(path) as f:
-        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
-
-
 @pytest.mark.parametrize("agent", ["td3", "sac"])
 def test_a_stopped_run_resumes_exactly_and_repeats_under_its_seed(agent, tmp_path):
     cfg = config(agent)
     train(cfg, tmp_path / "whole")
 
-    def stop_after_two(row):
-        if row["episode"] == 2:
-            os.kill(os.getpid(), signal.SIGINT)
-
-    first = train(cfg, tmp_path / "stopped", on_episode=stop_after_two)
+    first = train(cfg, tmp_path / "stopped", on_episode=interrupt_after(2))
     assert len(first.rows) == 2 and first.stopped_by == "interrupted"
     train(cfg, tmp_path / "stopped", resume=True)
-    whole = rows(tmp_path / "whole/progress.csv")
-    assert len(whole) == 4 and whole == rows(tmp_path / "stopped/progress.csv")
+    whole = progress_without_wall(tmp_path / "whole/progress.csv")
+    assert len(whole) == 4 and whole == progress_without_wall(tmp_path / "stopped/progress.csv")
     for name in ("policy.npz", "last-policy.npz"):
         a, b = np.load(tmp_path / "whole" / name), np.load(tmp_path / "stopped" / name)
         assert all(np.array_equal(a[k], b[k]) for k in a.files)

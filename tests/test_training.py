@@ -1,6 +1,5 @@
 """Runs: determinism, several seeds, resume after SIGKILL, divergence, bad checkpoints and configs."""
 
-import csv
 import os
 import signal
 import subprocess
@@ -11,6 +10,7 @@ import tomllib
 import jax
 import numpy as np
 import pytest
+from run_files import progress_without_wall
 
 from invpend.cli import main
 from invpend.params import PlantParams
@@ -26,11 +26,6 @@ max_steps = 200
 replay_capacity = 20000
 pool_capacity = 2000
 """
-
-
-def rows_without_wall(path):
-    with open(path) as f:
-        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
 
 @pytest.fixture
@@ -68,7 +63,7 @@ def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
         assert main(["train", "--config", str(fast_config), "--max-episodes", "4", "--stop", "none",
                      "--out", str(tmp_path / name)]) == 0
     capsys.readouterr()
-    a, b = rows_without_wall(tmp_path / "a/progress.csv"), rows_without_wall(tmp_path / "b/progress.csv")
+    a, b = progress_without_wall(tmp_path / "a/progress.csv"), progress_without_wall(tmp_path / "b/progress.csv")
     assert a == b and len(a) == 4
     assert [int(r["episode"]) for r in a] == [1, 2, 3, 4]
     assert int(a[-1]["steps"]) > 0 and int(a[-1]["updates"]) > 0
@@ -115,9 +110,9 @@ def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
     proc = train_cli("--config", str(fast_config), "--max-episodes", "3", "--stop", "none", "--seed", "1",
                      "--out", str(tmp_path / "alone"))
     assert proc.returncode == 0, proc.stderr
-    together = rows_without_wall(tmp_path / "both/seed-1/progress.csv")
-    assert together == rows_without_wall(tmp_path / "alone/progress.csv")
-    assert together != rows_without_wall(tmp_path / "both/seed-0/progress.csv")
+    together = progress_without_wall(tmp_path / "both/seed-1/progress.csv")
+    assert together == progress_without_wall(tmp_path / "alone/progress.csv")
+    assert together != progress_without_wall(tmp_path / "both/seed-0/progress.csv")
 
 
 @pytest.mark.slow
@@ -130,7 +125,7 @@ def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
     assert 5 <= done < 8, "killed mid-run"
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
-    assert rows_without_wall(progress) == rows_without_wall(ref / "progress.csv")
+    assert progress_without_wall(progress) == progress_without_wall(ref / "progress.csv")
 
 
 @pytest.mark.slow
@@ -161,7 +156,7 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
                  "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 3 and "diverged" in err and len(err.strip().splitlines()) == 1
-    good = len(rows_without_wall(out / "progress.csv"))
+    good = len(progress_without_wall(out / "progress.csv"))
     assert good < 30 and f"({good} episodes)" in err
     if good:  # the last good checkpoint is there and holds only finite progress
         from invpend.checkpoint import load
@@ -298,7 +293,7 @@ def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     assert len(meta["rows"]) == done, "the checkpoint holds exactly the episodes in progress.csv"
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
-    assert rows_without_wall(progress) == rows_without_wall(ref / "progress.csv")
+    assert progress_without_wall(progress) == progress_without_wall(ref / "progress.csv")
 
 
 def test_seed_folders_are_ordered_by_number(tmp_path):

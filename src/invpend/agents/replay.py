@@ -78,19 +78,18 @@ def replay_sample_n_step(buf: Replay, key, n: int, steps: int, discount: float) 
     """``n`` transitions drawn as :func:`replay_sample` draws them, each with the discounted sum of its next
     ``steps`` rewards (``horizon`` of them: fewer where its episode ends, or the pool's newest transition comes,
     first) and the ``next_obs`` and ``terminal`` of the last one summed. Needs a pool with ``last`` flags."""
+    d, cap = buf.data, buf.capacity
     idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
-    cap = buf.capacity
     ahead = (buf.pointer - 1 - idx) % cap  # transitions stored after idx: the ring runs oldest to newest
     offsets = jnp.arange(steps)
     at = (idx[:, None] + offsets[None, :]) % cap
-    last = buf.data.last[at]
+    last = d.last[at]
     ended_before = (jnp.cumsum(last, axis=1) - last) > 0
     summed = (offsets[None, :] <= ahead[:, None]) & ~ended_before
     weights = jnp.asarray([discount**k for k in range(steps)], jnp.float32)
-    reward = jnp.sum(jnp.where(summed, weights * buf.data.reward[at], 0.0), axis=1)
+    reward = jnp.sum(jnp.where(summed, weights * d.reward[at], 0.0), axis=1)
     horizon = jnp.sum(summed, axis=1).astype(jnp.int32)
     final = at[jnp.arange(n), horizon - 1]
-    d = buf.data
     return Transitions(d.obs[idx], d.action[idx], reward, d.next_obs[final], d.terminal[final], horizon=horizon)
 
 
