@@ -40,18 +40,39 @@ VARIANTS = {
     "sac-utd8-ln-n3": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "n_step": 3}),
     "improved-ddpg-n3": ("improved-ddpg", "fast", {"n_step": 3}),
     "sac-utd8-ln-h64": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "hidden": (64, 64)}),
+    "sac-utd8-ln-a01": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True,
+                                        "entropy_coefficient": 0.1}),
+    "sac-utd8-ln-g99": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "discount": 0.99,
+                                        "terminal_value": -493.48}),
+    "improved-ddpg-tv2": ("improved-ddpg", "fast", {"terminal_value": -1973.92}),
+    "improved-ddpg-tv4": ("improved-ddpg", "fast", {"terminal_value": -3947.84}),
+    "sac-utd8-ln-tv2": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "terminal_value": -1973.92}),
+    "improved-ddpg-rs250": ("improved-ddpg", "fast", {"random_steps": 250}),
+    "improved-ddpg-sigma01": ("improved-ddpg", "fast", {"gaussian_sigma": 0.1}),
+    "improved-ddpg-ln": ("improved-ddpg", "fast", {"critic_layer_norm": True}),
+    "improved-ddpg-g99": ("improved-ddpg", "fast", {"discount": 0.99, "terminal_value": -493.48}),
+    "improved-ddpg-tau01": ("improved-ddpg", "fast", {"tau": 0.01}),
+    "improved-ddpg-utd2-ln": ("improved-ddpg", "fast", {"updates_per_step": 2, "critic_layer_norm": True}),
     "efficient": ("sac", "efficient", {}),
+    # prior data: a classical controller acts during the warm-up (not the pure goal: it brings prior knowledge)
+    "sac-utd8-ln-lqrwarm": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True},
+                            {"warmup": "energy-lqr"}),
+    "improved-ddpg-lqrwarm": ("improved-ddpg", "fast", {}, {"warmup": "energy-lqr"}),
+    "sac-lqrwarm": ("sac", "fast", {}, {"warmup": "energy-lqr"}),
+    "improved-ddpg-lqrwarm-n1": ("improved-ddpg", "fast", {}, {"warmup": "energy-lqr", "warmup_noise": 1.0}),
 }
-"""The variants measured; each names its agent, the preset it starts from and what it changes."""
+"""The variants measured; each names its agent, the preset it starts from, what it changes in the agent's
+configuration and, optionally, in the training's."""
 
 
 def config(name: str, seed: int, budget: int):
     from invpend.config import resolve
 
-    agent, preset, overrides = VARIANTS[name]
+    agent, preset, overrides, *training = VARIANTS[name]
     cfg = resolve(agent, preset, max_episodes=budget, seed=seed)
     # every variant stops at its first success: the recipe is judged by episodes to success alone
-    return cfg.replace(agent_config=cfg.agent_config.replace(**overrides), eval_every=0, patience=0)
+    return cfg.replace(agent_config=cfg.agent_config.replace(**overrides), eval_every=0, patience=0,
+                       **(training[0] if training else {}))
 
 
 def main() -> None:

@@ -176,6 +176,8 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
     ("agent = 'sac'\n[agent_config]\nou_sigma = 0.3\n", "ou_sigma does not apply to agent sac"),
     ("agent = 'td3'\n[agent_config]\nupdates_per_step = 0\n", "updates_per_step must be a whole number >= 1"),
     ("agent = 'sac'\n[agent_config]\nn_step = 0\n", "n_step must be a whole number >= 1"),
+    ("warmup_noise = -0.1\n", "warmup_noise must be a number >= 0"),
+    ("warmup_noise = nan\n", "warmup_noise must be a number >= 0"),
 ])
 def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     p = tmp_path / "c.toml"
@@ -206,6 +208,8 @@ def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):
     (["--randomize-from", "success"], "randomize_from needs randomize"),
     (["--randomize-from", "later", "--randomize", "obs_noise=0:0.1"], "randomize_from must be one of"),
     (["--past-commands", "-1"], ">= 0"),
+    (["--warmup", "mpc"], "unknown warmup 'mpc'; choose from uniform, energy-lqr"),
+    (["--warmup", "energy-lqr"], "set random_steps >= 1"),
     (["--agent", "sac", "--target-smoothing"], "target_smoothing does not apply to agent sac"),
 ])
 def test_bad_train_flags(capsys, tmp_path, argv, needle):

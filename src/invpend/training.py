@@ -56,6 +56,8 @@ from invpend.variation import delay_line, draw, empty_delay_line, fixed, measure
 
 STOP_RULES = ("success", "paper", "none")
 PAPER_AVERAGES = ("cumulative", "window")
+WARMUPS = ("uniform", "energy-lqr", "lqr", "pid")
+"""What may act during the agent's ``random_steps``: uniformly random actions, or a classical controller."""
 VALIDATE_ON = ("nominal", "randomised")
 RANDOMIZE_FROM = ("start", "success")
 
@@ -116,6 +118,16 @@ class TrainConfig:
     """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (with ``randomize``: also
     on plants drawn from its ranges, :func:`invpend.validation.drawn_plants`), so that a randomised run keeps
     the policy that does best on the plants it was trained for."""
+    warmup: str = "uniform"
+    """What acts during the agent's first ``random_steps`` steps: 'uniform', uniformly random actions (as
+    Stable-Baselines3 before ``learning_starts``); or a classical controller by name ('energy-lqr', 'lqr',
+    'pid'; designed for the nominal plant and fed its true state), its force plus Gaussian noise of
+    ``warmup_noise`` times the force limit: prior data from a controller the user already has, as
+    learning from demonstrations does (DDPGfD, Vecerik et al. 2017; RLPD, Ball et al. 2023). The agent
+    learns from these transitions as from its own; its episodes count as training episodes."""
+    warmup_noise: float = 0.2
+    """The standard deviation of the noise on a controller's warm-up commands, as a fraction of the force
+    limit (0.2: 3 N, the fast preset's exploration noise)."""
     agent_config: AgentConfig = AgentConfig()
     """The agent's hyperparameters (:meth:`AgentConfig.for_agent` gives an agent's defaults); a field the agent
     does not read must keep the dataclass's default."""
@@ -140,7 +152,17 @@ class TrainConfig:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
             raise InvalidValue("success_within must be a positive number of seconds")
+        self._check_warmup()
         self._check_evaluation_and_randomisation()
+
+    def _check_warmup(self):
+        if self.warmup not in WARMUPS:
+            raise InvalidValue(f"unknown warmup {self.warmup!r}; choose from {', '.join(WARMUPS)}")
+        noise = self.warmup_noise
+        if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not (0 <= noise < math.inf):
+            raise InvalidValue(f"warmup_noise must be a number >= 0, got {noise!r}")
+        if self.warmup != "uniform" and self.agent_config.random_steps < 1:
+            raise InvalidValue(f"warmup = {self.warmup!r} acts during the agent's random_steps; set random_steps >= 1")
 
     def _check_evaluation_and_randomisation(self):
         for name in ("eval_every", "patience"):
@@ -219,6 +241,8 @@ class EpisodeLoop(NamedTuple):
     """The episode's transitions, for the small experience pools."""
     finite: jax.Array
     """No NaN or inf in the losses or Q so far."""
+    warmup: jax.Array
+    """The warm-up controller's memory (its catch flag, its integrals; a placeholder for 'uniform')."""
 
 
 class EpisodeStats(NamedTuple):
@@ -390,6 +414,26 @@ def make_learning(cfg: TrainConfig, nets):
     return learn
 
 
+def warmup_policy(cfg: TrainConfig):
+    """What acts during the warm-up (:attr:`TrainConfig.warmup`), ``(memory, state, key) -> (memory, action in
+    [-1, 1])``, and its memory at an episode's start: uniformly random actions (no memory), or the controller
+    designed for the nominal plant with its noise."""
+    if cfg.warmup == "uniform":
+        return lambda memory, s, key: (memory, jax.random.uniform(key, (1,), jnp.float32, -1.0, 1.0)), jnp.bool_(False)
+    from invpend.controllers.registry import make_controller
+
+    controller = make_controller(cfg.warmup, cfg.plant)
+    law, limit = controller.law(), cfg.plant.force_limit
+
+    def noisy_law(memory, s, key):
+        memory, force = law(memory, s)
+        # fold_in: the uniform warm-up's draws from the same key are left as they were
+        noise = cfg.warmup_noise * jax.random.normal(jax.random.fold_in(key, 1), (1,), jnp.float32)
+        return memory, jnp.clip(force / limit + noise, -1.0, 1.0).astype(jnp.float32)
+
+    return noisy_law, controller.initial_memory()
+
+
 def make_episode_fn(cfg: TrainConfig):
     """The compiled episode for one seed: ``(Carry, drawn) -> (Carry, EpisodeStats)``.
 
@@ -411,6 +455,7 @@ def make_episode_fn(cfg: TrainConfig):
     learn = make_learning(cfg, nets)
 
     estimate = cfg.estimates_velocities
+    warmup_act, warmup_start = warmup_policy(cfg)
 
     def seen(s, plant, k_sensor, commands, positions):
         """What the agent observes of state ``s`` (through the plant's sensor noise when randomised, and its
@@ -427,9 +472,10 @@ def make_episode_fn(cfg: TrainConfig):
         else:
             (key, k_noise, k_batch, k_update), k_sensor = jax.random.split(carry.key, 4), None
         action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, k_noise)
+        warm_memory = loop.warmup
         if ac.random_steps > 0:
-            uniform = jax.random.uniform(k_noise, (1,), jnp.float32, -1.0, 1.0)
-            action = jnp.where(carry.steps < ac.random_steps, uniform, action)
+            warm_memory, prior = warmup_act(loop.warmup, s, k_noise)
+            action = jnp.where(carry.steps < ac.random_steps, prior, action)
         force = action[0].astype(float) * limit
         if ranges:
             pending, force = delay_line(pending, force, plant)
@@ -451,7 +497,7 @@ def make_episode_fn(cfg: TrainConfig):
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
         carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps)
         return EpisodeLoop(carry, s2, obs2, pending, motor, positions, commands, t + 1, term, loop.reward + r,
-                           episode, loop.finite & ok)
+                           episode, loop.finite & ok, warm_memory)
 
     def episode_fn(carry: Carry, drawn=True):
         if ranges:
@@ -469,7 +515,8 @@ def make_episode_fn(cfg: TrainConfig):
         carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=key)
         init = EpisodeLoop(carry, s0, obs0, empty_delay_line(), at_rest(), positions, commands, jnp.int32(0),
                            jnp.bool_(False),
-                           jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True))
+                           jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim), jnp.bool_(True),
+                           warmup_start)
         end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
                                  init)
         carry, length, ep_reward, episode, finite = end.carry, end.t, end.reward, end.episode, end.finite
