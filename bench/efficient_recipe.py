@@ -49,10 +49,13 @@ VARIANTS = {
     "sac-utd8-ln-tv2": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "terminal_value": -1973.92}),
     "improved-ddpg-rs250": ("improved-ddpg", "fast", {"random_steps": 250}),
     "improved-ddpg-sigma01": ("improved-ddpg", "fast", {"gaussian_sigma": 0.1}),
+    "improved-ddpg-sigma03": ("improved-ddpg", "fast", {"gaussian_sigma": 0.3}),
+    "improved-ddpg-mb256": ("improved-ddpg", "fast", {"minibatch": 256}),
     "improved-ddpg-ln": ("improved-ddpg", "fast", {"critic_layer_norm": True}),
     "improved-ddpg-g99": ("improved-ddpg", "fast", {"discount": 0.99, "terminal_value": -493.48}),
     "improved-ddpg-tau01": ("improved-ddpg", "fast", {"tau": 0.01}),
     "improved-ddpg-utd2-ln": ("improved-ddpg", "fast", {"updates_per_step": 2, "critic_layer_norm": True}),
+    "improved-ddpg-utd2": ("improved-ddpg", "fast", {"updates_per_step": 2}),
     "efficient": ("sac", "efficient", {}),
     # prior data: a classical controller acts during the warm-up (not the pure goal: it brings prior knowledge)
     "sac-utd8-ln-lqrwarm": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True},

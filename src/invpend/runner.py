@@ -43,7 +43,8 @@ PROGRESS = {
 """The columns of ``progress.csv`` and their types, in order: the episode number (from 1), environment steps
 and gradient updates so far, the episode's reward, its average over the last ``paper_window`` episodes
 (the MathWorks example's), Episode Q0 (the critic at the episode's start), whether the windowed paper
-criterion holds, whether the deterministic success check passed, the wall time since the run began, the
+criterion holds, whether the deterministic success check passed, the wall time since the run began (its
+set-up and every compilation included; a resumed run adds its own), the
 mean reward over all episodes so far (the paper's own average), whether the paper's criterion holds on
 that, and, every ``true_q0_every`` episodes (empty otherwise), the true discounted return of the
 deterministic episode from hanging beside the critic's estimate there, and, where the policy was scored on
@@ -271,6 +272,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
 
     :param on_episode: called with each new progress row (for a progress bar)
     """
+    started = time.perf_counter()  # the run's clock covers its set-up and every compilation
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config_text = to_toml(cfg)
@@ -280,7 +282,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     # compiled only if some episode will call it
     true_q0_fn = _compiled(make_true_q0(cfg), carry.agent) if cfg.max_episodes >= cfg.true_q0_every else None
     policies = _Policies(cfg, out, rows, kept)
-    wall0 = time.perf_counter() - (rows[-1]["wall_s"] if rows else 0.0)
+    wall0 = started - (rows[-1]["wall_s"] if rows else 0.0)
     stop_column = _stop_column(cfg)
 
     def stop_rule():

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import partial
 from typing import NamedTuple
 
 from invpend import agents
@@ -254,6 +255,13 @@ class EpisodeStats(NamedTuple):
 
 
 def init_carry(cfg: TrainConfig) -> Carry:
+    """The carry a run of ``cfg`` starts from: its agent initialised from its seed, empty pools."""
+    return _init_carry(cfg)
+
+
+@partial(jax.jit, static_argnums=0)
+def _init_carry(cfg: TrainConfig) -> Carry:
+    # one compiled program: op by op, the initialisers' hundreds of small kernels took twice as long
     key = jax.random.PRNGKey(cfg.seed)
     k_agent, k_run = jax.random.split(key)
     ac = cfg.agent_config
