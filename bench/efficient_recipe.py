@@ -56,6 +56,7 @@ VARIANTS = {
     "improved-ddpg-tau01": ("improved-ddpg", "fast", {"tau": 0.01}),
     "improved-ddpg-utd2-ln": ("improved-ddpg", "fast", {"updates_per_step": 2, "critic_layer_norm": True}),
     "improved-ddpg-utd2": ("improved-ddpg", "fast", {"updates_per_step": 2}),
+    "improved-ddpg-utd4": ("improved-ddpg", "fast", {"updates_per_step": 4}),
     "efficient": ("sac", "efficient", {}),
     # prior data: a classical controller acts during the warm-up (not the pure goal: it brings prior knowledge)
     "sac-utd8-ln-lqrwarm": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True},

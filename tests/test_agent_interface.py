@@ -138,7 +138,7 @@ def test_bad_agent_values(bad):
 
 @pytest.mark.parametrize("name", list(AGENTS))
 def test_every_preset_applies_to_every_agent(name):
-    from invpend.presets import EFFICIENT, PRESETS, apply_preset, identify
+    from invpend.presets import PRESETS, apply_preset, efficient_changes, identify
     from invpend.training import TrainConfig
 
     base = TrainConfig(agent=name, agent_config=AgentConfig.for_agent(name))
@@ -146,7 +146,10 @@ def test_every_preset_applies_to_every_agent(name):
         cfg = apply_preset(base, preset)  # a preset sets only what the agent reads
         assert identify(cfg) == preset
     efficient, fast = apply_preset(base, "efficient"), apply_preset(base, "fast")
-    assert efficient.agent_config == fast.agent_config.replace(**EFFICIENT) and efficient.initial == "anywhere"
+    assert efficient.agent_config == fast.agent_config.replace(**efficient_changes(name))
+    assert efficient.initial == "anywhere"
+    # layer norm only where it was measured to help: it broke improved DDPG's critics
+    assert efficient.agent_config.critic_layer_norm == (name == "sac") and efficient.agent_config.updates_per_step > 1
     assert (fast.agent_config.noise == "gaussian") == (name != "sac")
     hardware = apply_preset(base, "hardware")
     assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"

@@ -14,11 +14,14 @@
   4. Gaussian exploration noise of 0.2 (3 N) and tau = 5e-3, so values propagate within tens of episodes.
 
   It also scores the policy on the validation suite every 5 episodes (``eval_every``) and keeps the best.
-- ``efficient`` (*ours*): the fast preset, plus what makes an agent learn from fewer episodes
-  (:data:`EFFICIENT`, measured lever by lever by ``bench/efficient_recipe.py``): ``updates_per_step``
-  gradient updates per environment step and critics with layer normalisation that stay stable under them
-  (DroQ's, RLPD's). The fast preset's random warm-up stays: without it SAC needed more episodes, not fewer
-  (seeds 0-5: 76, 45, 73, more than 80, 19, 34), its early policy driving off the track in short episodes.
+- ``efficient`` (*ours*): the fast preset, plus several gradient updates per environment step
+  (:data:`EFFICIENT`, measured lever by lever by ``bench/efficient_recipe.py``): for SAC 4, with critics
+  with layer normalisation that stay stable under them (DroQ's, RLPD's); for DDPG, improved DDPG and TD3 2,
+  without it (layer norm broke improved DDPG's critics). Measured on 10 seeds, neither is shown to need fewer
+  episodes than the fast preset (SAC: median 25.5 against 30; improved DDPG: 22.5 against 23.5), at 4 and 2
+  times the compute per step. The fast preset's random warm-up stays: without it SAC needed more episodes,
+  not fewer (seeds 0-5: 76, 45, 73, more than 80, 19, 34), its early policy driving off the track in short
+  episodes.
 - ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
   encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
@@ -37,8 +40,15 @@ from invpend.errors import InvalidValue
 from invpend.training import TrainConfig
 
 PRESETS = ("paper", "fast", "efficient", "hardware")
-EFFICIENT = {"updates_per_step": 4, "critic_layer_norm": True}
-"""What the efficient preset changes on top of the fast one."""
+EFFICIENT = {"sac": {"updates_per_step": 4, "critic_layer_norm": True}, "deterministic": {"updates_per_step": 2}}
+"""What the efficient preset changes on top of the fast one: for SAC, 4 updates per step with layer-normalised
+critics; for the deterministic agents (DDPG, improved DDPG, TD3), 2 updates per step without layer norm,
+which breaks improved DDPG's critics (``docs/benchmarks.md``)."""
+
+
+def efficient_changes(agent: str) -> dict:
+    """The :data:`EFFICIENT` changes for agent ``agent``."""
+    return EFFICIENT["sac" if agent == "sac" else "deterministic"]
 HARDWARE = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "pivot_friction=0:0.005", "coulomb_friction=0:1",
             "actuator_lag=0:0.05", "force_deadband=0:1", "x_resolution=0:1e-4", "theta_counts=1024:4096",
             "obs_noise=0:0.005", "action_delay=0:1")
@@ -73,7 +83,7 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
         return cfg.replace(agent_config=ac, initial="anywhere", eval_every=5)
     if name == "efficient":
         fast = apply_preset(cfg, "fast")
-        return fast.replace(agent_config=fast.agent_config.replace(**EFFICIENT))
+        return fast.replace(agent_config=fast.agent_config.replace(**efficient_changes(cfg.agent)))
     if name == "hardware":
         fast = apply_preset(cfg, "fast")
         return fast.replace(randomize=HARDWARE, randomize_from=HARDWARE_RANDOMIZE_FROM, validate_on="randomised",
