@@ -49,6 +49,16 @@ VARIANTS = {
     "improved-ddpg-utd2": ("improved-ddpg", "fast", {"updates_per_step": 2}),
     "improved-ddpg-utd4": ("improved-ddpg", "fast", {"updates_per_step": 4}),
     "efficient": ("sac", "efficient", {}),
+    # the track's ends guarded in training episodes (invpend.shield)
+    "sac-guard": ("sac", "fast", {}, {"track_guard": True}),
+    "improved-ddpg-guard": ("improved-ddpg", "fast", {}, {"track_guard": True}),
+    "sac-utd4-ln-guard": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True}, {"track_guard": True}),
+    "improved-ddpg-utd2-guard": ("improved-ddpg", "fast", {"updates_per_step": 2}, {"track_guard": True}),
+    "td3-guard": ("td3", "fast", {}, {"track_guard": True}),
+    # a learned model of the plant (invpend.agents.model): half of each minibatch imagined, one step deep
+    "sac-model": ("sac", "fast", {"model_ensemble": 5, "model_hidden": (200, 200)}),
+    "improved-ddpg-model": ("improved-ddpg", "fast", {"model_ensemble": 5, "model_hidden": (200, 200)}),
+    "sac-utd8-ln-model": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True, "model_ensemble": 5}),
     # prior data: a classical controller acts during the warm-up (not the pure goal: it brings prior knowledge)
     "sac-utd8-ln-lqrwarm": ("sac", "fast", {"updates_per_step": 8, "critic_layer_norm": True},
                             {"warmup": "energy-lqr"}),

@@ -194,7 +194,7 @@ def _train_target(args):
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
-                  randomize_from=args.randomize_from, warmup=args.warmup)
+                  randomize_from=args.randomize_from, warmup=args.warmup, track_guard=args.track_guard)
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
 
 
@@ -383,6 +383,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--warmup", metavar="WHO",
                     help="what acts during the agent's random_steps: uniform (default: uniformly random actions) "
                     "or a controller (energy-lqr, lqr, pid) with noise: prior data from a classical controller")
+    tr.add_argument("--track-guard", dest="track_guard", action=argparse.BooleanOptionalAction, default=None,
+                    help="guard the track's ends in training episodes, as a rig's software limit: full force toward "
+                    "the centre where the cart could no longer stop (the success check runs without it)")
     tr.add_argument("--past-commands", type=_count, dest="past_commands", metavar="K",
                     help="the agent also observes its own last K commands (default 0); for a plant with "
                     "action_delay, K at least the delay makes the delayed plant Markov")

@@ -100,6 +100,7 @@ def identify(cfg: TrainConfig) -> str:
         base = TrainConfig(agent=cfg.agent, agent_config=AgentConfig.for_agent(cfg.agent, **switches))
         ref = apply_preset(base, name)
         if ref.agent_config == cfg.agent_config and ref.initial == cfg.initial and ref.warmup == cfg.warmup and (
+                ref.track_guard == cfg.track_guard) and (
                 not ref.randomize or ref.randomize == cfg.randomize):
             return name
     return "custom"

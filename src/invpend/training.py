@@ -23,6 +23,7 @@ from typing import NamedTuple
 from invpend import agents
 from invpend._jax import jax, jnp
 from invpend.actuator import actuate
+from invpend.agents import model as dynamics
 from invpend.agents.config import AgentConfig, check_applies
 from invpend.agents.interface import policy_network
 from invpend.agents.replay import (
@@ -41,6 +42,7 @@ from invpend.params import CONTROL_PERIOD, PlantParams
 from invpend.plant import constants
 from invpend.plant import step as plant_step
 from invpend.sensing import read_positions, sense, uses_encoders, with_estimator
+from invpend.shield import guard
 from invpend.task import (
     BALANCE_ANGLE,
     INITIAL_STATES,
@@ -49,7 +51,9 @@ from invpend.task import (
     agent_observation,
     behavioural_success,
     initial_state,
+    out_of_track,
     remember,
+    reward,
     transition,
     wrap_angle,
 )
@@ -129,6 +133,11 @@ class TrainConfig:
     warmup_noise: float = 0.2
     """The standard deviation of the noise on a controller's warm-up commands, as a fraction of the force
     limit (0.2: 3 N, the fast preset's exploration noise)."""
+    track_guard: bool = False
+    """*Ours*, an option: guard the track's ends in the training episodes (:mod:`invpend.shield`, a real rig's
+    software limit): where the cart could no longer stop before an end, full force toward the centre replaces the
+    command, and the agent learns from the command applied. The success check and the evaluations run without
+    it."""
     agent_config: AgentConfig = AgentConfig()
     """The agent's hyperparameters (:meth:`AgentConfig.for_agent` gives an agent's defaults); a field the agent
     does not read must keep the dataclass's default."""
@@ -153,6 +162,8 @@ class TrainConfig:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
             raise InvalidValue("success_within must be a positive number of seconds")
+        if not isinstance(self.track_guard, bool):
+            raise InvalidValue(f"track_guard must be true or false, got {self.track_guard!r}")
         self._check_warmup()
         self._check_evaluation_and_randomisation()
 
@@ -214,6 +225,8 @@ class Carry(NamedTuple):
     """The state of its exploration (:attr:`invpend.agents.interface.Agent.exploration`)."""
     key: jax.Array
     steps: jax.Array  # environment steps so far
+    model: dynamics.ModelState | tuple = ()
+    """The learned model of the plant (:mod:`invpend.agents.model`); empty without one."""
 
 
 class EpisodeLoop(NamedTuple):
@@ -266,8 +279,10 @@ def _init_carry(cfg: TrainConfig) -> Carry:
     k_agent, k_run = jax.random.split(key)
     ac = cfg.agent_config
     agent = agents.get(cfg.agent)
+    # fold_in: a run without a model keeps the keys it had before models existed
+    model = dynamics.init(ac, jax.random.fold_in(key, 1))
     return Carry(agent.init(ac, k_agent), init_replay(ac), init_pools(ac, cfg.task.max_steps),
-                 agent.exploration(ac, cfg.plant.force_limit), k_run, jnp.int32(0))
+                 agent.exploration(ac, cfg.plant.force_limit), k_run, jnp.int32(0), model)
 
 
 def policy_params(cfg: TrainConfig, carry: Carry) -> dict:
@@ -401,23 +416,55 @@ def make_true_q0(cfg: TrainConfig):
     return true_q0
 
 
+def imagined_outcome(cfg: TrainConfig):
+    """``(next obs, action) -> (reward, terminated)``: the task's reward and termination on an imagined observation
+    (:mod:`invpend.agents.model`), the state read back from its features and the force the commanded one."""
+    limit, track = cfg.plant.force_limit, cfg.plant.track_limit
+
+    def outcome(obs, action):
+        state = jnp.stack([obs[..., 3], obs[..., 4], jnp.arctan2(obs[..., 0], obs[..., 1]), obs[..., 2]], axis=-1)
+        return reward(state, action[..., 0] * limit, cfg.task, track), out_of_track(state, track)
+
+    return outcome
+
+
 def make_learning(cfg: TrainConfig, nets):
-    """``(agent state, main pool, small pools, key, key) -> (agent state, all metrics finite)``: the
-    ``updates_per_step`` gradient updates of one environment step, each from its own minibatch."""
+    """``(agent state, model, explore, main pool, small pools, key, key) -> (agent state, model, all metrics
+    finite)``: the ``updates_per_step`` gradient updates of one environment step, each from its own minibatch;
+    with a learned model first its own step, and part of each minibatch imagined."""
     ac = cfg.agent_config
     agent_fns = agents.get(cfg.agent)
+    imagined = int(round(ac.model_fraction * ac.minibatch)) if ac.model_ensemble else 0
+    outcome = imagined_outcome(cfg)
 
-    def one_update(agent, replay, pools, k_batch, k_update):
+    def one_update(agent, model, explore, replay, pools, k_batch, k_update):
         batch = sample_minibatch(ac, replay, pools, k_batch)
+        if imagined:
+            def act(obs, key):
+                return jax.vmap(lambda o, k: agent_fns.act(ac, nets, agent, explore, o, k)[0])(
+                    obs, jax.random.split(key, obs.shape[0]))
+
+            # the starts are the minibatch's own first observations, which the imagined ones replace
+            fake = dynamics.imagine(ac, model, act, outcome, batch.obs[:imagined], jax.random.fold_in(k_batch, 1))
+            if batch.horizon is not None:
+                fake = fake._replace(horizon=jnp.ones(imagined, jnp.int32))
+            if batch.last is not None:
+                fake = fake._replace(last=fake.terminal)
+            batch = jax.tree_util.tree_map(lambda f, b: jnp.concatenate([f, b[imagined:]]), fake, batch)
         agent, metrics = agent_fns.update(ac, nets, agent, batch, k_update)
         return agent, jnp.all(jnp.isfinite(jnp.stack(list(metrics.values()))))
 
-    def learn(agent, replay, pools, k_batch, k_update):
+    def learn(agent, model, explore, replay, pools, k_batch, k_update):
+        model_ok = jnp.bool_(True)
+        if ac.model_ensemble:
+            model, loss = dynamics.fit(ac, model, replay, jax.random.fold_in(k_update, 1))
+            model_ok = jnp.isfinite(loss)
         if ac.updates_per_step == 1:
-            return one_update(agent, replay, pools, k_batch, k_update)
+            agent, ok = one_update(agent, model, explore, replay, pools, k_batch, k_update)
+            return agent, model, ok & model_ok
         keys = (jax.random.split(k_batch, ac.updates_per_step), jax.random.split(k_update, ac.updates_per_step))
-        agent, ok = jax.lax.scan(lambda a, k: one_update(a, replay, pools, *k), agent, keys)
-        return agent, jnp.all(ok)
+        agent, ok = jax.lax.scan(lambda a, k: one_update(a, model, explore, replay, pools, *k), agent, keys)
+        return agent, model, jnp.all(ok) & model_ok
 
     return learn
 
@@ -442,6 +489,26 @@ def warmup_policy(cfg: TrainConfig):
     return noisy_law, controller.initial_memory()
 
 
+def make_behaviour(cfg: TrainConfig, nets):
+    """What acts in a training episode, ``(carry, warm-up memory, state, obs, key) -> (action, explore, warm-up
+    memory)``, and the warm-up's memory at an episode's start: the agent exploring, or the warm-up in its first
+    ``random_steps`` steps, and the track guard over either."""
+    ac = cfg.agent_config
+    agent_fns = agents.get(cfg.agent)
+    warmup_act, warmup_start = warmup_policy(cfg)
+
+    def behave(carry: Carry, memory, s, obs, key):
+        action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, key)
+        if ac.random_steps > 0:
+            memory, prior = warmup_act(memory, s, key)
+            action = jnp.where(carry.steps < ac.random_steps, prior, action)
+        if cfg.track_guard:
+            action = guard(action, s, cfg.plant)
+        return action, explore, memory
+
+    return behave, warmup_start
+
+
 def make_episode_fn(cfg: TrainConfig):
     """The compiled episode for one seed: ``(Carry, drawn) -> (Carry, EpisodeStats)``.
 
@@ -463,7 +530,7 @@ def make_episode_fn(cfg: TrainConfig):
     learn = make_learning(cfg, nets)
 
     estimate = cfg.estimates_velocities
-    warmup_act, warmup_start = warmup_policy(cfg)
+    behave, warmup_start = make_behaviour(cfg, nets)
 
     def seen(s, plant, k_sensor, commands, positions):
         """What the agent observes of state ``s`` (through the plant's sensor noise when randomised, and its
@@ -479,11 +546,7 @@ def make_episode_fn(cfg: TrainConfig):
             key, k_noise, k_batch, k_update, k_sensor = jax.random.split(carry.key, 5)
         else:
             (key, k_noise, k_batch, k_update), k_sensor = jax.random.split(carry.key, 4), None
-        action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, k_noise)
-        warm_memory = loop.warmup
-        if ac.random_steps > 0:
-            warm_memory, prior = warmup_act(loop.warmup, s, k_noise)
-            action = jnp.where(carry.steps < ac.random_steps, prior, action)
+        action, explore, warm_memory = behave(carry, loop.warmup, s, obs, k_noise)
         force = action[0].astype(float) * limit
         if ranges:
             pending, force = delay_line(pending, force, plant)
@@ -500,10 +563,11 @@ def make_episode_fn(cfg: TrainConfig):
         steps = carry.steps + 1
         ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
 
-        agent, ok = jax.lax.cond(ready, lambda a: learn(a, replay, carry.pools, k_batch, k_update),
-                                 lambda a: (a, jnp.bool_(True)), carry.agent)
+        agent, model, ok = jax.lax.cond(
+            ready, lambda a, m: learn(a, m, carry.explore, replay, carry.pools, k_batch, k_update),
+            lambda a, m: (a, m, jnp.bool_(True)), carry.agent, carry.model)
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
-        carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps)
+        carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps, model=model)
         return EpisodeLoop(carry, s2, obs2, pending, motor, positions, commands, t + 1, term, loop.reward + r,
                            episode, loop.finite & ok, warm_memory)
 

@@ -119,6 +119,18 @@ class AgentConfig:
     makes leaving no better than never swinging up (:func:`hanging_value`)."""
     hidden: tuple[int, int] = (128, 200)
     """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
+    model_ensemble: int = 0
+    """*Ours*, an option for every agent: a learned model of the plant (:mod:`invpend.agents.model`; MBPO's scheme,
+    Janner et al. 2019) of this many MLPs, from which ``model_fraction`` of every minibatch is imagined. 0 (the
+    paper's): no model."""
+    model_fraction: float = 0.5
+    """With a model: the fraction of each minibatch that is imagined (the rest is drawn from the pools)."""
+    model_horizon: int = 1
+    """With a model: imagined transitions are taken after up to this many model steps from a real observation."""
+    model_lr: float = 1e-3
+    """With a model: Adam's learning rate for its members."""
+    model_hidden: tuple[int, ...] = (64, 64)
+    """With a model: the widths of each member's hidden SiLU layers."""
     past_commands: int = 0
     """*Ours*, an option: how many of the agent's own last commands (normalised, newest first) follow the five
     state features in its observation (:func:`invpend.task.agent_observation`). Under an action delay the
@@ -133,6 +145,9 @@ class AgentConfig:
             if getattr(self, name) not in choices:
                 options = ", ".join(map(repr, choices))
                 raise InvalidValue(f"{name} must be one of {options}, got {getattr(self, name)!r}")
+        if not (isinstance(self.model_hidden, tuple) and self.model_hidden
+                and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.model_hidden)):
+            raise InvalidValue(f"model_hidden must be a list of whole numbers >= 1, got {self.model_hidden!r}")
         if self.minibatch > self.replay_capacity:
             raise InvalidValue("minibatch must not exceed replay_capacity")
 
@@ -175,9 +190,12 @@ _RANGES = {
     **{name: (_non_negative, ">= 0") for name in (
         "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
         "learning_starts", "l2_regularisation")},
+    "model_ensemble": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
+    "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "model_lr": (_positive, "positive"),
     "past_commands": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
     **{name: (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "a whole number >= 1")
-       for name in ("updates_per_step", "policy_delay", "n_step")},
+       for name in ("updates_per_step", "policy_delay", "n_step", "model_horizon")},
     "target_entropy": (math.isfinite, "finite"),
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),

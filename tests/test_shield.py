@@ -1,0 +1,58 @@
+"""The guard of the track's ends (:mod:`invpend.shield`, ``TrainConfig.track_guard``): it overrides only where
+the cart could no longer stop, it keeps random commands' episodes on the track, and the agent stores the command
+applied."""
+
+from functools import cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from invpend.agents.config import AgentConfig
+from invpend.params import PlantParams
+from invpend.shield import MARGIN, guard
+from invpend.task import TaskConfig
+from invpend.training import TrainConfig, init_carry, make_episode_fn
+
+PLANT = PlantParams()
+
+
+@pytest.mark.parametrize("x, v, guarded", [
+    (0.0, 5.0, False),                          # room to stop
+    (PLANT.track_limit - MARGIN - 0.1, 3.0, True),  # moving out, too close to stop
+    (PLANT.track_limit - MARGIN - 0.1, -3.0, False),  # moving back in
+    (-(PLANT.track_limit - MARGIN - 0.1), -3.0, True),
+    (PLANT.track_limit - 1.0, 0.5, False),
+])
+def test_the_guard_overrides_only_where_the_cart_could_not_stop(x, v, guarded):
+    command = jnp.array([0.3], jnp.float32)
+    out = np.asarray(guard(command, jnp.array([x, v, 0.0, 0.0]), PLANT))
+    assert out[0] == pytest.approx(-np.sign(v) if guarded else 0.3)
+
+
+@cache
+def random_episodes(track_guard: bool, episodes: int = 3):
+    """Lengths of the first episodes of uniformly random commands from hanging, and the first one's pool."""
+    steps = 1250
+    ac = AgentConfig.for_agent("sac", random_steps=episodes * steps, replay_capacity=episodes * steps,
+                               learning_starts=episodes * steps)
+    cfg = TrainConfig(agent="sac", seed=0, task=TaskConfig(max_steps=steps), agent_config=ac,
+                      track_guard=track_guard)
+    episode = jax.jit(make_episode_fn(cfg))
+    carry, lengths = init_carry(cfg), []
+    for _ in range(episodes):
+        carry, stats = episode(carry)
+        lengths.append(int(stats.length))
+    return lengths, jax.device_get(carry.replay.data), int(carry.replay.size)
+
+
+def test_random_commands_stay_on_the_track_with_the_guard_and_leave_it_without():
+    free, _, _ = random_episodes(False)
+    guarded, data, size = random_episodes(True)
+    assert all(n < 1250 for n in free), free
+    assert guarded == [1250] * 3
+    # the stored commands are the ones applied: some of them are the guard's full force
+    actions = data.action[:size, 0]
+    assert np.mean(np.abs(actions) == 1.0) > 0.01
+    assert np.max(np.abs(data.obs[:size, 3])) < PLANT.track_limit
