@@ -3,7 +3,7 @@ its first behavioural success) as a new process three times, side by side in one
 cache, with an empty one (it is filled) and with the filled one. Reported: the process's wall time, the run's
 own wall time at its first episode's end (start-up and compilation) and at its success, and the ratios.
 
-    python bench/compile_cache.py [--agent improved-ddpg] [--seed 0] [--repeats 2]
+    python bench/compile_cache.py [--agent improved-ddpg] [--preset fast] [--track-guard] [--seed 0] [--repeats 2]
 
 The cache is JAX's own, switched on for a process by its environment (``JAX_COMPILATION_CACHE_DIR``); invpend
 leaves it off. The runs' numbers must not depend on it: the script checks that the three ``progress.csv``
@@ -25,14 +25,15 @@ from pathlib import Path
 WALL = "wall_s"
 
 
-def run(agent: str, seed: int, out: Path, cache: Path | None) -> tuple[float, list[dict]]:
+def run(agent: str, seed: int, out: Path, cache: Path | None, preset: str = "fast",
+        flags: tuple[str, ...] = ()) -> tuple[float, list[dict]]:
     env = dict(os.environ)
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     if cache is not None:
         env |= {"JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "invpend", "train", "--agent", agent, "--preset", "fast", "--seed", str(seed),
-                    "--patience", "0", "--eval-every", "0", "--max-episodes", "100", "--out", str(out)],
+    subprocess.run([sys.executable, "-m", "invpend", "train", "--agent", agent, "--preset", preset, "--seed", str(seed),
+                    "--patience", "0", "--eval-every", "0", "--max-episodes", "100", "--out", str(out), *flags],
                    env=env, check=True, capture_output=True)
     with open(out / "progress.csv") as f:
         return time.perf_counter() - start, list(csv.DictReader(f))
@@ -41,6 +42,8 @@ def run(agent: str, seed: int, out: Path, cache: Path | None) -> tuple[float, li
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--agent", default="improved-ddpg")
+    ap.add_argument("--preset", default="fast")
+    ap.add_argument("--track-guard", action="store_true", help="guard the track's ends in the training episodes")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=2, help="rounds of the three runs (medians are reported)")
     args = ap.parse_args()
@@ -52,7 +55,8 @@ def main() -> None:
             cache = Path(tmp) / f"cache-{r}"
             for kind in kinds:
                 out = Path(tmp) / f"run-{r}-{kind.replace(' ', '-')}"
-                wall, rows = run(args.agent, args.seed, out, None if kind == "no cache" else cache)
+                wall, rows = run(args.agent, args.seed, out, None if kind == "no cache" else cache, args.preset,
+                                 ("--track-guard",) if args.track_guard else ())
                 numbers = [{k: v for k, v in row.items() if k != WALL} for row in rows]
                 if reference is None:
                     reference = numbers
@@ -61,8 +65,9 @@ def main() -> None:
                 success = next((float(row[WALL]) for row in rows if row["success"] == "1"), float("nan"))
                 times[kind].append((wall, float(rows[0][WALL]), success))
         entries = sum(1 for _ in cache.iterdir())
-    print(f"\n{args.agent}, fast preset, seed {args.seed}, {len(reference)} episodes to success; medians of "
-          f"{args.repeats} rounds; the filled cache holds {entries} programs\n")
+    guard = ", track guarded" if args.track_guard else ""
+    print(f"\n{args.agent}, {args.preset} preset{guard}, seed {args.seed}, {len(reference)} episodes to success; "
+          f"medians of {args.repeats} rounds; the filled cache holds {entries} programs\n")
     print("| run | process wall s | run's wall s at its first episode's end | at success | "
           "process time against no cache |")
     print("| --- | ---: | ---: | ---: | ---: |")

@@ -42,6 +42,8 @@ class Setup:
     """How many of the validation suite's episodes the kept policy holds at least (the worst seed measured)."""
     agent: str = "improved-ddpg"
     """The agent trained."""
+    track_guard: bool = False
+    """Whether the track's ends are guarded in the training episodes (``TrainConfig.track_guard``)."""
 
     def config(self, seed: int | None = None, max_episodes: int | None = None) -> TrainConfig:
         raise NotImplementedError
@@ -57,7 +59,8 @@ class Nominal(Setup):
     """The agent (improved DDPG unless told), fast preset, on the nominal plant."""
 
     def config(self, seed=None, max_episodes=None):
-        cfg = _fast(self.agent, self.seed if seed is None else seed, max_episodes or self.budget)
+        cfg = _fast(self.agent, self.seed if seed is None else seed, max_episodes or self.budget,
+                    track_guard=self.track_guard)
         return cfg.replace(patience=self.patience) if self.patience else cfg
 
 
@@ -87,6 +90,9 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
                          "AVX": [40, 55, 50, 50, 115, 40, 45, 60, 40, 95]},
     "sac": {"native": [31, 37, 17, 33, 20, 16, 10, 50, 29, 31],
             "AVX": [17, 25, 12, 21, 44, 26, 17, 54, 40, 46]},
+    # native: the same runs by bench/efficient_recipe.py (variant improved-ddpg-guard, which scores no policy)
+    "guard": {"native": [11, 6, 7, 11, 8, 3, 13, 14, 11, 7],
+              "AVX": [5, 8, 6, 5, 12, 11, 11, 7, 10, 9]},
 }
 """Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
 0-9, by ``python bench/learning_budgets.py --isa native`` (an Intel Xeon with AVX-512) and ``--isa AVX``."""
@@ -96,5 +102,6 @@ SETUPS: dict[str, Setup] = {
     "randomised-commands": Randomised(seed=1, budget=170, past_commands=RANDOMISED_PAST_COMMANDS),
     "nominal-patience": Nominal(seed=0, budget=180, patience=2, kept_holds=5),
     "sac": Nominal(seed=0, budget=90, agent="sac"),
+    "guard": Nominal(seed=0, budget=30, track_guard=True),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

@@ -147,7 +147,7 @@ def test_every_preset_applies_to_every_agent(name):
         assert identify(cfg) == preset
     efficient, fast = apply_preset(base, "efficient"), apply_preset(base, "fast")
     assert efficient.agent_config == fast.agent_config.replace(**efficient_changes(name))
-    assert efficient.initial == "anywhere"
+    assert efficient.initial == "anywhere" and efficient.track_guard and not fast.track_guard
     # layer norm only where it was measured to help: it broke improved DDPG's critics
     assert efficient.agent_config.critic_layer_norm == (name == "sac") and efficient.agent_config.updates_per_step > 1
     assert (fast.agent_config.noise == "gaussian") == (name != "sac")

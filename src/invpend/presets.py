@@ -14,14 +14,16 @@
   4. Gaussian exploration noise of 0.2 (3 N) and tau = 5e-3, so values propagate within tens of episodes.
 
   It also scores the policy on the validation suite every 5 episodes (``eval_every``) and keeps the best.
-- ``efficient`` (*ours*): the fast preset, plus several gradient updates per environment step
-  (:data:`EFFICIENT`, measured lever by lever by ``bench/efficient_recipe.py``): for SAC 4, with critics
-  with layer normalisation that stay stable under them (DroQ's, RLPD's); for DDPG, improved DDPG and TD3 2,
-  without it (layer norm broke improved DDPG's critics). Measured on 10 seeds, neither is shown to need fewer
-  episodes than the fast preset (SAC: median 25.5 against 30; improved DDPG: 22.5 against 23.5), at 4 and 2
-  times the compute per step. The fast preset's random warm-up stays: without it SAC needed more episodes,
-  not fewer (seeds 0-5: 76, 45, 73, more than 80, 19, 34), its early policy driving off the track in short
-  episodes.
+- ``efficient`` (*ours*): the fast preset with the track's ends guarded in the training episodes
+  (``track_guard``, :mod:`invpend.shield`: a rig's software limit, full force toward the centre where the cart
+  could no longer stop), plus several gradient updates per environment step (:data:`EFFICIENT`, measured lever
+  by lever by ``bench/efficient_recipe.py``): for SAC 4, with critics with layer normalisation that stay stable
+  under them (DroQ's, RLPD's); for DDPG, improved DDPG and TD3 2, without it (layer norm broke improved DDPG's
+  critics). The guard is the lever that counts: without it most early training episodes end within about 130
+  steps, when random or early commands drive the cart off; with it they run their full 25 s. Measured with 1
+  update per step over 20 seeds, the guard took SAC from a median of 30 episodes to success to 8.5 and improved
+  DDPG from 23.5 to 9.5; the updates per step then cut SAC's episodes further (``docs/benchmarks.md``), at
+  several times the compute per step.
 - ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
   encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
@@ -41,9 +43,10 @@ from invpend.training import TrainConfig
 
 PRESETS = ("paper", "fast", "efficient", "hardware")
 EFFICIENT = {"sac": {"updates_per_step": 4, "critic_layer_norm": True}, "deterministic": {"updates_per_step": 2}}
-"""What the efficient preset changes on top of the fast one: for SAC, 4 updates per step with layer-normalised
-critics; for the deterministic agents (DDPG, improved DDPG, TD3), 2 updates per step without layer norm,
-which breaks improved DDPG's critics (``docs/benchmarks.md``)."""
+"""What the efficient preset changes in the agent's configuration on top of the fast one (it also guards the
+track): for SAC, 4 updates per step with layer-normalised critics; for the deterministic agents (DDPG, improved
+DDPG, TD3), 2 updates per step without layer norm, which breaks improved DDPG's critics
+(``docs/benchmarks.md``)."""
 
 
 def efficient_changes(agent: str) -> dict:
@@ -83,7 +86,7 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
         return cfg.replace(agent_config=ac, initial="anywhere", eval_every=5)
     if name == "efficient":
         fast = apply_preset(cfg, "fast")
-        return fast.replace(agent_config=fast.agent_config.replace(**efficient_changes(cfg.agent)))
+        return fast.replace(agent_config=fast.agent_config.replace(**efficient_changes(cfg.agent)), track_guard=True)
     if name == "hardware":
         fast = apply_preset(cfg, "fast")
         return fast.replace(randomize=HARDWARE, randomize_from=HARDWARE_RANDOMIZE_FROM, validate_on="randomised",
