@@ -232,9 +232,10 @@ def test_non_empty_out_is_refused(tmp_path, capsys):
 def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
     out = tmp_path / "abl"
     assert main(["train", "--config", str(fast_config), "--max-episodes", "1", "--no-small-pool",
-                 "--no-twin-critics", "--out", str(out)]) == 0
+                 "--no-twin-critics", "--track-guard", "--out", str(out)]) == 0
     text = (out / "config.toml").read_text()
     assert "small_pool = false" in text and "twin_critics = false" in text and "target_smoothing = true" in text
+    assert "track_guard = true" in text
 
 
 @pytest.mark.slow
