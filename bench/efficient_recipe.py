@@ -55,6 +55,7 @@ VARIANTS = {
     "sac-utd4-ln-guard": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True}, {"track_guard": True}),
     "improved-ddpg-utd2-guard": ("improved-ddpg", "fast", {"updates_per_step": 2}, {"track_guard": True}),
     "td3-guard": ("td3", "fast", {}, {"track_guard": True}),
+    "td3-utd2-guard": ("td3", "fast", {"updates_per_step": 2}, {"track_guard": True}),
     # a learned model of the plant (invpend.agents.model): half of each minibatch imagined, one step deep
     "sac-model": ("sac", "fast", {"model_ensemble": 5, "model_hidden": (200, 200)}),
     "improved-ddpg-model": ("improved-ddpg", "fast", {"model_ensemble": 5, "model_hidden": (200, 200)}),

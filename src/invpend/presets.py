@@ -22,8 +22,9 @@
   critics). The guard is the lever that counts: without it most early training episodes end within about 130
   steps, when random or early commands drive the cart off; with it they run their full 25 s. Measured with 1
   update per step over 20 seeds, the guard took SAC from a median of 30 episodes to success to 8.5 and improved
-  DDPG from 23.5 to 9.5; the updates per step then cut SAC's episodes further (``docs/benchmarks.md``), at
-  several times the compute per step.
+  DDPG from 23.5 to 9.5; the updates per step then cut SAC's and TD3's episodes further (SAC 4.0 over 20 seeds, TD3
+  9.0 over 10; for improved DDPG, 6.5, no difference is established: ``docs/benchmarks.md``), at several times
+  the compute per step.
 - ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
   encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
