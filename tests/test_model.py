@@ -43,6 +43,7 @@ def pool_of(obs, action, reward, next_obs, terminal):
     return replay._replace(data=data, size=jnp.int32(len(reward)))
 
 
+@pytest.mark.slow
 def test_the_model_learns_the_plant_from_the_pool():
     obs, action, reward, next_obs, term = plant_transitions()
     train, held = slice(0, 2500), slice(2500, None)
@@ -86,6 +87,7 @@ def test_an_imagined_rollout_keeps_the_transition_that_leaves_the_track():
     assert np.all(np.asarray(stays.terminal) == 0.0)
 
 
+@pytest.mark.slow
 def test_a_run_with_a_model_fits_it_inside_the_compiled_episode():
     ac = AgentConfig.for_agent("sac", model_ensemble=2, model_hidden=(32, 32), minibatch=32, learning_starts=32,
                                replay_capacity=400, pool_capacity=400)

@@ -47,6 +47,7 @@ def random_episodes(track_guard: bool, episodes: int = 3):
     return lengths, jax.device_get(carry.replay.data), int(carry.replay.size)
 
 
+@pytest.mark.slow
 def test_random_commands_stay_on_the_track_with_the_guard_and_leave_it_without():
     free, _, _ = random_episodes(False)
     guarded, data, size = random_episodes(True)
