@@ -186,14 +186,13 @@ def _non_negative(v):
 _RANGES = {
     **{name: (_positive, "positive") for name in (
         "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every", "target_update_every",
-        "pool_splits", "pool_capacity", "pool_history", "entropy_coefficient")},
+        "pool_splits", "pool_capacity", "pool_history", "entropy_coefficient", "model_lr")},
     **{name: (_non_negative, ">= 0") for name in (
         "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
         "learning_starts", "l2_regularisation")},
-    "model_ensemble": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
+    **{name: (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0")
+       for name in ("past_commands", "model_ensemble")},
     "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "model_lr": (_positive, "positive"),
-    "past_commands": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
     **{name: (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "a whole number >= 1")
        for name in ("updates_per_step", "policy_delay", "n_step", "model_horizon")},
     "target_entropy": (math.isfinite, "finite"),
