@@ -1,3 +1,25 @@
+"""Shared fixtures, and one JAX compilation cache for the test session.
+
+Many tests train the same small configurations, each in a new ``jax.jit`` (the trainer builds its episode
+per run) or a new process (the CLI's tests), and so compile the same programs again and again. JAX's
+persistent cache, in a folder that lives as long as the session, compiles each once: measured on
+``tests/test_training.py`` and ``tests/test_validation.py``, 431 s without it, 261 s with it. A compiled
+program is the same program from the cache, so no number changes (``bench/compile_cache.py`` checks that).
+Subprocesses inherit the folder through the environment; a cache the caller set is left alone.
+"""
+
+import atexit
+import os
+import shutil
+import sys
+import tempfile
+
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # before JAX is imported, which reads it
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="invpend-test-jax-cache-")
+    atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+    if "jax" in sys.modules:  # imported already (by a plugin): tell it too
+        sys.modules["jax"].config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+
 import numpy as np
 import pytest
 
