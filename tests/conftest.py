@@ -49,6 +49,20 @@ def trained_run(tmp_path_factory):
     return train(cfg, tmp_path_factory.mktemp("trained") / "run"), cfg
 
 
+@pytest.fixture(scope="session")
+def patient_guarded_run(tmp_path_factory):
+    """Improved DDPG, fast preset with the track's ends guarded in training, trained on with patience after its
+    first success (the setup ``nominal-patience``): ``(RunResult, TrainConfig)``. Up to its first success it is
+    the run of the setup ``guard`` (the patience acts only after it), so the guard's learning test and the
+    kept-policy test share it."""
+    from learning_setups import SETUPS
+
+    from invpend.runner import train
+
+    cfg = SETUPS["nominal-patience"].config()
+    return train(cfg, tmp_path_factory.mktemp("patient") / "run"), cfg
+
+
 @pytest.fixture
 def float64():
     """JAX's float64 for tests of the building blocks (the plant, the episode, the pools), in the precision the

@@ -58,22 +58,24 @@ def test_sac_learns_swing_up_and_balance(tmp_path):
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
 
 
-def test_with_the_track_guarded_it_learns_in_a_few_episodes(tmp_path):
+def test_with_the_track_guarded_it_learns_in_a_few_episodes(patient_guarded_run):
     """Improved DDPG, fast preset with the track's ends guarded in the training episodes, seed 0 of the setup
     ``guard``: behavioural success within its budget, a fraction of the unguarded setup's (``nominal``); the
-    training episodes run to their end; and its policy file swings up and balances without the guard."""
+    training episodes run to their end; and its policy file swings up and balances without the guard. The run is
+    the setup ``nominal-patience``'s, which is ``guard``'s but for its patience after the first success."""
+    import dataclasses
+
     from invpend.controllers.policy import load_policy
     from invpend.evaluation import metrics, simulate
-    from invpend.runner import train
 
     setup = SETUPS["guard"]
-    cfg = setup.config()
-    result = train(cfg, tmp_path / "guard")
+    result, cfg = patient_guarded_run
+    assert cfg == dataclasses.replace(setup.config(), patience=cfg.patience, max_episodes=cfg.max_episodes)
     assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"
     assert result.first_success <= setup.budget < SETUPS["nominal"].budget / 2
     # the random warm-up's episode, which without the guard leaves the track within a few hundred steps, runs to
     # its end, and so do (all but at most one of) the learner's
-    lengths = np.diff([0] + [row["steps"] for row in result.rows])
+    lengths = np.diff([0] + [row["steps"] for row in result.rows[:result.first_success]])
     assert lengths[0] == cfg.task.max_steps and np.sum(lengths < cfg.task.max_steps) <= 1, lengths
     m = metrics(simulate(load_policy(result.out), duration=25.0))
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]

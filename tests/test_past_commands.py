@@ -148,8 +148,9 @@ def test_a_count_that_is_not_a_whole_number_is_refused():
 @pytest.mark.learning
 def test_a_randomised_agent_that_observes_its_commands_learns(tmp_path):
     """Fast preset, the report's randomised agent (every range of the robustness grids, its last 2 commands
-    observed, validated on drawn plants; the setup ``randomised-commands``): it solves the nominal success
-    check within the budget derived in ``learning_setups.py``, and its policy file reads its commands."""
+    observed, validated on drawn plants) with the track's ends guarded in training (the setup
+    ``randomised-commands``): it solves the nominal success check, unguarded, within the budget derived in
+    ``learning_setups.py``, and its policy file reads its commands."""
     from learning_setups import SETUPS
 
     from invpend.runner import train

@@ -155,24 +155,23 @@ def _suite_states(policy, cfg):
 
 @pytest.mark.slow
 @pytest.mark.learning
-def test_the_kept_policy_is_the_best_on_the_suite(tmp_path):
-    """Fast preset, trained on with patience after the first success (the setup ``nominal-patience``): the run
-    stops within its budget, the policy it keeps is the best-scored one and holds the suite (see
-    ``learning_setups.py`` for the budget and the held count over seeds), and the kept files score as their
-    rows say."""
+def test_the_kept_policy_is_the_best_on_the_suite(patient_guarded_run):
+    """Fast preset with the track's ends guarded in training, trained on with patience after the first success
+    (the setup ``nominal-patience``; the suite runs unguarded): the run stops within its budget, the policy it
+    keeps is the best-scored one and holds the suite (see ``learning_setups.py`` for the budget and the held
+    count over seeds), and the kept files score as their rows say."""
     from learning_setups import SETUPS
 
     setup = SETUPS["nominal-patience"]
-    cfg = setup.config()
-    result = train(cfg, tmp_path / "run")
+    result, cfg = patient_guarded_run
     rows = result.rows
     first = next(r for r in rows if r["success"])
     best = max((r for r in rows if r["eval_score"] is not None), key=lambda r: r["eval_score"])
     assert result.stopped_by == "success" and first["eval_score"] is not None
     assert best["eval_held"] >= setup.kept_holds and best["eval_score"] >= first["eval_score"]
-    kept, _ = score(_suite_states(load_policy(tmp_path / "run"), cfg), 3.5)
+    kept, _ = score(_suite_states(load_policy(result.out), cfg), 3.5)
     assert kept == pytest.approx(best["eval_score"], abs=1e-4)
-    first_kept, _ = score(_suite_states(load_policy(tmp_path / "run", "first-success-policy"), cfg), 3.5)
+    first_kept, _ = score(_suite_states(load_policy(result.out, "first-success-policy"), cfg), 3.5)
     assert first_kept == pytest.approx(first["eval_score"], abs=1e-4)
 
 
