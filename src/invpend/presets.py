@@ -23,7 +23,7 @@
   steps, when random or early commands drive the cart off; with it they run their full 25 s. Measured with 1
   update per step over 20 seeds, the guard took SAC from a median of 30 episodes to success to 8.5 and improved
   DDPG from 23.5 to 9.5; the updates per step then cut SAC's and TD3's episodes further (SAC 4.0 over 20 seeds, TD3
-  9.0 over 10; for improved DDPG, 6.5, no difference is established: ``docs/benchmarks.md``), at several times
+  9.0 over 20; for improved DDPG, 6.5, no difference is established: ``docs/benchmarks.md``), at several times
   the compute per step.
 - ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
