@@ -183,6 +183,10 @@ def _non_negative(v):
     return v >= 0
 
 
+def _whole_at_least(low: int):
+    return lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
+
+
 _RANGES = {
     **{name: (_positive, "positive") for name in (
         "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every", "target_update_every",
@@ -190,10 +194,9 @@ _RANGES = {
     **{name: (_non_negative, ">= 0") for name in (
         "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
         "learning_starts", "l2_regularisation")},
-    **{name: (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0")
-       for name in ("past_commands", "model_ensemble")},
+    **{name: (_whole_at_least(0), "a whole number >= 0") for name in ("past_commands", "model_ensemble")},
     "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-    **{name: (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "a whole number >= 1")
+    **{name: (_whole_at_least(1), "a whole number >= 1")
        for name in ("updates_per_step", "policy_delay", "n_step", "model_horizon")},
     "target_entropy": (math.isfinite, "finite"),
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
