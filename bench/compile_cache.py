@@ -25,16 +25,28 @@ from pathlib import Path
 WALL = "wall_s"
 
 
-def run(agent: str, seed: int, out: Path, cache: Path | None, preset: str = "fast",
-        flags: tuple[str, ...] = ()) -> tuple[float, list[dict]]:
+def train_to_success(agent: str, preset: str, seed: int, out: Path, max_episodes: int,
+                     flags: tuple[str, ...] = ()) -> list[str]:
+    """The command of one ``invpend train`` run that stops at its first behavioural success, scoring no policy."""
+    return [sys.executable, "-m", "invpend", "train", "--agent", agent, "--preset", preset, "--seed", str(seed),
+            "--patience", "0", "--eval-every", "0", "--max-episodes", str(max_episodes), "--out", str(out), *flags]
+
+
+def cache_environment(cache: Path | None) -> dict:
+    """This process's environment with JAX's persistent compilation cache in ``cache`` for every program, or
+    without any cache (None)."""
     env = dict(os.environ)
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     if cache is not None:
         env |= {"JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    return env
+
+
+def run(agent: str, seed: int, out: Path, cache: Path | None, preset: str = "fast",
+        flags: tuple[str, ...] = ()) -> tuple[float, list[dict]]:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "invpend", "train", "--agent", agent, "--preset", preset, "--seed", str(seed),
-                    "--patience", "0", "--eval-every", "0", "--max-episodes", "100", "--out", str(out), *flags],
-                   env=env, check=True, capture_output=True)
+    subprocess.run(train_to_success(agent, preset, seed, out, 100, flags), env=cache_environment(cache), check=True,
+                   capture_output=True)
     with open(out / "progress.csv") as f:
         return time.perf_counter() - start, list(csv.DictReader(f))
 

@@ -15,25 +15,19 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-WALL = "wall_s"
+from compile_cache import WALL, cache_environment, train_to_success  # this folder's: the same runs
 
 
 def start(agent: str, preset: str, seed: int, out: Path, cache: Path | None, max_episodes: int) -> tuple:
-    env = dict(os.environ)
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    if cache is not None:
-        env |= {"JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
-    cmd = [sys.executable, "-m", "invpend", "train", "--agent", agent, "--preset", preset, "--seed", str(seed),
-           "--patience", "0", "--eval-every", "0", "--max-episodes", str(max_episodes), "--out", str(out)]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), time.perf_counter()
+    cmd = train_to_success(agent, preset, seed, out, max_episodes)
+    return (subprocess.Popen(cmd, env=cache_environment(cache), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE),
+            time.perf_counter())
 
 
 def finish(process, started: float, out: Path) -> dict:
