@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from invpend.experiments import train_config
-from invpend.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS, ROBUSTNESS_GRIDS
-from invpend.robustness import parse_axis, robustness_map
-from invpend.stats import interval, probability_of_improvement
-from invpend.sweep import Job, run_sweep
+from invpend.evaluation.robustness import parse_axis, robustness_map
+from invpend.reproduction.experiments import train_config
+from invpend.reproduction.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS, ROBUSTNESS_GRIDS
+from invpend.reproduction.stats import interval, probability_of_improvement
+from invpend.runs.sweep import Job, run_sweep
 
 GRIDS = {
     "all four": ("pole_mass=0.5x:2x:6", "cart_friction=0:6x:6", "obs_noise=0:0.02:5", "action_delay=0:2:3"),

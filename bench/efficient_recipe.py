@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from invpend.xla import single_threaded  # noqa: E402  (light: no JAX yet)
+from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
 single_threaded()
 
@@ -49,7 +49,7 @@ VARIANTS = {
     "improved-ddpg-utd2": ("improved-ddpg", "fast", {"updates_per_step": 2}),
     "improved-ddpg-utd4": ("improved-ddpg", "fast", {"updates_per_step": 4}),
     "efficient": ("sac", "efficient", {}),
-    # the track's ends guarded in training episodes (invpend.shield)
+    # the track's ends guarded in training episodes (invpend.envs.guard)
     "sac-guard": ("sac", "fast", {}, {"track_guard": True}),
     "improved-ddpg-guard": ("improved-ddpg", "fast", {}, {"track_guard": True}),
     "sac-utd4-ln-guard": ("sac", "fast", {"updates_per_step": 4, "critic_layer_norm": True}, {"track_guard": True}),
@@ -79,7 +79,7 @@ configuration and, optionally, in the training's."""
 
 
 def config(name: str, seed: int, budget: int):
-    from invpend.config import resolve
+    from invpend.runs.config_file import resolve
 
     agent, preset, overrides, *training = VARIANTS[name]
     cfg = resolve(agent, preset, max_episodes=budget, seed=seed)
@@ -98,8 +98,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", default="bench-runs/efficient")
     args = ap.parse_args()
-    from invpend.stats import censored, interval, probability_of_improvement
-    from invpend.sweep import Job, run_sweep
+    from invpend.reproduction.stats import censored, interval, probability_of_improvement
+    from invpend.runs.sweep import Job, run_sweep
 
     names = args.variants.split(",")
     if args.against and args.against not in names:

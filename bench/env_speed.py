@@ -51,7 +51,7 @@ def vector(num_envs: int, steps: int) -> float:
 def functional(num_envs: int, steps: int):
     import jax
 
-    from invpend.functional import CartPoleSwingUp
+    from invpend.envs.gymnax_env import CartPoleSwingUp
 
     env = CartPoleSwingUp()
     params = env.default_params

@@ -1,4 +1,4 @@
-"""Episodes to solve (the first behavioural success, :func:`invpend.task.behavioural_success`), invpend's agents,
+"""Episodes to solve (the first behavioural success, :func:`invpend.envs.task.behavioural_success`), invpend's agents,
 each preset, over several seeds: median, range and wall time; optionally beside peers from other libraries:
 Stable-Baselines3's DDPG and TD3 (with the paper's settings) and SBX's (Stable-Baselines-JAX) SAC and CrossQ (with
 their defaults), each checked for behavioural success after every training episode.
@@ -7,7 +7,7 @@ their defaults), each checked for behavioural success after every training episo
     python bench/episodes_to_solve.py --skip-invpend --sb3 --sb3-algos sbx-sac,sbx-crossq --initial anywhere
         # the peers as the fast preset trains: episodes start at rest at a random angle (needs 'compare')
     python bench/episodes_to_solve.py --skip-invpend --sb3 --sb3-algos sbx-sac --initial anywhere --track-guard
-        # ... and as the efficient preset trains: the track's ends guarded (invpend.env.TrackGuard)
+        # ... and as the efficient preset trains: the track's ends guarded (invpend.envs.gym_env.TrackGuard)
 
 The faithful comparison of the README (an hour or more on 2 cores; run the two side by side):
 
@@ -26,7 +26,7 @@ import json
 import time
 from pathlib import Path
 
-from invpend.xla import single_threaded  # noqa: E402  (light: no JAX yet)
+from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
 single_threaded()  # before JAX is imported
 
@@ -45,9 +45,9 @@ def summarise(name, episodes, walls, paper_first):
 
 def invpend_runs(agent, preset, seeds, max_episodes, out):
     from invpend.agents.config import AgentConfig
-    from invpend.presets import apply_preset
-    from invpend.runner import read_progress, train_seeds
-    from invpend.training import TrainConfig
+    from invpend.runs.runner import read_progress, train_seeds
+    from invpend.training.config import TrainConfig
+    from invpend.training.presets import apply_preset
 
     cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent),
                                    max_episodes=max_episodes, checkpoint_every=50), preset)
@@ -77,7 +77,7 @@ def peer_model(algo, env, seed):
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
     from invpend.agents.config import AgentConfig
-    from invpend.params import CONTROL_PERIOD
+    from invpend.rig.params import CONTROL_PERIOD
 
     torch.set_num_threads(1)
     ac = AgentConfig()  # the paper's settings
@@ -96,9 +96,9 @@ def sb3_run(algo, seed, max_steps, initial="hanging", track_guard=False):
     to success or None, wall s, steps)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from invpend.env import CartPoleSwingUpEnv, TrackGuard
-    from invpend.params import CONTROL_PERIOD
-    from invpend.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
+    from invpend.envs.gym_env import CartPoleSwingUpEnv, TrackGuard
+    from invpend.envs.task import BALANCE_ANGLE, SUCCESS_WITHIN, wrap_angle
+    from invpend.rig.params import CONTROL_PERIOD
 
     env = CartPoleSwingUpEnv(initial=initial)
     model = peer_model(algo, env, seed)
@@ -106,7 +106,7 @@ def sb3_run(algo, seed, max_steps, initial="hanging", track_guard=False):
     check_env = CartPoleSwingUpEnv()
 
     def behavioural_success() -> bool:
-        """invpend.task.behavioural_success, stopped as soon as its outcome is known (off the track, or
+        """invpend.envs.task.behavioural_success, stopped as soon as its outcome is known (off the track, or
         unbalanced after 5 s), so that a policy caught in the local optimum costs a few dozen steps."""
         obs, _ = check_env.reset(seed=0)
         within = round(SUCCESS_WITHIN / CONTROL_PERIOD)

@@ -1,6 +1,6 @@
 """Why the faithful DDPG solves later than Stable-Baselines3's: each implementation difference switched to
 SB3's choice on its own, on top of the faithful preset (MATLAB's semantics), episodes to behavioural
-success over seeds. Runs through ``invpend.sweep`` (local processes), so a re-run reuses finished runs.
+success over seeds. Runs through ``invpend.runs.sweep`` (local processes), so a re-run reuses finished runs.
 
     python bench/implementation_ablation.py [--seeds 5] [--max-episodes 1000] [--out bench-runs/faithful]
 
@@ -13,15 +13,15 @@ import argparse
 import json
 from pathlib import Path
 
-from invpend.xla import single_threaded
+from invpend.host.xla import single_threaded
 
 single_threaded()  # before JAX is imported
 
 from invpend.agents.config import AgentConfig  # noqa: E402
-from invpend.presets import apply_preset  # noqa: E402
-from invpend.stats import censored, interval  # noqa: E402
-from invpend.sweep import Job, run_sweep  # noqa: E402
-from invpend.training import TrainConfig  # noqa: E402
+from invpend.reproduction.stats import censored, interval  # noqa: E402
+from invpend.runs.sweep import Job, run_sweep  # noqa: E402
+from invpend.training.config import TrainConfig  # noqa: E402
+from invpend.training.presets import apply_preset  # noqa: E402
 
 SB3_CRITIC = {"critic_action_input": "input", "critic_action": "normalised", "critic_action_bias": True}
 SB3_ALL = {"actor_lr": 1e-3, "grad_clip_method": "none", "l2_regularisation": 0.0, "sigma_decay": 0.0, "init": "torch",

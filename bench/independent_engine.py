@@ -16,13 +16,15 @@ import math
 
 import numpy as np
 
-from invpend import mujoco_plant, plant_float
 from invpend.controllers.registry import make_controller
-from invpend.disturbances import scenario
-from invpend.evaluation import metrics, simulate
-from invpend.params import PlantParams
-from invpend.robustness import default_start
-from invpend.task import behavioural_success, initial_state
+from invpend.envs.task import behavioural_success, initial_state
+from invpend.evaluation import mujoco_engine
+from invpend.evaluation.metrics import metrics
+from invpend.evaluation.robustness import default_start
+from invpend.evaluation.simulate import simulate
+from invpend.rig import scalar
+from invpend.rig.disturbances import scenario
+from invpend.rig.params import PlantParams
 
 RIG = {"actuator_lag": 0.03, "coulomb_friction": 0.5, "force_deadband": 0.5, "theta_counts": 2048,
        "x_resolution": 5e-5, "pivot_friction": 0.002}
@@ -38,12 +40,12 @@ def open_loop(kw: dict, substeps: int = 40, timestep: float = 1e-4) -> float:
     p = PlantParams(**kw, substeps=substeps)
     forces = np.random.default_rng(0).uniform(-p.force_limit, p.force_limit, 100)
     s0 = [0.0, 0.0, math.pi - 0.3, 0.0]
-    engine = mujoco_plant.MujocoCartPole(p, timestep)
+    engine = mujoco_engine.MujocoCartPole(p, timestep)
     engine.reset(s0)
-    c, s, motor, worst = plant_float.constants(p), np.array(s0), 0.0, 0.0
+    c, s, motor, worst = scalar.constants(p), np.array(s0), 0.0, 0.0
     for f in forces:
-        motor, force = plant_float.actuate(motor, f, c)
-        s, _ = plant_float.step(s, force, 0.0, c, p.substeps)
+        motor, force = scalar.actuate(motor, f, c)
+        s, _ = scalar.step(s, force, 0.0, c, p.substeps)
         worst = max(worst, float(np.max(np.abs(s - engine.step(f)))))
     return worst
 
@@ -52,7 +54,7 @@ def closed_loop(controller: str, kw: dict) -> tuple:
     p = PlantParams(**kw)
     start = initial_state(default_start(controller))
     out = []
-    for run in (simulate, mujoco_plant.simulate):
+    for run in (simulate, mujoco_engine.simulate):
         traj = run(make_controller(controller), p, scenario("pulse"), start, 10.0)
         out += [bool(behavioural_success(traj.states)), metrics(traj)["settled_max_abs_theta"]]
     return tuple(out)

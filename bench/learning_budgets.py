@@ -16,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from invpend.xla import SINGLE_THREAD_XLA  # light: no JAX yet
+from invpend.host.xla import SINGLE_THREAD_XLA  # light: no JAX yet
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
@@ -34,7 +34,7 @@ def main() -> None:
 
     from learning_setups import SETUPS
 
-    from invpend.runner import train_seeds
+    from invpend.runs.runner import train_seeds
 
     summary = {}
     for name in args.setup or list(SETUPS):

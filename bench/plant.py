@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from invpend.params import PlantParams
-from invpend.plant import constants, rollout
+from invpend.rig.params import PlantParams
+from invpend.rig.plant import constants, rollout
 
 
 def numpy_rk4_rollout(state, forces, p: PlantParams, dt=0.02):

@@ -13,7 +13,7 @@ import argparse
 import tempfile
 import time
 
-from invpend.xla import single_threaded
+from invpend.host.xla import single_threaded
 
 single_threaded()  # one core for each side, before JAX is imported
 
@@ -22,11 +22,12 @@ import numpy as np  # noqa: E402
 
 from invpend.agents.config import AgentConfig  # noqa: E402
 from invpend.controllers.policy import load_policy, save_policy  # noqa: E402
-from invpend.evaluation import simulate  # noqa: E402
-from invpend.params import PlantParams  # noqa: E402
-from invpend.robustness import batched_closed_loop, grid_points, parse_axis  # noqa: E402
-from invpend.task import initial_state  # noqa: E402
-from invpend.training import TrainConfig, init_carry  # noqa: E402
+from invpend.envs.task import initial_state  # noqa: E402
+from invpend.evaluation.robustness import batched_closed_loop, grid_points, parse_axis  # noqa: E402
+from invpend.evaluation.simulate import simulate  # noqa: E402
+from invpend.rig.params import PlantParams  # noqa: E402
+from invpend.training.config import TrainConfig  # noqa: E402
+from invpend.training.episode import init_carry  # noqa: E402
 
 
 def main():

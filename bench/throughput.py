@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from invpend.xla import single_threaded  # noqa: E402  (light: no JAX yet)
+from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
 single_threaded()  # before JAX is imported
 
@@ -37,8 +37,9 @@ def _episode_rate(agent: str, episodes: int) -> float:
         from invpend.agents.config import AgentConfig
     except ImportError:  # a commit from before the agent interface (``--against``)
         from invpend.agents.ddpg import AgentConfig
-    from invpend.params import PlantParams
-    from invpend.training import TrainConfig, init_carry, make_episode_fn
+    from invpend.rig.params import PlantParams
+    from invpend.training.config import TrainConfig
+    from invpend.training.episode import init_carry, make_episode_fn
 
     cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9))
     fn = jax.jit(make_episode_fn(cfg))
@@ -60,8 +61,8 @@ def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
     import tempfile
 
     from invpend.agents.config import AgentConfig
-    from invpend.runner import train
-    from invpend.training import TrainConfig
+    from invpend.runs.runner import train
+    from invpend.training.config import TrainConfig
 
     cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), max_episodes=episodes, stop="none",
                       checkpoint_every=episodes)
@@ -74,8 +75,8 @@ def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
 def sbx_steps_per_second(algorithm: str, steps: int) -> float:
     import sbx
 
-    from invpend.env import CartPoleSwingUpEnv
-    from invpend.params import PlantParams
+    from invpend.envs.gym_env import CartPoleSwingUpEnv
+    from invpend.rig.params import PlantParams
 
     env = CartPoleSwingUpEnv(params=PlantParams(track_limit=1e9))
     model = getattr(sbx, algorithm)("MlpPolicy", env, learning_starts=128, batch_size=128, train_freq=1,
@@ -125,8 +126,8 @@ def sb3_steps_per_second(steps: int) -> float:
     import torch
     from stable_baselines3 import TD3
 
-    from invpend.env import CartPoleSwingUpEnv
-    from invpend.params import PlantParams
+    from invpend.envs.gym_env import CartPoleSwingUpEnv
+    from invpend.rig.params import PlantParams
 
     torch.set_num_threads(1)
     env = CartPoleSwingUpEnv(params=PlantParams(track_limit=1e9))

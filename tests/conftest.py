@@ -23,7 +23,7 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # before JAX is imported, whi
 import numpy as np
 import pytest
 
-from invpend.params import PlantParams
+from invpend.rig.params import PlantParams
 
 
 @pytest.fixture
@@ -43,7 +43,7 @@ def trained_run(tmp_path_factory):
     learning and the export tests."""
     from learning_setups import SETUPS
 
-    from invpend.runner import train
+    from invpend.runs.runner import train
 
     cfg = SETUPS["nominal"].config()
     return train(cfg, tmp_path_factory.mktemp("trained") / "run"), cfg
@@ -57,7 +57,7 @@ def patient_guarded_run(tmp_path_factory):
     kept-policy test share it."""
     from learning_setups import SETUPS
 
-    from invpend.runner import train
+    from invpend.runs.runner import train
 
     cfg = SETUPS["nominal-patience"].config()
     return train(cfg, tmp_path_factory.mktemp("patient") / "run"), cfg

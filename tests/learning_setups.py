@@ -27,9 +27,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from invpend.agents.config import AgentConfig
-from invpend.presets import apply_preset
-from invpend.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS
-from invpend.training import TrainConfig
+from invpend.reproduction.reproduce import RANDOMISATION, RANDOMISED_PAST_COMMANDS
+from invpend.training.config import TrainConfig
+from invpend.training.presets import apply_preset
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class Setup:
     track_guard: bool = False
     """Whether the track's ends are guarded in the training episodes (``TrainConfig.track_guard``)."""
     preset: str = "fast"
-    """The preset trained (:mod:`invpend.presets`)."""
+    """The preset trained (:mod:`invpend.training.presets`)."""
 
     def config(self, seed: int | None = None, max_episodes: int | None = None) -> TrainConfig:
         raise NotImplementedError

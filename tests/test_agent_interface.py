@@ -14,7 +14,7 @@ from invpend.agents.config import AgentConfig, check_applies
 from invpend.agents.interface import policy_network
 from invpend.agents.replay import Transitions
 from invpend.errors import InvalidValue
-from invpend.params import PlantParams
+from invpend.rig.params import PlantParams
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -138,8 +138,8 @@ def test_bad_agent_values(bad):
 
 @pytest.mark.parametrize("name", list(AGENTS))
 def test_every_preset_applies_to_every_agent(name):
-    from invpend.presets import PRESETS, apply_preset, efficient_changes, identify
-    from invpend.training import TrainConfig
+    from invpend.training.config import TrainConfig
+    from invpend.training.presets import PRESETS, apply_preset, efficient_changes, identify
 
     base = TrainConfig(agent=name, agent_config=AgentConfig.for_agent(name))
     for preset in PRESETS:
@@ -157,7 +157,7 @@ def test_every_preset_applies_to_every_agent(name):
     assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"
     assert hardware.eval_every == 1 and hardware.patience == 50  # scored every episode, trained on 50 after the best
     assert hardware.randomize_from == "success"  # the swing-up learnt on the nominal plant first
-    from invpend.config import resolve
+    from invpend.runs.config_file import resolve
 
     assert resolve("sac", "hardware", stop="none").patience == 0  # its patience belongs to the success rule
     assert resolve("sac", "hardware", patience=7).patience == 7

@@ -9,7 +9,7 @@ from invpend.agents import ddpg
 from invpend.agents.actor_critic import q_values
 from invpend.agents.config import AgentConfig
 from invpend.agents.replay import Transitions
-from invpend.params import PlantParams
+from invpend.rig.params import PlantParams
 
 pytestmark = pytest.mark.usefixtures("float64")
 

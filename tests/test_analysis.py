@@ -4,9 +4,10 @@ reads its numbers from the constants that define them."""
 import csv
 import math
 
-from invpend import analysis, evaluation, report, stats
-from invpend.analysis import Column, Count, Table, Versus
-from invpend.stats import Estimate
+from invpend.evaluation import metrics
+from invpend.reproduction import analysis, report, stats
+from invpend.reproduction.analysis import Column, Count, Table, Versus
+from invpend.reproduction.stats import Estimate
 
 
 def test_a_claim_decides_only_where_its_interval_excludes_one_half():
@@ -41,9 +42,9 @@ def test_no_value_renders_as_a_dash():
 
 def test_the_prose_reads_the_recovery_band_from_evaluation(monkeypatch):
     text = report._recovery_terms()
-    assert f"{evaluation.RESIDUAL_BAND * 100:g} % of the pulse's peak" in text
-    monkeypatch.setattr(evaluation, "RESIDUAL_BAND", 0.25)
-    monkeypatch.setattr(evaluation, "RECOVERY_FRACTION", 0.05)
+    assert f"{metrics.RESIDUAL_BAND * 100:g} % of the pulse's peak" in text
+    monkeypatch.setattr(metrics, "RESIDUAL_BAND", 0.25)
+    monkeypatch.setattr(metrics, "RECOVERY_FRACTION", 0.05)
     text = report._recovery_terms()
     assert "25 % of the pulse's peak" in text and "recovery in a 5 % band" in text
 
@@ -56,7 +57,7 @@ def test_the_prose_reads_the_validation_suite(monkeypatch):
 
 
 def test_the_verdict_names_the_bootstrap(monkeypatch):
-    from invpend.results import Plan
+    from invpend.reproduction.results import Plan
 
     plan = Plan(seeds=[0], quick=True)
     empty = analysis.Analysis({k: Table(k, (Column("c"),), []) for k in "abcdefg"}, [], [], [], {})

@@ -37,7 +37,7 @@ def test_simulate_table_and_set(capsys):
 def test_a_robustness_map_point_is_reproduced_by_simulate(capsys):
     """``--set`` changes the simulated plant only; the controller keeps the model it was designed for, as in the
     maps. ``--model`` designs it for another."""
-    from invpend.robustness import parse_axis, robustness_map
+    from invpend.evaluation.robustness import parse_axis, robustness_map
 
     m = robustness_map("lqr", [parse_axis("pole_mass=0.2:0.6:2")])
     on_map = float(m.results["settled_max_abs_theta"][1])

@@ -7,10 +7,11 @@ import scipy.linalg
 
 from invpend.controllers import LQR, DualLoopPID, EnergySwingUp, lqr_gain
 from invpend.controllers.lqr import closed_loop_eigenvalues
-from invpend.disturbances import scenario
-from invpend.evaluation import metrics, simulate
-from invpend.plant import linearise
-from invpend.task import initial_state
+from invpend.envs.task import initial_state
+from invpend.evaluation.metrics import metrics
+from invpend.evaluation.simulate import simulate
+from invpend.rig.disturbances import scenario
+from invpend.rig.plant import linearise
 
 
 def test_lqr_closed_loop_is_stable(params):
@@ -80,7 +81,7 @@ def test_pid_integrates_and_resets():
 
 def test_energy_controller_inverts_the_cart_dynamics(params):
     """The force it computes for a commanded acceleration really produces that acceleration."""
-    from invpend.plant import constants, derivatives
+    from invpend.rig.plant import constants, derivatives
 
     ctl = EnergySwingUp(params)
     c = constants(params)

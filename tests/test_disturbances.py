@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from invpend.disturbances import NoDisturbance, Pulse, Sum, WhiteNoise, pulse_onsets, scenario
+from invpend.rig.disturbances import NoDisturbance, Pulse, Sum, WhiteNoise, pulse_onsets, scenario
 
 
 def test_white_noise_is_held_and_has_the_block_variance():

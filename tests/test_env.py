@@ -7,9 +7,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import invpend
-from invpend.disturbances import Pulse, WhiteNoise
-from invpend.env import CartPoleSwingUpEnv
-from invpend.params import PlantParams
+from invpend.envs.gym_env import CartPoleSwingUpEnv
+from invpend.rig.disturbances import Pulse, WhiteNoise
+from invpend.rig.params import PlantParams
 
 
 def test_registered_on_import():

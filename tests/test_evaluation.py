@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from invpend.controllers import OpenLoop
-from invpend.disturbances import Pulse
-from invpend.evaluation import Trajectory, balance_start, metrics, recovery_times, simulate
-from invpend.plant import constants, rollout_jit
+from invpend.evaluation.metrics import balance_start, metrics, recovery_times
+from invpend.evaluation.simulate import Trajectory, simulate
+from invpend.rig.disturbances import Pulse
+from invpend.rig.plant import constants, rollout_jit
 
 
 def test_open_loop_simulation_matches_rollout(params, rng):
@@ -63,7 +64,7 @@ def _pulse_signal(decay, level=0.0, noise=0.0, seed=0):
 
 
 def test_residual_recovery_of_an_exponential_decay():
-    from invpend.evaluation import residual_recovery_times
+    from invpend.evaluation.metrics import residual_recovery_times
 
     tau = 0.3
     t, theta = _pulse_signal(lambda d: 0.05 * np.exp(-d / tau))
@@ -73,7 +74,7 @@ def test_residual_recovery_of_an_exponential_decay():
 
 
 def test_residual_recovery_of_a_damped_oscillation():
-    from invpend.evaluation import residual_recovery_times
+    from invpend.evaluation.metrics import residual_recovery_times
 
     tau = 0.25
     t, theta = _pulse_signal(lambda d: 0.04 * np.exp(-d / tau) * np.cos(2 * np.pi * 2.0 * d))
@@ -83,7 +84,7 @@ def test_residual_recovery_of_a_damped_oscillation():
 
 
 def test_residual_recovery_is_relative_to_the_level_before_the_pulse():
-    from invpend.evaluation import recovery_times, residual_recovery_times
+    from invpend.evaluation.metrics import recovery_times, residual_recovery_times
 
     t, theta = _pulse_signal(lambda d: 0.03 * np.exp(-d / 0.2), level=0.05)
     (rec,) = residual_recovery_times(t, theta, np.array([1.0]), 0.0)
@@ -92,7 +93,7 @@ def test_residual_recovery_is_relative_to_the_level_before_the_pulse():
 
 
 def test_residual_recovery_with_noise_uses_the_residual_band():
-    from invpend.evaluation import residual_recovery_times
+    from invpend.evaluation.metrics import residual_recovery_times
 
     t, theta = _pulse_signal(lambda d: 0.05 * np.exp(-d / 0.2), noise=0.002)
     (rec,) = residual_recovery_times(t, theta, np.array([1.0]), 0.0)
@@ -100,7 +101,7 @@ def test_residual_recovery_with_noise_uses_the_residual_band():
 
 
 def test_a_pulse_that_does_not_settle_is_censored(params):
-    from invpend.evaluation import residual_recovery_times
+    from invpend.evaluation.metrics import residual_recovery_times
 
     t, theta = _pulse_signal(lambda d: 0.02 * np.cos(2 * np.pi * d))  # undamped
     assert math.isnan(residual_recovery_times(t, theta, np.array([1.0]), 0.0)[0])

@@ -14,14 +14,16 @@ import pytest
 from invpend.agents.config import AgentConfig
 from invpend.agents.ddpg import networks
 from invpend.cli import main
-from invpend.config import to_toml
 from invpend.controllers.base import Controller
 from invpend.controllers.policy import load_policy, save_policy
-from invpend.evaluation import metrics, simulate
+from invpend.envs.task import observation
+from invpend.evaluation.metrics import metrics
+from invpend.evaluation.simulate import simulate
 from invpend.export import export
 from invpend.export.c_source import cost
-from invpend.task import observation
-from invpend.training import TrainConfig, init_carry
+from invpend.runs.config_file import to_toml
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry
 
 pytestmark = pytest.mark.usefixtures("float64")
 

@@ -10,10 +10,11 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from gymnax.environments.environment import Environment  # noqa: E402
 
-from invpend.env import CartPoleSwingUpEnv  # noqa: E402
-from invpend.functional import CartPoleSwingUp  # noqa: E402
-from invpend.params import PlantParams  # noqa: E402
-from invpend.plant import stacked_constants  # noqa: E402
+from invpend.envs.gym_env import CartPoleSwingUpEnv  # noqa: E402
+from invpend.envs.gymnax_env import CartPoleSwingUp  # noqa: E402
+from invpend.rig.params import PlantParams  # noqa: E402
+from invpend.rig.step import stack  # noqa: E402
+from invpend.rig.variation import fixed  # noqa: E402
 
 
 def _rollout(env, params, actions):
@@ -56,15 +57,13 @@ def test_steps_as_the_gymnasium_environment():
 def test_a_batch_of_plants_in_one_vmap():
     env = CartPoleSwingUp()
     masses = (0.1, 0.2, 0.4)
-    params = env.default_params.replace(plant=stacked_constants([PlantParams(pole_mass=m) for m in masses]),
-                                        track_limit=jnp.full(3, 3.5), max_steps_in_episode=jnp.full(3, 1250))
+    params = env.default_params.replace(rig=stack([fixed({}, PlantParams(pole_mass=m)) for m in masses]),
+                                        max_steps_in_episode=jnp.full(3, 1250))
     push = jnp.ones((40, 1))
     obs, rewards, _, _, _ = jax.jit(jax.vmap(lambda p: _rollout(env, p, push)))(params)
     assert obs.shape == (3, 40, 5)
     assert len({round(float(theta_dot), 4) for theta_dot in obs[:, -1, 2]}) == 3  # each pole swings its own way
-    one = env.default_params.replace(plant=stacked_constants([PlantParams(pole_mass=0.4)]))
-    single = jax.tree_util.tree_map(lambda v: v[0], one.plant)
-    obs_one, _, _, _, _ = _rollout(env, one.replace(plant=single), push)
+    obs_one, _, _, _, _ = _rollout(env, env.default_params.replace(rig=fixed({}, PlantParams(pole_mass=0.4))), push)
     np.testing.assert_allclose(obs[2], obs_one, atol=1e-5)
 
 
@@ -80,7 +79,7 @@ def test_an_ended_episode_restarts_and_keeps_its_last_observation():
 def test_it_computes_in_the_callers_precision():
     env = CartPoleSwingUp()
     obs, state = env.reset(jax.random.PRNGKey(0), env.default_params)
-    assert state.physics.dtype == jnp.float32
+    assert state.rig.plant.dtype == jnp.float32
     with jax.enable_x64(True):
         _, state = env.reset(jax.random.PRNGKey(0), env.default_params)
-        assert state.physics.dtype == jnp.float64
+        assert state.rig.plant.dtype == jnp.float64

@@ -1,5 +1,5 @@
 """The agent learns: improved DDPG with the fast preset swings the pole up from hanging and balances it
-(behavioural success, :func:`invpend.task.behavioural_success`, a deterministic 25 s episode) within the
+(behavioural success, :func:`invpend.envs.task.behavioural_success`, a deterministic 25 s episode) within the
 budget of the setup ``nominal`` (``learning_setups.py``, where it is derived from seeds measured on two
 instruction sets); the untrained actor never does.
 """
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from learning_setups import SETUPS
 
-from invpend.training import episode_success, init_carry, make_policy_rollout
+from invpend.training.episode import episode_success, init_carry, make_policy_rollout
 
 pytestmark = [pytest.mark.slow, pytest.mark.learning, pytest.mark.usefixtures("float64")]
 
@@ -25,7 +25,8 @@ def test_improved_ddpg_learns_swing_up_and_balance(trained_run):
 
     # The exported policy, run outside JAX on the plant, swings up and balances too.
     from invpend.controllers.policy import load_policy
-    from invpend.evaluation import metrics, simulate
+    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.simulate import simulate
 
     m = metrics(simulate(load_policy(result.out), duration=25.0))
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
@@ -47,8 +48,9 @@ def test_sac_learns_swing_up_and_balance(tmp_path):
     """SAC, fast preset, seed 0 of the setup ``sac``: its deterministic policy (the squashed mean) swings up and
     balances within the budget derived from its seeds, and so does the policy file it writes."""
     from invpend.controllers.policy import load_policy
-    from invpend.evaluation import metrics, simulate
-    from invpend.runner import train
+    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.simulate import simulate
+    from invpend.runs.runner import train
 
     setup = SETUPS["sac"]
     result = train(setup.config(), tmp_path / "sac")
@@ -66,7 +68,8 @@ def test_with_the_track_guarded_it_learns_in_a_few_episodes(patient_guarded_run)
     import dataclasses
 
     from invpend.controllers.policy import load_policy
-    from invpend.evaluation import metrics, simulate
+    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.simulate import simulate
 
     setup = SETUPS["guard"]
     result, cfg = patient_guarded_run
@@ -86,8 +89,9 @@ def test_the_efficient_preset_learns_in_a_few_episodes(tmp_path):
     episodes, hidden layers of 64 and 64), seed 0 of the setup ``efficient``: behavioural success within its
     budget, and its policy file, 64 and 64 wide, swings up and balances without the guard."""
     from invpend.controllers.policy import load_policy
-    from invpend.evaluation import metrics, simulate
-    from invpend.runner import train
+    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.simulate import simulate
+    from invpend.runs.runner import train
 
     setup = SETUPS["efficient"]
     result = train(setup.config(), tmp_path / "efficient")

@@ -13,9 +13,9 @@ from invpend.agents import ddpg
 from invpend.agents.actor_critic import clip_per_parameter, optimiser
 from invpend.agents.config import AgentConfig
 from invpend.agents.networks import Critic
-from invpend.params import PlantParams
-from invpend.presets import apply_preset
-from invpend.training import TrainConfig
+from invpend.rig.params import PlantParams
+from invpend.training.config import TrainConfig
+from invpend.training.presets import apply_preset
 
 FORCE_LIMIT = PlantParams().force_limit
 

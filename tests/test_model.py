@@ -12,11 +12,13 @@ import pytest
 from invpend.agents import model as dynamics
 from invpend.agents.config import AgentConfig
 from invpend.agents.replay import Transitions, replay_init
+from invpend.envs.task import TaskConfig, observation, outcome
 from invpend.errors import InvalidValue
-from invpend.params import PlantParams
-from invpend.plant import constants
-from invpend.task import TaskConfig, observation, transition
-from invpend.training import TrainConfig, imagined_outcome, init_carry, make_episode_fn
+from invpend.rig import step as rig
+from invpend.rig.params import PlantParams
+from invpend.rig.variation import fixed
+from invpend.training.config import TrainConfig
+from invpend.training.episode import imagined_outcome, init_carry, make_episode_fn
 
 CFG = AgentConfig.for_agent("sac", model_ensemble=3, model_hidden=(64, 64))
 
@@ -30,8 +32,15 @@ def plant_transitions(n: int = 3000, seed: int = 0):
     states = rng.uniform(lo, hi, (n, 4))
     actions = rng.uniform(-1.0, 1.0, (n, 1)).astype(np.float32)
     plant = PlantParams()
-    c = constants(plant)
-    step = jax.jit(jax.vmap(lambda s, f: transition(s, f, 0.0, c, TaskConfig(), plant.track_limit)[:4]))
+    rig_params = fixed({}, plant)
+
+    def one(s, f):
+        state, _ = rig.reset(None, s, rig_params, rig.Wiring())
+        state, _ = rig.advance(state, f, rig_params, rig.Wiring())
+        return (state.plant, observation(state.plant), *outcome(state.plant, state.applied, TaskConfig(),
+                                                                 plant.track_limit))
+
+    step = jax.jit(jax.vmap(one))
     nxt, obs2, r, term = jax.device_get(step(jnp.asarray(states), jnp.asarray(actions[:, 0] * plant.force_limit)))
     return np.asarray(observation(states)), actions, np.asarray(r, np.float32), np.asarray(obs2), np.asarray(term)
 

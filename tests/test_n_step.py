@@ -10,8 +10,8 @@ from run_files import interrupt_after, progress_without_wall
 from invpend.agents.actor_critic import td_target
 from invpend.agents.config import AgentConfig
 from invpend.agents.replay import Transitions, init_replay, replay_add, replay_init, replay_sample_n_step
+from invpend.envs.task import OBS_DIM
 from invpend.errors import InvalidValue
-from invpend.task import OBS_DIM
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -95,9 +95,9 @@ def test_bad_n_step_is_refused(bad):
 @pytest.mark.slow
 @pytest.mark.parametrize("agent", ["improved-ddpg", "sac"])
 def test_an_n_step_run_learns_finite_values_and_resumes_exactly(agent, tmp_path):
-    from invpend.config import resolve
-    from invpend.runner import train
-    from invpend.task import TaskConfig
+    from invpend.envs.task import TaskConfig
+    from invpend.runs.config_file import resolve
+    from invpend.runs.runner import train
 
     cfg = resolve(agent, "fast", max_episodes=4, stop="none", checkpoint_every=1, seed=1)
     cfg = cfg.replace(eval_every=0, task=TaskConfig(max_steps=200),

@@ -24,11 +24,11 @@ def test_using_invpend_leaves_jax_in_float32(tmp_path):
     import invpend
     from invpend.agents.config import AgentConfig
     from invpend.controllers.registry import make_controller
-    from invpend.evaluation import simulate
-    from invpend.robustness import parse_axis, robustness_map
-    from invpend.runner import train
-    from invpend.task import TaskConfig
-    from invpend.training import TrainConfig
+    from invpend.envs.task import TaskConfig
+    from invpend.evaluation.robustness import parse_axis, robustness_map
+    from invpend.evaluation.simulate import simulate
+    from invpend.runs.runner import train
+    from invpend.training.config import TrainConfig
 
     assert not jax.config.jax_enable_x64
     env = gym.make(invpend.ENV_ID)
@@ -45,8 +45,8 @@ def test_using_invpend_leaves_jax_in_float32(tmp_path):
 
 def test_importing_changes_no_global_state():
     code = ("import jax, matplotlib, importlib; import jax.numpy as jnp; backend = matplotlib.get_backend()\n"
-            "for module in ('invpend', 'invpend.env', 'invpend.vector_env', 'invpend.runner', 'invpend.plots',"
-            " 'invpend.report'):\n"
+            "for module in ('invpend', 'invpend.envs.gym_env', 'invpend.envs.vector_env', 'invpend.runs.runner',"
+            " 'invpend.reproduction.plots', 'invpend.reproduction.report'):\n"
             "    importlib.import_module(module)\n"
             "    assert jnp.zeros(1).dtype == 'float32', (module, jnp.zeros(1).dtype)\n"
             "    assert matplotlib.get_backend() == backend, (module, backend, matplotlib.get_backend())")
@@ -60,8 +60,8 @@ def test_the_plant_runs_in_float64_for_a_float32_user():
     from scipy.integrate import solve_ivp
 
     from invpend.controllers.base import OpenLoop
-    from invpend.evaluation import simulate
-    from invpend.params import PlantParams
+    from invpend.evaluation.simulate import simulate
+    from invpend.rig.params import PlantParams
 
     params = PlantParams(pivot_friction=0.01)
     forces = np.random.default_rng(1).uniform(-15, 15, 100)

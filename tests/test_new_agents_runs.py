@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from run_files import interrupt_after, progress_without_wall
 
-from invpend.config import resolve
-from invpend.runner import train
-from invpend.task import TaskConfig
+from invpend.envs.task import TaskConfig
+from invpend.runs.config_file import resolve
+from invpend.runs.runner import train
 
 pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("float64")]
 
@@ -40,11 +40,11 @@ def test_the_policy_file_and_onnx_are_the_deterministic_policy(agent, tmp_path):
     ort = pytest.importorskip("onnxruntime", reason="the 'export' extra is not installed")
     from invpend import agents
     from invpend.agents.interface import policy_network
-    from invpend.checkpoint import load
     from invpend.controllers.policy import load_policy
+    from invpend.envs.task import observation
     from invpend.export import export
-    from invpend.task import observation
-    from invpend.training import init_carry
+    from invpend.runs.checkpoint import load
+    from invpend.training.episode import init_carry
 
     cfg = config(agent).replace(max_episodes=2, eval_every=0)
     train(cfg, tmp_path / "run")

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from invpend.params import ParameterError, PlantParams, field_names
+from invpend.rig.params import ParameterError, PlantParams, field_names
 
 
 def test_defaults_are_table_1():

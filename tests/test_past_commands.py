@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 
 from invpend.agents.config import AgentConfig
-from invpend.config import to_toml
 from invpend.controllers.policy import load_policy, save_policy
+from invpend.envs.task import TaskConfig, agent_observation, observation, remember
 from invpend.errors import PolicyError
-from invpend.evaluation import simulate
+from invpend.evaluation.simulate import simulate
 from invpend.export import export
-from invpend.task import TaskConfig, agent_observation, observation, remember
-from invpend.training import TrainConfig, actor_law, init_carry, make_episode_fn, no_commands
+from invpend.runs.config_file import to_toml
+from invpend.training.config import TrainConfig
+from invpend.training.episode import actor_law, init_carry, make_episode_fn, no_commands
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -153,7 +154,7 @@ def test_a_randomised_agent_that_observes_its_commands_learns(tmp_path):
     ``learning_setups.py``, and its policy file reads its commands."""
     from learning_setups import SETUPS
 
-    from invpend.runner import train
+    from invpend.runs.runner import train
 
     setup = SETUPS["randomised-commands"]
     result = train(setup.config(), tmp_path / "run")

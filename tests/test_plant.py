@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from invpend.params import COULOMB_SPEED, PlantParams
-from invpend.plant import (
+from invpend.rig.params import COULOMB_SPEED, PlantParams
+from invpend.rig.plant import (
     constants,
     derivatives,
     energy,
@@ -29,7 +29,7 @@ default 10 substeps, 3.6e-3)."""
 
 
 def reference_rhs(params: PlantParams, force: float):
-    """The equations of docs/task.md written out again, independently of invpend.plant, for scipy."""
+    """The equations of docs/task.md written out again, independently of invpend.rig.plant, for scipy."""
     M, m, l, b, bp, g, fc = (params.cart_mass, params.pole_mass, params.pole_half_length,
                              params.cart_friction, params.pivot_friction, params.gravity, params.coulomb_friction)
     J = params.pole_centroid_inertia
@@ -146,9 +146,9 @@ def test_vmap_over_states_and_plants():
 
 
 def test_the_float_plant_is_the_jax_plant():
-    """The environment's numba-compiled plant (invpend.plant_float) compiles the same equations and RK4 as the
+    """The environment's numba-compiled plant (invpend.rig.scalar) compiles the same equations and RK4 as the
     JAX plant: over random trajectories of both inertia kinds the two agree to 1e-10."""
-    from invpend import plant_float
+    from invpend.rig import scalar
 
     rng = np.random.default_rng(7)
     worst = 0.0
@@ -156,12 +156,12 @@ def test_the_float_plant_is_the_jax_plant():
         params = PlantParams(pole_inertia="rod" if k % 2 else "point", pivot_friction=0.01 * (k % 3),
                              pole_mass=rng.uniform(0.1, 0.4), cart_friction=rng.uniform(0, 0.5),
                              coulomb_friction=rng.uniform(0, 1) * (k % 2))
-        c_jax, c_float = constants(params), plant_float.constants(params)
+        c_jax, c_float = constants(params), scalar.constants(params)
         s = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-math.pi, math.pi), rng.uniform(-3, 3)])
         forces, dist = rng.uniform(-20, 20, 50), rng.normal(0, 1, 50)  # beyond the force limit too
         ours = np.asarray(rollout_jit(s, forces, dist, c_jax, substeps=params.substeps))
         for t in range(50):
-            s, applied = plant_float.step(s, forces[t], dist[t], c_float, params.substeps)
+            s, applied = scalar.step(s, forces[t], dist[t], c_float, params.substeps)
             assert applied == np.clip(forces[t], -params.force_limit, params.force_limit)
             worst = max(worst, float(np.max(np.abs(s - ours[t]))))
     assert worst < 1e-10, f"the two plants differ by {worst:.3g}"

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 
 from invpend.agents.config import AgentConfig
-from invpend.params import PlantParams
-from invpend.task import TaskConfig
-from invpend.training import TrainConfig, init_carry, make_episode_fn
-from invpend.variation import delay_line, draw, empty_delay_line, fixed, parse_range
+from invpend.envs.task import TaskConfig
+from invpend.rig.params import PlantParams
+from invpend.rig.step import MAX_DELAY, delay_line
+from invpend.rig.variation import draw, fixed, parse_range
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry, make_episode_fn
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -43,7 +45,7 @@ def test_draws_stay_in_their_ranges_and_differ_by_key():
 
 def test_the_delay_line_hands_on_the_command_of_delay_steps_ago():
     v = fixed({"action_delay": 2})
-    pending, acting = empty_delay_line(), []
+    pending, acting = jnp.zeros(MAX_DELAY + 1), []
     for u in (1.0, 2.0, 3.0, 4.0):
         pending, now = delay_line(pending, jnp.float64(u), v)
         acting.append(float(now))
@@ -101,7 +103,7 @@ def test_the_curriculum_trains_on_the_nominal_plant_until_the_plants_are_drawn()
 def test_randomize_round_trips_through_the_config(tmp_path):
     import tomllib
 
-    from invpend.config import from_dict, to_toml
+    from invpend.runs.config_file import from_dict, to_toml
 
     cfg = SMALL.replace(randomize=RANGES)
     assert from_dict(tomllib.loads(to_toml(cfg))) == cfg

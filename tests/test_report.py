@@ -6,9 +6,10 @@ import math
 
 import pytest
 
-from invpend.disturbances import Pulse
-from invpend.evaluation import Trajectory, metrics
-from invpend.reproduce import Plan, reproduce
+from invpend.evaluation.metrics import metrics
+from invpend.evaluation.simulate import Trajectory
+from invpend.reproduction.reproduce import Plan, reproduce
+from invpend.rig.disturbances import Pulse
 
 pytestmark = pytest.mark.slow
 

@@ -10,12 +10,13 @@ from invpend.agents.config import AgentConfig
 from invpend.cli import main
 from invpend.controllers.policy import load_policy, save_policy
 from invpend.controllers.registry import make_controller
-from invpend.disturbances import scenario
-from invpend.evaluation import simulate
-from invpend.params import PlantParams
-from invpend.robustness import batched_closed_loop, parse_axis, robustness_map
-from invpend.task import initial_state
-from invpend.training import TrainConfig, init_carry
+from invpend.envs.task import initial_state
+from invpend.evaluation.robustness import batched_closed_loop, parse_axis, robustness_map
+from invpend.evaluation.simulate import simulate
+from invpend.rig.disturbances import scenario
+from invpend.rig.params import PlantParams
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry
 
 
 @pytest.mark.parametrize("name,start", [("pid", "upright"), ("lqr", "upright"), ("energy-lqr", "hanging")])

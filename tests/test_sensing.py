@@ -14,17 +14,18 @@ import pytest
 from invpend.agents.config import AgentConfig
 from invpend.agents.ddpg import networks
 from invpend.cli import main
-from invpend.config import to_toml
 from invpend.controllers.base import Controller
 from invpend.controllers.policy import load_policy, save_policy
-from invpend.evaluation import simulate
+from invpend.envs.task import initial_state, observation
+from invpend.evaluation.robustness import parse_axis, robustness_map
+from invpend.evaluation.simulate import simulate
 from invpend.export import export
-from invpend.params import CONTROL_PERIOD, ParameterError, PlantParams
-from invpend.plant import constants
-from invpend.robustness import parse_axis, robustness_map
-from invpend.sensing import estimated_state, read_positions, uses_encoders
-from invpend.task import initial_state, observation
-from invpend.training import TrainConfig, init_carry
+from invpend.rig.params import CONTROL_PERIOD, ParameterError, PlantParams
+from invpend.rig.plant import constants
+from invpend.rig.sensing import estimated_state, read_positions, uses_encoders
+from invpend.runs.config_file import to_toml
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry
 
 pytestmark = pytest.mark.usefixtures("float64")
 

@@ -1,4 +1,4 @@
-"""The guard of the track's ends (:mod:`invpend.shield`, ``TrainConfig.track_guard``): it overrides only where
+"""The guard of the track's ends (:mod:`invpend.envs.guard`, ``TrainConfig.track_guard``): it overrides only where
 the cart could no longer stop, it keeps random commands' episodes on the track, and the agent stores the command
 applied."""
 
@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from invpend.agents.config import AgentConfig
-from invpend.params import PlantParams
-from invpend.shield import MARGIN, guard
-from invpend.task import TaskConfig
-from invpend.training import TrainConfig, init_carry, make_episode_fn
+from invpend.envs.guard import MARGIN, guard
+from invpend.envs.task import TaskConfig
+from invpend.rig.params import PlantParams
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry, make_episode_fn
 
 PLANT = PlantParams()
 
@@ -61,13 +62,13 @@ def test_random_commands_stay_on_the_track_with_the_guard_and_leave_it_without()
 
 @pytest.mark.usefixtures("float64")  # the compiled guard compares on the same float64 states as the wrapper
 def test_the_gymnasium_wrapper_keeps_random_actions_on_the_track_and_reports_what_it_applied():
-    """``invpend.env.TrackGuard``, for other libraries: random actions' episodes run to their end with it and leave
-    the track without it; where it acts, ``info["action"]`` is the compiled guard's command for that state."""
+    """``invpend.envs.gym_env.TrackGuard``, for other libraries: random actions' episodes run to their end with it
+    and leave the track without it; where it acts, ``info["action"]`` is the compiled guard's command for that state."""
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
     import invpend
-    from invpend.env import TrackGuard
+    from invpend.envs.gym_env import TrackGuard
 
     guarded, raw = (TrackGuard(gym.make(invpend.ENV_ID, initial="anywhere")),
                     gym.make(invpend.ENV_ID, initial="anywhere"))
@@ -94,7 +95,7 @@ def test_the_gymnasium_wrapper_keeps_random_actions_on_the_track_and_reports_wha
 def test_the_gymnasium_wrapper_takes_only_invpends_environment():
     import gymnasium as gym
 
-    from invpend.env import TrackGuard
+    from invpend.envs.gym_env import TrackGuard
     from invpend.errors import InvalidValue
 
     with pytest.raises(InvalidValue, match="CartPoleSwingUpEnv"):

@@ -19,7 +19,7 @@ from invpend.agents.replay import (
     sample_minibatch,
     split_episode,
 )
-from invpend.task import OBS_DIM
+from invpend.envs.task import OBS_DIM
 
 pytestmark = pytest.mark.usefixtures("float64")
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from invpend.stats import censored, interval, iqm, probability_of_improvement, solved_by_episode
+from invpend.reproduction.stats import censored, interval, iqm, probability_of_improvement, solved_by_episode
 
 
 def test_iqm_is_the_mean_of_the_middle_half():

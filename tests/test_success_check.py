@@ -9,17 +9,11 @@ import pytest
 
 from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import PolicyController
-from invpend.env import CartPoleSwingUpEnv
-from invpend.params import PlantParams
-from invpend.presets import apply_preset
-from invpend.training import (
-    TrainConfig,
-    episode_success,
-    init_carry,
-    make_policy_rollout,
-    make_success_check,
-    make_true_q0,
-)
+from invpend.envs.gym_env import CartPoleSwingUpEnv
+from invpend.rig.params import PlantParams
+from invpend.training.config import TrainConfig
+from invpend.training.episode import episode_success, init_carry, make_policy_rollout, make_success_check, make_true_q0
+from invpend.training.presets import apply_preset
 
 pytestmark = pytest.mark.usefixtures("float64")
 

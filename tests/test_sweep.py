@@ -10,7 +10,7 @@ import time
 import pytest
 
 from invpend.cli import main
-from invpend.sweep import grid_jobs
+from invpend.runs.sweep import grid_jobs
 
 TINY = """
 agent = ["ddpg", "improved-ddpg"]
@@ -113,8 +113,8 @@ def test_ray_backend_gives_the_same_results_as_local(tmp_path):
 
 
 def test_a_config_written_before_a_field_was_added_still_matches():
-    from invpend.config import same_config, to_toml
-    from invpend.training import TrainConfig
+    from invpend.runs.config_file import same_config, to_toml
+    from invpend.training.config import TrainConfig
 
     text = to_toml(TrainConfig())
     older = "\n".join(line for line in text.splitlines() if not line.startswith("critic_action_input"))
@@ -129,7 +129,7 @@ def test_workers_end_with_their_parent(tmp_path):
     script = f"""
 import multiprocessing as mp, os, time
 from concurrent.futures import ProcessPoolExecutor
-from invpend.xla import worker_initializer
+from invpend.host.xla import worker_initializer
 
 def work(path):
     open(path, "w").write(str(os.getpid()))
@@ -159,7 +159,7 @@ if __name__ == "__main__":
 
 
 def test_the_policy_metrics_are_fields_of_the_metrics():
-    from invpend.evaluation import METRICS
-    from invpend.sweep import POLICY_METRICS
+    from invpend.evaluation.metrics import METRICS
+    from invpend.runs.sweep import POLICY_METRICS
 
     assert set(POLICY_METRICS) <= set(METRICS)

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from invpend.task import TaskConfig, initial_state, observation, out_of_track, reward, wrap_angle
+from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track, reward, wrap_angle
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -55,7 +55,7 @@ def test_initial_state_from_a_jax_key_matches_its_kind():
 def test_balance_start_and_success_agree_on_numpy_and_jax():
     import jax.numpy as jnp
 
-    from invpend.task import balance_start, behavioural_success
+    from invpend.envs.task import balance_start, behavioural_success
 
     theta = np.array([3.0, 1.0, 0.3, 0.1, -0.1, 0.05])
     assert int(balance_start(theta)) == int(balance_start(jnp.asarray(theta))) == 3

@@ -13,8 +13,8 @@ import pytest
 from run_files import progress_without_wall
 
 from invpend.cli import main
-from invpend.params import PlantParams
-from invpend.runner import load_run_config
+from invpend.rig.params import PlantParams
+from invpend.runs.runner import load_run_config
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -83,10 +83,10 @@ def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
     import jax.numpy as jnp
 
     from invpend.agents.ddpg import networks
-    from invpend.checkpoint import load
     from invpend.controllers.policy import load_policy
-    from invpend.runner import load_run_config
-    from invpend.training import init_carry
+    from invpend.runs.checkpoint import load
+    from invpend.runs.runner import load_run_config
+    from invpend.training.episode import init_carry
 
     out = tmp_path / "run"
     assert main(["train", "--config", str(fast_config), "--max-episodes", "2", "--out", str(out)]) == 0
@@ -160,9 +160,9 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
     good = len(progress_without_wall(out / "progress.csv"))
     assert good < 30 and f"({good} episodes)" in err
     if good:  # the last good checkpoint is there and holds only finite progress
-        from invpend.checkpoint import load
-        from invpend.runner import load_run_config
-        from invpend.training import init_carry
+        from invpend.runs.checkpoint import load
+        from invpend.runs.runner import load_run_config
+        from invpend.training.episode import init_carry
 
         _, meta, _ = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
         assert len(meta["rows"]) == good and all(np.isfinite(r["q0"]) for r in meta["rows"])
@@ -242,7 +242,7 @@ def test_ablation_switches_reach_the_config(tmp_path, fast_config, capsys):
 @pytest.mark.slow
 def test_presets(tmp_path, capsys):
     from invpend.agents.config import hanging_value
-    from invpend.presets import apply_preset
+    from invpend.training.presets import apply_preset
 
     base = _improved_config()
     assert apply_preset(base, "paper") == base
@@ -259,7 +259,7 @@ def test_presets(tmp_path, capsys):
 
 def _improved_config():
     from invpend.agents.config import AgentConfig
-    from invpend.training import TrainConfig
+    from invpend.training.config import TrainConfig
 
     return TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"))
 
@@ -295,9 +295,9 @@ def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     assert proc.returncode == 130, err
     done = len(progress.read_text().splitlines()) - 1
     assert 3 <= done < 8
-    from invpend.checkpoint import load
-    from invpend.runner import load_run_config
-    from invpend.training import init_carry
+    from invpend.runs.checkpoint import load
+    from invpend.runs.runner import load_run_config
+    from invpend.training.episode import init_carry
 
     _, meta, _ = load(out / "checkpoint.npz", init_carry(load_run_config(out)))
     assert len(meta["rows"]) == done, "the checkpoint holds exactly the episodes in progress.csv"
@@ -307,10 +307,10 @@ def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
 
 
 def test_seed_folders_are_ordered_by_number(tmp_path):
-    from invpend.config import to_toml
-    from invpend.files import seed_folders
-    from invpend.runner import find_runs
-    from invpend.training import TrainConfig
+    from invpend.host.files import seed_folders
+    from invpend.runs.config_file import to_toml
+    from invpend.runs.runner import find_runs
+    from invpend.training.config import TrainConfig
 
     for seed in (10, 2, 1):
         (tmp_path / f"seed-{seed}").mkdir()
@@ -322,7 +322,7 @@ def test_seed_folders_are_ordered_by_number(tmp_path):
 
 
 def test_a_run_status_reads_back_from_its_results_value():
-    from invpend.runner import RunStatus
+    from invpend.runs.runner import RunStatus
 
     assert RunStatus.of("success") is RunStatus.SUCCESS and RunStatus.of("max_episodes").finished
     assert RunStatus.of("failed: checkpoint in x was written with another configuration") is RunStatus.FAILED

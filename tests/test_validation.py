@@ -8,13 +8,14 @@ import pytest
 
 from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import load_policy
-from invpend.disturbances import PAPER_NOISE_SEED, WhiteNoise
-from invpend.evaluation import simulate
-from invpend.params import PlantParams
-from invpend.runner import _patience_spent, read_progress, train
-from invpend.task import TaskConfig
-from invpend.training import TrainConfig, init_carry
-from invpend.validation import DRAWN_PLANTS, SUITE, drawn_plants, make_validation, score, track_limits
+from invpend.envs.task import TaskConfig
+from invpend.evaluation.simulate import simulate
+from invpend.rig.disturbances import PAPER_NOISE_SEED, WhiteNoise
+from invpend.rig.params import PlantParams
+from invpend.runs.runner import _patience_spent, read_progress, train
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry
+from invpend.training.validation import DRAWN_PLANTS, SUITE, drawn_plants, make_validation, score, track_limits
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -146,8 +147,8 @@ def test_a_scored_run_keeps_its_best_last_and_first_success_policies_across_a_re
 
 def _suite_states(policy, cfg):
     """The suite run by a saved policy through the robustness module's closed loop (an independent path)."""
-    from invpend.robustness import batched_closed_loop
-    from invpend.validation import suite_forces
+    from invpend.evaluation.robustness import batched_closed_loop
+    from invpend.training.validation import suite_forces
 
     forces = suite_forces(cfg.task.max_steps)
     return np.stack([batched_closed_loop(policy, [{}], f, (0.0, 0.0, math.pi, 0.0))[0] for f in forces])
@@ -176,7 +177,7 @@ def test_the_kept_policy_is_the_best_on_the_suite(patient_guarded_run):
 
 
 def test_a_progress_file_from_before_the_evaluation_columns_still_reads(tmp_path):
-    from invpend.runner import PROGRESS
+    from invpend.runs.runner import PROGRESS
 
     old = [c for c in PROGRESS if c not in ("eval_score", "eval_held")]
     values = {"episode": "1", "steps": "30", "updates": "30", "reward": "-190.5", "avg_reward": "-190.5", "q0": "-3.0",

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import invpend
-from invpend.disturbances import WhiteNoise
-from invpend.env import CartPoleSwingUpEnv
+from invpend.envs.gym_env import CartPoleSwingUpEnv
+from invpend.envs.vector_env import CartPoleSwingUpVectorEnv
 from invpend.errors import InvalidValue
-from invpend.params import PlantParams
-from invpend.vector_env import CartPoleSwingUpVectorEnv
+from invpend.rig.disturbances import WhiteNoise
+from invpend.rig.params import PlantParams
 
 
 def test_make_vec_gives_the_native_vector_environment():

@@ -10,8 +10,9 @@ import pytest
 
 from invpend.agents.config import AgentConfig
 from invpend.controllers.lqr import EnergySwingUp
-from invpend.task import TaskConfig
-from invpend.training import TrainConfig, init_carry, make_episode_fn
+from invpend.envs.task import TaskConfig
+from invpend.training.config import TrainConfig
+from invpend.training.episode import init_carry, make_episode_fn
 
 pytestmark = pytest.mark.usefixtures("float64")
 

@@ -1,21 +1,76 @@
 """invpend: swing-up and balance of the first-order inverted pendulum with reinforcement learning
 and classical control, reproducing Hu et al., Appl. Sci. 2023, 13, 7594.
 
-Importing this package only registers the Gymnasium environment ``invpend/CartPoleSwingUp-v0``;
-JAX and everything else load when a submodule is used.
+Importing this package registers the Gymnasium environment ``invpend/CartPoleSwingUp-v0`` and nothing more:
+the public names below load their modules when first used, so ``import invpend`` imports no JAX.
+
+- :class:`PlantParams`, :class:`TaskConfig`: the plant and rig effects; the reward and the episode
+- :func:`make_controller`, :func:`simulate`, :func:`metrics`: a controller by name, a closed loop, its metrics
+- :data:`ENV_ID`, :class:`TrackGuard`: the Gymnasium environment and the track guard as its wrapper;
+  :class:`CartPoleSwingUp`: the same task as a functional gymnax environment (the ``functional`` extra)
+- :class:`TrainConfig`, :class:`RigParams`: a run's training configuration; the closed loop's parameters
+
+The package's folders are its layers, in the order the data flows: ``rig`` (parameters, plant, actuator,
+sensors, the closed loop's step) -> ``envs`` (the task, the environments) -> ``agents``, ``controllers`` ->
+``evaluation`` -> ``training`` -> ``runs`` -> ``reproduction``, ``export`` -> ``cli`` (``docs/architecture.md``).
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
 ENV_ID = "invpend/CartPoleSwingUp-v0"
+
+_PUBLIC = {
+    "PlantParams": "invpend.rig.params",
+    "RigParams": "invpend.rig.step",
+    "TaskConfig": "invpend.envs.task",
+    "CartPoleSwingUpEnv": "invpend.envs.gym_env",
+    "TrackGuard": "invpend.envs.gym_env",
+    "CartPoleSwingUp": "invpend.envs.gymnax_env",
+    "make_controller": "invpend.controllers.registry",
+    "simulate": "invpend.evaluation.simulate",
+    "metrics": "invpend.evaluation.metrics",
+    "TrainConfig": "invpend.training.config",
+}
+"""Each public name and the module that defines it."""
+
+__all__ = ["ENV_ID", "CartPoleSwingUp", "CartPoleSwingUpEnv", "PlantParams", "RigParams", "TaskConfig", "TrackGuard",
+           "TrainConfig", "__version__", "make_controller", "metrics", "simulate"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
+    from invpend.controllers.registry import make_controller
+    from invpend.envs.gym_env import CartPoleSwingUpEnv, TrackGuard
+    from invpend.envs.gymnax_env import CartPoleSwingUp
+    from invpend.envs.task import TaskConfig
+    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.simulate import simulate
+    from invpend.rig.params import PlantParams
+    from invpend.rig.step import RigParams
+    from invpend.training.config import TrainConfig
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(_PUBLIC[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'invpend' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))
 
 
 def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="invpend.env:CartPoleSwingUpEnv", max_episode_steps=None,
-                 vector_entry_point="invpend.vector_env:CartPoleSwingUpVectorEnv")
+        register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv", max_episode_steps=None,
+                 vector_entry_point="invpend.envs.vector_env:CartPoleSwingUpVectorEnv")
 
 
 _register()

@@ -19,9 +19,9 @@ from pathlib import Path
 
 from invpend.agents import AGENTS, IMPROVEMENTS
 from invpend.controllers.registry import help_text as controller_help
-from invpend.disturbances import PAPER_NOISE_SEED, SCENARIOS
-from invpend.disturbances import help_text as scenario_help
 from invpend.errors import InvpendError, UsageError
+from invpend.rig.disturbances import PAPER_NOISE_SEED, SCENARIOS
+from invpend.rig.disturbances import help_text as scenario_help
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
@@ -128,16 +128,16 @@ def _print_metrics(title: str, m) -> None:
 def _closed_loop(args, forces=None):
     """The plant, the controller, its starting state and its trajectory, as ``simulate`` and ``animate`` run them."""
     from invpend.controllers.registry import default_initial, make_controller
-    from invpend.disturbances import scenario
-    from invpend.evaluation import simulate
-    from invpend.params import PlantParams
-    from invpend.task import initial_state
+    from invpend.envs.task import initial_state
+    from invpend.evaluation.simulate import simulate
+    from invpend.rig.disturbances import scenario
+    from invpend.rig.params import PlantParams
 
     params = PlantParams().with_assignments(args.set or [])
     model = PlantParams().with_assignments(args.model or [])  # what the controller is designed for or assumes
     duration = args.duration
     if duration is None:
-        from invpend.params import CONTROL_PERIOD
+        from invpend.rig.params import CONTROL_PERIOD
 
         duration = len(forces) * CONTROL_PERIOD if forces is not None else 10.0
     initial = args.initial or default_initial(args.controller)
@@ -157,7 +157,7 @@ def cmd_simulate(args) -> int:
     check_writable(args.out, "trajectory")
     check_writable(args.plot, "plot")
     from invpend.controllers import read_forces
-    from invpend.evaluation import metrics
+    from invpend.evaluation.metrics import metrics
 
     forces = read_forces(args.forces) if args.forces else None
     _, initial, duration, traj = _closed_loop(args, forces)
@@ -165,7 +165,7 @@ def cmd_simulate(args) -> int:
     if args.out:
         traj.save_csv(args.out)
     if args.plot:
-        from invpend.plots import plot_response
+        from invpend.reproduction.plots import plot_response
 
         plot_response(traj, args.plot, f"{args.controller}, {args.scenario}, from {initial}")
     if args.json:
@@ -179,8 +179,8 @@ def cmd_simulate(args) -> int:
 
 def _train_target(args):
     """(configuration, seeds or None, run folder, resume?) from the command line."""
-    from invpend.config import resolve
-    from invpend.runner import find_runs, new_run_folder
+    from invpend.runs.config_file import resolve
+    from invpend.runs.runner import find_runs, new_run_folder
 
     if args.resume:
         if args.config or args.out:
@@ -199,10 +199,10 @@ def _train_target(args):
 
 
 def cmd_train(args) -> int:
-    from invpend.xla import single_threaded
+    from invpend.host.xla import single_threaded
 
     single_threaded()
-    from invpend.runner import Diverged, RunStatus, train_seeds
+    from invpend.runs.runner import Diverged, RunStatus, train_seeds
 
     cfg, seeds, out, resume = _train_target(args)
     try:
@@ -228,8 +228,8 @@ def cmd_train(args) -> int:
 def _train_with_bar(cfg, out, resume):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from invpend import validation
-    from invpend.runner import train
+    from invpend.runs.runner import train
+    from invpend.training import validation
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TextColumn("{task.fields[info]}"), transient=False) as bar:
@@ -264,15 +264,15 @@ def _print_summary(results: dict) -> None:
 
 
 def cmd_reproduce(args) -> int:
-    from invpend.xla import single_threaded
+    from invpend.host.xla import single_threaded
 
     single_threaded()
     out = _make_dir(Path(args.out))
     check_writable(str(out / "report.md"), "report")
     if args.publish is not None and not args.publish.is_dir():
         raise UsageError(f"--publish {args.publish}: no such folder")
-    from invpend.reproduce import Plan, reproduce
-    from invpend.runner import Diverged
+    from invpend.reproduction.reproduce import Plan, reproduce
+    from invpend.runs.runner import Diverged
 
     plan = Plan.quick_plan(args.seeds or 3) if args.quick else Plan.full(args.seeds)
     try:
@@ -286,13 +286,13 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from invpend.xla import single_threaded
+    from invpend.host.xla import single_threaded
 
     single_threaded()
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from invpend.runner import RunStatus
-    from invpend.sweep import load_grid, run_sweep
+    from invpend.runs.runner import RunStatus
+    from invpend.runs.sweep import load_grid, run_sweep
 
     jobs = load_grid(args.grid)  # every bad value is found here, before any run starts
     out = _make_dir(Path(args.out))
@@ -319,7 +319,7 @@ def cmd_animate(args) -> int:
     if check_name(args.controller) == "open-loop":
         raise UsageError("animate takes a feedback controller: pid, lqr, energy-lqr or policy:DIR")
     check_writable(args.out, "animation")
-    from invpend.animation import write_gif
+    from invpend.envs.render import write_gif
 
     params, _, _, traj = _closed_loop(args)
     frames = write_gif(traj, params, args.out, f"{args.controller}  {args.scenario}", args.fps)
@@ -427,8 +427,8 @@ def cmd_robustness(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from invpend.plots import plot_robustness
-    from invpend.robustness import parse_axis, robustness_map, write_csv
+    from invpend.evaluation.robustness import parse_axis, robustness_map, write_csv
+    from invpend.reproduction.plots import plot_robustness
 
     axes = [parse_axis(g) for g in args.grid]
     if len({a.name for a in axes}) != len(axes) or len(axes) > 2:

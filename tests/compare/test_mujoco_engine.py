@@ -8,12 +8,14 @@ import pytest
 
 pytest.importorskip("mujoco", reason="the 'compare' extra is not installed")
 
-from invpend import mujoco_plant, plant_float  # noqa: E402
 from invpend.controllers.registry import make_controller  # noqa: E402
-from invpend.disturbances import scenario  # noqa: E402
-from invpend.evaluation import metrics, simulate  # noqa: E402
-from invpend.params import PlantParams  # noqa: E402
-from invpend.task import behavioural_success, initial_state  # noqa: E402
+from invpend.envs.task import behavioural_success, initial_state  # noqa: E402
+from invpend.evaluation import mujoco_engine  # noqa: E402
+from invpend.evaluation.metrics import metrics  # noqa: E402
+from invpend.evaluation.simulate import simulate  # noqa: E402
+from invpend.rig import scalar
+from invpend.rig.disturbances import scenario  # noqa: E402
+from invpend.rig.params import PlantParams  # noqa: E402
 
 pytestmark = pytest.mark.compare
 
@@ -23,12 +25,12 @@ def test_the_open_loop_agrees_with_mujoco_to_rounding():
     p = PlantParams(substeps=40, pivot_friction=0.005, cart_friction=0.3)
     forces = np.random.default_rng(0).uniform(-15, 15, 100)
     s0 = [0.0, 0.0, math.pi - 0.3, 0.0]
-    engine = mujoco_plant.MujocoCartPole(p, timestep=5e-4)
+    engine = mujoco_engine.MujocoCartPole(p, timestep=5e-4)
     engine.reset(s0)
-    c, s = plant_float.constants(p), np.array(s0)
+    c, s = scalar.constants(p), np.array(s0)
     worst = 0.0
     for f in forces:
-        s, _ = plant_float.step(s, f, 0.0, c, p.substeps)
+        s, _ = scalar.step(s, f, 0.0, c, p.substeps)
         worst = max(worst, float(np.max(np.abs(s - engine.step(f)))))
     assert worst < 1e-9, worst
 
@@ -41,7 +43,7 @@ def test_each_effect_holds_the_same_in_both_engines(effect):
     MuJoCo's own model, with stiction: the one that differs most, 0.5 % measured)."""
     p = PlantParams(**effect)
     runs = [run(make_controller("lqr"), p, scenario("pulse"), initial_state("tilted"), 10.0)
-            for run in (simulate, mujoco_plant.simulate)]
+            for run in (simulate, mujoco_engine.simulate)]
     assert all(bool(behavioural_success(r.states)) for r in runs)
     ours, theirs = (metrics(r)["settled_max_abs_theta"] for r in runs)
     assert theirs == pytest.approx(ours, rel=0.03)
@@ -52,6 +54,6 @@ def test_all_effects_together_lose_energy_lqr_in_both_engines_and_not_lqr():
     rig = PlantParams(actuator_lag=0.03, coulomb_friction=0.5, force_deadband=0.5, theta_counts=2048,
                       x_resolution=5e-5, pivot_friction=0.002)
     for controller, start, held in (("lqr", "tilted", True), ("energy-lqr", "hanging", False)):
-        for run in (simulate, mujoco_plant.simulate):
+        for run in (simulate, mujoco_engine.simulate):
             traj = run(make_controller(controller), rig, scenario("pulse"), initial_state(start), 10.0)
             assert bool(behavioural_success(traj.states)) == held, (controller, run.__module__)

@@ -13,7 +13,7 @@ def test_sb3_env_checker_and_td3_trains():
     from stable_baselines3 import TD3
     from stable_baselines3.common.env_checker import check_env
 
-    from invpend.env import CartPoleSwingUpEnv
+    from invpend.envs.gym_env import CartPoleSwingUpEnv
 
     torch.set_num_threads(1)
     check_env(CartPoleSwingUpEnv(), warn=True)

@@ -17,7 +17,7 @@ def test_sbx_trains_on_the_environment_in_the_same_process(algo):
 
     import invpend
     from invpend.controllers.registry import make_controller
-    from invpend.evaluation import simulate
+    from invpend.evaluation.simulate import simulate
 
     simulate(make_controller("energy-lqr"), duration=0.5)  # invpend used first, in the same process
     env = gym.make(invpend.ENV_ID, max_episode_steps=100)

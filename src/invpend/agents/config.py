@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass
 
 from invpend.agents import AGENTS, IMPROVEMENTS, registration
+from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue
-from invpend.task import OBS_DIM, TaskConfig
 
 __all__ = ["AgentConfig", "applies", "check_applies", "hanging_value"]
 
@@ -133,7 +133,7 @@ class AgentConfig:
     """With a model: the widths of each member's hidden SiLU layers."""
     past_commands: int = 0
     """*Ours*, an option: how many of the agent's own last commands (normalised, newest first) follow the five
-    state features in its observation (:func:`invpend.task.agent_observation`). Under an action delay the
+    state features in its observation (:func:`invpend.envs.task.agent_observation`). Under an action delay the
     commands still in flight are part of the plant's state, and a controller knows what it commanded. 0 (the
     paper's): the five features alone."""
 

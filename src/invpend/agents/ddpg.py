@@ -28,7 +28,7 @@ from invpend.agents.config import AgentConfig
 from invpend.agents.interface import Agent, policy_network
 from invpend.agents.networks import Actor, Critic
 from invpend.agents.replay import Transitions
-from invpend.params import CONTROL_PERIOD
+from invpend.rig.params import CONTROL_PERIOD
 
 __all__ = ["AGENT", "AgentState", "Exploration", "Nets", "act", "agent_init", "critic_target", "episode_q0",
            "exploration", "networks", "update"]

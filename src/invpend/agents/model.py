@@ -24,7 +24,7 @@ import optax
 from invpend._jax import jax, jnp
 from invpend.agents.config import AgentConfig
 from invpend.agents.replay import Replay, Transitions, replay_sample
-from invpend.task import OBS_DIM, remember
+from invpend.envs.task import OBS_DIM, remember
 
 __all__ = ["Dynamics", "ModelState", "fit", "imagine", "init", "predict"]
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
-from invpend.params import CONTROL_PERIOD
+from invpend.rig.params import CONTROL_PERIOD
 
 
 class Controller:
@@ -32,7 +32,7 @@ class Controller:
 
 class LawController(Controller):
     """A controller whose law is one pure JAX function, ``law(memory, state) -> (memory, force)``, so that the
-    same code runs here step by step and, batched with ``vmap`` over plants, in :mod:`invpend.robustness`.
+    same code runs here step by step and, batched with ``vmap`` over plants, in :mod:`invpend.evaluation.robustness`.
 
     Subclasses give :meth:`law` and :meth:`initial_memory` (the integrators, the catch flag, ...).
     """

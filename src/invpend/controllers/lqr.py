@@ -19,13 +19,13 @@ import numpy as np
 
 from invpend._jax import float64, jnp
 from invpend.controllers.base import LawController
-from invpend.params import PlantParams
-from invpend.plant import constants, force_for_cart_acceleration, linearise
-from invpend.task import TaskConfig, wrap_angle
+from invpend.envs.task import TaskConfig, wrap_angle
+from invpend.rig.params import PlantParams
+from invpend.rig.plant import constants, force_for_cart_acceleration, linearise
 
 _REWARD = TaskConfig()
 PAPER_Q = (_REWARD.x_weight, 0.0, _REWARD.theta_weight, 0.0)
-"""LQR's weights on (x, x_dot, theta, theta_dot): the reward's, from :class:`~invpend.task.TaskConfig` (its
+"""LQR's weights on (x, x_dot, theta, theta_dot): the reward's, from :class:`~invpend.envs.task.TaskConfig` (its
 overall factor ``reward_scale`` scales Q and R alike and leaves the gain as it is)."""
 PAPER_R = _REWARD.force_weight
 """LQR's weight on the force: the reward's."""

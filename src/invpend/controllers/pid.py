@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 from invpend._jax import jnp
 from invpend.controllers.base import LawController
-from invpend.params import CONTROL_PERIOD, PlantParams
-from invpend.task import wrap_angle
+from invpend.envs.task import wrap_angle
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 
 @dataclass(frozen=True)

@@ -19,17 +19,17 @@ import numpy as np
 
 from invpend._jax import jnp
 from invpend.controllers.base import Controller
+from invpend.envs.task import OBSERVATION, agent_observation, remember
 from invpend.errors import PolicyError
-from invpend.files import atomic_write
-from invpend.task import OBSERVATION, agent_observation, remember
+from invpend.host.files import atomic_write
 
 FORMAT = "invpend-policy-1"
 VELOCITIES = {False: "state", True: "estimated"}
 """``policy.json``'s ``velocities``: the policy was trained on the state's velocities, or on velocities
-estimated from encoder positions (:mod:`invpend.sensing`), which every closed loop and its export then give it."""
+estimated from encoder positions (:mod:`invpend.rig.sensing`), which every closed loop and its export then give it."""
 POLICY = "policy"
 """The name of a run's policy files (``policy.npz``, ``policy.json``): the policy it gives. A run that scores
-its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`invpend.training.TrainConfig`)."""
+its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`invpend.training.config.TrainConfig`)."""
 
 
 class PolicyController(Controller):
@@ -47,7 +47,7 @@ class PolicyController(Controller):
         self.past_commands = int(past_commands)
         self.estimates_velocities = bool(estimates_velocities)
         """Trained on velocities estimated from encoder positions: the closed loops give it those
-        (:mod:`invpend.sensing`), and its export estimates them itself."""
+        (:mod:`invpend.rig.sensing`), and its export estimates them itself."""
         self.reset()
 
     def reset(self) -> None:
@@ -70,7 +70,7 @@ class PolicyController(Controller):
 
     def law(self):
         """The same network as a pure JAX function ``(last commands, state) -> (last commands, force)``, for
-        batched closed loops (:mod:`invpend.robustness`); this numpy class stays the reference that needs
+        batched closed loops (:mod:`invpend.evaluation.robustness`); this numpy class stays the reference that needs
         nothing but numpy."""
         layers = [(jnp.asarray(w), jnp.asarray(b)) for w, b in self.weights]
         acts, limit = list(self.activations), self.force_limit

@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from invpend.errors import InvalidValue
-from invpend.params import PlantParams
+from invpend.rig.params import PlantParams
 
 
 class Registration(NamedTuple):

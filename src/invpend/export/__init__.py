@@ -3,19 +3,19 @@ dependency-free C99 file (:mod:`~invpend.export.c_source`). Both take the raw st
 ``[x, x_dot, theta, theta_dot]`` and give the force in newtons, the observation and the scaling inside; a
 policy that observes its own last K commands also takes the last K forces it gave, and one trained on
 velocities estimated from encoders takes the encoders' readings (now and at the last call) instead of the
-state and estimates the velocities inside (:mod:`invpend.sensing`)."""
+state and estimates the velocities inside (:mod:`invpend.rig.sensing`)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-from invpend.config import load_toml
 from invpend.controllers.policy import PolicyController, load_policy
 from invpend.errors import InvalidValue, InvpendError, PolicyError, UsageError
 from invpend.export.c_source import write_c
-from invpend.files import seed_folders
-from invpend.presets import identify
+from invpend.host.files import seed_folders
+from invpend.runs.config_file import load_toml
+from invpend.training.presets import identify
 
 FORMATS = ("onnx", "c")
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from invpend.controllers.policy import PolicyController
-from invpend.files import atomic_write
-from invpend.params import CONTROL_PERIOD
-from invpend.task import OBS_DIM
+from invpend.envs.task import OBS_DIM
+from invpend.host.files import atomic_write
+from invpend.rig.params import CONTROL_PERIOD
 
 
 def _c_float(v: float) -> str:

@@ -6,7 +6,7 @@ the forces it returned at the last K calls, newest first, zeros at the start; th
 A policy trained on velocities estimated from encoder positions (``velocities = "estimated"``) takes what
 the encoders give instead of ``state``: ``positions`` [batch, 2] (x in m, theta in rad, as read now) and
 ``past_positions`` [batch, 2] (as read at the last call; at the first, the first reading itself), and
-estimates the velocities inside the graph as the closed loops in training did (:mod:`invpend.sensing`)."""
+estimates the velocities inside the graph as the closed loops in training did (:mod:`invpend.rig.sensing`)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from invpend.controllers.policy import PolicyController
-from invpend.files import atomic_write
-from invpend.params import CONTROL_PERIOD
+from invpend.host.files import atomic_write
+from invpend.rig.params import CONTROL_PERIOD
 
 OPSET = 17
 

@@ -1,0 +1,37 @@
+"""A guard of the track's ends for training episodes (*ours*, an option): the software limit a real cart-pole rig
+has, as a shield in the sense of Alshiekh et al., "Safe reinforcement learning via shielding", AAAI 2018.
+
+Where the cart, moving toward an end, could no longer stop before it while braking at a fraction of what the
+force limit gives the whole mass, the command is replaced by full force toward the centre. The training
+episodes then rarely leave the track, so that each holds a full episode of data instead of the hundred steps
+in which random or early commands drive the cart off. The agent learns from the command applied; the success
+check and every evaluation run its policy without the guard.
+"""
+
+from __future__ import annotations
+
+from invpend._jax import jnp
+from invpend.rig.params import PlantParams
+
+__all__ = ["BRAKING", "MARGIN", "guard"]
+
+BRAKING = 0.5
+"""The deceleration the guard counts on, as a fraction of the force limit over the cart's and the pole's mass:
+the swinging pole pulls on the cart by up to about a third of the force limit."""
+MARGIN = 0.2
+"""The distance (m) before the track's end at which the guarded cart should stand still: more than one control
+period's travel at 5 m/s."""
+
+
+def guard(action, state, plant: PlantParams, xp=jnp):
+    """``action`` (normalised, shape (1,)), or full force toward the centre where the cart at ``state`` (x, x_dot,
+    theta, theta_dot) moves outward and its braking distance reaches the track's end less :data:`MARGIN`.
+
+    :param xp: the array module, ``jax.numpy`` (in the compiled episode) or ``numpy`` (the Gymnasium wrapper
+        :class:`invpend.envs.gym_env.TrackGuard`)
+    """
+    x, v = state[0], state[1]
+    braking = BRAKING * plant.force_limit / (plant.cart_mass + plant.pole_mass)
+    room = plant.track_limit - MARGIN - xp.abs(x)
+    guarded = (x * v > 0) & (v * v >= 2.0 * braking * room)
+    return xp.where(guarded, -xp.sign(v) * xp.ones_like(action), action).astype(action.dtype)

@@ -1,0 +1,184 @@
+"""The Gymnasium environment: swing-up and balance of the paper's cart-pole.
+
+Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported, with a native vector form for
+``gym.make_vec`` (:mod:`invpend.envs.vector_env`). One copy steps the plant's equations compiled by numba
+(:mod:`invpend.rig.scalar`): a compiled JAX call per step would cost more in dispatch than in arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from invpend.envs.guard import guard
+from invpend.envs.render import draw_cart_pole
+from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, outcome
+from invpend.errors import InvalidValue
+from invpend.rig import scalar
+from invpend.rig import step as rig
+from invpend.rig.disturbances import Disturbance, NoDisturbance
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
+
+
+def float_rig(params: PlantParams, obs_noise: float = 0.0, action_delay: int = 0) -> tuple[rig.RigParams, rig.Wiring]:
+    """One rig in floats for :data:`invpend.rig.scalar.FLOAT`: (its parameters, the stages it holds)."""
+    if isinstance(obs_noise, bool) or not isinstance(obs_noise, (int, float)) or not 0 <= obs_noise < math.inf:
+        raise InvalidValue(f"obs_noise must be a finite number >= 0, got {obs_noise!r}")
+    if isinstance(action_delay, bool) or not isinstance(action_delay, int) or not 0 <= action_delay <= rig.MAX_DELAY:
+        raise InvalidValue(f"action_delay must be a whole number from 0 to {rig.MAX_DELAY}, got {action_delay!r}")
+    wiring = rig.Wiring(substeps=params.substeps, delayed=action_delay > 0, noisy=obs_noise > 0,
+                        estimate=params.has_encoders)
+    return rig.RigParams(scalar.constants(params), params.track_limit, float(obs_noise), np.int32(action_delay)), wiring
+
+
+class CartPoleSwingUpEnv(gym.Env):
+    """Swing the pole up from hanging and balance it, on the paper's cart-pole (``docs/task.md``).
+
+    ## Action space
+    ``Box(-1, 1, (1,), float32)``: the force on the cart as a fraction of ``force_limit`` (15 N).
+    Values outside [-1, 1] are clipped.
+
+    ## Observation space
+    ``Box(float32)`` of 5 values: ``[sin theta, cos theta, theta_dot, x, x_dot]`` with theta = 0 upright
+    and theta > 0 leaning the pole's top towards +x; theta_dot in rad/s, x in m, x_dot in m/s.
+
+    ## Reward
+    Paper Eq. 20: ``r = -0.1 (5 theta^2 + x^2 + 0.05 u^2) - 100 B`` from the state reached by the step
+    and the force u applied during it, theta wrapped to (-pi, pi], B = 1 on the step the cart leaves
+    the track. About -6,170 an episode for never swinging up; -120 to -200 for a good swing-up.
+
+    ## Starting state
+    At rest with x = 0 and the pole hanging (theta = pi) by default; ``initial`` may be 'upright',
+    'random-hanging' / 'random-upright' (every variable perturbed by U(-initial_noise, initial_noise)) or
+    'anywhere' (theta uniform on the circle).
+
+    ## Episode end
+    Terminated on the step where |x| > ``params.track_limit`` (3.5 m). Truncated after ``max_episode_steps``
+    steps (default 1250: 25 s at 20 ms); the cut is a time limit, not a terminal state.
+
+    ## Arguments
+    :param params: the plant (:class:`~invpend.rig.params.PlantParams`, Table 1 by default), with the effects of
+        real rigs it sets: dry friction on the cart, and the actuator's dead zone and lag between the action
+        and the force (:mod:`invpend.rig.actuator`; ``info["force"]`` is the force that acted)
+    :param disturbance: force on the cart (:mod:`invpend.rig.disturbances`; none by default); a random
+        source with ``seed=None`` draws anew each episode from the environment's generator
+    :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright', 'anywhere'
+    :param initial_noise: half-width of the random initial perturbation
+    :param task: reward weights (:class:`~invpend.envs.task.TaskConfig`)
+    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    :param render_mode: None or 'rgb_array'
+    :param obs_noise: standard deviation of the sensors' Gaussian noise on each state variable (0: none)
+    :param action_delay: whole steps between an action and its force (0 to 3)
+
+    The rig's encoders (``params.x_resolution``, ``params.theta_counts``) quantise the observed positions, and the
+    observed velocities are then estimated from them (:mod:`invpend.rig.sensing`); ``info["state"]`` is the true
+    state. The step is :func:`invpend.rig.step.step` on one rig in floats (:data:`invpend.rig.scalar.FLOAT`).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / CONTROL_PERIOD))}
+
+    def __init__(
+        self,
+        params: PlantParams | None = None,
+        disturbance: Disturbance | None = None,
+        initial: str = "hanging",
+        initial_noise: float = 0.05,
+        task: TaskConfig | None = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        obs_noise: float = 0.0,
+        action_delay: int = 0,
+    ):
+        if initial not in INITIAL_STATES:
+            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
+        self.params = params if params is not None else PlantParams()
+        self.task = task if task is not None else TaskConfig()
+        self.disturbance = disturbance if disturbance is not None else NoDisturbance()
+        self.initial = initial
+        self.initial_noise = float(initial_noise)
+        self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
+        self.render_mode = render_mode
+        self.dt = CONTROL_PERIOD
+        self._rig_params, self._wiring = float_rig(self.params, obs_noise, action_delay)
+        # Unbounded entries get float32's largest value, as Gymnasium's CartPole does: an infinite
+        # bound makes check_env warn and some libraries' normalisers fail.
+        big = np.finfo(np.float32).max
+        high = np.array([1.0, 1.0, big, big, big], dtype=np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self._rig = rig.reset(None, initial_state("hanging"), self._rig_params, self._wiring, backend=scalar.FLOAT)[0]
+        self._steps = 0
+        self._disturbance_forces = np.zeros(self.max_episode_steps)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The plant's true state (x, x_dot, theta, theta_dot); setting it moves the plant there."""
+        return self._rig.plant
+
+    @state.setter
+    def state(self, value) -> None:
+        self._rig = self._rig._replace(plant=np.asarray(value, dtype=np.float64))
+
+    def _noise(self):
+        return (self._rig_params.obs_noise * self.np_random.standard_normal(4)) if self._wiring.noisy else None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        start = initial_state(self.initial, self.np_random, self.initial_noise)
+        self._steps = 0
+        self._disturbance_forces = np.asarray(
+            self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random), dtype=np.float64
+        )
+        self._rig, reading = rig.reset(None, start, self._rig_params, self._wiring, self._noise(), scalar.FLOAT)
+        return np.asarray(observation(reading), dtype=np.float32), {"state": self.state.copy()}
+
+    def step(self, action):
+        a = min(max(float(np.asarray(action, dtype=np.float64).reshape(-1)[0]), -1.0), 1.0)
+        d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
+        # the rig in floats, its actuator and plant compiled by numba: a JAX call per step would cost more in
+        # dispatch than the step's arithmetic (the vector environment batches the JAX rig instead)
+        self._rig, reading = rig.advance(self._rig, a * self.params.force_limit, self._rig_params, self._wiring, d,
+                                         self._noise(), scalar.FLOAT)
+        applied = self._rig.applied
+        r, terminated = outcome(self.state, applied, self.task, self.params.track_limit)
+        obs = observation(reading)
+        self._steps += 1
+        terminated = bool(terminated)
+        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        info = {"state": self.state.copy(), "force": float(applied), "disturbance": d}
+        return obs, float(r), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return draw_cart_pole(self.state, self.params)
+
+
+class TrackGuard(gym.Wrapper):
+    """The guard of the track's ends (:mod:`invpend.envs.guard`) over a :class:`CartPoleSwingUpEnv`, for training with
+    another library: where the cart could no longer stop before an end, full force toward the centre replaces the
+    action. ``info["action"]`` is the action applied and ``info["guarded"]`` whether the guard replaced it.
+
+    A library's learner stores the action it chose, not the one applied, so to it the guard is part of the
+    environment's dynamics; invpend's own trainer (``--track-guard``) stores the applied one. Train on the wrapped
+    environment and check the policy on an unwrapped one, as invpend's success check does.
+
+    :param env: a :class:`CartPoleSwingUpEnv`, possibly inside Gymnasium's wrappers (``gym.make(ENV_ID)``)
+    """
+
+    def __init__(self, env: gym.Env):
+        if not isinstance(env.unwrapped, CartPoleSwingUpEnv):
+            raise InvalidValue(f"TrackGuard wraps invpend's CartPoleSwingUpEnv, not {type(env.unwrapped).__name__}")
+        super().__init__(env)
+
+    def step(self, action):
+        chosen = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
+        base = self.env.unwrapped
+        applied = guard(chosen, base.state, base.params, xp=np)
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        return obs, reward, terminated, truncated, {**info, "action": applied, "guarded": bool(applied[0] != chosen[0])}

@@ -1,0 +1,152 @@
+"""The swing-up task as a functional JAX environment in gymnax's interface (the optional extra
+``functional``: ``pip install 'invpend[functional]'``): the rig (:mod:`invpend.rig.step`) plus the task's
+reward, termination and, optionally, the guard of the track's ends.
+
+Pure ``reset(key, params)`` and ``step(key, state, action, params)`` that ``jax.jit``, ``jax.vmap`` and
+``jax.lax.scan`` take, as in PureJaxRL-style training loops that run the environment and the agent in one
+compiled program. Every effect of a rig is in ``params.rig`` (:class:`~invpend.rig.step.RigParams`: the plant,
+actuator and encoders' constants, the rail, the sensor noise and the delay), so a batch of rigs, fixed or drawn
+from ranges as domain randomisation draws them, is one ``vmap``::
+
+    import jax
+    from invpend.envs.gymnax_env import CartPoleSwingUp
+    from invpend.rig.params import PlantParams
+    from invpend.rig.variation import draw, parse_range
+
+    env = CartPoleSwingUp()
+    ranges = tuple(parse_range(r) for r in ("pole_mass=0.5x:2x", "obs_noise=0:0.01", "action_delay=0:2"))
+    keys = jax.random.split(jax.random.PRNGKey(0), 8)
+    params = jax.vmap(lambda k: env.default_params.replace(rig=draw(ranges, k, PlantParams())))(keys)
+    obs, state = jax.vmap(env.reset)(keys, params)
+
+With ``estimate=True`` the observation is made of the encoders' positions and velocities estimated from them
+(:mod:`invpend.rig.sensing`), as a rig with encoders gives it. The env computes in the caller's precision:
+float32 by default, float64 under ``jax.enable_x64(True)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+try:
+    from gymnax.environments import environment, spaces
+except ImportError as e:  # pragma: no cover - depends on the extra
+    raise ImportError("invpend.envs.gymnax_env needs gymnax: pip install 'invpend[functional]'") from e
+
+from invpend.envs.guard import guard
+from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, out_of_track, outcome
+from invpend.errors import InvalidValue
+from invpend.rig import step as rig
+from invpend.rig.params import PlantParams
+from invpend.rig.variation import fixed
+
+__all__ = ["CartPoleSwingUp", "EnvParams", "EnvState"]
+
+
+@struct.dataclass
+class EnvState(environment.EnvState):
+    """The rig's state, its last reading and the step count."""
+
+    rig: rig.RigState
+    """The plant's true state, the actuator's force, the delay line and the encoders' last reading."""
+    reading: jax.Array
+    """What the sensors gave after the last step (the observation is made of it)."""
+    time: int
+
+
+@struct.dataclass
+class EnvParams(environment.EnvParams):
+    """What may differ between copies of the environment (each a pytree leaf, so that ``vmap`` batches it)."""
+
+    rig: rig.RigParams = struct.field(default_factory=lambda: fixed({}, PlantParams()))
+    """The rig (:func:`invpend.rig.variation.fixed` or :func:`~invpend.rig.variation.draw`; stack several with
+    :func:`invpend.rig.step.stack`)."""
+    max_steps_in_episode: int = TaskConfig.max_steps
+    """Truncation after this many steps of 20 ms."""
+
+
+class _GuardedRig(NamedTuple):
+    force_limit: Any
+    cart_mass: Any
+    pole_mass: Any
+    track_limit: Any
+
+
+class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
+    """Swing the pole up from hanging and balance it: the task of :class:`invpend.envs.gym_env.CartPoleSwingUpEnv`
+    (the same action and observation, the Eq. 20 reward, the same starting states and episode end),
+    without disturbance forces. After an episode ends, ``step`` resets as gymnax does and gives the last
+    observation in ``info["final_observation"]``.
+
+    :param task: the reward's weights (its ``max_steps`` is the default of ``max_steps_in_episode``)
+    :param initial: 'hanging' (default), 'upright', 'random-hanging', 'random-upright' or 'anywhere'
+    :param initial_noise: half-width of the random initial perturbation
+    :param substeps: RK4 substeps per 20 ms step
+    :param estimate: observe the encoders' positions and velocities estimated from them, not the state
+    :param track_guard: guard the track's ends (:mod:`invpend.envs.guard`): where the cart could no longer stop,
+        full force toward the centre replaces the action; ``info["action"]`` is the action applied
+    """
+
+    def __init__(self, task: TaskConfig | None = None, initial: str = "hanging", initial_noise: float = 0.05,
+                 substeps: int = PlantParams.substeps, estimate: bool = False, track_guard: bool = False):
+        super().__init__()
+        if initial not in INITIAL_STATES:
+            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise InvalidValue(f"substeps must be a whole number >= 1, got {substeps!r}")
+        self.task = task if task is not None else TaskConfig()
+        self.initial, self.initial_noise = initial, float(initial_noise)
+        self.substeps, self.track_guard = substeps, bool(track_guard)
+        # noise and delay are always wired: a rig without them adds zero and hands on the command itself
+        self.wiring = rig.Wiring(substeps=substeps, delayed=True, noisy=True, estimate=bool(estimate))
+        self.obs_shape = (5,)
+
+    @property
+    def default_params(self) -> EnvParams:
+        return EnvParams(max_steps_in_episode=self.task.max_steps)
+
+    def step_env(self, key: jax.Array, state: EnvState, action, params: EnvParams
+                 ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict[Any, Any]]:
+        p = params.rig
+        action = jnp.clip(jnp.reshape(action, (1,)), -1.0, 1.0)
+        if self.track_guard:
+            c = p.constants
+            action = guard(action, state.rig.plant, _GuardedRig(c.force_limit, c.cart_mass, c.pole_mass, p.track_limit))
+        after, reading = rig.step(key, state.rig, action[0] * p.constants.force_limit, p, self.wiring)
+        reward, terminated = outcome(after.plant, after.applied, self.task, p.track_limit)
+        info = {"force": after.applied, "action": action}
+        return observation(reading), EnvState(rig=after, reading=reading, time=state.time + 1), reward, terminated, info
+
+    def reset_env(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
+        start = jnp.asarray(initial_state(self.initial, key, self.initial_noise), dtype=float)
+        # fold_in: the start is drawn from the key itself, as before the rig had sensors
+        state, reading = rig.reset(jax.random.fold_in(key, 1), start, params.rig, self.wiring)
+        return observation(reading), EnvState(rig=state, reading=reading, time=0)
+
+    def get_obs(self, state: EnvState, params=None, key=None) -> jax.Array:
+        return observation(state.reading)
+
+    def is_terminated(self, state: EnvState, params: EnvParams) -> jax.Array:
+        return out_of_track(state.rig.plant, params.rig.track_limit)
+
+    @property
+    def name(self) -> str:
+        return "invpend/CartPoleSwingUp-v0"
+
+    @property
+    def num_actions(self) -> int:
+        return 1
+
+    def action_space(self, params: EnvParams | None = None) -> spaces.Box:
+        """The force as a fraction of the force limit, in [-1, 1]."""
+        return spaces.Box(-1.0, 1.0, (1,), jnp.float32)
+
+    def observation_space(self, params: EnvParams) -> spaces.Box:
+        """[sin theta, cos theta, theta_dot, x, x_dot]."""
+        big = jnp.finfo(jnp.float32).max
+        high = jnp.array([1.0, 1.0, big, big, big], jnp.float32)
+        return spaces.Box(-high, high, (5,), jnp.float32)

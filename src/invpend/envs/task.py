@@ -1,0 +1,167 @@
+"""The swing-up task of the paper (section 4.1) and the MathWorks example: observation, reward,
+termination, initial states and behavioural success, as pure functions shared by the environment, the
+compiled training loop and the evaluation (``docs/task.md`` defines each).
+
+Functions that take arrays work on numpy and JAX arrays alike, so the same code runs eagerly in the
+evaluation and traced inside the compiled training episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from invpend._jax import jax, jnp
+from invpend.errors import InvalidValue
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
+
+OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
+"""The names of the observation's values, in order (:func:`observation`)."""
+OBS_DIM = len(OBSERVATION)
+"""The observation's size; an agent with ``past_commands = k`` sees ``OBS_DIM + k`` values."""
+
+INITIAL_STATES = ("hanging", "upright", "tilted", "random-hanging", "random-upright", "anywhere")
+"""Where an episode starts, at rest: see :func:`initial_state`."""
+
+TILT = 0.1
+"""The 'tilted' start's angle (rad): a balance controller's test starts from there, not exactly upright, where
+a controller has nothing to do (*ours*)."""
+BALANCE_ANGLE = 0.2
+"""|theta| below this (rad) counts as balanced: in behavioural success and in the balance phase."""
+SUCCESS_WITHIN = 5.0
+"""Behavioural success: the pole must be balanced by this time (s) and stay so to the end."""
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The reward's weights and the episode's length (the track limit is the plant's,
+    :attr:`~invpend.rig.params.PlantParams.track_limit`).
+
+    The reward is paper Eq. 20: ``r_t = -scale * (theta_weight*theta_t^2 + x_weight*x_t^2 +
+    force_weight*u_{t-1}^2) - out_of_track_penalty * B_t``, theta wrapped to (-pi, pi].
+    """
+
+    max_steps: int = 1250
+    """Steps of Ts = 20 ms before truncation: 25 s (MathWorks example)."""
+    reward_scale: float = 0.1
+    """The factor 0.1 of Eq. 20."""
+    theta_weight: float = 5.0
+    """Weight of theta^2 in Eq. 20."""
+    x_weight: float = 1.0
+    """Weight of x^2 in Eq. 20."""
+    force_weight: float = 0.05
+    """Weight of u^2 in Eq. 20."""
+    out_of_track_penalty: float = 100.0
+    """Subtracted on the step the cart leaves the track (B_t of Eq. 20)."""
+
+    def __post_init__(self):
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise InvalidValue(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
+        for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise InvalidValue(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def _xp(value):
+    """numpy for numpy values (the environment's float path), else jax.numpy (traced or batched)."""
+    return np if isinstance(value, (float, int, np.ndarray, np.floating)) else jnp
+
+
+def wrap_angle(theta):
+    """theta wrapped to (-pi, pi]; works on numpy and JAX arrays alike."""
+    return math.pi - _xp(theta).mod(math.pi - theta, 2 * math.pi)
+
+
+def observation(state):
+    """[sin theta, cos theta, theta_dot, x, x_dot] (:data:`OBSERVATION`, float32)."""
+    xp = _xp(state)
+    x, x_dot, theta, theta_dot = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+    features = [xp.sin(theta), xp.cos(theta), theta_dot, x, x_dot]
+    if xp is np and state.ndim == 1:  # one state of the environment: stacking numpy scalars costs microseconds
+        return np.array(features, dtype=np.float32)
+    return xp.stack(features, axis=-1).astype(xp.float32)
+
+
+def agent_observation(state, commands):
+    """The :func:`observation` followed by the agent's last commands (normalised, newest first; shape (k,)):
+    what an agent with ``past_commands = k`` sees. With k = 0 it is the observation itself."""
+    obs = observation(state)
+    return jnp.concatenate([obs, commands.astype(obs.dtype)], axis=-1) if commands.shape[-1] else obs
+
+
+def remember(commands, action):
+    """The last commands with ``action`` (normalised) pushed in front and the oldest dropped."""
+    return jnp.concatenate([jnp.reshape(action, (1,)).astype(commands.dtype), commands])[:commands.shape[0]]
+
+
+def out_of_track(state, track_limit: float = PlantParams.track_limit):
+    """Whether the cart is beyond the track's end, |x| > track_limit."""
+    return _xp(state).abs(state[..., 0]) > track_limit
+
+
+def reward(next_state, applied_force, task: TaskConfig, track_limit: float = PlantParams.track_limit):
+    """Eq. 20 for the state reached after applying ``applied_force`` over one step (u_{t-1} of Simulink)."""
+    theta = wrap_angle(next_state[..., 2])
+    x = next_state[..., 0]
+    cost = task.theta_weight * theta**2 + task.x_weight * x**2 + task.force_weight * applied_force**2
+    return -task.reward_scale * cost - task.out_of_track_penalty * out_of_track(next_state, track_limit)
+
+
+def outcome(next_state, applied_force, task: TaskConfig, track_limit: float):
+    """The task's verdict on one step of the rig (:func:`invpend.rig.step.step`), from the state it reached and the
+    force that acted: (the Eq. 20 reward, terminated). Pure, on numpy and JAX values alike."""
+    return reward(next_state, applied_force, task, track_limit), out_of_track(next_state, track_limit)
+
+
+def initial_state(kind: str, rng=None, noise: float = 0.05):
+    """A starting state (x, x_dot, theta, theta_dot) at rest.
+
+    :param kind: 'hanging' (theta = pi), 'upright' (theta = 0), 'tilted' (theta = :data:`TILT`),
+        'random-hanging' / 'random-upright'
+        (each of the four state variables perturbed by U(-noise, noise), *ours*), or 'anywhere' (theta
+        uniform on the circle, *ours*: a curriculum for training)
+    :param rng: the source of the random kinds: a numpy ``Generator`` (a numpy array is returned) or a
+        JAX PRNG key (a JAX array, traceable inside ``jit``); None draws from a fresh numpy generator
+    :param noise: half-width of the uniform perturbation
+    """
+    if kind not in INITIAL_STATES:
+        raise InvalidValue(f"unknown initial state {kind!r}; choose from {', '.join(INITIAL_STATES)}")
+    use_jax = rng is not None and not isinstance(rng, np.random.Generator)
+    xp = jnp if use_jax else np
+    if not use_jax and kind in ("random-hanging", "random-upright", "anywhere"):
+        rng = rng if rng is not None else np.random.default_rng()
+
+    def uniform(low, high, shape):
+        if use_jax:
+            return jax.random.uniform(rng, shape, float, low, high)
+        return rng.uniform(low, high, size=shape)
+
+    theta = math.pi if kind.endswith("hanging") else TILT if kind == "tilted" else 0.0
+    if kind == "anywhere":
+        theta = uniform(-math.pi, math.pi, ())
+    state = xp.array([0.0, 0.0, theta, 0.0], dtype=float if use_jax else np.float64)
+    if kind.startswith("random"):
+        state = state + uniform(-noise, noise, (4,))
+    return state
+
+
+def balance_start(theta_wrapped, angle: float = BALANCE_ANGLE):
+    """Index of the first sample from which |theta| < angle holds to the end; ``len(theta)`` if the last
+    sample is outside. Works on numpy and JAX arrays (theta already wrapped)."""
+    xp = _xp(theta_wrapped)
+    outside = xp.abs(theta_wrapped) >= angle
+    index = xp.arange(theta_wrapped.shape[0])
+    return xp.max(xp.where(outside, index, -1)) + 1
+
+
+def behavioural_success(states, track_limit: float = PlantParams.track_limit, angle: float = BALANCE_ANGLE,
+                        within: float = SUCCESS_WITHIN):
+    """Behavioural success of one deterministic episode, from its states (the initial one included):
+    the cart never leaves the track, and |theta| < ``angle`` from ``within`` seconds at the latest to the end."""
+    xp = _xp(states)
+    off = xp.any(xp.abs(states[:, 0]) > track_limit)
+    start = balance_start(wrap_angle(states[:, 2]), angle)
+    return (~off) & (start <= int(round(within / CONTROL_PERIOD))) & (start < states.shape[0])

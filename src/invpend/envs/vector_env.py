@@ -1,0 +1,139 @@
+"""A native vector environment: N copies of the swing-up task stepped by one compiled, vmapped call.
+
+``gym.make_vec(invpend.ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")`` makes one. The
+plant, reward and termination are those of :func:`invpend.envs.task.transition`, batched with ``jax.vmap``
+over the states and, if ``params`` is a list, over the plants too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from invpend._jax import float64, jax, jnp
+from invpend.envs.gym_env import CartPoleSwingUpEnv
+from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, outcome
+from invpend.errors import InvalidValue
+from invpend.rig import scalar
+from invpend.rig import step as rig
+from invpend.rig.disturbances import Disturbance, NoDisturbance
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.variation import fixed
+
+
+def _batched_step(task: TaskConfig, plants: list[PlantParams], wiring: rig.Wiring):
+    """:func:`invpend.rig.step.advance` and :func:`invpend.envs.task.outcome` over a batch of rigs,
+    ``(states, motors, positions, commands, disturbances) -> (N, 15)``: the next state, observation, reward,
+    terminated, applied force, the actuator's next force and the encoders' reading packed into one float64 array
+    (one transfer back per step instead of seven). The plants are fixed for the environment's life, so they are
+    compiled in rather than passed at every step (each argument costs dispatch time)."""
+    params = rig.stack([fixed({}, p) for p in plants])
+
+    def one(state, motor, positions, command, disturbance, params):
+        before = rig.RigState(state, motor, jnp.zeros(rig.MAX_DELAY + 1, state.dtype), positions, motor)
+        after, reading = rig.advance(before, command, params, wiring, disturbance)
+        reward, terminated = outcome(after.plant, after.applied, task, params.track_limit)
+        scalars = jnp.stack([reward, terminated, after.applied, after.motor]).astype(state.dtype)
+        return jnp.concatenate([after.plant, observation(reading).astype(state.dtype), scalars, after.positions])
+
+    batched = jax.vmap(one)
+    return jax.jit(lambda states, motors, positions, commands, disturbances: batched(
+        states, motors, positions, commands, disturbances, params))
+
+
+class CartPoleSwingUpVectorEnv(VectorEnv):
+    """``num_envs`` swing-up environments (:class:`~invpend.envs.gym_env.CartPoleSwingUpEnv`: the same spaces, reward,
+    starting states and episode end per copy) stepped together.
+
+    Autoreset follows Gymnasium's default (``AutoresetMode.NEXT_STEP``): the step after a copy's episode
+    ends resets that copy, ignores its action and returns its first observation with reward 0.
+    ``info`` holds ``state`` (num_envs, 4), ``force`` and ``disturbance`` (num_envs,).
+
+    :param num_envs: how many copies
+    :param params: one plant for all copies, or a sequence of ``num_envs`` plants (one per copy, the same
+        ``substeps``), batched with ``vmap``
+    :param disturbance: force on each cart, drawn per copy and episode from the environment's generator
+    :param initial: starting state, as for the single environment
+    :param initial_noise: half-width of the random initial perturbation
+    :param task: reward weights and episode length
+    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, params: PlantParams | Sequence[PlantParams] | None = None,
+                 disturbance: Disturbance | None = None, initial: str = "hanging", initial_noise: float = 0.05,
+                 task: TaskConfig | None = None, max_episode_steps: int | None = None, render_mode: str | None = None):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise InvalidValue(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        if initial not in INITIAL_STATES:
+            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        if render_mode is not None:
+            raise InvalidValue("the vector environment does not render; use the single one")
+        plants = [params or PlantParams()] * num_envs if not isinstance(params, Sequence) else list(params)
+        if len(plants) != num_envs:
+            raise InvalidValue(f"params holds {len(plants)} plants for {num_envs} environments")
+        if len({p.substeps for p in plants}) != 1:
+            raise InvalidValue("every plant of a vector environment needs the same substeps")
+        self.num_envs = num_envs
+        self.params = plants
+        self.task = task if task is not None else TaskConfig()
+        self.disturbance = disturbance if disturbance is not None else NoDisturbance()
+        self.initial, self.initial_noise = initial, float(initial_noise)
+        self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
+        self.render_mode = None
+        self.dt = CONTROL_PERIOD
+        self._force_limits = np.array([p.force_limit for p in plants])
+        self._wiring = rig.Wiring(substeps=plants[0].substeps, estimate=any(p.has_encoders for p in plants))
+        self._step_all = _batched_step(self.task, plants, self._wiring)
+        single = CartPoleSwingUpEnv(plants[0], task=self.task)
+        self.single_observation_space = single.observation_space
+        self.single_action_space = single.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.state = np.zeros((num_envs, 4))
+        self._motors = np.zeros(num_envs)
+        self._positions = np.zeros((num_envs, 2))
+        self._readings = np.zeros((num_envs, 4))
+        self._steps = np.zeros(num_envs, np.int64)
+        self._disturbance_forces = np.zeros((num_envs, self.max_episode_steps))
+        self._ended = np.zeros(num_envs, bool)
+
+    def _start(self, which: np.ndarray) -> None:
+        for i in np.flatnonzero(which):
+            self.state[i] = initial_state(self.initial, self.np_random, self.initial_noise)
+            self._disturbance_forces[i] = self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random)
+            state, self._readings[i] = rig.reset(None, self.state[i], fixed({}, self.params[i]), self._wiring,
+                                                 backend=scalar.FLOAT)
+            self._positions[i] = state.positions
+        self._steps[which] = 0
+        self._motors[which] = 0.0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._start(np.ones(self.num_envs, bool))
+        self._ended[:] = False
+        return observation(self._readings), {"state": self.state.copy()}
+
+    @float64
+    def step(self, actions):
+        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs), -1.0, 1.0)
+        now = np.minimum(self._steps, self.max_episode_steps - 1)
+        d = self._disturbance_forces[np.arange(self.num_envs), now]
+        out = np.array(self._step_all(self.state, self._motors, self._positions, a * self._force_limits, d))
+        nxt, obs, rewards, applied = out[:, :4], out[:, 4:9].astype(np.float32), out[:, 9], out[:, 11]
+        self._motors, self._positions = out[:, 12], out[:, 13:15]
+        terminated = out[:, 10] > 0
+        self._steps += 1
+        truncated = ~terminated & (self._steps >= self.max_episode_steps)
+        self.state, restart = nxt, self._ended
+        if restart.any():  # Gymnasium's next-step autoreset: these copies start afresh instead
+            self._start(restart)
+            obs[restart] = observation(self._readings[restart])
+            rewards[restart], terminated[restart], truncated[restart] = 0.0, False, False
+        self._ended = terminated | truncated
+        info = {"state": self.state.copy(), "force": applied, "disturbance": d}
+        return obs, rewards, terminated, truncated, info

@@ -1,0 +1,1 @@
+"""Closed loops of any controller and what they measure: simulation, metrics, robustness maps, the MuJoCo engine."""

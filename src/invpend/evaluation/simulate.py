@@ -1,0 +1,131 @@
+"""Closed-loop simulation of any controller on the rig: :func:`simulate` gives a :class:`Trajectory`, which
+:mod:`invpend.evaluation.metrics` measures."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from invpend._jax import float64
+from invpend.controllers.base import Controller
+from invpend.errors import InvalidValue
+from invpend.rig import scalar
+from invpend.rig import step as rig
+from invpend.rig.disturbances import Disturbance, NoDisturbance, pulse_onsets
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.plant import step_jit
+from invpend.rig.sensing import estimates_for
+from invpend.rig.variation import fixed
+
+EXPERIMENTS = ("white-noise", "pulse")
+"""The paper's two experiments (section 4.2), 10 s each: Simulink's band-limited white noise on the
+cart, and a pulse train of 1 N from 5 s on."""
+EXPERIMENT_DURATION = 10.0
+
+CSV_COLUMNS = ("t", "x", "x_dot", "theta", "theta_dot", "force", "disturbance")
+
+
+@dataclass
+class Trajectory:
+    """A closed-loop run: ``states[k]`` at ``t[k] = k*dt``; ``force[k]`` and ``disturbance[k]`` act
+    during the step that follows sample k (the last row's are NaN: nothing follows it)."""
+
+    t: np.ndarray
+    states: np.ndarray
+    force: np.ndarray
+    disturbance: np.ndarray
+    pulse_onsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    track_limit: float = PlantParams.track_limit
+
+    def rows(self) -> np.ndarray:
+        """The ``invpend simulate`` CSV table: columns :data:`CSV_COLUMNS`."""
+        return np.column_stack([self.t, self.states, self.force, self.disturbance])
+
+    def save_csv(self, path) -> None:
+        np.savetxt(path, self.rows(), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
+
+    @classmethod
+    def load_csv(cls, path, track_limit: float = PlantParams.track_limit, onsets=()) -> Trajectory:
+        data = np.genfromtxt(path, delimiter=",", names=True)
+        return cls(
+            t=data["t"],
+            states=np.column_stack([data["x"], data["x_dot"], data["theta"], data["theta_dot"]]),
+            force=data["force"],
+            disturbance=data["disturbance"],
+            pulse_onsets=np.asarray(onsets, dtype=np.float64),
+            track_limit=track_limit,
+        )
+
+
+def eager_backend(params: PlantParams) -> rig.Backend:
+    """The rig's stages for a Python loop over one rig: the actuator in floats (numba), the plant's step compiled by
+    XLA as inside the compiled loops, numpy between them."""
+    float_constants = scalar.constants(params)
+
+    def actuate(motor, command, c, dt):
+        return scalar.actuate(motor, command, float_constants, dt)
+
+    def plant_step(state, force, disturbance, c, substeps, dt):
+        nxt, applied = step_jit(state, force, disturbance, c, substeps=substeps, dt=dt)
+        return np.asarray(nxt), float(applied)
+
+    return rig.Backend(np, actuate, plant_step)
+
+
+@float64
+def simulate(
+    controller: Controller,
+    params: PlantParams = PlantParams(),
+    disturbance: Disturbance | None = None,
+    initial_state=(0.0, 0.0, math.pi, 0.0),
+    duration: float = 10.0,
+    dt: float = CONTROL_PERIOD,
+    rng: np.random.Generator | None = None,
+    stop_off_track: bool = False,
+    estimate: bool | None = None,
+) -> Trajectory:
+    """Run ``controller`` on the plant for ``duration`` seconds.
+
+    :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
+        termination); by default the run continues so that every experiment has the same length.
+    :param estimate: the controller sees encoder positions and velocities estimated from them
+        (:mod:`invpend.rig.sensing`); by default when the plant has an encoder or the controller is a policy
+        trained so
+    """
+    if estimate is None:
+        estimate = estimates_for(controller, params)
+    if not (math.isfinite(duration) and duration > 0):
+        raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
+    disturbance = disturbance if disturbance is not None else NoDisturbance()
+    n = int(round(duration / dt))
+    dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)
+    states = np.full((n + 1, 4), np.nan)
+    forces = np.full(n + 1, np.nan)
+    states[0] = np.asarray(initial_state, dtype=np.float64)
+    controller.reset()
+    rig_params, wiring = fixed({}, params), rig.Wiring(substeps=params.substeps, estimate=estimate, dt=dt)
+    backend = eager_backend(params)
+    state, reading = rig.reset(None, states[0], rig_params, wiring, backend=backend)
+    last = n
+    for k in range(n):
+        u = float(controller(k * dt, reading))
+        if not math.isfinite(u):
+            raise InvalidValue(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
+        state, reading = rig.advance(state, u, rig_params, wiring, dist[k], backend=backend)
+        forces[k] = float(state.applied)
+        states[k + 1] = state.plant
+        if stop_off_track and abs(states[k + 1, 0]) > params.track_limit:
+            last = k + 1
+            break
+    t = np.arange(last + 1) * dt
+    dist_out = np.append(dist[:last], np.nan)
+    return Trajectory(
+        t=t,
+        states=states[: last + 1],
+        force=forces[: last + 1],
+        disturbance=dist_out,
+        pulse_onsets=pulse_onsets(disturbance, duration),
+        track_limit=params.track_limit,
+    )

@@ -1,0 +1,162 @@
+"""Physical parameters of the cart-pole plant.
+
+Defaults are the paper's Table 1 (Hu et al., Appl. Sci. 2023, 13, 7594) with the force limit and track
+of the MathWorks example it builds on. Choices of ours (a uniform rod pole, no pivot friction, ten
+RK4 substeps) are marked as such in the field docs; ``docs/task.md`` explains each.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from invpend.errors import ParameterError
+
+POLE_INERTIA_KINDS = ("rod", "point")
+
+COULOMB_SPEED = 0.01
+"""v_c in m/s: the cart speed at which the smooth Coulomb friction reaches tanh(1) = 76 % of F_c. Small
+against the swing-up's speeds (about 1 m/s), large enough for RK4 at 2 ms (F_c/v_c over the cart's mass
+stays far inside its stability region for F_c up to a few N)."""
+
+CONTROL_PERIOD = 0.02
+"""Ts: the controller acts every 20 ms with zero-order hold (MathWorks example). It is not a field of
+:class:`PlantParams` because the agents' discretised noise and the experiments' time bases assume it."""
+
+__all__ = ["CONTROL_PERIOD", "COULOMB_SPEED", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "centroid_inertia",
+           "field_names"]
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Parameters of the cart-pole. Lengths in m, masses in kg, forces in N."""
+
+    cart_mass: float = 0.46
+    """Cart mass M (Table 1)."""
+    pole_mass: float = 0.2
+    """Pole mass m (Table 1)."""
+    pole_half_length: float = 0.25
+    """Distance l from the hinge to the pole's centroid (Table 1)."""
+    cart_friction: float = 0.08
+    """Viscous friction b on the cart, force -b*x_dot in N*s/m (Table 1)."""
+    pivot_friction: float = 0.0
+    """Viscous friction b_p at the hinge, torque -b_p*theta_dot in N*m*s. *Ours*: none by default."""
+    gravity: float = 9.81
+    """Gravitational acceleration g in m/s^2 (Table 1)."""
+    force_limit: float = 15.0
+    """The controller's force is saturated to +-force_limit (MathWorks example)."""
+    track_limit: float = 3.5
+    """The cart must stay within |x| <= track_limit (paper, section 4.1). The one home of this number:
+    the task's termination, the evaluation and the drawing all read it from here."""
+    pole_inertia: str = "rod"
+    """'rod': uniform rod of length 2l, inertia m*l^2/3 about its centroid (*ours*); 'point': inertia 0."""
+    substeps: int = 10
+    """RK4 substeps per control period (*ours*: 10 substeps of 2 ms at Ts = 20 ms)."""
+    coulomb_friction: float = 0.0
+    """Dry friction F_c on the cart in N, force -F_c*tanh(x_dot/v_c) with v_c = :data:`COULOMB_SPEED`
+    (a smooth sign, after Andersson, Söderberg and Björklund 2007; no stiction). Real rails: up to about 1 N.
+    The sign turns each time the cart's speed crosses zero, which RK4 resolves with shorter steps: against
+    an independent integrator over 10 s, 3.6e-3 at the default 10 substeps, 9.1e-6 at 40
+    (``tests/test_plant.py``). *Ours*: none by default."""
+    actuator_lag: float = 0.0
+    """Time constant in s of a first-order actuator: the force follows the saturated command with this lag
+    (motor and amplifier; up to about 50 ms on a DC-motor-driven cart). *Ours*: none by default."""
+    force_deadband: float = 0.0
+    """Commands with |u| below this many N give no force, larger ones lose it (Simulink's Dead Zone block:
+    static friction in the motor and gear). Below ``force_limit``. *Ours*: none by default."""
+    x_resolution: float = 0.0
+    """The cart's encoder: metres per count, x measured as the nearest count (0: x exact). A rig's linear
+    encoder or a motor encoder through pinion and gear gives about 1e-5 to 1e-4 m. *Ours*: exact by default."""
+    theta_counts: float = math.inf
+    """The pole's encoder: counts per revolution, theta measured as the nearest count (inf: theta exact).
+    Rigs use 1,024 to 4,096 (quadrature of 256 to 1,024 lines). With either encoder set, every controller
+    sees velocities estimated from the measured positions (:mod:`invpend.rig.sensing`). *Ours*: exact by default."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "pole_inertia":
+                if value not in POLE_INERTIA_KINDS:
+                    raise ParameterError(
+                        f"pole_inertia must be one of {', '.join(POLE_INERTIA_KINDS)}, got {value!r}"
+                    )
+                continue
+            if f.name == "substeps":
+                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                    raise ParameterError(f"substeps must be a whole number >= 1, got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value) and not (f.name == "theta_counts" and value == math.inf):
+                raise ParameterError(f"{f.name} must be finite, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+        self._check_ranges()
+
+    def _check_ranges(self) -> None:
+        for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit"):
+            if getattr(self, name) <= 0:
+                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.theta_counts <= 0:
+            raise ParameterError(f"theta_counts must be positive (counts per revolution; inf for an exact angle), "
+                                 f"got {self.theta_counts!r}")
+        for name in ("cart_friction", "pivot_friction", "coulomb_friction", "actuator_lag", "force_deadband",
+                     "x_resolution"):
+            if getattr(self, name) < 0:
+                raise ParameterError(f"{name} must not be negative, got {getattr(self, name)!r}")
+        if self.force_deadband >= self.force_limit:
+            raise ParameterError(f"force_deadband ({self.force_deadband:g} N) must be below force_limit "
+                                 f"({self.force_limit:g} N): no command could move the cart")
+
+    @property
+    def has_encoders(self) -> bool:
+        """x or theta is measured by an encoder that quantises it (and velocities are then estimated)."""
+        return self.x_resolution > 0 or self.theta_counts != math.inf
+
+    @property
+    def pole_centroid_inertia(self) -> float:
+        """J_c, the pole's inertia about its centroid in kg*m^2."""
+        return centroid_inertia(self.pole_inertia, self.pole_mass, self.pole_half_length)
+
+    def replace(self, **changes: Any) -> PlantParams:
+        """A copy with some fields changed; unknown names raise :class:`ParameterError`."""
+        unknown = set(changes) - set(field_names())
+        if unknown:
+            raise ParameterError(f"unknown plant parameter {sorted(unknown)[0]!r}; known: {', '.join(field_names())}")
+        return dataclasses.replace(self, **changes)
+
+    def with_assignments(self, assignments: list[str]) -> PlantParams:
+        """Apply ``NAME=VALUE`` strings (as from ``--set``), parsing each value by its field's type."""
+        changes: dict[str, Any] = {}
+        for text in assignments:
+            name, sep, raw = text.partition("=")
+            name, raw = name.strip(), raw.strip()
+            if not sep or not name or not raw:
+                raise ParameterError(f"expected NAME=VALUE, got {text!r}")
+            if name not in field_names():
+                raise ParameterError(f"unknown plant parameter {name!r}; known: {', '.join(field_names())}")
+            if name == "pole_inertia":
+                changes[name] = raw
+            elif name == "substeps":
+                try:
+                    changes[name] = int(raw)
+                except ValueError:
+                    raise ParameterError(f"substeps must be a whole number, got {raw!r}") from None
+            else:
+                try:
+                    changes[name] = float(raw)
+                except ValueError:
+                    raise ParameterError(f"{name} must be a number, got {raw!r}") from None
+        return self.replace(**changes)
+
+
+def centroid_inertia(kind: str, mass, half_length):
+    """J_c of a pole of ``kind`` ('rod': a uniform rod of length 2l, m*l^2/3; 'point': 0); plain arithmetic,
+    so ``mass`` and ``half_length`` may be JAX values drawn inside a compiled episode."""
+    return 0.0 * mass if kind == "point" else mass * half_length**2 / 3.0
+
+
+def field_names() -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(PlantParams))
+

@@ -1,0 +1,209 @@
+"""Equations of motion of the cart-pole, RK4 integration and linearisation, written once.
+
+State ``s = (x, x_dot, theta, theta_dot)``: x > 0 to the right, theta = 0 upright, theta = pi hanging,
+theta > 0 leans the pole's top towards +x. With J_c the pole's inertia about its centroid (``docs/task.md``)::
+
+    (M + m) x'' + m l cos(theta) theta'' - m l sin(theta) theta'^2 = u + d - b x' - F_c tanh(x'/v_c)
+    m l cos(theta) x'' + (J_c + m l^2) theta'' - m g l sin(theta) = -b_p theta'
+
+u is the actuator's force (:mod:`invpend.rig.actuator` makes it from the controller's command: dead zone,
+saturation to +-force_limit, lag); d is a disturbance force on the cart, not saturated; F_c is dry friction.
+
+Every function is a pure ``jax.numpy`` function of (state, force, disturbance, constants),
+so the Gymnasium environment, the compiled training loop and the evaluation share this one code, and
+``jax.vmap`` batches it over states or over plants.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from invpend._jax import float64, jax, jnp
+from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia
+
+__all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
+           "force_for_cart_acceleration", "linearise", "rk4", "rollout", "saturate", "stacked_constants", "step"]
+
+
+class PlantConstants(NamedTuple):
+    """The numbers the equations need, as a pytree of arrays (stack several to vmap over plants)."""
+
+    cart_mass: jax.Array
+    pole_mass: jax.Array
+    pole_half_length: jax.Array
+    pole_centroid_inertia: jax.Array
+    cart_friction: jax.Array
+    pivot_friction: jax.Array
+    gravity: jax.Array
+    force_limit: jax.Array
+    coulomb_friction: jax.Array
+    actuator_lag: jax.Array
+    force_deadband: jax.Array
+    x_resolution: jax.Array
+    theta_counts: jax.Array
+
+
+def array_namespace(values: dict):
+    """(jax.numpy, the default float) if any of ``values`` is a JAX value (drawn inside a compiled function),
+    else (numpy, float64): the form of the plant's numbers made from them."""
+    return (jnp, float) if any(isinstance(v, jax.Array) for v in values.values()) else (np, np.float64)
+
+
+def constants(params: PlantParams, **values) -> PlantConstants:
+    """The plant's constants: numpy float64 scalars, or JAX arrays of the default float type where an
+    override is a JAX value. Numpy keeps them float64 until a compiled function takes them, which then
+    computes in its own precision (float64 in :func:`invpend._jax.float64_scope`).
+
+    :param values: fields of ``params`` to override, possibly JAX values traced inside a compiled function
+        (a plant drawn afresh for each training episode); the pole's inertia follows its mass and length.
+    """
+    xp, dtype = array_namespace(values)
+    # Fields not drawn stay numpy constants, so that a plant term known to be zero is left out of the
+    # compiled step (is_static_zero) whether or not other fields are drawn.
+    get = {f: xp.asarray(values[f], dtype=dtype) if f in values else np.asarray(getattr(params, f), np.float64)
+           for f in PlantConstants._fields if f != "pole_centroid_inertia"}
+    inertia = centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"])
+    return PlantConstants(**get, pole_centroid_inertia=xp.asarray(inertia, dtype))
+
+
+def stacked_constants(params: list[PlantParams]) -> PlantConstants:
+    """Constants of several plants stacked along a leading axis, for ``jax.vmap`` over plants."""
+    each = [constants(p) for p in params]
+    return PlantConstants(*(np.stack(column) for column in zip(*each, strict=False)))
+
+
+def is_static_zero(value) -> bool:
+    """``value`` is zero, and known to be when a function is traced (a constant of the plant, not drawn)."""
+    if isinstance(value, float):  # the float plant's constants, checked at every step: no array round trip
+        return value == 0.0
+    return not isinstance(value, jax.core.Tracer) and bool(np.all(np.asarray(value) == 0))
+
+
+def _staged(c: PlantConstants) -> PlantConstants:
+    # As JAX values, so that arithmetic between constants is compiled with the rest of the step rather than
+    # done by numpy at trace time: XLA rounds it the same way whether the constants are drawn or fixed.
+    return PlantConstants(*(jnp.asarray(v) for v in c))
+
+
+def saturate(force, c: PlantConstants):
+    return jnp.clip(force, -c.force_limit, c.force_limit)
+
+
+def accelerations(x_dot, sin, cos, theta_dot, force, c: PlantConstants):
+    """(x'', theta'') for total cart force ``force`` (dry friction included) at an angle given by its sine
+    and cosine.
+
+    Plain arithmetic on its arguments, the one home of the equations: :func:`derivatives` calls it on JAX
+    values, and :mod:`invpend.rig.scalar` compiles this same function with numba for one plant in floats.
+    """
+    m, l = c.pole_mass, c.pole_half_length
+    # The 2x2 mass matrix is solved in closed form: its determinant is
+    # m l^2 (M + m sin^2) + J_c (M + m) > 0 for any angle, so no pivoting is needed.
+    a11 = c.cart_mass + m
+    a12 = m * l * cos
+    a22 = c.pole_centroid_inertia + m * l * l
+    rhs1 = force - c.cart_friction * x_dot + m * l * sin * theta_dot**2
+    rhs2 = m * c.gravity * l * sin - c.pivot_friction * theta_dot
+    det = a11 * a22 - a12 * a12
+    return (a22 * rhs1 - a12 * rhs2) / det, (a11 * rhs2 - a12 * rhs1) / det
+
+
+def derivatives(state, force, c: PlantConstants):
+    """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
+    x_dot, theta, theta_dot = state[1], state[2], state[3]
+    # Dry friction only where a plant may have it: its term (zero when F_c = 0) would still change how XLA
+    # contracts the equations' products into fused multiply-adds, and with it the last bits of every run.
+    dry = not is_static_zero(c.coulomb_friction)
+    c = _staged(c)
+    if dry:
+        force = force - c.coulomb_friction * jnp.tanh(x_dot / COULOMB_SPEED)
+    x_ddot, theta_ddot = accelerations(x_dot, jnp.sin(theta), jnp.cos(theta), theta_dot, force, c)
+    return jnp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
+
+
+def rk4(s, total, c: PlantConstants, h):
+    """One classical Runge-Kutta step of length ``h`` of ds/dt = :func:`derivatives` ``(s, total, c)``:
+    arithmetic on arrays, shared like :func:`accelerations` with the numba-compiled plant (which binds
+    ``derivatives`` to its own)."""
+    k1 = derivatives(s, total, c)
+    k2 = derivatives(s + 0.5 * h * k1, total, c)
+    k3 = derivatives(s + 0.5 * h * k2, total, c)
+    k4 = derivatives(s + h * k3, total, c)
+    return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
+    """Advance one control period: saturate ``force``, hold it and ``disturbance``, RK4 over substeps.
+
+    :param state: (x, x_dot, theta, theta_dot)
+    :param force: the controller's force in N, saturated here to +-force_limit
+    :param disturbance: force on the cart in N, held over the period, not saturated
+    :param c: the plant's constants (:func:`constants`)
+    :param substeps: RK4 substeps per period (static)
+    :param dt: the control period in s
+    :return: (next state, the applied force after saturation)
+    """
+    applied = saturate(force, c)
+    total = applied + disturbance
+    h = dt / substeps
+
+    def substep(s, _):
+        return rk4(s, total, c, h), None
+
+    state, _ = jax.lax.scan(substep, jnp.asarray(state, dtype=float), None, length=substeps)
+    return state, applied
+
+
+def rollout(state, forces, disturbances, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
+    """Open-loop trajectory: the states after each of ``forces`` (shape (T,)), as an array (T, 4)."""
+
+    def one(s, fd):
+        s, _ = step(s, fd[0], fd[1], c, substeps, dt)
+        return s, s
+
+    _, states = jax.lax.scan(one, jnp.asarray(state, dtype=float), jnp.stack([forces, disturbances], axis=1))
+    return states
+
+
+def force_for_cart_acceleration(state, x_ddot, c: PlantConstants):
+    """The cart force that gives the cart acceleration ``x_ddot`` at ``state``.
+
+    The cart's acceleration is affine in the force, so two evaluations of :func:`derivatives` give it
+    exactly (up to rounding) without a second copy of the equations.
+    """
+    free = derivatives(state, 0.0, c)[1]
+    per_newton = derivatives(state, 1.0, c)[1] - free
+    return (x_ddot - free) / per_newton
+
+
+def energy(state, c: PlantConstants):
+    """Total mechanical energy in J, potential zero at the hinge height (conserved without friction and force)."""
+    x_dot, theta, theta_dot = state[1], state[2], state[3]
+    c = _staged(c)
+    m, l = c.pole_mass, c.pole_half_length
+    kinetic = (
+        0.5 * (c.cart_mass + m) * x_dot**2
+        + m * l * jnp.cos(theta) * x_dot * theta_dot
+        + 0.5 * (c.pole_centroid_inertia + m * l * l) * theta_dot**2
+    )
+    return kinetic + m * c.gravity * l * jnp.cos(theta)
+
+
+@float64
+def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time (A, B) of ds/dt = A s + B u about ``state`` with u = 0 (default: upright at rest)."""
+    # Dry friction has no linearisation at rest: the slope of its smooth sign, F_c/v_c, is an artefact of
+    # the smoothing, and would show up in A as a large viscous friction.
+    c = constants(params)._replace(coulomb_friction=np.float64(0.0))
+    s0 = jnp.asarray(state, dtype=float)
+    a = jax.jacfwd(lambda s: derivatives(s, 0.0, c))(s0)
+    b = jax.jacfwd(lambda u: derivatives(s0, u, c))(jnp.asarray(0.0, float))
+    return np.asarray(a), np.asarray(b).reshape(4, 1)
+
+
+# Compiled forms for eager callers, in float64 whatever the caller's JAX setting.
+step_jit = float64(jax.jit(step, static_argnames=("substeps",)))
+rollout_jit = float64(jax.jit(rollout, static_argnames=("substeps",)))
+force_for_cart_acceleration_jit = float64(jax.jit(force_for_cart_acceleration))

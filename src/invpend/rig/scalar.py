@@ -1,0 +1,82 @@
+"""The plant of :mod:`invpend.rig.plant` for one plant in plain float64, compiled by numba: the Gymnasium
+environment's step, where a compiled JAX call per step would cost more in dispatch than in arithmetic.
+
+Nothing here restates the physics: numba compiles :func:`invpend.rig.plant.accelerations` and
+:func:`invpend.rig.plant.rk4` themselves, and :func:`invpend.rig.actuator.stages`; this module only binds them to
+``math.sin``/``math.cos``/``math.tanh`` and numpy. ``tests/test_plant.py`` checks that both paths agree to
+1e-10 over random trajectories. numba caches the compiled code on disk, so a new process pays for
+compiling once.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numba
+import numpy as np
+
+from invpend.rig import actuator, plant
+from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED
+from invpend.rig.step import Backend
+
+__all__ = ["FLOAT", "actuate", "constants", "step"]
+
+_accelerations = numba.njit(cache=True)(plant.accelerations)
+
+
+@numba.njit(cache=True)
+def _derivatives(s, total, c):
+    force = total - c.coulomb_friction * math.tanh(s[1] / COULOMB_SPEED)  # as plant.derivatives does
+    x_ddot, theta_ddot = _accelerations(s[1], math.sin(s[2]), math.cos(s[2]), s[3], force, c)
+    return np.array([s[1], x_ddot, s[3], theta_ddot])
+
+
+# plant.rk4's own code, its name ``derivatives`` bound to the float one above.
+_rk4 = numba.njit(cache=True)(types.FunctionType(plant.rk4.__code__, {**plant.rk4.__globals__,
+                                                                       "derivatives": _derivatives}, "rk4"))
+
+
+# actuator.stages' own code with numpy for its array namespace.
+_actuate = numba.njit(cache=True)(types.FunctionType(actuator.stages.__code__, {**actuator.stages.__globals__,
+                                                                              "xp": np}, "stages"))
+
+
+@numba.njit(cache=True)
+def _step(state, force, disturbance, c, substeps, dt):
+    applied = min(max(force, -c.force_limit), c.force_limit)
+    total = applied + disturbance
+    h = dt / substeps
+    s = state
+    for _ in range(substeps):
+        s = _rk4(s, total, c, h)
+    return s, applied
+
+
+def constants(params) -> plant.PlantConstants:
+    """The plant's constants as Python floats, the form the compiled step takes."""
+    return plant.PlantConstants(*(float(v) for v in plant.constants(params)))
+
+
+def actuate(motor: float, command: float, c: plant.PlantConstants, dt: float = CONTROL_PERIOD) -> tuple[float, float]:
+    """:func:`invpend.rig.actuator.actuate` for one plant in floats: (motor force at the period's end, mean force)."""
+    if actuator.is_ideal(c):
+        # as actuator.actuate does: an ideal actuator passes the command on (saturated here, as its stages would
+        # give it bit for bit), without the compiled call, which would cost the environment's step a fifth
+        return motor, min(max(float(command), -c.force_limit), c.force_limit)
+    return _actuate(float(motor), float(command), c, float(dt))
+
+
+def step(state: np.ndarray, force: float, disturbance: float, c: plant.PlantConstants, substeps: int = 10,
+         dt: float = CONTROL_PERIOD) -> tuple[np.ndarray, float]:
+    """:func:`invpend.rig.plant.step` for one plant: (next state, applied force after saturation).
+
+    :param state: float64 array (x, x_dot, theta, theta_dot)
+    :param c: constants from :func:`constants`
+    """
+    return _step(state, float(force), float(disturbance), c, int(substeps), float(dt))
+
+
+FLOAT = Backend(np, actuate, step)
+"""The rig's stages for one rig in floats (:func:`invpend.rig.step.step` with ``backend=FLOAT``): numpy, and the
+actuator and plant compiled by numba. The Gymnasium environment steps its rig with it."""

@@ -1,0 +1,1 @@
+"""Run folders: the configuration file, the loop between episodes, checkpoints, resume, sweeps of many runs."""

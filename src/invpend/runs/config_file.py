@@ -1,0 +1,151 @@
+"""Reading and writing a run's whole configuration as TOML. Unknown keys are an error, except the table
+``[provenance]`` that a run's ``config.toml`` ends with (:mod:`invpend.host.provenance`): a record, not a setting."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from invpend.agents import IMPROVEMENTS, registration
+from invpend.agents.config import AgentConfig, applies
+from invpend.envs.task import TaskConfig
+from invpend.errors import ConfigError, InvalidValue
+from invpend.rig.params import PlantParams
+from invpend.training.config import TrainConfig
+from invpend.training.presets import apply_preset
+
+SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
+PROVENANCE = "provenance"
+
+__all__ = ["ConfigError", "PROVENANCE", "SECTIONS", "from_dict", "load_toml", "provenance_toml", "read_toml", "resolve",
+           "same_config", "to_toml"]
+
+
+def _plain(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def provenance_toml() -> str:
+    """The ``[provenance]`` table of this process (:func:`invpend.host.provenance.record`), for a run's
+    ``config.toml``."""
+    from invpend.host.provenance import record
+
+    return tomli_w.dumps({PROVENANCE: record()})
+
+
+def to_toml(cfg: TrainConfig) -> str:
+    top = {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in SECTIONS}
+    for name in SECTIONS:
+        section = getattr(cfg, name)
+        top[name] = {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+    return tomli_w.dumps(top)
+
+
+def _check_keys(table: dict, cls, where: str) -> None:
+    known = {f.name for f in dataclasses.fields(cls)}
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"unknown key {key!r} in {where}; known: {', '.join(sorted(known))}")
+
+
+def _build(cls, table: dict, base, where: str, also: dict | None = None):
+    """``base`` with the values of ``table`` (checked against ``cls``'s fields and their types) and ``also``."""
+    _check_keys(table, cls, where)
+    values = dict(also or {})
+    for key, v in table.items():
+        default = getattr(base, key)
+        if isinstance(default, tuple):
+            v = tuple(v) if isinstance(v, list) else v
+        elif isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if isinstance(default, bool) != isinstance(v, bool) or (
+            not isinstance(default, bool) and type(default) in (int, str) and type(v) is not type(default)
+        ):
+            name = key if where == "the configuration" else f"{where}.{key}"
+            raise ConfigError(f"{name} must be {type(default).__name__}, got {v!r}")
+        values[key] = v
+    try:
+        return dataclasses.replace(base, **values)
+    except (InvalidValue, TypeError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainConfig:
+    """A :class:`TrainConfig` from nested tables (as TOML gives), on top of ``base``.
+
+    With a new ``agent`` its defaults replace the old agent's (its switches, and what its registration sets),
+    the other values the new agent reads carry over, unless the tables set them.
+    """
+    base = base or TrainConfig()
+    top = {k: v for k, v in data.items() if k not in SECTIONS and k != PROVENANCE}
+    _check_keys(top, TrainConfig, "the configuration")
+    for name in SECTIONS:
+        if name in data and not isinstance(data[name], dict):
+            raise ConfigError(f"{name} must be a table")
+    agent = top.get("agent", base.agent)
+    if not isinstance(agent, str):
+        raise ConfigError(f"agent must be a string, got {agent!r}")
+    try:
+        own = set(IMPROVEMENTS) | set(registration(agent).defaults) | set(registration(base.agent).defaults)
+        agent_base = AgentConfig.for_agent(agent, **{
+            f.name: getattr(base.agent_config, f.name) for f in dataclasses.fields(AgentConfig)
+            if f.name not in own and applies(agent, f.name)
+        }) if agent != base.agent else base.agent_config
+    except InvalidValue as e:
+        raise ConfigError(str(e)) from None
+    sections = {
+        "agent_config": _build(AgentConfig, data.get("agent_config", {}), agent_base, "agent_config"),
+        "task": _build(TaskConfig, data.get("task", {}), base.task, "task"),
+        "plant": _build(PlantParams, data.get("plant", {}), base.plant, "plant"),
+    }
+    return _build(TrainConfig, top, base, "the configuration", also=sections)
+
+
+def same_config(text_a: str, text_b: str) -> bool:
+    """Whether two configuration texts describe the same run: equal after parsing, so that a file written
+    before a field was added (its default then applies) still matches."""
+    if text_a == text_b:
+        return True
+    try:
+        return from_dict(tomllib.loads(text_a)) == from_dict(tomllib.loads(text_b))
+    except (tomllib.TOMLDecodeError, ConfigError):
+        return False
+
+
+def read_toml(path: str | Path, what: str = "config") -> dict:
+    """The tables of a TOML file; :class:`~invpend.errors.ConfigError` (naming ``what`` file) if it is missing,
+    unreadable or not TOML."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{what} file {path} does not exist") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{what} file {path} is not valid TOML: {e}") from None
+    except OSError as e:
+        raise ConfigError(f"cannot read {what} file {path}: {e.strerror}") from None
+
+
+def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
+    return from_dict(read_toml(path), base)
+
+
+def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,
+            **top: Any) -> TrainConfig:
+    """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``,
+    then the agent's ``switches`` (:data:`~invpend.agents.IMPROVEMENTS`, ``past_commands``), then ``top``-level
+    values such as ``max_episodes``; a value of None leaves the layer below it."""
+    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
+    if config_file:
+        cfg = load_toml(config_file, cfg)
+    switches = {k: v for k, v in (switches or {}).items() if v is not None}
+    if switches:
+        cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
+    values = {k: v for k, v in top.items() if v is not None}
+    if values.get("stop", cfg.stop) != "success" and "patience" not in values:
+        values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
+    return cfg.replace(**values)

@@ -1,0 +1,1 @@
+"""One seed's compiled learning: its configuration, the episode, presets and the validation suite."""

@@ -1,0 +1,173 @@
+"""How a run is trained: :class:`TrainConfig`, the agent's hyperparameters and the loop around them."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from invpend.agents.config import AgentConfig, check_applies
+from invpend.envs.task import (
+    BALANCE_ANGLE,
+    INITIAL_STATES,
+    SUCCESS_WITHIN,
+    TaskConfig,
+)
+from invpend.errors import InvalidValue
+from invpend.rig.params import PlantParams
+from invpend.rig.sensing import uses_encoders
+from invpend.rig.variation import parse_range
+
+STOP_RULES = ("success", "paper", "none")
+PAPER_AVERAGES = ("cumulative", "window")
+WARMUPS = ("uniform", "energy-lqr", "lqr", "pid")
+"""What may act during the agent's ``random_steps``: uniformly random actions, or a classical controller."""
+VALIDATE_ON = ("nominal", "randomised")
+RANDOMIZE_FROM = ("start", "success")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How a run is trained: the agent's hyperparameters and the loop around them."""
+
+    agent: str = "improved-ddpg"
+    """The agent's name (:data:`invpend.agents.AGENTS`): 'ddpg', 'improved-ddpg', 'td3' or 'sac'."""
+    seed: int = 0
+    """Seeds the networks' initialisation, the exploration noise and the minibatches."""
+    max_episodes: int = 500
+    """Training stops after this many episodes at the latest."""
+    stop: str = "success"
+    """'success': stop at the first behavioural success (:func:`invpend.envs.task.behavioural_success`);
+    'paper': at the paper's criterion;
+    'none': run all max_episodes."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every this many episodes (and at the end, and on Ctrl-C)."""
+    paper_threshold: float = -400.0
+    """The paper's stop value: average episode reward at least this (paper section 4.1)."""
+    paper_average: str = "cumulative"
+    """Which average ``stop = "paper"`` uses: 'cumulative', "the current total rewards divided by training
+    episodes" (paper section 4.2), or 'window', the last ``paper_window`` episodes (the MathWorks example).
+    ``progress.csv`` records both."""
+    paper_window: int = 5
+    """Episodes averaged by the windowed criterion (over the ones so far while fewer)."""
+    true_q0_every: int = 10
+    """Every this many episodes, run the full deterministic 25 s episode from hanging and record its true
+    discounted return beside the critic's estimate there (``true_q0``, ``q0_hanging`` in ``progress.csv``):
+    the overestimation the twin critics address. 1: after every episode."""
+    initial: str = "hanging"
+    """Where training episodes start (:func:`invpend.envs.task.initial_state`): 'hanging' (the paper's),
+    'upright', 'random-hanging', 'random-upright' or 'anywhere'. The success check always starts hanging."""
+    initial_noise: float = 0.05
+    """Half-width of the random perturbation of the 'random-*' starts."""
+    success_within: float = SUCCESS_WITHIN
+    """Behavioural success: the pole must be within success_angle by this time (s) ..."""
+    success_angle: float = BALANCE_ANGLE
+    """... and stay within it to the end of the deterministic 25 s episode (rad)."""
+    eval_every: int = 0
+    """Every this many episodes, and at the first behavioural success, score the deterministic policy on the
+    validation suite (:mod:`invpend.training.validation`) and keep the best-scoring one as ``policy.npz`` (the last as
+    ``last-policy.npz``, the first successful one as ``first-success-policy.npz``). 0: no evaluation;
+    ``policy.npz`` is the last policy."""
+    patience: int = 0
+    """With ``stop = "success"`` and evaluation: stop this many evaluations after the first success without
+    a better score. 0: stop at the first success."""
+    randomize: tuple[str, ...] = ()
+    """Domain randomisation: ``NAME=LO:HI`` ranges (:mod:`invpend.rig.variation`: plant parameters, ``obs_noise``,
+    ``action_delay``) from which each training episode's plant is drawn afresh, inside the compiled episode.
+    The success check stays on the nominal plant, and the validation suite too unless ``validate_on``."""
+    randomize_from: str = "start"
+    """When the drawn plants begin: 'start' (from the first episode) or 'success' (a curriculum: the nominal plant
+    until the first behavioural success, so that the swing-up is learnt on one plant, then drawn plants)."""
+    validate_on: str = "nominal"
+    """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (with ``randomize``: also
+    on plants drawn from its ranges, :func:`invpend.training.validation.drawn_plants`), so that a randomised run keeps
+    the policy that does best on the plants it was trained for."""
+    warmup: str = "uniform"
+    """What acts during the agent's first ``random_steps`` steps: 'uniform', uniformly random actions (as
+    Stable-Baselines3 before ``learning_starts``); or a classical controller by name ('energy-lqr', 'lqr',
+    'pid'; designed for the nominal plant and fed its true state), its force plus Gaussian noise of
+    ``warmup_noise`` times the force limit: prior data from a controller the user already has, as
+    learning from demonstrations does (DDPGfD, Vecerik et al. 2017; RLPD, Ball et al. 2023). The agent
+    learns from these transitions as from its own; its episodes count as training episodes."""
+    warmup_noise: float = 0.2
+    """The standard deviation of the noise on a controller's warm-up commands, as a fraction of the force
+    limit (0.2: 3 N, the fast preset's exploration noise)."""
+    track_guard: bool = False
+    """*Ours*, an option: guard the track's ends in the training episodes (:mod:`invpend.envs.guard`, a real rig's
+    software limit): where the cart could no longer stop before an end, full force toward the centre replaces the
+    command, and the agent learns from the command applied. The success check and the evaluations run without
+    it."""
+    agent_config: AgentConfig = AgentConfig()
+    """The agent's hyperparameters (:meth:`AgentConfig.for_agent` gives an agent's defaults); a field the agent
+    does not read must keep the dataclass's default."""
+    task: TaskConfig = TaskConfig()
+    """Reward weights and episode length."""
+    plant: PlantParams = PlantParams()
+    """The plant trained on."""
+
+    def __post_init__(self):
+        check_applies(self.agent, self.agent_config)
+        if self.stop not in STOP_RULES:
+            raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
+        if self.paper_average not in PAPER_AVERAGES:
+            raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, got {self.paper_average!r}")
+        for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidValue(f"{name} must be a whole number >= 1, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InvalidValue(f"seed must be a whole number >= 0, got {self.seed!r}")
+        if self.initial not in INITIAL_STATES:
+            raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        if not (math.isfinite(self.success_within) and self.success_within > 0):
+            raise InvalidValue("success_within must be a positive number of seconds")
+        if not isinstance(self.track_guard, bool):
+            raise InvalidValue(f"track_guard must be true or false, got {self.track_guard!r}")
+        self._check_warmup()
+        self._check_evaluation_and_randomisation()
+
+    def _check_warmup(self):
+        if self.warmup not in WARMUPS:
+            raise InvalidValue(f"unknown warmup {self.warmup!r}; choose from {', '.join(WARMUPS)}")
+        noise = self.warmup_noise
+        if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not (0 <= noise < math.inf):
+            raise InvalidValue(f"warmup_noise must be a number >= 0, got {noise!r}")
+        if self.warmup != "uniform" and self.agent_config.random_steps < 1:
+            raise InvalidValue(f"warmup = {self.warmup!r} acts during the agent's random_steps; set random_steps >= 1")
+
+    def _check_evaluation_and_randomisation(self):
+        for name in ("eval_every", "patience"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise InvalidValue(f"{name} must be a whole number >= 0, got {v!r}")
+        if self.patience and not (self.eval_every and self.stop == "success"):
+            raise InvalidValue("patience needs stop = 'success' and eval_every >= 1 (it counts evaluations)")
+        names = [name for name, _, _ in self.randomization]
+        if len(set(names)) < len(names):
+            raise InvalidValue("randomize names a variable twice")
+        if self.validate_on not in VALIDATE_ON:
+            raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {self.validate_on!r}")
+        if self.validate_on == "randomised" and not self.randomize:
+            raise InvalidValue("validate_on = 'randomised' needs randomize ranges to draw the plants from")
+        if self.randomize_from not in RANDOMIZE_FROM:
+            raise InvalidValue(f"randomize_from must be one of {', '.join(RANDOMIZE_FROM)}, "
+                               f"got {self.randomize_from!r}")
+        if self.randomize_from != "start" and not self.randomize:
+            raise InvalidValue("randomize_from needs randomize ranges to draw the plants from")
+
+    @property
+    def estimates_velocities(self) -> bool:
+        """The agent sees encoder positions and velocities estimated from them (:mod:`invpend.rig.sensing`): the
+        plant, or a randomised range, has an encoder. Its policy file records it, and its export holds the
+        estimator."""
+        return uses_encoders(self.plant, [name for name, _, _ in self.randomization])
+
+    @property
+    def randomization(self) -> tuple[tuple[str, float, float], ...]:
+        """``randomize`` as (name, lo, hi) in absolute units, scaled ones resolved against ``plant``."""
+        if isinstance(self.randomize, str) or not all(isinstance(r, str) for r in self.randomize):
+            raise InvalidValue(f"randomize must be a list of 'NAME=LO:HI' strings, got {self.randomize!r}")
+        return tuple(parse_range(r, self.plant) for r in self.randomize)
+
+    def replace(self, **changes) -> TrainConfig:
+        return dataclasses.replace(self, **changes)
