@@ -1,6 +1,7 @@
 """Every registered agent keeps the interface's promises (:class:`invpend.agents.interface.Agent`), and TD3's
 and SAC's own parts do what their papers say."""
 
+import dataclasses
 import math
 
 import jax
@@ -129,11 +130,34 @@ def test_a_setting_the_agent_does_not_read_is_refused(agent, changes, needle):
         check_applies(agent, AgentConfig.for_agent(agent, **changes))
 
 
-@pytest.mark.parametrize("bad", [{"updates_per_step": 0}, {"policy_delay": 1.5}, {"entropy_coefficient": 0.0},
-                                 {"target_entropy": math.inf}])
-def test_bad_agent_values(bad):
-    with pytest.raises(InvalidValue):
-        AgentConfig(**bad)
+@pytest.mark.parametrize("agent, bad", [("ddpg", {"updates_per_step": 0}), ("td3", {"policy_delay": 1.5}),
+                                        ("sac", {"entropy_coefficient": 0.0}), ("sac", {"target_entropy": math.inf}),
+                                        ("ddpg", {"noise": "pink"}), ("td3", {"smoothing_clip": -1.0})])
+def test_bad_agent_values(agent, bad):
+    """A shared hyperparameter and an agent's own are checked alike, by the dataclass that holds them."""
+    with pytest.raises(InvalidValue, match=next(iter(bad))):
+        AgentConfig.for_agent(agent, **bad)
+
+
+@pytest.mark.parametrize("name", list(AGENTS))
+def test_each_agent_owns_its_hyperparameters(name):
+    """An agent's own hyperparameters are its module's dataclass, read by name beside the shared ones; a name only
+    another agent reads is not there."""
+    from invpend.agents import hyperparameters
+
+    cfg = AgentConfig.for_agent(name)
+    assert type(cfg.own) is hyperparameters(name)
+    flat = cfg.flat()
+    assert set(flat) == {f.name for f in dataclasses.fields(AgentConfig) if f.name != "own"} | {
+        f.name for f in dataclasses.fields(cfg.own)}
+    assert all(getattr(cfg, k) == v for k, v in flat.items())
+    others = {"ddpg": "policy_delay", "improved-ddpg": "entropy_coefficient", "td3": "target_update_every",
+              "sac": "noise"}[name]
+    assert others not in flat
+    with pytest.raises(AttributeError):
+        getattr(cfg, others)
+    with pytest.raises(InvalidValue, match=f"{others} does not apply"):
+        cfg.replace(**{others: 1})
 
 
 @pytest.mark.parametrize("name", list(AGENTS))
@@ -152,7 +176,7 @@ def test_every_preset_applies_to_every_agent(name):
     # TD3's actor learns every second update; no layer norm, which broke improved DDPG's critics
     assert efficient.agent_config.updates_per_step == (2 if name == "td3" else 1)
     assert not efficient.agent_config.critic_layer_norm
-    assert (fast.agent_config.noise == "gaussian") == (name != "sac")
+    assert (fast.agent_config.flat().get("noise") == "gaussian") == (name != "sac")
     hardware = apply_preset(base, "hardware")
     assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"
     assert hardware.eval_every == 1 and hardware.patience == 50  # scored every episode, trained on 50 after the best

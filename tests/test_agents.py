@@ -122,4 +122,4 @@ def test_network_shapes_follow_the_paper():
                                  dict(pool_fraction=1.5)])
 def test_bad_agent_config(bad):
     with pytest.raises(ValueError):
-        AgentConfig(**bad)
+        AgentConfig.for_agent("ddpg", **bad)

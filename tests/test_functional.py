@@ -83,3 +83,27 @@ def test_it_computes_in_the_callers_precision():
     with jax.enable_x64(True):
         _, state = env.reset(jax.random.PRNGKey(0), env.default_params)
         assert state.rig.plant.dtype == jnp.float64
+
+
+def test_domain_randomisation_draws_the_gymnax_environments_rigs():
+    """Rigs drawn from ranges as a randomised training episode draws them (mass, sensor noise, delay), vmapped:
+    each copy's command acts after its own delay, and its observation carries its own noise."""
+    from invpend.rig.variation import draw, parse_range
+
+    with jax.enable_x64(True):
+        env = CartPoleSwingUp()
+        ranges = tuple(parse_range(r) for r in ("pole_mass=0.5x:2x", "obs_noise=0.001:0.01", "action_delay=0:2"))
+        keys = jax.random.split(jax.random.PRNGKey(0), 16)
+        params = jax.vmap(lambda k: env.default_params.replace(rig=draw(ranges, k)))(keys)
+        _, state = jax.vmap(env.reset)(keys, params)
+        push = jnp.ones((16, 1))
+        forces = []
+        for i in range(3):
+            obs, state, _, _, _, info = jax.vmap(env.step)(jax.random.split(keys[i], 16), state, push, params)
+            forces.append(np.asarray(info["force"]))
+        delay = np.asarray(params.rig.delay)
+    assert set(delay) == {0, 1, 2}
+    for k in range(3):
+        np.testing.assert_array_equal(forces[k] > 0, delay <= k)
+    true_cos = np.cos(np.asarray(state.rig.plant[:, 2]))
+    assert np.all(np.abs(np.asarray(obs[:, 1]) - true_cos) > 0)  # every copy's reading is noisy

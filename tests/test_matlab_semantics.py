@@ -82,6 +82,6 @@ def test_paper_preset_has_matlab_semantics_and_fast_changes_four_values():
         "per-parameter", 1e-4, "glorot", "newtons", False)
     assert paper.paper_average == "cumulative" and ac.ou_sigma == 0.4 and ac.noise == "ou"
     fast = apply_preset(paper, "fast")
-    changed = {k for k in ac.__dataclass_fields__ if getattr(ac, k) != getattr(fast.agent_config, k)}
+    changed = {k for k, v in ac.flat().items() if v != fast.agent_config.flat()[k]}
     assert changed == {"terminal_value", "random_steps", "noise", "gaussian_sigma", "tau"}
     assert fast.initial == "anywhere"

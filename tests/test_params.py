@@ -16,12 +16,13 @@ def test_field_names_are_the_documented_ones():
         "cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction",
         "gravity", "force_limit", "track_limit", "pole_inertia", "substeps",
         "coulomb_friction", "actuator_lag", "force_deadband", "x_resolution", "theta_counts",
+        "motor_torque_constant", "motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit",
     }
 
 
 def test_the_effects_of_real_rigs_are_off_by_default():
     p = PlantParams()
-    assert (p.coulomb_friction, p.actuator_lag, p.force_deadband) == (0.0, 0.0, 0.0)
+    assert (p.coulomb_friction, p.actuator_lag, p.force_deadband) == (0.0, 0.0, 0.0) and not p.has_motor
 
 
 def test_rod_and_point_inertia():

@@ -13,7 +13,9 @@ from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
 
 EVERY_EFFECT = PlantParams(actuator_lag=0.03, force_deadband=0.4, coulomb_friction=0.5, pivot_friction=0.003,
-                           x_resolution=5e-5, theta_counts=2048)
+                           x_resolution=5e-5, theta_counts=2048, motor_torque_constant=7.68e-3, motor_voltage_limit=6.0)
+IP02 = dict(motor_torque_constant=7.68e-3, motor_resistance=2.6, motor_gear_ratio=3.71, motor_pinion_radius=6.35e-3)
+"""Quanser's IP02 cart: its motor's torque constant, armature resistance, gear ratio and pinion radius."""
 
 
 def _jax_rig(plant, noise, delay):
@@ -81,3 +83,50 @@ def test_a_batch_of_rigs_is_one_vmap_of_the_step():
     each = np.stack([np.asarray(run(p, s)) for p, s in zip(plants, starts, strict=True)])
     np.testing.assert_allclose(batched, each, atol=1e-6)
     assert len({round(float(v), 6) for v in batched[:, 3]}) == 3
+
+
+def test_a_rig_without_a_motor_computes_as_before_whatever_its_motor_parameters():
+    from invpend.rig.plant import constants
+
+    plain, unused = constants(PlantParams()), constants(PlantParams(motor_resistance=9.0, motor_voltage_limit=1.0))
+    assert all(np.asarray(a).tobytes() == np.asarray(b).tobytes() for a, b in zip(plain, unused, strict=True))
+
+
+@pytest.mark.usefixtures("float64")
+def test_the_motors_back_emf_brings_the_cart_to_its_terminal_speed():
+    """A constant command on the IP02's motor: the amplifier's voltage is the command over the motor's force per
+    volt, and the cart settles where the force k_f V equals the damping of friction and back-EMF,
+    v = command / (b + K_g^2 K_t^2 / (R_m r^2)), about 0.38 m/s for 3 N, where without the motor it would
+    accelerate to 37.5 m/s."""
+    from invpend.rig.params import motor_terms
+
+    plant = PlantParams(**IP02, pivot_friction=0.05, track_limit=1e3)
+    params, wiring, advance = _jax_rig(plant, 0.0, 0)
+    state, _ = rig.reset(None, [0.0, 0.0, math.pi, 0.0], params, wiring)
+    for _ in range(500):
+        state, _ = advance(state, 3.0, 0.0, None)
+    _, back_emf = motor_terms(*IP02.values())
+    assert float(state.plant[1]) == pytest.approx(3.0 / (plant.cart_friction + back_emf), rel=1e-3)
+
+
+def test_the_amplifiers_voltage_limit_caps_the_force():
+    from invpend.rig.params import motor_terms
+
+    plant = PlantParams(**IP02, motor_voltage_limit=3.0)
+    per_volt, _ = motor_terms(*IP02.values())
+    env = CartPoleSwingUpEnv(params=plant)
+    env.reset(seed=0)
+    force = env.step(np.array([1.0], np.float32))[4]["force"]
+    assert force == pytest.approx(3.0 * per_volt) and force < plant.force_limit
+
+
+def test_a_motor_is_a_rig_parameter_like_any_other():
+    """Drawn inside a compiled function, set on the command line, refused where impossible."""
+    from invpend.errors import ParameterError
+    from invpend.rig.variation import draw, parse_range
+
+    drawn = draw((parse_range("motor_torque_constant=5e-3:1e-2"),), jax.random.PRNGKey(0))
+    assert 0.08 < float(drawn.constants.cart_friction) < 15.0
+    assert PlantParams().with_assignments(["motor_torque_constant=7.68e-3"]).has_motor
+    with pytest.raises(ParameterError, match="motor_resistance must be positive"):
+        PlantParams(motor_resistance=0.0)

@@ -20,9 +20,11 @@ from invpend.rig.params import PlantParams  # noqa: E402
 pytestmark = pytest.mark.compare
 
 
-def test_the_open_loop_agrees_with_mujoco_to_rounding():
-    """2 s of random forces from near hanging, both integrators at 0.5 ms: the same trajectory to 1e-9."""
-    p = PlantParams(substeps=40, pivot_friction=0.005, cart_friction=0.3)
+@pytest.mark.parametrize("motor", [{}, {"motor_torque_constant": 7.68e-3, "motor_voltage_limit": 6.0}])
+def test_the_open_loop_agrees_with_mujoco_to_rounding(motor):
+    """2 s of random forces from near hanging, both integrators at 0.5 ms: the same trajectory to 1e-9; with the
+    IP02's DC motor too (its back-EMF, its voltage limit below the force limit), which MuJoCo models on its own."""
+    p = PlantParams(substeps=40, pivot_friction=0.005, cart_friction=0.3, **motor)
     forces = np.random.default_rng(0).uniform(-15, 15, 100)
     s0 = [0.0, 0.0, math.pi - 0.3, 0.0]
     engine = mujoco_engine.MujocoCartPole(p, timestep=5e-4)

@@ -2,8 +2,9 @@
 without loading JAX; :func:`get` imports an agent's module.
 
 An agent is one module that defines ``AGENT``, an :class:`~invpend.agents.interface.Agent`: pure functions to
-initialise it, act (exploring), update it from a minibatch, and give its deterministic policy. Adding one is
-that module, one entry in :data:`AGENTS` and its tests (``docs/architecture.md``).
+initialise it, act (exploring), update it from a minibatch, and give its deterministic policy; and the frozen
+dataclass of its own hyperparameters. Adding one is that module, one entry in :data:`AGENTS` and its tests
+(``docs/architecture.md``).
 """
 
 from __future__ import annotations
@@ -20,34 +21,24 @@ class Registration:
     """Its module under ``invpend.agents``, which defines ``AGENT``."""
     summary: str
     """One line for the command line's help and the report."""
+    hyperparameters: str
+    """The name of the frozen dataclass in its module that holds its own hyperparameters (beside the shared
+    :class:`~invpend.agents.config.AgentConfig`, whose ``own`` it is)."""
     defaults: dict = field(default_factory=dict)
-    """Its :class:`~invpend.agents.config.AgentConfig` values that differ from the dataclass's defaults."""
-    ignores: frozenset = frozenset()
-    """The :class:`~invpend.agents.config.AgentConfig` fields it does not read: setting one is an error."""
+    """Its hyperparameters (shared or its own) that differ from their dataclasses' defaults."""
 
-
-_DETERMINISTIC_ONLY = frozenset({"noise", "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "target_smoothing",
-                                 "smoothing_sigma", "smoothing_clip"})
-"""Exploration noise on a deterministic actor and the smoothing of its target action: a stochastic actor explores
-by sampling itself."""
-_SAC_ONLY = frozenset({"entropy_coefficient", "target_entropy"})
 
 AGENTS = {
-    "ddpg": Registration(
-        "ddpg", "DDPG (Lillicrap et al. 2016), the paper's baseline",
-        ignores=_SAC_ONLY | {"policy_delay"}),
+    "ddpg": Registration("ddpg", "DDPG (Lillicrap et al. 2016), the paper's baseline", "DDPGConfig"),
     "improved-ddpg": Registration(
-        "ddpg", "the paper's improved DDPG: twin critics, target smoothing, small pool",
-        defaults={"twin_critics": True, "target_smoothing": True, "small_pool": True},
-        ignores=_SAC_ONLY | {"policy_delay"}),
+        "ddpg", "the paper's improved DDPG: twin critics, target smoothing, small pool", "DDPGConfig",
+        defaults={"twin_critics": True, "target_smoothing": True, "small_pool": True}),
     "td3": Registration(
-        "td3", "TD3 (Fujimoto et al. 2018): twin critics, target smoothing, delayed actor and targets",
-        defaults={"twin_critics": True, "target_smoothing": True, "noise": "gaussian", "gaussian_sigma": 0.1},
-        ignores=_SAC_ONLY | {"target_update_every"}),
+        "td3", "TD3 (Fujimoto et al. 2018): twin critics, target smoothing, delayed actor and targets", "TD3Config",
+        defaults={"twin_critics": True, "target_smoothing": True, "noise": "gaussian", "gaussian_sigma": 0.1}),
     "sac": Registration(
         "sac", "SAC (Haarnoja et al. 2018): squashed Gaussian actor, twin critics, automatic entropy tuning",
-        defaults={"twin_critics": True},
-        ignores=_DETERMINISTIC_ONLY | {"policy_delay"}),
+        "SACConfig", defaults={"twin_critics": True}),
 }
 """Every agent by name (``--agent``)."""
 
@@ -68,3 +59,9 @@ def registration(name: str) -> Registration:
 def get(name: str):
     """The :class:`~invpend.agents.interface.Agent` registered as ``name``."""
     return importlib.import_module(f"invpend.agents.{registration(name).module}").AGENT
+
+
+def hyperparameters(name: str) -> type:
+    """The dataclass of agent ``name``'s own hyperparameters (it imports the agent's module)."""
+    reg = registration(name)
+    return getattr(importlib.import_module(f"invpend.agents.{reg.module}"), reg.hyperparameters)

@@ -1,7 +1,11 @@
-"""The hyperparameters of every agent, one frozen dataclass (:class:`AgentConfig`), and the rules that check them.
+"""The hyperparameters every agent shares (:class:`AgentConfig`), which hold each agent's own, and the rules that
+check them.
 
-Most fields are shared; the registration of each agent (:data:`invpend.agents.AGENTS`) gives its defaults and
-names the fields it does not read, which :func:`check_applies` turns into an error when they are set.
+An agent's own hyperparameters are a frozen dataclass of its module (``DDPGConfig``, ``TD3Config``,
+``SACConfig``; named by its registration, :data:`invpend.agents.AGENTS`), held as :attr:`AgentConfig.own`. The
+configuration file and the command line see both as one table, ``[agent_config]``: :meth:`AgentConfig.flat`,
+:meth:`AgentConfig.replace` and :meth:`AgentConfig.for_agent` route each name to the dataclass that defines it,
+and a name that belongs to another agent is refused with one line that says who reads it.
 """
 
 from __future__ import annotations
@@ -9,23 +13,23 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
-from invpend.agents import AGENTS, IMPROVEMENTS, registration
+from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue
 
-__all__ = ["AgentConfig", "applies", "check_applies", "hanging_value"]
+__all__ = ["AgentConfig", "applies", "check_applies", "check_fields", "hanging_value", "non_negative", "positive",
+           "default_of", "other_agents_names", "whole_at_least", "with_own"]
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Hyperparameters of every agent. Defaults: the paper's Table 2 and the MathWorks example; each agent's own
-    defaults on top (:data:`invpend.agents.AGENTS`)."""
+    """The hyperparameters every agent reads, and the agent's own (:attr:`own`). Defaults: the paper's Table 2 and
+    the MathWorks example; each agent's own defaults on top (:data:`invpend.agents.AGENTS`)."""
 
     twin_critics: bool = False
     """Improved DDPG change 1: two critics, the target uses the smaller target value (Eq. 18). TD3 and SAC: on."""
-    target_smoothing: bool = False
-    """Improved DDPG change 2: clipped Gaussian noise on the target action (Eq. 19)."""
     small_pool: bool = False
     """Improved DDPG change 3: the recursive small experience pool (section 3.1)."""
     critic_lr: float = 1e-3
@@ -71,9 +75,6 @@ class AgentConfig:
     update_every: int = 1
     """A gradient update every this many environment steps (*ours*: 1; Table 2's undefined
     "update interval 100" can be set here)."""
-    target_update_every: int = 1
-    """Soft target update every this many gradient updates (*ours*: 1; Table 2's undefined
-    "target update frequency 10" can be set here)."""
     updates_per_step: int = 1
     """Gradient updates per environment step that updates (*ours*, an option; REDQ's and DroQ's
     "update-to-data ratio"): each draws its own minibatch."""
@@ -82,28 +83,6 @@ class AgentConfig:
     ``n_step`` rewards of the main pool, discounted, then bootstraps gamma^n times the value there; fewer rewards
     where the episode ends (or the pool's newest transition comes) first. Transitions drawn from the small pool
     stay one-step. 1: one-step targets (the paper's)."""
-    policy_delay: int = 2
-    """TD3: the actor and the target networks are updated every this many critic updates."""
-    entropy_coefficient: float = 1.0
-    """SAC: the entropy coefficient alpha at the start; it is then tuned automatically (Adam at ``actor_lr``) so
-    that the policy's entropy approaches ``target_entropy`` (Stable-Baselines3's ``ent_coef="auto"``)."""
-    target_entropy: float = -1.0
-    """SAC: the entropy the tuning of alpha aims at (minus the action's dimension, SAC's default)."""
-    noise: str = "ou"
-    """Exploration noise on the actor's normalised action: 'ou' (the example's) or 'gaussian'."""
-    ou_sigma: float = 0.4
-    """OU sigma in N, added to the force as the example adds it (0.4 N; divided by the plant's force limit
-    for the normalised action)."""
-    ou_theta: float = 0.15
-    """OU mean attraction constant."""
-    sigma_decay: float = 1e-5
-    """sigma is multiplied by (1 - sigma_decay) every environment step."""
-    gaussian_sigma: float = 0.1
-    """Std of Gaussian exploration noise, normalised units (*ours*)."""
-    smoothing_sigma: float = 0.2
-    """Target-policy smoothing noise std, normalised units (*ours*)."""
-    smoothing_clip: float = 0.5
-    """Target-policy smoothing noise clip c, normalised units (*ours*)."""
     pool_splits: int = 10
     """n: small pools per episode."""
     pool_capacity: int = 100_000
@@ -136,15 +115,12 @@ class AgentConfig:
     state features in its observation (:func:`invpend.envs.task.agent_observation`). Under an action delay the
     commands still in flight are part of the plant's state, and a controller knows what it commanded. 0 (the
     paper's): the five features alone."""
+    own: Any = None
+    """The agent's own hyperparameters, its module's dataclass (``DDPGConfig``, ``TD3Config``, ``SACConfig``);
+    None until :meth:`for_agent` or a :class:`~invpend.training.config.TrainConfig` gives its agent's defaults."""
 
     def __post_init__(self):
-        for name, (ok, rule) in _RANGES.items():
-            if not ok(getattr(self, name)):
-                raise InvalidValue(f"{name} must be {rule}, got {getattr(self, name)!r}")
-        for name, choices in _CHOICES.items():
-            if getattr(self, name) not in choices:
-                options = ", ".join(map(repr, choices))
-                raise InvalidValue(f"{name} must be one of {options}, got {getattr(self, name)!r}")
+        check_fields(self, _RANGES, _CHOICES)
         if not (isinstance(self.model_hidden, tuple) and self.model_hidden
                 and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.model_hidden)):
             raise InvalidValue(f"model_hidden must be a list of whole numbers >= 1, got {self.model_hidden!r}")
@@ -165,47 +141,122 @@ class AgentConfig:
         """Transitions of a minibatch drawn from the effective pool (0 without the small pool)."""
         return int(round(self.pool_fraction * self.minibatch)) if self.small_pool else 0
 
+    def __getattr__(self, name: str):
+        # the agent's own hyperparameters read by name, as the one table of the configuration file shows them
+        if name.startswith("__") or name == "own":
+            raise AttributeError(name)
+        own = self.__dict__.get("own")
+        if own is not None and name in _names(type(own)):
+            return getattr(own, name)
+        raise AttributeError(f"{type(self).__name__} has no hyperparameter {name!r}")
+
     @classmethod
     def for_agent(cls, agent: str, **overrides) -> AgentConfig:
         """Agent ``agent``'s defaults (its registration's; for 'ddpg' all of :data:`IMPROVEMENTS` off, for
-        'improved-ddpg' all on), then ``overrides``."""
-        return cls(**{**dict.fromkeys(IMPROVEMENTS, False), **registration(agent).defaults, **overrides})
+        'improved-ddpg' all on), then ``overrides``, shared or its own by name."""
+        values = {**{k: False for k in IMPROVEMENTS if applies(agent, k)}, **registration(agent).defaults,
+                  **overrides}
+        own_class = hyperparameters(agent)
+        _refuse_others(values, own_class, agent)
+        mine = _names(own_class)
+        return cls(**{k: v for k, v in values.items() if k not in mine},
+                   own=own_class(**{k: v for k, v in values.items() if k in mine}))
 
     def replace(self, **changes) -> AgentConfig:
+        """A copy with some hyperparameters changed, shared or the agent's own by name."""
+        own_class = type(self.own) if self.own is not None else None
+        _refuse_others(changes, own_class, None)
+        mine = _names(own_class) if own_class else frozenset()
+        own = {k: v for k, v in changes.items() if k in mine}
+        if own:
+            rest = {k: v for k, v in changes.items() if k not in mine}
+            changes = {**rest, "own": dataclasses.replace(self.own, **own)}
         return dataclasses.replace(self, **changes)
 
+    def flat(self) -> dict[str, Any]:
+        """Every hyperparameter by name, the shared ones then the agent's own: the ``[agent_config]`` table."""
+        shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "own"}
+        own = {} if self.own is None else {f.name: getattr(self.own, f.name) for f in dataclasses.fields(self.own)}
+        return shared | own
 
-def _positive(v):
+
+def positive(v):
     return v > 0
 
 
-def _non_negative(v):
+def non_negative(v):
     return v >= 0
 
 
-def _whole_at_least(low: int):
+def whole_at_least(low: int):
     return lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
 
 
+def check_fields(obj, ranges: dict, choices: dict | None = None) -> None:
+    """:class:`~invpend.errors.InvalidValue` naming the first field of ``obj`` outside its range (``ranges``: name ->
+    (predicate, its words)) or not one of its ``choices``: the one check of every hyperparameter dataclass."""
+    for name, (ok, rule) in ranges.items():
+        if not ok(getattr(obj, name)):
+            raise InvalidValue(f"{name} must be {rule}, got {getattr(obj, name)!r}")
+    for name, options in (choices or {}).items():
+        if getattr(obj, name) not in options:
+            raise InvalidValue(f"{name} must be one of {', '.join(map(repr, options))}, got {getattr(obj, name)!r}")
+
+
+def _names(cls) -> frozenset:
+    return frozenset(f.name for f in dataclasses.fields(cls))
+
+
+SHARED = frozenset(f.name for f in dataclasses.fields(AgentConfig) if f.name != "own")
+"""The hyperparameters every agent reads."""
+
+
+def other_agents_names() -> frozenset:
+    """Every agent's own hyperparameters by name."""
+    return frozenset().union(*(_names(hyperparameters(a)) for a in AGENTS))
+
+
+def default_of(name: str):
+    """The default of an agent's own hyperparameter ``name`` (in the first dataclass that defines it)."""
+    for a in AGENTS:
+        for f in dataclasses.fields(hyperparameters(a)):
+            if f.name == name:
+                return f.default
+    raise KeyError(name)
+
+
+def _readers(name: str) -> list[str]:
+    return [a for a in AGENTS if name in SHARED or name in _names(hyperparameters(a))]
+
+
+def _refuse_others(values: dict, own_class, agent: str | None) -> None:
+    """Refuse a name that is neither shared nor ``own_class``'s, naming the agents that read it."""
+    mine = _names(own_class) if own_class else frozenset()
+    for name in values:
+        if name in SHARED or name in mine or name == "own":
+            continue
+        users = _readers(name)
+        if not users:
+            raise InvalidValue(f"unknown hyperparameter {name!r}")
+        agent = agent or " or ".join(a for a in AGENTS if own_class is not None and hyperparameters(a) is own_class)
+        raise InvalidValue(f"agent_config.{name} does not apply to agent {agent} (it is read by {', '.join(users)})")
+
+
 _RANGES = {
-    **{name: (_positive, "positive") for name in (
-        "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every", "target_update_every",
-        "pool_splits", "pool_capacity", "pool_history", "entropy_coefficient", "model_lr")},
-    **{name: (_non_negative, ">= 0") for name in (
-        "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip", "random_steps",
-        "learning_starts", "l2_regularisation")},
-    **{name: (_whole_at_least(0), "a whole number >= 0") for name in ("past_commands", "model_ensemble")},
+    **{name: (positive, "positive") for name in (
+        "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every", "pool_splits",
+        "pool_capacity", "pool_history", "model_lr")},
+    **{name: (non_negative, ">= 0") for name in ("random_steps", "learning_starts", "l2_regularisation")},
+    **{name: (whole_at_least(0), "a whole number >= 0") for name in ("past_commands", "model_ensemble")},
     "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-    **{name: (_whole_at_least(1), "a whole number >= 1")
-       for name in ("updates_per_step", "policy_delay", "n_step", "model_horizon")},
-    "target_entropy": (math.isfinite, "finite"),
+    **{name: (whole_at_least(1), "a whole number >= 1") for name in ("updates_per_step", "n_step", "model_horizon")},
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
     "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
     "terminal_value": (math.isfinite, "finite"),
 }
 """The allowed range of each numeric field of :class:`AgentConfig` (a predicate and its words)."""
-_CHOICES = {"noise": ("ou", "gaussian"), "grad_clip_method": ("per-parameter", "global", "none"),
+_CHOICES = {"grad_clip_method": ("per-parameter", "global", "none"),
             "init": ("glorot", "lecun", "torch"), "critic_action": ("newtons", "normalised"),
             "critic_action_input": ("second-layer", "input")}
 
@@ -217,14 +268,30 @@ def hanging_value(discount: float, task=None) -> float:
 
 
 def applies(agent: str, name: str) -> bool:
-    """Whether agent ``agent`` reads the :class:`AgentConfig` field ``name``."""
-    return name not in registration(agent).ignores
+    """Whether agent ``agent`` reads the hyperparameter ``name`` (shared, or its own)."""
+    return name in SHARED or name in _names(hyperparameters(agent))
+
+
+def with_own(agent: str, cfg: AgentConfig) -> AgentConfig:
+    """``cfg`` with agent ``agent``'s own hyperparameters: its dataclass's defaults where ``cfg`` has none; where
+    ``cfg`` holds another agent's, the values of the names both read, as long as the others keep their defaults
+    (:class:`~invpend.errors.InvalidValue` naming one that does not)."""
+    own_class = hyperparameters(agent)
+    if type(cfg.own) is own_class:
+        return cfg
+    if cfg.own is None:
+        return cfg.replace(own=own_class())
+    mine, carried = _names(own_class), {}
+    for f in dataclasses.fields(cfg.own):
+        value = getattr(cfg.own, f.name)
+        if f.name in mine:
+            carried[f.name] = value
+        elif value != f.default:
+            raise InvalidValue(f"agent_config.{f.name} does not apply to agent {agent} "
+                               f"(it is read by {', '.join(_readers(f.name))})")
+    return cfg.replace(own=own_class(**carried))
 
 
 def check_applies(agent: str, cfg: AgentConfig) -> None:
-    """:class:`~invpend.errors.InvalidValue` if ``cfg`` sets a field that agent ``agent`` does not read (one
-    that differs from the dataclass's default)."""
-    for f in dataclasses.fields(AgentConfig):
-        if not applies(agent, f.name) and getattr(cfg, f.name) != f.default:
-            users = ", ".join(a for a in AGENTS if applies(a, f.name))
-            raise InvalidValue(f"agent_config.{f.name} does not apply to agent {agent} (it is read by {users})")
+    """:class:`~invpend.errors.InvalidValue` if ``cfg`` holds another agent's own hyperparameters, one of them set."""
+    with_own(agent, cfg)

@@ -10,6 +10,7 @@ Everything here is a pure function of arrays, so one update can sit inside the c
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import optax
@@ -24,14 +25,56 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig
+from invpend.agents.config import AgentConfig, check_fields, non_negative, positive
 from invpend.agents.interface import Agent, policy_network
 from invpend.agents.networks import Actor, Critic
 from invpend.agents.replay import Transitions
 from invpend.rig.params import CONTROL_PERIOD
 
-__all__ = ["AGENT", "AgentState", "Exploration", "Nets", "act", "agent_init", "critic_target", "episode_q0",
-           "exploration", "networks", "update"]
+__all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Exploration", "Nets", "act", "agent_init",
+           "critic_target", "episode_q0", "exploration", "networks", "update"]
+
+
+@dataclass(frozen=True)
+class DeterministicConfig:
+    """The hyperparameters of a deterministic actor's agent (DDPG, improved DDPG, TD3) beside the shared ones
+    (:class:`~invpend.agents.config.AgentConfig`): its exploration noise and the smoothing of its target action."""
+
+    target_smoothing: bool = False
+    """Improved DDPG change 2: clipped Gaussian noise on the target action (Eq. 19). TD3: on."""
+    noise: str = "ou"
+    """Exploration noise on the actor's normalised action: 'ou' (the example's) or 'gaussian'."""
+    ou_sigma: float = 0.4
+    """OU sigma in N, added to the force as the example adds it (0.4 N; divided by the plant's force limit
+    for the normalised action)."""
+    ou_theta: float = 0.15
+    """OU mean attraction constant."""
+    sigma_decay: float = 1e-5
+    """sigma is multiplied by (1 - sigma_decay) every environment step."""
+    gaussian_sigma: float = 0.1
+    """Std of Gaussian exploration noise, normalised units (*ours*)."""
+    smoothing_sigma: float = 0.2
+    """Target-policy smoothing noise std, normalised units (*ours*)."""
+    smoothing_clip: float = 0.5
+    """Target-policy smoothing noise clip c, normalised units (*ours*)."""
+
+    def __post_init__(self):
+        check_fields(self, {name: (non_negative, ">= 0") for name in (
+            "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip")},
+            {"noise": ("ou", "gaussian")})
+
+
+@dataclass(frozen=True)
+class DDPGConfig(DeterministicConfig):
+    """DDPG's and the improved DDPG's own hyperparameters (Lillicrap et al. 2016; Hu et al. 2023, section 3)."""
+
+    target_update_every: int = 1
+    """Soft target update every this many gradient updates (*ours*: 1; Table 2's undefined
+    "target update frequency 10" can be set here)."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_fields(self, {"target_update_every": (positive, "positive")})
 
 
 class Nets(NamedTuple):
@@ -73,7 +116,7 @@ class Exploration(NamedTuple):
 
 
 def exploration(cfg: AgentConfig, force_limit: float) -> Exploration:
-    sigma = cfg.ou_sigma / force_limit if cfg.noise == "ou" else cfg.gaussian_sigma
+    sigma = cfg.own.ou_sigma / force_limit if cfg.own.noise == "ou" else cfg.own.gaussian_sigma
     return Exploration(jnp.float32(0.0), jnp.float32(sigma))
 
 
@@ -86,24 +129,24 @@ def act(cfg: AgentConfig, nets: Nets, state: AgentState, explore: Exploration, o
     Gaussian noise, clipped to [-1, 1]."""
     a = nets.actor.apply(state.actor, obs[None, :])[0]
     eps = jax.random.normal(key, (1,), jnp.float32)
-    if cfg.noise == "ou":
-        noise = explore.noise + cfg.ou_theta * (0.0 - explore.noise) * CONTROL_PERIOD \
+    if cfg.own.noise == "ou":
+        noise = explore.noise + cfg.own.ou_theta * (0.0 - explore.noise) * CONTROL_PERIOD \
             + explore.sigma * math.sqrt(CONTROL_PERIOD) * eps[0]
         kick = noise
     else:
         noise = explore.noise
         kick = explore.sigma * eps[0]
     action = jnp.clip(a + kick, -1.0, 1.0).astype(jnp.float32)
-    return action, Exploration(noise, explore.sigma * (1.0 - cfg.sigma_decay))
+    return action, Exploration(noise, explore.sigma * (1.0 - cfg.own.sigma_decay))
 
 
 def critic_target(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
     """y = r + gamma (1 - terminal) min_i Q'_i(s', a'), a' = clip(mu'(s') + eps, -1, 1), with
     eps ~ clip(N(0, sigma~), -c, c) under target smoothing and eps = 0 otherwise (Eqs. 14, 18, 19)."""
     next_action = nets.actor.apply(state.actor_target, batch.next_obs)
-    if cfg.target_smoothing:
-        eps = jnp.clip(cfg.smoothing_sigma * jax.random.normal(key, next_action.shape, jnp.float32),
-                       -cfg.smoothing_clip, cfg.smoothing_clip)
+    if cfg.own.target_smoothing:
+        eps = jnp.clip(cfg.own.smoothing_sigma * jax.random.normal(key, next_action.shape, jnp.float32),
+                       -cfg.own.smoothing_clip, cfg.own.smoothing_clip)
         next_action = jnp.clip(next_action + eps, -1.0, 1.0)
     return td_target(cfg, batch, jnp.min(q_values(nets.critic, state.critic_target, batch.next_obs, next_action),
                                          axis=0))
@@ -145,7 +188,7 @@ def update(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, 
     state, c_loss, q = critic_step(cfg, nets, state, batch, key)
     state, a_loss = actor_step(cfg, nets, state, batch)
     state = state._replace(updates=state.updates + 1)
-    state = target_step(cfg, state, (state.updates % cfg.target_update_every) == 0)
+    state = target_step(cfg, state, (state.updates % cfg.own.target_update_every) == 0)
     return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
 

@@ -27,16 +27,24 @@ PyTorch's ('torch': U(-1/sqrt(fan_in), 1/sqrt(fan_in)), as Stable-Baselines3's l
 start at zero in every case, where PyTorch draws them from the same range)."""
 
 
-def _dense(n: int, init: str, use_bias: bool = True) -> nn.Dense:
+POLICY_LAYERS = ("Dense_0", "Dense_1", "Dense_2")
+"""The names of an actor's layers: its two hidden ReLU layers and its output. Given explicitly, so that SAC's
+deterministic policy, the policy file and the export find them by name; they are the names flax would give them,
+which the policy files and checkpoints of earlier runs hold (and from which flax derives each layer's initial
+weights)."""
+POLICY_OUTPUT = POLICY_LAYERS[-1]
+
+
+def _dense(n: int, init: str, use_bias: bool = True, name: str | None = None) -> nn.Dense:
     return nn.Dense(n, use_bias=use_bias, kernel_init=INITIALISERS[init], param_dtype=jnp.float32,
-                    dtype=jnp.float32)
+                    dtype=jnp.float32, name=name)
 
 
 def _trunk(hidden: tuple[int, int], init: str, obs):
-    """The actors' two hidden ReLU layers (called inside a compact module: its Dense_0 and Dense_1)."""
+    """The actors' two hidden ReLU layers (called inside a compact module)."""
     h = obs.astype(jnp.float32)
-    h = nn.relu(_dense(hidden[0], init)(h))
-    return nn.relu(_dense(hidden[1], init)(h))
+    h = nn.relu(_dense(hidden[0], init, name=POLICY_LAYERS[0])(h))
+    return nn.relu(_dense(hidden[1], init, name=POLICY_LAYERS[1])(h))
 
 
 class Actor(nn.Module):
@@ -45,8 +53,8 @@ class Actor(nn.Module):
 
     @nn.compact
     def __call__(self, obs):
-        h = _trunk(self.hidden, self.initialiser, obs)  # first, so that its layers are Dense_0 and Dense_1
-        return jnp.tanh(_dense(1, self.initialiser)(h))
+        h = _trunk(self.hidden, self.initialiser, obs)
+        return jnp.tanh(_dense(1, self.initialiser, name=POLICY_OUTPUT)(h))
 
 
 class Critic(nn.Module):
@@ -89,5 +97,5 @@ class GaussianActor(nn.Module):
     @nn.compact
     def __call__(self, obs):
         h = _trunk(self.hidden, self.initialiser, obs)
-        out = _dense(2, self.initialiser)(h)
+        out = _dense(2, self.initialiser, name=POLICY_OUTPUT)(h)
         return out[..., :1], out[..., 1:]

@@ -9,6 +9,8 @@ It explores by sampling its own policy; its deterministic policy is the squashed
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import optax
@@ -23,15 +25,32 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig
+from invpend.agents.config import AgentConfig, check_fields, positive
 from invpend.agents.interface import Agent
-from invpend.agents.networks import Critic, GaussianActor
+from invpend.agents.networks import POLICY_OUTPUT, Critic, GaussianActor
 from invpend.agents.replay import Transitions
 
 __all__ = ["AGENT", "SACState", "networks", "update"]
 
 LOG_STD_RANGE = (-20.0, 2.0)
 """The clip of the actor's log standard deviation (Stable-Baselines3's)."""
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """SAC's own hyperparameters (Haarnoja et al. 2018): the entropy's tuning and the targets' period."""
+
+    entropy_coefficient: float = 1.0
+    """The entropy coefficient alpha at the start; it is then tuned automatically (Adam at ``actor_lr``) so that the
+    policy's entropy approaches ``target_entropy`` (Stable-Baselines3's ``ent_coef="auto"``)."""
+    target_entropy: float = -1.0
+    """The entropy the tuning of alpha aims at (minus the action's dimension, SAC's default)."""
+    target_update_every: int = 1
+    """Soft target update every this many gradient updates."""
+
+    def __post_init__(self):
+        check_fields(self, {"entropy_coefficient": (positive, "positive"),
+                            "target_update_every": (positive, "positive"), "target_entropy": (math.isfinite, "finite")})
 
 
 class Nets(NamedTuple):
@@ -63,7 +82,7 @@ def init(cfg: AgentConfig, key) -> SACState:
     k_actor, k_critic = jax.random.split(key)
     actor = nets.actor.init(k_actor, jnp.zeros((1, cfg.obs_dim), jnp.float32))
     critic = init_critics(cfg, nets.critic, k_critic)
-    log_alpha = jnp.log(jnp.float32(cfg.entropy_coefficient))
+    log_alpha = jnp.log(jnp.float32(cfg.own.entropy_coefficient))
     return SACState(actor, critic, critic, log_alpha, optimiser(cfg, cfg.actor_lr).init(actor),
                     optimiser(cfg, cfg.critic_lr, stacked=True).init(critic), _alpha_optimiser(cfg).init(log_alpha),
                     jnp.int32(0))
@@ -91,8 +110,8 @@ def policy(state: SACState) -> dict:
     """The squashed mean as an :func:`~invpend.agents.interface.policy_network`'s parameters: the last layer's
     first column."""
     params = dict(state.actor["params"])
-    last = params["Dense_2"]
-    params["Dense_2"] = {"kernel": last["kernel"][:, :1], "bias": last["bias"][:1]}
+    last = params[POLICY_OUTPUT]
+    params[POLICY_OUTPUT] = {"kernel": last["kernel"][:, :1], "bias": last["bias"][:1]}
     return {"params": params}
 
 
@@ -118,13 +137,13 @@ def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, ke
     updates, actor_opt = optimiser(cfg, cfg.actor_lr).update(grads, state.actor_opt, state.actor)
     actor = optax.apply_updates(state.actor, updates)
 
-    entropy_gap = jax.lax.stop_gradient(log_prob + cfg.target_entropy)
+    entropy_gap = jax.lax.stop_gradient(log_prob + cfg.own.target_entropy)
     alpha_grad = jax.grad(lambda la: -jnp.mean(la * entropy_gap))(state.log_alpha)
     alpha_updates, alpha_opt = _alpha_optimiser(cfg).update(alpha_grad, state.alpha_opt, state.log_alpha)
     log_alpha = optax.apply_updates(state.log_alpha, alpha_updates)
 
     n = state.updates + 1
-    target = soft_update_where((n % cfg.target_update_every) == 0, state.critic_target, critic, cfg.tau)
+    target = soft_update_where((n % cfg.own.target_update_every) == 0, state.critic_target, critic, cfg.tau)
     new = SACState(actor, critic, target, log_alpha, actor_opt, critic_opt, alpha_opt, n)
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 

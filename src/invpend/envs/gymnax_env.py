@@ -16,8 +16,9 @@ from ranges as domain randomisation draws them, is one ``vmap``::
     env = CartPoleSwingUp()
     ranges = tuple(parse_range(r) for r in ("pole_mass=0.5x:2x", "obs_noise=0:0.01", "action_delay=0:2"))
     keys = jax.random.split(jax.random.PRNGKey(0), 8)
-    params = jax.vmap(lambda k: env.default_params.replace(rig=draw(ranges, k, PlantParams())))(keys)
-    obs, state = jax.vmap(env.reset)(keys, params)
+    with jax.enable_x64(True):  # rigs are drawn in float64, as the trainer draws them
+        params = jax.vmap(lambda k: env.default_params.replace(rig=draw(ranges, k, PlantParams())))(keys)
+        obs, state = jax.vmap(env.reset)(keys, params)
 
 With ``estimate=True`` the observation is made of the encoders' positions and velocities estimated from them
 (:mod:`invpend.rig.sensing`), as a rig with encoders gives it. The env computes in the caller's precision:

@@ -22,7 +22,7 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 
 from invpend._jax import float64
 from invpend.rig import scalar
-from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.params import CONTROL_PERIOD, PlantParams, motor_terms
 
 __all__ = ["MujocoCartPole", "model_xml", "simulate"]
 
@@ -31,11 +31,15 @@ def model_xml(p: PlantParams, timestep: float = 5e-4) -> str:
     """The MJCF of the cart-pole ``p``: x > 0 to the right, theta = 0 upright, theta > 0 leans the top to +x."""
     j = max(p.pole_centroid_inertia, 1e-9)  # MuJoCo needs a positive inertia; 1e-9 stands for a point mass
     lag = f'dyntype="filter" dynprm="{p.actuator_lag}"' if p.actuator_lag > 0 else ""
+    # a DC motor, as MuJoCo sees it: its back-EMF is damping on the slider, its voltage limit the control range
+    per_volt, back_emf = motor_terms(p.motor_torque_constant, p.motor_resistance, p.motor_gear_ratio,
+                                     p.motor_pinion_radius) if p.has_motor else (math.inf, 0.0)
+    limit = min(p.force_limit, per_volt * p.motor_voltage_limit)
     return f"""<mujoco model="invpend-cartpole">
   <option timestep="{timestep}" integrator="RK4" gravity="0 0 {-p.gravity}"/>
   <worldbody>
     <body name="cart">
-      <joint name="slider" type="slide" axis="1 0 0" damping="{p.cart_friction}"
+      <joint name="slider" type="slide" axis="1 0 0" damping="{p.cart_friction + back_emf}"
              frictionloss="{p.coulomb_friction}"/>
       <inertial pos="0 0 0" mass="{p.cart_mass}" diaginertia="1e-4 1e-4 1e-4"/>
       <body name="pole">
@@ -46,7 +50,7 @@ def model_xml(p: PlantParams, timestep: float = 5e-4) -> str:
   </worldbody>
   <actuator>
     <general name="motor" joint="slider" gear="1" {lag} ctrllimited="true"
-             ctrlrange="{-p.force_limit} {p.force_limit}"/>
+             ctrlrange="{-limit} {limit}"/>
   </actuator>
 </mujoco>
 """
@@ -115,11 +119,12 @@ def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, 
     wiring = rig.Wiring(delayed=delay > 0, estimate=estimate)
     states, applied = np.empty((n + 1, 4)), np.full(n + 1, np.nan)
     states[0] = engine.reset(start)
-    state, reading = rig.reset(None, states[0], rig_params, wiring, backend=backend)
+    state = rig.at_rest(states[0], rig_params, wiring, backend)
     controller.reset()
     for k in range(n):
-        state, reading = rig.advance(state, float(controller(k * CONTROL_PERIOD, reading)), rig_params, wiring,
-                                     forces[k], backend=backend)
+        state, reading = rig.read(state, rig_params, wiring)
+        state = rig.drive(state, float(controller(k * CONTROL_PERIOD, reading)), rig_params, wiring, forces[k],
+                          backend)
         states[k + 1], applied[k] = state.plant, state.applied
     return Trajectory(t=np.arange(n + 1) * CONTROL_PERIOD, states=states, force=applied,
                       disturbance=np.append(forces, np.nan), pulse_onsets=pulse_onsets(disturbance, duration),

@@ -107,13 +107,14 @@ def simulate(
     controller.reset()
     rig_params, wiring = fixed({}, params), rig.Wiring(substeps=params.substeps, estimate=estimate, dt=dt)
     backend = eager_backend(params)
-    state, reading = rig.reset(None, states[0], rig_params, wiring, backend=backend)
+    state = rig.at_rest(states[0], rig_params, wiring, backend)
     last = n
     for k in range(n):
+        state, reading = rig.read(state, rig_params, wiring)
         u = float(controller(k * dt, reading))
         if not math.isfinite(u):
             raise InvalidValue(f"controller {controller.name} returned a non-finite force at t = {k * dt:g} s")
-        state, reading = rig.advance(state, u, rig_params, wiring, dist[k], backend=backend)
+        state = rig.drive(state, u, rig_params, wiring, dist[k], backend)
         forces[k] = float(state.applied)
         states[k + 1] = state.plant
         if stop_off_track and abs(states[k + 1, 0]) > params.track_limit:

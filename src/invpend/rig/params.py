@@ -26,7 +26,7 @@ CONTROL_PERIOD = 0.02
 :class:`PlantParams` because the agents' discretised noise and the experiments' time bases assume it."""
 
 __all__ = ["CONTROL_PERIOD", "COULOMB_SPEED", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "centroid_inertia",
-           "field_names"]
+           "field_names", "motor_terms"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,21 @@ class PlantParams:
     Rigs use 1,024 to 4,096 (quadrature of 256 to 1,024 lines). With either encoder set, every controller
     sees velocities estimated from the measured positions (:mod:`invpend.rig.sensing`). *Ours*: exact by default."""
 
+    motor_torque_constant: float = 0.0
+    """A voltage-driven DC motor drives the cart (as on Quanser's IP02): its torque constant K_t in N*m/A, which is
+    also its back-EMF constant in V*s/rad. 0 (the default): no motor, the force follows the command. With a motor the
+    amplifier gives the voltage V = command / k_f, k_f = K_g K_t / (R_m r) the motor's force per volt at stall,
+    limited to +-``motor_voltage_limit``, and the back-EMF takes k_f K_g K_t / r times the cart's speed off the force:
+    F = k_f V - (K_g^2 K_t^2 / (R_m r^2)) x_dot. IP02: 7.68e-3. *Ours*: no motor by default."""
+    motor_resistance: float = 2.6
+    """The motor's armature resistance R_m in ohm (IP02: 2.6)."""
+    motor_gear_ratio: float = 3.71
+    """The gear ratio K_g between motor and pinion (IP02: 3.71)."""
+    motor_pinion_radius: float = 6.35e-3
+    """The radius r in m of the pinion on the rack (IP02: 6.35e-3)."""
+    motor_voltage_limit: float = 12.0
+    """The amplifier's voltage limit in V (IP02: 12)."""
+
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
@@ -101,13 +116,21 @@ class PlantParams:
         if self.theta_counts <= 0:
             raise ParameterError(f"theta_counts must be positive (counts per revolution; inf for an exact angle), "
                                  f"got {self.theta_counts!r}")
+        for name in ("motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit"):
+            if getattr(self, name) <= 0:
+                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
         for name in ("cart_friction", "pivot_friction", "coulomb_friction", "actuator_lag", "force_deadband",
-                     "x_resolution"):
+                     "x_resolution", "motor_torque_constant"):
             if getattr(self, name) < 0:
                 raise ParameterError(f"{name} must not be negative, got {getattr(self, name)!r}")
         if self.force_deadband >= self.force_limit:
             raise ParameterError(f"force_deadband ({self.force_deadband:g} N) must be below force_limit "
                                  f"({self.force_limit:g} N): no command could move the cart")
+
+    @property
+    def has_motor(self) -> bool:
+        """A voltage-driven DC motor drives the cart (:attr:`motor_torque_constant` > 0)."""
+        return self.motor_torque_constant > 0
 
     @property
     def has_encoders(self) -> bool:
@@ -149,6 +172,14 @@ class PlantParams:
                 except ValueError:
                     raise ParameterError(f"{name} must be a number, got {raw!r}") from None
         return self.replace(**changes)
+
+
+def motor_terms(torque_constant, resistance, gear_ratio, pinion_radius):
+    """(k_f, b_m) of a voltage-driven DC motor on the cart: its force per volt at stall, K_g K_t / (R_m r) in N/V,
+    and the back-EMF's damping of the cart, k_f K_g K_t / r in N*s/m. Plain arithmetic, so the values may be JAX
+    values drawn inside a compiled episode."""
+    per_volt = gear_ratio * torque_constant / (resistance * pinion_radius)
+    return per_volt, per_volt * gear_ratio * torque_constant / pinion_radius
 
 
 def centroid_inertia(kind: str, mass, half_length):

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from invpend._jax import float64, jax, jnp
-from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia
+from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia, motor_terms
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
            "force_for_cart_acceleration", "linearise", "rk4", "rollout", "saturate", "stacked_constants", "step"]
@@ -65,7 +65,19 @@ def constants(params: PlantParams, **values) -> PlantConstants:
     get = {f: xp.asarray(values[f], dtype=dtype) if f in values else np.asarray(getattr(params, f), np.float64)
            for f in PlantConstants._fields if f != "pole_centroid_inertia"}
     inertia = centroid_inertia(params.pole_inertia, get["pole_mass"], get["pole_half_length"])
+    motor = {name: values.get(name, getattr(params, name)) for name in MOTOR}
+    if not is_static_zero(motor["motor_torque_constant"]):
+        # the motor, seen from the cart: its voltage limit as a force limit, its back-EMF as viscous friction
+        per_volt, damping = motor_terms(*(motor[name] for name in MOTOR[:4]))
+        get["cart_friction"] = xp.asarray(get["cart_friction"] + damping, dtype)
+        get["force_limit"] = xp.asarray(xp.minimum(get["force_limit"], per_volt * motor["motor_voltage_limit"]), dtype)
     return PlantConstants(**get, pole_centroid_inertia=xp.asarray(inertia, dtype))
+
+
+MOTOR = ("motor_torque_constant", "motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit")
+"""The DC motor's parameters (:attr:`~invpend.rig.params.PlantParams.motor_torque_constant`): a rig with a motor is a
+plant whose cart friction gains the back-EMF's damping and whose force limit is the voltage limit's force, so that
+its equations, actuator and every closed loop stay as they are."""
 
 
 def stacked_constants(params: list[PlantParams]) -> PlantConstants:

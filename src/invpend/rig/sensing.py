@@ -50,8 +50,11 @@ def read_positions(state, c):
 def estimated_state(previous, positions, dt=CONTROL_PERIOD):
     """The state a controller works with: the measured positions and their backward differences,
     (x, (x - x_prev)/dt, theta, (theta - theta_prev)/dt)."""
-    rate = (positions - previous) / dt
-    return _xp(rate).stack([positions[0], rate[0], positions[1], rate[1]])
+    xp = _xp(positions)
+    # XLA divides by a constant period as it multiplies by the period's reciprocal, and numpy does so here: one rig in
+    # floats then estimates as the compiled loops do, bit for bit
+    rate = (positions - previous) * (1.0 / dt) if xp is np else (positions - previous) / dt
+    return xp.stack([positions[0], rate[0], positions[1], rate[1]])
 
 
 def sense(previous, state, c, dt=CONTROL_PERIOD):

@@ -34,8 +34,8 @@ from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.plant import PlantConstants
 from invpend.rig.sensing import read_positions, sense
 
-__all__ = ["JAX", "MAX_DELAY", "Backend", "RigParams", "RigState", "Wiring", "advance", "delay_line", "read",
-           "reset", "sensor_noise", "stack", "step"]
+__all__ = ["JAX", "MAX_DELAY", "Backend", "RigParams", "RigState", "Wiring", "advance", "at_rest", "delay_line",
+           "drive", "read", "reset", "sensor_noise", "stack", "step"]
 
 MAX_DELAY = 3
 """The longest delay line, in whole control periods between a command and its force."""
@@ -107,16 +107,17 @@ def delay_line(pending, command, params: RigParams, xp=jnp):
     return pending, pending[params.delay]
 
 
-def read(true_state, previous, params: RigParams, wiring: Wiring, noise=None):
-    """What the sensors give of ``true_state``: (the reading, the encoders' reading to keep for the next one).
+def read(state: RigState, params: RigParams, wiring: Wiring, noise=None):
+    """What the sensors give of the rig's plant now: (the rig with the encoders' reading kept for the next
+    estimate, the reading).
 
-    :param previous: the encoders' last reading (x, theta)
     :param noise: the sensors' error on each state variable, shape (4,) (:func:`sensor_noise`); None adds none
     """
-    measured = true_state if noise is None else true_state + noise
+    measured = state.plant if noise is None else state.plant + noise
     if wiring.estimate:
-        return sense(previous, measured, params.constants, wiring.dt)
-    return measured, previous
+        reading, positions = sense(state.positions, measured, params.constants, wiring.dt)
+        return state._replace(positions=positions), reading
+    return state, measured
 
 
 def sensor_noise(key, params: RigParams, shape=(4,)):
@@ -128,31 +129,44 @@ def _noise(key, params: RigParams, wiring: Wiring):
     return sensor_noise(key, params) if wiring.noisy and key is not None else None
 
 
-def reset(key, start, params: RigParams, wiring: Wiring, noise=None, backend: Backend = JAX):
-    """A rig at rest in plant state ``start``: (its state, the first reading). The encoders' previous reading is
-    that of ``start`` itself, so that the first velocity estimate is zero (the rig starts at rest).
-
-    :param key: draws the first reading's sensor noise (with :attr:`Wiring.noisy`); or give ``noise``
-    """
+def at_rest(start, params: RigParams, wiring: Wiring, backend: Backend = JAX) -> RigState:
+    """A rig at rest in plant state ``start``, not yet read. The encoders' previous reading is that of ``start``
+    itself, so that the first velocity estimate is zero (the rig starts at rest)."""
     xp = backend.xp
     start = xp.asarray(start, dtype=float)
     zero = xp.zeros((), start.dtype)
     first = read_positions(start, params.constants) if wiring.estimate else xp.zeros(2, start.dtype)
-    reading, positions = read(start, first, params, wiring, _noise(key, params, wiring) if noise is None else noise)
-    return RigState(start, zero, xp.zeros(MAX_DELAY + 1, start.dtype), positions, zero), reading
+    return RigState(start, zero, xp.zeros(MAX_DELAY + 1, start.dtype), first, zero)
 
 
-def advance(state: RigState, command, params: RigParams, wiring: Wiring, disturbance=0.0, noise=None,
-            backend: Backend = JAX):
-    """One control period under ``command`` (N) and a ``disturbance`` force on the cart (N, not saturated), with
-    the sensor noise given: (the rig's next state, its reading). :func:`step` draws the noise from a key."""
+def reset(key, start, params: RigParams, wiring: Wiring, noise=None, backend: Backend = JAX):
+    """A rig at rest in plant state ``start`` and its first reading: (its state, the reading).
+
+    :param key: draws the first reading's sensor noise (with :attr:`Wiring.noisy`); or give ``noise``
+    """
+    return read(at_rest(start, params, wiring, backend), params, wiring,
+                _noise(key, params, wiring) if noise is None else noise)
+
+
+def drive(state: RigState, command, params: RigParams, wiring: Wiring, disturbance=0.0,
+          backend: Backend = JAX) -> RigState:
+    """One control period under ``command`` (N) and a ``disturbance`` force on the cart (N, not saturated): the
+    delay line, the actuator and the plant, not yet read. A loop that reads at the start of each period (a
+    controller's law right after its reading, so that XLA fuses the two as one expression) calls it beside
+    :func:`read`; :func:`advance` is the two in one."""
     c = params.constants
     pending, acting = (delay_line(state.pending, command, params, backend.xp) if wiring.delayed
                        else (state.pending, command))
     motor, force = backend.actuate(state.motor, acting, c, wiring.dt)
     nxt, applied = backend.plant_step(state.plant, force, disturbance, c, wiring.substeps, wiring.dt)
-    reading, positions = read(nxt, state.positions, params, wiring, noise)
-    return RigState(nxt, motor, pending, positions, applied), reading
+    return RigState(nxt, motor, pending, state.positions, applied)
+
+
+def advance(state: RigState, command, params: RigParams, wiring: Wiring, disturbance=0.0, noise=None,
+            backend: Backend = JAX):
+    """One control period, then the sensors' reading with the noise given: (the rig's next state, its reading).
+    :func:`step` draws the noise from a key."""
+    return read(drive(state, command, params, wiring, disturbance, backend), params, wiring, noise)
 
 
 def step(key, state: RigState, command, params: RigParams, wiring: Wiring = Wiring(), disturbance=0.0,

@@ -109,16 +109,15 @@ def closed_loop(law, memory0, start, disturbance, v: RigParams, key, substeps: i
     else:
         noise = jnp.zeros((steps, 4), float)
     wiring = rig.Wiring(substeps=substeps, delayed=True, estimate=estimate)
-    state0, reading0 = rig.reset(None, start, v, wiring, noise[0])
 
     def tick(carry, inputs):
-        state, reading, memory = carry
+        state, memory = carry
         f_dist, e = inputs
+        state, reading = rig.read(state, v, wiring, e)
         memory, u = law(memory, reading)
-        state, reading = rig.advance(state, u, v, wiring, f_dist, e)
-        return (state, reading, memory), state.plant
+        state = rig.drive(state, u, v, wiring, f_dist)
+        return (state, memory), state.plant
 
-    # each period's reading is of the state it ends in, with the next row's noise; the last one is not read
-    later = jnp.concatenate([noise[1:], jnp.zeros((1, 4), noise.dtype)])
-    _, states = jax.lax.scan(tick, (state0, reading0, memory0), (disturbance, later))
+    state0 = rig.at_rest(start, v, wiring)
+    _, states = jax.lax.scan(tick, (state0, memory0), (disturbance, noise))
     return jnp.concatenate([state0.plant[None], states])

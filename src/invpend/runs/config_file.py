@@ -11,7 +11,7 @@ from typing import Any
 import tomli_w
 
 from invpend.agents import IMPROVEMENTS, registration
-from invpend.agents.config import AgentConfig, applies
+from invpend.agents.config import SHARED, AgentConfig, applies, default_of, other_agents_names
 from invpend.envs.task import TaskConfig
 from invpend.errors import ConfigError, InvalidValue
 from invpend.rig.params import PlantParams
@@ -41,12 +41,14 @@ def to_toml(cfg: TrainConfig) -> str:
     top = {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in SECTIONS}
     for name in SECTIONS:
         section = getattr(cfg, name)
-        top[name] = {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+        values = section.flat() if isinstance(section, AgentConfig) else {
+            f.name: getattr(section, f.name) for f in dataclasses.fields(section)}
+        top[name] = {k: _plain(v) for k, v in values.items()}
     return tomli_w.dumps(top)
 
 
 def _check_keys(table: dict, cls, where: str) -> None:
-    known = {f.name for f in dataclasses.fields(cls)}
+    known = SHARED | other_agents_names() if cls is AgentConfig else {f.name for f in dataclasses.fields(cls)}
     for key in table:
         if key not in known:
             raise ConfigError(f"unknown key {key!r} in {where}; known: {', '.join(sorted(known))}")
@@ -55,8 +57,14 @@ def _check_keys(table: dict, cls, where: str) -> None:
 def _build(cls, table: dict, base, where: str, also: dict | None = None):
     """``base`` with the values of ``table`` (checked against ``cls``'s fields and their types) and ``also``."""
     _check_keys(table, cls, where)
+    if cls is AgentConfig:
+        table = _applying(table, base)
     values = dict(also or {})
+    settable = base.flat() if cls is AgentConfig else None
     for key, v in table.items():
+        if settable is not None and key not in settable:
+            values[key] = v  # another agent's: refused below, naming who reads it
+            continue
         default = getattr(base, key)
         if isinstance(default, tuple):
             v = tuple(v) if isinstance(v, list) else v
@@ -69,9 +77,16 @@ def _build(cls, table: dict, base, where: str, also: dict | None = None):
             raise ConfigError(f"{name} must be {type(default).__name__}, got {v!r}")
         values[key] = v
     try:
-        return dataclasses.replace(base, **values)
+        return base.replace(**values) if cls is AgentConfig else dataclasses.replace(base, **values)
     except (InvalidValue, TypeError) as e:
         raise ConfigError(f"{where}: {e}") from None
+
+
+def _applying(table: dict, base: AgentConfig) -> dict:
+    """``table`` without another agent's hyperparameters at their defaults: a ``config.toml`` written when every
+    agent's settings stood in one table records them all. Set to anything else, they are refused."""
+    mine = base.flat()
+    return {k: v for k, v in table.items() if k in mine or v != default_of(k)}
 
 
 def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainConfig:
@@ -92,8 +107,7 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
     try:
         own = set(IMPROVEMENTS) | set(registration(agent).defaults) | set(registration(base.agent).defaults)
         agent_base = AgentConfig.for_agent(agent, **{
-            f.name: getattr(base.agent_config, f.name) for f in dataclasses.fields(AgentConfig)
-            if f.name not in own and applies(agent, f.name)
+            name: value for name, value in base.agent_config.flat().items() if name not in own and applies(agent, name)
         }) if agent != base.agent else base.agent_config
     except InvalidValue as e:
         raise ConfigError(str(e)) from None

@@ -6,7 +6,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from invpend.agents.config import AgentConfig, check_applies
+from invpend.agents.config import AgentConfig, with_own
 from invpend.envs.task import (
     BALANCE_ANGLE,
     INITIAL_STATES,
@@ -98,15 +98,16 @@ class TrainConfig:
     command, and the agent learns from the command applied. The success check and the evaluations run without
     it."""
     agent_config: AgentConfig = AgentConfig()
-    """The agent's hyperparameters (:meth:`AgentConfig.for_agent` gives an agent's defaults); a field the agent
-    does not read must keep the dataclass's default."""
+    """The agent's hyperparameters, the shared ones and its own (:meth:`AgentConfig.for_agent` gives an agent's
+    defaults); without its own (``own`` None), its own dataclass's defaults."""
     task: TaskConfig = TaskConfig()
     """Reward weights and episode length."""
     plant: PlantParams = PlantParams()
     """The plant trained on."""
 
     def __post_init__(self):
-        check_applies(self.agent, self.agent_config)
+        # the agent's own hyperparameters: its defaults where none are given, another agent's carried over by name
+        object.__setattr__(self, "agent_config", with_own(self.agent, self.agent_config))
         if self.stop not in STOP_RULES:
             raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
         if self.paper_average not in PAPER_AVERAGES:

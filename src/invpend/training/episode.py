@@ -156,13 +156,14 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
         law = actor_law(actor, actor_params, limit)
 
         def one(loop, _):
-            state, reading, memory = loop
+            state, memory = loop
+            state, reading = rig.read(state, params, wiring)
             memory, command = law(memory, reading)
-            state, reading = rig.advance(state, command, params, wiring)
+            state = rig.drive(state, command, params, wiring)
             r, term = outcome(state.plant, state.applied, cfg.task, cfg.plant.track_limit)
-            return (state, reading, memory), (state.plant, r, term)
+            return (state, memory), (state.plant, r, term)
 
-        _, (states, rewards, terminated) = jax.lax.scan(one, (*rig.reset(None, s0, params, wiring), no_commands(cfg)),
+        _, (states, rewards, terminated) = jax.lax.scan(one, (rig.at_rest(s0, params, wiring), no_commands(cfg)),
                                                         None, length=cfg.task.max_steps)
         return jnp.concatenate([s0[None], states]), rewards, terminated
 
@@ -192,20 +193,21 @@ def make_success_check(cfg: TrainConfig):
         law = actor_law(actor, actor_params, limit)
 
         def running(loop):
-            _, _, _, k, failed = loop
+            _, _, k, failed = loop
             return (~failed) & (k < cfg.task.max_steps)
 
         def one(loop):
-            state, reading, memory, k, _ = loop
+            state, memory, k, _ = loop
+            state, reading = rig.read(state, params, wiring)
             memory, command = law(memory, reading)
-            state, reading = rig.advance(state, command, params, wiring)
+            state = rig.drive(state, command, params, wiring)
             s2 = state.plant
             outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
-            return state, reading, memory, k + 1, failed
+            return state, memory, k + 1, failed
 
-        state, _, _, _, failed = jax.lax.while_loop(
-            running, one, (*rig.reset(None, s0, params, wiring), no_commands(cfg), jnp.int32(0), jnp.bool_(False)))
+        state, _, _, failed = jax.lax.while_loop(
+            running, one, (rig.at_rest(s0, params, wiring), no_commands(cfg), jnp.int32(0), jnp.bool_(False)))
         return (~failed) & (jnp.abs(wrap_angle(state.plant[2])) < cfg.success_angle)
 
     return check
