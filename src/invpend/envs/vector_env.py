@@ -1,8 +1,9 @@
 """A native vector environment: N copies of the swing-up task stepped by one compiled, vmapped call.
 
-``gym.make_vec(invpend.ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")`` makes one. The
-plant, reward and termination are those of :func:`invpend.envs.task.transition`, batched with ``jax.vmap``
-over the states and, if ``params`` is a list, over the plants too.
+``gym.make_vec(invpend.ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")`` makes one. The rig's step
+and the task's reward and termination are :func:`invpend.rig.step.advance` and :func:`invpend.envs.task.outcome`,
+batched with ``jax.vmap`` over the states and, if ``params`` is a list, over the plants too. With encoders on any
+plant, every copy observes their positions and the velocities estimated from them, as the single environment does.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ import numpy as np
 from invpend._jax import jnp
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
-__all__ = ["estimated_state", "estimates_for", "read_positions", "sense", "uses_encoders", "with_estimator"]
+__all__ = ["estimated_state", "estimates_for", "read_positions", "sense", "uses_encoders"]
 
 
 def _xp(value):
@@ -62,20 +62,6 @@ def sense(previous, state, c, dt=CONTROL_PERIOD):
     from the encoders' reading of ``state`` and the ``previous`` reading."""
     now = read_positions(state, c)
     return estimated_state(previous, now, dt), now
-
-
-def with_estimator(law, memory0, start, c):
-    """``law(memory, state) -> (memory, force)`` behind the encoders and the estimator: (the law that takes the
-    true, or noisy, state and gives the law its estimate; its initial memory). The memory gains the last
-    reading, the first one that of ``start`` so that the first estimate is zero."""
-
-    def estimating(memory, state):
-        previous, inner = memory
-        estimate, now = sense(previous, state, c)
-        inner, force = law(inner, estimate)
-        return (now, inner), force
-
-    return estimating, (read_positions(jnp.asarray(start, float), c), memory0)
 
 
 def uses_encoders(plant: PlantParams, variables=()) -> bool:
