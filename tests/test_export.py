@@ -137,6 +137,9 @@ def test_simulate_runs_an_exported_onnx_policy(trained_run, tmp_path, capsys):
     (["export", "RUN", "--format", "pdf", "--out", "x.c"], "unknown export format"),
     (["export", "RUN", "--format", "c", "--out", "/nonexistent-dir/x.c"], "does not exist"),
     (["simulate", "--controller", "onnx:/nonexistent.onnx"], "no ONNX policy"),
+    (["export", "RUN", "--format", "c", "--out", "x.h"], "would overwrite it"),
+    (["export", "RUN", "--format", "c", "--out", "."], "it is a folder"),
+    (["export", "RUN", "--format", "onnx", "--out", "/proc/x.onnx"], "cannot write /proc/x.onnx"),
 ])
 def test_bad_export_input_is_one_line_and_exit_2(untrained, tmp_path, monkeypatch, capsys, argv, needle):
     monkeypatch.chdir(tmp_path)

@@ -25,6 +25,7 @@ def _jax_rig(plant, noise, delay):
     return params, wiring, advance
 
 
+@pytest.mark.twin
 @pytest.mark.usefixtures("float64")
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_float_rig_is_the_jax_rig_with_every_effect_on(seed):

@@ -100,6 +100,7 @@ def test_killed_sweep_completes_without_redoing_finished_runs(tmp_path):
     assert rows[0]["white-noise.rms_force"] != ""  # the trained policy was measured
 
 
+@pytest.mark.twin
 @pytest.mark.slow
 @pytest.mark.cluster
 def test_ray_backend_gives_the_same_results_as_local(tmp_path):

@@ -57,6 +57,7 @@ def train_cli(*argv):
                           timeout=600)
 
 
+@pytest.mark.twin
 @pytest.mark.slow
 def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
     for name in ("a", "b"):
@@ -103,6 +104,7 @@ def test_policy_round_trip_runs_in_simulate(tmp_path, fast_config, capsys):
     assert '"controller": "policy:' in capsys.readouterr().out
 
 
+@pytest.mark.twin
 @pytest.mark.slow
 def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
     proc = train_cli("--config", str(fast_config), "--max-episodes", "3", "--stop", "none", "--seeds", "0,1",
@@ -116,6 +118,7 @@ def test_seeds_together_equal_seeds_alone(tmp_path, fast_config):
     assert together != progress_without_wall(tmp_path / "both/seed-0/progress.csv")
 
 
+@pytest.mark.twin
 @pytest.mark.slow
 def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
     proc, out, ref = start_interruptible_run(tmp_path, fast_config, checkpoint_every=2, rows=5)
@@ -127,6 +130,23 @@ def test_resume_after_sigkill_gives_the_same_progress(tmp_path, fast_config):
     resumed = train_cli("--resume", str(out))
     assert resumed.returncode == 0, resumed.stderr
     assert progress_without_wall(progress) == progress_without_wall(ref / "progress.csv")
+
+
+@pytest.mark.twin
+@pytest.mark.slow
+def test_resume_with_a_larger_budget_extends_the_run_exactly(tmp_path, fast_config, capsys):
+    """A run of 3 episodes resumed with ``--max-episodes 5`` is the run of 5 from the start, row for row and weight for
+    weight, and its config.toml records the new budget (a later ``--resume`` continues to it)."""
+    common = ["--config", str(fast_config), "--stop", "none", "--seed", "4"]
+    assert main(["train", *common, "--max-episodes", "5", "--out", str(tmp_path / "long")]) == 0
+    assert main(["train", *common, "--max-episodes", "3", "--out", str(tmp_path / "short")]) == 0
+    assert main(["train", "--resume", str(tmp_path / "short"), "--max-episodes", "5"]) == 0
+    capsys.readouterr()
+    long, short = tmp_path / "long", tmp_path / "short"
+    assert progress_without_wall(short / "progress.csv") == progress_without_wall(long / "progress.csv")
+    a, b = np.load(short / "policy.npz"), np.load(long / "policy.npz")
+    assert all(np.array_equal(a[k], b[k]) for k in b.files)
+    assert "max_episodes = 5\n" in (short / "config.toml").read_text()
 
 
 @pytest.mark.slow
@@ -286,6 +306,7 @@ def test_terminal_value_enters_the_target():
     np.testing.assert_allclose(y, -100.0 - 0.995 * 987.0, rtol=1e-6)
 
 
+@pytest.mark.twin
 @pytest.mark.slow
 def test_ctrl_c_saves_and_resume_continues_exactly(tmp_path, fast_config):
     proc, out, ref = start_interruptible_run(tmp_path, fast_config, checkpoint_every=100, rows=3)

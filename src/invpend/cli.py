@@ -88,6 +88,31 @@ def check_writable(path: str | None, what: str) -> None:
         raise UsageError(f"cannot write {what} {path}: permission denied")
 
 
+FIGURE_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "eps", "ps", "tif", "tiff", "webp")
+"""The file types a figure is drawn as (matplotlib's savefig, by the file's suffix)."""
+
+
+def check_figure(path: str | None, what: str = "plot") -> None:
+    """Fail before any work if ``path`` cannot be written or does not end in a figure's file type."""
+    if path is None:
+        return
+    check_writable(path, what)
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in FIGURE_FORMATS:
+        raise UsageError(f"cannot draw {what} {path}: its name must end in one of .{', .'.join(FIGURE_FORMATS)}")
+
+
+def check_folder(path: str, what: str) -> Path:
+    """Fail before any work if ``path`` cannot be (or become) a folder to write ``what`` into."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"cannot write {what} into {path}: it is a file")
+    existing = next(q for q in [p, *p.parents] if q.exists())
+    if not os.access(existing, os.W_OK):
+        raise UsageError(f"cannot write {what} into {path}: permission denied")
+    return p
+
+
 def _make_dir(path: Path) -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -155,7 +180,9 @@ def cmd_simulate(args) -> int:
     if args.forces is not None and args.controller != "open-loop":
         raise UsageError("--forces goes with --controller open-loop")
     check_writable(args.out, "trajectory")
-    check_writable(args.plot, "plot")
+    check_figure(args.plot)
+    if args.out and args.plot and Path(args.out).resolve() == Path(args.plot).resolve():
+        raise UsageError(f"--out and --plot name the same file {args.out}")
     from invpend.controllers import read_forces
     from invpend.evaluation.metrics import metrics
 
@@ -177,20 +204,47 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def _train_flags(args) -> dict:
+    """Every flag of ``invpend train`` that sets the run, by its name on the command line: None where not given."""
+    names = ["config", "out", "seed", "seeds", "stop", "checkpoint_every", "eval_every", "patience", "randomize",
+             "validate_on", "randomize_from", "warmup", "track_guard", "past_commands", *IMPROVEMENTS]
+    flags = {f"--{name.replace('_', '-')}": getattr(args, name) for name in names}
+    flags["--agent"], flags["--preset"] = args.agent, args.preset
+    return flags
+
+
+def _agent(args) -> str:
+    """The agent a new run trains: ``--agent``, else its config file's ``agent``, else improved DDPG. The two given
+    and different are refused, rather than one beating the other in silence."""
+    from invpend.runs.config_file import read_toml
+
+    in_file = read_toml(args.config).get("agent") if args.config else None
+    if args.agent and in_file is not None and in_file != args.agent:
+        raise UsageError(f"--agent {args.agent} and the config file's agent = {in_file!r} disagree; give one")
+    return args.agent or (in_file if isinstance(in_file, str) else None) or "improved-ddpg"
+
+
 def _train_target(args):
     """(configuration, seeds or None, run folder, resume?) from the command line."""
     from invpend.runs.config_file import resolve
     from invpend.runs.runner import find_runs, new_run_folder
 
     if args.resume:
-        if args.config or args.out:
-            raise UsageError("--resume DIR continues the run in DIR with its own config.toml; drop --config and --out")
+        given = [flag for flag, value in _train_flags(args).items() if value is not None]
+        if given:
+            raise UsageError(f"--resume DIR continues the run in DIR with its own config.toml; drop {given[0]} "
+                             f"(only --max-episodes extends it)")
         cfg, seeds = find_runs(Path(args.resume))
+        if args.max_episodes is not None:
+            if args.max_episodes < cfg.max_episodes:
+                raise UsageError(f"--max-episodes {args.max_episodes} is below the run's budget of {cfg.max_episodes}: "
+                                 f"--resume extends a run, it does not shorten it")
+            cfg = cfg.replace(max_episodes=args.max_episodes)
         return cfg, seeds, Path(args.resume), True
     if args.seeds and args.seed is not None:
         raise UsageError("give --seed N or --seeds A,B,C, not both")
     agent_values = {k: getattr(args, k) for k in IMPROVEMENTS} | {"past_commands": args.past_commands}
-    cfg = resolve(args.agent, args.preset, args.config, agent_values,
+    cfg = resolve(_agent(args), args.preset or "paper", args.config, agent_values,
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
@@ -267,10 +321,12 @@ def cmd_reproduce(args) -> int:
     from invpend.host.xla import single_threaded
 
     single_threaded()
-    out = _make_dir(Path(args.out))
-    check_writable(str(out / "report.md"), "report")
     if args.publish is not None and not args.publish.is_dir():
         raise UsageError(f"--publish {args.publish}: no such folder")
+    if args.address and args.backend != "ray":
+        raise UsageError("--address names a Ray cluster; it goes with --backend ray")
+    out = _make_dir(check_folder(args.out, "the report"))
+    check_writable(str(out / "report.md"), "report")
     from invpend.reproduction.reproduce import Plan, reproduce
     from invpend.runs.runner import Diverged
 
@@ -295,7 +351,9 @@ def cmd_sweep(args) -> int:
     from invpend.runs.sweep import load_grid, run_sweep
 
     jobs = load_grid(args.grid)  # every bad value is found here, before any run starts
-    out = _make_dir(Path(args.out))
+    if args.address and args.backend != "ray":
+        raise UsageError("--address names a Ray cluster; it goes with --backend ray")
+    out = _make_dir(check_folder(args.out, "the sweep's runs"))
     check_writable(str(out / "results.csv"), "results")
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TextColumn("{task.fields[last]}")) as bar:
@@ -332,7 +390,7 @@ def _add_simulate(sub) -> None:
     sim.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
     sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
     sim.add_argument("--scenario", choices=SCENARIOS, default="none", help=scenario_help("none"))
-    sim.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
+    sim.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
     sim.add_argument("--initial", choices=("hanging", "upright", "tilted"),
                      help="starting state (default: upright for pid and lqr, hanging otherwise)")
     sim.add_argument("--duration", type=_positive_float, metavar="SECONDS",
@@ -350,15 +408,15 @@ def _add_simulate(sub) -> None:
 
 def _add_train(sub) -> None:
     tr = sub.add_parser("train", help="train an agent (DDPG, improved DDPG, TD3, SAC) to swing up and balance")
-    tr.add_argument("--agent", choices=AGENTS, default="improved-ddpg", help="; ".join(
+    tr.add_argument("--agent", choices=AGENTS, help="; ".join(
         f"{name}: {r.summary}" for name, r in AGENTS.items()) + " (default improved-ddpg)")
-    tr.add_argument("--preset", default="paper",
+    tr.add_argument("--preset",
                     help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes; "
                     "efficient: ours, the fast preset with the track's ends guarded and hidden layers of 64 and 64: "
                     "solves in about eight episodes (median), in seconds; "
                     "hardware: ours, the fast preset on plants drawn from every effect of a real rig at once, "
                     "observing its last 3 commands, validated on drawn plants after every episode")
-    tr.add_argument("--seed", type=_int, help="one seed (default 0)")
+    tr.add_argument("--seed", type=_count, help="one seed (default 0)")
     tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
     tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
     tr.add_argument("--max-episodes", type=_positive_int, dest="max_episodes", help="default 500")
@@ -427,13 +485,14 @@ def cmd_robustness(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from invpend.evaluation.robustness import parse_axis, robustness_map, write_csv
+    from invpend.evaluation.robustness import check_grid, mappable, parse_axis, robustness_map, write_csv
     from invpend.reproduction.plots import plot_robustness
 
     axes = [parse_axis(g) for g in args.grid]
-    if len({a.name for a in axes}) != len(axes) or len(axes) > 2:
-        raise UsageError("give one or two --grid axes, each a different name")
-    out = _make_dir(Path(args.out))
+    check_grid(axes)
+    for controller in args.controller:
+        mappable(controller)
+    out = _make_dir(check_folder(args.out, "results"))
     check_writable(str(out / "robustness.csv"), "results")
     maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration) for c in args.controller]
     write_csv(out / "robustness.csv", maps)
@@ -484,7 +543,7 @@ def _add_animate(sub) -> None:
     an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
     an.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
     an.add_argument("--scenario", choices=SCENARIOS, default="none")
-    an.add_argument("--seed", type=_int, default=PAPER_NOISE_SEED)
+    an.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED)
     an.add_argument("--initial", choices=("hanging", "upright"))
     an.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
     an.add_argument("--fps", type=_positive_int, default=25)

@@ -5,6 +5,8 @@ these, into a one-line message with exit code 2, so that a bug still shows its t
 a value also derive from :class:`ValueError`, as Python's own do.
 """
 
+import math
+
 
 class InvpendError(Exception):
     """Something the user can fix: reported as one line by the command line."""
@@ -32,3 +34,18 @@ class PolicyError(InvpendError):
 
 class UsageError(InvpendError):
     """A command line that cannot be carried out (conflicting flags, a folder that cannot be written)."""
+
+
+def whole_number(name: str, value, low: int = 0, high: int | None = None) -> int:
+    """``value`` if it is a whole number (not a bool) in [low, high], else :class:`InvalidValue` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+        within = f">= {low}" if high is None else f"from {low} to {high}"
+        raise InvalidValue(f"{name} must be a whole number {within}, got {value!r}")
+    return value
+
+
+def real_number(name: str, value, low: float = 0.0) -> float:
+    """``value`` as a float if it is a finite number (not a bool) >= low, else :class:`InvalidValue` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= low):
+        raise InvalidValue(f"{name} must be a finite number >= {low:g}, got {value!r}")
+    return float(value)

@@ -121,6 +121,10 @@ class AgentConfig:
 
     def __post_init__(self):
         check_fields(self, _RANGES, _CHOICES)
+        if not (isinstance(self.hidden, tuple) and len(self.hidden) == 2
+                and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.hidden)):
+            raise InvalidValue(f"hidden must be two whole numbers >= 1 (the actor's and critics' two hidden layers), "
+                               f"got {self.hidden!r}")
         if not (isinstance(self.model_hidden, tuple) and self.model_hidden
                 and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.model_hidden)):
             raise InvalidValue(f"model_hidden must be a list of whole numbers >= 1, got {self.model_hidden!r}")

@@ -16,19 +16,33 @@ from gymnasium import spaces
 from invpend.envs.guard import guard
 from invpend.envs.render import draw_cart_pole
 from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, outcome
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, real_number, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
+MAX_EPISODE_STEPS = 1_000_000
+"""The longest episode an environment takes (5.6 hours of 20 ms steps): its disturbance is drawn ahead."""
+
+
+def check_episode(initial, initial_noise, max_episode_steps, task) -> tuple[float, int]:
+    """The environments' shared arguments checked: (the initial noise, the episode's steps)."""
+    if initial not in INITIAL_STATES:
+        raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(map(str, INITIAL_STATES))}")
+    if task is not None and not isinstance(task, TaskConfig):
+        raise InvalidValue(f"task must be a TaskConfig, got {task!r}")
+    steps = (task or TaskConfig()).max_steps if max_episode_steps is None else max_episode_steps
+    return (real_number("initial_noise", initial_noise),
+            whole_number("max_episode_steps", steps, 1, MAX_EPISODE_STEPS))
+
 
 def float_rig(params: PlantParams, obs_noise: float = 0.0, action_delay: int = 0) -> tuple[rig.RigParams, rig.Wiring]:
     """One rig in floats for :data:`invpend.rig.scalar.FLOAT`: (its parameters, the stages it holds)."""
-    if isinstance(obs_noise, bool) or not isinstance(obs_noise, (int, float)) or not 0 <= obs_noise < math.inf:
-        raise InvalidValue(f"obs_noise must be a finite number >= 0, got {obs_noise!r}")
-    if isinstance(action_delay, bool) or not isinstance(action_delay, int) or not 0 <= action_delay <= rig.MAX_DELAY:
-        raise InvalidValue(f"action_delay must be a whole number from 0 to {rig.MAX_DELAY}, got {action_delay!r}")
+    if not isinstance(params, PlantParams):
+        raise InvalidValue(f"params must be a PlantParams, got {params!r}")
+    obs_noise = real_number("obs_noise", obs_noise)
+    action_delay = whole_number("action_delay", action_delay, 0, rig.MAX_DELAY)
     wiring = rig.Wiring(substeps=params.substeps, delayed=action_delay > 0, noisy=obs_noise > 0,
                         estimate=params.has_encoders)
     return rig.RigParams(scalar.constants(params), params.track_limit, float(obs_noise), np.int32(action_delay)), wiring
@@ -92,16 +106,15 @@ class CartPoleSwingUpEnv(gym.Env):
         obs_noise: float = 0.0,
         action_delay: int = 0,
     ):
-        if initial not in INITIAL_STATES:
-            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
+        if disturbance is not None and not isinstance(disturbance, Disturbance):
+            raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, got {disturbance!r}")
         self.params = params if params is not None else PlantParams()
         self.task = task if task is not None else TaskConfig()
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
         self.initial = initial
-        self.initial_noise = float(initial_noise)
-        self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
         self.render_mode = render_mode
         self.dt = CONTROL_PERIOD
         self._rig_params, self._wiring = float_rig(self.params, obs_noise, action_delay)
@@ -138,7 +151,10 @@ class CartPoleSwingUpEnv(gym.Env):
         return np.asarray(observation(reading), dtype=np.float32), {"state": self.state.copy()}
 
     def step(self, action):
-        a = min(max(float(np.asarray(action, dtype=np.float64).reshape(-1)[0]), -1.0), 1.0)
+        a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        if not math.isfinite(a):
+            raise InvalidValue(f"the action must be finite, got {a!r}")
+        a = min(max(a, -1.0), 1.0)
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
         # the rig in floats, its actuator and plant compiled by numba: a JAX call per step would cost more in
         # dispatch than the step's arithmetic (the vector environment batches the JAX rig instead)

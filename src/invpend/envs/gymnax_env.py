@@ -39,8 +39,9 @@ except ImportError as e:  # pragma: no cover - depends on the extra
     raise ImportError("invpend.envs.gymnax_env needs gymnax: pip install 'invpend[functional]'") from e
 
 from invpend.envs.guard import guard
-from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, out_of_track, outcome
-from invpend.errors import InvalidValue
+from invpend.envs.gym_env import check_episode
+from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track, outcome
+from invpend.errors import whole_number
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
@@ -95,12 +96,10 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
     def __init__(self, task: TaskConfig | None = None, initial: str = "hanging", initial_noise: float = 0.05,
                  substeps: int = PlantParams.substeps, estimate: bool = False, track_guard: bool = False):
         super().__init__()
-        if initial not in INITIAL_STATES:
-            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise InvalidValue(f"substeps must be a whole number >= 1, got {substeps!r}")
+        initial_noise, _ = check_episode(initial, initial_noise, None, task)
+        whole_number("substeps", substeps, 1)
         self.task = task if task is not None else TaskConfig()
-        self.initial, self.initial_noise = initial, float(initial_noise)
+        self.initial, self.initial_noise = initial, initial_noise
         self.substeps, self.track_guard = substeps, bool(track_guard)
         # noise and delay are always wired: a rig without them adds zero and hands on the command itself
         self.wiring = rig.Wiring(substeps=substeps, delayed=True, noisy=True, estimate=bool(estimate))

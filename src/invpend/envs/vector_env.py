@@ -15,9 +15,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from invpend._jax import float64, jax, jnp
-from invpend.envs.gym_env import CartPoleSwingUpEnv
-from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, outcome
-from invpend.errors import InvalidValue
+from invpend.envs.gym_env import CartPoleSwingUpEnv, check_episode
+from invpend.envs.task import TaskConfig, initial_state, observation, outcome
+from invpend.errors import InvalidValue, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance
@@ -68,13 +68,15 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, params: PlantParams | Sequence[PlantParams] | None = None,
                  disturbance: Disturbance | None = None, initial: str = "hanging", initial_noise: float = 0.05,
                  task: TaskConfig | None = None, max_episode_steps: int | None = None, render_mode: str | None = None):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise InvalidValue(f"num_envs must be a whole number >= 1, got {num_envs!r}")
-        if initial not in INITIAL_STATES:
-            raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(INITIAL_STATES)}")
+        whole_number("num_envs", num_envs, 1)
+        initial_noise, steps = check_episode(initial, initial_noise, max_episode_steps, task)
+        if disturbance is not None and not isinstance(disturbance, Disturbance):
+            raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, got {disturbance!r}")
         if render_mode is not None:
             raise InvalidValue("the vector environment does not render; use the single one")
         plants = [params or PlantParams()] * num_envs if not isinstance(params, Sequence) else list(params)
+        if not all(isinstance(p, PlantParams) for p in plants):
+            raise InvalidValue("params must be a PlantParams or a sequence of them, one per environment")
         if len(plants) != num_envs:
             raise InvalidValue(f"params holds {len(plants)} plants for {num_envs} environments")
         if len({p.substeps for p in plants}) != 1:
@@ -83,8 +85,7 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         self.params = plants
         self.task = task if task is not None else TaskConfig()
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
-        self.initial, self.initial_noise = initial, float(initial_noise)
-        self.max_episode_steps = int(max_episode_steps if max_episode_steps is not None else self.task.max_steps)
+        self.initial, self.initial_noise, self.max_episode_steps = initial, initial_noise, steps
         self.render_mode = None
         self.dt = CONTROL_PERIOD
         self._force_limits = np.array([p.force_limit for p in plants])
@@ -121,7 +122,10 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
 
     @float64
     def step(self, actions):
-        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs), -1.0, 1.0)
+        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
+        if not np.all(np.isfinite(a)):
+            raise InvalidValue(f"every action must be finite, got {a[~np.isfinite(a)][0]!r}")
+        a = np.clip(a, -1.0, 1.0)
         now = np.minimum(self._steps, self.max_episode_steps - 1)
         d = self._disturbance_forces[np.arange(self.num_envs), now]
         out = np.array(self._step_all(self.state, self._motors, self._positions, a * self._force_limits, d))

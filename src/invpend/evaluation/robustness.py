@@ -29,7 +29,7 @@ from invpend.evaluation.metrics import held_metrics
 from invpend.rig.disturbances import scenario
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.sensing import estimates_for
-from invpend.rig.variation import closed_loop, fixed, parse_range
+from invpend.rig.variation import check_box, closed_loop, fixed, parse_range
 
 EXCITATION = "pulse"
 """The disturbance a map runs under unless told: the paper's pulse train, 1 N from 5 s on."""
@@ -72,6 +72,23 @@ def parse_axis(text: str, nominal: PlantParams = PlantParams()) -> Axis:
     if name == "action_delay":
         values = np.unique(np.round(values)).astype(float)
     return Axis(name, tuple(float(v) for v in values))
+
+
+def check_grid(axes: list[Axis], nominal: PlantParams = PlantParams()) -> None:
+    """:class:`~invpend.errors.InvalidValue` unless ``axes`` are one or two different variables whose every
+    combination is a plant (:func:`invpend.rig.variation.check_box`)."""
+    if len({a.name for a in axes}) != len(axes) or not 1 <= len(axes) <= 2:
+        raise InvalidValue("give one or two --grid axes, each a different name")
+    check_box({a.name: (float(a.values[0]), float(a.values[-1])) for a in axes}, nominal)
+
+
+def mappable(controller: str, nominal: PlantParams = PlantParams()) -> LawController:
+    """The controller ``controller`` for ``nominal``, if it has the batched form a map runs; else
+    :class:`~invpend.errors.InvalidValue`."""
+    ctl = make_controller(controller, nominal)
+    if not hasattr(ctl, "law"):
+        raise InvalidValue(f"controller {controller!r} has no batched form; use a feedback controller")
+    return ctl
 
 
 def grid_points(axes: list[Axis]) -> list[dict]:
@@ -157,9 +174,7 @@ def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCIT
     :param base: variables (:data:`invpend.rig.variation.VARIABLES`) set at every point beside the axes', such as
         the other effects of a rig; the controller is still designed for ``nominal``
     """
-    ctl = make_controller(controller, nominal)
-    if not hasattr(ctl, "law"):
-        raise InvalidValue(f"controller {controller!r} has no batched form; use a feedback controller")
+    ctl = mappable(controller, nominal)
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
     initial = initial or default_start(controller)

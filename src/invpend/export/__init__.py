@@ -8,6 +8,7 @@ state and estimates the velocities inside (:mod:`invpend.rig.sensing`)."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from invpend.controllers.policy import PolicyController, load_policy
@@ -41,20 +42,31 @@ def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
     """
     if fmt not in FORMATS:
         raise InvalidValue(f"unknown export format {fmt!r}; choose from {', '.join(FORMATS)}")
+    out = Path(out)
+    if out.is_dir() or not out.name:
+        raise UsageError(f"cannot write {out}: it is a folder")
+    targets = [out, out.with_suffix(".h")] if fmt == "c" else [out]
+    if fmt == "c" and out.suffix == ".h":
+        raise UsageError(f"cannot write the C source as {out}: its header {out.name} would overwrite it; name the "
+                         f"source .c")
+    for path in targets:
+        if path.is_dir():
+            raise UsageError(f"cannot write {path}: it is a folder")
+        if not path.parent.is_dir():
+            raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
+        if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+            raise UsageError(f"cannot write {path}: permission denied")
     folder = policy_folder(run_dir)
     policy: PolicyController = load_policy(folder)
     meta = policy_metadata(folder)
-    out = Path(out)
-    if not out.parent.is_dir():
-        raise UsageError(f"cannot write {out}: folder {out.parent} does not exist")
     try:
         if fmt == "c":
             return write_c(policy, meta, out)
         from invpend.export.onnx_graph import write_onnx  # onnx is an optional extra
 
         return write_onnx(policy, meta, out)
-    except PermissionError:
-        raise UsageError(f"cannot write {out}: permission denied") from None
+    except OSError as e:  # what the checks above cannot see ahead (a file system that refuses, /proc)
+        raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
 
 
 def policy_metadata(folder: Path) -> dict:

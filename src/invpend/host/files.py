@@ -42,6 +42,15 @@ def atomic_write(path: Path, write, durable: bool = True) -> None:
         os.close(dir_fd)
 
 
+def remove_leftovers(folder: Path) -> list[Path]:
+    """Delete the temporary files that a kill in the middle of :func:`atomic_write` left in ``folder``; their
+    targets hold the old content, which the kill did not touch. Returns the files deleted."""
+    gone = [p for p in Path(folder).glob(".*.tmp") if p.is_file()]
+    for p in gone:
+        p.unlink()
+    return gone
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -12,9 +12,18 @@ import sys
 SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
 
+def worker_flags(flags: str | None = None) -> str:
+    """The user's ``XLA_FLAGS`` (default: this process's) with the one-thread flags added where the user has not set
+    them: every worker, a local process or a Ray task, computes with the flags the user chose."""
+    flags = os.environ.get("XLA_FLAGS", "") if flags is None else flags
+    given = flags.split()
+    names = {flag.split("=", 1)[0] for flag in given}
+    return " ".join(given + [flag for flag in SINGLE_THREAD_XLA.split() if flag.split("=", 1)[0] not in names])
+
+
 def single_threaded() -> None:
-    """Ask XLA for one compute thread, unless ``XLA_FLAGS`` is already set (JAX reads it on import)."""
-    os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)
+    """Ask XLA for one compute thread beside the user's own flags (JAX reads ``XLA_FLAGS`` on import)."""
+    os.environ["XLA_FLAGS"] = worker_flags()
 
 
 def worker_initializer() -> None:

@@ -113,9 +113,9 @@ class PlantParams:
         for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if self.theta_counts <= 0:
-            raise ParameterError(f"theta_counts must be positive (counts per revolution; inf for an exact angle), "
-                                 f"got {self.theta_counts!r}")
+        if not (self.theta_counts == math.inf or (self.theta_counts >= 1 and self.theta_counts.is_integer())):
+            raise ParameterError(f"theta_counts must be positive and whole (counts per revolution; inf for an exact "
+                                 f"angle), got {self.theta_counts!r}")
         for name in ("motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")

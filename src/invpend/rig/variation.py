@@ -16,6 +16,7 @@ randomisation (a variation drawn afresh for each training episode, :mod:`invpend
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 from invpend._jax import jax, jnp
@@ -54,6 +55,21 @@ def parse_range(text: str, nominal: PlantParams = PlantParams(), form: str = "NA
             except ParameterError as e:
                 raise InvalidValue(f"{name}: {e}") from None
     return name, lo, hi
+
+
+def check_box(bounds: dict, nominal: PlantParams = PlantParams()) -> None:
+    """Every plant in the box of ``bounds`` (name -> (lo, hi): ranges drawn from or a grid's axes) is one that
+    :class:`~invpend.rig.params.PlantParams` accepts. Each bound is checked alone by :func:`parse_range`; a relation
+    between parameters (the dead zone below the force limit) is monotone in each, so the box's corners decide it.
+    :class:`~invpend.errors.InvalidValue` names the corner that fails."""
+    names = [name for name in bounds if name in PLANT_VARIABLES]
+    for corner in itertools.product(*(bounds[name] for name in names)):
+        point = dict(zip(names, (float(v) for v in corner), strict=True))
+        try:
+            nominal.replace(**point)
+        except ParameterError as e:
+            where = ", ".join(f"{k}={v:g}" for k, v in point.items())
+            raise InvalidValue(f"the ranges hold a plant that cannot be ({where}): {e}") from None
 
 
 def _bound(text: str, name: str, nominal: PlantParams) -> float:

@@ -72,7 +72,7 @@ def _build(cls, table: dict, base, where: str, also: dict | None = None):
             v = float(v)
         if isinstance(default, bool) != isinstance(v, bool) or (
             not isinstance(default, bool) and type(default) in (int, str) and type(v) is not type(default)
-        ):
+        ) or (isinstance(default, float) and not isinstance(v, float)):
             name = key if where == "the configuration" else f"{where}.{key}"
             raise ConfigError(f"{name} must be {type(default).__name__}, got {v!r}")
         values[key] = v
@@ -119,15 +119,17 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
     return _build(TrainConfig, top, base, "the configuration", also=sections)
 
 
-def same_config(text_a: str, text_b: str) -> bool:
+def same_config(text_a: str, text_b: str, but: tuple[str, ...] = ()) -> bool:
     """Whether two configuration texts describe the same run: equal after parsing, so that a file written
-    before a field was added (its default then applies) still matches."""
+    before a field was added (its default then applies) still matches; ``but`` names top-level values that
+    may differ (a resumed run's episode budget)."""
     if text_a == text_b:
         return True
     try:
-        return from_dict(tomllib.loads(text_a)) == from_dict(tomllib.loads(text_b))
+        a, b = from_dict(tomllib.loads(text_a)), from_dict(tomllib.loads(text_b))
     except (tomllib.TOMLDecodeError, ConfigError):
         return False
+    return a.replace(**{k: getattr(b, k) for k in but}) == b
 
 
 def read_toml(path: str | Path, what: str = "config") -> dict:

@@ -13,6 +13,7 @@ import csv
 import io
 import multiprocessing as mp
 import os
+import re
 import signal
 import threading
 import time
@@ -28,8 +29,8 @@ import numpy as np
 from invpend._jax import float64, jax
 from invpend.controllers.policy import POLICY, save_policy
 from invpend.errors import CheckpointError, UsageError
-from invpend.host.files import atomic_write, seed_folders
-from invpend.host.xla import SINGLE_THREAD_XLA, worker_initializer
+from invpend.host.files import atomic_write, remove_leftovers, seed_folders
+from invpend.host.xla import worker_flags, worker_initializer
 from invpend.runs import checkpoint
 from invpend.runs.config_file import from_dict, load_toml, provenance_toml, same_config, to_toml
 from invpend.training import validation
@@ -207,13 +208,24 @@ def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
     template = init_carry(cfg)
     kept = {name: policy_params(cfg, template) for name in KEPT}
     if resume and (out / "checkpoint.npz").exists():
+        remove_leftovers(out)  # a kill mid-write left them; the files they were to replace are whole
         carry, meta, stored = checkpoint.load(out / "checkpoint.npz", template, kept)
-        if not same_config(meta.get("config", ""), config_text):
+        if not same_config(meta.get("config", ""), config_text, but=("max_episodes",)):
             raise CheckpointError(f"checkpoint in {out} was written with another configuration")
+        _record_budget(out / "config.toml", cfg.max_episodes)
         return carry, meta["rows"], stored or kept
     record = f"{config_text}\n{provenance_toml()}"
     atomic_write(out / "config.toml", lambda f: f.write(record.encode()))
     return template, [], kept
+
+
+def _record_budget(path: Path, max_episodes: int) -> None:
+    """``config.toml`` with the run's episode budget: a resumed run may extend it (its other values, and the
+    provenance of the run's start, stay as they were)."""
+    text = path.read_text()
+    new = re.sub(r"(?m)^max_episodes = \d+$", f"max_episodes = {max_episodes}", text, count=1)
+    if new != text:
+        atomic_write(path, lambda f: f.write(new.encode()))
 
 
 def _compiled(function, *example):
@@ -352,7 +364,7 @@ def in_processes(function, tasks: list, workers: int):
     """Run ``function(task)`` for each task in a pool of ``workers`` spawned processes, each with one XLA
     thread and ending with this process; yields (task index, result) as each finishes."""
     before = os.environ.get("XLA_FLAGS")
-    os.environ.setdefault("XLA_FLAGS", SINGLE_THREAD_XLA)  # spawned workers read it before importing JAX
+    os.environ["XLA_FLAGS"] = worker_flags()  # spawned workers read it before importing JAX
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                  initializer=worker_initializer) as pool:

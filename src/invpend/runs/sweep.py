@@ -38,7 +38,7 @@ from invpend.errors import ConfigError, InvpendError, UsageError
 from invpend.evaluation.metrics import metrics
 from invpend.evaluation.simulate import EXPERIMENT_DURATION, EXPERIMENTS, simulate
 from invpend.host.files import atomic_write
-from invpend.host.xla import SINGLE_THREAD_XLA
+from invpend.host.xla import worker_flags
 from invpend.rig.disturbances import scenario
 from invpend.runs.config_file import SECTIONS, from_dict, read_toml, same_config, to_toml
 from invpend.runs.runner import Diverged, RunResult, RunStatus, in_processes, read_progress, train
@@ -266,7 +266,7 @@ def _ray(tasks, workers: int, address: str | None, on_done):
     except ImportError:
         raise UsageError("the ray backend needs Ray: pip install 'invpend[cluster]'") from None
     check_address(address)
-    env = {"env_vars": {"XLA_FLAGS": SINGLE_THREAD_XLA}}
+    env = {"env_vars": {"XLA_FLAGS": worker_flags()}}  # the user's flags and one thread, as local workers get
     started = not ray.is_initialized()
     if started:
         kwargs = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}

@@ -16,7 +16,7 @@ from invpend.envs.task import (
 from invpend.errors import InvalidValue
 from invpend.rig.params import PlantParams
 from invpend.rig.sensing import uses_encoders
-from invpend.rig.variation import parse_range
+from invpend.rig.variation import check_box, parse_range
 
 STOP_RULES = ("success", "paper", "none")
 PAPER_AVERAGES = ("cumulative", "window")
@@ -146,6 +146,7 @@ class TrainConfig:
         names = [name for name, _, _ in self.randomization]
         if len(set(names)) < len(names):
             raise InvalidValue("randomize names a variable twice")
+        check_box({name: (lo, hi) for name, lo, hi in self.randomization}, self.plant)
         if self.validate_on not in VALIDATE_ON:
             raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {self.validate_on!r}")
         if self.validate_on == "randomised" and not self.randomize:
