@@ -104,6 +104,30 @@ def test_the_environments_refuse_a_non_finite_action(action):
         envs.step(np.array([[0.0], action], np.float32))
 
 
+def test_the_gymnax_env_refuses_a_stack_of_rigs_passed_as_one():
+    pytest.importorskip("gymnax")
+    import jax
+
+    from invpend.envs.gymnax_env import CartPoleSwingUp
+    from invpend.errors import InvalidValue
+    from invpend.rig.params import PlantParams
+    from invpend.rig.step import stack
+    from invpend.rig.variation import fixed
+
+    env = CartPoleSwingUp()
+    params = env.default_params.replace(rig=stack([fixed({}, PlantParams(pole_mass=m)) for m in (0.1, 0.2)]),
+                                        max_steps_in_episode=np.full(2, 1250))
+    key = jax.random.PRNGKey(0)
+    with pytest.raises(InvalidValue, match=r"EnvParams.rig.cart_mass has shape \(2,\)"):
+        env.reset(key, params)
+    obs, state = env.reset(key)
+    with pytest.raises(InvalidValue, match="not one rig's scalar"):
+        env.step(key, state, 0.5, params.replace(max_steps_in_episode=1250))
+    keys = jax.random.split(key, 2)
+    obs, _ = jax.vmap(env.reset)(keys, params)  # the same stack, vmapped, is two rigs
+    assert obs.shape == (2, 5)
+
+
 def test_a_resume_removes_what_a_kill_mid_write_left(tmp_path):
     from invpend.host.files import atomic_write, remove_leftovers
 

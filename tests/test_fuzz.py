@@ -146,6 +146,198 @@ def test_the_command_line_answers_0_or_2_in_one_line(tmp_path_factory, capsys, a
         assert list(folder.iterdir()) == []
 
 
+class _ReachedWork(Exception):
+    """Raised where a command's work would start: its input was accepted."""
+
+
+def _stop_at_work(monkeypatch):
+    """Every command's work, replaced by a raise, so that the fuzzer checks what is decided before it."""
+    import invpend.evaluation.robustness
+    import invpend.runs.runner
+    import invpend.runs.sweep
+
+    def reached(*args, **kwargs):
+        raise _ReachedWork
+
+    for module, name in ((invpend.runs.runner, "train"), (invpend.runs.runner, "train_seeds"),
+                         (invpend.evaluation.robustness, "robustness_map"), (invpend.runs.sweep, "run_sweep")):
+        monkeypatch.setattr(module, name, reached)
+
+
+def _snapshot(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def _answers_in_one_line(argv, folder, capsys) -> None:
+    """``invpend ARGV`` run in ``folder``: exit 0, its work reached, or exit 2 with one line on stderr and the
+    folder as it was."""
+    from invpend.cli import main
+
+    before = _snapshot(folder)
+    capsys.readouterr()
+    try:
+        code = main(argv)
+    except _ReachedWork:
+        return
+    err = capsys.readouterr().err
+    assert code in (0, 2), (argv, err)
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("invpend: error: "), (argv, err)
+        assert _snapshot(folder) == before, argv
+
+
+def _toml(table) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(table)
+
+
+FLAG_VALUES = st.one_of(NUMBERS.map(_number_text), st.sampled_from(["", "x", "0", "1", "3", "-2", "1,2", "0,0"]))
+
+
+@st.composite
+def train_lines(draw):
+    """``invpend train`` with drawn flags, a drawn config file, or a drawn ``--resume``."""
+    argv = ["train"]
+    flags = draw(st.lists(st.sampled_from([
+        "--agent", "--preset", "--seed", "--seeds", "--max-episodes", "--stop", "--checkpoint-every", "--eval-every",
+        "--patience", "--randomize", "--randomize-from", "--validate-on", "--warmup", "--past-commands", "--config",
+        "--resume", "--track-guard", "--no-twin-critics", "--out"]), max_size=4, unique=True))
+    choices = {"--agent": ["ddpg", "improved-ddpg", "td3", "sac", "ppo"],
+               "--preset": ["paper", "fast", "efficient", "hardware", "best"],
+               "--stop": ["success", "paper", "none", "never"],
+               "--randomize-from": ["start", "success", "later"], "--validate-on": ["nominal", "randomised", "x"],
+               "--warmup": ["uniform", "energy-lqr", "pid", "open-loop", "policy:nowhere"],
+               "--resume": ["empty", "nowhere", "file"], "--out": ["run", "file", "full"]}
+    files = []
+    for flag in flags:
+        if flag in ("--track-guard", "--no-twin-critics"):
+            argv.append(flag)
+        elif flag == "--config":
+            files.append(("config.toml", _toml(draw(tables()))))
+            argv += [flag, "config.toml"]
+        elif flag == "--randomize":
+            argv += [flag, f"{draw(st.sampled_from(['pole_mass', 'force_deadband', 'obs_noise', 'x']))}="
+                           f"{draw(BOUND)}:{draw(BOUND)}"]
+        elif flag in choices:
+            argv += [flag, draw(st.sampled_from(choices[flag]))]
+        else:
+            argv += [flag, draw(FLAG_VALUES)]
+    if "--out" not in flags:
+        argv += ["--out", draw(st.sampled_from(["run", "file", "full", "empty", "new/deeper"]))]
+    return argv, files
+
+
+def _lay_out(folder, files) -> None:
+    """The files and folders a drawn command line names: an empty folder, a file where a folder is wanted, a
+    folder already holding a run's file."""
+    (folder / "empty").mkdir()
+    (folder / "file").write_text("not a folder")
+    (folder / "full").mkdir()
+    (folder / "full" / "progress.csv").write_text("episode\n1\n")
+    for name, text in files:
+        (folder / name).write_text(text)
+
+
+CLI_FUZZ = settings(max_examples=60, derandomize=True, deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+"""The end-to-end budget: a command line costs a parse and its checks, some milliseconds each."""
+
+
+@CLI_FUZZ
+@given(train_lines())
+def test_train_answers_before_its_work_or_leaves_nothing(tmp_path_factory, capsys, monkeypatch, line):
+    argv, files = line
+    folder = tmp_path_factory.mktemp("train")
+    _lay_out(folder, files)
+    _stop_at_work(monkeypatch)
+    monkeypatch.chdir(folder)
+    _answers_in_one_line(argv, folder, capsys)
+
+
+@CLI_FUZZ
+@given(st.lists(st.sampled_from(["pid", "lqr", "energy-lqr", "open-loop", "policy:nowhere", "policy:file", "mpc"]),
+                min_size=1, max_size=2),
+       st.lists(st.one_of(
+           st.tuples(st.sampled_from(["pole_mass", "force_deadband", "theta_counts", "action_delay", "obs_noise",
+                                      "substeps", "nope"]), BOUND, BOUND, st.integers(-2, 5)),
+           st.sampled_from([("pole_mass", "0.5x", "2x", 2), ("obs_noise", "0", "0.01", 3)])), min_size=1, max_size=2),
+       st.sampled_from(["results", "file", "full", "empty/new/deeper"]),
+       st.sampled_from([[], [], [], ["--duration", "0"], ["--duration", "nan"], ["--initial", "upright"],
+                        ["--scenario", "x"]]))
+def test_robustness_answers_before_its_work_or_leaves_nothing(tmp_path_factory, capsys, monkeypatch, controllers,
+                                                               axes, out, extra):
+    folder = tmp_path_factory.mktemp("robustness")
+    _lay_out(folder, [])
+    _stop_at_work(monkeypatch)
+    monkeypatch.chdir(folder)
+    argv = ["robustness", "--out", out, *extra]
+    for c in controllers:
+        argv += ["--controller", c]
+    for name, lo, hi, k in axes:
+        argv += ["--grid", f"{name}={lo}:{hi}:{k}"]
+    _answers_in_one_line(argv, folder, capsys)
+
+
+@st.composite
+def grids(draw):
+    """A sweep's grid: a configuration table whose values may be lists, plus preset and seeds."""
+    table = draw(st.one_of(tables(), st.just({"preset": "fast", "plant": {"pole_mass": [0.1, 0.2]}})))
+    for section in ("plant", "agent_config"):
+        if section in table and draw(st.booleans()):
+            key = next(iter(table[section]))
+            table[section][key] = draw(st.lists(VALUES.filter(lambda v: v is not None), max_size=3))
+    if draw(st.booleans()):
+        table["seeds"] = draw(st.one_of(st.lists(st.integers(-2, 3), max_size=3),
+                                        VALUES.filter(lambda v: v is not None)))
+    if draw(st.booleans()):
+        table["preset"] = draw(st.sampled_from(["fast", "paper", "bogus", 3]))
+    return table
+
+
+@CLI_FUZZ
+@given(grids(), st.sampled_from(["sweep", "file", "full"]),
+       st.sampled_from([[], ["--backend", "ray", "--address", "x:1"], ["--address", "x:1"], ["--workers", "0"]]))
+def test_sweep_answers_before_its_work_or_leaves_nothing(tmp_path_factory, capsys, monkeypatch, grid, out, extra):
+    folder = tmp_path_factory.mktemp("sweep")
+    _lay_out(folder, [("grid.toml", _toml(grid))])
+    _stop_at_work(monkeypatch)
+    monkeypatch.chdir(folder)
+    _answers_in_one_line(["sweep", "grid.toml", "--out", out, *extra], folder, capsys)
+
+
+@pytest.fixture(scope="module")
+def policy_run(tmp_path_factory):
+    """A run folder holding an untrained actor and its configuration: what export reads."""
+    import jax
+
+    from invpend.agents.config import AgentConfig
+    from invpend.controllers.policy import save_policy
+    from invpend.runs.config_file import to_toml
+    from invpend.training.config import TrainConfig
+    from invpend.training.episode import init_carry
+
+    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7)
+    with jax.enable_x64(True):
+        actor = init_carry(cfg).agent.actor
+    run = tmp_path_factory.mktemp("policy")
+    save_policy(run, cfg.agent, cfg.plant.force_limit, jax.device_get(actor))
+    (run / "config.toml").write_text(to_toml(cfg))
+    return run
+
+
+@CLI_FUZZ
+@given(st.sampled_from(["run", "empty", "file", "nowhere"]), st.sampled_from(["onnx", "c", "C", "pdf", ""]),
+       st.sampled_from(["p.onnx", "p.c", "p.h", "empty", "nowhere/p.c", "/proc/p.c", "file", ""]))
+def test_export_answers_in_one_line_and_writes_nothing_on_refusal(tmp_path_factory, capsys, monkeypatch, policy_run,
+                                                                   run, fmt, out):
+    folder = tmp_path_factory.mktemp("export")
+    _lay_out(folder, [])
+    monkeypatch.chdir(folder)
+    _answers_in_one_line(["export", str(policy_run) if run == "run" else run, "--format", fmt, "--out", out],
+                         folder, capsys)
+
+
 def test_the_fuzzers_draws_include_bad_and_good_values():
     """The strategies reach both sides of the line: a drawn table can be a valid configuration, and most are not."""
     from hypothesis import find

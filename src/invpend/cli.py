@@ -26,6 +26,8 @@ from invpend.rig.disturbances import help_text as scenario_help
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+"""What a Unix tool killed by SIGPIPE gives: the reader (``| head``) closed the pipe before the output ended."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -572,6 +574,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("invpend: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # Python flushes stdout again at exit; pointing it at /dev/null keeps that from raising a second time
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -112,6 +112,7 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
     def step_env(self, key: jax.Array, state: EnvState, action, params: EnvParams
                  ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict[Any, Any]]:
         p = params.rig
+        rig.check_one(p, "EnvParams.rig")
         action = jnp.clip(jnp.reshape(action, (1,)), -1.0, 1.0)
         if self.track_guard:
             c = p.constants
@@ -122,6 +123,7 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         return observation(reading), EnvState(rig=after, reading=reading, time=state.time + 1), reward, terminated, info
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
+        rig.check_one(params.rig, "EnvParams.rig")
         start = jnp.asarray(initial_state(self.initial, key, self.initial_noise), dtype=float)
         # fold_in: the start is drawn from the key itself, as before the rig had sensors
         state, reading = rig.reset(jax.random.fold_in(key, 1), start, params.rig, self.wiring)

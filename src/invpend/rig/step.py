@@ -29,6 +29,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from invpend._jax import jax, jnp
+from invpend.errors import InvalidValue
 from invpend.rig import actuator, plant
 from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.plant import PlantConstants
@@ -185,3 +186,16 @@ def step(key, state: RigState, command, params: RigParams, wiring: Wiring = Wiri
 def stack(rigs: list[RigParams]) -> RigParams:
     """Several rigs stacked along a leading axis, for ``jax.vmap`` over rigs."""
     return jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *rigs)
+
+
+def check_one(params: RigParams, where: str = "params") -> None:
+    """Refuse a :class:`RigParams` whose leaves are not one rig's scalars: a stack of rigs passed where one is
+    stepped would broadcast every copy's constants into one state, or fail deep in the RK4 step. Shapes are
+    known when a loop is traced, so this costs nothing at run time."""
+    for name, leaf in [*params.constants._asdict().items(), ("track_limit", params.track_limit),
+                       ("obs_noise", params.obs_noise), ("delay", params.delay)]:
+        shape = np.shape(leaf)
+        if shape != ():
+            raise InvalidValue(f"{where}.{name} has shape {shape}, not one rig's scalar: vmap over a stack of rigs "
+                               f"(invpend.rig.step.stack) rather than passing the stack")
+

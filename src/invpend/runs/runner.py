@@ -425,6 +425,8 @@ def find_runs(folder: Path) -> tuple[TrainConfig, list[int] | None]:
 def new_run_folder(folder: Path) -> Path:
     """Create ``folder`` for a new run; it must not hold anything yet."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"cannot make the run folder {folder}: it is a file")
     if folder.exists() and any(folder.iterdir()):
         raise UsageError(f"{folder} is not empty: use --resume {folder} to continue it, or another --out")
     try:
