@@ -35,6 +35,7 @@ nav:
       - Sweeps: guide/sweep.md
       - Reproducing the paper: guide/reproduce.md
       - Robustness: guide/robustness.md
+      - Your own rig: guide/own-rig.md
       - Deploying: guide/deploy.md
   - The task: task.md
   - Architecture: architecture.md

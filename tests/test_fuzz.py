@@ -4,6 +4,8 @@ must be accepted or refused with invpend's own error (one line and exit code 2 o
 exception. The budget of examples is fixed and the draws derandomised, so CI runs the same examples every time."""
 
 
+import math
+
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -153,6 +155,8 @@ class _ReachedWork(Exception):
 def _stop_at_work(monkeypatch):
     """Every command's work, replaced by a raise, so that the fuzzer checks what is decided before it."""
     import invpend.evaluation.robustness
+    import invpend.identify.excite
+    import invpend.identify.fit
     import invpend.runs.runner
     import invpend.runs.sweep
 
@@ -160,7 +164,8 @@ def _stop_at_work(monkeypatch):
         raise _ReachedWork
 
     for module, name in ((invpend.runs.runner, "train"), (invpend.runs.runner, "train_seeds"),
-                         (invpend.evaluation.robustness, "robustness_map"), (invpend.runs.sweep, "run_sweep")):
+                         (invpend.evaluation.robustness, "robustness_map"), (invpend.runs.sweep, "run_sweep"),
+                         (invpend.identify.fit, "identify"), (invpend.identify.excite, "excitation")):
         monkeypatch.setattr(module, name, reached)
 
 
@@ -336,6 +341,46 @@ def test_export_answers_in_one_line_and_writes_nothing_on_refusal(tmp_path_facto
     monkeypatch.chdir(folder)
     _answers_in_one_line(["export", str(policy_run) if run == "run" else run, "--format", fmt, "--out", out],
                          folder, capsys)
+
+
+def _rig_files(folder) -> None:
+    """Logs and rig files, good and bad, for identify's and excite's command lines."""
+    t = [f"{0.02 * k:.2f}" for k in range(400)]
+    rows = [f"{a},{math.sin(0.1 * k):.4f},0,3.1416" for k, a in enumerate(t)]
+    (folder / "log.csv").write_text("t,command,x,theta\n" + "\n".join(rows) + "\n")
+    (folder / "gap.csv").write_text("t,command,x,theta\n" + "\n".join(rows[:100] + rows[101:]) + "\n")
+    (folder / "short.csv").write_text("t,command,x,theta\n" + "\n".join(rows[:50]) + "\n")
+    (folder / "header.csv").write_text("time,u,x,theta\n" + "\n".join(rows) + "\n")
+    (folder / "rig.toml").write_text("[plant]\ntrack_limit = 0.4\n")
+    (folder / "bad-rig.toml").write_text("[plant]\ncart_mass = -1.0\n")
+
+
+@CLI_FUZZ
+@given(st.sampled_from(["identify", "excite"]),
+       st.sampled_from(["log.csv", "gap.csv", "short.csv", "header.csv", "nowhere.csv", "empty", "file"]),
+       st.lists(st.sampled_from(["--set", "--rig", "--plot", "--duration", "--margin", "--noise", "--simulate",
+                                 "--engine"]), max_size=3, unique=True),
+       st.sampled_from(["out.toml", "out.csv", "empty", "nowhere/out.toml", "full"]),
+       st.data())
+def test_identify_and_excite_answer_before_their_work_or_leave_nothing(tmp_path_factory, capsys, monkeypatch, command,
+                                                                       log, flags, out, data):
+    folder = tmp_path_factory.mktemp(command)
+    _lay_out(folder, [])
+    _rig_files(folder)
+    _stop_at_work(monkeypatch)
+    monkeypatch.chdir(folder)
+    argv = [command, log] if command == "identify" else [command]
+    argv += ["--out", out]
+    sets = ["track_limit=0.4", "cart_mass=0.5", "cart_mass=-1", "mass=1", "theta_counts=0.5"]
+    values = {"--set": st.sampled_from(sets),
+              "--rig": st.sampled_from(["rig.toml", "bad-rig.toml", "nowhere.toml", "log.csv"]),
+              "--plot": st.sampled_from(["fit.png", "fit.png2", "out.toml", "empty"]),
+              "--duration": FLAG_VALUES, "--margin": FLAG_VALUES, "--noise": FLAG_VALUES,
+              "--simulate": st.sampled_from(["rig.toml", "bad-rig.toml", "nowhere.toml"]),
+              "--engine": st.sampled_from(["invpend", "mujoco", "ode"])}
+    for flag in flags:
+        argv += [flag, data.draw(values[flag])]
+    _answers_in_one_line(argv, folder, capsys)
 
 
 def test_the_fuzzers_draws_include_bad_and_good_values():

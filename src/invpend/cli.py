@@ -23,6 +23,7 @@ from invpend.errors import InvpendError, UsageError
 from invpend.rig.disturbances import PAPER_NOISE_SEED, SCENARIOS
 from invpend.rig.disturbances import help_text as scenario_help
 
+RIG_HELP = "a rig file (invpend identify writes one): its plant is the nominal one"
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
@@ -152,16 +153,31 @@ def _print_metrics(title: str, m) -> None:
     Console().print(table)
 
 
+def _rig_file(args):
+    from invpend.rig.rigfile import load_rig
+
+    return load_rig(args.rig)
+
+
+def _rig_plant(args):
+    """The nominal plant: ``--rig``'s, else the paper's."""
+    from invpend.rig.params import PlantParams
+
+    return _rig_file(args).plant if getattr(args, "rig", None) else PlantParams()
+
+
 def _closed_loop(args, forces=None):
     """The plant, the controller, its starting state and its trajectory, as ``simulate`` and ``animate`` run them."""
     from invpend.controllers.registry import default_initial, make_controller
     from invpend.envs.task import initial_state
     from invpend.evaluation.simulate import simulate
     from invpend.rig.disturbances import scenario
-    from invpend.rig.params import PlantParams
 
-    params = PlantParams().with_assignments(args.set or [])
-    model = PlantParams().with_assignments(args.model or [])  # what the controller is designed for or assumes
+    nominal = _rig_plant(args)
+    params = nominal.with_assignments(args.set or [])
+    model = nominal.with_assignments(args.model or [])  # what the controller is designed for or assumes
+    if not any(a.split("=", 1)[0].strip() == "track_limit" for a in args.model or []):
+        model = model.replace(track_limit=params.track_limit)  # the rail is measured, not modelled
     duration = args.duration
     if duration is None:
         from invpend.rig.params import CONTROL_PERIOD
@@ -208,7 +224,7 @@ def cmd_simulate(args) -> int:
 
 def _train_flags(args) -> dict:
     """Every flag of ``invpend train`` that sets the run, by its name on the command line: None where not given."""
-    names = ["config", "out", "seed", "seeds", "stop", "checkpoint_every", "eval_every", "patience", "randomize",
+    names = ["config", "rig", "out", "seed", "seeds", "stop", "checkpoint_every", "eval_every", "patience", "randomize",
              "validate_on", "randomize_from", "warmup", "track_guard", "past_commands", *IMPROVEMENTS]
     flags = {f"--{name.replace('_', '-')}": getattr(args, name) for name in names}
     flags["--agent"], flags["--preset"] = args.agent, args.preset
@@ -246,7 +262,7 @@ def _train_target(args):
     if args.seeds and args.seed is not None:
         raise UsageError("give --seed N or --seeds A,B,C, not both")
     agent_values = {k: getattr(args, k) for k in IMPROVEMENTS} | {"past_commands": args.past_commands}
-    cfg = resolve(_agent(args), args.preset or "paper", args.config, agent_values,
+    cfg = resolve(_agent(args), args.preset or "paper", args.config, agent_values, rig=args.rig,
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
@@ -401,7 +417,9 @@ def _add_simulate(sub) -> None:
                      help="a parameter of the simulated plant (repeatable); the controller keeps its model")
     sim.add_argument("--model", action="append", metavar="NAME=VALUE",
                      help="a parameter of the model the controller is designed for (LQR, energy-LQR) or assumes "
-                     "(the force limit a policy scales by); default: the nominal plant, as in the robustness maps")
+                     "(the force limit a policy scales by); default: the nominal plant (--rig's, else the paper's) "
+                     "on the simulated rail, as in the robustness maps")
+    sim.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP + "; --set and --model change it")
     sim.add_argument("--out", metavar="traj.csv", help="write the trajectory as CSV")
     sim.add_argument("--plot", metavar="traj.png", help="draw x, θ, ẋ, θ̇ against time")
     sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -451,6 +469,8 @@ def _add_train(sub) -> None:
                     "action_delay, K at least the delay makes the delayed plant Markov")
     tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    tr.add_argument("--rig", metavar="RIG.toml", help="train for this rig (invpend identify writes the file): its "
+                    "plant is the nominal one, and --preset hardware draws each identified parameter from its interval")
     for name, label in IMPROVEMENTS.items():
         tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
                         default=None, help=f"switch the {label} on or off (improved DDPG's change; "
@@ -490,13 +510,14 @@ def cmd_robustness(args) -> int:
     from invpend.evaluation.robustness import check_grid, mappable, parse_axis, robustness_map, write_csv
     from invpend.reproduction.plots import plot_robustness
 
-    axes = [parse_axis(g) for g in args.grid]
-    check_grid(axes)
+    nominal = _rig_plant(args)
+    axes = [parse_axis(g, nominal) for g in args.grid]
+    check_grid(axes, nominal)
     for controller in args.controller:
-        mappable(controller)
+        mappable(controller, nominal)
     out = _make_dir(check_folder(args.out, "results"))
     check_writable(str(out / "robustness.csv"), "results")
-    maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration) for c in args.controller]
+    maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration, nominal) for c in args.controller]
     write_csv(out / "robustness.csv", maps)
     table = Table(title=f"fraction of the grid held ({len(maps[0].points)} points, under {maps[0].scenario})")
     for col in ("controller", "start", "velocities", "held", "figure"):
@@ -522,7 +543,125 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--initial", choices=("hanging", "upright", "tilted"),
                     help="default: tilted (0.1 rad off upright) for pid and lqr, else hanging")
     rb.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
+    rb.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP)
     rb.set_defaults(func=cmd_robustness)
+
+
+def _facts(args) -> tuple:
+    """(the rig's known plant, the names given): ``--rig``'s plant (else the paper's) with ``--set``'s values."""
+    base = _rig_plant(args)
+    given = tuple(a.split("=", 1)[0].strip() for a in args.set or [])
+    return base.with_assignments(args.set or []), given
+
+
+def cmd_identify(args) -> int:
+    from invpend.identify.fit import FITTED
+    from invpend.identify.log import read_log
+
+    facts, given = _facts(args)
+    check_writable(args.out, "rig file")
+    check_figure(args.plot, "fit figure")
+    logs = [read_log(path) for path in args.log]
+    from invpend.identify.fit import identify
+    from invpend.identify.report import plot_fit, rig_file, summary
+    from invpend.rig.rigfile import write_rig
+
+    known = tuple(n for n in given if n in FITTED)
+    result = identify(logs, facts, known=known)
+    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known)
+    write_rig(args.out, rig)
+    if args.plot:
+        plot_fit(result, args.plot)
+    rows = summary(result)
+    if args.json:
+        print(json.dumps(_json_safe({"rig": args.out, "parameters": rows, **rig.fit})))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    rms = result.held_out_rms
+    table = Table(title=f"{', '.join(args.log)}: {result.fit_seconds:g} s fitted, "
+                        f"{result.held_out_seconds:g} s held out (rms x {rms['x'] * 1000:.3g} mm, "
+                        f"θ {math.degrees(rms['theta']):.3g}°)")
+    for col in ("parameter", "value", "95 % interval", "identified"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(r["parameter"], f"{r['value']:.4g}", f"{r['low']:.4g} – {r['high']:.4g}",
+                      "yes" if r["identified"] else "no: the log does not pin it down")
+    Console().print(table)
+    print(f"wrote {args.out}" + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+def _add_identify(sub) -> None:
+    idf = sub.add_parser("identify", help="fit a rig's masses, length, frictions, lag and dead zone to its log")
+    idf.add_argument("log", metavar="LOG.csv", nargs="+",
+                     help="t,command,x,theta, one row per 20 ms (s, N, m, rad); several logs are fitted together, "
+                     "and the end of the last is held out")
+    idf.add_argument("--out", required=True, metavar="RIG.toml", help="the rig file to write")
+    idf.add_argument("--set", action="append", metavar="NAME=VALUE",
+                     help="a fact of the rig, not fitted: the rail (track_limit), force_limit, x_resolution, "
+                     "theta_counts; a fitted parameter given here is held at its value (repeatable)")
+    idf.add_argument("--rig", metavar="RIG.toml", help="a rig file whose plant holds the facts and the first guess")
+    idf.add_argument("--plot", metavar="FIT.png", help="draw the held-out log beside the fitted rig's prediction")
+    idf.add_argument("--json", action="store_true", help="print the fit as JSON")
+    idf.set_defaults(func=cmd_identify)
+
+
+def cmd_excite(args) -> int:
+    from invpend.identify.excite import excitation
+
+    guess, _ = _facts(args)
+    identified = bool(args.rig) and bool(_rig_file(args).intervals)
+    check_writable(args.out, "signal")
+    if not (math.isfinite(args.noise) and args.noise >= 0):
+        raise UsageError(f"--noise must be a finite number >= 0, got {args.noise:g}")
+    true = None
+    if args.simulate:
+        from invpend.rig.rigfile import load_rig
+
+        true = load_rig(args.simulate).plant
+    if args.engine == "mujoco" and true is None:
+        raise UsageError("--engine mujoco goes with --simulate TRUE_RIG.toml")
+    from invpend.identify.excite import IDENTIFIED_VARIANTS, VARIANTS
+
+    # a rig identified already is known to about 10 %: its signal may come closer to the rail's margin
+    variants = IDENTIFIED_VARIANTS if identified else VARIANTS
+    command = excitation(guess, args.duration, args.margin, args.seed, variants)
+    from invpend.identify.log import write_log, write_signal
+
+    if true is None:
+        import numpy as np
+
+        write_signal(args.out, np.arange(len(command)) * 0.02, command)
+        print(f"wrote {args.out}: {args.duration:g} s, peak {np.max(np.abs(command)):.3g} N")
+        return 0
+    from invpend.identify.excite import play, play_mujoco
+
+    log = (play_mujoco if args.engine == "mujoco" else play)(command, true, obs_noise=args.noise, seed=args.seed)
+    write_log(args.out, log)
+    print(f"wrote {args.out}: the log of {args.simulate} ({args.engine}), max |x| {max(abs(log.x)):.3g} m")
+    return 0
+
+
+def _add_excite(sub) -> None:
+    ex = sub.add_parser("excite", help="an excitation signal for a rig, rich enough to identify it, inside its rail")
+    ex.add_argument("--rig", metavar="RIG.toml", help="the rig as far as it is known (its rail, force limit, a guess "
+                    "of the rest); default: the paper's plant with --set. A rig file invpend identify wrote gives a "
+                    "stronger signal, its values being known to about 10 %%: a second stage")
+    ex.add_argument("--set", action="append", metavar="NAME=VALUE", help="a parameter of the guessed rig (repeatable)")
+    ex.add_argument("--duration", type=_positive_float, default=20.0, metavar="SECONDS", help="default 20")
+    ex.add_argument("--margin", type=float, default=0.25,
+                    help="the share of the rail kept free on the guessed rig and its variants (default 0.25)")
+    ex.add_argument("--seed", type=_count, default=0, help="the multisine's phases (and --simulate's sensor noise)")
+    ex.add_argument("--out", required=True, metavar="SIGNAL.csv", help="t,command; with --simulate the log")
+    ex.add_argument("--simulate", metavar="TRUE_RIG.toml",
+                    help="write the log (t,command,x,theta) that this simulated rig gives for the signal instead")
+    ex.add_argument("--engine", choices=("invpend", "mujoco"), default="invpend",
+                    help="what simulates --simulate's rig (mujoco: the compare extra's engine)")
+    ex.add_argument("--noise", type=float, default=0.0, metavar="SD",
+                    help="--simulate's sensor noise on x and theta before the encoders (m, rad)")
+    ex.set_defaults(func=cmd_excite)
 
 
 def cmd_export(args) -> int:
@@ -551,6 +690,7 @@ def _add_animate(sub) -> None:
     an.add_argument("--fps", type=_positive_int, default=25)
     an.add_argument("--set", action="append", metavar="NAME=VALUE")
     an.add_argument("--model", action="append", metavar="NAME=VALUE")
+    an.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP + "; --set and --model change it")
     an.add_argument("--out", required=True, metavar="pend.gif")
     an.set_defaults(func=cmd_animate)
 
@@ -559,7 +699,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="invpend", description="Inverted-pendulum control with RL and classical controllers.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
-    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_robustness, _add_export, _add_animate):
+    for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_robustness, _add_export, _add_animate,
+                _add_excite, _add_identify):
         add(sub)
     return parser
 

@@ -49,3 +49,17 @@ def real_number(name: str, value, low: float = 0.0) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= low):
         raise InvalidValue(f"{name} must be a finite number >= {low:g}, got {value!r}")
     return float(value)
+
+
+def typed_value(name: str, value, default):
+    """``value`` in the type of ``default`` (a tuple from a list, a float from an int), else :class:`ConfigError`
+    naming ``name``: what a value from a TOML file must be to stand where ``default`` stands."""
+    if isinstance(default, tuple):
+        return tuple(value) if isinstance(value, list) else value
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if isinstance(default, bool) != isinstance(value, bool) or (
+        not isinstance(default, bool) and type(default) in (int, str) and type(value) is not type(default)
+    ) or (isinstance(default, float) and not isinstance(value, float)):
+        raise ConfigError(f"{name} must be {type(default).__name__}, got {value!r}")
+    return value

@@ -14,13 +14,15 @@ through the plant's own equations, and LQR takes over inside a catch region near
 
 from __future__ import annotations
 
+import functools
+
 import control
 import numpy as np
 
-from invpend._jax import float64, jnp
+from invpend._jax import float64, jax, jnp
 from invpend.controllers.base import LawController
 from invpend.envs.task import TaskConfig, wrap_angle
-from invpend.rig.params import PlantParams
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.plant import constants, force_for_cart_acceleration, linearise
 
 _REWARD = TaskConfig()
@@ -34,9 +36,15 @@ PAPER_R = _REWARD.force_weight
 def lqr_gain(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> np.ndarray:
     """The continuous-time LQR gain K (shape (4,)) of u = -K s for the plant linearised upright
     (python-control's ``lqr``)."""
+    return lqr_solution(params, q, r)[0]
+
+
+def lqr_solution(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> tuple[np.ndarray, np.ndarray]:
+    """(K, S): :func:`lqr_gain` and the Riccati solution S, whose ``s^T S s`` is the linear closed loop's
+    cost-to-go and falls along its every trajectory (a Lyapunov function)."""
     a, b = linearise(params)
-    gain, _, _ = control.lqr(a, b, np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]]))
-    return np.asarray(gain).reshape(4)
+    gain, riccati, _ = control.lqr(a, b, np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]]))
+    return np.asarray(gain).reshape(4), np.asarray(riccati)
 
 
 def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray:
@@ -125,20 +133,188 @@ class EnergySwingUp(LawController):
         return float(force_for_cart_acceleration(jnp.asarray(state, dtype=float), x_ddot, self._constants))
 
     def law(self):
-        lqr = self.lqr.law()
-        c, limit, k_e, a_max = self._constants, self.params.force_limit, self.energy_gain, self.max_acceleration
         k_x, k_v = self.centring
-        catch_angle, catch_energy = self.catch_angle, self.catch_energy * 2 * self._mgl
+        return energy_law(self._constants, self.params.force_limit, self._inertia, self._mgl, self.lqr.law(),
+                          self.energy_gain, self.max_acceleration, k_x, k_v, self.catch_angle, self.catch_energy)
 
-        def energy_lqr(caught, state):
-            theta = wrap_angle(state[2])
-            energy = self.pole_energy(state)
-            near = (jnp.abs(theta) < catch_angle) & (jnp.abs(energy) < catch_energy)
-            lost = jnp.abs(theta) > 2 * catch_angle  # lost it: pump again
-            caught = near | (caught & ~lost)
-            sign = jnp.where(state[3] * jnp.cos(theta) >= 0, 1.0, -1.0)  # sign(0) = +1 starts the swing from rest
-            accel = jnp.clip(k_e * energy * sign - k_x * state[0] - k_v * state[1], -a_max, a_max)
-            pump = jnp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
-            return caught, jnp.where(caught, lqr(0.0, state)[1], pump)
 
-        return energy_lqr
+def energy_law(c, limit, inertia, mgl, lqr, k_e, a_max, k_x, k_v, catch_angle, catch_energy):
+    """:class:`EnergySwingUp`'s law ``(caught, state) -> (caught, force)`` from its numbers (floats, or JAX values
+    when :func:`design_for_rail` tries many at once) and the catch's law ``lqr``."""
+    catch_energy = catch_energy * 2 * mgl
+
+    def energy_lqr(caught, state):
+        theta = wrap_angle(state[2])
+        energy = 0.5 * inertia * state[3] ** 2 + mgl * (jnp.cos(state[2]) - 1.0)
+        near = (jnp.abs(theta) < catch_angle) & (jnp.abs(energy) < catch_energy)
+        lost = jnp.abs(theta) > 2 * catch_angle  # lost it: pump again
+        caught = near | (caught & ~lost)
+        sign = jnp.where(state[3] * jnp.cos(theta) >= 0, 1.0, -1.0)  # sign(0) = +1 starts the swing from rest
+        accel = jnp.clip(k_e * energy * sign - k_x * state[0] - k_v * state[1], -a_max, a_max)
+        pump = jnp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
+        return caught, jnp.where(caught, lqr(0.0, state)[1], pump)
+
+    return energy_lqr
+
+
+PAPER_RAIL = PlantParams().track_limit
+"""The paper's rail (half-length, m): on it and longer ones the classic swing-up has room enough."""
+RAIL_MARGIN = 0.15
+"""The share of the rail a rail-aware swing-up keeps free on its model, for the model's error."""
+RAIL_GRID = {"energy_gain": (0.5, 2.0), "max_acceleration": (8.0, 25.0), "position_gain": (80.0, 160.0),
+             "velocity_gain": (12.0, 25.0), "amplitude": (0.08, 0.12, 0.16, 0.2), "catch_level": (3.0,),
+             "energy_target": (0.0, 0.1)}
+"""The gains :func:`design_for_rail` tries (every combination); the amplitude as a share of 0.4 m, scaled to the
+rail."""
+MODEL_VARIANTS = ({"cart_mass": 0.95}, {"cart_mass": 1.05}, {"pole_mass": 0.95, "pole_half_length": 0.97},
+                  {"pole_mass": 1.05, "pole_half_length": 1.03}, {"cart_friction": 0.8, "coulomb_friction": 0.8},
+                  {"cart_friction": 1.2, "coulomb_friction": 1.2},
+                  {"pivot_friction": 0.5, "actuator_lag": 0.8, "force_deadband": 0.8},
+                  {"pivot_friction": 2.0, "actuator_lag": 1.2, "force_deadband": 1.2},
+                  {"coulomb_friction": 1.5, "force_deadband": 1.5},
+                  {"start": 0.02}, {"start": -0.02})
+"""The model's variants a design should hold on as well: masses off by 5 %, the pole's length by 3 %, the cart's
+frictions, the actuator and the hinge by 20 % to a factor 2 (about the spread of an identification from 20 s of data
+on MuJoCo's rigs), dry friction and dead zone half again as strong (what a rig's sticking friction does to a model
+without stiction), and the pole starting 0.02 rad off hanging (``start``): the switching law is sensitive to small
+differences, and a design that holds the model alone may not hold the rig."""
+
+
+class RailSwingUp(LawController):
+    """Energy swing-up on a short rail: the cart follows a position reference ``A sat(-k_E E s)``, with ``s`` a
+    smooth sign of ``theta_dot cos(theta)``, through a PD on its position (``k_x (ref - x) - k_v x_dot``, clipped
+    to +-a_max). The pumping is the same as :class:`EnergySwingUp`'s, but bounded in position: the cart swings
+    between -A and A instead of travelling, which a rail of 0.8 to 1.5 m needs (Åström and Furuta 2000 bound the
+    acceleration; bounding the position is Chatterjee, Patra and Joshi, "Swing-up and stabilization of a
+    cart-pendulum system under restricted cart track length", Systems & Control Letters 47, 2002). LQR catches
+    it near upright. The gains come from :func:`design_for_rail`, which tries :data:`RAIL_GRID` on the model.
+
+    :param params: the rig's model (its ``track_limit`` is the rail)
+    :param gains: the design (default: :func:`design_for_rail` of ``params``)
+    """
+
+    name = "energy-lqr"
+
+    def __init__(self, params: PlantParams, gains: dict | None = None):
+        self.params = params
+        self.gains = dict(gains if gains is not None else design_for_rail(params))
+        self.lqr = LQR(params, rail_weights(params))
+        self.riccati = lqr_solution(params, rail_weights(params))[1]
+        self.reset()
+
+    def initial_memory(self):
+        return jnp.bool_(False)
+
+    def law(self):
+        g = self.gains
+        level = catch_value(self.riccati, self.params.track_limit, g["catch_level"])
+        return rail_law(constants(self.params), self.lqr.law(), g["energy_gain"], g["max_acceleration"],
+                        g["position_gain"], g["velocity_gain"], g["amplitude"], g["energy_target"],
+                        jnp.asarray(self.riccati), level)
+
+
+def catch_value(riccati: np.ndarray, track_limit: float, level: float) -> float:
+    """The cost-to-go below which LQR catches: ``level`` times the largest whose level set keeps the linear closed
+    loop's cart within the margin of the rail, ``(room)^2 / (S^-1)_11`` (on the set ``s^T S s <= c``, |x| is at most
+    ``sqrt(c (S^-1)_11)``, and the set is never left)."""
+    room = (1 - RAIL_MARGIN) * track_limit
+    return float(level * room**2 / np.linalg.inv(riccati)[0, 0])
+
+
+def rail_weights(params: PlantParams) -> tuple:
+    """The catch's LQR weights on a short rail: the reward's, with the weight on x scaled by Bryson's rule
+    (1 / x_max^2) from the paper's rail to this one, so that the balance keeps to the rail as the reward's
+    weights keep to the paper's."""
+    return (PAPER_Q[0] * (PAPER_RAIL / params.track_limit) ** 2, *PAPER_Q[1:])
+
+
+def rail_law(c, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, riccati, catch_value, catch_angle=0.5):
+    """:class:`RailSwingUp`'s law from the plant's constants ``c`` (:func:`invpend.rig.plant.constants`) and its gains
+    (numbers, or JAX values when :func:`design_for_rail` tries many plants and gains in one compiled program). LQR
+    catches where its cost-to-go ``s^T S s`` (``riccati`` S) is below ``catch_value`` (:func:`catch_value`): where
+    its balance keeps the cart on the rail, not merely where the pole is near upright."""
+    inertia = c.pole_centroid_inertia + c.pole_mass * c.pole_half_length**2
+    mgl = c.pole_mass * c.gravity * c.pole_half_length
+    limit = c.force_limit
+
+    def rail_lqr(caught, state):
+        theta = wrap_angle(state[2])
+        energy = 0.5 * inertia * state[3] ** 2 + mgl * (jnp.cos(state[2]) - 1.0)
+        s = state.at[2].set(theta)
+        near = (jnp.abs(theta) < catch_angle) & (s @ riccati @ s < catch_value)
+        caught = near | (caught & ~(jnp.abs(theta) > 2 * catch_angle))
+        # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest (within
+        # 2 % of the hanging energy) the cart goes to +A at once, which starts the swing however strong the friction
+        sign = jnp.where(energy < -0.98 * 2 * mgl, 1.0, jnp.tanh(state[3] * jnp.cos(theta) / 0.1))
+        # pumping towards a little above the upright energy (energy_target times 2 m g l): the pole then passes the
+        # top with some speed rather than creeping up to it, which hinge friction would stop short of
+        reference = jnp.clip(-k_e * (energy - energy_target * 2 * mgl) * sign, -amplitude, amplitude)
+        accel = jnp.clip(k_x * (reference - state[0]) - k_v * state[1], -a_max, a_max)
+        pump = jnp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
+        # the balance with the model's dry friction compensated (the pump's force has it: the plant's equations give
+        # it), then an inverse dead zone on either: smooth signs, so that a command near zero does not chatter. The
+        # balance's small corrections would otherwise vanish in the two
+        balance = lqr(0.0, state)[1] + c.coulomb_friction * jnp.tanh(state[1] / 0.02)
+        force = jnp.where(caught, balance, pump)
+        force = force + c.force_deadband * jnp.tanh(force / 0.05)
+        return caught, jnp.clip(force, -limit, limit)
+
+    return rail_lqr
+
+
+@functools.lru_cache(maxsize=32)  # a design takes seconds; the same rig asks for it again (simulate, maps, validation)
+@float64
+def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: float = 30.0) -> dict:
+    """The gains of :data:`RAIL_GRID` under which :class:`RailSwingUp` on ``params`` swings the pole up from hanging
+    at rest, holds it within 0.2 rad for the last 2 s of ``duration`` and keeps the cart within ``(1 - margin)`` of
+    the rail all the while: of those, the one that does so on the most of :data:`MODEL_VARIANTS`, and of those the
+    one up soonest on its worst variant. Every combination runs at once (``vmap``), on the whole rig the model holds
+    (actuator, friction, encoders). Raises :class:`~invpend.errors.InvalidValue` if none does.
+    """
+    import itertools
+
+    from invpend.errors import InvalidValue
+    from invpend.rig.variation import closed_loop, fixed
+
+    names = tuple(RAIL_GRID)
+    combos = np.array(list(itertools.product(*RAIL_GRID.values())))
+    combos[:, names.index("amplitude")] *= params.track_limit / 0.4
+    steps = int(round(duration / CONTROL_PERIOD))
+    start = jnp.asarray((0.0, 0.0, np.pi, 0.0), float)
+    room = (1 - margin) * params.track_limit
+    gain_names = ("energy_gain", "max_acceleration", "position_gain", "velocity_gain", "amplitude", "energy_target")
+    _, riccati = lqr_solution(params, rail_weights(params))
+
+    def run(g, v, k, offset, encoders):
+        def lqr(memory, state):
+            s = state.at[2].set(wrap_angle(state[2]))
+            return memory, jnp.clip(-jnp.dot(k, s), -v.constants.force_limit, v.constants.force_limit)
+
+        level = g[names.index("catch_level")] * catch_value(riccati, params.track_limit, 1.0)
+        law = rail_law(v.constants, lqr, *(g[names.index(n)] for n in gain_names), jnp.asarray(riccati), level)
+        states = closed_loop(law, jnp.bool_(False), start.at[2].add(offset), jnp.zeros(steps, float), v, None,
+                             params.substeps, estimate=encoders)
+        down = jnp.abs(wrap_angle(states[:, 2])) >= 0.2
+        return jnp.max(jnp.abs(states[:, 0])), jnp.max(jnp.where(down, jnp.arange(steps + 1), -1))
+
+    # one compiled program for every variant: the rig's numbers are its arguments, not its constants
+    tries = jax.jit(jax.vmap(run, (0, None, None, None, None)), static_argnums=4)
+    held, worst = np.zeros(len(combos), int), np.zeros(len(combos))
+    for i, factors in enumerate(({}, *MODEL_VARIANTS)):
+        model = params.replace(**{k: getattr(params, k) * f for k, f in factors.items() if k != "start"})
+        v = jax.tree_util.tree_map(lambda a: jnp.asarray(a), fixed({}, model))
+        k = jnp.asarray(lqr_gain(model, rail_weights(params)))
+        reach, last_down = (np.asarray(a) for a in tries(jnp.asarray(combos), v, k, factors.get("start", 0.0),
+                                                           model.has_encoders))
+        ok = (reach <= room) & (last_down < steps - int(round(2.0 / CONTROL_PERIOD)))
+        if i == 0:
+            nominal = ok
+        held += ok
+        worst = np.maximum(worst, np.where(ok, last_down, 0))
+    if not nominal.any():
+        raise InvalidValue(f"no swing-up of the rail-aware design keeps the cart within {room:.2f} m on this rig's "
+                           f"model; a longer rail, a stronger actuator or a lighter cart is needed")
+    # the most variants held, then the soonest up on the worst of them
+    score = np.where(nominal, held * (steps + 1) - worst, -np.inf)
+    best = combos[int(np.argmax(score))]
+    return {n: float(v) for n, v in zip(names, best, strict=True)}

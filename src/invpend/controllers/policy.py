@@ -89,10 +89,11 @@ class PolicyController(Controller):
 
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: str = POLICY,
-                past_commands: int = 0, estimates_velocities: bool = False) -> None:
+                past_commands: int = 0, estimates_velocities: bool = False, rig: dict | None = None) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
     as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's;
-    ``estimates_velocities``: it was trained on velocities estimated from encoder positions."""
+    ``estimates_velocities``: it was trained on velocities estimated from encoder positions; ``rig``: the rig it
+    was trained for (its file and plant), recorded in ``NAME.json``."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
@@ -110,6 +111,8 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: s
         "layers": len(layers),
         "note": "force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...), kernels are (inputs, outputs)",
     }
+    if rig:
+        meta["rig"] = rig
     out = Path(out)
     atomic_write(out / f"{name}.npz", lambda f: np.savez(f, **arrays))
     atomic_write(out / f"{name}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))

@@ -33,9 +33,10 @@ def _lqr(params, forces):
 
 
 def _energy_lqr(params, forces):
-    from invpend.controllers.lqr import EnergySwingUp
+    from invpend.controllers.lqr import PAPER_RAIL, EnergySwingUp, RailSwingUp
 
-    return EnergySwingUp(params)
+    # on a rail shorter than the paper's, the swing-up is designed for it (on the model)
+    return EnergySwingUp(params) if params.track_limit >= PAPER_RAIL else RailSwingUp(params)
 
 
 def _open_loop(params, forces):
@@ -49,7 +50,8 @@ def _open_loop(params, forces):
 CONTROLLERS = {
     "pid": Registration("the paper's dual-loop PID, a balance controller", "upright", _pid),
     "lqr": Registration("LQR on the reward's weights, a balance controller", "upright", _lqr),
-    "energy-lqr": Registration("energy swing-up with an LQR catch", "hanging", _energy_lqr),
+    "energy-lqr": Registration("energy swing-up with an LQR catch (on a rail shorter than the paper's, designed "
+                               "for it on the model)", "hanging", _energy_lqr),
     "open-loop": Registration("a forces file replayed", "hanging", _open_loop),
 }
 """The built-in controllers; ``policy:DIR`` names a trained actor, ``onnx:FILE`` an exported one."""

@@ -86,6 +86,7 @@ class CartPoleSwingUpEnv(gym.Env):
     :param render_mode: None or 'rgb_array'
     :param obs_noise: standard deviation of the sensors' Gaussian noise on each state variable (0: none)
     :param action_delay: whole steps between an action and its force (0 to 3)
+    :param rig_file: a rig file (``invpend identify`` writes one): its plant as ``params``
 
     The rig's encoders (``params.x_resolution``, ``params.theta_counts``) quantise the observed positions, and the
     observed velocities are then estimated from them (:mod:`invpend.rig.sensing`); ``info["state"]`` is the true
@@ -105,7 +106,14 @@ class CartPoleSwingUpEnv(gym.Env):
         render_mode: str | None = None,
         obs_noise: float = 0.0,
         action_delay: int = 0,
+        rig_file: str | None = None,
     ):
+        if rig_file is not None:
+            if params is not None:
+                raise InvalidValue("give params or rig_file (a rig file whose plant is the params), not both")
+            from invpend.rig.rigfile import load_rig
+
+            params = load_rig(rig_file).plant
         self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")

@@ -165,6 +165,8 @@ class Metrics:
     """Each pulse's recovery time, NaN where it did not settle."""
     left_track: bool = False
     """The cart left the track at some sample."""
+    run_max_abs_x: float = NAN
+    """Max |x| over the whole run, the swing-up included (m): what the rail must hold."""
 
     def __getitem__(self, name: str):
         return getattr(self, name)
@@ -175,7 +177,7 @@ class Metrics:
 
 METRICS = tuple(f.name for f in fields(Metrics))
 """Every metric's name, in the report's order."""
-TABLED = tuple(name for name in METRICS if name not in ("recovery_times", "left_track"))
+TABLED = tuple(name for name in METRICS if name not in ("recovery_times", "left_track", "run_max_abs_x"))
 """The metrics that are one number each, the columns of the report's controller table."""
 
 
@@ -191,6 +193,7 @@ def metrics(traj: Trajectory) -> Metrics:
         "balanced": start is not None and not left_track,
         "rms_force": float(np.sqrt(np.mean(applied**2))) if len(applied) else NAN,
         "left_track": left_track,
+        "run_max_abs_x": float(np.max(np.abs(x))),
     }
     if start is not None:
         sl = slice(start, None)

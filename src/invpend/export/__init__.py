@@ -73,11 +73,11 @@ def policy_metadata(folder: Path) -> dict:
     """What the exported files record about where the policy came from."""
     meta = json.loads((folder / "policy.json").read_text())
     info = {"run": str(folder.resolve()), "agent": meta.get("agent", "?"), "force_limit": str(meta["force_limit"]),
-            "preset": "unknown", "plant": "unknown", "seed": "unknown"}
+            "preset": "unknown", "plant": "unknown", "seed": "unknown", "rig": meta.get("rig", {}).get("file", "none")}
     try:
         cfg = load_toml(folder / "config.toml")
     except InvpendError:
         return info  # a policy copied out of its run folder: what it is, not where it came from
-    info.update(preset=identify(cfg), seed=str(cfg.seed),
+    info.update(preset=identify(cfg), seed=str(cfg.seed), rig=cfg.rig or "none",
                 plant=", ".join(f"{k}={getattr(cfg.plant, k)}" for k in cfg.plant.__dataclass_fields__))
     return info

@@ -13,7 +13,8 @@ import tomli_w
 from invpend.agents import IMPROVEMENTS, registration
 from invpend.agents.config import SHARED, AgentConfig, applies, default_of, other_agents_names
 from invpend.envs.task import TaskConfig
-from invpend.errors import ConfigError, InvalidValue
+from invpend.errors import ConfigError, InvalidValue, typed_value
+from invpend.host.files import read_toml
 from invpend.rig.params import PlantParams
 from invpend.training.config import TrainConfig
 from invpend.training.presets import apply_preset
@@ -39,6 +40,8 @@ def provenance_toml() -> str:
 
 def to_toml(cfg: TrainConfig) -> str:
     top = {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in SECTIONS}
+    if not cfg.rig:
+        del top["rig"]  # a run without a rig file writes the file it always has
     for name in SECTIONS:
         section = getattr(cfg, name)
         values = section.flat() if isinstance(section, AgentConfig) else {
@@ -65,17 +68,8 @@ def _build(cls, table: dict, base, where: str, also: dict | None = None):
         if settable is not None and key not in settable:
             values[key] = v  # another agent's: refused below, naming who reads it
             continue
-        default = getattr(base, key)
-        if isinstance(default, tuple):
-            v = tuple(v) if isinstance(v, list) else v
-        elif isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if isinstance(default, bool) != isinstance(v, bool) or (
-            not isinstance(default, bool) and type(default) in (int, str) and type(v) is not type(default)
-        ) or (isinstance(default, float) and not isinstance(v, float)):
-            name = key if where == "the configuration" else f"{where}.{key}"
-            raise ConfigError(f"{name} must be {type(default).__name__}, got {v!r}")
-        values[key] = v
+        name = key if where == "the configuration" else f"{where}.{key}"
+        values[key] = typed_value(name, v, getattr(base, key))
     try:
         return base.replace(**values) if cls is AgentConfig else dataclasses.replace(base, **values)
     except (InvalidValue, TypeError) as e:
@@ -132,32 +126,21 @@ def same_config(text_a: str, text_b: str, but: tuple[str, ...] = ()) -> bool:
     return a.replace(**{k: getattr(b, k) for k in but}) == b
 
 
-def read_toml(path: str | Path, what: str = "config") -> dict:
-    """The tables of a TOML file; :class:`~invpend.errors.ConfigError` (naming ``what`` file) if it is missing,
-    unreadable or not TOML."""
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{what} file {path} does not exist") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{what} file {path} is not valid TOML: {e}") from None
-    except OSError as e:
-        raise ConfigError(f"cannot read {what} file {path}: {e.strerror}") from None
-
-
 def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
     return from_dict(read_toml(path), base)
 
 
 def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,
-            **top: Any) -> TrainConfig:
-    """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``,
-    then the agent's ``switches`` (:data:`~invpend.agents.IMPROVEMENTS`, ``past_commands``), then ``top``-level
-    values such as ``max_episodes``; a value of None leaves the layer below it."""
+            rig: str | Path | None = None, **top: Any) -> TrainConfig:
+    """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``, then
+    ``rig`` (a rig file: :func:`on_rig`), then the agent's ``switches`` (:data:`~invpend.agents.IMPROVEMENTS`,
+    ``past_commands``), then ``top``-level values such as ``max_episodes``; a value of None leaves the layer below
+    it."""
     cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
     if config_file:
         cfg = load_toml(config_file, cfg)
+    if rig:
+        cfg = on_rig(cfg, rig)
     switches = {k: v for k, v in (switches or {}).items() if v is not None}
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
@@ -165,3 +148,28 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     if values.get("stop", cfg.stop) != "success" and "patience" not in values:
         values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
     return cfg.replace(**values)
+
+
+RIG_SPREAD = 0.05
+"""Training on a rig file draws each identified parameter from its interval widened by this share of its value on
+each side: an interval from 20 s of log is the estimate's uncertainty, narrower than the rig's own drift (warm
+motors, worn belts) and the model's error."""
+
+
+def on_rig(cfg: TrainConfig, path: str | Path) -> TrainConfig:
+    """``cfg`` for the rig in the rig file at ``path``: its plant as the nominal one, and where ``cfg`` draws plants
+    (``randomize``, as ``--preset hardware`` does), each identified parameter drawn from its interval (widened by
+    :data:`RIG_SPREAD`), the rig's facts (its encoders, say) not drawn at all, and the other ranges as they were
+    (relative ones, such as ``0.5x:2x``, now around the rig's values)."""
+    from invpend.rig.rigfile import load_rig, randomisation
+
+    rig = load_rig(path)
+    ranges = randomisation(rig, spread=RIG_SPREAD)
+    replaced = {r.split("=", 1)[0] for r in ranges} | set(rig.facts)
+    randomize = cfg.randomize
+    if randomize:
+        randomize = tuple(r for r in randomize if r.split("=", 1)[0] not in replaced) + ranges
+    try:
+        return cfg.replace(plant=rig.plant, randomize=randomize, rig=str(path))
+    except InvalidValue as e:
+        raise ConfigError(f"rig file {path}: {e}") from None

@@ -10,7 +10,9 @@ has one such folder per seed, ``seed-N`` (:func:`find_runs`).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
+import math
 import multiprocessing as mp
 import os
 import re
@@ -269,7 +271,7 @@ class _Policies:
         last = jax.device_get(policy_params(cfg, carry))
         write = partial(save_policy, self.out, cfg.agent, cfg.plant.force_limit,
                         past_commands=cfg.agent_config.past_commands,
-                        estimates_velocities=cfg.estimates_velocities)
+                        estimates_velocities=cfg.estimates_velocities, rig=rig_record(cfg))
         if not scored:
             write(last)
             return
@@ -420,6 +422,14 @@ def find_runs(folder: Path) -> tuple[TrainConfig, list[int] | None]:
     if seed_dirs:
         return load_run_config(seed_dirs[0]), [int(p.name.split("-", 1)[1]) for p in seed_dirs]
     return load_run_config(folder), None
+
+
+def rig_record(cfg: TrainConfig) -> dict | None:
+    """What a policy file records of the rig it was trained for: the rig file and its plant (None without one)."""
+    if not cfg.rig:
+        return None
+    return {"file": cfg.rig, "plant": {k: v for k, v in dataclasses.asdict(cfg.plant).items()
+                                       if not (isinstance(v, float) and math.isinf(v))}}
 
 
 def new_run_folder(folder: Path) -> Path:

@@ -97,6 +97,9 @@ class TrainConfig:
     software limit): where the cart could no longer stop before an end, full force toward the centre replaces the
     command, and the agent learns from the command applied. The success check and the evaluations run without
     it."""
+    rig: str = ""
+    """The rig file (``invpend identify``'s) the plant and its drawn ranges came from, '' for none: a record of
+    where ``plant`` came from, which it holds."""
     agent_config: AgentConfig = AgentConfig()
     """The agent's hyperparameters, the shared ones and its own (:meth:`AgentConfig.for_agent` gives an agent's
     defaults); without its own (``own`` None), its own dataclass's defaults."""

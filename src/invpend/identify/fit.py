@@ -1,0 +1,349 @@
+"""Grey-box identification of a rig from its log: the rig's own step (:mod:`invpend.rig.step`), differentiated in
+JAX, fitted to the logged encoder readings by multiple shooting.
+
+The log is cut into segments of :data:`SEGMENT` periods. Each segment starts from a state of its own (the cart's
+and pole's positions and velocities and the actuator's force), fitted beside the rig's parameters, and is
+simulated through the logged commands; the residuals are the simulated positions minus the logged ones, each
+channel scaled by its noise. Short segments keep the problem close to linear, so that a poor first guess (the
+paper's plant) still converges, and the chaos of a pole swinging over the top cannot build up (Bock and Plitt
+1984; Ribeiro et al., "Multiple shooting for system identification", 2020). scipy's ``least_squares`` (trust
+region reflective, within bounds) solves it with the Jacobian from ``jax.jacfwd``, segment by segment.
+
+Uncertainty comes from the curvature: the covariance ``s^2 (J^T J)^-1`` of the rig's parameters with every
+segment's state profiled out, widened by the residuals' correlation in time (an effective sample size from their
+lag-1 autocorrelation, as for an AR(1) error). A parameter whose 95 % interval is wide against what matters for
+control (:data:`MATTERS`) is reported as not identified.
+
+The last :data:`HELD_OUT` of the log is held out of the fit: on it each second is predicted from a state fitted
+to its first 0.2 s only, and the error of that prediction is the fit's report.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from invpend._jax import float64, jax, jnp
+from invpend.errors import InvalidValue
+from invpend.identify.log import RigLog
+from invpend.rig import step as rig
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.variation import fixed
+
+__all__ = ["FITTED", "Identification", "identify"]
+
+FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
+          "actuator_lag", "force_deadband")
+"""The parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
+SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5])
+"""Each parameter's typical size: the optimiser works on the parameters divided by it."""
+LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0])
+MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
+           "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
+           "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),
+           "force_deadband": ("absolute", 0.15)}
+"""The largest 95 % half-width at which a parameter counts as identified: 10 % of the value for the masses and the
+length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
+(N*s/m, N, N*m*s, s, N)."""
+SEGMENT = 25
+"""Periods per shooting segment (0.5 s)."""
+HELD_OUT = 0.25
+"""The share of the log, at its end, held out of the fit."""
+PREDICT = (10, 50)
+"""On the held-out part: fit the state on the first 10 periods of each 50, predict the other 40."""
+LOCAL_SCALE = np.array([1e-3, 0.05, 1e-3, 0.05, 0.5])
+"""The segment states' typical offsets from their first guess: x (m), x_dot, theta (rad), theta_dot, force (N)."""
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What :func:`identify` found."""
+
+    plant: PlantParams
+    """The facts with the fitted values."""
+    values: dict[str, float]
+    intervals: dict[str, tuple[float, float]]
+    """95 % intervals."""
+    identified: dict[str, bool]
+    fit_seconds: float
+    held_out_seconds: float
+    held_out_rms: dict[str, float]
+    """The held-out prediction's root-mean-square error: 'x' in m and 'theta' in rad, beside 'x_prior' and
+    'theta_prior', the same for the first guess."""
+    held_out: dict[str, np.ndarray]
+    """For the figure: 't', the logged 'x' and 'theta', and the predicted 'x_fit', 'theta_fit' (NaN where the
+    state was fitted)."""
+
+
+def _noise_floor(plant: PlantParams) -> np.ndarray:
+    """Each channel's measurement noise (x in m, theta in rad): the encoders' quantisation, or a floor."""
+    x = plant.x_resolution / math.sqrt(12) if plant.x_resolution > 0 else 0.0
+    theta = 2 * math.pi / plant.theta_counts / math.sqrt(12) if math.isfinite(plant.theta_counts) else 0.0
+    return np.array([max(x, 1e-5), max(theta, 1e-4)])
+
+
+def _wiring(plant: PlantParams) -> rig.Wiring:
+    return rig.Wiring(substeps=plant.substeps)
+
+
+def _rig(z, facts: PlantParams):
+    values = dict(zip(FITTED, z * SCALE, strict=True))
+    return fixed(values, facts)
+
+
+def _simulate(z, local, commands, facts: PlantParams):
+    """Positions (x, theta) at the segment's start and after each of its commands: (len(commands) + 1, 2)."""
+    p = _rig(z, facts)
+    start = local[:4]
+    state = rig.RigState(start, local[4], jnp.zeros(rig.MAX_DELAY + 1, float), jnp.zeros(2, float),
+                         jnp.zeros((), float))
+
+    def period(state, u):
+        state = rig.drive(state, u, p, _wiring(facts))
+        return state, state.plant[jnp.array([0, 2])]
+
+    _, positions = jax.lax.scan(period, state, commands)
+    return jnp.concatenate([start[jnp.array([0, 2])][None], positions])
+
+
+def stuck_periods(log: RigLog, resolution: float) -> np.ndarray:
+    """The control periods in which the cart stood still (moved at most two counts over this period and the one
+    before): where a rig's static friction held it, which the smooth dry friction of invpend's model (a sign
+    through zero, no stiction) cannot show."""
+    step = np.abs(np.diff(log.x))
+    small = step <= 2 * max(resolution, 1e-5)
+    return small & np.concatenate([[True], small[:-1]])
+
+
+def _segments(log: RigLog, length: int, resolution: float = 0.0):
+    """(starts, commands (S, length), readings (S, length + 1, 3)) of ``log``'s segments: x, theta and the weight of
+    each reading, 1 until the cart first stands still in the segment (:func:`stuck_periods`) and 0 from then on.
+    Each segment starts at a period in which the cart moves."""
+    stuck = stuck_periods(log, resolution)
+    starts, s = [], 0
+    while s + length < len(log.t):
+        moving = np.flatnonzero(~stuck[s:len(log.t) - length - 1])
+        if not moving.size:
+            break
+        start = s + int(moving[0])
+        starts.append(start)
+        s = start + length
+    starts = np.asarray(starts, int)
+    if not len(starts):
+        return starts, np.zeros((0, length)), np.zeros((0, length + 1, 3))
+    commands = np.stack([log.command[s:s + length] for s in starts])
+    weights = [np.concatenate([[1.0], np.cumsum(stuck[s:s + length]) == 0]) for s in starts]
+    readings = np.stack([np.stack([log.x[s:s + length + 1], log.theta[s:s + length + 1], w], axis=1)
+                         for s, w in zip(starts, weights, strict=True)])
+    return starts, commands, readings
+
+
+def _first_states(log: RigLog, starts, z, facts: PlantParams) -> np.ndarray:
+    """Each segment's first guess: its first reading, velocities by central differences, and the force the guessed
+    actuator gives for the previous command."""
+    x, th = log.x, log.theta
+    prev, nxt = np.maximum(starts - 1, 0), np.minimum(starts + 1, len(x) - 1)
+    span = (nxt - prev) * CONTROL_PERIOD
+    deadband = float(z[FITTED.index("force_deadband")] * SCALE[FITTED.index("force_deadband")])
+    u = log.command[prev] * (starts > 0)
+    force = np.clip(u - np.clip(u, -deadband, deadband), -facts.force_limit, facts.force_limit)
+    return np.stack([x[starts], (x[nxt] - x[prev]) / span, th[starts], (th[nxt] - th[prev]) / span, force], axis=1)
+
+
+class _Problem:
+    """The multiple-shooting least-squares problem over stretches of log (one per log), its Jacobian per segment."""
+
+    def __init__(self, facts: PlantParams, sigma: np.ndarray, commands: np.ndarray, readings: np.ndarray,
+                 layout: list | None = None):
+        self.facts, self.sigma = facts, jnp.asarray(sigma)
+        self.layout = layout or []
+        """(log, segment starts) of each log, for the segments' first guesses."""
+        self.commands, self.readings = jnp.asarray(commands), jnp.asarray(readings)
+        self.count = len(commands)
+        self.used = np.repeat(np.asarray(readings)[:, :, 2:] > 0, 2, axis=2).reshape(-1)
+        """Which residuals count (the rest are weighted out, the cart standing still)."""
+        sigma_ = self.sigma
+
+        def residual(z, offset, guess, commands, readings):
+            local = guess + offset * jnp.asarray(LOCAL_SCALE)
+            error = (_simulate(z, local, commands, facts) - readings[:, :2]) / sigma_
+            return (error * readings[:, 2:]).reshape(-1)
+
+        self._residuals = jax.jit(jax.vmap(residual, (None, 0, 0, 0, 0)))
+        self._jacobians = jax.jit(jax.vmap(jax.jacfwd(residual, argnums=(0, 1)), (None, 0, 0, 0, 0)))
+
+    @classmethod
+    def of(cls, parts: list[RigLog], facts: PlantParams, length: int, sigma: np.ndarray) -> _Problem:
+        """The problem over the segments of ``parts`` (:func:`_segments`)."""
+        cut = [(part, _segments(part, length, facts.x_resolution)) for part in parts]
+        cut = [(part, c) for part, c in cut if len(c[0])]
+        if not cut:
+            raise InvalidValue("the cart stands still all through the log: nothing to identify a rig from")
+        return cls(facts, sigma, np.concatenate([c for _, (_, c, _) in cut]),
+                   np.concatenate([r for _, (_, _, r) in cut]), [(part, starts) for part, (starts, _, _) in cut])
+
+
+    def first_states(self, z) -> jnp.ndarray:
+        """Every segment's first guess (:func:`_first_states`)."""
+        return jnp.asarray(np.concatenate([_first_states(part, starts, z, self.facts) for part, starts in self.layout]))
+
+    def split(self, v):
+        n = len(FITTED)
+        return v[:n], v[n:].reshape(self.count, len(LOCAL_SCALE))
+
+    def residuals(self, v, guess):
+        z, offsets = self.split(v)
+        return np.asarray(self._residuals(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands,
+                                          self.readings)).reshape(-1)
+
+    def jacobian(self, v, guess):
+        z, offsets = self.split(v)
+        jz, jl = self._jacobians(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings)
+        jz, jl = np.asarray(jz), np.asarray(jl)
+        rows, locals_ = jz.shape[1], jl.shape[2]
+        full = np.zeros((self.count * rows, len(FITTED) + self.count * locals_))
+        full[:, :len(FITTED)] = jz.reshape(-1, len(FITTED))
+        for s in range(self.count):
+            full[s * rows:(s + 1) * rows, len(FITTED) + s * locals_:len(FITTED) + (s + 1) * locals_] = jl[s]
+        return full
+
+
+def _solve(problem: _Problem, z0: np.ndarray, guess, upper: np.ndarray, fit_globals: bool = True,
+           free: np.ndarray | None = None):
+    """The least-squares solution (the rig's scaled parameters fixed at ``z0`` unless ``fit_globals``; of them,
+    only those where ``free`` is true vary)."""
+    n = len(FITTED)
+    v0 = np.concatenate([z0, np.zeros(problem.count * len(LOCAL_SCALE))])
+    lo = np.concatenate([LOWER / SCALE, np.full(problem.count * len(LOCAL_SCALE), -np.inf)])
+    hi = np.concatenate([upper / SCALE, np.full(problem.count * len(LOCAL_SCALE), np.inf)])
+    v0[:n] = np.clip(v0[:n], lo[:n], hi[:n])
+    if free is not None and not free.all():
+        varied = np.concatenate([free, np.ones(len(v0) - n, bool)])
+
+        def whole(w):
+            v = v0.copy()
+            v[varied] = w
+            return v
+
+        out = least_squares(lambda w: problem.residuals(whole(w), guess), v0[varied],
+                            jac=lambda w: problem.jacobian(whole(w), guess)[:, varied],
+                            bounds=(lo[varied], hi[varied]), method="trf", max_nfev=200)
+        return whole(out.x), out
+    if not fit_globals:
+        def res(w):
+            return problem.residuals(np.concatenate([z0, w]), guess)
+
+        def jac(w):
+            return problem.jacobian(np.concatenate([z0, w]), guess)[:, n:]
+
+        out = least_squares(res, v0[n:], jac=jac, method="lm" if len(v0) - n <= problem.count * 2 * 11 else "trf")
+        return np.concatenate([z0, out.x]), out
+    out = least_squares(lambda v: problem.residuals(v, guess), v0, jac=lambda v: problem.jacobian(v, guess),
+                        bounds=(lo, hi), method="trf", x_scale=1.0, max_nfev=200)
+    return out.x, out
+
+
+def _effective_share(r: np.ndarray, used: np.ndarray, count: int) -> float:
+    """n_eff / n for residuals correlated in time (lag-1 autocorrelation rho within each segment and channel, over
+    the residuals that count): (1 - rho) / (1 + rho), at most 1."""
+    per, on = r.reshape(count, -1, 2), used.reshape(count, -1, 2)
+    both = on[:, 1:, :] & on[:, :-1, :]
+    a, b = per[:, 1:, :][both], per[:, :-1, :][both]
+    rho = float(np.clip(np.dot(a, b) / max(np.dot(b, b), 1e-300), 0.0, 0.99))
+    return (1 - rho) / (1 + rho)
+
+
+@float64
+def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), guess: PlantParams | None = None,
+             known: tuple[str, ...] = ()) -> Identification:
+    """The rig's fitted parameters, their intervals and the held-out error.
+
+    :param logs: the rig's log, or several (a two-stage identification's), as
+        :func:`invpend.identify.log.read_log` gives them; the end of the last is held out
+    :param facts: the rig's known parameters (the rail, the force limit, the encoders' resolutions); its fitted
+        fields are the first guess unless ``guess`` is given
+    :param known: fitted parameters that are facts here, held at their value in ``facts``
+    """
+    logs = [logs] if isinstance(logs, RigLog) else list(logs)
+    guess = guess or facts
+    last = logs[-1]
+    steps = len(last.t)
+    cut = int(round(steps * (1 - HELD_OUT)))
+    parts, held = [*logs[:-1], last.part(0, cut)], last.part(cut, steps)
+    seconds = sum(log.seconds for log in logs)
+    if cut < 4 * SEGMENT or len(held.t) < PREDICT[1]:
+        raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
+    if all(np.ptp(log.command) == 0.0 for log in logs):
+        raise InvalidValue("the log's command never changes: nothing to identify a rig from")
+    upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit])
+    z0 = np.array([getattr(guess, name) for name in FITTED]) / SCALE
+    sigma = _noise_floor(facts)
+    problem = _Problem.of(parts, facts, SEGMENT, sigma)
+    first = problem.first_states(z0)
+    free = np.array([name not in known for name in FITTED])
+    v, out = _solve(problem, z0, first, upper, free=free)
+    # the residuals' own size per channel is the noise the curvature needs; refit once with it
+    r = out.fun.reshape(problem.count, -1, 2)
+    used = problem.used.reshape(problem.count, -1, 2)
+    sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))
+    problem = _Problem.of(parts, facts, SEGMENT, sigma)
+    v, out = _solve(problem, v[:len(FITTED)], first + jnp.asarray(v[len(FITTED):].reshape(problem.count, -1)
+                                                                  * LOCAL_SCALE), upper, free=free)
+    z = v[:len(FITTED)]
+    values = {name: float(value) for name, value in zip(FITTED, z * SCALE, strict=True) if name not in known}
+    intervals, identified = _intervals(out, problem, values, free)
+    plant = facts.replace(**values)
+    rms, curves = _held_out(held, plant, guess.replace(**{k: getattr(facts, k) for k in known}), sigma)
+    held_seconds = (steps - cut) * CONTROL_PERIOD
+    return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves)
+
+
+def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarray):
+    n = int(free.sum())
+    names = [name for name, f in zip(FITTED, free, strict=True) if f]
+    scale = SCALE[free]
+    jac, r = out.jac, out.fun
+    dof = max(int(problem.used.sum()) - jac.shape[1], 1)
+    s2 = float(np.dot(r, r)) / dof / _effective_share(r, problem.used, problem.count)
+    u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    keep = sv > sv[0] * 1e-10
+    inv = (vt[keep].T / sv[keep] ** 2) @ vt[keep]
+    unseen = ~np.isclose(np.sum(vt[keep][:, :n] ** 2, axis=0), 1.0, atol=1e-6)  # a direction the log cannot see
+    std = np.sqrt(np.maximum(np.diag(inv)[:n] * s2, 0.0)) * scale
+    std = np.where(unseen & (std == 0), np.inf, std)
+    intervals, identified = {}, {}
+    for i, name in enumerate(names):
+        value, half = values[name], 1.96 * float(std[i])
+        intervals[name] = (max(value - half, 0.0), value + half) if math.isfinite(half) else (0.0, math.inf)
+        kind, size = MATTERS[name]
+        identified[name] = half <= (size * value if kind == "relative" else size)
+    return intervals, identified
+
+
+def _held_out(held: RigLog, plant: PlantParams, prior: PlantParams, sigma) -> tuple[dict, dict]:
+    """Predict each second of ``held`` from a state fitted to its first 0.2 s, with the fitted plant and the prior."""
+    fit_n, length = PREDICT
+    rms, curves = {}, {"t": held.t, "x": held.x, "theta": held.theta}
+    for label, p in (("", plant), ("_prior", prior)):
+        z = np.array([getattr(p, name) for name in FITTED]) / SCALE
+        predicted = np.full((len(held.t), 2), np.nan)
+        starts = np.arange(0, len(held.t) - length + 1, length)
+        heads = [np.stack([held.x[s:s + fit_n + 1], held.theta[s:s + fit_n + 1], np.ones(fit_n + 1)], 1)
+                 for s in starts]
+        head = _Problem(p, sigma, np.stack([held.command[s:s + fit_n] for s in starts]), np.stack(heads))
+        first = jnp.asarray(_first_states(held, starts, z, p))
+        v, _ = _solve(head, z, first, np.full(len(FITTED), np.inf), fit_globals=False)
+        states = np.asarray(first) + v[len(FITTED):].reshape(len(starts), -1) * LOCAL_SCALE
+        for s, local in zip(starts, states, strict=True):
+            positions = np.asarray(_simulate(jnp.asarray(z), jnp.asarray(local),
+                                             jnp.asarray(held.command[s:s + length - 1]), p))
+            predicted[s + fit_n:s + length] = positions[fit_n:]
+        seen = ~np.isnan(predicted[:, 0])
+        rms["x" + label] = float(np.sqrt(np.mean((predicted[seen, 0] - held.x[seen]) ** 2)))
+        rms["theta" + label] = float(np.sqrt(np.mean((predicted[seen, 1] - held.theta[seen]) ** 2)))
+        if not label:
+            curves["x_fit"], curves["theta_fit"] = predicted[:, 0], predicted[:, 1]
+    return rms, curves

@@ -1,0 +1,55 @@
+"""What ``invpend identify`` writes and shows: the rig file, the fit's table and the held-out figure."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from invpend.identify.fit import FITTED, Identification
+from invpend.rig.rigfile import RigFile
+
+__all__ = ["plot_fit", "rig_file", "summary"]
+
+
+def rig_file(result: Identification, log_path: str, facts: tuple[str, ...]) -> RigFile:
+    """The rig file of ``result``: the fitted values, their intervals, which the log pinned down, and the facts."""
+    rms = result.held_out_rms
+    fit = {"log": str(log_path), "seconds_fitted": result.fit_seconds, "seconds_held_out": result.held_out_seconds,
+           "held_out_rms_x_m": rms["x"], "held_out_rms_theta_rad": rms["theta"],
+           "prior_rms_x_m": rms["x_prior"], "prior_rms_theta_rad": rms["theta_prior"]}
+    values = {k: _round(v) for k, v in result.values.items()}
+    intervals = {k: (min(_round(lo), values[k]), max(_round(hi), values[k])) for k, (lo, hi) in result.intervals.items()
+                 if math.isfinite(lo) and math.isfinite(hi)}
+    return RigFile(result.plant.replace(**values), intervals, dict(result.identified), facts, fit)
+
+
+def _round(value: float) -> float:
+    """Six significant digits: what a fit from a log resolves, and a rig file a person can read."""
+    return float(f"{value:.6g}")
+
+
+def summary(result: Identification) -> list[dict]:
+    """One row per fitted parameter: its value, 95 % interval and whether the log identified it."""
+    return [{"parameter": name, "value": result.values[name], "low": result.intervals[name][0],
+             "high": result.intervals[name][1], "identified": result.identified[name]}
+            for name in FITTED if name in result.values]
+
+
+def plot_fit(result: Identification, path: str | Path) -> None:
+    """The held-out part of the log beside the fitted rig's prediction, x and theta against time."""
+    from matplotlib.figure import Figure  # the object API: no pyplot state, no backend chosen
+
+    curves = result.held_out
+    fig = Figure(figsize=(8, 5))
+    axes = fig.subplots(2, 1, sharex=True)
+    rms = result.held_out_rms
+    for ax, key, unit in ((axes[0], "x", "m"), (axes[1], "theta", "rad")):
+        ax.plot(curves["t"], curves[key], color="0.3", lw=1.2, label="logged (held out)")
+        ax.plot(curves["t"], curves[f"{key}_fit"], color="C3", lw=1.0, ls="--",
+                label=f"fitted rig, predicted (rms {rms[key]:.2g} {unit}; first guess {rms[key + '_prior']:.2g})")
+        ax.set_ylabel(f"{key} ({unit})")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[1].set_xlabel("t (s)")
+    fig.suptitle("held-out log: each second predicted from its first 0.2 s", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(str(path), dpi=110)
