@@ -13,6 +13,8 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+hooks:
+  - docs/hooks.py
 plugins:
   - search
   - mkdocstrings:
@@ -20,7 +22,10 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - docs/griffe_roles.py:SphinxRoles
             docstring_style: sphinx
+            show_if_no_docstring: true
             show_source: false
             show_root_heading: true
             members_order: source
@@ -32,6 +37,7 @@ nav:
       - The environment: guide/environment.md
       - Simulating a controller: guide/simulate.md
       - Training: guide/train.md
+      - From Python: guide/python.md
       - Sweeps: guide/sweep.md
       - Reproducing the paper: guide/reproduce.md
       - Robustness: guide/robustness.md

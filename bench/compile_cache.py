@@ -5,9 +5,10 @@ own wall time at its first episode's end (start-up and compilation) and at its s
 
     python bench/compile_cache.py [--agent improved-ddpg] [--preset fast] [--track-guard] [--seed 0] [--repeats 2]
 
-The cache is JAX's own, switched on for a process by its environment (``JAX_COMPILATION_CACHE_DIR``); invpend
-leaves it off. The runs' numbers must not depend on it: the script checks that the three ``progress.csv``
-files agree but for their wall times.
+The cache is JAX's own, switched on for a process by its environment (``JAX_COMPILATION_CACHE_DIR``); the
+command line turns it on by default (:func:`invpend.host.xla.use_compilation_cache`), and
+``INVPEND_COMPILATION_CACHE=off`` turns it off. The runs' numbers must not depend on it: the script checks that
+the three ``progress.csv`` files agree but for their wall times.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ def cache_environment(cache: Path | None) -> dict:
     without any cache (None)."""
     env = dict(os.environ)
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env["INVPEND_COMPILATION_CACHE"] = "off"
     if cache is not None:
         env |= {"JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
     return env

@@ -140,9 +140,11 @@ def run_side(root: Path, out: Path, workers: int) -> None:
 
 def same(a: Path, b: Path) -> bool:
     if a.name == "progress.csv":
+        # the columns both versions write: a column one of them adds is new, not a changed number
+        shared = set(next(csv.reader(a.open()))) & set(next(csv.reader(b.open()))) - {"wall_s"}
+
         def rows(p):
-            table = list(csv.DictReader(p.open()))
-            return [{k: v for k, v in r.items() if k != "wall_s"} for r in table]
+            return [{k: v for k, v in r.items() if k in shared} for r in csv.DictReader(p.open())]
         return rows(a) == rows(b)
     if a.suffix in (".npz", ".npy"):
         x, y = np.load(a, allow_pickle=False), np.load(b, allow_pickle=False)

@@ -4,6 +4,7 @@ environment, with the same hidden layers (128, 200) and minibatch (128), one cor
 
     python bench/throughput.py [--steps 2500]      # needs the 'compare' extra for SB3 and SBX
     python bench/throughput.py --against b1c8277   # also another commit's trainer, in the same run
+    python bench/throughput.py --losses            # what logging the losses costs: each agent with and without
 
 With ``--against`` the other commit is checked out into a temporary worktree and each trainer's rate is measured
 in its own process, ours and theirs alternating three times; the best of each is kept, which is what the
@@ -23,14 +24,26 @@ from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 single_threaded()  # before JAX is imported
 
 
-def invpend_steps_per_second(agent: str, episodes: int = 2) -> float:
+def invpend_steps_per_second(agent: str, episodes: int = 2, **options) -> float:
     import jax
 
     with jax.enable_x64(True):  # as the trainer runs the episode
-        return _episode_rate(agent, episodes)
+        return _episode_rate(agent, episodes, **options)
 
 
-def _episode_rate(agent: str, episodes: int) -> float:
+def losses_cost(agents=("ddpg", "improved-ddpg", "td3", "sac"), rounds: int = 3) -> list[tuple[str, float, float]]:
+    """(agent, best rate with the losses logged, best rate without), the two measured alternately in this process."""
+    rows = []
+    for agent in agents:
+        rates = {True: [], False: []}
+        for _ in range(rounds):
+            for logged in (True, False):
+                rates[logged].append(invpend_steps_per_second(agent, log_losses=logged))
+        rows.append((agent, max(rates[True]), max(rates[False])))
+    return rows
+
+
+def _episode_rate(agent: str, episodes: int, **options) -> float:
     import jax
 
     try:
@@ -42,7 +55,7 @@ def _episode_rate(agent: str, episodes: int) -> float:
     from invpend.training.episode import init_carry, make_episode_fn
 
     cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9))
-    fn = jax.jit(make_episode_fn(cfg))
+    fn = jax.jit(make_episode_fn(cfg, **options))
     carry = init_carry(cfg)
     carry, stats = fn(carry)  # compile, and fill the pool past learning_starts
     jax.block_until_ready(stats)
@@ -67,7 +80,7 @@ def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
     cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), max_episodes=episodes, stop="none",
                       checkpoint_every=episodes)
     marks = []
-    train(cfg, tempfile.mkdtemp(), on_episode=lambda row: marks.append((time.perf_counter(), row["steps"])))
+    train(cfg, tempfile.mkdtemp(), callback=lambda row: marks.append((time.perf_counter(), row["steps"])))
     (t0, s0), (t1, s1) = marks[0], marks[-1]  # from the end of the first episode: compilation excluded
     return (s1 - s0) / (t1 - t0)
 
@@ -143,10 +156,17 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2500, help="SB3 and SBX steps to time")
     ap.add_argument("--against", metavar="COMMIT", help="also measure this commit's trainer (DDPG, improved DDPG)")
+    ap.add_argument("--losses", action="store_true", help="only the cost of logging the losses, per agent")
     ap.add_argument("--rate", help=argparse.SUPPRESS)  # one agent's episode rate, for --against's processes
     args = ap.parse_args()
     if args.rate:
         print(invpend_steps_per_second(args.rate))
+        return
+    if args.losses:
+        print("| agent | losses logged, steps/s | not logged, steps/s | ratio |")
+        print("| --- | ---: | ---: | ---: |")
+        for agent, logged, plain in losses_cost():
+            print(f"| {agent} | {logged:,.0f} | {plain:,.0f} | {logged / plain:.3f} |")
         return
     if args.against:
         print(f"| agent | this tree, steps/s | {args.against}, steps/s | ratio |")

@@ -12,7 +12,7 @@ def progress_without_wall(path):
 
 
 def interrupt_after(episode: int):
-    """An ``on_episode`` callback that sends this process Ctrl-C once ``episode`` has been recorded."""
+    """A ``callback`` that sends this process Ctrl-C once ``episode`` has been recorded."""
 
     def on_episode(row):
         if row["episode"] == episode:

@@ -115,17 +115,16 @@ def test_console_script_entry_point():
 
 
 def test_import_is_light():
-    code = "import sys, invpend; print(any(m == 'jax' or m.startswith('jax.') for m in sys.modules))"
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert proc.stdout.strip() == "False"
+    from fresh_process import loads_jax
+
+    assert not loads_jax("import invpend")
 
 
 def test_parsing_needs_no_jax():
     """A bad flag or --help answers without importing JAX (the reason the CLI imports the library lazily)."""
-    code = ("import sys; from invpend.cli import build_parser; build_parser().parse_args(['simulate']); "
-            "print(any(m == 'jax' or m.startswith('jax.') for m in sys.modules))")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert proc.stdout.strip() == "False"
+    from fresh_process import loads_jax
+
+    assert not loads_jax("from invpend.cli import build_parser; build_parser().parse_args(['simulate'])")
 
 
 def test_a_bug_keeps_its_traceback(monkeypatch):
@@ -138,3 +137,33 @@ def test_a_bug_keeps_its_traceback(monkeypatch):
     monkeypatch.setattr(cli, "cmd_simulate", broken)
     with pytest.raises(RuntimeError, match="a bug"):
         cli.main(["simulate"])
+
+
+def test_version_is_the_installed_package_version(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.strip() == f"invpend {version('invpend')}"
+
+
+def test_every_option_of_every_command_has_help():
+    import argparse
+
+    from invpend.cli import build_parser
+
+    commands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
+    bare = [f"{name} {o.option_strings or o.dest}" for name, parser in commands.items() for o in parser._actions
+            if not o.help]
+    assert not bare
+
+
+def test_tables_are_whole_on_a_pipe(capsys, tmp_path):
+    """Written to a pipe or a file, a table is as wide as it needs, not cut to 80 columns."""
+    from invpend.cli import _print_summary
+    from invpend.runs.runner import RunResult, RunStatus
+
+    folder = tmp_path / ("a-run-folder-with-a-long-name-" * 4)
+    _print_summary({3: RunResult(folder, [], RunStatus.MAX_EPISODES)})
+    out = capsys.readouterr().out
+    assert str(folder) in out and "first behavioural success" in out and "…" not in out

@@ -17,6 +17,35 @@ def test_registered_on_import():
     assert isinstance(env.unwrapped, CartPoleSwingUpEnv)
 
 
+def test_the_spec_gives_the_horizon_and_gym_make_can_shorten_or_lengthen_it():
+    from invpend.envs.task import TaskConfig
+
+    assert gym.make(invpend.ENV_ID).spec.max_episode_steps == TaskConfig().max_steps
+
+    def steps(env):
+        env.reset(seed=0)
+        n = 0
+        while True:
+            n += 1
+            _, _, terminated, truncated, _ = env.step([0.0])
+            if terminated or truncated:
+                return n
+
+    assert steps(gym.make(invpend.ENV_ID, max_episode_steps=30)) == 30
+    assert steps(gym.make(invpend.ENV_ID, task=TaskConfig(max_steps=1400), max_episode_steps=1400)) == 1400
+
+
+def test_making_and_stepping_the_env_imports_no_jax():
+    """The single environment steps on numba: a user of another RL library does not pay for importing JAX."""
+    from fresh_process import loads_jax
+
+    assert not loads_jax("import gymnasium as gym, invpend\n"
+                         "env = gym.make(invpend.ENV_ID, render_mode='rgb_array', obs_noise=0.01, action_delay=1)\n"
+                         "env.reset(seed=0)\n"
+                         "for _ in range(20): env.step(env.action_space.sample())\n"
+                         "env.render()")
+
+
 def test_passes_check_env_without_warnings():
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -105,7 +105,7 @@ def test_an_n_step_run_learns_finite_values_and_resumes_exactly(agent, tmp_path)
     whole = train(cfg, tmp_path / "whole")
     assert len(whole.rows) == 4 and all(np.isfinite(r["q0"]) for r in whole.rows)
 
-    train(cfg, tmp_path / "stopped", on_episode=interrupt_after(2))
+    train(cfg, tmp_path / "stopped", callback=interrupt_after(2))
     train(cfg, tmp_path / "stopped", resume=True)
     assert progress_without_wall(tmp_path / "whole/progress.csv") == progress_without_wall(
         tmp_path / "stopped/progress.csv")

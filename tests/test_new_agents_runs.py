@@ -25,7 +25,7 @@ def test_a_stopped_run_resumes_exactly_and_repeats_under_its_seed(agent, tmp_pat
     cfg = config(agent)
     train(cfg, tmp_path / "whole")
 
-    first = train(cfg, tmp_path / "stopped", on_episode=interrupt_after(2))
+    first = train(cfg, tmp_path / "stopped", callback=interrupt_after(2))
     assert len(first.rows) == 2 and first.stopped_by == "interrupted"
     train(cfg, tmp_path / "stopped", resume=True)
     whole = progress_without_wall(tmp_path / "whole/progress.csv")

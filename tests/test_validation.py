@@ -136,7 +136,7 @@ def test_a_scored_run_keeps_its_best_last_and_first_success_policies_across_a_re
             raise Stop
 
     with pytest.raises(Stop):
-        train(cfg, tmp_path / "resumed", on_episode=stop_after_3)  # the checkpoint holds 2 episodes
+        train(cfg, tmp_path / "resumed", callback=stop_after_3)  # the checkpoint holds 2 episodes
     train(cfg, tmp_path / "resumed", resume=True)
     for name in ("policy", "last-policy"):
         a, b = load_policy(tmp_path / "straight", name), load_policy(tmp_path / "resumed", name)
@@ -179,10 +179,11 @@ def test_the_kept_policy_is_the_best_on_the_suite(patient_guarded_run):
 def test_a_progress_file_from_before_the_evaluation_columns_still_reads(tmp_path):
     from invpend.runs.runner import PROGRESS
 
-    old = [c for c in PROGRESS if c not in ("eval_score", "eval_held")]
+    old = list(PROGRESS)[:list(PROGRESS).index("eval_score")]  # the columns of a file written before them
     values = {"episode": "1", "steps": "30", "updates": "30", "reward": "-190.5", "avg_reward": "-190.5", "q0": "-3.0",
               "paper_criterion": "1", "success": "0", "wall_s": "0.5", "mean_reward": "-190.5",
               "paper_criterion_cumulative": "1", "true_q0": "", "q0_hanging": ""}
     (tmp_path / "progress.csv").write_text(",".join(old) + "\n" + ",".join(values[c] for c in old) + "\n")
     (row,) = read_progress(tmp_path / "progress.csv")
     assert row["eval_score"] is None and row["eval_held"] is None and row["reward"] == -190.5
+    assert row["critic_loss"] is None and row["length"] is None

@@ -66,6 +66,25 @@ def test_a_finished_copy_restarts_on_the_next_step():
     assert np.all(rewards < 0)
 
 
+def test_same_step_autoreset_restarts_a_copy_in_the_step_that_ends_it():
+    from gymnasium.vector import AutoresetMode
+
+    envs = CartPoleSwingUpVectorEnv(3, max_episode_steps=5, autoreset_mode=AutoresetMode.SAME_STEP)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    first, _ = envs.reset(seed=0)
+    push = np.ones((3, 1), np.float32)
+    for _ in range(4):
+        obs, _, _, truncated, info = envs.step(push)
+        assert not truncated.any() and "final_obs" not in info
+    obs, rewards, _, truncated, info = envs.step(push)
+    assert truncated.all() and info["_final_obs"].all() and np.all(rewards < 0)
+    np.testing.assert_array_equal(obs, first)  # the new episode's first observation, at once
+    assert not np.allclose(info["final_obs"], first)  # the last one of the ended episode
+    np.testing.assert_array_equal(info["state"], np.tile([0.0, 0.0, np.pi, 0.0], (3, 1)))
+    _, rewards, _, truncated, _ = envs.step(push)  # the action counts: no step is lost to a reset
+    assert np.all(rewards < 0) and not truncated.any()
+
+
 def test_one_plant_per_copy():
     plants = [PlantParams(pole_mass=m) for m in (0.1, 0.2, 0.4)]
     envs = CartPoleSwingUpVectorEnv(3, params=plants)

@@ -8,7 +8,9 @@ the public names below load their modules when first used, so ``import invpend``
 - :func:`make_controller`, :func:`simulate`, :func:`metrics`: a controller by name, a closed loop, its metrics
 - :data:`ENV_ID`, :class:`TrackGuard`: the Gymnasium environment and the track guard as its wrapper;
   :class:`CartPoleSwingUp`: the same task as a functional gymnax environment (the ``functional`` extra)
-- :class:`TrainConfig`, :class:`RigParams`: a run's training configuration; the closed loop's parameters
+- :func:`train`, :func:`make_config`, :class:`TrainConfig`: train a run (a preset's configuration, or your own)
+- :func:`load_policy`: a trained policy, with ``predict(obs)`` on one observation or a batch
+- :class:`RigParams`: the closed loop's parameters
 
 The package's folders are its layers, in the order the data flows: ``rig`` (parameters, plant, actuator,
 sensors, the closed loop's step) -> ``envs`` (the task, the environments) -> ``agents``, ``controllers`` ->
@@ -35,13 +37,18 @@ _PUBLIC = {
     "simulate": "invpend.evaluation.simulate",
     "metrics": "invpend.evaluation.metrics",
     "TrainConfig": "invpend.training.config",
+    "train": "invpend.runs.runner",
+    "make_config": "invpend.runs.runner",
+    "load_policy": "invpend.controllers.policy",
 }
 """Each public name and the module that defines it."""
 
 __all__ = ["ENV_ID", "CartPoleSwingUp", "CartPoleSwingUpEnv", "PlantParams", "RigParams", "TaskConfig", "TrackGuard",
-           "TrainConfig", "__version__", "make_controller", "metrics", "simulate"]
+           "TrainConfig", "__version__", "load_policy", "make_config", "make_controller", "metrics", "simulate",
+           "train"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
+    from invpend.controllers.policy import load_policy
     from invpend.controllers.registry import make_controller
     from invpend.envs.gym_env import CartPoleSwingUpEnv, TrackGuard
     from invpend.envs.gymnax_env import CartPoleSwingUp
@@ -50,6 +57,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
     from invpend.evaluation.simulate import simulate
     from invpend.rig.params import PlantParams
     from invpend.rig.step import RigParams
+    from invpend.runs.runner import make_config, train
     from invpend.training.config import TrainConfig
 
 
@@ -69,7 +77,9 @@ def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv", max_episode_steps=None,
+        # the task's 25 s at 20 ms (invpend.envs.task.TaskConfig.max_steps), for tools that read the horizon from
+        # the spec; the environment truncates there itself, and follows a horizon gym.make is given
+        register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv", max_episode_steps=1250,
                  vector_entry_point="invpend.envs.vector_env:CartPoleSwingUpVectorEnv")
 
 

@@ -1,4 +1,4 @@
-"""JAX for invpend's modules, and the scope in which the plant runs in float64.
+"""JAX for invpend's modules, imported when first used, and the scope in which the plant runs in float64.
 
 The plant is integrated in float64 so that it agrees with an independent integrator to far better than
 1e-6 over 10 s (``docs/task.md``); the agents' networks set float32 explicitly. A library must not change
@@ -7,14 +7,32 @@ default float type (``float``), which is float64 inside :func:`float64_scope` an
 every entry point that runs the plant (the environment, simulation, training, the robustness maps,
 export) runs inside that scope. A user who calls the pure functions in their own ``jax.jit`` gets their
 own precision; ``jax.enable_x64(True)`` around the call gives float64.
+
+``jax`` and ``jnp`` here are modules imported at their first attribute's use: the Gymnasium environment steps on
+numba and never touches them, so making and stepping it imports no JAX (about a second and a half saved).
 """
 
 import functools
+import importlib
+import types
+from typing import TYPE_CHECKING
 
-import jax
-import jax.numpy as jnp
+__all__ = ["float64", "float64_scope", "jax", "jit", "jnp"]
 
-__all__ = ["float64", "float64_scope", "jax", "jnp"]
+
+class _OnFirstUse(types.ModuleType):
+    """A module that is imported when one of its attributes is first read."""
+
+    def __getattr__(self, name: str):
+        return getattr(importlib.import_module(self.__name__), name)
+
+
+if TYPE_CHECKING:  # pragma: no cover - type checkers see the modules themselves
+    import jax
+    import jax.numpy as jnp
+else:
+    jax = _OnFirstUse("jax")
+    jnp = _OnFirstUse("jax.numpy")
 
 
 def float64_scope():
@@ -31,3 +49,17 @@ def float64(function):
             return function(*args, **kwargs)
 
     return in_float64
+
+
+def jit(function, **options):
+    """``jax.jit(function, **options)``, made at the first call: a module that defines it imports no JAX."""
+    compiled = None
+
+    @functools.wraps(function)
+    def call(*args, **kwargs):
+        nonlocal compiled
+        if compiled is None:
+            compiled = jax.jit(function, **options)
+        return compiled(*args, **kwargs)
+
+    return call

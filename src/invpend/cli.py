@@ -135,8 +135,16 @@ def _json_safe(value):
     return value
 
 
-def _print_metrics(title: str, m) -> None:
+def console(stderr: bool = False):
+    """Where the command prints its tables: a terminal's width, or, written to a pipe or a file, as wide as each
+    table needs (rich would cut it to 80 columns)."""
     from rich.console import Console
+
+    stream = sys.stderr if stderr else sys.stdout
+    return Console(stderr=stderr, width=None if stream.isatty() else 100_000)
+
+
+def _print_metrics(title: str, m) -> None:
     from rich.table import Table
 
     table = Table(title=title)
@@ -150,7 +158,7 @@ def _print_metrics(title: str, m) -> None:
         else:
             text = str(value)
         table.add_row(key, text)
-    Console().print(table)
+    console().print(table)
 
 
 def _rig_file(args):
@@ -274,37 +282,38 @@ def cmd_train(args) -> int:
     from invpend.host.xla import single_threaded
 
     single_threaded()
+    if args.tensorboard:
+        from invpend.runs.logs import check_available
+
+        check_available()
     from invpend.runs.runner import Diverged, RunStatus, train_seeds
 
     cfg, seeds, out, resume = _train_target(args)
     try:
         if seeds:
-            from rich.console import Console
-
-            console = Console(stderr=True)
-            console.print(f"training {cfg.agent} on seeds {', '.join(map(str, seeds))} into {out}/seed-N")
-            results = train_seeds(cfg, seeds, out, resume=resume,
-                                  on_progress=lambda s, how: console.print(f"  seed {s}: stopped by {how}"))
-            _print_summary(results)
+            log = console(stderr=True)
+            log.print(f"training {cfg.agent} on seeds {', '.join(map(str, seeds))} into {out}/seed-N")
+            results = train_seeds(cfg, seeds, out, resume=resume, tensorboard=args.tensorboard,
+                                  on_progress=lambda s, how: log.print(f"  seed {s}: stopped by {how}"))
         else:
-            result = _train_with_bar(cfg, out, resume)
-            _print_summary({cfg.seed: result})
-            if result.stopped_by == RunStatus.INTERRUPTED:
-                return EXIT_INTERRUPTED
+            results = {cfg.seed: _train_with_bar(cfg, out, resume, args.tensorboard)}
+        _print_summary(results, args.json)
+        if any(r.stopped_by == RunStatus.INTERRUPTED for r in results.values()):
+            return EXIT_INTERRUPTED
     except Diverged as e:
         print(f"invpend: error: {e}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
 
 
-def _train_with_bar(cfg, out, resume):
+def _train_with_bar(cfg, out, resume, tensorboard):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from invpend.runs.runner import train
     from invpend.training import validation
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.fields[info]}"), transient=False) as bar:
+                  TextColumn("{task.fields[info]}"), transient=False, console=console(stderr=True)) as bar:
         task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
 
         latest = {"validation": ""}  # the last evaluation's result, shown until the next one
@@ -317,22 +326,26 @@ def _train_with_bar(cfg, out, resume):
                 f"reward {row['reward']:9.1f}  avg {row['avg_reward']:9.1f}  "
                 f"success {'yes' if row['success'] else 'no'}" + latest["validation"]))
 
-        return train(cfg, out, resume=resume, on_episode=on_episode)
+        return train(cfg, out, resume=resume, callback=on_episode, tensorboard=tensorboard)
 
 
-def _print_summary(results: dict) -> None:
-    from rich.console import Console
+def _print_summary(results: dict, as_json: bool = False) -> None:
     from rich.table import Table
 
+    records = [{"seed": seed, "episodes": len(r.rows), "paper_criterion_first_met": r.first_paper,
+                "first_behavioural_success": r.first_success, "stopped_by": str(r.stopped_by),
+                "wall_s": r.rows[-1]["wall_s"] if r.rows else 0.0, "folder": str(r.out)} for seed, r in results.items()]
+    if as_json:
+        print(json.dumps({"runs": records}))
+        return
     table = Table(title="training")
     for col in ("seed", "episodes", "paper criterion first met", "first behavioural success", "stopped by", "wall s",
                 "folder"):
         table.add_column(col)
-    for seed, r in results.items():
-        wall = r.rows[-1]["wall_s"] if r.rows else 0.0
-        table.add_row(str(seed), str(len(r.rows)), str(r.first_paper or "—"), str(r.first_success or "—"),
-                      r.stopped_by, f"{wall:.1f}", str(r.out))
-    Console().print(table)
+    for r in records:
+        table.add_row(str(r["seed"]), str(r["episodes"]), str(r["paper_criterion_first_met"] or "—"),
+                      str(r["first_behavioural_success"] or "—"), r["stopped_by"], f"{r['wall_s']:.1f}", r["folder"])
+    console().print(table)
 
 
 def cmd_reproduce(args) -> int:
@@ -468,6 +481,10 @@ def _add_train(sub) -> None:
                     help="the agent also observes its own last K commands (default 0); for a plant with "
                     "action_delay, K at least the delay makes the delayed plant Markov")
     tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
+    tr.add_argument("--tensorboard", action="store_true",
+                    help="also write each episode's reward, length, Q0, losses, validation score and time as "
+                    "TensorBoard event files into the run's folder (tensorboard --logdir DIR; the logs extra)")
+    tr.add_argument("--json", action="store_true", help="print the runs' summary as JSON")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
     tr.add_argument("--rig", metavar="RIG.toml", help="train for this rig (invpend identify writes the file): its "
                     "plant is the nominal one, and --preset hardware draws each identified parameter from its interval")
@@ -504,7 +521,6 @@ def _add_sweep(sub) -> None:
 
 
 def cmd_robustness(args) -> int:
-    from rich.console import Console
     from rich.table import Table
 
     from invpend.evaluation.robustness import check_grid, mappable, parse_axis, robustness_map, write_csv
@@ -519,14 +535,21 @@ def cmd_robustness(args) -> int:
     check_writable(str(out / "robustness.csv"), "results")
     maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration, nominal) for c in args.controller]
     write_csv(out / "robustness.csv", maps)
+    figures = [out / f"map-{i}-{m.controller.replace(':', '-').replace('/', '_')}.png" for i, m in enumerate(maps)]
+    for m, figure in zip(maps, figures, strict=True):
+        plot_robustness(m, figure)
+    if args.json:
+        records = [{"controller": m.controller, "initial": m.initial, "velocities": m.velocities,
+                    "held_fraction": m.held_fraction, "figure": str(f)} for m, f in zip(maps, figures, strict=True)]
+        print(json.dumps({"csv": str(out / "robustness.csv"), "points": len(maps[0].points),
+                          "scenario": maps[0].scenario, "maps": records}))
+        return 0
     table = Table(title=f"fraction of the grid held ({len(maps[0].points)} points, under {maps[0].scenario})")
     for col in ("controller", "start", "velocities", "held", "figure"):
         table.add_column(col)
-    for i, m in enumerate(maps):
-        figure = out / f"map-{i}-{m.controller.replace(':', '-').replace('/', '_')}.png"
-        plot_robustness(m, figure)
+    for m, figure in zip(maps, figures, strict=True):
         table.add_row(m.controller, m.initial, m.velocities, f"{m.held_fraction:.0%}", str(figure))
-    Console().print(table)
+    console().print(table)
     return 0
 
 
@@ -537,13 +560,15 @@ def _add_robustness(sub) -> None:
                     help=f"{controller_help()} (repeatable; a map needs a feedback controller, not open-loop)")
     rb.add_argument("--grid", action="append", required=True, metavar="NAME=LO:HI:N",
                     help="a plant parameter (LO, HI may end in x: times nominal), obs_noise or action_delay")
-    rb.add_argument("--out", required=True, metavar="DIR")
+    rb.add_argument("--out", required=True, metavar="DIR", help="robustness.csv and one figure per controller")
     rb.add_argument("--scenario", choices=SCENARIOS, default="pulse",
                     help="the disturbance every point runs under (default pulse: every map excites its controller)")
     rb.add_argument("--initial", choices=("hanging", "upright", "tilted"),
                     help="default: tilted (0.1 rad off upright) for pid and lqr, else hanging")
-    rb.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
+    rb.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS",
+                    help="each point's run (default 10)")
     rb.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP)
+    rb.add_argument("--json", action="store_true", help="print the maps' results as JSON")
     rb.set_defaults(func=cmd_robustness)
 
 
@@ -576,7 +601,6 @@ def cmd_identify(args) -> int:
     if args.json:
         print(json.dumps(_json_safe({"rig": args.out, "parameters": rows, **rig.fit})))
         return 0
-    from rich.console import Console
     from rich.table import Table
 
     rms = result.held_out_rms
@@ -588,7 +612,7 @@ def cmd_identify(args) -> int:
     for r in rows:
         table.add_row(r["parameter"], f"{r['value']:.4g}", f"{r['low']:.4g} – {r['high']:.4g}",
                       "yes" if r["identified"] else "no: the log does not pin it down")
-    Console().print(table)
+    console().print(table)
     print(f"wrote {args.out}" + (f" and {args.plot}" if args.plot else ""))
     return 0
 
@@ -668,7 +692,10 @@ def cmd_export(args) -> int:
     from invpend.export import export
 
     written = export(args.run, args.format, args.out)
-    print("wrote " + ", ".join(str(p) for p in written))
+    if args.json:
+        print(json.dumps({"format": args.format, "run": args.run, "written": [str(p) for p in written]}))
+    else:
+        print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
@@ -677,26 +704,33 @@ def _add_export(sub) -> None:
     ex.add_argument("run", metavar="DIR", help="a run folder, or one seed-N folder of a run of several seeds")
     ex.add_argument("--format", required=True, help="onnx (policy.onnx) or c (policy.c and policy.h beside it)")
     ex.add_argument("--out", required=True, metavar="PATH", help="the file to write")
+    ex.add_argument("--json", action="store_true", help="print the files written as JSON")
     ex.set_defaults(func=cmd_export)
 
 
 def _add_animate(sub) -> None:
     an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
     an.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
-    an.add_argument("--scenario", choices=SCENARIOS, default="none")
-    an.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED)
-    an.add_argument("--initial", choices=("hanging", "upright"))
-    an.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS")
-    an.add_argument("--fps", type=_positive_int, default=25)
-    an.add_argument("--set", action="append", metavar="NAME=VALUE")
-    an.add_argument("--model", action="append", metavar="NAME=VALUE")
+    an.add_argument("--scenario", choices=SCENARIOS, default="none", help=scenario_help("none"))
+    an.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
+    an.add_argument("--initial", choices=("hanging", "upright"),
+                    help="starting state (default: upright for pid and lqr, hanging otherwise)")
+    an.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS", help="default 10")
+    an.add_argument("--fps", type=_positive_int, default=25, help="frames per second of the GIF (default 25)")
+    an.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="a parameter of the simulated plant (repeatable); the controller keeps its model")
+    an.add_argument("--model", action="append", metavar="NAME=VALUE",
+                    help="a parameter of the model the controller is designed for or assumes (repeatable)")
     an.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP + "; --set and --model change it")
-    an.add_argument("--out", required=True, metavar="pend.gif")
+    an.add_argument("--out", required=True, metavar="pend.gif", help="the GIF to write")
     an.set_defaults(func=cmd_animate)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from invpend import __version__
+
     parser = _Parser(prog="invpend", description="Inverted-pendulum control with RL and classical controllers.")
+    parser.add_argument("--version", action="version", version=f"invpend {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
     for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_robustness, _add_export, _add_animate,
@@ -708,6 +742,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        from invpend.host.xla import use_compilation_cache
+
+        use_compilation_cache()
         return args.func(args)
     except InvpendError as e:
         print(f"invpend: error: {e}", file=sys.stderr)

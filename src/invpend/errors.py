@@ -36,9 +36,14 @@ class UsageError(InvpendError):
     """A command line that cannot be carried out (conflicting flags, a folder that cannot be written)."""
 
 
+def is_whole(value, low: int = 0, high: int | None = None) -> bool:
+    """``value`` is a whole number (not a bool) in [low, high]."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= low and (high is None or value <= high)
+
+
 def whole_number(name: str, value, low: int = 0, high: int | None = None) -> int:
     """``value`` if it is a whole number (not a bool) in [low, high], else :class:`InvalidValue` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+    if not is_whole(value, low, high):
         within = f">= {low}" if high is None else f"from {low} to {high}"
         raise InvalidValue(f"{name} must be a whole number {within}, got {value!r}")
     return value

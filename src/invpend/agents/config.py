@@ -17,7 +17,7 @@ from typing import Any
 
 from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, is_whole
 
 __all__ = ["AgentConfig", "applies", "check_applies", "check_fields", "hanging_value", "non_negative", "positive",
            "default_of", "other_agents_names", "whole_at_least", "with_own"]
@@ -193,7 +193,8 @@ def non_negative(v):
 
 
 def whole_at_least(low: int):
-    return lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
+    """A predicate for :func:`check_fields`: a whole number (not a bool) >= ``low``."""
+    return lambda v: is_whole(v, low)
 
 
 def check_fields(obj, ranges: dict, choices: dict | None = None) -> None:

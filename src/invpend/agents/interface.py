@@ -40,6 +40,9 @@ class Agent(NamedTuple):
     q0: Callable[..., Any]
     """``(nets, state, obs) -> value``: the critics' (smallest) value of the deterministic policy's action at
     ``obs``, Episode Q0."""
+    metrics: tuple[str, ...] = ("critic_loss", "actor_loss", "q_mean")
+    """The names of :attr:`update`'s metrics, in its order: each episode's progress row holds their means over the
+    episode's updates (:data:`invpend.runs.runner.PROGRESS`)."""
 
 
 def policy_network(cfg: AgentConfig) -> Actor:

@@ -79,6 +79,7 @@ def replay_sample_n_step(buf: Replay, key, n: int, steps: int, discount: float) 
     ``steps`` rewards (``horizon`` of them: fewer where its episode ends, or the pool's newest transition comes,
     first) and the ``next_obs`` and ``terminal`` of the last one summed. Needs a pool with ``last`` flags."""
     d, cap = buf.data, buf.capacity
+    assert d.last is not None, "n-step sampling needs a pool that stores the episodes' last flags"
     idx = jax.random.randint(key, (n,), 0, jnp.maximum(buf.size, 1))
     ahead = (buf.pointer - 1 - idx) % cap  # transitions stored after idx: the ring runs oldest to newest
     offsets = jnp.arange(steps)

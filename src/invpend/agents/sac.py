@@ -118,7 +118,8 @@ def policy(state: SACState) -> dict:
 def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, key):
     """One update of the critics, then the actor, then alpha, then the critics' soft targets.
 
-    :return: (new state, metrics dict with critic_loss, actor_loss, q_mean)
+    :return: (new state, metrics dict with critic_loss, actor_loss, q_mean and alpha, the entropy temperature
+        the update used)
     """
     k_next, k_actor = jax.random.split(key)
     alpha = jnp.exp(state.log_alpha)
@@ -145,7 +146,7 @@ def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, ke
     n = state.updates + 1
     target = soft_update_where((n % cfg.own.target_update_every) == 0, state.critic_target, critic, cfg.tau)
     new = SACState(actor, critic, target, log_alpha, actor_opt, critic_opt, alpha_opt, n)
-    return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
+    return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q), "alpha": alpha}
 
 
 def q0(nets: Nets, state: SACState, obs0):
@@ -155,4 +156,4 @@ def q0(nets: Nets, state: SACState, obs0):
 
 
 AGENT = Agent(networks=networks, init=init, exploration=lambda cfg, force_limit: (), episode_start=lambda e: e,
-              act=act, update=update, policy=policy, q0=q0)
+              act=act, update=update, policy=policy, q0=q0, metrics=("critic_loss", "actor_loss", "q_mean", "alpha"))

@@ -89,7 +89,7 @@ def read_forces(path) -> np.ndarray:
             names = [n.strip() for n in reader.fieldnames or []]
             if "force" not in names:
                 raise InvalidValue(f"forces file {path} has no 'force' column")
-            key = reader.fieldnames[names.index("force")]
+            key = (reader.fieldnames or [])[names.index("force")]
             values = [_force_value(path, line, row.get(key)) for line, row in enumerate(reader, start=2)]
     except FileNotFoundError:
         raise InvalidValue(f"forces file {path} does not exist") from None

@@ -20,8 +20,8 @@ import numpy as np
 from invpend._jax import jnp
 from invpend.controllers.base import Controller
 from invpend.envs.task import OBSERVATION, agent_observation, remember
-from invpend.errors import PolicyError
-from invpend.host.files import atomic_write
+from invpend.errors import InvalidValue, PolicyError
+from invpend.host.files import atomic_write, seed_folders
 
 FORMAT = "invpend-policy-1"
 VELOCITIES = {False: "state", True: "estimated"}
@@ -33,14 +33,26 @@ its policies also keeps ``last-policy`` and ``first-success-policy`` (:class:`in
 
 
 class PolicyController(Controller):
-    """``force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...)`` on the observation of :data:`OBSERVATION`,
-    followed by the policy's last ``past_commands`` normalised outputs, newest first (zeros at the start: call
-    :meth:`reset` before a run)."""
+    """A trained policy: ``force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...)`` on the observation of
+    :data:`OBSERVATION`, followed by the policy's last ``past_commands`` normalised outputs, newest first (zeros at
+    the start: call :meth:`reset` before a run).
+
+    From Python, :meth:`predict` acts on the Gymnasium environment's observations, one or a batch, as
+    Stable-Baselines3's ``model.predict`` does; as a :class:`~invpend.controllers.base.Controller` it gives the force
+    in N from the plant's state, for :func:`invpend.simulate`.
+
+    Example::
+
+        policy = invpend.load_policy("runs/improved-ddpg")
+        obs, _ = env.reset(seed=0)
+        policy.reset()
+        action, _ = policy.predict(obs)
+    """
 
     name = "policy"
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], activations: list[str], force_limit: float,
-                 past_commands: int = 0, estimates_velocities: bool = False):
+                 past_commands: int = 0, estimates_velocities: bool = False, meta: dict | None = None):
         self.weights = weights
         self.activations = activations
         self.force_limit = float(force_limit)
@@ -48,18 +60,68 @@ class PolicyController(Controller):
         self.estimates_velocities = bool(estimates_velocities)
         """Trained on velocities estimated from encoder positions: the closed loops give it those
         (:mod:`invpend.rig.sensing`), and its export estimates them itself."""
+        self.meta = dict(meta or {})
+        """What ``policy.json`` records: the agent, the observation's layout, the rig it was trained for."""
         self.reset()
 
     def reset(self) -> None:
+        """Forget the commands it remembers (the policy's memory, when it observes ``past_commands``): before an
+        episode, or before :meth:`predict` takes a batch of another size."""
         self.commands = np.zeros(self.past_commands, np.float32)
 
-    def action(self, obs: np.ndarray) -> float:
-        """The normalised action in [-1, 1] for one observation (the state features and the last commands)."""
+    def actions(self, obs) -> np.ndarray:
+        """The normalised actions in [-1, 1], shaped ``(..., 1)``, for observations shaped ``(..., 5 +
+        past_commands)``: the state features and the last commands, as the network takes them."""
         h = np.asarray(obs, dtype=np.float32)
         for (w, b), act in zip(self.weights, self.activations, strict=False):
             h = h @ w + b
             h = np.maximum(h, 0) if act == "relu" else np.tanh(h)
-        return float(h[0])
+        return h
+
+    def action(self, obs) -> float:
+        """The normalised action in [-1, 1] for one observation (the state features and the last commands)."""
+        return float(self.actions(obs)[0])
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """The actions for the environment's observations, in its units (the force as a share of the force limit,
+        in [-1, 1]), as Stable-Baselines3's ``predict``: ``(actions, None)``.
+
+        :param observation: one observation ``(5,)`` or a batch ``(n, 5)``, numpy or JAX, as the environment gives
+            them (:data:`~invpend.envs.task.OBSERVATION`)
+        :param state: unused: the policy keeps its own memory of its last commands (:meth:`reset` clears it)
+        :param episode_start: for a batch, which of its environments start a new episode (their memory is
+            cleared), as SB3's ``evaluate_policy`` passes it
+        :param deterministic: a trained policy is deterministic; False is refused rather than ignored
+        :return: actions shaped ``(1,)`` or ``(n, 1)``, float32, and None
+        """
+        if not deterministic:
+            raise InvalidValue("a trained invpend policy is deterministic: predict takes deterministic=True")
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != len(OBSERVATION) or not np.all(np.isfinite(obs)):
+            raise InvalidValue(f"predict takes finite observations shaped ({len(OBSERVATION)},) or "
+                               f"(n, {len(OBSERVATION)}), got shape {obs.shape}")
+        one = obs.ndim == 1
+        batch = obs[None] if one else obs
+        memory = self._memory_for(len(batch), episode_start)
+        actions = self.actions(np.concatenate([batch, memory], axis=1))
+        if self.past_commands:
+            self.commands = np.concatenate([actions, memory], axis=1)[:, :self.past_commands]
+            self.commands = self.commands[0] if one else self.commands
+        return (actions[0] if one else actions), None
+
+    def _memory_for(self, n: int, episode_start) -> np.ndarray:
+        memory = np.atleast_2d(self.commands)
+        if memory.shape[0] != n:
+            if np.any(memory):
+                raise InvalidValue(f"predict was given {n} observations while it remembers the commands of "
+                                   f"{memory.shape[0]}: call reset() first")
+            memory = np.zeros((n, self.past_commands), np.float32)
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (n,):
+                raise InvalidValue(f"episode_start must have one flag per observation ({n}), got {starts.shape}")
+            memory = np.where(starts[:, None], 0.0, memory).astype(np.float32)
+        return memory
 
     def __call__(self, t, state):
         x, x_dot, theta, theta_dot = (float(v) for v in state)
@@ -114,15 +176,24 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: s
     if rig:
         meta["rig"] = rig
     out = Path(out)
-    atomic_write(out / f"{name}.npz", lambda f: np.savez(f, **arrays))
+    atomic_write(out / f"{name}.npz", lambda f: np.savez(f, **arrays))  # type: ignore[arg-type]  # numpy stubs: kwds
     atomic_write(out / f"{name}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
 
 def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
-    """The policy ``name`` saved in ``run_dir``; :class:`~invpend.errors.PolicyError` if missing or corrupt."""
+    """The policy ``name`` saved in the run folder ``run_dir`` (or the policy file ``run_dir``, a ``NAME.npz`` such
+    as ``runs/sac/last-policy.npz``), ready for :meth:`PolicyController.predict`.
+
+    :raises PolicyError: missing or corrupt, with one line that says which
+    """
     run_dir = Path(run_dir)
+    if run_dir.suffix == ".npz":
+        run_dir, name = run_dir.parent, run_dir.stem
     meta_path, weights_path = run_dir / f"{name}.json", run_dir / f"{name}.npz"
     if not meta_path.is_file() or not weights_path.is_file():
+        seeds = seed_folders(run_dir) if run_dir.is_dir() else []
+        if seeds:
+            raise PolicyError(f"{run_dir} holds a run of {len(seeds)} seeds: load one of them, such as {seeds[0]}")
         raise PolicyError(f"no trained policy in {run_dir} (expected {meta_path.name} and {weights_path.name})")
     try:
         meta = json.loads(meta_path.read_text())
@@ -138,7 +209,7 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         if velocities not in VELOCITIES.values():
             raise PolicyError(f"policy in {run_dir}: unknown velocities {velocities!r}")
         return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past,
-                                velocities == "estimated")
+                                velocities == "estimated", meta)
     except PolicyError:
         raise
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, json.JSONDecodeError) as e:
@@ -148,8 +219,7 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
 def load_policy_controller(path: str | Path, params=None) -> PolicyController:
     """``policy:PATH`` of the command line: a run folder's policy, or one ``NAME.npz`` of it (such as
     ``last-policy.npz``); the force limit is the plant's if given."""
-    path = Path(path)
-    ctl = load_policy(path.parent, path.stem) if path.suffix == ".npz" else load_policy(path)
+    ctl = load_policy(path)
     if params is not None:
         ctl.force_limit = params.force_limit
     return ctl

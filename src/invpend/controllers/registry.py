@@ -4,7 +4,8 @@ parses its arguments without JAX): each controller's module loads when one is ma
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 from invpend.errors import InvalidValue
 from invpend.rig.params import PlantParams
@@ -16,7 +17,7 @@ class Registration(NamedTuple):
     start: str
     """Where an experiment with it starts: 'upright' (the linear balance controllers, as the paper starts its
     PID) or 'hanging'."""
-    make: object
+    make: Callable[..., Any]
     """``(plant, forces) -> Controller``, importing its module when called."""
 
 

@@ -10,8 +10,9 @@ check and every evaluation run its policy without the guard.
 
 from __future__ import annotations
 
+from typing import Any, Protocol
+
 from invpend._jax import jnp
-from invpend.rig.params import PlantParams
 
 __all__ = ["BRAKING", "MARGIN", "guard"]
 
@@ -23,7 +24,20 @@ MARGIN = 0.2
 period's travel at 5 m/s."""
 
 
-def guard(action, state, plant: PlantParams, xp=jnp):
+class GuardedPlant(Protocol):
+    """What the guard reads of a plant: a :class:`~invpend.rig.params.PlantParams`, or its traced numbers."""
+
+    @property
+    def force_limit(self) -> Any: ...
+    @property
+    def cart_mass(self) -> Any: ...
+    @property
+    def pole_mass(self) -> Any: ...
+    @property
+    def track_limit(self) -> Any: ...
+
+
+def guard(action, state, plant: GuardedPlant, xp=jnp):
     """``action`` (normalised, shape (1,)), or full force toward the centre where the cart at ``state`` (x, x_dot,
     theta, theta_dot) moves outward and its braking distance reaches the track's end less :data:`MARGIN`.
 

@@ -82,7 +82,9 @@ class CartPoleSwingUpEnv(gym.Env):
     :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright', 'anywhere'
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights (:class:`~invpend.envs.task.TaskConfig`)
-    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``). ``gym.make`` takes a keyword
+        of this name for itself: its ``TimeLimit`` (the spec's 1250 steps, or N) can shorten an episode, and a longer
+        one takes ``gym.make(ENV_ID, task=TaskConfig(max_steps=N), max_episode_steps=N)``
     :param render_mode: None or 'rgb_array'
     :param obs_noise: standard deviation of the sensors' Gaussian noise on each state variable (0: none)
     :param action_delay: whole steps between an action and its force (0 to 3)

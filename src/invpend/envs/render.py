@@ -51,6 +51,6 @@ def write_gif(traj, params: PlantParams, path, label: str, fps: int = 25) -> int
         img = Image.fromarray(draw_cart_pole(traj.states[k], params))
         force = 0 if k >= len(traj.force) - 1 else traj.force[k]
         ImageDraw.Draw(img).text((10, 10), f"{label}  t = {traj.t[k]:5.2f} s  F = {force:+6.2f} N", fill=(0, 0, 0))
-        frames.append(img.convert("P", palette=Image.ADAPTIVE))
+        frames.append(img.convert("P", palette=Image.Palette.ADAPTIVE))
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return len(frames)

@@ -50,7 +50,10 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
     starting states and episode end per copy) stepped together.
 
     Autoreset follows Gymnasium's default (``AutoresetMode.NEXT_STEP``): the step after a copy's episode
-    ends resets that copy, ignores its action and returns its first observation with reward 0.
+    ends resets that copy, ignores its action and returns its first observation with reward 0. With
+    ``autoreset_mode=AutoresetMode.SAME_STEP`` the step that ends an episode resets the copy at once and returns
+    its new first observation; the last one is in ``info["final_obs"]`` (masked by ``info["_final_obs"]``), as
+    Stable-Baselines3 and other same-step libraries expect (:class:`invpend.envs.sb3_vec_env.SB3VecEnv`).
     ``info`` holds ``state`` (num_envs, 4), ``force`` and ``disturbance`` (num_envs,).
 
     :param num_envs: how many copies
@@ -61,14 +64,20 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights and episode length
     :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    :param autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``AutoresetMode.SAME_STEP``
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, params: PlantParams | Sequence[PlantParams] | None = None,
                  disturbance: Disturbance | None = None, initial: str = "hanging", initial_noise: float = 0.05,
-                 task: TaskConfig | None = None, max_episode_steps: int | None = None, render_mode: str | None = None):
+                 task: TaskConfig | None = None, max_episode_steps: int | None = None, render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP):
         whole_number("num_envs", num_envs, 1)
+        modes = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+        if autoreset_mode not in modes and autoreset_mode not in [m.value for m in modes]:
+            raise InvalidValue(f"autoreset_mode must be {' or '.join(m.value for m in modes)}, got {autoreset_mode!r}")
+        self.metadata = {**self.metadata, "autoreset_mode": AutoresetMode(autoreset_mode)}
         initial_noise, steps = check_episode(initial, initial_noise, max_episode_steps, task)
         if disturbance is not None and not isinstance(disturbance, Disturbance):
             raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, got {disturbance!r}")
@@ -134,11 +143,20 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         terminated = out[:, 10] > 0
         self._steps += 1
         truncated = ~terminated & (self._steps >= self.max_episode_steps)
-        self.state, restart = nxt, self._ended
-        if restart.any():  # Gymnasium's next-step autoreset: these copies start afresh instead
-            self._start(restart)
-            obs[restart] = observation(self._readings[restart])
-            rewards[restart], terminated[restart], truncated[restart] = 0.0, False, False
-        self._ended = terminated | truncated
-        info = {"state": self.state.copy(), "force": applied, "disturbance": d}
+        self.state = nxt
+        final = {}
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
+            ended = terminated | truncated
+            if ended.any():  # these copies start afresh now; their last observation goes into info
+                final = {"final_obs": np.where(ended[:, None], obs, 0.0).astype(np.float32), "_final_obs": ended}
+                self._start(ended)
+                obs[ended] = observation(self._readings[ended])
+        else:
+            restart = self._ended
+            if restart.any():  # Gymnasium's next-step autoreset: these copies start afresh instead
+                self._start(restart)
+                obs[restart] = observation(self._readings[restart])
+                rewards[restart], terminated[restart], truncated[restart] = 0.0, False, False
+            self._ended = terminated | truncated
+        info = {"state": self.state.copy(), "force": applied, "disturbance": d, **final}
         return obs, rewards, terminated, truncated, info

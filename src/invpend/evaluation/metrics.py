@@ -213,7 +213,7 @@ def metrics(traj: Trajectory) -> Metrics:
                 settled_max_abs_theta=float(np.max(np.abs(theta[settled]))),
                 settled_max_abs_theta_dot=float(np.max(np.abs(theta_dot[settled]))),
             )
-    return Metrics(**result)
+    return Metrics(**result)  # type: ignore[arg-type]  # the fields named and typed above
 
 
 def held_metrics(states: np.ndarray, track_limits: np.ndarray) -> dict[str, np.ndarray]:

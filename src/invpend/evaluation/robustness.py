@@ -26,6 +26,7 @@ from invpend.controllers.registry import default_initial, make_controller
 from invpend.envs.task import initial_state
 from invpend.errors import InvalidValue
 from invpend.evaluation.metrics import held_metrics
+from invpend.rig import step as rig
 from invpend.rig.disturbances import scenario
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.sensing import estimates_for
@@ -98,8 +99,7 @@ def grid_points(axes: list[Axis]) -> list[dict]:
 
 
 def _variations(points: list[dict], nominal: PlantParams):
-    each = [fixed(p, nominal) for p in points]
-    return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *each)
+    return rig.stack([fixed(p, nominal) for p in points])
 
 
 @float64
@@ -156,8 +156,8 @@ class Map:
     def excitation(self) -> str:
         """What excited the controller, and what it saw, in words."""
         seen = ", velocities estimated from encoders" if self.velocities == "estimated" else ""
-        rig = f", with {', '.join(f'{k}={v:g}' for k, v in self.base.items())}" if self.base else ""
-        return f"from {self.initial}, under {self.scenario}{seen}{rig}"
+        changed = f", with {', '.join(f'{k}={v:g}' for k, v in self.base.items())}" if self.base else ""
+        return f"from {self.initial}, under {self.scenario}{seen}{changed}"
 
     @property
     def held_fraction(self) -> float:

@@ -25,7 +25,7 @@ def _c_float(v: float) -> str:
 
 
 def _floats(values: np.ndarray) -> str:
-    items = [_c_float(v) for v in np.asarray(values, dtype=np.float32).ravel()]
+    items = [_c_float(float(v)) for v in np.asarray(values, dtype=np.float32).ravel()]
     return ",\n    ".join(", ".join(items[i:i + 6]) for i in range(0, len(items), 6))
 
 

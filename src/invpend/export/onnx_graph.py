@@ -16,6 +16,7 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
+from invpend import __version__
 from invpend.controllers.policy import PolicyController
 from invpend.host.files import atomic_write
 from invpend.rig.params import CONTROL_PERIOD
@@ -30,7 +31,8 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
         numpy_helper.from_array(np.array([3, 0, 1], np.int64), "rest_cols"),
         numpy_helper.from_array(np.array(float(meta["force_limit"]), np.float32), "force_limit"),
     ]
-    inputs, nodes = [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])], []
+    inputs = [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])]
+    nodes: list = []
     if policy.estimates_velocities:
         inputs, nodes = _velocity_estimator(inits)
     nodes += [
@@ -60,7 +62,7 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
         initializer=inits,
     )
     model = helper.make_model(g, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="invpend",
-                              doc_string=_doc(policy))
+                              producer_version=__version__, doc_string=_doc(policy))
     model.ir_version = 8  # readable by onnxruntime releases of the last few years
     helper.set_model_props(model, {k: str(v) for k, v in meta.items()})
     onnx.checker.check_model(model, full_check=True)

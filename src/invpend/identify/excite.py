@@ -31,13 +31,15 @@ LINES = 12
 """Sines in the band."""
 QUIET = 0.15
 """The share of the signal at its end with no command: the pole swings freely and decays."""
-VARIANTS = ({}, {"cart_mass": 0.67}, {"cart_mass": 1.5}, {"pole_mass": 0.67, "pole_half_length": 0.67},
-            {"pole_mass": 1.5, "pole_half_length": 1.5}, {"cart_friction": 0.2}, {"cart_friction": 5.0})
+VARIANTS: tuple[dict[str, float], ...] = (
+    {}, {"cart_mass": 0.67}, {"cart_mass": 1.5}, {"pole_mass": 0.67, "pole_half_length": 0.67},
+    {"pole_mass": 1.5, "pole_half_length": 1.5}, {"cart_friction": 0.2}, {"cart_friction": 5.0})
 """Factors on a guessed rig under which the signal must keep the cart inside the margin."""
-IDENTIFIED_VARIANTS = ({}, {"cart_mass": 0.9}, {"cart_mass": 1.1}, {"pole_mass": 0.9, "pole_half_length": 0.95},
-                       {"pole_mass": 1.1, "pole_half_length": 1.05},
-                       {"cart_friction": 0.7, "coulomb_friction": 0.7, "force_deadband": 0.7},
-                       {"cart_friction": 1.3, "coulomb_friction": 1.3, "force_deadband": 1.3})
+IDENTIFIED_VARIANTS: tuple[dict[str, float], ...] = (
+    {}, {"cart_mass": 0.9}, {"cart_mass": 1.1}, {"pole_mass": 0.9, "pole_half_length": 0.95},
+    {"pole_mass": 1.1, "pole_half_length": 1.05},
+    {"cart_friction": 0.7, "coulomb_friction": 0.7, "force_deadband": 0.7},
+    {"cart_friction": 1.3, "coulomb_friction": 1.3, "force_deadband": 1.3})
 """... and on an identified one (a rig file with intervals), whose values are known to about 10 %: the second,
 stronger signal of a two-stage identification."""
 MIN_AMPLITUDE = 0.05

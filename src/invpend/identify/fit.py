@@ -123,15 +123,16 @@ def _segments(log: RigLog, length: int, resolution: float = 0.0):
     each reading, 1 until the cart first stands still in the segment (:func:`stuck_periods`) and 0 from then on.
     Each segment starts at a period in which the cart moves."""
     stuck = stuck_periods(log, resolution)
-    starts, s = [], 0
+    found: list[int] = []
+    s = 0
     while s + length < len(log.t):
         moving = np.flatnonzero(~stuck[s:len(log.t) - length - 1])
         if not moving.size:
             break
         start = s + int(moving[0])
-        starts.append(start)
+        found.append(start)
         s = start + length
-    starts = np.asarray(starts, int)
+    starts = np.asarray(found, int)
     if not len(starts):
         return starts, np.zeros((0, length)), np.zeros((0, length + 1, 3))
     commands = np.stack([log.command[s:s + length] for s in starts])

@@ -206,7 +206,7 @@ def statistics_table(training: dict, ablation: dict, plan) -> Table:
             if not res:
                 continue
             e = episodes_to_success(res, budget)
-            p = probability_of_improvement(e, episodes_to_success(ref, budget)) if agent != "ddpg" else None
+            p = probability_of_improvement(e, episodes_to_success(ref, budget)) if agent != "ddpg" and ref else None
             rows.append((f"{agent}, {preset} preset", len(res), _solved(res), interval(e, "median"),
                          interval(e, "iqm"), Versus("DDPG", p)))
     full = ablation.get("improved (all three)")
@@ -291,7 +291,7 @@ def _ours(figure: PaperFigure, agent: str, training: dict, runs_by_label: dict) 
         return Ours(summary(vals), None, sum(v is not None for v in vals), len(vals))
     runs = runs_by_label.get(agent)
     ms = runs.metrics[figure.experiment] if runs else []
-    settled, strict = QUANTITIES[figure.quantity]
+    settled, strict = QUANTITIES[figure.quantity or ""]  # a figure of an experiment has its quantity
     return Ours(summary(m[settled] for m in ms), summary(m[strict] for m in ms), sum(m["balanced"] for m in ms),
                 len(ms))
 
@@ -542,7 +542,7 @@ def analyse(training: dict, ablation: dict, all_runs: list[ControllerRuns], plan
             kept=(), held=None, held_agents=None, rig=None) -> Analysis:
     """Every table and verdict of the report (the arguments as for :func:`invpend.reproduction.report.build`)."""
     table_a = paper_table(training, {r.label: r for r in (faithful or all_runs)})
-    tables = {"a": table_a, "b": training_table(training), "c": ablation_table(ablation),
+    tables: dict[str, Any] = {"a": table_a, "b": training_table(training), "c": ablation_table(ablation),
               "d": controller_table(all_runs), "e": statistics_table(training, ablation, plan),
               "f": settled_table(all_runs, list(faithful)), "g": overestimation_table(training),
               }

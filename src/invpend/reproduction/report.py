@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -195,7 +196,7 @@ def bullets(lines) -> str:
 
 
 def build(out: Path, training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, wall_s: float,
-          faithful: list[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None,
+          faithful: Sequence[ControllerRuns] = (), robustness: dict | None = None, kept=(), held=None,
           randomised_recipe: str = "", held_agents=None, command: str = "", rig=None) -> dict:
     """Write every figure, table and both reports into ``out``; returns the paths written.
 

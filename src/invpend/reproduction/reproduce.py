@@ -60,7 +60,8 @@ def jobs(plan: Plan) -> list[Job]:
     cfg = train_config("improved-ddpg", "fast", plan.randomised_episodes)
     cfg = cfg.replace(patience=plan.patience, randomize=RANDOMISATION, validate_on="randomised",
                       agent_config=cfg.agent_config.replace(past_commands=RANDOMISED_PAST_COMMANDS))
-    settings = (("agent", "improved-ddpg"), ("preset", "fast"), ("randomize", " ".join(RANDOMISATION)))
+    settings: tuple[tuple[str, object], ...] = (("agent", "improved-ddpg"), ("preset", "fast"),
+                                                ("randomize", " ".join(RANDOMISATION)))
     out += [Job(RANDOMISED, settings, s, cfg.replace(seed=s)) for s in plan.randomised_seeds]
     cfg = train_config("improved-ddpg", "hardware", plan.randomised_episodes)
     cfg = cfg.replace(patience=plan.hardware_patience or cfg.patience)

@@ -24,7 +24,7 @@ class Plan:
 
     seeds: list[int]
     """Seeds of every fast-preset group (both agents and the ablation's variants)."""
-    paper_seeds: list[int] | None = None
+    paper_seeds: list[int] = None  # type: ignore[assignment]  # None: the default, set in __post_init__
     """Seeds of the paper-preset groups (default: ``seeds``)."""
     paper_episodes: int = 1000
     """Episode budget of the paper's preset."""
@@ -36,9 +36,9 @@ class Plan:
     hardware_patience: int | None = None
     """Evaluations (one per episode) the hardware agent trains on without a better score (default: the hardware
     preset's, :data:`~invpend.training.presets.HARDWARE_PATIENCE`)."""
-    randomised_seeds: list[int] | None = None
+    randomised_seeds: list[int] = None  # type: ignore[assignment]  # None: the default, set in __post_init__
     """Seeds of improved DDPG trained with domain randomisation (default: the first 5 of ``seeds``)."""
-    randomised_episodes: int | None = None
+    randomised_episodes: int = None  # type: ignore[assignment]  # None: the default, set in __post_init__
     """Episode budget of the randomised training (default: ``fast_episodes``)."""
     quick: bool = False
     """A quick run (fewer seeds and episodes): the report says so in its title."""
@@ -86,7 +86,7 @@ class Summary(NamedTuple):
     median: float
     low: float
     high: float
-    count: int
+    count: int  # type: ignore[assignment]  # the finite values' count, beside tuple's count()
     total: int
 
 

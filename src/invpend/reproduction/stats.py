@@ -11,7 +11,8 @@ gives the same numbers each time.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import stats
@@ -46,7 +47,7 @@ def _median(x, axis=-1):
     return np.median(x, axis=axis)
 
 
-AGGREGATES = {"median": _median, "iqm": iqm, "mean": np.mean}
+AGGREGATES: dict[str, Callable[[np.ndarray], Any]] = {"median": _median, "iqm": iqm, "mean": np.mean}
 
 
 def interval(values, aggregate: str = "iqm") -> Estimate:

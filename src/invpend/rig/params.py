@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from invpend.errors import ParameterError
+from invpend.errors import ParameterError, is_whole
 
 POLE_INERTIA_KINDS = ("rod", "point")
 
@@ -99,7 +99,7 @@ class PlantParams:
                     )
                 continue
             if f.name == "substeps":
-                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                if not is_whole(value, 1):
                     raise ParameterError(f"substeps must be a whole number >= 1, got {value!r}")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -16,11 +16,11 @@ so the Gymnasium environment, the compiled training loop and the evaluation shar
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from invpend._jax import float64, jax, jnp
+from invpend._jax import float64, jax, jit, jnp
 from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia, motor_terms
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
@@ -28,21 +28,22 @@ __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "de
 
 
 class PlantConstants(NamedTuple):
-    """The numbers the equations need, as a pytree of arrays (stack several to vmap over plants)."""
+    """The numbers the equations need, as a pytree of arrays (stack several to vmap over plants): each a float, a
+    numpy float64 or a JAX array."""
 
-    cart_mass: jax.Array
-    pole_mass: jax.Array
-    pole_half_length: jax.Array
-    pole_centroid_inertia: jax.Array
-    cart_friction: jax.Array
-    pivot_friction: jax.Array
-    gravity: jax.Array
-    force_limit: jax.Array
-    coulomb_friction: jax.Array
-    actuator_lag: jax.Array
-    force_deadband: jax.Array
-    x_resolution: jax.Array
-    theta_counts: jax.Array
+    cart_mass: Any
+    pole_mass: Any
+    pole_half_length: Any
+    pole_centroid_inertia: Any
+    cart_friction: Any
+    pivot_friction: Any
+    gravity: Any
+    force_limit: Any
+    coulomb_friction: Any
+    actuator_lag: Any
+    force_deadband: Any
+    x_resolution: Any
+    theta_counts: Any
 
 
 def array_namespace(values: dict):
@@ -216,6 +217,6 @@ def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarr
 
 
 # Compiled forms for eager callers, in float64 whatever the caller's JAX setting.
-step_jit = float64(jax.jit(step, static_argnames=("substeps",)))
-rollout_jit = float64(jax.jit(rollout, static_argnames=("substeps",)))
-force_for_cart_acceleration_jit = float64(jax.jit(force_for_cart_acceleration))
+step_jit = float64(jit(step, static_argnames=("substeps",)))
+rollout_jit = float64(jit(rollout, static_argnames=("substeps",)))
+force_for_cart_acceleration_jit = float64(jit(force_for_cart_acceleration))

@@ -63,7 +63,8 @@ def actuate(motor: float, command: float, c: plant.PlantConstants, dt: float = C
     if actuator.is_ideal(c):
         # as actuator.actuate does: an ideal actuator passes the command on (saturated here, as its stages would
         # give it bit for bit), without the compiled call, which would cost the environment's step a fifth
-        return motor, min(max(float(command), -c.force_limit), c.force_limit)
+        limit = float(c.force_limit)
+        return motor, min(max(float(command), -limit), limit)
     return _actuate(float(motor), float(command), c, float(dt))
 
 

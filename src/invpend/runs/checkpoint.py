@@ -38,7 +38,7 @@ def save(path: Path, carry, meta: dict, extra=None) -> None:
     for i, a in enumerate(jax.tree_util.tree_leaves(jax.device_get(extra))):
         arrays[f"extra_{i:04d}"] = np.asarray(a)
     arrays["meta"] = np.array(json.dumps({"format": FORMAT, **meta}))
-    atomic_write(Path(path), lambda f: np.savez(f, **arrays))
+    atomic_write(Path(path), lambda f: np.savez(f, **arrays))  # type: ignore[arg-type]  # numpy stubs: kwds
 
 
 def load(path: Path, template, extra_template=None):

@@ -20,21 +20,23 @@ import signal
 import threading
 import time
 import tomllib
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from enum import StrEnum
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from invpend._jax import float64, jax
-from invpend.controllers.policy import POLICY, save_policy
+from invpend.controllers.policy import POLICY, load_policy, save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.host.files import atomic_write, remove_leftovers, seed_folders
 from invpend.host.xla import worker_flags, worker_initializer
-from invpend.runs import checkpoint
-from invpend.runs.config_file import from_dict, load_toml, provenance_toml, same_config, to_toml
+from invpend.runs import checkpoint, logs
+from invpend.runs.config_file import from_dict, load_toml, provenance_toml, resolve, same_config, to_toml
 from invpend.training import validation
 from invpend.training.config import TrainConfig
 from invpend.training.episode import init_carry, make_episode_fn, make_true_q0, policy_params
@@ -43,7 +45,7 @@ PROGRESS = {
     "episode": int, "steps": int, "updates": int, "reward": float, "avg_reward": float, "q0": float,
     "paper_criterion": bool, "success": bool, "wall_s": float, "mean_reward": float,
     "paper_criterion_cumulative": bool, "true_q0": float, "q0_hanging": float, "eval_score": float,
-    "eval_held": int,
+    "eval_held": int, "length": int, "critic_loss": float, "actor_loss": float, "q_mean": float, "alpha": float,
 }
 """The columns of ``progress.csv`` and their types, in order: the episode number (from 1), environment steps
 and gradient updates so far, the episode's reward, its average over the last ``paper_window`` episodes
@@ -54,7 +56,9 @@ mean reward over all episodes so far (the paper's own average), whether the pape
 that, and, every ``true_q0_every`` episodes (empty otherwise), the true discounted return of the
 deterministic episode from hanging beside the critic's estimate there, and, where the policy was scored on
 the validation suite (every ``eval_every`` episodes and at the first success), its score and how many of
-the suite's episodes it held (:mod:`invpend.training.validation`)."""
+the suite's episodes it held (:mod:`invpend.training.validation`); then the episode's length in steps, and the
+means over its gradient updates of the critics' loss, the actor's loss and the minibatches' mean Q (empty in an
+episode that learned nothing), and for SAC the entropy temperature alpha (empty for the other agents)."""
 
 KEPT = {"best": POLICY, "first_success": "first-success-policy"}
 """The policies a scored run keeps besides its last (``last-policy``), and their file names."""
@@ -70,6 +74,8 @@ class RunStatus(StrEnum):
     MAX_EPISODES = "max_episodes"
     INTERRUPTED = "interrupted"
     """Ctrl-C or SIGTERM: checkpointed, to be resumed."""
+    STOPPED = "stopped"
+    """Its callback returned False: checkpointed, to be resumed."""
     DIVERGED = "diverged"
     FAILED = "failed"
     """Could not run (a bad configuration, a corrupt checkpoint)."""
@@ -91,9 +97,16 @@ class Diverged(RuntimeError):
 
 @dataclass
 class RunResult:
+    """A training run: its folder, its progress rows (:data:`PROGRESS`) and how it ended."""
+
     out: Path
     rows: list[dict]
     stopped_by: RunStatus
+
+    def policy(self, name: str = POLICY):
+        """The run's policy (:func:`invpend.controllers.policy.load_policy`): by default the one it gives, the best
+        scored one where it scores its policies; ``name`` picks another it keeps (``last-policy``)."""
+        return load_policy(self.out, name)
 
     @property
     def first_success(self) -> int | None:
@@ -253,7 +266,7 @@ class _Policies:
     def after_episode(self, episode: int, actor, first_success: bool) -> dict:
         """Score ``actor`` if it is due (every ``eval_every`` episodes and at the first success) and keep it
         as it deserves; the row's ``eval_score`` and ``eval_held``."""
-        result = {"eval_score": None, "eval_held": None}
+        result: dict[str, float | int | None] = {"eval_score": None, "eval_held": None}
         if self.suite is not None and (episode % self.cfg.eval_every == 0 or first_success):
             previous = self.best_score()
             score, held = validation.score(self.suite(actor), self.track_limits)
@@ -282,21 +295,52 @@ class _Policies:
 
 
 @float64
-def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) -> RunResult:
-    """Train one seed into ``out``; with ``resume``, continue from ``out/checkpoint.npz``. The plant runs in
-    float64, in a scope that ends with the call (:mod:`invpend._jax`), so ``on_episode`` runs in it too.
+def train(config: TrainConfig | str = "paper", out: str | Path | None = None, resume: bool = False,
+          callback: Callable[[dict], bool | None] | None = None, tensorboard: bool = False) -> RunResult:
+    """Train one seed into the run folder ``out``; with ``resume``, continue the run there from its checkpoint.
 
-    :param on_episode: called with each new progress row (for a progress bar)
+    Example::
+
+        run = invpend.train("efficient", "runs/quick")
+        policy = run.policy()
+
+    :param config: the run's :class:`~invpend.training.config.TrainConfig` (:func:`invpend.make_config` builds one
+        from a preset), or a preset's name for improved DDPG on it
+    :param out: a new or empty folder (default: ``runs/AGENT-N``, the first N free); with ``resume``, the run's
+    :param callback: called with each episode's progress row (:data:`PROGRESS`) once it is written; returning
+        False stops the run after that episode, checkpointed (:attr:`RunStatus.STOPPED`), as a Stable-Baselines3
+        callback does. It runs inside the run's float64 scope (:mod:`invpend._jax`).
+    :param tensorboard: also write each episode's row as TensorBoard scalars into ``out/tensorboard``
+        (:mod:`invpend.runs.logs`; the ``logs`` extra)
+    :return: the run: its folder, its rows, how it ended, and :meth:`RunResult.policy`
     """
+    cfg = _config(config)
+    if out is None:
+        if resume:
+            raise UsageError("resume=True continues the run in out: name its folder")
+        out = free_run_folder(Path("runs"), cfg.agent)
     started = time.perf_counter()  # the run's clock covers its set-up and every compilation
     out = Path(out)
+    if not resume and (out / "checkpoint.npz").exists():
+        raise UsageError(f"{out} holds a run already: resume=True continues it, or give another folder")
     out.mkdir(parents=True, exist_ok=True)
+    if tensorboard:
+        logs.check_available()
     config_text = to_toml(cfg)
     carry, rows, kept = _start(cfg, out, config_text, resume)
     write_progress(out / "progress.csv", rows)
+    board = logs.TensorBoardLog(out, rows) if tensorboard else None
+    try:
+        return _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, board)
+    finally:
+        if board is not None:
+            board.close()
+
+
+def _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, board) -> RunResult:
     episode_fn = jax.jit(make_episode_fn(cfg))
     # compiled only if some episode will call it
-    true_q0_fn = _compiled(make_true_q0(cfg), carry.agent) if cfg.max_episodes >= cfg.true_q0_every else None
+    true_q0_fn: Any = _compiled(make_true_q0(cfg), carry.agent) if cfg.max_episodes >= cfg.true_q0_every else None
     policies = _Policies(cfg, out, rows, kept)
     wall0 = started - (rows[-1]["wall_s"] if rows else 0.0)
     stop_column = _stop_column(cfg)
@@ -338,13 +382,16 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
                 "q0_hanging": q0_hanging,
                 **policies.after_episode(episode, policy_params(cfg, carry), first_success),
                 "wall_s": round(time.perf_counter() - wall0, 3),
+                "length": int(stats.length),
+                **{name: _finite_or_none(value) for name, value in stats.losses.items()},
             }
             rows.append(row)
             row.update(_paper_averages(rows, cfg))
             append_progress(out / "progress.csv", row)
-            if on_episode:
-                on_episode(row)
-            stopped = stop_rule()
+            if board is not None:
+                board.write(row)
+            halted = callback is not None and callback(row) is False
+            stopped = RunStatus.STOPPED if halted else stop_rule()
             if stopped or interrupted() or len(rows) % cfg.checkpoint_every == 0 or len(rows) >= cfg.max_episodes:
                 policies.save(carry, config_text)
                 saved_at = len(rows)
@@ -355,10 +402,55 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, on_episode=None) ->
     return RunResult(out, rows, RunStatus.MAX_EPISODES)
 
 
+def _finite_or_none(value) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _config(config) -> TrainConfig:
+    if isinstance(config, TrainConfig):
+        return config
+    from invpend.training.presets import PRESETS
+
+    if isinstance(config, str) and config in PRESETS:
+        return make_config(preset=config)
+    raise UsageError(f"config must be a TrainConfig or a preset ({', '.join(PRESETS)}), got {config!r}")
+
+
+def make_config(agent: str = "improved-ddpg", preset: str = "paper", rig: str | Path | None = None,
+                **values) -> TrainConfig:
+    """A run's configuration as ``invpend train`` builds it: the agent's defaults, then the preset, then the rig file
+    (its plant nominal, and with ``randomize`` its identified intervals drawn), then ``values``, the configuration's
+    own fields (``max_episodes=50``, ``seed=3``); :meth:`TrainConfig.replace` changes it further.
+
+    :param agent: ddpg, improved-ddpg, td3 or sac (:data:`invpend.agents.AGENTS`)
+    :param preset: paper, fast, efficient or hardware (:data:`invpend.training.presets.PRESETS`)
+    """
+    from invpend.agents import AGENTS
+    from invpend.training.presets import PRESETS
+
+    if agent not in AGENTS:
+        raise UsageError(f"unknown agent {agent!r}; choose from {', '.join(AGENTS)}")
+    if preset not in PRESETS:
+        raise UsageError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
+    unknown = sorted(set(values) - {f.name for f in dataclasses.fields(TrainConfig)})
+    if unknown:
+        raise UsageError(f"TrainConfig has no field {unknown[0]!r}")
+    return resolve(agent, preset, rig=rig, **values)
+
+
+def free_run_folder(parent: Path, stem: str) -> Path:
+    """A new run folder ``parent/STEM-N``, the first N from 1 not yet taken."""
+    n = 1
+    while (Path(parent) / f"{stem}-{n}").exists():
+        n += 1
+    return new_run_folder(Path(parent) / f"{stem}-{n}")
+
+
 def _train_seed_in_process(args):
-    cfg_text, out, resume = args
+    cfg_text, out, resume, tensorboard = args
     cfg = from_dict(tomllib.loads(cfg_text))
-    result = train(cfg, Path(out), resume=resume)
+    result = train(cfg, Path(out), resume=resume, tensorboard=tensorboard)
     return result.stopped_by
 
 
@@ -379,7 +471,7 @@ def in_processes(function, tasks: list, workers: int):
 
 
 def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = False, workers: int | None = None,
-                on_progress=None):
+                on_progress=None, tensorboard: bool = False):
     """Train several seeds, each into ``out/seed-N``, in parallel processes (one per core by default).
 
     Each process runs the same compiled program as a single-seed run, so a seed's numbers are the
@@ -391,11 +483,11 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
     if workers == 1:  # no process to start: train here, one seed after another
         results = {}
         for s in seeds:
-            results[s] = train(cfg.replace(seed=s), out / f"seed-{s}", resume=resume)
+            results[s] = train(cfg.replace(seed=s), out / f"seed-{s}", resume=resume, tensorboard=tensorboard)
             if on_progress:
                 on_progress(s, results[s].stopped_by)
         return results
-    jobs = [(to_toml(cfg.replace(seed=s)), str(out / f"seed-{s}"), resume) for s in seeds]
+    jobs = [(to_toml(cfg.replace(seed=s)), str(out / f"seed-{s}"), resume, tensorboard) for s in seeds]
     results = {}
     for i, stopped_by in in_processes(_train_seed_in_process, jobs, workers):
         results[seeds[i]] = stopped_by

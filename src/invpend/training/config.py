@@ -13,7 +13,7 @@ from invpend.envs.task import (
     SUCCESS_WITHIN,
     TaskConfig,
 )
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, whole_number
 from invpend.rig.params import PlantParams
 from invpend.rig.sensing import uses_encoders
 from invpend.rig.variation import check_box, parse_range
@@ -116,11 +116,8 @@ class TrainConfig:
         if self.paper_average not in PAPER_AVERAGES:
             raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, got {self.paper_average!r}")
         for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InvalidValue(f"{name} must be a whole number >= 1, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InvalidValue(f"seed must be a whole number >= 0, got {self.seed!r}")
+            whole_number(name, getattr(self, name), 1)
+        whole_number("seed", self.seed, 0)
         if self.initial not in INITIAL_STATES:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
@@ -141,9 +138,7 @@ class TrainConfig:
 
     def _check_evaluation_and_randomisation(self):
         for name in ("eval_every", "patience"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise InvalidValue(f"{name} must be a whole number >= 0, got {v!r}")
+            whole_number(name, getattr(self, name), 0)
         if self.patience and not (self.eval_every and self.stop == "success"):
             raise InvalidValue("patience needs stop = 'success' and eval_every >= 1 (it counts evaluations)")
         names = [name for name, _, _ in self.randomization]

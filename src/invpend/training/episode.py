@@ -86,6 +86,11 @@ class EpisodeLoop(NamedTuple):
     """No NaN or inf in the losses or Q so far."""
     warmup: jax.Array
     """The warm-up controller's memory (its catch flag, its integrals; a placeholder for 'uniform')."""
+    learned: dict
+    """The sums of the updates' metrics (:attr:`~invpend.agents.interface.Agent.metrics`) over the episode's
+    environment steps that learned, each step's the mean of its updates; empty when not logged."""
+    learning_steps: jax.Array
+    """The episode's environment steps that learned."""
 
 
 class EpisodeStats(NamedTuple):
@@ -94,6 +99,8 @@ class EpisodeStats(NamedTuple):
     q0: jax.Array
     finite: jax.Array  # no NaN or inf in losses or Q during the episode
     success: jax.Array
+    losses: dict = {}
+    """The means of the updates' metrics over the episode (NaN if it learned nothing), by name."""
 
 
 def init_carry(cfg: TrainConfig) -> Carry:
@@ -277,7 +284,7 @@ def make_learning(cfg: TrainConfig, nets):
                 fake = fake._replace(last=fake.terminal)
             batch = jax.tree_util.tree_map(lambda f, b: jnp.concatenate([f, b[imagined:]]), fake, batch)
         agent, metrics = agent_fns.update(ac, nets, agent, batch, k_update)
-        return agent, jnp.all(jnp.isfinite(jnp.stack(list(metrics.values()))))
+        return agent, (jnp.all(jnp.isfinite(jnp.stack(list(metrics.values())))), metrics)
 
     def learn(agent, model, explore, replay, pools, k_batch, k_update):
         model_ok = jnp.bool_(True)
@@ -285,11 +292,12 @@ def make_learning(cfg: TrainConfig, nets):
             model, loss = dynamics.fit(ac, model, replay, jax.random.fold_in(k_update, 1))
             model_ok = jnp.isfinite(loss)
         if ac.updates_per_step == 1:
-            agent, ok = one_update(agent, model, explore, replay, pools, k_batch, k_update)
-            return agent, model, ok & model_ok
+            agent, (ok, metrics) = one_update(agent, model, explore, replay, pools, k_batch, k_update)
+            return agent, model, ok & model_ok, metrics
         keys = (jax.random.split(k_batch, ac.updates_per_step), jax.random.split(k_update, ac.updates_per_step))
-        agent, ok = jax.lax.scan(lambda a, k: one_update(a, model, explore, replay, pools, *k), agent, keys)
-        return agent, model, jnp.all(ok) & model_ok
+        agent, (ok, metrics) = jax.lax.scan(lambda a, k: one_update(a, model, explore, replay, pools, *k), agent,
+                                            keys)
+        return agent, model, jnp.all(ok) & model_ok, jax.tree_util.tree_map(jnp.mean, metrics)
 
     return learn
 
@@ -334,8 +342,11 @@ def make_behaviour(cfg: TrainConfig, nets):
     return behave, warmup_start
 
 
-def make_episode_fn(cfg: TrainConfig):
+def make_episode_fn(cfg: TrainConfig, log_losses: bool = True):
     """The compiled episode for one seed: ``(Carry, drawn) -> (Carry, EpisodeStats)``.
+
+    With ``log_losses`` its statistics hold the means of the updates' metrics over the episode (the losses, the
+    minibatches' mean Q, SAC's temperature); without, none (``bench/throughput.py`` measures what they cost).
 
     With ``cfg.randomize`` each episode first draws its plant (:func:`invpend.rig.variation.draw`); the agent
     then sees the state through that plant's sensor noise, and its commands act after that plant's delay.
@@ -358,6 +369,7 @@ def make_episode_fn(cfg: TrainConfig):
     wiring = rig.Wiring(substeps=cfg.plant.substeps, delayed=bool(ranges), noisy=bool(ranges),
                         estimate=cfg.estimates_velocities)
     behave, warmup_start = make_behaviour(cfg, nets)
+    logged = agent_fns.metrics if log_losses else ()
 
     def env_step(plant, loop: EpisodeLoop) -> EpisodeLoop:
         carry, s, obs, commands, t = loop.carry, loop.rig.plant, loop.obs, loop.commands, loop.t
@@ -379,13 +391,18 @@ def make_episode_fn(cfg: TrainConfig):
         steps = carry.steps + 1
         ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
 
-        agent, model, ok = jax.lax.cond(
-            ready, lambda a, m: learn(a, m, carry.explore, replay, carry.pools, k_batch, k_update),
-            lambda a, m: (a, m, jnp.bool_(True)), carry.agent, carry.model)
+        def learned(a, m):
+            a, m, ok, metrics = learn(a, m, carry.explore, replay, carry.pools, k_batch, k_update)
+            return a, m, ok, {name: metrics[name].astype(jnp.float32) for name in loop.learned}
+
+        agent, model, ok, metrics = jax.lax.cond(
+            ready, learned, lambda a, m: (a, m, jnp.bool_(True), jax.tree_util.tree_map(jnp.zeros_like, loop.learned)),
+            carry.agent, carry.model)
         episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
         carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps, model=model)
+        sums = jax.tree_util.tree_map(jnp.add, loop.learned, metrics)
         return EpisodeLoop(carry, state, obs2, commands, t + 1, term, loop.reward + r, episode, loop.finite & ok,
-                           warm_memory)
+                           warm_memory, sums, loop.learning_steps + ready.astype(jnp.int32))
 
     def episode_fn(carry: Carry, drawn=True):
         if ranges:
@@ -402,7 +419,8 @@ def make_episode_fn(cfg: TrainConfig):
         carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=key)
         init = EpisodeLoop(carry, state0, agent_observation(reading0, commands), commands, jnp.int32(0),
                            jnp.bool_(False), jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim),
-                           jnp.bool_(True), warmup_start)
+                           jnp.bool_(True), warmup_start, {name: jnp.float32(0.0) for name in logged},
+                           jnp.int32(0))
         end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
                                  init)
         carry, length, ep_reward, episode, finite = end.carry, end.t, end.reward, end.episode, end.finite
@@ -415,6 +433,8 @@ def make_episode_fn(cfg: TrainConfig):
             q0=q0,
             finite=finite & jnp.isfinite(q0),
             success=success_check(agent_fns.policy(carry.agent)),
+            losses={name: jnp.where(end.learning_steps > 0, total / jnp.maximum(end.learning_steps, 1), jnp.nan)
+                    for name, total in end.learned.items()},
         )
         return carry, stats
 

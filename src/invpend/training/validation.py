@@ -25,6 +25,7 @@ from invpend._jax import jax, jnp
 from invpend.agents.interface import policy_network
 from invpend.envs.task import initial_state
 from invpend.evaluation.metrics import held_metrics
+from invpend.rig import step as rig
 from invpend.rig.disturbances import NoDisturbance, Pulse, WhiteNoise
 from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.step import RigParams
@@ -56,14 +57,13 @@ def drawn_plants(cfg: TrainConfig) -> RigParams | None:
     if cfg.validate_on != "randomised":
         return None
     keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED), DRAWN_PLANTS)
-    return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *[draw(cfg.randomization, k, cfg.plant)
-                                                                       for k in keys])
+    return rig.stack([draw(cfg.randomization, k, cfg.plant) for k in keys])
 
 
 def track_limits(cfg: TrainConfig) -> np.ndarray:
     """Each suite episode's track limit, in the order of :func:`make_validation`'s states."""
     plants = drawn_plants(cfg)
-    drawn = [] if plants is None else np.repeat(np.asarray(plants.track_limit), len(SUITE))
+    drawn = np.zeros(0) if plants is None else np.repeat(np.asarray(plants.track_limit), len(SUITE))
     return np.concatenate([np.full(len(SUITE), cfg.plant.track_limit), drawn])
 
 

@@ -1,0 +1,65 @@
+"""A griffe extension for the API reference: the docstrings' Sphinx roles (``:class:`~invpend.errors.PolicyError```,
+``:func:`simulate```) become mkdocstrings cross-references that link, where the target is documented, and code
+otherwise. The docstrings keep the roles, which ``help()`` and editors show as they are.
+
+A name is looked up as written, then from the object's class, its module and the package, as Sphinx does.
+"""
+
+from __future__ import annotations
+
+import re
+
+import griffe
+
+ROLE = re.compile(r":(?:py:)?(class|func|meth|mod|data|attr|exc|obj|const):`(~?)([^`<>]+?)`")
+
+
+def _documented(pkg, path: str):
+    if not path.startswith(pkg.path + ".") and path != pkg.path:
+        return None
+    try:
+        obj = pkg[path[len(pkg.path) + 1:]] if path != pkg.path else pkg
+    except (KeyError, ValueError, griffe.AliasResolutionError, griffe.CyclicAliasError):
+        return None
+    try:
+        if obj.is_alias:
+            obj = obj.final_target
+    except (griffe.AliasResolutionError, griffe.CyclicAliasError):
+        return None
+    if any(part.startswith("_") and not part.startswith("__") for part in obj.path.split(".")):
+        return None  # private: not in the reference
+    return obj.path
+
+
+def _resolve(pkg, obj, target: str) -> str | None:
+    scopes = []
+    scope = obj
+    while scope is not None:
+        scopes.append(scope.path)
+        scope = scope.parent
+    for candidate in [target, *(f"{s}.{target}" for s in scopes)]:
+        found = _documented(pkg, candidate)
+        if found:
+            return found
+    return None
+
+
+class SphinxRoles(griffe.Extension):
+    def on_package(self, *, pkg, **kwargs) -> None:
+        self._walk(pkg, pkg)
+
+    def _walk(self, pkg, obj) -> None:
+        if obj.is_alias:
+            return
+        if obj.docstring is not None:
+            obj.docstring.value = ROLE.sub(lambda m: self._link(pkg, obj, m), obj.docstring.value)
+        for member in obj.members.values():
+            if not member.is_alias:
+                self._walk(pkg, member)
+
+    def _link(self, pkg, obj, match) -> str:
+        _, short, target = match.groups()
+        target = target.strip().rstrip("()")
+        shown = target.rsplit(".", 1)[-1] if short else target
+        path = _resolve(pkg, obj, target)
+        return f"[`{shown}`][{path}]" if path else f"`{shown}`"

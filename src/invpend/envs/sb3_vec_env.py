@@ -1,0 +1,71 @@
+"""The native vector environment as a Stable-Baselines3 ``VecEnv``: SB3's algorithms take it where they refuse a
+Gymnasium ``VectorEnv``, and step every copy in one compiled, vmapped call instead of one Python env each.
+
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import VecMonitor
+    from invpend.envs.sb3_vec_env import SB3VecEnv
+
+    model = SAC("MlpPolicy", VecMonitor(SB3VecEnv(8)), train_freq=1, gradient_steps=8)
+
+Needs Stable-Baselines3 (the ``compare`` extra). The copies reset in the step that ends their episode, SB3's
+convention: its ``infos`` carry ``terminal_observation`` and ``TimeLimit.truncated``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import VecEnv
+
+from invpend.envs.vector_env import CartPoleSwingUpVectorEnv
+
+__all__ = ["SB3VecEnv"]
+
+
+class SB3VecEnv(VecEnv):
+    """``num_envs`` copies of the swing-up task (:class:`~invpend.envs.vector_env.CartPoleSwingUpVectorEnv`, which
+    takes the other arguments: ``params``, ``disturbance``, ``initial``, ``task``...) behind SB3's ``VecEnv``.
+
+    ``seed(s)`` seeds the next reset, as SB3's own vector envs do (the copies draw from one generator, so the
+    seed is the first copy's: ``s + i`` of SB3's convention is not needed)."""
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any):
+        self.env = CartPoleSwingUpVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+        super().__init__(num_envs, self.env.single_observation_space, self.env.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        seed = self._seeds[0] if self._seeds else None
+        obs, _ = self.env.reset(seed=seed)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        obs, rewards, terminated, truncated, info = self.env.step(self._actions)
+        dones = terminated | truncated
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = info["final_obs"][i]
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.env.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.env, attr_name)] * len(list(self._get_indices(indices)))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        return [getattr(self.env, method_name)(*method_args, **method_kwargs)] * len(list(self._get_indices(indices)))
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(list(self._get_indices(indices)))
