@@ -31,8 +31,9 @@ def invpend_steps_per_second(agent: str, episodes: int = 2, **options) -> float:
         return _episode_rate(agent, episodes, **options)
 
 
-def losses_cost(agents=("ddpg", "improved-ddpg", "td3", "sac"), rounds: int = 3) -> list[tuple[str, float, float]]:
-    """(agent, best rate with the losses logged, best rate without), the two measured alternately in this process."""
+def losses_cost(agents=("ddpg", "improved-ddpg", "td3", "sac"), rounds: int = 5) -> list[tuple[str, float, float]]:
+    """(agent, best rate with the losses logged, best rate without), the two measured alternately in this process:
+    the best of each is what the machine's noise leaves least disturbed."""
     rows = []
     for agent in agents:
         rates = {True: [], False: []}
