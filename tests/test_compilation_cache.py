@@ -39,7 +39,6 @@ def _train(out, cache):
 
 
 @pytest.mark.slow
-@pytest.mark.twin
 def test_a_run_from_the_cache_gives_the_same_numbers(tmp_path):
     cache = tmp_path / "cache"
     without = _train(tmp_path / "without", None)

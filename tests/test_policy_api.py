@@ -157,3 +157,28 @@ def test_the_guides_ten_lines_train_load_and_hold(tmp_path, monkeypatch, capsys)
     exec(compile(code, "python.md", "exec"), {})
     words = capsys.readouterr().out.split()
     assert words[:2] == ["success", "upright"] and abs(float(words[4])) < 3.5
+
+
+def test_predict_from_encoders_estimates_the_velocities_as_the_closed_loop_does(folder):
+    """On a rig with encoders, the closed loop gives the policy the encoders' positions and velocities estimated from
+    them; predict_from_encoders, fed the same readings, acts as the policy did there, step by step."""
+    from invpend.evaluation.simulate import simulate
+    from invpend.rig.params import PlantParams
+    from invpend.rig.plant import constants
+    from invpend.rig.sensing import read_positions
+
+    rig = PlantParams(x_resolution=1e-4, theta_counts=4096)
+    controller, policy = invpend.load_policy(folder), invpend.load_policy(folder)
+    traj = simulate(controller, rig, duration=1.0)
+    c = constants(rig)
+    policy.reset()
+    for state, force in zip(traj.states[:-1], traj.force[:-1], strict=True):
+        action, _ = policy.predict_from_encoders(np.asarray(read_positions(state, c)))
+        assert action[0] * rig.force_limit == pytest.approx(force, abs=1e-4)
+    with pytest.raises(InvalidValue, match="reset"):
+        policy.predict_from_encoders(np.zeros((3, 2)))
+    policy.reset()
+    batch, _ = policy.predict_from_encoders(np.zeros((3, 2)))
+    assert batch.shape == (3, 1)
+    with pytest.raises(InvalidValue, match="readings"):
+        policy.predict_from_encoders(np.zeros(3))

@@ -6,6 +6,7 @@ a value also derive from :class:`ValueError`, as Python's own do.
 """
 
 import math
+from typing import Any
 
 
 class InvpendError(Exception):
@@ -36,12 +37,12 @@ class UsageError(InvpendError):
     """A command line that cannot be carried out (conflicting flags, a folder that cannot be written)."""
 
 
-def is_whole(value, low: int = 0, high: int | None = None) -> bool:
+def is_whole(value: object, low: int = 0, high: int | None = None) -> bool:
     """``value`` is a whole number (not a bool) in [low, high]."""
     return isinstance(value, int) and not isinstance(value, bool) and value >= low and (high is None or value <= high)
 
 
-def whole_number(name: str, value, low: int = 0, high: int | None = None) -> int:
+def whole_number(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
     """``value`` if it is a whole number (not a bool) in [low, high], else :class:`InvalidValue` naming ``name``."""
     if not is_whole(value, low, high):
         within = f">= {low}" if high is None else f"from {low} to {high}"
@@ -49,14 +50,14 @@ def whole_number(name: str, value, low: int = 0, high: int | None = None) -> int
     return value
 
 
-def real_number(name: str, value, low: float = 0.0) -> float:
+def real_number(name: str, value: Any, low: float = 0.0) -> float:
     """``value`` as a float if it is a finite number (not a bool) >= low, else :class:`InvalidValue` naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= low):
         raise InvalidValue(f"{name} must be a finite number >= {low:g}, got {value!r}")
     return float(value)
 
 
-def typed_value(name: str, value, default):
+def typed_value(name: str, value: Any, default: Any) -> Any:
     """``value`` in the type of ``default`` (a tuple from a list, a float from an int), else :class:`ConfigError`
     naming ``name``: what a value from a TOML file must be to stand where ``default`` stands."""
     if isinstance(default, tuple):

@@ -13,15 +13,23 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from invpend._jax import jnp
 from invpend.controllers.base import Controller
-from invpend.envs.task import OBSERVATION, agent_observation, remember
+from invpend.envs.task import OBSERVATION, agent_observation, observation, remember
 from invpend.errors import InvalidValue, PolicyError
 from invpend.host.files import atomic_write, seed_folders
+from invpend.rig.sensing import estimated_state
+
+if TYPE_CHECKING:  # pragma: no cover
+    from numpy.typing import ArrayLike
+
+    from invpend.rig.params import PlantParams
 
 FORMAT = "invpend-policy-1"
 VELOCITIES = {False: "state", True: "estimated"}
@@ -65,11 +73,12 @@ class PolicyController(Controller):
         self.reset()
 
     def reset(self) -> None:
-        """Forget the commands it remembers (the policy's memory, when it observes ``past_commands``): before an
-        episode, or before :meth:`predict` takes a batch of another size."""
+        """Forget the commands it remembers (when it observes ``past_commands``) and the encoders' last reading
+        (:meth:`predict_from_encoders`): before an episode, or before a batch of another size."""
         self.commands = np.zeros(self.past_commands, np.float32)
+        self.readings: np.ndarray | None = None
 
-    def actions(self, obs) -> np.ndarray:
+    def actions(self, obs: ArrayLike) -> np.ndarray:
         """The normalised actions in [-1, 1], shaped ``(..., 1)``, for observations shaped ``(..., 5 +
         past_commands)``: the state features and the last commands, as the network takes them."""
         h = np.asarray(obs, dtype=np.float32)
@@ -78,11 +87,12 @@ class PolicyController(Controller):
             h = np.maximum(h, 0) if act == "relu" else np.tanh(h)
         return h
 
-    def action(self, obs) -> float:
+    def action(self, obs: ArrayLike) -> float:
         """The normalised action in [-1, 1] for one observation (the state features and the last commands)."""
         return float(self.actions(obs)[0])
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(self, observation: ArrayLike, state: Any = None, episode_start: ArrayLike | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
         """The actions for the environment's observations, in its units (the force as a share of the force limit,
         in [-1, 1]), as Stable-Baselines3's ``predict``: ``(actions, None)``.
 
@@ -109,7 +119,34 @@ class PolicyController(Controller):
             self.commands = self.commands[0] if one else self.commands
         return (actions[0] if one else actions), None
 
-    def _memory_for(self, n: int, episode_start) -> np.ndarray:
+    def predict_from_encoders(self, positions: ArrayLike, episode_start: ArrayLike | None = None
+                              ) -> tuple[np.ndarray, None]:
+        """:meth:`predict` from what a rig's encoders give, the cart's position (m) and the pole's angle (rad, 0
+        upright), one reading ``(2,)`` or a batch ``(n, 2)`` taken every control period: it estimates the velocities
+        as every closed loop of invpend and the exported policy do (:mod:`invpend.rig.sensing`: the backward
+        difference over the period, zero at an episode's first reading) and remembers the last reading.
+
+        :return: actions shaped ``(1,)`` or ``(n, 1)`` in [-1, 1] (times ``force_limit``: the force in N), and None
+        """
+        now = np.asarray(positions, dtype=np.float64)
+        if now.ndim not in (1, 2) or now.shape[-1] != 2 or not np.all(np.isfinite(now)):
+            raise InvalidValue(f"predict_from_encoders takes finite readings (x, theta) shaped (2,) or (n, 2), "
+                               f"got shape {now.shape}")
+        batch = np.atleast_2d(now)
+        if self.readings is not None and self.readings.shape != batch.shape:
+            raise InvalidValue(f"predict_from_encoders was given {len(batch)} readings while it remembers "
+                               f"{len(self.readings)}: call reset() first")
+        previous = batch if self.readings is None else self.readings.copy()
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape == (len(batch),):
+                previous[starts] = batch[starts]
+        self.readings = batch
+        states = estimated_state(previous.T, batch.T).T
+        obs = observation(states)
+        return self.predict(obs[0] if now.ndim == 1 else obs, episode_start=episode_start)
+
+    def _memory_for(self, n: int, episode_start: ArrayLike | None) -> np.ndarray:
         memory = np.atleast_2d(self.commands)
         if memory.shape[0] != n:
             if np.any(memory):
@@ -123,21 +160,21 @@ class PolicyController(Controller):
             memory = np.where(starts[:, None], 0.0, memory).astype(np.float32)
         return memory
 
-    def __call__(self, t, state):
-        x, x_dot, theta, theta_dot = (float(v) for v in state)
+    def __call__(self, t: float, state: ArrayLike) -> float:
+        x, x_dot, theta, theta_dot = (float(v) for v in np.asarray(state, dtype=np.float64))
         features = np.array([math.sin(theta), math.cos(theta), theta_dot, x, x_dot], dtype=np.float32)
         a = self.action(np.concatenate([features, self.commands]))
-        self.commands = np.concatenate([np.float32([a]), self.commands])[:self.past_commands]
+        self.commands = np.concatenate([np.array([a], np.float32), self.commands])[:self.past_commands]
         return a * self.force_limit
 
-    def law(self):
+    def law(self) -> Callable[[Any, Any], tuple[Any, Any]]:
         """The same network as a pure JAX function ``(last commands, state) -> (last commands, force)``, for
         batched closed loops (:mod:`invpend.evaluation.robustness`); this numpy class stays the reference that needs
         nothing but numpy."""
         layers = [(jnp.asarray(w), jnp.asarray(b)) for w, b in self.weights]
         acts, limit = list(self.activations), self.force_limit
 
-        def policy(commands, state):
+        def policy(commands: Any, state: Any) -> tuple[Any, Any]:
             h = agent_observation(state, commands)  # float32 throughout, as the numpy reference
             for (w, b), act in zip(layers, acts, strict=True):
                 h = h @ w + b
@@ -146,11 +183,11 @@ class PolicyController(Controller):
 
         return policy
 
-    def initial_memory(self):
+    def initial_memory(self) -> Any:
         return jnp.zeros(self.past_commands, jnp.float32)
 
 
-def save_policy(out: Path, agent: str, force_limit: float, actor_params, name: str = POLICY,
+def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, name: str = POLICY,
                 past_commands: int = 0, estimates_velocities: bool = False, rig: dict | None = None) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
     as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's;
@@ -216,7 +253,7 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         raise PolicyError(f"policy in {run_dir} is corrupt or unreadable ({type(e).__name__})") from None
 
 
-def load_policy_controller(path: str | Path, params=None) -> PolicyController:
+def load_policy_controller(path: str | Path, params: PlantParams | None = None) -> PolicyController:
     """``policy:PATH`` of the command line: a run folder's policy, or one ``NAME.npz`` of it (such as
     ``last-policy.npz``); the force limit is the plant's if given."""
     ctl = load_policy(path)

@@ -8,6 +8,7 @@ Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported, with 
 from __future__ import annotations
 
 import math
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -26,7 +27,8 @@ MAX_EPISODE_STEPS = 1_000_000
 """The longest episode an environment takes (5.6 hours of 20 ms steps): its disturbance is drawn ahead."""
 
 
-def check_episode(initial, initial_noise, max_episode_steps, task) -> tuple[float, int]:
+def check_episode(initial: str, initial_noise: float, max_episode_steps: int | None,
+                  task: TaskConfig | None) -> tuple[float, int]:
     """The environments' shared arguments checked: (the initial noise, the episode's steps)."""
     if initial not in INITIAL_STATES:
         raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(map(str, INITIAL_STATES))}")
@@ -144,13 +146,13 @@ class CartPoleSwingUpEnv(gym.Env):
         return self._rig.plant
 
     @state.setter
-    def state(self, value) -> None:
+    def state(self, value: np.ndarray) -> None:
         self._rig = self._rig._replace(plant=np.asarray(value, dtype=np.float64))
 
-    def _noise(self):
+    def _noise(self) -> np.ndarray | None:
         return (self._rig_params.obs_noise * self.np_random.standard_normal(4)) if self._wiring.noisy else None
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         start = initial_state(self.initial, self.np_random, self.initial_noise)
         self._steps = 0
@@ -160,7 +162,7 @@ class CartPoleSwingUpEnv(gym.Env):
         self._rig, reading = rig.reset(None, start, self._rig_params, self._wiring, self._noise(), scalar.FLOAT)
         return np.asarray(observation(reading), dtype=np.float32), {"state": self.state.copy()}
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
         if not math.isfinite(a):
             raise InvalidValue(f"the action must be finite, got {a!r}")
@@ -179,7 +181,7 @@ class CartPoleSwingUpEnv(gym.Env):
         info = {"state": self.state.copy(), "force": float(applied), "disturbance": d}
         return obs, float(r), terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         return draw_cart_pole(self.state, self.params)
@@ -202,9 +204,9 @@ class TrackGuard(gym.Wrapper):
             raise InvalidValue(f"TrackGuard wraps invpend's CartPoleSwingUpEnv, not {type(env.unwrapped).__name__}")
         super().__init__(env)
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict]:
         chosen = np.clip(np.asarray(action, dtype=np.float32).reshape(1), -1.0, 1.0)
-        base = self.env.unwrapped
+        base: CartPoleSwingUpEnv = self.env.unwrapped  # type: ignore[assignment]  # checked in __init__
         applied = guard(chosen, base.state, base.params, xp=np)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         return obs, reward, terminated, truncated, {**info, "action": applied, "guarded": bool(applied[0] != chosen[0])}

@@ -8,7 +8,8 @@ plant, every copy observes their positions and the velocities estimated from the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -25,7 +26,7 @@ from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.variation import fixed
 
 
-def _batched_step(task: TaskConfig, plants: list[PlantParams], wiring: rig.Wiring):
+def _batched_step(task: TaskConfig, plants: list[PlantParams], wiring: rig.Wiring) -> Callable[..., Any]:
     """:func:`invpend.rig.step.advance` and :func:`invpend.envs.task.outcome` over a batch of rigs,
     ``(states, motors, positions, commands, disturbances) -> (N, 15)``: the next state, observation, reward,
     terminated, applied force, the actuator's next force and the encoders' reading packed into one float64 array
@@ -33,7 +34,7 @@ def _batched_step(task: TaskConfig, plants: list[PlantParams], wiring: rig.Wirin
     compiled in rather than passed at every step (each argument costs dispatch time)."""
     params = rig.stack([fixed({}, p) for p in plants])
 
-    def one(state, motor, positions, command, disturbance, params):
+    def one(state: Any, motor: Any, positions: Any, command: Any, disturbance: Any, params: Any) -> Any:
         before = rig.RigState(state, motor, jnp.zeros(rig.MAX_DELAY + 1, state.dtype), positions, motor)
         after, reading = rig.advance(before, command, params, wiring, disturbance)
         reward, terminated = outcome(after.plant, after.applied, task, params.track_limit)
@@ -123,14 +124,14 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         self._steps[which] = 0
         self._motors[which] = 0.0
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         self._start(np.ones(self.num_envs, bool))
         self._ended[:] = False
         return observation(self._readings), {"state": self.state.copy()}
 
     @float64
-    def step(self, actions):
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
         if not np.all(np.isfinite(a)):
             raise InvalidValue(f"every action must be finite, got {a[~np.isfinite(a)][0]!r}")
