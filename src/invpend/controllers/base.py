@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
@@ -26,7 +30,7 @@ class Controller:
     def reset(self) -> None:
         """Clear any internal state (integrators, phase of a switching law)."""
 
-    def __call__(self, t: float, state: np.ndarray) -> float:
+    def __call__(self, t: float, state: ArrayLike) -> float:
         raise NotImplementedError
 
 
@@ -37,11 +41,11 @@ class LawController(Controller):
     Subclasses give :meth:`law` and :meth:`initial_memory` (the integrators, the catch flag, ...).
     """
 
-    def law(self):
+    def law(self) -> Callable[[Any, Any], tuple[Any, Any]]:
         """The pure function ``(memory, state) -> (memory, force in N)``; state is (x, x_dot, theta, theta_dot)."""
         raise NotImplementedError
 
-    def initial_memory(self):
+    def initial_memory(self) -> Any:
         """The law's memory at the start of a run (a pytree of arrays)."""
         return jnp.asarray(0.0, float)
 
@@ -50,7 +54,7 @@ class LawController(Controller):
         self._memory = self.initial_memory()
 
     @float64
-    def __call__(self, t, state):
+    def __call__(self, t: float, state: ArrayLike) -> float:
         if not hasattr(self, "_step"):
             self._step = jax.jit(self.law())
         if not hasattr(self, "_memory"):
@@ -69,16 +73,16 @@ class OpenLoop(Controller):
         self.dt = dt
 
     @classmethod
-    def from_csv(cls, path) -> OpenLoop:
+    def from_csv(cls, path: str | Path) -> OpenLoop:
         """The forces of :func:`read_forces`."""
         return cls(read_forces(path))
 
-    def __call__(self, t, state):
+    def __call__(self, t: float, state: ArrayLike) -> float:
         k = int(round(t / self.dt))
         return float(self.forces[k]) if k < len(self.forces) else 0.0
 
 
-def read_forces(path) -> np.ndarray:
+def read_forces(path: str | Path) -> np.ndarray:
     """The ``force`` column of a CSV file, one row per control step, as a float array.
 
     :raises InvalidValue: with a one-line reason for a missing, unreadable or malformed file
@@ -104,7 +108,7 @@ def read_forces(path) -> np.ndarray:
     return np.asarray(values)
 
 
-def _force_value(path, line: int, raw) -> float:
+def _force_value(path: str | Path, line: int, raw: str | None) -> float:
     raw = (raw or "").strip()
     try:
         value = float(raw)

@@ -5,10 +5,16 @@ parses its arguments without JAX): each controller's module loads when one is ma
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from invpend.errors import InvalidValue
 from invpend.rig.params import PlantParams
+
+if TYPE_CHECKING:  # pragma: no cover - the modules load when a controller is made
+    import numpy as np
+    from numpy.typing import ArrayLike
+
+    from invpend.controllers.base import Controller
 
 
 class Registration(NamedTuple):
@@ -21,26 +27,26 @@ class Registration(NamedTuple):
     """``(plant, forces) -> Controller``, importing its module when called."""
 
 
-def _pid(params, forces):
+def _pid(params: PlantParams, forces: np.ndarray | None) -> Controller:
     from invpend.controllers.pid import DualLoopPID
 
     return DualLoopPID(force_limit=params.force_limit)
 
 
-def _lqr(params, forces):
+def _lqr(params: PlantParams, forces: np.ndarray | None) -> Controller:
     from invpend.controllers.lqr import LQR
 
     return LQR(params)
 
 
-def _energy_lqr(params, forces):
+def _energy_lqr(params: PlantParams, forces: np.ndarray | None) -> Controller:
     from invpend.controllers.lqr import PAPER_RAIL, EnergySwingUp, RailSwingUp
 
     # on a rail shorter than the paper's, the swing-up is designed for it (on the model)
     return EnergySwingUp(params) if params.track_limit >= PAPER_RAIL else RailSwingUp(params)
 
 
-def _open_loop(params, forces):
+def _open_loop(params: PlantParams, forces: np.ndarray | None) -> Controller:
     from invpend.controllers.base import OpenLoop
 
     if forces is None:
@@ -78,7 +84,7 @@ def default_initial(name: str) -> str:
     return CONTROLLERS[name].start if name in CONTROLLERS else "hanging"
 
 
-def make_controller(name: str, params: PlantParams = PlantParams(), forces=None):
+def make_controller(name: str, params: PlantParams = PlantParams(), forces: ArrayLike | None = None) -> Controller:
     """The controller ``name`` for the plant ``params``.
 
     :param name: one of :data:`CONTROLLERS`, ``policy:DIR`` (the policy saved in a run folder;

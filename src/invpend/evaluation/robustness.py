@@ -89,7 +89,7 @@ def mappable(controller: str, nominal: PlantParams = PlantParams()) -> LawContro
     ctl = make_controller(controller, nominal)
     if not hasattr(ctl, "law"):
         raise InvalidValue(f"controller {controller!r} has no batched form; use a feedback controller")
-    return ctl
+    return ctl  # type: ignore[return-value]  # a controller with a law: a LawController or a policy
 
 
 def grid_points(axes: list[Axis]) -> list[dict]:

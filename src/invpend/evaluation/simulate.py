@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,11 +46,12 @@ class Trajectory:
         """The ``invpend simulate`` CSV table: columns :data:`CSV_COLUMNS`."""
         return np.column_stack([self.t, self.states, self.force, self.disturbance])
 
-    def save_csv(self, path) -> None:
+    def save_csv(self, path: str | Path) -> None:
         np.savetxt(path, self.rows(), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
 
     @classmethod
-    def load_csv(cls, path, track_limit: float = PlantParams.track_limit, onsets=()) -> Trajectory:
+    def load_csv(cls, path: str | Path, track_limit: float = PlantParams.track_limit,
+                 onsets: Sequence[float] = ()) -> Trajectory:
         data = np.genfromtxt(path, delimiter=",", names=True)
         return cls(
             t=data["t"],
@@ -64,10 +68,11 @@ def eager_backend(params: PlantParams) -> rig.Backend:
     XLA as inside the compiled loops, numpy between them."""
     float_constants = scalar.constants(params)
 
-    def actuate(motor, command, c, dt):
+    def actuate(motor: float, command: float, c: Any, dt: float) -> tuple[float, float]:
         return scalar.actuate(motor, command, float_constants, dt)
 
-    def plant_step(state, force, disturbance, c, substeps, dt):
+    def plant_step(state: Any, force: float, disturbance: float, c: Any, substeps: int,
+                   dt: float) -> tuple[np.ndarray, float]:
         nxt, applied = step_jit(state, force, disturbance, c, substeps=substeps, dt=dt)
         return np.asarray(nxt), float(applied)
 
@@ -79,7 +84,7 @@ def simulate(
     controller: Controller,
     params: PlantParams = PlantParams(),
     disturbance: Disturbance | None = None,
-    initial_state=(0.0, 0.0, math.pi, 0.0),
+    initial_state: Sequence[float] | np.ndarray = (0.0, 0.0, math.pi, 0.0),
     duration: float = 10.0,
     dt: float = CONTROL_PERIOD,
     rng: np.random.Generator | None = None,

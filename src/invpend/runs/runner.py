@@ -20,18 +20,18 @@ import signal
 import threading
 import time
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from enum import StrEnum
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from invpend._jax import float64, jax
-from invpend.controllers.policy import POLICY, load_policy, save_policy
+from invpend.controllers.policy import POLICY, PolicyController, load_policy, save_policy
 from invpend.errors import CheckpointError, UsageError
 from invpend.host.files import atomic_write, remove_leftovers, seed_folders
 from invpend.host.xla import worker_flags, worker_initializer
@@ -103,7 +103,7 @@ class RunResult:
     rows: list[dict]
     stopped_by: RunStatus
 
-    def policy(self, name: str = POLICY):
+    def policy(self, name: str = POLICY) -> PolicyController:
         """The run's policy (:func:`invpend.controllers.policy.load_policy`): by default the one it gives, the best
         scored one where it scores its policies; ``name`` picks another it keeps (``last-policy``)."""
         return load_policy(self.out, name)
@@ -123,7 +123,7 @@ class RunResult:
         return next((r["episode"] for r in self.rows if r["paper_criterion_cumulative"]), None)
 
 
-def _format(value):
+def _format(value: object) -> str:
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -153,7 +153,7 @@ def append_progress(path: Path, row: dict) -> None:
         f.write(_progress_line(row))
 
 
-def _parse(kind, text: str):
+def _parse(kind: type, text: str) -> object:
     if text == "":
         return None
     return text == "1" if kind is bool else kind(text)
@@ -170,7 +170,7 @@ class _interrupt_flag:
     episode under way and stops. An exception at an arbitrary line could leave the carry one episode
     ahead of the progress rows it would be saved with."""
 
-    def __enter__(self):
+    def __enter__(self) -> Callable[[], bool]:
         self._flag = False
         self._previous = {}
         if threading.current_thread() is threading.main_thread():
@@ -178,16 +178,16 @@ class _interrupt_flag:
                 self._previous[sig] = signal.signal(sig, self._raise_flag)
         return lambda: self._flag
 
-    def _raise_flag(self, signum, frame):
+    def _raise_flag(self, signum: int, frame: object) -> None:
         self._flag = True
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> Literal[False]:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         return False
 
 
-def _paper_averages(rows, cfg) -> dict:
+def _paper_averages(rows: list[dict], cfg: TrainConfig) -> dict:
     """The windowed and the cumulative average rewards and whether each meets the paper's threshold."""
     window = float(np.mean([r["reward"] for r in rows[-cfg.paper_window:]]))
     cumulative = float(np.mean([r["reward"] for r in rows]))
@@ -217,7 +217,7 @@ def _stop_column(cfg: TrainConfig) -> str | None:
     return "success" if cfg.stop == "success" else None
 
 
-def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool):
+def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool) -> tuple[Any, list[dict], dict]:
     """The carry, progress rows and kept policies (:data:`KEPT`) a run starts from: its checkpoint's when
     resuming, else fresh."""
     template = init_carry(cfg)
@@ -243,7 +243,7 @@ def _record_budget(path: Path, max_episodes: int) -> None:
         atomic_write(path, lambda f: f.write(new.encode()))
 
 
-def _compiled(function, *example):
+def _compiled(function: Callable, *example: Any) -> Any:
     """``function`` compiled now for arguments shaped like ``example``: a run pays for compiling what it calls
     only every few episodes at its start, not in the middle of its episodes."""
     return jax.jit(function).lower(*example).compile()
@@ -260,10 +260,10 @@ class _Policies:
         self.suite = _compiled(validation.make_validation(cfg), kept["best"]) if cfg.eval_every else None
         self.track_limits = validation.track_limits(cfg)
 
-    def best_score(self):
+    def best_score(self) -> float | None:
         return max((r["eval_score"] for r in self.rows if r.get("eval_score") is not None), default=None)
 
-    def after_episode(self, episode: int, actor, first_success: bool) -> dict:
+    def after_episode(self, episode: int, actor: Any, first_success: bool) -> dict:
         """Score ``actor`` if it is due (every ``eval_every`` episodes and at the first success) and keep it
         as it deserves; the row's ``eval_score`` and ``eval_held``."""
         result: dict[str, float | int | None] = {"eval_score": None, "eval_held": None}
@@ -277,7 +277,7 @@ class _Policies:
             self.kept["first_success"] = actor
         return result
 
-    def save(self, carry, config_text: str) -> None:
+    def save(self, carry: Any, config_text: str) -> None:
         cfg, scored = self.cfg, self.suite is not None
         checkpoint.save(self.out / "checkpoint.npz", carry, {"config": config_text, "rows": self.rows},
                         self.kept if scored else None)
@@ -337,7 +337,9 @@ def train(config: TrainConfig | str = "paper", out: str | Path | None = None, re
             board.close()
 
 
-def _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, board) -> RunResult:
+def _train_loop(cfg: TrainConfig, out: Path, config_text: str, carry: Any, rows: list[dict], kept: dict,
+                started: float, callback: Callable[[dict], bool | None] | None,
+                board: logs.TensorBoardLog | None) -> RunResult:
     episode_fn = jax.jit(make_episode_fn(cfg))
     # compiled only if some episode will call it
     true_q0_fn: Any = _compiled(make_true_q0(cfg), carry.agent) if cfg.max_episodes >= cfg.true_q0_every else None
@@ -345,7 +347,7 @@ def _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, boa
     wall0 = started - (rows[-1]["wall_s"] if rows else 0.0)
     stop_column = _stop_column(cfg)
 
-    def stop_rule():
+    def stop_rule() -> str | None:
         if cfg.patience:
             return "success" if _patience_spent(rows, cfg.patience) else None
         return cfg.stop if stop_column and rows[-1][stop_column] else None
@@ -402,12 +404,12 @@ def _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, boa
     return RunResult(out, rows, RunStatus.MAX_EPISODES)
 
 
-def _finite_or_none(value) -> float | None:
+def _finite_or_none(value: Any) -> float | None:
     value = float(value)
     return value if math.isfinite(value) else None
 
 
-def _config(config) -> TrainConfig:
+def _config(config: object) -> TrainConfig:
     if isinstance(config, TrainConfig):
         return config
     from invpend.training.presets import PRESETS
@@ -418,7 +420,7 @@ def _config(config) -> TrainConfig:
 
 
 def make_config(agent: str = "improved-ddpg", preset: str = "paper", rig: str | Path | None = None,
-                **values) -> TrainConfig:
+                **values: Any) -> TrainConfig:
     """A run's configuration as ``invpend train`` builds it: the agent's defaults, then the preset, then the rig file
     (its plant nominal, and with ``randomize`` its identified intervals drawn), then ``values``, the configuration's
     own fields (``max_episodes=50``, ``seed=3``); :meth:`TrainConfig.replace` changes it further.
@@ -447,14 +449,14 @@ def free_run_folder(parent: Path, stem: str) -> Path:
     return new_run_folder(Path(parent) / f"{stem}-{n}")
 
 
-def _train_seed_in_process(args):
+def _train_seed_in_process(args: tuple[str, str, bool, bool]) -> RunStatus:
     cfg_text, out, resume, tensorboard = args
     cfg = from_dict(tomllib.loads(cfg_text))
     result = train(cfg, Path(out), resume=resume, tensorboard=tensorboard)
     return result.stopped_by
 
 
-def in_processes(function, tasks: list, workers: int):
+def in_processes(function: Callable[[Any], Any], tasks: list, workers: int) -> Iterator[tuple[int, Any]]:
     """Run ``function(task)`` for each task in a pool of ``workers`` spawned processes, each with one XLA
     thread and ending with this process; yields (task index, result) as each finishes."""
     before = os.environ.get("XLA_FLAGS")
@@ -471,7 +473,8 @@ def in_processes(function, tasks: list, workers: int):
 
 
 def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = False, workers: int | None = None,
-                on_progress=None, tensorboard: bool = False):
+                on_progress: Callable[[int, RunStatus], None] | None = None,
+                tensorboard: bool = False) -> dict[int, RunResult]:
     """Train several seeds, each into ``out/seed-N``, in parallel processes (one per core by default).
 
     Each process runs the same compiled program as a single-seed run, so a seed's numbers are the

@@ -15,7 +15,7 @@ seed's numbers identical whether it is trained alone or beside others.
 from __future__ import annotations
 
 from functools import partial
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from invpend import agents
 from invpend._jax import jax, jnp
@@ -310,7 +310,7 @@ def warmup_policy(cfg: TrainConfig):
         return lambda memory, s, key: (memory, jax.random.uniform(key, (1,), jnp.float32, -1.0, 1.0)), jnp.bool_(False)
     from invpend.controllers.registry import make_controller
 
-    controller = make_controller(cfg.warmup, cfg.plant)
+    controller: Any = make_controller(cfg.warmup, cfg.plant)  # a feedback controller: it has a law (WARMUPS)
     law, limit = controller.law(), cfg.plant.force_limit
 
     def noisy_law(memory, s, key):
