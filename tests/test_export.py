@@ -73,6 +73,9 @@ def test_onnx_matches_the_jax_actor(untrained, tmp_path):
     model = onnx.load(str(path))
     onnx.checker.check_model(model, full_check=True)
     assert model.opset_import[0].version >= 17
+    from importlib.metadata import version
+
+    assert model.producer_name == "invpend" and model.producer_version == version("invpend")
     props = {p.key: p.value for p in model.metadata_props}
     assert props["agent"] == "ddpg" and props["preset"] == "paper" and "cart_mass=0.46" in props["plant"]
     states = random_states()
