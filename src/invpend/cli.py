@@ -296,7 +296,7 @@ def cmd_train(args) -> int:
             results = train_seeds(cfg, seeds, out, resume=resume, tensorboard=args.tensorboard,
                                   on_progress=lambda s, how: log.print(f"  seed {s}: stopped by {how}"))
         else:
-            results = {cfg.seed: _train_with_bar(cfg, out, resume, args.tensorboard)}
+            results = {cfg.seed: _train_with_bar(cfg, out, resume, args.tensorboard, bar_on_stderr=args.json)}
         _print_summary(results, args.json)
         if any(r.stopped_by == RunStatus.INTERRUPTED for r in results.values()):
             return EXIT_INTERRUPTED
@@ -306,14 +306,14 @@ def cmd_train(args) -> int:
     return 0
 
 
-def _train_with_bar(cfg, out, resume, tensorboard):
+def _train_with_bar(cfg, out, resume, tensorboard, bar_on_stderr=False):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from invpend.runs.runner import train
     from invpend.training import validation
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.fields[info]}"), transient=False, console=console(stderr=True)) as bar:
+                  TextColumn("{task.fields[info]}"), transient=False, console=console(stderr=bar_on_stderr)) as bar:
         task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
 
         latest = {"validation": ""}  # the last evaluation's result, shown until the next one
