@@ -137,10 +137,9 @@ class PolicyController(Controller):
             raise InvalidValue(f"predict_from_encoders was given {len(batch)} readings while it remembers "
                                f"{len(self.readings)}: call reset() first")
         previous = batch if self.readings is None else self.readings.copy()
-        if episode_start is not None:
-            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if starts.shape == (len(batch),):
-                previous[starts] = batch[starts]
+        starts = _episode_starts(episode_start, len(batch))
+        if starts is not None:
+            previous[starts] = batch[starts]
         self.readings = batch
         states = estimated_state(previous.T, batch.T).T
         obs = observation(states)
@@ -153,10 +152,8 @@ class PolicyController(Controller):
                 raise InvalidValue(f"predict was given {n} observations while it remembers the commands of "
                                    f"{memory.shape[0]}: call reset() first")
             memory = np.zeros((n, self.past_commands), np.float32)
-        if episode_start is not None:
-            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if starts.shape != (n,):
-                raise InvalidValue(f"episode_start must have one flag per observation ({n}), got {starts.shape}")
+        starts = _episode_starts(episode_start, n)
+        if starts is not None:
             memory = np.where(starts[:, None], 0.0, memory).astype(np.float32)
         return memory
 
@@ -185,6 +182,16 @@ class PolicyController(Controller):
 
     def initial_memory(self) -> Any:
         return jnp.zeros(self.past_commands, jnp.float32)
+
+
+def _episode_starts(episode_start: ArrayLike | None, n: int) -> np.ndarray | None:
+    """``predict``'s ``episode_start`` as one flag per observation of a batch of ``n`` (None if not given)."""
+    if episode_start is None:
+        return None
+    starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+    if starts.shape != (n,):
+        raise InvalidValue(f"episode_start must have one flag per observation ({n}), got {starts.shape}")
+    return starts
 
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, name: str = POLICY,
