@@ -136,8 +136,10 @@ def test_train_refuses_a_folder_with_a_run_and_an_unknown_preset_or_field(tmp_pa
     invpend.train(cfg, tmp_path / "run")
     with pytest.raises(UsageError, match="holds a run"):
         invpend.train(cfg, tmp_path / "run")
-    with pytest.raises(UsageError, match="preset"):
+    with pytest.raises(InvalidValue, match="unknown preset"):
         invpend.train("no-such-preset", tmp_path / "other")
+    with pytest.raises(InvalidValue, match="unknown agent"):
+        invpend.make_config(agent="ppo")
     with pytest.raises(UsageError, match="no field"):
         invpend.make_config(preset="efficient", max_episode=3)
 

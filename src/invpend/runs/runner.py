@@ -412,11 +412,9 @@ def _finite_or_none(value: Any) -> float | None:
 def _config(config: object) -> TrainConfig:
     if isinstance(config, TrainConfig):
         return config
-    from invpend.training.presets import PRESETS
-
-    if isinstance(config, str) and config in PRESETS:
+    if isinstance(config, str):
         return make_config(preset=config)
-    raise UsageError(f"config must be a TrainConfig or a preset ({', '.join(PRESETS)}), got {config!r}")
+    raise UsageError(f"config must be a TrainConfig or a preset's name, got {config!r}")
 
 
 def make_config(agent: str = "improved-ddpg", preset: str = "paper", rig: str | Path | None = None,
@@ -428,13 +426,6 @@ def make_config(agent: str = "improved-ddpg", preset: str = "paper", rig: str | 
     :param agent: ddpg, improved-ddpg, td3 or sac (:data:`invpend.agents.AGENTS`)
     :param preset: paper, fast, efficient or hardware (:data:`invpend.training.presets.PRESETS`)
     """
-    from invpend.agents import AGENTS
-    from invpend.training.presets import PRESETS
-
-    if agent not in AGENTS:
-        raise UsageError(f"unknown agent {agent!r}; choose from {', '.join(AGENTS)}")
-    if preset not in PRESETS:
-        raise UsageError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
     unknown = sorted(set(values) - {f.name for f in dataclasses.fields(TrainConfig)})
     if unknown:
         raise UsageError(f"TrainConfig has no field {unknown[0]!r}")
