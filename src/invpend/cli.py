@@ -24,6 +24,9 @@ from invpend.rig.disturbances import PAPER_NOISE_SEED, SCENARIOS
 from invpend.rig.disturbances import help_text as scenario_help
 
 RIG_HELP = "a rig file (invpend identify writes one): its plant is the nominal one"
+SEED_HELP = "the disturbance's seed (default 23341)"
+INITIAL_HELP = "starting state (default: upright for pid and lqr, hanging otherwise)"
+SET_HELP = "a parameter of the simulated plant (repeatable); the controller keeps its model"
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
@@ -421,13 +424,11 @@ def _add_simulate(sub) -> None:
     sim.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
     sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
     sim.add_argument("--scenario", choices=SCENARIOS, default="none", help=scenario_help("none"))
-    sim.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
-    sim.add_argument("--initial", choices=("hanging", "upright", "tilted"),
-                     help="starting state (default: upright for pid and lqr, hanging otherwise)")
+    sim.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help=SEED_HELP)
+    sim.add_argument("--initial", choices=("hanging", "upright", "tilted"), help=INITIAL_HELP)
     sim.add_argument("--duration", type=_positive_float, metavar="SECONDS",
                      help="length of the run (default 10 s; open loop: the forces file's length)")
-    sim.add_argument("--set", action="append", metavar="NAME=VALUE",
-                     help="a parameter of the simulated plant (repeatable); the controller keeps its model")
+    sim.add_argument("--set", action="append", metavar="NAME=VALUE", help=SET_HELP)
     sim.add_argument("--model", action="append", metavar="NAME=VALUE",
                      help="a parameter of the model the controller is designed for (LQR, energy-LQR) or assumes "
                      "(the force limit a policy scales by); default: the nominal plant (--rig's, else the paper's) "
@@ -712,13 +713,11 @@ def _add_animate(sub) -> None:
     an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
     an.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
     an.add_argument("--scenario", choices=SCENARIOS, default="none", help=scenario_help("none"))
-    an.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help="the disturbance's seed (default 23341)")
-    an.add_argument("--initial", choices=("hanging", "upright"),
-                    help="starting state (default: upright for pid and lqr, hanging otherwise)")
+    an.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help=SEED_HELP)
+    an.add_argument("--initial", choices=("hanging", "upright"), help=INITIAL_HELP)
     an.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS", help="default 10")
     an.add_argument("--fps", type=_positive_int, default=25, help="frames per second of the GIF (default 25)")
-    an.add_argument("--set", action="append", metavar="NAME=VALUE",
-                    help="a parameter of the simulated plant (repeatable); the controller keeps its model")
+    an.add_argument("--set", action="append", metavar="NAME=VALUE", help=SET_HELP)
     an.add_argument("--model", action="append", metavar="NAME=VALUE",
                     help="a parameter of the model the controller is designed for or assumes (repeatable)")
     an.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP + "; --set and --model change it")
