@@ -25,9 +25,9 @@ CASES = {
     "invpend frobnicate (a parse error)": [sys.executable, "-m", "invpend", "frobnicate"],
     "invpend simulate --set pole_mass=-1 (a bad value)": [sys.executable, "-m", "invpend", "simulate", "--set",
                                                           "pole_mass=-1"],
-    "invpend simulate --controller lqr (10 s, cache filled)": [sys.executable, "-m", "invpend", "simulate",
+    "invpend simulate --controller lqr (10 s)": [sys.executable, "-m", "invpend", "simulate",
                                                                "--controller", "lqr"],
-    "invpend simulate --controller energy-lqr (10 s, cache filled)": [sys.executable, "-m", "invpend", "simulate"],
+    "invpend simulate --controller energy-lqr (10 s)": [sys.executable, "-m", "invpend", "simulate"],
     "gym.make(invpend.ENV_ID) and 1250 steps": [sys.executable, "-c", ENV],
     'python -c "import jax"': [sys.executable, "-c", "import jax"],
 }

@@ -5,7 +5,9 @@ run's ``progress.csv`` without its wall-time column, ``policy.npz`` array by arr
 
     python bench/same_numbers.py --against 7f77597            # exit 1 and the differing files if any differ
 
-A move or a rewrite of wiring must leave every file identical on the machine it runs on.
+A move or a rewrite of wiring must leave every file identical on the machine it runs on. A change of arithmetic (numpy
+for XLA) may not: ``--approximate 'sim-*'`` compares the files it names number by number within ``--atol``, and every
+differing file's largest difference is printed.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from __future__ import annotations
 import argparse
 import csv
 import filecmp
+import fnmatch
+import json
 import os
 import subprocess
 import sys
@@ -154,21 +158,73 @@ def same(a: Path, b: Path) -> bool:
     return filecmp.cmp(a, b, shallow=False)
 
 
+def numbers(path: Path) -> np.ndarray:
+    """Every number in a CSV or JSON file, in order (NaN for a value that is not one)."""
+    if path.suffix == ".json":
+        values: list = []
+
+        def walk(v):
+            if isinstance(v, dict):
+                for k in sorted(v):
+                    walk(v[k])
+            elif isinstance(v, list):
+                for x in v:
+                    walk(x)
+            elif isinstance(v, bool) or v is None:
+                values.append(float(bool(v)))
+            elif isinstance(v, (int, float)):
+                values.append(float(v))
+        walk(json.loads(path.read_text()))
+        return np.asarray(values)
+    if path.suffix == ".npy":
+        return np.load(path, allow_pickle=False).astype(float).ravel()
+    rows = list(csv.reader(path.open()))[1:]
+    return np.asarray([float(x) if _is_number(x) else np.nan for r in rows for x in r])
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def largest_difference(a: Path, b: Path) -> float:
+    """The largest absolute difference between the two files' numbers (inf if they hold different counts)."""
+    try:
+        x, y = numbers(a), numbers(b)
+    except (ValueError, OSError):
+        return float("inf")
+    if x.shape != y.shape:
+        return float("inf")
+    both_nan = np.isnan(x) & np.isnan(y)
+    return float(np.max(np.where(both_nan, 0.0, np.abs(x - y)), initial=0.0))
+
+
 COMPARED = ("progress.csv", "policy.npz", "last-policy.npz", "policy.json", ".csv", ".json", ".npy")
 SKIPPED = ("config.toml", "checkpoint", "metadata", "steps.py", "effects.toml")
 
 
-def compare(left: Path, right: Path) -> list[str]:
-    differ, checked = [], 0
+def compare(left: Path, right: Path, approximate: tuple[str, ...] = (), atol: float = 1e-9) -> list[str]:
+    """The files of ``left`` that differ from ``right``'s (those matching a glob of ``approximate`` by more than
+    ``atol`` in a number), each printed with its largest difference."""
+    differ, close, checked = [], 0, 0
     for a in sorted(left.rglob("*")):
         rel = a.relative_to(left)
         if a.is_dir() or any(s in a.name for s in SKIPPED) or not a.name.endswith(COMPARED):
             continue
         b = right / rel
         checked += 1
-        if not b.exists() or not same(a, b):
+        if b.exists() and same(a, b):
+            continue
+        gap = largest_difference(a, b) if b.exists() else float("inf")
+        within = any(fnmatch.fnmatch(str(rel), g) for g in approximate) and gap <= atol
+        close += within
+        print(f"{'within --atol' if within else 'differs'}: {rel} (largest difference {gap:.3g})")
+        if not within:
             differ.append(str(rel))
-    print(f"{checked} files compared, {len(differ)} differ")
+    print(f"{checked} files compared, {len(differ)} differ, {close} more within {atol:g} where approximate")
     return differ
 
 
@@ -178,6 +234,9 @@ def main() -> None:
                     help="the other version (a commit of this repository)")
     ap.add_argument("--out", type=Path, help="keep both sides' files here (default: a temporary folder)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--approximate", action="append", default=[], metavar="GLOB",
+                    help="files (relative paths, shell globs) compared number by number within --atol")
+    ap.add_argument("--atol", type=float, default=1e-9, help="the largest difference an approximate file may hold")
     args = ap.parse_args()
     work = args.out or Path(tempfile.mkdtemp(prefix="same-numbers-"))
     other = work / "other-tree"
@@ -193,9 +252,7 @@ def main() -> None:
                 job.result()
     finally:
         subprocess.run(["git", "-C", str(HERE), "worktree", "remove", "--force", str(other)], capture_output=True)
-    differ = compare(work / "this", work / "other")
-    for rel in differ:
-        print("differs:", rel)
+    differ = compare(work / "this", work / "other", tuple(args.approximate), args.atol)
     sys.exit(1 if differ else 0)
 
 

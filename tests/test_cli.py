@@ -127,6 +127,19 @@ def test_parsing_needs_no_jax():
     assert not loads_jax("from invpend.cli import build_parser; build_parser().parse_args(['simulate'])")
 
 
+@pytest.mark.parametrize("controller", ["pid", "lqr", "energy-lqr"])
+def test_simulating_a_classical_controller_needs_no_jax(controller, tmp_path):
+    """A classical controller's simulation runs its law in numpy on the float rig: it compiles nothing, and its
+    table and CSV are those of a run (the numbers themselves are checked against the compiled loops in
+    tests/test_robustness.py)."""
+    from fresh_process import loads_jax
+
+    out = tmp_path / "run.csv"
+    assert not loads_jax(f"from invpend.cli import main; assert main(['simulate', '--controller', '{controller}', "
+                         f"'--scenario', 'pulse', '--out', r'{out}', '--json']) == 0")
+    assert out.read_text().startswith("t,x,x_dot,theta,theta_dot,force,disturbance")
+
+
 def test_a_bug_keeps_its_traceback(monkeypatch):
     """Only errors a user can cause become exit code 2; anything else propagates."""
     import invpend.cli as cli

@@ -6,7 +6,7 @@ import pytest
 import scipy.linalg
 
 from invpend.controllers import LQR, DualLoopPID, EnergySwingUp, lqr_gain
-from invpend.controllers.lqr import closed_loop_eigenvalues
+from invpend.controllers.lqr import closed_loop_eigenvalues, lqr_solution
 from invpend.envs.task import initial_state
 from invpend.evaluation.metrics import metrics
 from invpend.evaluation.simulate import simulate
@@ -19,11 +19,34 @@ def test_lqr_closed_loop_is_stable(params):
     assert np.all(eig.real < 0)
 
 
-def test_lqr_gain_matches_riccati_from_scipy(params):
+def test_lqr_gain_is_python_controls(params):
+    """lqr_solution calls what python-control's lqr calls, to the last bit (python-control is a test dependency)."""
+    control = pytest.importorskip("control")
     a, b = linearise(params)
-    q, r = np.diag([1.0, 0.0, 5.0, 0.0]), np.array([[0.05]])
-    p = scipy.linalg.solve_continuous_are(a, b, q, r)
-    np.testing.assert_allclose(lqr_gain(params), (b.T @ p / 0.05).ravel(), rtol=1e-6)
+    gain, riccati, _ = control.lqr(a, b, np.diag([1.0, 0.0, 5.0, 0.0]), np.array([[0.05]]))
+    ours, our_riccati = lqr_solution(params)
+    np.testing.assert_array_equal(ours, np.asarray(gain).ravel())
+    np.testing.assert_array_equal(our_riccati, riccati)
+
+
+def test_the_linearisation_is_jaxs_derivative_of_the_equations():
+    """The complex-step linearisation is the automatic derivative of the same equations, to rounding, on plants
+    with every term of the equations present."""
+    jax = pytest.importorskip("jax")
+    from invpend.rig.params import PlantParams
+    from invpend.rig.plant import constants, derivatives
+
+    for plant in (PlantParams(), PlantParams(cart_mass=0.7, pole_mass=0.3, pole_half_length=0.21, cart_friction=2.0,
+                                             pivot_friction=0.01)):
+        for state in ((0.0, 0.0, 0.0, 0.0), (0.1, -0.4, 2.5, 1.3)):
+            a, b = linearise(plant, state)
+            c = constants(plant)._replace(coulomb_friction=np.float64(0.0))
+            with jax.enable_x64(True):
+                s0 = jax.numpy.asarray(state)
+                a_ad = jax.jacfwd(lambda s, c=c: derivatives(s, 0.0, c))(s0)
+                b_ad = jax.jacfwd(lambda u, s0=s0, c=c: derivatives(s0, u, c))(jax.numpy.asarray(0.0))
+            np.testing.assert_allclose(a, a_ad, rtol=1e-13, atol=1e-14)
+            np.testing.assert_allclose(b.ravel(), b_ad, rtol=1e-13, atol=1e-14)
 
 
 def test_lqr_is_optimal_against_perturbed_gains(params):

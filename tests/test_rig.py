@@ -6,10 +6,11 @@ import jax
 import numpy as np
 import pytest
 
-from invpend.envs.gym_env import CartPoleSwingUpEnv, float_rig
+from invpend.envs.gym_env import CartPoleSwingUpEnv
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
+from invpend.rig.scalar import float_rig
 from invpend.rig.variation import fixed
 
 EVERY_EFFECT = PlantParams(actuator_lag=0.03, force_deadband=0.4, coulomb_friction=0.5, pivot_friction=0.003,

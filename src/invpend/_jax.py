@@ -4,9 +4,10 @@ The plant is integrated in float64 so that it agrees with an independent integra
 1e-6 over 10 s (``docs/task.md``); the agents' networks set float32 explicitly. A library must not change
 its user's process, so the 64-bit mode is never switched on globally: the pure functions ask for the
 default float type (``float``), which is float64 inside :func:`float64_scope` and float32 outside it, and
-every entry point that runs the plant (the environment, simulation, training, the robustness maps,
-export) runs inside that scope. A user who calls the pure functions in their own ``jax.jit`` gets their
-own precision; ``jax.enable_x64(True)`` around the call gives float64.
+every entry point that runs the plant in JAX (training, the robustness maps, a rail design, identification,
+export) runs inside that scope; the environment and ``simulate`` step it in numpy and numba, in float64. A user
+who calls the pure functions in their own ``jax.jit`` gets their own precision; ``jax.enable_x64(True)`` around the
+call gives float64.
 
 ``jax`` and ``jnp`` here are modules imported at their first attribute's use: the Gymnasium environment steps on
 numba and never touches them, so making and stepping it imports no JAX (about a second and a half saved).
@@ -15,15 +16,21 @@ numba and never touches them, so making and stepping it imports no JAX (about a 
 import functools
 import importlib
 import types
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, ParamSpec, TypeVar
 
-__all__ = ["float64", "float64_scope", "jax", "jit", "jnp"]
+import numpy as np
+
+__all__ = ["float64", "float64_scope", "jax", "jit", "jnp", "namespace"]
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 class _OnFirstUse(types.ModuleType):
     """A module that is imported when one of its attributes is first read."""
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str) -> Any:
         return getattr(importlib.import_module(self.__name__), name)
 
 
@@ -35,28 +42,37 @@ else:
     jnp = _OnFirstUse("jax.numpy")
 
 
-def float64_scope():
+def namespace(*values: Any) -> Any:
+    """The array namespace for ``values``: numpy where every one is a numpy value or a Python number (one rig in
+    floats, stepped from Python without JAX), else ``jax.numpy`` (traced, batched or JAX arrays). The functions
+    written over it (the plant's derivatives, the task's, the sensors', the controllers' laws) carry out the same
+    IEEE operations in either."""
+    numpy_like = (float, int, complex, np.ndarray, np.generic)
+    return np if all(isinstance(value, numpy_like) for value in values) else jnp
+
+
+def float64_scope() -> Any:
     """A context in which JAX's default float is float64 (thread-local; the previous setting returns on exit)."""
     return jax.enable_x64(True)
 
 
-def float64(function):
+def float64(function: Callable[P, R]) -> Callable[P, R]:
     """Decorate ``function`` to run in :func:`float64_scope`."""
 
     @functools.wraps(function)
-    def in_float64(*args, **kwargs):
+    def in_float64(*args: P.args, **kwargs: P.kwargs) -> R:
         with jax.enable_x64(True):
             return function(*args, **kwargs)
 
     return in_float64
 
 
-def jit(function, **options):
+def jit(function: Callable[P, R], **options: Any) -> Callable[P, R]:
     """``jax.jit(function, **options)``, made at the first call: a module that defines it imports no JAX."""
     compiled = None
 
     @functools.wraps(function)
-    def call(*args, **kwargs):
+    def call(*args: P.args, **kwargs: P.kwargs) -> R:
         nonlocal compiled
         if compiled is None:
             compiled = jax.jit(function, **options)

@@ -11,7 +11,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
 from invpend.rig.params import CONTROL_PERIOD
 
@@ -35,8 +34,10 @@ class Controller:
 
 
 class LawController(Controller):
-    """A controller whose law is one pure JAX function, ``law(memory, state) -> (memory, force)``, so that the
-    same code runs here step by step and, batched with ``vmap`` over plants, in :mod:`invpend.evaluation.robustness`.
+    """A controller whose law is one pure function, ``law(memory, state) -> (memory, force)``, written over the
+    array namespace of its state (:func:`invpend._jax.namespace`): the same code runs here step by step in numpy,
+    with no JAX to import or compile, and, traced by JAX and batched with ``vmap`` over plants, in the compiled
+    closed loops (:mod:`invpend.evaluation.robustness`, a training run's warm-up).
 
     Subclasses give :meth:`law` and :meth:`initial_memory` (the integrators, the catch flag, ...).
     """
@@ -46,20 +47,18 @@ class LawController(Controller):
         raise NotImplementedError
 
     def initial_memory(self) -> Any:
-        """The law's memory at the start of a run (a pytree of arrays)."""
-        return jnp.asarray(0.0, float)
+        """The law's memory at the start of a run (a pytree of numpy arrays)."""
+        return np.float64(0.0)
 
-    @float64
     def reset(self) -> None:
         self._memory = self.initial_memory()
 
-    @float64
     def __call__(self, t: float, state: ArrayLike) -> float:
         if not hasattr(self, "_step"):
-            self._step = jax.jit(self.law())
+            self._step = self.law()
         if not hasattr(self, "_memory"):
             self.reset()
-        self._memory, force = self._step(self._memory, jnp.asarray(state, dtype=float))
+        self._memory, force = self._step(self._memory, np.asarray(state, dtype=np.float64))
         return float(force)
 
 

@@ -15,15 +15,21 @@ through the plant's own equations, and LQR takes over inside a catch region near
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable, Sequence
+from typing import Any
 
-import control
 import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike
 
-from invpend._jax import float64, jax, jnp
+from invpend._jax import float64, jax, jnp, namespace
 from invpend.controllers.base import LawController
-from invpend.envs.task import TaskConfig, wrap_angle
+from invpend.envs.task import TaskConfig, angle_wrapped, wrap_angle
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
-from invpend.rig.plant import constants, force_for_cart_acceleration, linearise
+from invpend.rig.plant import PlantConstants, constants, force_for_cart_acceleration, linearise
+
+Law = Callable[[Any, Any], tuple[Any, Any]]
+"""A controller's law, ``(memory, state) -> (memory, force)`` (:class:`~invpend.controllers.base.LawController`)."""
 
 _REWARD = TaskConfig()
 PAPER_Q = (_REWARD.x_weight, 0.0, _REWARD.theta_weight, 0.0)
@@ -33,18 +39,26 @@ PAPER_R = _REWARD.force_weight
 """LQR's weight on the force: the reward's."""
 
 
-def lqr_gain(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> np.ndarray:
+def lqr_gain(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = PAPER_R) -> np.ndarray:
     """The continuous-time LQR gain K (shape (4,)) of u = -K s for the plant linearised upright
     (python-control's ``lqr``)."""
     return lqr_solution(params, q, r)[0]
 
 
-def lqr_solution(params: PlantParams, q=PAPER_Q, r: float = PAPER_R) -> tuple[np.ndarray, np.ndarray]:
+def lqr_solution(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = PAPER_R
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """(K, S): :func:`lqr_gain` and the Riccati solution S, whose ``s^T S s`` is the linear closed loop's
-    cost-to-go and falls along its every trajectory (a Lyapunov function)."""
+    cost-to-go and falls along its every trajectory (a Lyapunov function).
+
+    What python-control's ``lqr`` computes without slycot, ``S = solve_continuous_are(A, B, Q, R)`` and ``K = R^-1
+    B^T S``, called directly: importing python-control costs a command more than a second, and its matplotlib
+    (``tests/test_controllers.py`` checks that the two agree to the last bit).
+    """
     a, b = linearise(params)
-    gain, riccati, _ = control.lqr(a, b, np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]]))
-    return np.asarray(gain).reshape(4), np.asarray(riccati)
+    weights, cost = np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]])
+    riccati = scipy.linalg.solve_continuous_are(a, b, weights, cost)
+    gain = np.linalg.solve(cost, b.T @ riccati)
+    return gain.reshape(4), riccati
 
 
 def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray:
@@ -62,19 +76,19 @@ class LQR(LawController):
 
     name = "lqr"
 
-    def __init__(self, params: PlantParams = PlantParams(), q=PAPER_Q, r: float = PAPER_R):
+    def __init__(self, params: PlantParams = PlantParams(), q: Sequence[float] = PAPER_Q, r: float = PAPER_R) -> None:
         self.params = params
         self.gain = lqr_gain(params, q, r)
         self.force_limit = params.force_limit
 
         self.reset()
 
-    def law(self):
-        gain, limit = jnp.asarray(self.gain), self.force_limit
+    def law(self) -> Law:
+        gain, limit = self.gain, self.force_limit
 
-        def lqr(memory, state):
-            s = state.at[2].set(wrap_angle(state[2]))
-            return memory, jnp.clip(-jnp.dot(gain, s), -limit, limit)
+        def lqr(memory: Any, state: Any) -> tuple[Any, Any]:
+            xp = namespace(state)
+            return memory, xp.clip(-xp.dot(gain, angle_wrapped(state)), -limit, limit)
 
         return lqr
 
@@ -100,9 +114,9 @@ class EnergySwingUp(LawController):
         centring: tuple[float, float] = (4.0, 3.0),
         catch_angle: float = 0.5,
         catch_energy: float = 0.5,
-        q=PAPER_Q,
+        q: Sequence[float] = PAPER_Q,
         r: float = PAPER_R,
-    ):
+    ) -> None:
         self.params = params
         self.lqr = LQR(params, q, r)
         self.energy_gain = energy_gain
@@ -116,43 +130,44 @@ class EnergySwingUp(LawController):
         self._constants = constants(p)
         self.reset()
 
-    def initial_memory(self):
-        return jnp.bool_(False)  # caught: LQR has taken over
+    def initial_memory(self) -> np.bool_:
+        return np.bool_(False)  # caught: LQR has taken over
 
     @property
     def caught(self) -> bool:
         return bool(self._memory)
 
-    def pole_energy(self, state):
+    def pole_energy(self, state: Any) -> Any:
         """The pole's energy relative to upright at rest, in J (zero there)."""
-        return 0.5 * self._inertia * state[3] ** 2 + self._mgl * (jnp.cos(state[2]) - 1.0)
+        return 0.5 * self._inertia * state[3] ** 2 + self._mgl * (namespace(state).cos(state[2]) - 1.0)
 
-    @float64
-    def force_for_acceleration(self, state, x_ddot: float) -> float:
+    def force_for_acceleration(self, state: ArrayLike, x_ddot: float) -> float:
         """The cart force that gives cart acceleration ``x_ddot`` at ``state`` (the plant's own equations)."""
-        return float(force_for_cart_acceleration(jnp.asarray(state, dtype=float), x_ddot, self._constants))
+        return float(force_for_cart_acceleration(np.asarray(state, dtype=np.float64), float(x_ddot), self._constants))
 
-    def law(self):
+    def law(self) -> Law:
         k_x, k_v = self.centring
         return energy_law(self._constants, self.params.force_limit, self._inertia, self._mgl, self.lqr.law(),
                           self.energy_gain, self.max_acceleration, k_x, k_v, self.catch_angle, self.catch_energy)
 
 
-def energy_law(c, limit, inertia, mgl, lqr, k_e, a_max, k_x, k_v, catch_angle, catch_energy):
+def energy_law(c: PlantConstants, limit: Any, inertia: Any, mgl: Any, lqr: Law, k_e: Any, a_max: Any, k_x: Any,
+               k_v: Any, catch_angle: Any, catch_energy: Any) -> Law:
     """:class:`EnergySwingUp`'s law ``(caught, state) -> (caught, force)`` from its numbers (floats, or JAX values
     when :func:`design_for_rail` tries many at once) and the catch's law ``lqr``."""
     catch_energy = catch_energy * 2 * mgl
 
-    def energy_lqr(caught, state):
+    def energy_lqr(caught: Any, state: Any) -> tuple[Any, Any]:
+        xp = namespace(state)
         theta = wrap_angle(state[2])
-        energy = 0.5 * inertia * state[3] ** 2 + mgl * (jnp.cos(state[2]) - 1.0)
-        near = (jnp.abs(theta) < catch_angle) & (jnp.abs(energy) < catch_energy)
-        lost = jnp.abs(theta) > 2 * catch_angle  # lost it: pump again
+        energy = 0.5 * inertia * state[3] ** 2 + mgl * (xp.cos(state[2]) - 1.0)
+        near = (xp.abs(theta) < catch_angle) & (xp.abs(energy) < catch_energy)
+        lost = xp.abs(theta) > 2 * catch_angle  # lost it: pump again
         caught = near | (caught & ~lost)
-        sign = jnp.where(state[3] * jnp.cos(theta) >= 0, 1.0, -1.0)  # sign(0) = +1 starts the swing from rest
-        accel = jnp.clip(k_e * energy * sign - k_x * state[0] - k_v * state[1], -a_max, a_max)
-        pump = jnp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
-        return caught, jnp.where(caught, lqr(0.0, state)[1], pump)
+        sign = xp.where(state[3] * xp.cos(theta) >= 0, 1.0, -1.0)  # sign(0) = +1 starts the swing from rest
+        accel = xp.clip(k_e * energy * sign - k_x * state[0] - k_v * state[1], -a_max, a_max)
+        pump = xp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
+        return caught, xp.where(caught, lqr(0.0, state)[1], pump)
 
     return energy_lqr
 
@@ -195,22 +210,22 @@ class RailSwingUp(LawController):
 
     name = "energy-lqr"
 
-    def __init__(self, params: PlantParams, gains: dict | None = None):
+    def __init__(self, params: PlantParams, gains: dict | None = None) -> None:
         self.params = params
         self.gains = dict(gains if gains is not None else design_for_rail(params))
         self.lqr = LQR(params, rail_weights(params))
         self.riccati = lqr_solution(params, rail_weights(params))[1]
         self.reset()
 
-    def initial_memory(self):
-        return jnp.bool_(False)
+    def initial_memory(self) -> np.bool_:
+        return np.bool_(False)
 
-    def law(self):
+    def law(self) -> Law:
         g = self.gains
         level = catch_value(self.riccati, self.params.track_limit, g["catch_level"])
         return rail_law(constants(self.params), self.lqr.law(), g["energy_gain"], g["max_acceleration"],
                         g["position_gain"], g["velocity_gain"], g["amplitude"], g["energy_target"],
-                        jnp.asarray(self.riccati), level)
+                        self.riccati, level)
 
 
 def catch_value(riccati: np.ndarray, track_limit: float, level: float) -> float:
@@ -228,7 +243,8 @@ def rail_weights(params: PlantParams) -> tuple:
     return (PAPER_Q[0] * (PAPER_RAIL / params.track_limit) ** 2, *PAPER_Q[1:])
 
 
-def rail_law(c, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, riccati, catch_value, catch_angle=0.5):
+def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: Any, amplitude: Any, energy_target: Any,
+             riccati: Any, catch_value: Any, catch_angle: float = 0.5) -> Law:
     """:class:`RailSwingUp`'s law from the plant's constants ``c`` (:func:`invpend.rig.plant.constants`) and its gains
     (numbers, or JAX values when :func:`design_for_rail` tries many plants and gains in one compiled program). LQR
     catches where its cost-to-go ``s^T S s`` (``riccati`` S) is below ``catch_value`` (:func:`catch_value`): where
@@ -237,27 +253,28 @@ def rail_law(c, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, riccati, ca
     mgl = c.pole_mass * c.gravity * c.pole_half_length
     limit = c.force_limit
 
-    def rail_lqr(caught, state):
+    def rail_lqr(caught: Any, state: Any) -> tuple[Any, Any]:
+        xp = namespace(state)
         theta = wrap_angle(state[2])
-        energy = 0.5 * inertia * state[3] ** 2 + mgl * (jnp.cos(state[2]) - 1.0)
-        s = state.at[2].set(theta)
-        near = (jnp.abs(theta) < catch_angle) & (s @ riccati @ s < catch_value)
-        caught = near | (caught & ~(jnp.abs(theta) > 2 * catch_angle))
+        energy = 0.5 * inertia * state[3] ** 2 + mgl * (xp.cos(state[2]) - 1.0)
+        s = angle_wrapped(state)
+        near = (xp.abs(theta) < catch_angle) & (s @ riccati @ s < catch_value)
+        caught = near | (caught & ~(xp.abs(theta) > 2 * catch_angle))
         # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest (within
         # 2 % of the hanging energy) the cart goes to +A at once, which starts the swing however strong the friction
-        sign = jnp.where(energy < -0.98 * 2 * mgl, 1.0, jnp.tanh(state[3] * jnp.cos(theta) / 0.1))
+        sign = xp.where(energy < -0.98 * 2 * mgl, 1.0, xp.tanh(state[3] * xp.cos(theta) / 0.1))
         # pumping towards a little above the upright energy (energy_target times 2 m g l): the pole then passes the
         # top with some speed rather than creeping up to it, which hinge friction would stop short of
-        reference = jnp.clip(-k_e * (energy - energy_target * 2 * mgl) * sign, -amplitude, amplitude)
-        accel = jnp.clip(k_x * (reference - state[0]) - k_v * state[1], -a_max, a_max)
-        pump = jnp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
+        reference = xp.clip(-k_e * (energy - energy_target * 2 * mgl) * sign, -amplitude, amplitude)
+        accel = xp.clip(k_x * (reference - state[0]) - k_v * state[1], -a_max, a_max)
+        pump = xp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
         # the balance with the model's dry friction compensated (the pump's force has it: the plant's equations give
         # it), then an inverse dead zone on either: smooth signs, so that a command near zero does not chatter. The
         # balance's small corrections would otherwise vanish in the two
-        balance = lqr(0.0, state)[1] + c.coulomb_friction * jnp.tanh(state[1] / 0.02)
-        force = jnp.where(caught, balance, pump)
-        force = force + c.force_deadband * jnp.tanh(force / 0.05)
-        return caught, jnp.clip(force, -limit, limit)
+        balance = lqr(0.0, state)[1] + c.coulomb_friction * xp.tanh(state[1] / 0.02)
+        force = xp.where(caught, balance, pump)
+        force = force + c.force_deadband * xp.tanh(force / 0.05)
+        return caught, xp.clip(force, -limit, limit)
 
     return rail_lqr
 
@@ -285,13 +302,14 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
     gain_names = ("energy_gain", "max_acceleration", "position_gain", "velocity_gain", "amplitude", "energy_target")
     _, riccati = lqr_solution(params, rail_weights(params))
 
-    def run(g, v, k, offset, encoders):
-        def lqr(memory, state):
-            s = state.at[2].set(wrap_angle(state[2]))
-            return memory, jnp.clip(-jnp.dot(k, s), -v.constants.force_limit, v.constants.force_limit)
+    def run(g: Any, v: Any, k: Any, offset: Any, encoders: bool) -> tuple[Any, Any]:
+        def lqr(memory: Any, state: Any) -> tuple[Any, Any]:
+            return memory, jnp.clip(-jnp.dot(k, angle_wrapped(state)), -v.constants.force_limit,
+                                    v.constants.force_limit)
 
         level = g[names.index("catch_level")] * catch_value(riccati, params.track_limit, 1.0)
-        law = rail_law(v.constants, lqr, *(g[names.index(n)] for n in gain_names), jnp.asarray(riccati), level)
+        k_e, a_max, k_x, k_v, amplitude, energy_target = (g[names.index(n)] for n in gain_names)
+        law = rail_law(v.constants, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, jnp.asarray(riccati), level)
         states = closed_loop(law, jnp.bool_(False), start.at[2].add(offset), jnp.zeros(steps, float), v, None,
                              params.substeps, estimate=encoders)
         down = jnp.abs(wrap_angle(states[:, 2])) >= 0.2

@@ -11,9 +11,13 @@ control period. theta is wrapped to (-pi, pi] first.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-from invpend._jax import jnp
+import numpy as np
+
+from invpend._jax import namespace
 from invpend.controllers.base import LawController
 from invpend.envs.task import wrap_angle
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
@@ -46,18 +50,19 @@ class DualLoopPID(LawController):
         self.force_limit, self.dt = force_limit, dt
         self.reset()
 
-    def initial_memory(self):
-        return jnp.zeros(2, float)  # the integrals of x and of theta
+    def initial_memory(self) -> np.ndarray:
+        return np.zeros(2)  # the integrals of x and of theta
 
-    def law(self):
+    def law(self) -> Callable[[Any, Any], tuple[Any, Any]]:
         d, a, dt, limit = self.displacement, self.angle, self.dt, self.force_limit
 
-        def pid(integrals, state):
+        def pid(integrals: Any, state: Any) -> tuple[Any, Any]:
+            xp = namespace(state)
             x, x_dot, theta_dot = state[0], state[1], state[3]
             theta = wrap_angle(state[2])
             u = (d.kp * x + d.ki * integrals[0] + d.kd * x_dot) + (
                 a.kp * theta + a.ki * integrals[1] + a.kd * theta_dot)
-            return integrals + dt * jnp.stack([x, theta]), jnp.clip(u, -limit, limit)
+            return integrals + dt * xp.stack([x, theta]), xp.clip(u, -limit, limit)
 
         return pid
 

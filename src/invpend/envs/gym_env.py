@@ -39,17 +39,6 @@ def check_episode(initial: str, initial_noise: float, max_episode_steps: int | N
             whole_number("max_episode_steps", steps, 1, MAX_EPISODE_STEPS))
 
 
-def float_rig(params: PlantParams, obs_noise: float = 0.0, action_delay: int = 0) -> tuple[rig.RigParams, rig.Wiring]:
-    """One rig in floats for :data:`invpend.rig.scalar.FLOAT`: (its parameters, the stages it holds)."""
-    if not isinstance(params, PlantParams):
-        raise InvalidValue(f"params must be a PlantParams, got {params!r}")
-    obs_noise = real_number("obs_noise", obs_noise)
-    action_delay = whole_number("action_delay", action_delay, 0, rig.MAX_DELAY)
-    wiring = rig.Wiring(substeps=params.substeps, delayed=action_delay > 0, noisy=obs_noise > 0,
-                        estimate=params.has_encoders)
-    return rig.RigParams(scalar.constants(params), params.track_limit, float(obs_noise), np.int32(action_delay)), wiring
-
-
 class CartPoleSwingUpEnv(gym.Env):
     """Swing the pole up from hanging and balance it, on the paper's cart-pole (``docs/task.md``).
 
@@ -129,7 +118,7 @@ class CartPoleSwingUpEnv(gym.Env):
         self.initial = initial
         self.render_mode = render_mode
         self.dt = CONTROL_PERIOD
-        self._rig_params, self._wiring = float_rig(self.params, obs_noise, action_delay)
+        self._rig_params, self._wiring = scalar.float_rig(self.params, obs_noise, action_delay)
         # Unbounded entries get float32's largest value, as Gymnasium's CartPole does: an infinite
         # bound makes check_env warn and some libraries' normalisers fail.
         big = np.finfo(np.float32).max

@@ -109,7 +109,7 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
     def default_params(self) -> EnvParams:
         return EnvParams(max_steps_in_episode=self.task.max_steps)
 
-    def step_env(self, key: jax.Array, state: EnvState, action, params: EnvParams
+    def step_env(self, key: jax.Array, state: EnvState, action: Any, params: EnvParams
                  ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict[Any, Any]]:
         p = params.rig
         rig.check_one(p, "EnvParams.rig")
@@ -129,7 +129,7 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         state, reading = rig.reset(jax.random.fold_in(key, 1), start, params.rig, self.wiring)
         return observation(reading), EnvState(rig=state, reading=reading, time=0)
 
-    def get_obs(self, state: EnvState, params=None, key=None) -> jax.Array:
+    def get_obs(self, state: EnvState, params: EnvParams | None = None, key: jax.Array | None = None) -> jax.Array:
         return observation(state.reading)
 
     def is_terminated(self, state: EnvState, params: EnvParams) -> jax.Array:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from invpend._jax import jax, jnp
+from invpend._jax import jax, jnp, namespace
 from invpend.errors import InvalidValue
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
@@ -56,7 +57,7 @@ class TaskConfig:
     out_of_track_penalty: float = 100.0
     """Subtracted on the step the cart leaves the track (B_t of Eq. 20)."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise InvalidValue(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
         for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
@@ -65,19 +66,25 @@ class TaskConfig:
                 raise InvalidValue(f"{name} must be a finite number >= 0, got {value!r}")
 
 
-def _xp(value):
-    """numpy for numpy values (the environment's float path), else jax.numpy (traced or batched)."""
-    return np if isinstance(value, (float, int, np.ndarray, np.floating)) else jnp
 
-
-def wrap_angle(theta):
+def wrap_angle(theta: Any) -> Any:
     """theta wrapped to (-pi, pi]; works on numpy and JAX arrays alike."""
-    return math.pi - _xp(theta).mod(math.pi - theta, 2 * math.pi)
+    return math.pi - namespace(theta).mod(math.pi - theta, 2 * math.pi)
 
 
-def observation(state):
+def angle_wrapped(state: Any) -> Any:
+    """The state (x, x_dot, theta, theta_dot) with theta wrapped by :func:`wrap_angle`: the error from upright that a
+    balance law feeds back. A copy for numpy, as JAX's arrays are."""
+    if namespace(state) is np:
+        wrapped = np.array(state, dtype=np.float64)
+        wrapped[2] = wrap_angle(wrapped[2])
+        return wrapped
+    return state.at[2].set(wrap_angle(state[2]))
+
+
+def observation(state: Any) -> Any:
     """[sin theta, cos theta, theta_dot, x, x_dot] (:data:`OBSERVATION`, float32)."""
-    xp = _xp(state)
+    xp = namespace(state)
     x, x_dot, theta, theta_dot = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
     features = [xp.sin(theta), xp.cos(theta), theta_dot, x, x_dot]
     if xp is np and state.ndim == 1:  # one state of the environment: stacking numpy scalars costs microseconds
@@ -85,24 +92,24 @@ def observation(state):
     return xp.stack(features, axis=-1).astype(xp.float32)
 
 
-def agent_observation(state, commands):
+def agent_observation(state: Any, commands: Any) -> Any:
     """The :func:`observation` followed by the agent's last commands (normalised, newest first; shape (k,)):
     what an agent with ``past_commands = k`` sees. With k = 0 it is the observation itself."""
     obs = observation(state)
     return jnp.concatenate([obs, commands.astype(obs.dtype)], axis=-1) if commands.shape[-1] else obs
 
 
-def remember(commands, action):
+def remember(commands: Any, action: Any) -> Any:
     """The last commands with ``action`` (normalised) pushed in front and the oldest dropped."""
     return jnp.concatenate([jnp.reshape(action, (1,)).astype(commands.dtype), commands])[:commands.shape[0]]
 
 
-def out_of_track(state, track_limit: float = PlantParams.track_limit):
+def out_of_track(state: Any, track_limit: float = PlantParams.track_limit) -> Any:
     """Whether the cart is beyond the track's end, |x| > track_limit."""
-    return _xp(state).abs(state[..., 0]) > track_limit
+    return namespace(state).abs(state[..., 0]) > track_limit
 
 
-def reward(next_state, applied_force, task: TaskConfig, track_limit: float = PlantParams.track_limit):
+def reward(next_state: Any, applied_force: Any, task: TaskConfig, track_limit: float = PlantParams.track_limit) -> Any:
     """Eq. 20 for the state reached after applying ``applied_force`` over one step (u_{t-1} of Simulink)."""
     theta = wrap_angle(next_state[..., 2])
     x = next_state[..., 0]
@@ -110,13 +117,13 @@ def reward(next_state, applied_force, task: TaskConfig, track_limit: float = Pla
     return -task.reward_scale * cost - task.out_of_track_penalty * out_of_track(next_state, track_limit)
 
 
-def outcome(next_state, applied_force, task: TaskConfig, track_limit: float):
+def outcome(next_state: Any, applied_force: Any, task: TaskConfig, track_limit: float) -> Any:
     """The task's verdict on one step of the rig (:func:`invpend.rig.step.step`), from the state it reached and the
     force that acted: (the Eq. 20 reward, terminated). Pure, on numpy and JAX values alike."""
     return reward(next_state, applied_force, task, track_limit), out_of_track(next_state, track_limit)
 
 
-def initial_state(kind: str, rng=None, noise: float = 0.05):
+def initial_state(kind: str, rng: Any = None, noise: float = 0.05) -> Any:
     """A starting state (x, x_dot, theta, theta_dot) at rest.
 
     :param kind: 'hanging' (theta = pi), 'upright' (theta = 0), 'tilted' (theta = :data:`TILT`),
@@ -134,7 +141,7 @@ def initial_state(kind: str, rng=None, noise: float = 0.05):
     if not use_jax and kind in ("random-hanging", "random-upright", "anywhere"):
         rng = rng if rng is not None else np.random.default_rng()
 
-    def uniform(low, high, shape):
+    def uniform(low: Any, high: Any, shape: Any) -> Any:
         if use_jax:
             return jax.random.uniform(rng, shape, float, low, high)
         return rng.uniform(low, high, size=shape)
@@ -148,20 +155,20 @@ def initial_state(kind: str, rng=None, noise: float = 0.05):
     return state
 
 
-def balance_start(theta_wrapped, angle: float = BALANCE_ANGLE):
+def balance_start(theta_wrapped: Any, angle: float = BALANCE_ANGLE) -> Any:
     """Index of the first sample from which |theta| < angle holds to the end; ``len(theta)`` if the last
     sample is outside. Works on numpy and JAX arrays (theta already wrapped)."""
-    xp = _xp(theta_wrapped)
+    xp = namespace(theta_wrapped)
     outside = xp.abs(theta_wrapped) >= angle
     index = xp.arange(theta_wrapped.shape[0])
     return xp.max(xp.where(outside, index, -1)) + 1
 
 
-def behavioural_success(states, track_limit: float = PlantParams.track_limit, angle: float = BALANCE_ANGLE,
-                        within: float = SUCCESS_WITHIN):
+def behavioural_success(states: Any, track_limit: float = PlantParams.track_limit, angle: float = BALANCE_ANGLE,
+                        within: float = SUCCESS_WITHIN) -> Any:
     """Behavioural success of one deterministic episode, from its states (the initial one included):
     the cart never leaves the track, and |theta| < ``angle`` from ``within`` seconds at the latest to the end."""
-    xp = _xp(states)
+    xp = namespace(states)
     off = xp.any(xp.abs(states[:, 0]) > track_limit)
     start = balance_start(wrap_angle(states[:, 2]), angle)
     return (~off) & (start <= int(round(within / CONTROL_PERIOD))) & (start < states.shape[0])

@@ -29,7 +29,9 @@ Metrics, all computed from a :class:`Trajectory`:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -59,7 +61,7 @@ def balance_start(theta_wrapped: np.ndarray, angle: float = BALANCE_ANGLE) -> in
     return first if first < len(theta_wrapped) else None
 
 
-def _pulse_windows(t: np.ndarray, onsets, start: float):
+def _pulse_windows(t: np.ndarray, onsets: np.ndarray, start: float) -> Iterator[tuple[float, np.ndarray]]:
     """(onset, mask of the samples from it to the next onset or the end) for each pulse at or after ``start``."""
     onsets = np.asarray(onsets)
     for i, onset in enumerate(onsets):
@@ -168,7 +170,7 @@ class Metrics:
     run_max_abs_x: float = NAN
     """Max |x| over the whole run, the swing-up included (m): what the rail must hold."""
 
-    def __getitem__(self, name: str):
+    def __getitem__(self, name: str) -> Any:
         return getattr(self, name)
 
     def as_dict(self) -> dict:

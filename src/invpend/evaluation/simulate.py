@@ -3,24 +3,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from invpend._jax import float64
 from invpend.controllers.base import Controller
 from invpend.errors import InvalidValue
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance, pulse_onsets
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
-from invpend.rig.plant import step_jit
 from invpend.rig.sensing import estimates_for
-from invpend.rig.variation import fixed
 
 EXPERIMENTS = ("white-noise", "pulse")
 """The paper's two experiments (section 4.2), 10 s each: Simulink's band-limited white noise on the
@@ -63,23 +60,6 @@ class Trajectory:
         )
 
 
-def eager_backend(params: PlantParams) -> rig.Backend:
-    """The rig's stages for a Python loop over one rig: the actuator in floats (numba), the plant's step compiled by
-    XLA as inside the compiled loops, numpy between them."""
-    float_constants = scalar.constants(params)
-
-    def actuate(motor: float, command: float, c: Any, dt: float) -> tuple[float, float]:
-        return scalar.actuate(motor, command, float_constants, dt)
-
-    def plant_step(state: Any, force: float, disturbance: float, c: Any, substeps: int,
-                   dt: float) -> tuple[np.ndarray, float]:
-        nxt, applied = step_jit(state, force, disturbance, c, substeps=substeps, dt=dt)
-        return np.asarray(nxt), float(applied)
-
-    return rig.Backend(np, actuate, plant_step)
-
-
-@float64
 def simulate(
     controller: Controller,
     params: PlantParams = PlantParams(),
@@ -98,6 +78,9 @@ def simulate(
     :param estimate: the controller sees encoder positions and velocities estimated from them
         (:mod:`invpend.rig.sensing`); by default when the plant has an encoder or the controller is a policy
         trained so
+
+    The rig is stepped in floats (:data:`invpend.rig.scalar.FLOAT`, as the Gymnasium environment steps it) and the
+    controller is called with a numpy state: the classical laws then run in numpy, and a run imports no JAX.
     """
     if estimate is None:
         estimate = estimates_for(controller, params)
@@ -110,8 +93,9 @@ def simulate(
     forces = np.full(n + 1, np.nan)
     states[0] = np.asarray(initial_state, dtype=np.float64)
     controller.reset()
-    rig_params, wiring = fixed({}, params), rig.Wiring(substeps=params.substeps, estimate=estimate, dt=dt)
-    backend = eager_backend(params)
+    rig_params, wiring = scalar.float_rig(params)
+    wiring = dataclasses.replace(wiring, estimate=estimate, dt=dt)
+    backend = scalar.FLOAT
     state = rig.at_rest(states[0], rig_params, wiring, backend)
     last = n
     for k in range(n):

@@ -41,7 +41,7 @@ class Disturbance:
 class NoDisturbance(Disturbance):
     """No force at all."""
 
-    def forces(self, n_steps, dt, rng=None):
+    def forces(self, n_steps: int, dt: float, rng: np.random.Generator | None = None) -> np.ndarray:
         return np.zeros(n_steps)
 
 
@@ -63,7 +63,7 @@ class WhiteNoise(Disturbance):
     sample_time: float = 0.1
     seed: int | None = PAPER_NOISE_SEED
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (math.isfinite(self.power) and self.power >= 0):
             raise InvalidValue(f"white-noise power must be finite and >= 0, got {self.power!r}")
         if not (math.isfinite(self.sample_time) and self.sample_time > 0):
@@ -82,7 +82,7 @@ class WhiteNoise(Disturbance):
         samples = gen.standard_normal(int(index.max(initial=0)) + 1) * self.std
         return samples[index]
 
-    def forces(self, n_steps, dt, rng=None):
+    def forces(self, n_steps: int, dt: float, rng: np.random.Generator | None = None) -> np.ndarray:
         return self.value(_step_times(n_steps, dt), rng)
 
 
@@ -98,7 +98,7 @@ class Pulse(Disturbance):
     width: float = 0.2
     delay: float = 5.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not math.isfinite(self.amplitude):
             raise InvalidValue(f"pulse amplitude must be finite, got {self.amplitude!r}")
         if not (math.isfinite(self.period) and self.period > 0):
@@ -121,7 +121,7 @@ class Pulse(Disturbance):
             return np.zeros(0)
         return self.delay + self.period * np.arange(math.ceil((duration - self.delay) / self.period - 1e-9))
 
-    def forces(self, n_steps, dt, rng=None):
+    def forces(self, n_steps: int, dt: float, rng: np.random.Generator | None = None) -> np.ndarray:
         return self.value(_step_times(n_steps, dt))
 
 
@@ -131,13 +131,13 @@ class Sum(Disturbance):
 
     parts: tuple[Disturbance, ...] = field(default_factory=tuple)
 
-    def forces(self, n_steps, dt, rng=None):
+    def forces(self, n_steps: int, dt: float, rng: np.random.Generator | None = None) -> np.ndarray:
         total = np.zeros(n_steps)
         for part in self.parts:
             total = total + part.forces(n_steps, dt, rng)
         return total
 
-    def __add__(self, other):
+    def __add__(self, other: Disturbance) -> Sum:
         return Sum(self.parts + (other,))
 
 

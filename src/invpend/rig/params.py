@@ -174,7 +174,7 @@ class PlantParams:
         return self.replace(**changes)
 
 
-def motor_terms(torque_constant, resistance, gear_ratio, pinion_radius):
+def motor_terms(torque_constant: Any, resistance: Any, gear_ratio: Any, pinion_radius: Any) -> tuple[Any, Any]:
     """(k_f, b_m) of a voltage-driven DC motor on the cart: its force per volt at stall, K_g K_t / (R_m r) in N/V,
     and the back-EMF's damping of the cart, k_f K_g K_t / r in N*s/m. Plain arithmetic, so the values may be JAX
     values drawn inside a compiled episode."""
@@ -182,7 +182,7 @@ def motor_terms(torque_constant, resistance, gear_ratio, pinion_radius):
     return per_volt, per_volt * gear_ratio * torque_constant / pinion_radius
 
 
-def centroid_inertia(kind: str, mass, half_length):
+def centroid_inertia(kind: str, mass: Any, half_length: Any) -> Any:
     """J_c of a pole of ``kind`` ('rod': a uniform rod of length 2l, m*l^2/3; 'point': 0); plain arithmetic,
     so ``mass`` and ``half_length`` may be JAX values drawn inside a compiled episode."""
     return 0.0 * mass if kind == "point" else mass * half_length**2 / 3.0

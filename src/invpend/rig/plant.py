@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from invpend._jax import float64, jax, jit, jnp
+from invpend._jax import float64, jax, jit, jnp, namespace
 from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia, motor_terms
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
@@ -46,13 +46,13 @@ class PlantConstants(NamedTuple):
     theta_counts: Any
 
 
-def array_namespace(values: dict):
+def array_namespace(values: dict) -> tuple[Any, Any]:
     """(jax.numpy, the default float) if any of ``values`` is a JAX value (drawn inside a compiled function),
     else (numpy, float64): the form of the plant's numbers made from them."""
     return (jnp, float) if any(isinstance(v, jax.Array) for v in values.values()) else (np, np.float64)
 
 
-def constants(params: PlantParams, **values) -> PlantConstants:
+def constants(params: PlantParams, **values: Any) -> PlantConstants:
     """The plant's constants: numpy float64 scalars, or JAX arrays of the default float type where an
     override is a JAX value. Numpy keeps them float64 until a compiled function takes them, which then
     computes in its own precision (float64 in :func:`invpend._jax.float64_scope`).
@@ -87,10 +87,12 @@ def stacked_constants(params: list[PlantParams]) -> PlantConstants:
     return PlantConstants(*(np.stack(column) for column in zip(*each, strict=False)))
 
 
-def is_static_zero(value) -> bool:
+def is_static_zero(value: Any) -> bool:
     """``value`` is zero, and known to be when a function is traced (a constant of the plant, not drawn)."""
     if isinstance(value, float):  # the float plant's constants, checked at every step: no array round trip
         return value == 0.0
+    if isinstance(value, (np.ndarray, np.generic)):  # known without JAX, which a numpy caller need not import
+        return bool(np.all(value == 0))
     return not isinstance(value, jax.core.Tracer) and bool(np.all(np.asarray(value) == 0))
 
 
@@ -100,11 +102,11 @@ def _staged(c: PlantConstants) -> PlantConstants:
     return PlantConstants(*(jnp.asarray(v) for v in c))
 
 
-def saturate(force, c: PlantConstants):
+def saturate(force: Any, c: PlantConstants) -> Any:
     return jnp.clip(force, -c.force_limit, c.force_limit)
 
 
-def accelerations(x_dot, sin, cos, theta_dot, force, c: PlantConstants):
+def accelerations(x_dot: Any, sin: Any, cos: Any, theta_dot: Any, force: Any, c: PlantConstants) -> tuple[Any, Any]:
     """(x'', theta'') for total cart force ``force`` (dry friction included) at an angle given by its sine
     and cosine.
 
@@ -123,20 +125,24 @@ def accelerations(x_dot, sin, cos, theta_dot, force, c: PlantConstants):
     return (a22 * rhs1 - a12 * rhs2) / det, (a11 * rhs2 - a12 * rhs1) / det
 
 
-def derivatives(state, force, c: PlantConstants):
-    """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated)."""
+def derivatives(state: Any, force: Any, c: PlantConstants) -> Any:
+    """ds/dt for total cart force ``force`` (controller plus disturbance, already saturated): in numpy where the
+    state, the force and the constants are numpy values or numbers (a controller's law stepped from Python, the
+    linearisation), else in JAX."""
     x_dot, theta, theta_dot = state[1], state[2], state[3]
     # Dry friction only where a plant may have it: its term (zero when F_c = 0) would still change how XLA
     # contracts the equations' products into fused multiply-adds, and with it the last bits of every run.
     dry = not is_static_zero(c.coulomb_friction)
-    c = _staged(c)
+    xp = namespace(state, force, *c)
+    if xp is jnp:
+        c = _staged(c)
     if dry:
-        force = force - c.coulomb_friction * jnp.tanh(x_dot / COULOMB_SPEED)
-    x_ddot, theta_ddot = accelerations(x_dot, jnp.sin(theta), jnp.cos(theta), theta_dot, force, c)
-    return jnp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
+        force = force - c.coulomb_friction * xp.tanh(x_dot / COULOMB_SPEED)
+    x_ddot, theta_ddot = accelerations(x_dot, xp.sin(theta), xp.cos(theta), theta_dot, force, c)
+    return xp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
 
 
-def rk4(s, total, c: PlantConstants, h):
+def rk4(s: Any, total: Any, c: PlantConstants, h: Any) -> Any:
     """One classical Runge-Kutta step of length ``h`` of ds/dt = :func:`derivatives` ``(s, total, c)``:
     arithmetic on arrays, shared like :func:`accelerations` with the numba-compiled plant (which binds
     ``derivatives`` to its own)."""
@@ -147,7 +153,8 @@ def rk4(s, total, c: PlantConstants, h):
     return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
+def step(state: Any, force: Any, disturbance: Any, c: PlantConstants, substeps: int = 10,
+         dt: float = CONTROL_PERIOD) -> tuple[Any, Any]:
     """Advance one control period: saturate ``force``, hold it and ``disturbance``, RK4 over substeps.
 
     :param state: (x, x_dot, theta, theta_dot)
@@ -162,17 +169,18 @@ def step(state, force, disturbance, c: PlantConstants, substeps: int = 10, dt: f
     total = applied + disturbance
     h = dt / substeps
 
-    def substep(s, _):
+    def substep(s: Any, _: Any) -> Any:
         return rk4(s, total, c, h), None
 
     state, _ = jax.lax.scan(substep, jnp.asarray(state, dtype=float), None, length=substeps)
     return state, applied
 
 
-def rollout(state, forces, disturbances, c: PlantConstants, substeps: int = 10, dt: float = CONTROL_PERIOD):
+def rollout(state: Any, forces: Any, disturbances: Any, c: PlantConstants, substeps: int = 10,
+            dt: float = CONTROL_PERIOD) -> Any:
     """Open-loop trajectory: the states after each of ``forces`` (shape (T,)), as an array (T, 4)."""
 
-    def one(s, fd):
+    def one(s: Any, fd: Any) -> Any:
         s, _ = step(s, fd[0], fd[1], c, substeps, dt)
         return s, s
 
@@ -180,7 +188,7 @@ def rollout(state, forces, disturbances, c: PlantConstants, substeps: int = 10, 
     return states
 
 
-def force_for_cart_acceleration(state, x_ddot, c: PlantConstants):
+def force_for_cart_acceleration(state: Any, x_ddot: Any, c: PlantConstants) -> Any:
     """The cart force that gives the cart acceleration ``x_ddot`` at ``state``.
 
     The cart's acceleration is affine in the force, so two evaluations of :func:`derivatives` give it
@@ -191,7 +199,7 @@ def force_for_cart_acceleration(state, x_ddot, c: PlantConstants):
     return (x_ddot - free) / per_newton
 
 
-def energy(state, c: PlantConstants):
+def energy(state: Any, c: PlantConstants) -> Any:
     """Total mechanical energy in J, potential zero at the hinge height (conserved without friction and force)."""
     x_dot, theta, theta_dot = state[1], state[2], state[3]
     c = _staged(c)
@@ -204,16 +212,26 @@ def energy(state, c: PlantConstants):
     return kinetic + m * c.gravity * l * jnp.cos(theta)
 
 
-@float64
-def linearise(params: PlantParams, state=(0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous-time (A, B) of ds/dt = A s + B u about ``state`` with u = 0 (default: upright at rest)."""
+COMPLEX_STEP = 2.0**-600
+"""The step of :func:`linearise`'s complex-step derivatives: small enough that its square vanishes beside any
+term, a power of two so that dividing by it is exact."""
+
+
+def linearise(params: PlantParams, state: Any = (0.0, 0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time (A, B) of ds/dt = A s + B u about ``state`` with u = 0 (default: upright at rest).
+
+    The derivatives of :func:`derivatives` by complex step, ``Im f(s + i h e_j) / h`` (Squire and Trapp, "Using
+    complex variables to estimate derivatives of real functions", SIAM Review 40, 1998): exact to rounding like
+    automatic differentiation, as the equations are arithmetic and analytic functions, and in numpy, so that an
+    LQR design needs no JAX.
+    """
     # Dry friction has no linearisation at rest: the slope of its smooth sign, F_c/v_c, is an artefact of
     # the smoothing, and would show up in A as a large viscous friction.
     c = constants(params)._replace(coulomb_friction=np.float64(0.0))
-    s0 = jnp.asarray(state, dtype=float)
-    a = jax.jacfwd(lambda s: derivatives(s, 0.0, c))(s0)
-    b = jax.jacfwd(lambda u: derivatives(s0, u, c))(jnp.asarray(0.0, float))
-    return np.asarray(a), np.asarray(b).reshape(4, 1)
+    s0, h = np.asarray(state, dtype=np.complex128), COMPLEX_STEP
+    a = np.column_stack([derivatives(s0 + 1j * h * e, 0.0, c).imag / h for e in np.eye(4)])
+    b = derivatives(s0, 1j * h, c).imag / h
+    return a, b.reshape(4, 1)
 
 
 # Compiled forms for eager callers, in float64 whatever the caller's JAX setting.

@@ -16,17 +16,18 @@ import types
 import numba
 import numpy as np
 
+from invpend.errors import InvalidValue, real_number, whole_number
 from invpend.rig import actuator, plant
-from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED
-from invpend.rig.step import Backend
+from invpend.rig import step as rig
+from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams
 
-__all__ = ["FLOAT", "actuate", "constants", "step"]
+__all__ = ["FLOAT", "actuate", "constants", "float_rig", "step"]
 
 _accelerations = numba.njit(cache=True)(plant.accelerations)
 
 
 @numba.njit(cache=True)
-def _derivatives(s, total, c):
+def _derivatives(s: np.ndarray, total: float, c: plant.PlantConstants) -> np.ndarray:
     force = total - c.coulomb_friction * math.tanh(s[1] / COULOMB_SPEED)  # as plant.derivatives does
     x_ddot, theta_ddot = _accelerations(s[1], math.sin(s[2]), math.cos(s[2]), s[3], force, c)
     return np.array([s[1], x_ddot, s[3], theta_ddot])
@@ -43,7 +44,8 @@ _actuate = numba.njit(cache=True)(types.FunctionType(actuator.stages.__code__, {
 
 
 @numba.njit(cache=True)
-def _step(state, force, disturbance, c, substeps, dt):
+def _step(state: np.ndarray, force: float, disturbance: float, c: plant.PlantConstants, substeps: int,
+          dt: float) -> tuple[np.ndarray, float]:
     applied = min(max(force, -c.force_limit), c.force_limit)
     total = applied + disturbance
     h = dt / substeps
@@ -53,7 +55,7 @@ def _step(state, force, disturbance, c, substeps, dt):
     return s, applied
 
 
-def constants(params) -> plant.PlantConstants:
+def constants(params: PlantParams) -> plant.PlantConstants:
     """The plant's constants as Python floats, the form the compiled step takes."""
     return plant.PlantConstants(*(float(v) for v in plant.constants(params)))
 
@@ -78,6 +80,18 @@ def step(state: np.ndarray, force: float, disturbance: float, c: plant.PlantCons
     return _step(state, float(force), float(disturbance), c, int(substeps), float(dt))
 
 
-FLOAT = Backend(np, actuate, step)
+FLOAT = rig.Backend(np, actuate, step)
 """The rig's stages for one rig in floats (:func:`invpend.rig.step.step` with ``backend=FLOAT``): numpy, and the
 actuator and plant compiled by numba. The Gymnasium environment steps its rig with it."""
+
+
+def float_rig(params: PlantParams, obs_noise: float = 0.0, action_delay: int = 0) -> tuple[rig.RigParams, rig.Wiring]:
+    """One rig in floats for :data:`FLOAT`: (its parameters, the stages it holds), for the Gymnasium environment
+    and :func:`invpend.evaluation.simulate.simulate`."""
+    if not isinstance(params, PlantParams):
+        raise InvalidValue(f"params must be a PlantParams, got {params!r}")
+    obs_noise = real_number("obs_noise", obs_noise)
+    action_delay = whole_number("action_delay", action_delay, 0, rig.MAX_DELAY)
+    wiring = rig.Wiring(substeps=params.substeps, delayed=action_delay > 0, noisy=obs_noise > 0,
+                        estimate=params.has_encoders)
+    return rig.RigParams(constants(params), params.track_limit, float(obs_noise), np.int32(action_delay)), wiring

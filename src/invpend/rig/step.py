@@ -101,14 +101,14 @@ JAX = Backend(jnp, actuator.actuate, plant.step)
 """JAX for every stage: traceable, for compiled loops and ``vmap``."""
 
 
-def delay_line(pending, command, params: RigParams, xp=jnp):
+def delay_line(pending: Any, command: Any, params: RigParams, xp: Any = jnp) -> tuple[Any, Any]:
     """Push ``command`` into the line (newest first) and return (the new line, the command that acts now, the one
     of ``params.delay`` periods ago)."""
     pending = xp.concatenate([xp.reshape(xp.asarray(command, pending.dtype), (1,)), pending[:-1]])
     return pending, pending[params.delay]
 
 
-def read(state: RigState, params: RigParams, wiring: Wiring, noise=None):
+def read(state: RigState, params: RigParams, wiring: Wiring, noise: Any = None) -> tuple[RigState, Any]:
     """What the sensors give of the rig's plant now: (the rig with the encoders' reading kept for the next
     estimate, the reading).
 
@@ -121,16 +121,16 @@ def read(state: RigState, params: RigParams, wiring: Wiring, noise=None):
     return state, measured
 
 
-def sensor_noise(key, params: RigParams, shape=(4,)):
+def sensor_noise(key: Any, params: RigParams, shape: Any = (4,)) -> Any:
     """The sensors' error: :attr:`RigParams.obs_noise` times standard normal draws of ``shape`` from ``key``."""
     return params.obs_noise * jax.random.normal(key, shape, float)
 
 
-def _noise(key, params: RigParams, wiring: Wiring):
+def _noise(key: Any, params: RigParams, wiring: Wiring) -> Any:
     return sensor_noise(key, params) if wiring.noisy and key is not None else None
 
 
-def at_rest(start, params: RigParams, wiring: Wiring, backend: Backend = JAX) -> RigState:
+def at_rest(start: Any, params: RigParams, wiring: Wiring, backend: Backend = JAX) -> RigState:
     """A rig at rest in plant state ``start``, not yet read. The encoders' previous reading is that of ``start``
     itself, so that the first velocity estimate is zero (the rig starts at rest)."""
     xp = backend.xp
@@ -140,7 +140,8 @@ def at_rest(start, params: RigParams, wiring: Wiring, backend: Backend = JAX) ->
     return RigState(start, zero, xp.zeros(MAX_DELAY + 1, start.dtype), first, zero)
 
 
-def reset(key, start, params: RigParams, wiring: Wiring, noise=None, backend: Backend = JAX):
+def reset(key: Any, start: Any, params: RigParams, wiring: Wiring, noise: Any = None, backend: Backend = JAX
+          ) -> tuple[RigState, Any]:
     """A rig at rest in plant state ``start`` and its first reading: (its state, the reading).
 
     :param key: draws the first reading's sensor noise (with :attr:`Wiring.noisy`); or give ``noise``
@@ -149,7 +150,7 @@ def reset(key, start, params: RigParams, wiring: Wiring, noise=None, backend: Ba
                 _noise(key, params, wiring) if noise is None else noise)
 
 
-def drive(state: RigState, command, params: RigParams, wiring: Wiring, disturbance=0.0,
+def drive(state: RigState, command: Any, params: RigParams, wiring: Wiring, disturbance: Any = 0.0,
           backend: Backend = JAX) -> RigState:
     """One control period under ``command`` (N) and a ``disturbance`` force on the cart (N, not saturated): the
     delay line, the actuator and the plant, not yet read. A loop that reads at the start of each period (a
@@ -163,15 +164,15 @@ def drive(state: RigState, command, params: RigParams, wiring: Wiring, disturban
     return RigState(nxt, motor, pending, state.positions, applied)
 
 
-def advance(state: RigState, command, params: RigParams, wiring: Wiring, disturbance=0.0, noise=None,
-            backend: Backend = JAX):
+def advance(state: RigState, command: Any, params: RigParams, wiring: Wiring, disturbance: Any = 0.0, noise: Any = None,
+            backend: Backend = JAX) -> Any:
     """One control period, then the sensors' reading with the noise given: (the rig's next state, its reading).
     :func:`step` draws the noise from a key."""
     return read(drive(state, command, params, wiring, disturbance, backend), params, wiring, noise)
 
 
-def step(key, state: RigState, command, params: RigParams, wiring: Wiring = Wiring(), disturbance=0.0,
-         backend: Backend = JAX):
+def step(key: Any, state: RigState, command: Any, params: RigParams, wiring: Wiring = Wiring(), disturbance: Any = 0.0,
+         backend: Backend = JAX) -> Any:
     """One control period of the rig: ``(key, state, command, params) -> (state, reading)``, pure for ``jit``
     and ``vmap``.
 

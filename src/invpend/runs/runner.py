@@ -482,12 +482,12 @@ def train_seeds(cfg: TrainConfig, seeds: list[int], out: Path, resume: bool = Fa
                 on_progress(s, results[s].stopped_by)
         return results
     jobs = [(to_toml(cfg.replace(seed=s)), str(out / f"seed-{s}"), resume, tensorboard) for s in seeds]
-    results = {}
+    stopped: dict[int, RunStatus] = {}
     for i, stopped_by in in_processes(_train_seed_in_process, jobs, workers):
-        results[seeds[i]] = stopped_by
+        stopped[seeds[i]] = stopped_by
         if on_progress:
             on_progress(seeds[i], stopped_by)
-    return {s: RunResult(out / f"seed-{s}", read_progress(out / f"seed-{s}" / "progress.csv"), results[s])
+    return {s: RunResult(out / f"seed-{s}", read_progress(out / f"seed-{s}" / "progress.csv"), stopped[s])
             for s in seeds}
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from invpend.agents.config import AgentConfig, with_own
 from invpend.envs.task import (
@@ -108,7 +109,7 @@ class TrainConfig:
     plant: PlantParams = PlantParams()
     """The plant trained on."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         # the agent's own hyperparameters: its defaults where none are given, another agent's carried over by name
         object.__setattr__(self, "agent_config", with_own(self.agent, self.agent_config))
         if self.stop not in STOP_RULES:
@@ -127,7 +128,7 @@ class TrainConfig:
         self._check_warmup()
         self._check_evaluation_and_randomisation()
 
-    def _check_warmup(self):
+    def _check_warmup(self) -> None:
         if self.warmup not in WARMUPS:
             raise InvalidValue(f"unknown warmup {self.warmup!r}; choose from {', '.join(WARMUPS)}")
         noise = self.warmup_noise
@@ -136,7 +137,7 @@ class TrainConfig:
         if self.warmup != "uniform" and self.agent_config.random_steps < 1:
             raise InvalidValue(f"warmup = {self.warmup!r} acts during the agent's random_steps; set random_steps >= 1")
 
-    def _check_evaluation_and_randomisation(self):
+    def _check_evaluation_and_randomisation(self) -> None:
         for name in ("eval_every", "patience"):
             whole_number(name, getattr(self, name), 0)
         if self.patience and not (self.eval_every and self.stop == "success"):
@@ -169,5 +170,5 @@ class TrainConfig:
             raise InvalidValue(f"randomize must be a list of 'NAME=LO:HI' strings, got {self.randomize!r}")
         return tuple(parse_range(r, self.plant) for r in self.randomize)
 
-    def replace(self, **changes) -> TrainConfig:
+    def replace(self, **changes: Any) -> TrainConfig:
         return dataclasses.replace(self, **changes)
