@@ -214,11 +214,6 @@ ENGINES = ["invpend", pytest.param("mujoco", marks=pytest.mark.skipif(
     __import__("importlib").util.find_spec("mujoco") is None, reason="needs the compare extra's mujoco"))]
 
 
-NOT_HELD = {("long-pole", "mujoco")}
-"""Where the rail-aware swing-up designed on the fit does not hold the true rig yet: the pole heavier than its
-0.35 kg cart and 0.9 m long, in MuJoCo (whose dry friction sticks). Its fit is as good as the others' (masses within
-1 %); the design's switching law, chosen on variants of the model in invpend, loses its catch there. Measured, not
-asserted, in ``bench/own_rig.py``."""
 
 
 @pytest.mark.slow
@@ -235,9 +230,8 @@ def test_from_20_seconds_of_an_unknown_rig_to_a_swing_up_that_holds_it(name, eng
         assert fit.values[field] == pytest.approx(getattr(true, field), rel=0.10), field
         assert fit.identified[field]
     assert fit.fit_seconds + fit.held_out_seconds == 20.0
-    if (name, engine) not in NOT_HELD:
-        held, reach = _holds(make_controller("energy-lqr", fit.plant), true, engine)
-        assert held and reach <= true.track_limit
+    held, reach = _holds(make_controller("energy-lqr", fit.plant), true, engine)
+    assert held and reach <= true.track_limit
 
 
 @pytest.mark.slow

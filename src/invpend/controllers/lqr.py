@@ -176,6 +176,12 @@ PAPER_RAIL = PlantParams().track_limit
 """The paper's rail (half-length, m): on it and longer ones the classic swing-up has room enough."""
 RAIL_MARGIN = 0.15
 """The share of the rail a rail-aware swing-up keeps free on its model, for the model's error."""
+REST_ENERGY = 0.995
+"""Below this share of the hanging energy the pole counts as at rest, and the rail-aware swing-up's reference is +A
+at once, whatever the pole's motion: a swing of up to 0.14 rad. At 0.98 (0.28 rad) the first push could leave the pole
+swinging just inside it, with the cart held at +A, where a cart whose dry friction sticks stays and pumps nothing (the
+long pole of ``tests/test_identify.py`` in MuJoCo hung so for 9 s and was never caught); above the threshold the
+smooth sign pumps."""
 RAIL_GRID = {"energy_gain": (0.5, 2.0), "max_acceleration": (8.0, 25.0), "position_gain": (80.0, 160.0),
              "velocity_gain": (12.0, 25.0), "amplitude": (0.08, 0.12, 0.16, 0.2), "catch_level": (3.0,),
              "energy_target": (0.0, 0.1)}
@@ -260,9 +266,9 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
         s = angle_wrapped(state)
         near = (xp.abs(theta) < catch_angle) & (s @ riccati @ s < catch_value)
         caught = near | (caught & ~(xp.abs(theta) > 2 * catch_angle))
-        # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest (within
-        # 2 % of the hanging energy) the cart goes to +A at once, which starts the swing however strong the friction
-        sign = xp.where(energy < -0.98 * 2 * mgl, 1.0, xp.tanh(state[3] * xp.cos(theta) / 0.1))
+        # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest
+        # (REST_ENERGY) the cart goes to +A at once, which starts the swing however strong the friction
+        sign = xp.where(energy < -REST_ENERGY * 2 * mgl, 1.0, xp.tanh(state[3] * xp.cos(theta) / 0.1))
         # pumping towards a little above the upright energy (energy_target times 2 m g l): the pole then passes the
         # top with some speed rather than creeping up to it, which hinge friction would stop short of
         reference = xp.clip(-k_e * (energy - energy_target * 2 * mgl) * sign, -amplitude, amplitude)
