@@ -28,6 +28,7 @@ def batch(n=16, seed=0):
     return Transitions(f(n, 5), jnp.clip(f(n, 1), -1, 1), f(n), f(n, 5), jnp.zeros(n, jnp.float32))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(AGENTS))
 def test_an_agent_acts_updates_and_gives_a_policy_of_one_shape(name):
     agent, cfg = agents.get(name), AgentConfig.for_agent(name, minibatch=16)
@@ -73,6 +74,7 @@ def test_sac_log_probability_is_the_squashed_gaussian_density():
     assert float(log_prob[0]) == pytest.approx(density, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_sac_lowers_alpha_while_the_policy_is_more_random_than_its_target():
     cfg = AgentConfig.for_agent("sac", target_entropy=-1.0)
     nets = sac.networks(cfg, FORCE_LIMIT)
@@ -91,6 +93,7 @@ def test_sac_lowers_alpha_while_the_policy_is_more_random_than_its_target():
     assert float(new.log_alpha) > float(state.log_alpha)
 
 
+@pytest.mark.slow
 def test_td3_updates_actor_and_targets_every_second_step_and_the_critics_every_step():
     cfg = AgentConfig.for_agent("td3", tau=0.5)
     nets = td3.AGENT.networks(cfg, FORCE_LIMIT)

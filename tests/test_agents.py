@@ -70,6 +70,7 @@ def test_target_smoothing_noise_is_clipped():
     assert not np.allclose(y, y_plain)
 
 
+@pytest.mark.slow
 def test_update_reduces_critic_loss_on_a_fixed_batch():
     cfg = AgentConfig.for_agent("improved-ddpg", tau=1.0)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))
@@ -86,6 +87,7 @@ def test_update_reduces_critic_loss_on_a_fixed_batch():
     assert int(state.updates) == 200
 
 
+@pytest.mark.slow
 def test_soft_target_update_moves_by_tau():
     cfg = AgentConfig.for_agent("ddpg", tau=0.1)
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))

@@ -54,6 +54,7 @@ def test_steps_as_the_gymnasium_environment():
     assert t >= 50
 
 
+@pytest.mark.slow
 def test_a_batch_of_plants_in_one_vmap():
     env = CartPoleSwingUp()
     masses = (0.1, 0.2, 0.4)
@@ -85,6 +86,7 @@ def test_it_computes_in_the_callers_precision():
         assert state.rig.plant.dtype == jnp.float64
 
 
+@pytest.mark.slow
 def test_domain_randomisation_draws_the_gymnax_environments_rigs():
     """Rigs drawn from ranges as a randomised training episode draws them (mass, sensor noise, delay), vmapped:
     each copy's command acts after its own delay, and its observation carries its own noise."""

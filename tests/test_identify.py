@@ -82,6 +82,7 @@ def test_a_log_is_read_as_it_was_written(tmp_path):
         np.testing.assert_allclose(a, b, atol=1e-8)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variants", [VARIANTS, IDENTIFIED_VARIANTS])
 def test_the_excitation_keeps_the_cart_inside_the_margin_on_every_variant(float64, variants):
     import jax.numpy as jnp

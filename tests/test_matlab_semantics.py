@@ -37,6 +37,7 @@ def test_per_parameter_clip_treats_each_twin_critic_alone():
     assert float(jnp.linalg.norm(global_clip[1])) < 0.011  # the global clip would have shrunk it too
 
 
+@pytest.mark.slow
 def test_l2_regularisation_reaches_weights_not_biases():
     cfg = AgentConfig.for_agent("ddpg", l2_regularisation=1e-2, grad_clip_method="none")
     state = ddpg.agent_init(cfg, jax.random.PRNGKey(0))

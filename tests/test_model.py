@@ -77,6 +77,7 @@ def test_the_imagined_reward_and_termination_are_the_tasks():
     np.testing.assert_array_equal(np.asarray(t), term)
 
 
+@pytest.mark.slow
 def test_an_imagined_rollout_keeps_the_transition_that_leaves_the_track():
     cfg = CFG.replace(model_horizon=6)
     state = dynamics.init(cfg, jax.random.PRNGKey(0))

@@ -42,6 +42,7 @@ def test_agent_observation_appends_the_commands_newest_first():
     np.testing.assert_array_equal(agent_observation(s, jnp.zeros(0, jnp.float32)), observation(s))
 
 
+@pytest.mark.slow
 def test_training_observations_carry_the_actions_taken():
     carry, stats = jax.jit(make_episode_fn(CFG))(init_carry(CFG))
     n = int(stats.length)

@@ -43,6 +43,7 @@ def test_evaluation_function_is_mean_reward():
     assert evaluate_small_pool(rewards, jnp.array([0, 1]))[0] == -np.inf
 
 
+@pytest.mark.slow
 def test_median_rule_and_recursive_settlement():
     # capacity for 2 small pools of 5 transitions
     pools = pools_init(10, 5, 100, OBS_DIM)
@@ -87,6 +88,7 @@ def test_the_running_median_is_nanmedian_of_the_history_also_when_the_ring_wraps
     assert int(pools.history_count) > 7  # the ring wrapped
 
 
+@pytest.mark.slow
 def test_minibatch_mixing():
     cfg = AgentConfig.for_agent("improved-ddpg", minibatch=16, pool_fraction=0.25, replay_capacity=100)
     replay = replay_init(100, OBS_DIM)

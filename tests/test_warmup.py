@@ -38,6 +38,7 @@ def states(obs):
     return np.stack([obs[:, 3], obs[:, 4], np.arctan2(obs[:, 0], obs[:, 1]), obs[:, 2]], axis=1)
 
 
+@pytest.mark.slow
 def test_without_noise_the_commands_are_the_controllers_and_swing_the_pole_up():
     obs, action, next_obs = one_episode(0.0)
     assert len(action) == STEPS  # on the track to the end
@@ -53,6 +54,7 @@ def test_without_noise_the_commands_are_the_controllers_and_swing_the_pole_up():
     assert next_obs[-1, 1] > 0.99 and abs(next_obs[-1, 2]) < 0.5  # upright at the end, and held
 
 
+@pytest.mark.slow
 def test_noise_is_added_with_the_standard_deviation_asked_for():
     quiet, _, _ = one_episode(0.0)
     obs, action, _ = one_episode(0.1)
@@ -69,6 +71,7 @@ def test_noise_is_added_with_the_standard_deviation_asked_for():
     assert not np.allclose(obs[: len(quiet)][:50], quiet[:50])  # the noise moves the plant
 
 
+@pytest.mark.slow
 def test_the_agent_acts_after_random_steps():
     _, action, _ = one_episode(0.0, random_steps=100)
     _, expected, _ = one_episode(0.0)
