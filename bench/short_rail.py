@@ -8,7 +8,8 @@ the nominal plant; one episode of its swing-ups with noise fills the pool first)
     python bench/short_rail.py --out DIR --summary        # the table of runs already in DIR
 
 For each run: the episode of the first behavioural success (the success check of every run: from hanging, held from
-10 s on, the cart never past the rail), and the kept policy simulated for 20 s from hanging under the paper's pulse
+10 s on, the cart never past the rail; the median is over every seed, one without success counting as more than the
+budget), and the kept policy simulated for 20 s from hanging under the paper's pulse
 train on the same rail (held, and the cart's reach over the whole run as a share of the rail).
 """
 
@@ -76,7 +77,9 @@ def summary(out: Path) -> None:
                                                                                                   strict=True)]
         got = [f for f in firsts if f is not None]
         cells = ", ".join(str(f) if f is not None else f">{n}" for f, n in zip(firsts, episodes, strict=True))
-        median = f"{np.median(got):.0f}" if len(got) > len(seeds) / 2 else "-"
+        # over every seed, one without success counting as more than the budget: defined while most succeed
+        middle = np.median([f if f is not None else np.inf for f in firsts])
+        median = f"{middle:.0f}" if np.isfinite(middle) else "-"
         reach = ", ".join(f"{r:.2f}" for ok, r in checks if ok)
         held = sum(ok for ok, _ in checks)
         print(f"| {agent} | {variant} | {len(seeds)} | {len(got)} | {cells} | {median} | {held} | {reach} |")
