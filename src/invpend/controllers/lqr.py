@@ -261,9 +261,9 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
 
     def rail_lqr(caught: Any, state: Any) -> tuple[Any, Any]:
         xp = namespace(state)
-        theta = wrap_angle(state[2])
-        energy = 0.5 * inertia * state[3] ** 2 + mgl * (xp.cos(state[2]) - 1.0)
         s = angle_wrapped(state)
+        theta = s[2]
+        energy = 0.5 * inertia * state[3] ** 2 + mgl * (xp.cos(state[2]) - 1.0)
         near = (xp.abs(theta) < catch_angle) & (s @ riccati @ s < catch_value)
         caught = near | (caught & ~(xp.abs(theta) > 2 * catch_angle))
         # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest

@@ -66,7 +66,6 @@ class TaskConfig:
                 raise InvalidValue(f"{name} must be a finite number >= 0, got {value!r}")
 
 
-
 def wrap_angle(theta: Any) -> Any:
     """theta wrapped to (-pi, pi]; works on numpy and JAX arrays alike."""
     return math.pi - namespace(theta).mod(math.pi - theta, 2 * math.pi)

@@ -49,7 +49,8 @@ class PlantConstants(NamedTuple):
 def array_namespace(values: dict) -> tuple[Any, Any]:
     """(jax.numpy, the default float) if any of ``values`` is a JAX value (drawn inside a compiled function),
     else (numpy, float64): the form of the plant's numbers made from them."""
-    return (jnp, float) if any(isinstance(v, jax.Array) for v in values.values()) else (np, np.float64)
+    xp = namespace(*values.values())
+    return (jnp, float) if xp is jnp else (np, np.float64)
 
 
 def constants(params: PlantParams, **values: Any) -> PlantConstants:
