@@ -238,4 +238,3 @@ def linearise(params: PlantParams, state: Any = (0.0, 0.0, 0.0, 0.0)) -> tuple[n
 # Compiled forms for eager callers, in float64 whatever the caller's JAX setting.
 step_jit = float64(jit(step, static_argnames=("substeps",)))
 rollout_jit = float64(jit(rollout, static_argnames=("substeps",)))
-force_for_cart_acceleration_jit = float64(jit(force_for_cart_acceleration))
