@@ -14,6 +14,9 @@ from numpy.typing import ArrayLike
 from invpend.errors import InvalidValue
 from invpend.rig.params import CONTROL_PERIOD
 
+Law = Callable[[Any, Any], tuple[Any, Any]]
+"""A controller's law, ``(memory, state) -> (memory, force)`` (:class:`LawController`)."""
+
 
 class Controller:
     """A state-feedback controller acting every control period.
@@ -42,7 +45,7 @@ class LawController(Controller):
     Subclasses give :meth:`law` and :meth:`initial_memory` (the integrators, the catch flag, ...).
     """
 
-    def law(self) -> Callable[[Any, Any], tuple[Any, Any]]:
+    def law(self) -> Law:
         """The pure function ``(memory, state) -> (memory, force in N)``; state is (x, x_dot, theta, theta_dot)."""
         raise NotImplementedError
 

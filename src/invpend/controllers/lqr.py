@@ -15,7 +15,7 @@ through the plant's own equations, and LQR takes over inside a catch region near
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,13 +23,10 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from invpend._jax import float64, jax, jnp, namespace
-from invpend.controllers.base import LawController
+from invpend.controllers.base import Law, LawController
 from invpend.envs.task import TaskConfig, angle_wrapped, wrap_angle
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.plant import PlantConstants, constants, force_for_cart_acceleration, linearise
-
-Law = Callable[[Any, Any], tuple[Any, Any]]
-"""A controller's law, ``(memory, state) -> (memory, force)`` (:class:`~invpend.controllers.base.LawController`)."""
 
 _REWARD = TaskConfig()
 PAPER_Q = (_REWARD.x_weight, 0.0, _REWARD.theta_weight, 0.0)

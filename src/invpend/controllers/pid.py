@@ -11,14 +11,13 @@ control period. theta is wrapped to (-pi, pi] first.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from invpend._jax import namespace
-from invpend.controllers.base import LawController
+from invpend.controllers.base import Law, LawController
 from invpend.envs.task import wrap_angle
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
@@ -53,7 +52,7 @@ class DualLoopPID(LawController):
     def initial_memory(self) -> np.ndarray:
         return np.zeros(2)  # the integrals of x and of theta
 
-    def law(self) -> Callable[[Any, Any], tuple[Any, Any]]:
+    def law(self) -> Law:
         d, a, dt, limit = self.displacement, self.angle, self.dt, self.force_limit
 
         def pid(integrals: Any, state: Any) -> tuple[Any, Any]:

@@ -13,14 +13,13 @@ from __future__ import annotations
 import json
 import math
 import zipfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from invpend._jax import jnp
-from invpend.controllers.base import Controller
+from invpend.controllers.base import Controller, Law
 from invpend.envs.task import OBSERVATION, agent_observation, observation, remember
 from invpend.errors import InvalidValue, PolicyError
 from invpend.host.files import atomic_write, seed_folders
@@ -164,7 +163,7 @@ class PolicyController(Controller):
         self.commands = np.concatenate([np.array([a], np.float32), self.commands])[:self.past_commands]
         return a * self.force_limit
 
-    def law(self) -> Callable[[Any, Any], tuple[Any, Any]]:
+    def law(self) -> Law:
         """The same network as a pure JAX function ``(last commands, state) -> (last commands, force)``, for
         batched closed loops (:mod:`invpend.evaluation.robustness`); this numpy class stays the reference that needs
         nothing but numpy."""
