@@ -172,6 +172,23 @@ def test_energy_lqr_on_a_short_rail_stays_on_it(capsys):
     assert m["run_max_abs_x"] >= m["max_abs_x"]
 
 
+@pytest.mark.parametrize("theta", [math.pi - 0.3, 0.05])  # pumping, and caught (LQR would push on to catch)
+def test_the_rail_aware_swing_up_brakes_a_cart_that_could_not_stop_before_the_rails_end(theta):
+    """Beneath the pump and the catch, the guard of the rail's ends: a catch lost on a rig the model misses would
+    otherwise drive the cart off the rail (MuJoCo's rig 5 of ``bench/own_rig.py --drawn 12 --single``: 6 m)."""
+    from invpend.controllers.lqr import RailSwingUp
+
+    plant = PlantParams(track_limit=0.4)
+    gains = {"energy_gain": 2.0, "max_acceleration": 25.0, "position_gain": 160.0, "velocity_gain": 25.0,
+             "amplitude": 0.2, "catch_level": 3.0, "energy_target": 0.0}
+    controller = RailSwingUp(plant, gains)
+    for sign in (1.0, -1.0):
+        controller.reset()
+        assert controller(0.0, [sign * 0.3, sign * 2.0, theta, 0.0]) == -sign * plant.force_limit
+        controller.reset()  # slow enough to stop: the law's own command, short of full force the other way
+        assert controller(0.0, [sign * 0.3, sign * 0.3, theta, 0.0]) != -sign * plant.force_limit
+
+
 def test_a_run_that_leaves_the_rail_says_so_over_the_whole_run(capsys):
     import json
 

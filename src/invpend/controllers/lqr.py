@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from invpend._jax import float64, jax, jnp, namespace
 from invpend.controllers.base import Law, LawController
+from invpend.envs.guard import GuardNumbers, guard
 from invpend.envs.task import TaskConfig, angle_wrapped, wrap_angle
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.plant import PlantConstants, constants, force_for_cart_acceleration, linearise
@@ -173,12 +174,28 @@ PAPER_RAIL = PlantParams().track_limit
 """The paper's rail (half-length, m): on it and longer ones the classic swing-up has room enough."""
 RAIL_MARGIN = 0.15
 """The share of the rail a rail-aware swing-up keeps free on its model, for the model's error."""
+BRAKE_EXCESS = 0.25
+"""Above the pump's target energy by this share of 2 m g l (a quarter of the hanging pole's depth), the rail-aware
+swing-up brakes the pole instead of pumping: it is spinning over the top. On the light rig of ``tests/test_identify.py``
+a catch missed at 12 s left the pole spinning at 4 Hz for the rest of the run, the cart still at the reference."""
+GUARD_MARGIN = 0.03
+"""m before the rail's end at which the rail-aware swing-up's guard means the cart to stand: more than a period's
+travel at 1.5 m/s, inside the room :data:`RAIL_MARGIN` leaves on the shortest rails ..."""
+GUARD_BRAKING = 0.2
+"""... braking at this share of the force limit over the cart's and pole's mass: less than the training guard counts
+on (:data:`~invpend.envs.guard.BRAKING`), for a pole that falls from a lost catch pushes the cart on. Rig 5 of
+``bench/own_rig.py --drawn 12`` in MuJoCo, whose catches the fitted model loses twice: at 0.5 (one log of 20 s) its
+cart stopped 4 cm past the rail's end, at 0.3 (two of 10 s) 6 mm past."""
 REST_ENERGY = 0.995
-"""Below this share of the hanging energy the pole counts as at rest, and the rail-aware swing-up's reference is +A
-at once, whatever the pole's motion: a swing of up to 0.14 rad. At 0.98 (0.28 rad) the first push could leave the pole
-swinging just inside it, with the cart held at +A, where a cart whose dry friction sticks stays and pumps nothing (the
-long pole of ``tests/test_identify.py`` in MuJoCo hung so for 9 s and was never caught); above the threshold the
-smooth sign pumps."""
+"""Below this share of the hanging energy (a swing of up to 0.14 rad) the pole counts as at rest, and the rail-aware
+swing-up's reference is +-A in a square wave at the hanging pole's natural frequency, whatever the pole's motion: it
+starts the swing however strong the friction, and grows it at resonance to where the smooth sign's feedback pumps.
+A constant +A instead (before) could leave the pole swinging just inside the threshold after the first push, the cart
+held at +A; where the cart's dry friction sticks it stays there and pumps nothing (the long pole of
+``tests/test_identify.py`` in MuJoCo with a threshold of 0.98; two of the twelve rigs of ``bench/own_rig.py --drawn
+12`` in MuJoCo with 0.995, heavy poles whose first push left them swinging 0.07 to 0.1 rad, for the whole 30 s). A
+lower threshold (0.9999, 0.02 rad) ends the lock but gives the smooth sign's steep middle a swing of a few hundredths
+of a radian, where on some rigs the cart and the pole chatter at 4 Hz instead of swinging."""
 RAIL_GRID = {"energy_gain": (0.5, 2.0), "max_acceleration": (8.0, 25.0), "position_gain": (80.0, 160.0),
              "velocity_gain": (12.0, 25.0), "amplitude": (0.08, 0.12, 0.16, 0.2), "catch_level": (3.0,),
              "energy_target": (0.0, 0.1)}
@@ -195,7 +212,21 @@ MODEL_VARIANTS = ({"cart_mass": 0.95}, {"cart_mass": 1.05}, {"pole_mass": 0.95, 
 frictions, the actuator and the hinge by 20 % to a factor 2 (about the spread of an identification from 20 s of data
 on MuJoCo's rigs), dry friction and dead zone half again as strong (what a rig's sticking friction does to a model
 without stiction), and the pole starting 0.02 rad off hanging (``start``): the switching law is sensitive to small
-differences, and a design that holds the model alone may not hold the rig."""
+differences, and a design that holds the model alone may not hold the rig. The hinge's stronger variant is at least
+:data:`HINGE_SPREAD` above the model's (:func:`model_variant`)."""
+HINGE_SPREAD = 0.002
+"""N*m*s: how much more hinge friction than its model a design must also pump against. A fit often finds none where a
+rig has some (on MuJoCo's rigs, whose dry friction sticks, fits of 20 s set it to zero, with an upper end of about
+0.0015), and twice zero is zero; the hinge friction of real rigs is 0.0005 to 0.002."""
+
+
+def model_variant(params: PlantParams, factors: dict) -> PlantParams:
+    """``params`` with each field of :data:`MODEL_VARIANTS`' ``factors`` scaled (``start`` is the run's, not the
+    plant's); a larger hinge friction is at least :data:`HINGE_SPREAD` larger."""
+    values = {k: getattr(params, k) * f for k, f in factors.items() if k != "start"}
+    if factors.get("pivot_friction", 1.0) > 1.0:
+        values["pivot_friction"] = max(values["pivot_friction"], params.pivot_friction + HINGE_SPREAD)
+    return params.replace(**values)
 
 
 class RailSwingUp(LawController):
@@ -220,15 +251,15 @@ class RailSwingUp(LawController):
         self.riccati = lqr_solution(params, rail_weights(params))[1]
         self.reset()
 
-    def initial_memory(self) -> np.bool_:
-        return np.bool_(False)
+    def initial_memory(self) -> tuple:
+        return np.bool_(False), np.int32(0)  # caught, and the control periods since the start
 
     def law(self) -> Law:
         g = self.gains
         level = catch_value(self.riccati, self.params.track_limit, g["catch_level"])
         return rail_law(constants(self.params), self.lqr.law(), g["energy_gain"], g["max_acceleration"],
                         g["position_gain"], g["velocity_gain"], g["amplitude"], g["energy_target"],
-                        self.riccati, level)
+                        self.riccati, level, self.params.track_limit)
 
 
 def catch_value(riccati: np.ndarray, track_limit: float, level: float) -> float:
@@ -247,16 +278,20 @@ def rail_weights(params: PlantParams) -> tuple:
 
 
 def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: Any, amplitude: Any, energy_target: Any,
-             riccati: Any, catch_value: Any, catch_angle: float = 0.5) -> Law:
+             riccati: Any, catch_value: Any, track_limit: Any, catch_angle: float = 0.5) -> Law:
     """:class:`RailSwingUp`'s law from the plant's constants ``c`` (:func:`invpend.rig.plant.constants`) and its gains
     (numbers, or JAX values when :func:`design_for_rail` tries many plants and gains in one compiled program). LQR
     catches where its cost-to-go ``s^T S s`` (``riccati`` S) is below ``catch_value`` (:func:`catch_value`): where
-    its balance keeps the cart on the rail, not merely where the pole is near upright."""
+    its balance keeps the cart on the rail, not merely where the pole is near upright. Beneath both, the guard of
+    the rail's ends (:func:`invpend.envs.guard.guard`, :data:`GUARD_MARGIN` before ``track_limit``) brakes a cart
+    that could no longer stop: a catch lost on a rig the model misses drives the cart off the rail otherwise."""
     inertia = c.pole_centroid_inertia + c.pole_mass * c.pole_half_length**2
     mgl = c.pole_mass * c.gravity * c.pole_half_length
     limit = c.force_limit
+    rail = GuardNumbers(c.force_limit, c.cart_mass, c.pole_mass, track_limit)
 
-    def rail_lqr(caught: Any, state: Any) -> tuple[Any, Any]:
+    def rail_lqr(memory: Any, state: Any) -> tuple[Any, Any]:
+        caught, periods = memory
         xp = namespace(state)
         s = angle_wrapped(state)
         theta = s[2]
@@ -264,20 +299,28 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
         near = (xp.abs(theta) < catch_angle) & (s @ riccati @ s < catch_value)
         caught = near | (caught & ~(xp.abs(theta) > 2 * catch_angle))
         # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest
-        # (REST_ENERGY) the cart goes to +A at once, which starts the swing however strong the friction
-        sign = xp.where(energy < -REST_ENERGY * 2 * mgl, 1.0, xp.tanh(state[3] * xp.cos(theta) / 0.1))
+        # (REST_ENERGY) a square wave at the pole's natural frequency, +1 first, starts and grows the swing
+        resonance = xp.where(xp.sin(xp.sqrt(mgl / inertia) * periods * CONTROL_PERIOD) >= 0, 1.0, -1.0)
+        sign = xp.where(energy < -REST_ENERGY * 2 * mgl, resonance, xp.tanh(state[3] * xp.cos(theta) / 0.1))
         # pumping towards a little above the upright energy (energy_target times 2 m g l): the pole then passes the
         # top with some speed rather than creeping up to it, which hinge friction would stop short of
         reference = xp.clip(-k_e * (energy - energy_target * 2 * mgl) * sign, -amplitude, amplitude)
-        accel = xp.clip(k_x * (reference - state[0]) - k_v * state[1], -a_max, a_max)
+        accel = k_x * (reference - state[0]) - k_v * state[1]
+        # a pole spinning over the top (a catch missed) turns faster than the cart can follow a reference: brake it
+        # as Astrom and Furuta's law does, with the cart's acceleration itself in phase with theta_dot cos(theta)
+        # (dE/dt = -m l cos(theta) theta_dot x_ddot), a weak centring keeping it near the middle; at the spin's
+        # frequency the cart moves by millimetres
+        spinning = energy > (energy_target + BRAKE_EXCESS) * 2 * mgl
+        accel = xp.clip(xp.where(spinning, a_max * sign - 0.1 * (k_x * state[0] + k_v * state[1]), accel),
+                        -a_max, a_max)
         pump = xp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
         # the balance with the model's dry friction compensated (the pump's force has it: the plant's equations give
         # it), then an inverse dead zone on either: smooth signs, so that a command near zero does not chatter. The
         # balance's small corrections would otherwise vanish in the two
         balance = lqr(0.0, state)[1] + c.coulomb_friction * xp.tanh(state[1] / 0.02)
-        force = xp.where(caught, balance, pump)
+        force = limit * guard(xp.where(caught, balance, pump) / limit, state, rail, xp, GUARD_MARGIN, GUARD_BRAKING)
         force = force + c.force_deadband * xp.tanh(force / 0.05)
-        return caught, xp.clip(force, -limit, limit)
+        return (caught, periods + 1), xp.clip(force, -limit, limit)
 
     return rail_lqr
 
@@ -312,9 +355,11 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
 
         level = g[names.index("catch_level")] * catch_value(riccati, params.track_limit, 1.0)
         k_e, a_max, k_x, k_v, amplitude, energy_target = (g[names.index(n)] for n in gain_names)
-        law = rail_law(v.constants, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, jnp.asarray(riccati), level)
-        states = closed_loop(law, jnp.bool_(False), start.at[2].add(offset), jnp.zeros(steps, float), v, None,
-                             params.substeps, estimate=encoders)
+        law = rail_law(v.constants, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, jnp.asarray(riccati), level,
+                       params.track_limit)
+        memory = (jnp.bool_(False), jnp.int32(0))
+        states = closed_loop(law, memory, start.at[2].add(offset), jnp.zeros(steps, float), v, None, params.substeps,
+                             estimate=encoders)
         down = jnp.abs(wrap_angle(states[:, 2])) >= 0.2
         return jnp.max(jnp.abs(states[:, 0])), jnp.max(jnp.where(down, jnp.arange(steps + 1), -1))
 
@@ -322,7 +367,7 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
     tries = jax.jit(jax.vmap(run, (0, None, None, None, None)), static_argnums=4)
     held, worst = np.zeros(len(combos), int), np.zeros(len(combos))
     for i, factors in enumerate(({}, *MODEL_VARIANTS)):
-        model = params.replace(**{k: getattr(params, k) * f for k, f in factors.items() if k != "start"})
+        model = model_variant(params, factors)
         v = jax.tree_util.tree_map(lambda a: jnp.asarray(a), fixed({}, model))
         k = jnp.asarray(lqr_gain(model, rail_weights(params)))
         reach, last_down = (np.asarray(a) for a in tries(jnp.asarray(combos), v, k, factors.get("start", 0.0),

@@ -10,11 +10,11 @@ check and every evaluation run its policy without the guard.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from invpend._jax import jnp
 
-__all__ = ["BRAKING", "MARGIN", "guard"]
+__all__ = ["BRAKING", "MARGIN", "GuardNumbers", "guard"]
 
 BRAKING = 0.5
 """The deceleration the guard counts on, as a fraction of the force limit over the cart's and the pole's mass:
@@ -37,15 +37,25 @@ class GuardedPlant(Protocol):
     def track_limit(self) -> Any: ...
 
 
-def guard(action, state, plant: GuardedPlant, xp=jnp):
-    """``action`` (normalised, shape (1,)), or full force toward the centre where the cart at ``state`` (x, x_dot,
-    theta, theta_dot) moves outward and its braking distance reaches the track's end less :data:`MARGIN`.
+class GuardNumbers(NamedTuple):
+    """A :class:`GuardedPlant` from numbers (traced ones, say, where the plant's constants and rail come apart)."""
+
+    force_limit: Any
+    cart_mass: Any
+    pole_mass: Any
+    track_limit: Any
+
+
+def guard(action, state, plant: GuardedPlant, xp=jnp, margin: Any = MARGIN, braking: Any = BRAKING):
+    """``action`` (normalised, shape (1,) or a number), or full force toward the centre where the cart at ``state``
+    (x, x_dot, theta, theta_dot) moves outward and its braking distance (at ``braking``: :data:`BRAKING`) reaches
+    the track's end less ``margin`` (m).
 
     :param xp: the array module, ``jax.numpy`` (in the compiled episode) or ``numpy`` (the Gymnasium wrapper
         :class:`invpend.envs.gym_env.TrackGuard`)
     """
     x, v = state[0], state[1]
-    braking = BRAKING * plant.force_limit / (plant.cart_mass + plant.pole_mass)
-    room = plant.track_limit - MARGIN - xp.abs(x)
-    guarded = (x * v > 0) & (v * v >= 2.0 * braking * room)
+    deceleration = braking * plant.force_limit / (plant.cart_mass + plant.pole_mass)
+    room = plant.track_limit - margin - xp.abs(x)
+    guarded = (x * v > 0) & (v * v >= 2.0 * deceleration * room)
     return xp.where(guarded, -xp.sign(v) * xp.ones_like(action), action).astype(action.dtype)

@@ -27,7 +27,7 @@ float32 by default, float64 under ``jax.enable_x64(True)``.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -38,7 +38,7 @@ try:
 except ImportError as e:  # pragma: no cover - depends on the extra
     raise ImportError("invpend.envs.gymnax_env needs gymnax: pip install 'invpend[functional]'") from e
 
-from invpend.envs.guard import guard
+from invpend.envs.guard import GuardNumbers, guard
 from invpend.envs.gym_env import check_episode
 from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track, outcome
 from invpend.errors import whole_number
@@ -69,13 +69,6 @@ class EnvParams(environment.EnvParams):
     :func:`invpend.rig.step.stack`)."""
     max_steps_in_episode: int = TaskConfig.max_steps
     """Truncation after this many steps of 20 ms."""
-
-
-class _GuardedRig(NamedTuple):
-    force_limit: Any
-    cart_mass: Any
-    pole_mass: Any
-    track_limit: Any
 
 
 class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
@@ -116,7 +109,8 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         action = jnp.clip(jnp.reshape(action, (1,)), -1.0, 1.0)
         if self.track_guard:
             c = p.constants
-            action = guard(action, state.rig.plant, _GuardedRig(c.force_limit, c.cart_mass, c.pole_mass, p.track_limit))
+            numbers = GuardNumbers(c.force_limit, c.cart_mass, c.pole_mass, p.track_limit)
+            action = guard(action, state.rig.plant, numbers)
         after, reading = rig.step(key, state.rig, action[0] * p.constants.force_limit, p, self.wiring)
         reward, terminated = outcome(after.plant, after.applied, self.task, p.track_limit)
         info = {"force": after.applied, "action": action}
