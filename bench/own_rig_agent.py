@@ -13,7 +13,6 @@ controller on the rig would. Wall times are of this machine, the seeds trained i
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from own_rig import identified  # noqa: E402
+from short_rail import first_success  # noqa: E402
 from test_identify import RIGS, _holds  # noqa: E402  (own_rig puts the tests on the path)
 
 from invpend.controllers.registry import make_controller  # noqa: E402
@@ -32,13 +32,6 @@ from invpend.rig.rigfile import write_rig  # noqa: E402
 
 FACT_NAMES = ("track_limit", "theta_counts", "x_resolution")
 """What the user gives with ``--set``: the rail and the encoders."""
-
-
-def first_success(seed_dir: Path) -> int | None:
-    for row in csv.DictReader((seed_dir / "progress.csv").open()):
-        if row["success"] == "1":
-            return int(row["episode"])
-    return None
 
 
 def main() -> None:
