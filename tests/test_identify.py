@@ -25,11 +25,12 @@ RIGS = {
                       pivot_friction=0.001, actuator_lag=0.03, force_deadband=0.2, track_limit=0.6,
                       theta_counts=2048.0, x_resolution=5e-5),
     "light": dict(cart_mass=0.55, pole_mass=0.08, pole_half_length=0.18, cart_friction=3.0, coulomb_friction=0.5,
-                  pivot_friction=0.0005, actuator_lag=0.01, force_deadband=0.6, track_limit=0.5,
+                  coulomb_speed=0.003, pivot_friction=0.0005, actuator_lag=0.01, force_deadband=0.6, track_limit=0.5,
                   theta_counts=4096.0, x_resolution=2e-5),
 }
 """Rigs drawn away from the paper's (masses, length and frictions off by factors of 0.4 to 40, rails of 0.8 to
-1.2 m), held out from the design of the signal and the fit: the fit sees only their logs and their facts."""
+1.2 m; the light one's dry friction three times as sharp as the first guess's), held out from the design of the
+signal and the fit: the fit sees only their logs and their facts."""
 
 
 def _facts(true: PlantParams) -> PlantParams:
@@ -189,6 +190,28 @@ def test_the_rail_aware_swing_up_brakes_a_cart_that_could_not_stop_before_the_ra
         assert controller(0.0, [sign * 0.3, sign * 0.3, theta, 0.0]) != -sign * plant.force_limit
 
 
+HEAVY_POLE = dict(cart_mass=0.57, pole_mass=0.28, pole_half_length=0.43, track_limit=0.525, cart_friction=1.84,
+                  coulomb_friction=0.23, pivot_friction=0.0014, actuator_lag=0.017, force_deadband=0.36,
+                  theta_counts=4096.0)
+"""Rig 3 of ``bench/rail_designs.py`` (seed 0): a heavy pole on a 1.05 m rail, where the position reference pumped
+slowly and caught the pole at 14.6 to 23.3 s from four starts and never from the fifth."""
+
+
+def test_the_rail_aware_swing_up_holds_a_heavy_pole_from_every_start():
+    """Designed on a model off by 2 %, the swing-up holds the rig from five starts near hanging, each up within
+    10 s: above the horizontal the cart's acceleration pumps (``ENERGY_PUMP``), and which pass the pole is caught on
+    no longer turns on the start's hundredths of a radian."""
+    from invpend.controllers.lqr import RailSwingUp
+    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.simulate import simulate
+
+    true = PlantParams(**HEAVY_POLE)
+    controller = RailSwingUp(true.replace(cart_mass=0.58, pole_mass=0.275))
+    for offset in np.linspace(-0.04, 0.04, 5):
+        m = metrics(simulate(controller, true, initial_state=(0.0, 0.0, math.pi + offset, 0.0), duration=15.0))
+        assert m.balanced and m.run_max_abs_x <= true.track_limit and m.swing_up_time < 10.0, offset
+
+
 def test_a_run_that_leaves_the_rail_says_so_over_the_whole_run(capsys):
     import json
 
@@ -248,6 +271,8 @@ def test_from_20_seconds_of_an_unknown_rig_to_a_swing_up_that_holds_it(name, eng
         assert fit.values[field] == pytest.approx(getattr(true, field), rel=0.10), field
         assert fit.identified[field]
     assert fit.fit_seconds + fit.held_out_seconds == 20.0
+    if engine == "invpend":  # the model's own dry friction (MuJoCo's is another, a constraint that sticks)
+        assert fit.values["coulomb_speed"] == pytest.approx(true.coulomb_speed, rel=0.2)
     held, reach = _holds(make_controller("energy-lqr", fit.plant), true, engine)
     assert held and reach <= true.track_limit
 

@@ -15,7 +15,7 @@ def test_field_names_are_the_documented_ones():
     assert set(field_names()) == {
         "cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction",
         "gravity", "force_limit", "track_limit", "pole_inertia", "substeps",
-        "coulomb_friction", "actuator_lag", "force_deadband", "x_resolution", "theta_counts",
+        "coulomb_friction", "coulomb_speed", "actuator_lag", "force_deadband", "x_resolution", "theta_counts",
         "motor_torque_constant", "motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit",
     }
 
@@ -38,6 +38,7 @@ def test_rod_and_point_inertia():
         ("cart_mass", math.nan), ("pole_mass", math.inf), ("substeps", 0), ("substeps", 2.5),
         ("pole_inertia", "disc"), ("gravity", "heavy"),
         ("actuator_lag", -0.01), ("coulomb_friction", -0.5), ("force_deadband", -1.0), ("force_deadband", 15.0),
+        ("coulomb_speed", 0.0), ("coulomb_speed", -0.01),
     ],
 )
 def test_bad_values_name_the_field(field, value):

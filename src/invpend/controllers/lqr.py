@@ -174,10 +174,19 @@ PAPER_RAIL = PlantParams().track_limit
 """The paper's rail (half-length, m): on it and longer ones the classic swing-up has room enough."""
 RAIL_MARGIN = 0.15
 """The share of the rail a rail-aware swing-up keeps free on its model, for the model's error."""
-BRAKE_EXCESS = 0.25
-"""Above the pump's target energy by this share of 2 m g l (a quarter of the hanging pole's depth), the rail-aware
-swing-up brakes the pole instead of pumping: it is spinning over the top. On the light rig of ``tests/test_identify.py``
-a catch missed at 12 s left the pole spinning at 4 Hz for the rest of the run, the cart still at the reference."""
+ENERGY_PUMP = -0.5
+"""Above this share of 2 m g l (the pole above the horizontal) the rail-aware swing-up pumps with the cart's
+acceleration itself, in phase with theta_dot cos(theta) (Astrom and Furuta 2000), not through a position reference.
+Above the horizontal the pole turns faster than the cart follows a reference from one end of its swing to the other:
+the reference's energy came and went within a swing (on a MuJoCo rig, from -0.3 to -0.8 of 2 m g l in half a second),
+and whether a pass reached the top turned on small differences. On the 16 rigs of ``bench/rail_designs.py`` from five
+starts each it held 80 of 80 runs in invpend and in MuJoCo, up in a median 4.8 and 4.9 s, where the position reference
+to the top held 79 and 78, in 7.9 and 7.4 s; with a softer pump (:data:`PUMP_SHARPNESS` 4) a switch at -0.3 or -0.7
+held 75 and 76 of the 80 in invpend. The same law brakes a pole spinning over the top after a missed catch."""
+PUMP_SHARPNESS = 10.0
+"""The acceleration pump's ``a_max tanh(PUMP_SHARPNESS (E / 2 m g l - target))``: at a tenth of 2 m g l off the target,
+three quarters of ``a_max``. Softer (4) left a pole swinging 0.55 rad short of the top for the rest of a run, the pump's
+push there no more than the friction took (a MuJoCo rig); sharper (20) held 78 of the 80 runs."""
 GUARD_MARGIN = 0.03
 """m before the rail's end at which the rail-aware swing-up's guard means the cart to stand: more than a period's
 travel at 1.5 m/s, inside the room :data:`RAIL_MARGIN` leaves on the shortest rails ..."""
@@ -230,13 +239,17 @@ def model_variant(params: PlantParams, factors: dict) -> PlantParams:
 
 
 class RailSwingUp(LawController):
-    """Energy swing-up on a short rail: the cart follows a position reference ``A sat(-k_E E s)``, with ``s`` a
-    smooth sign of ``theta_dot cos(theta)``, through a PD on its position (``k_x (ref - x) - k_v x_dot``, clipped
-    to +-a_max). The pumping is the same as :class:`EnergySwingUp`'s, but bounded in position: the cart swings
-    between -A and A instead of travelling, which a rail of 0.8 to 1.5 m needs (Åström and Furuta 2000 bound the
-    acceleration; bounding the position is Chatterjee, Patra and Joshi, "Swing-up and stabilization of a
-    cart-pendulum system under restricted cart track length", Systems & Control Letters 47, 2002). LQR catches
-    it near upright. The gains come from :func:`design_for_rail`, which tries :data:`RAIL_GRID` on the model.
+    """Energy swing-up on a short rail. Below the horizontal the cart follows a position reference
+    ``A sat(-k_E E s)``, with ``s`` a smooth sign of ``theta_dot cos(theta)``, through a PD on its position
+    (``k_x (ref - x) - k_v x_dot``, clipped to +-a_max): the cart swings between -A and A instead of travelling,
+    which a rail of 0.8 to 1.5 m needs (bounding the position is Chatterjee, Patra and Joshi, "Swing-up and
+    stabilization of a cart-pendulum system under restricted cart track length", Systems & Control Letters 47,
+    2002). Above it (:data:`ENERGY_PUMP`) the cart's acceleration itself pumps, bounded to +-a_max, as in Åström and
+    Furuta 2000, with a weak centring, which also brakes a pole spinning after a missed catch. From rest a square
+    wave at the pole's natural frequency starts the swing (:data:`REST_ENERGY`); LQR catches it near upright where
+    its cost-to-go keeps the cart on the rail; beneath it all a guard of the rail's ends (:data:`GUARD_MARGIN`)
+    brakes a cart that could no longer stop. The gains come from :func:`design_for_rail`, which tries
+    :data:`RAIL_GRID` on the model and its variants.
 
     :param params: the rig's model (its ``track_limit`` is the rail)
     :param gains: the design (default: :func:`design_for_rail` of ``params``)
@@ -306,13 +319,12 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
         # top with some speed rather than creeping up to it, which hinge friction would stop short of
         reference = xp.clip(-k_e * (energy - energy_target * 2 * mgl) * sign, -amplitude, amplitude)
         accel = k_x * (reference - state[0]) - k_v * state[1]
-        # a pole spinning over the top (a catch missed) turns faster than the cart can follow a reference: brake it
-        # as Astrom and Furuta's law does, with the cart's acceleration itself in phase with theta_dot cos(theta)
-        # (dE/dt = -m l cos(theta) theta_dot x_ddot), a weak centring keeping it near the middle; at the spin's
-        # frequency the cart moves by millimetres
-        spinning = energy > (energy_target + BRAKE_EXCESS) * 2 * mgl
-        accel = xp.clip(xp.where(spinning, a_max * sign - 0.1 * (k_x * state[0] + k_v * state[1]), accel),
-                        -a_max, a_max)
+        # above the horizontal (ENERGY_PUMP) the cart's acceleration itself, in phase with theta_dot cos(theta)
+        # (dE/dt = -m l cos(theta) theta_dot x_ddot), pumps towards the target or brakes a pole spinning past it; a
+        # weak centring keeps the cart near the middle, and the guard below keeps it off the rail's ends
+        energetic = a_max * sign * xp.tanh(PUMP_SHARPNESS * (energy / (2 * mgl) - energy_target))
+        energetic = energetic - 0.1 * (k_x * state[0] + k_v * state[1])
+        accel = xp.clip(xp.where(energy > ENERGY_PUMP * 2 * mgl, energetic, accel), -a_max, a_max)
         pump = xp.clip(force_for_cart_acceleration(state, accel, c), -limit, limit)
         # the balance with the model's dry friction compensated (the pump's force has it: the plant's equations give
         # it), then an inverse dead zone on either: smooth signs, so that a command near zero does not chatter. The

@@ -36,24 +36,27 @@ from invpend.rig.variation import fixed
 __all__ = ["FITTED", "Identification", "identify"]
 
 FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
-          "actuator_lag", "force_deadband")
+          "actuator_lag", "force_deadband", "coulomb_speed")
 """The parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
-SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5])
+SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01])
 """Each parameter's typical size: the optimiser works on the parameters divided by it."""
-LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0])
+LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001])
 MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
            "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
            "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),
-           "force_deadband": ("absolute", 0.15)}
+           "force_deadband": ("absolute", 0.15), "coulomb_speed": ("absolute", 0.005)}
 """The largest 95 % half-width at which a parameter counts as identified: 10 % of the value for the masses and the
 length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
-(N*s/m, N, N*m*s, s, N)."""
+(N*s/m, N, N*m*s, s, N, m/s)."""
 SEGMENT = 25
 """Periods per shooting segment (0.5 s)."""
 HELD_OUT = 0.25
 """The share of the log, at its end, held out of the fit."""
 PREDICT = (10, 50)
 """On the held-out part: fit the state on the first 10 periods of each 50, predict the other 40."""
+RK4_REACH = 2.5
+"""The fit's sharpest dry friction: ``F_c / (M v_c)`` times the substep at most this (RK4's region of stability ends at
+2.785 on the negative axis; past it the cart's speed chatters about zero where it should stand still)."""
 LOCAL_SCALE = np.array([1e-3, 0.05, 1e-3, 0.05, 0.5])
 """The segment states' typical offsets from their first guess: x (m), x_dot, theta (rad), theta_dot, force (N)."""
 
@@ -89,9 +92,20 @@ def _wiring(plant: PlantParams) -> rig.Wiring:
     return rig.Wiring(substeps=plant.substeps)
 
 
+def _sharpest(values: dict, facts: PlantParams):
+    """``values`` with the dry friction's speed v_c no smaller than RK4 at the facts' substeps resolves
+    (:data:`RK4_REACH`): a rail that sticks pulls the fit towards a true sign, and past the integrator's stability
+    the simulated cart chatters instead of sticking."""
+    values = dict(values)
+    rate = RK4_REACH * facts.substeps / CONTROL_PERIOD
+    floor = values["coulomb_friction"] / (values["cart_mass"] * rate) * (1 + 1e-6)
+    values["coulomb_speed"] = jnp.maximum(values["coulomb_speed"], floor) if isinstance(floor, jax.Array) \
+        else max(values["coulomb_speed"], floor)
+    return values
+
+
 def _rig(z, facts: PlantParams):
-    values = dict(zip(FITTED, z * SCALE, strict=True))
-    return fixed(values, facts)
+    return fixed(_sharpest(dict(zip(FITTED, z * SCALE, strict=True)), facts), facts)
 
 
 def _simulate(z, local, commands, facts: PlantParams):
@@ -279,7 +293,7 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
         raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
     if all(np.ptp(log.command) == 0.0 for log in logs):
         raise InvalidValue("the log's command never changes: nothing to identify a rig from")
-    upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit])
+    upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05])
     z0 = np.array([getattr(guess, name) for name in FITTED]) / SCALE
     sigma = _noise_floor(facts)
     problem = _Problem.of(parts, facts, SEGMENT, sigma)
@@ -294,7 +308,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     v, out = _solve(problem, v[:len(FITTED)], first + jnp.asarray(v[len(FITTED):].reshape(problem.count, -1)
                                                                   * LOCAL_SCALE), upper, free=free)
     z = v[:len(FITTED)]
-    values = {name: float(value) for name, value in zip(FITTED, z * SCALE, strict=True) if name not in known}
+    values = {name: float(value) for name, value in _sharpest(dict(zip(FITTED, z * SCALE, strict=True)), facts).items()
+              if name not in known}
     intervals, identified = _intervals(out, problem, values, free)
     plant = facts.replace(**values)
     rms, curves = _held_out(held, plant, guess.replace(**{k: getattr(facts, k) for k in known}), sigma)

@@ -55,11 +55,16 @@ class PlantParams:
     substeps: int = 10
     """RK4 substeps per control period (*ours*: 10 substeps of 2 ms at Ts = 20 ms)."""
     coulomb_friction: float = 0.0
-    """Dry friction F_c on the cart in N, force -F_c*tanh(x_dot/v_c) with v_c = :data:`COULOMB_SPEED`
+    """Dry friction F_c on the cart in N, force -F_c*tanh(x_dot/v_c) with v_c = :attr:`coulomb_speed`
     (a smooth sign, after Andersson, Söderberg and Björklund 2007; no stiction). Real rails: up to about 1 N.
     The sign turns each time the cart's speed crosses zero, which RK4 resolves with shorter steps: against
     an independent integrator over 10 s, 3.6e-3 at the default 10 substeps, 9.1e-6 at 40
     (``tests/test_plant.py``). *Ours*: none by default."""
+    coulomb_speed: float = COULOMB_SPEED
+    """v_c in m/s, how sharply the dry friction turns with the cart's speed (:attr:`coulomb_friction`): the smaller,
+    the nearer a true sign, which a rail that sticks is. ``invpend identify`` fits it: MuJoCo's sticking friction
+    fits at about 0.002 to 0.004. RK4 resolves it down to about ``F_c h / (2.5 M)`` (h the substep); sharper, the
+    cart chatters about zero speed where it should stand still. Default :data:`COULOMB_SPEED`."""
     actuator_lag: float = 0.0
     """Time constant in s of a first-order actuator: the force follows the saturated command with this lag
     (motor and amplifier; up to about 50 ms on a DC-motor-driven cart). *Ours*: none by default."""
@@ -110,7 +115,8 @@ class PlantParams:
         self._check_ranges()
 
     def _check_ranges(self) -> None:
-        for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit"):
+        for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit",
+                     "coulomb_speed"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not (self.theta_counts == math.inf or (self.theta_counts >= 1 and self.theta_counts.is_integer())):

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from invpend._jax import float64, jax, jit, jnp, namespace
-from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams, centroid_inertia, motor_terms
+from invpend.rig.params import CONTROL_PERIOD, PlantParams, centroid_inertia, motor_terms
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
            "force_for_cart_acceleration", "linearise", "rk4", "rollout", "saturate", "stacked_constants", "step"]
@@ -40,6 +40,7 @@ class PlantConstants(NamedTuple):
     gravity: Any
     force_limit: Any
     coulomb_friction: Any
+    coulomb_speed: Any
     actuator_lag: Any
     force_deadband: Any
     x_resolution: Any
@@ -138,7 +139,7 @@ def derivatives(state: Any, force: Any, c: PlantConstants) -> Any:
     if xp is jnp:
         c = _staged(c)
     if dry:
-        force = force - c.coulomb_friction * xp.tanh(x_dot / COULOMB_SPEED)
+        force = force - c.coulomb_friction * xp.tanh(x_dot / c.coulomb_speed)
     x_ddot, theta_ddot = accelerations(x_dot, xp.sin(theta), xp.cos(theta), theta_dot, force, c)
     return xp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
 

@@ -19,7 +19,7 @@ import numpy as np
 from invpend.errors import InvalidValue, real_number, whole_number
 from invpend.rig import actuator, plant
 from invpend.rig import step as rig
-from invpend.rig.params import CONTROL_PERIOD, COULOMB_SPEED, PlantParams
+from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 __all__ = ["FLOAT", "actuate", "constants", "float_rig", "step"]
 
@@ -28,7 +28,7 @@ _accelerations = numba.njit(cache=True)(plant.accelerations)
 
 @numba.njit(cache=True)
 def _derivatives(s: np.ndarray, total: float, c: plant.PlantConstants) -> np.ndarray:
-    force = total - c.coulomb_friction * math.tanh(s[1] / COULOMB_SPEED)  # as plant.derivatives does
+    force = total - c.coulomb_friction * math.tanh(s[1] / c.coulomb_speed)  # as plant.derivatives does
     x_ddot, theta_ddot = _accelerations(s[1], math.sin(s[2]), math.cos(s[2]), s[3], force, c)
     return np.array([s[1], x_ddot, s[3], theta_ddot])
 
