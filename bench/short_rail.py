@@ -5,6 +5,7 @@ the nominal plant; one episode of its swing-ups with noise fills the pool first)
 (the paper's is 1 beside 5 on theta²), over seeds.
 
     python bench/short_rail.py [--agents improved-ddpg sac] [--seeds 0,1,2,3] [--max-episodes 300] [--out DIR]
+                               [--rail 0.4]   # the rail's half-length in m: 0.6 for a rail of 1.2 m
     python bench/short_rail.py --out DIR --summary        # the table of runs already in DIR
 
 For each run: the episode of the first behavioural success (the success check of every run: from hanging, held from
@@ -38,10 +39,10 @@ def folder_of(out: Path, agent: str, variant: str) -> Path:
     return out / f"{agent}-{variant}"
 
 
-def train(agent: str, variant: str, seeds: str, max_episodes: int, out: Path) -> Path:
+def train(agent: str, variant: str, seeds: str, max_episodes: int, out: Path, rail: float = RAIL) -> Path:
     folder = folder_of(out, agent, variant)
     config = out / f"{variant}.toml"
-    config.write_text(f"{VARIANTS[variant]}[plant]\ntrack_limit = {RAIL}\n")
+    config.write_text(f"{VARIANTS[variant]}[plant]\ntrack_limit = {rail}\n")
     subprocess.run([sys.executable, "-m", "invpend", "train", "--agent", agent, "--preset", "efficient", "--config",
                     str(config), "--seeds", seeds, "--max-episodes", str(max_episodes), "--out", str(folder),
                     "--json"], check=True, capture_output=True)
@@ -55,15 +56,15 @@ def first_success(seed_dir: Path) -> int | None:
     return None
 
 
-def held_on_the_rail(seed_dir: Path) -> tuple[bool, float]:
+def held_on_the_rail(seed_dir: Path, rail: float = RAIL) -> tuple[bool, float]:
     done = subprocess.run([sys.executable, "-m", "invpend", "simulate", "--controller", f"policy:{seed_dir}", "--set",
-                           f"track_limit={RAIL}", "--scenario", "pulse", "--duration", "20", "--json"],
+                           f"track_limit={rail}", "--scenario", "pulse", "--duration", "20", "--json"],
                           check=True, capture_output=True, text=True)
     m = json.loads(done.stdout)
-    return bool(m["balanced"]) and not m["left_track"], float(m["run_max_abs_x"]) / RAIL
+    return bool(m["balanced"]) and not m["left_track"], float(m["run_max_abs_x"]) / rail
 
 
-def summary(out: Path) -> None:
+def summary(out: Path, rail: float = RAIL) -> None:
     print("| agent | run | seeds | succeeded | episodes to success (each seed) | median | "
           "kept policy held 20 s (pulses) | reach / rail (held) |")
     print("| --- | --- | ---: | ---: | --- | ---: | ---: | --- |")
@@ -73,7 +74,7 @@ def summary(out: Path) -> None:
             continue
         firsts = [first_success(s) for s in seeds]
         episodes = [len(list(csv.DictReader((s / "progress.csv").open()))) for s in seeds]
-        checks = [held_on_the_rail(s) if f is not None else (False, float("nan")) for s, f in zip(seeds, firsts,
+        checks = [held_on_the_rail(s, rail) if f is not None else (False, float("nan")) for s, f in zip(seeds, firsts,
                                                                                                   strict=True)]
         got = [f for f in firsts if f is not None]
         cells = ", ".join(str(f) if f is not None else f">{n}" for f, n in zip(firsts, episodes, strict=True))
@@ -93,13 +94,14 @@ def main() -> None:
     ap.add_argument("--max-episodes", type=int, default=300)
     ap.add_argument("--out", type=Path, default=Path("short-rail"))
     ap.add_argument("--summary", action="store_true", help="only tabulate the runs already in --out")
+    ap.add_argument("--rail", type=float, default=RAIL, help="the rail's half-length in m (track_limit)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.summary:
         for agent in args.agents:
             for variant in args.variants:
-                train(agent, variant, args.seeds, args.max_episodes, args.out)
-    summary(args.out)
+                train(agent, variant, args.seeds, args.max_episodes, args.out, args.rail)
+    summary(args.out, args.rail)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulom
 SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01])
 """Each parameter's typical size: the optimiser works on the parameters divided by it."""
 LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001])
+"""Each parameter's lower bound. The dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit."""
 MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
            "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
            "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),

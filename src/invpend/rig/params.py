@@ -63,8 +63,9 @@ class PlantParams:
     coulomb_speed: float = COULOMB_SPEED
     """v_c in m/s, how sharply the dry friction turns with the cart's speed (:attr:`coulomb_friction`): the smaller,
     the nearer a true sign, which a rail that sticks is. ``invpend identify`` fits it: MuJoCo's sticking friction
-    fits at about 0.002 to 0.004. RK4 resolves it down to about ``F_c h / (2.5 M)`` (h the substep); sharper, the
-    cart chatters about zero speed where it should stand still. Default :data:`COULOMB_SPEED`."""
+    fits at the fit's sharpest, 0.001 (its lower bound; the interval reaching 0.004). RK4 resolves it down to about
+    ``F_c h / (2.5 M)`` (h the substep); sharper, the cart chatters about zero speed where it should stand still.
+    Default :data:`COULOMB_SPEED`."""
     actuator_lag: float = 0.0
     """Time constant in s of a first-order actuator: the force follows the saturated command with this lag
     (motor and amplifier; up to about 50 ms on a DC-motor-driven cart). *Ours*: none by default."""
