@@ -160,6 +160,19 @@ def test_training_on_a_rig_draws_its_identified_parameters_from_their_intervals(
     assert "rig =" not in to_toml(resolve("improved-ddpg", "hardware"))  # a run without one writes what it did
 
 
+def test_a_rig_whose_dry_friction_turns_sharply_trains_on_positive_speeds(tmp_path):
+    """MuJoCo's rails fit the dry friction's speed at its bound, 1 mm/s, with an interval reaching down past it:
+    widened for training it must stay a plant (v_c > 0), or ``--preset hardware`` refuses its own rig file."""
+    from invpend.rig.rigfile import randomisation
+    from invpend.rig.variation import parse_range
+
+    plant = PlantParams(coulomb_friction=0.3, coulomb_speed=0.03, track_limit=0.4)
+    rig = RigFile(plant, {"coulomb_speed": (0.001, 0.06)}, {"coulomb_speed": True}, ("track_limit",))
+    (spec,) = randomisation(rig, spread=0.05)
+    name, lo, hi = parse_range(spec, plant)
+    assert name == "coulomb_speed" and lo == pytest.approx(0.001) and hi == pytest.approx(0.0615)
+
+
 @pytest.mark.slow
 def test_energy_lqr_on_a_short_rail_stays_on_it(capsys):
     """The issue's example: the paper's plant on a 2 m rail. Before, energy-LQR left it (x = 1.08 m)."""

@@ -332,9 +332,12 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
     std = np.sqrt(np.maximum(np.diag(inv)[:n] * s2, 0.0)) * scale
     std = np.where(unseen & (std == 0), np.inf, std)
     intervals, identified = {}, {}
+    lower = LOWER[free]
     for i, name in enumerate(names):
         value, half = values[name], 1.96 * float(std[i])
-        intervals[name] = (max(value - half, 0.0), value + half) if math.isfinite(half) else (0.0, math.inf)
+        # no lower than the fit's own bound: a dry friction's speed of zero is no plant at all
+        bottom = min(float(lower[i]), value)
+        intervals[name] = (max(value - half, bottom), value + half) if math.isfinite(half) else (bottom, math.inf)
         kind, size = MATTERS[name]
         identified[name] = half <= (size * value if kind == "relative" else size)
     return intervals, identified

@@ -26,7 +26,7 @@ import tomli_w
 
 from invpend.errors import ConfigError, InvalidValue, typed_value
 from invpend.host.files import atomic_write, read_toml
-from invpend.rig.params import PlantParams
+from invpend.rig.params import ParameterError, PlantParams
 
 __all__ = ["RigFile", "load_rig", "randomisation", "write_rig"]
 
@@ -125,8 +125,12 @@ def randomisation(rig: RigFile, spread: float = 0.0) -> tuple[str, ...]:
         if not rig.identified.get(name, False):
             continue
         value = getattr(rig.plant, name)
-        lo, hi = lo - spread * abs(value), hi + spread * abs(value)
-        lo = max(lo, 0.0)
+        low, hi = max(lo - spread * abs(value), 0.0), hi + spread * abs(value)
+        try:  # a parameter that must be positive (the dry friction's speed) keeps its interval's own lower end
+            rig.plant.replace(**{name: low})
+        except ParameterError:
+            low = lo
+        lo = low
         if hi > lo:
             ranges.append(f"{name}={lo:.6g}:{hi:.6g}")
     return tuple(ranges)
