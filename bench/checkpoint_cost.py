@@ -24,25 +24,25 @@ single_threaded()  # before JAX is imported
 
 
 def measure(preset: str, episodes: int) -> dict:
-    from invpend.runs import runner
+    from invpend.runs import keeping, runner
     from invpend.runs.config_file import resolve
 
     cfg = resolve("improved-ddpg", preset, max_episodes=episodes, checkpoint_every=1, stop="none", seed=0)
     spent = []
-    save = runner._Policies.save
+    save = keeping.KeptPolicies.save
 
     def timed(self, carry, config_text):
         t = time.perf_counter()
         save(self, carry, config_text)
         spent.append(time.perf_counter() - t)
 
-    runner._Policies.save = timed
+    keeping.KeptPolicies.save = timed
     try:
         with tempfile.TemporaryDirectory() as folder:
             result = runner.train(cfg, Path(folder) / "run")
             size = (Path(folder) / "run" / "checkpoint.npz").stat().st_size
     finally:
-        runner._Policies.save = save
+        keeping.KeptPolicies.save = save
     rows = result.rows
     # the first episode's wall time holds the compilation; the share is of the episodes after it
     run_s = rows[-1]["wall_s"] - rows[0]["wall_s"]

@@ -45,7 +45,8 @@ def summarise(name, episodes, walls, paper_first):
 
 def invpend_runs(agent, preset, seeds, max_episodes, out):
     from invpend.agents.config import AgentConfig
-    from invpend.runs.runner import read_progress, train_seeds
+    from invpend.runs.pool import train_seeds
+    from invpend.runs.progress import read_progress
     from invpend.training.config import TrainConfig
     from invpend.training.presets import apply_preset
 

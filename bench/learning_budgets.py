@@ -34,7 +34,7 @@ def main() -> None:
 
     from learning_setups import SETUPS
 
-    from invpend.runs.runner import train_seeds
+    from invpend.runs.pool import train_seeds
 
     summary = {}
     for name in args.setup or list(SETUPS):

@@ -13,13 +13,13 @@ from invpend.reproduction.stats import Estimate
 def test_a_claim_decides_only_where_its_interval_excludes_one_half():
     fewer, more = [3, 4, 5, 4, 3, 5, 4, 3], [20, 25, 30, 22, 27, 24, 26, 21]
     decided = analysis.claim(fewer, more, "A", "B", "needs fewer episodes than")
-    assert decided.outcome == "decided" and decided.winner == ("A", "B")
+    assert decided.decision == "decided" and decided.winner == ("A", "B")
     assert report.sentence(decided).endswith("so A needs fewer episodes than B.")
     reversed_ = analysis.claim(more, fewer, "B", "A", "needs fewer episodes than")
     assert reversed_.winner == ("A", "B")
     same = analysis.claim([3, 20, 4, 25], [4, 21, 3, 24], "A", "B", "needs fewer episodes than")
-    assert same.outcome == "undecided" and "no difference is claimed" in report.sentence(same)
-    assert analysis.claim([], [1.0], "A", "B", "x").outcome == "unmeasurable"
+    assert same.decision == "undecided" and "no difference is claimed" in report.sentence(same)
+    assert analysis.claim([], [1.0], "A", "B", "x").decision == "unmeasurable"
 
 
 def test_cells_render_by_type_and_csv_keeps_plain_numbers(tmp_path):

@@ -174,7 +174,8 @@ def test_every_option_of_every_command_has_help():
 def test_tables_are_whole_on_a_pipe(capsys, tmp_path):
     """Written to a pipe or a file, a table is as wide as it needs, not cut to 80 columns."""
     from invpend.cli import _print_summary
-    from invpend.runs.runner import RunResult, RunStatus
+    from invpend.runs.runner import RunResult
+    from invpend.runs.stopping import RunStatus
 
     folder = tmp_path / ("a-run-folder-with-a-long-name-" * 4)
     _print_summary({3: RunResult(folder, [], RunStatus.MAX_EPISODES)})

@@ -157,13 +157,14 @@ def _stop_at_work(monkeypatch):
     import invpend.evaluation.robustness
     import invpend.identify.excite
     import invpend.identify.fit
+    import invpend.runs.pool
     import invpend.runs.runner
     import invpend.runs.sweep
 
     def reached(*args, **kwargs):
         raise _ReachedWork
 
-    for module, name in ((invpend.runs.runner, "train"), (invpend.runs.runner, "train_seeds"),
+    for module, name in ((invpend.runs.runner, "train"), (invpend.runs.pool, "train_seeds"),
                          (invpend.evaluation.robustness, "robustness_map"), (invpend.runs.sweep, "run_sweep"),
                          (invpend.identify.fit, "identify"), (invpend.identify.excite, "excitation")):
         monkeypatch.setattr(module, name, reached)

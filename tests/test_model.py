@@ -18,7 +18,7 @@ from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
 from invpend.training.config import TrainConfig
-from invpend.training.episode import imagined_outcome, init_carry, make_episode_fn
+from invpend.training.episode import imagined_verdict, init_carry, make_episode_fn
 
 CFG = AgentConfig.for_agent("sac", model_ensemble=3, model_hidden=(64, 64))
 
@@ -72,7 +72,7 @@ def test_the_model_learns_the_plant_from_the_pool():
 def test_the_imagined_reward_and_termination_are_the_tasks():
     obs, action, reward, next_obs, term = plant_transitions()
     assert 0 < term.sum() < len(term)  # both kinds are among them
-    r, t = imagined_outcome(TrainConfig(agent="sac"))(jnp.asarray(next_obs), jnp.asarray(action))
+    r, t = imagined_verdict(TrainConfig(agent="sac"))(jnp.asarray(next_obs), jnp.asarray(action))
     np.testing.assert_allclose(np.asarray(r), reward, rtol=1e-4, atol=1e-4)
     np.testing.assert_array_equal(np.asarray(t), term)
 

@@ -12,7 +12,8 @@ from invpend.agents.config import AgentConfig
 from invpend.controllers.policy import save_policy
 from invpend.envs.task import OBSERVATION, TaskConfig
 from invpend.errors import InvalidValue, PolicyError, UsageError
-from invpend.runs.runner import RunStatus, read_progress
+from invpend.runs.progress import read_progress
+from invpend.runs.stopping import RunStatus
 from invpend.training.config import TrainConfig
 from invpend.training.episode import init_carry
 

@@ -343,7 +343,7 @@ def test_seed_folders_are_ordered_by_number(tmp_path):
 
 
 def test_a_run_status_reads_back_from_its_results_value():
-    from invpend.runs.runner import RunStatus
+    from invpend.runs.stopping import RunStatus
 
     assert RunStatus.of("success") is RunStatus.SUCCESS and RunStatus.of("max_episodes").finished
     assert RunStatus.of("failed: checkpoint in x was written with another configuration") is RunStatus.FAILED

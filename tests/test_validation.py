@@ -12,7 +12,9 @@ from invpend.envs.task import TaskConfig
 from invpend.evaluation.simulate import simulate
 from invpend.rig.disturbances import PAPER_NOISE_SEED, WhiteNoise
 from invpend.rig.params import PlantParams
-from invpend.runs.runner import _patience_spent, read_progress, train
+from invpend.runs.progress import read_progress
+from invpend.runs.runner import train
+from invpend.runs.stopping import patience_spent
 from invpend.training.config import TrainConfig
 from invpend.training.episode import init_carry
 from invpend.training.validation import DRAWN_PLANTS, SUITE, drawn_plants, make_validation, score, track_limits
@@ -103,12 +105,12 @@ def _rows(*marks):
 def test_patience_counts_evaluations_after_the_first_success():
     rows = _rows((False, -3.0), (False, None), (True, -0.5), (True, None), (True, -0.6), (True, -0.4),
                  (True, -0.45), (False, -3.0))
-    assert not _patience_spent(rows[:5], 2)  # one evaluation without improvement since the first success
-    assert not _patience_spent(rows[:6], 2)  # -0.4 improved: the count starts again
-    assert not _patience_spent(rows[:7], 2)
-    assert _patience_spent(rows[:8], 2)
-    assert _patience_spent(rows[:5], 1)
-    assert not _patience_spent(_rows((False, -3.0), (False, -2.0)), 1)  # no success yet
+    assert not patience_spent(rows[:5], 2)  # one evaluation without improvement since the first success
+    assert not patience_spent(rows[:6], 2)  # -0.4 improved: the count starts again
+    assert not patience_spent(rows[:7], 2)
+    assert patience_spent(rows[:8], 2)
+    assert patience_spent(rows[:5], 1)
+    assert not patience_spent(_rows((False, -3.0), (False, -2.0)), 1)  # no success yet
 
 
 @pytest.mark.slow
@@ -177,7 +179,7 @@ def test_the_kept_policy_is_the_best_on_the_suite(patient_guarded_run):
 
 
 def test_a_progress_file_from_before_the_evaluation_columns_still_reads(tmp_path):
-    from invpend.runs.runner import PROGRESS
+    from invpend.runs.progress import PROGRESS
 
     old = list(PROGRESS)[:list(PROGRESS).index("eval_score")]  # the columns of a file written before them
     values = {"episode": "1", "steps": "30", "updates": "30", "reward": "-190.5", "avg_reward": "-190.5", "q0": "-3.0",

@@ -11,6 +11,7 @@ import pytest
 from invpend.agents.config import AgentConfig
 from invpend.controllers.lqr import EnergySwingUp
 from invpend.envs.task import TaskConfig
+from invpend.runs.runner import warmup_controller
 from invpend.training.config import TrainConfig
 from invpend.training.episode import init_carry, make_episode_fn
 
@@ -27,7 +28,7 @@ def one_episode(warmup_noise: float, random_steps: int = STEPS):
     cfg = TrainConfig(agent="improved-ddpg", seed=1, task=TaskConfig(max_steps=STEPS), agent_config=ac,
                       warmup="energy-lqr", warmup_noise=warmup_noise)
     with jax.enable_x64(True):
-        carry, stats = jax.jit(make_episode_fn(cfg))(init_carry(cfg))
+        carry, stats = jax.jit(make_episode_fn(cfg, warmup=warmup_controller(cfg)))(init_carry(cfg))
     n = int(stats.length)
     data = jax.device_get(carry.replay.data)
     return data.obs[:n], data.action[:n, 0], data.next_obs[:n]

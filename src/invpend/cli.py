@@ -242,38 +242,19 @@ def _train_flags(args) -> dict:
     return flags
 
 
-def _agent(args) -> str:
-    """The agent a new run trains: ``--agent``, else its config file's ``agent``, else improved DDPG. The two given
-    and different are refused, rather than one beating the other in silence."""
-    from invpend.runs.config_file import read_toml
-
-    in_file = read_toml(args.config).get("agent") if args.config else None
-    if args.agent and in_file is not None and in_file != args.agent:
-        raise UsageError(f"--agent {args.agent} and the config file's agent = {in_file!r} disagree; give one")
-    return args.agent or (in_file if isinstance(in_file, str) else None) or "improved-ddpg"
-
-
 def _train_target(args):
     """(configuration, seeds or None, run folder, resume?) from the command line."""
-    from invpend.runs.config_file import resolve
-    from invpend.runs.runner import find_runs, new_run_folder
+    from invpend.runs.config_file import agent_of, resolve
+    from invpend.runs.runner import new_run_folder, resumed_run
 
     if args.resume:
         given = [flag for flag, value in _train_flags(args).items() if value is not None]
-        if given:
-            raise UsageError(f"--resume DIR continues the run in DIR with its own config.toml; drop {given[0]} "
-                             f"(only --max-episodes extends it)")
-        cfg, seeds = find_runs(Path(args.resume))
-        if args.max_episodes is not None:
-            if args.max_episodes < cfg.max_episodes:
-                raise UsageError(f"--max-episodes {args.max_episodes} is below the run's budget of {cfg.max_episodes}: "
-                                 f"--resume extends a run, it does not shorten it")
-            cfg = cfg.replace(max_episodes=args.max_episodes)
+        cfg, seeds = resumed_run(Path(args.resume), args.max_episodes, given)
         return cfg, seeds, Path(args.resume), True
     if args.seeds and args.seed is not None:
         raise UsageError("give --seed N or --seeds A,B,C, not both")
     agent_values = {k: getattr(args, k) for k in IMPROVEMENTS} | {"past_commands": args.past_commands}
-    cfg = resolve(_agent(args), args.preset or "paper", args.config, agent_values, rig=args.rig,
+    cfg = resolve(agent_of(args.agent, args.config), args.preset or "paper", args.config, agent_values, rig=args.rig,
                   max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
@@ -289,7 +270,8 @@ def cmd_train(args) -> int:
         from invpend.runs.logs import check_available
 
         check_available()
-    from invpend.runs.runner import Diverged, RunStatus, train_seeds
+    from invpend.runs.pool import train_seeds
+    from invpend.runs.stopping import Diverged, RunStatus
 
     cfg, seeds, out, resume = _train_target(args)
     try:
@@ -362,7 +344,7 @@ def cmd_reproduce(args) -> int:
     out = _make_dir(check_folder(args.out, "the report"))
     check_writable(str(out / "report.md"), "report")
     from invpend.reproduction.reproduce import Plan, reproduce
-    from invpend.runs.runner import Diverged
+    from invpend.runs.stopping import Diverged
 
     plan = Plan.quick_plan(args.seeds or 3) if args.quick else Plan.full(args.seeds)
     try:
@@ -381,7 +363,7 @@ def cmd_sweep(args) -> int:
     single_threaded()
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from invpend.runs.runner import RunStatus
+    from invpend.runs.stopping import RunStatus
     from invpend.runs.sweep import load_grid, run_sweep
 
     jobs = load_grid(args.grid)  # every bad value is found here, before any run starts
@@ -648,11 +630,7 @@ def cmd_excite(args) -> int:
         true = load_rig(args.simulate).plant
     if args.engine == "mujoco" and true is None:
         raise UsageError("--engine mujoco goes with --simulate TRUE_RIG.toml")
-    from invpend.identify.excite import IDENTIFIED_VARIANTS, VARIANTS
-
-    # a rig identified already is known to about 10 %: its signal may come closer to the rail's margin
-    variants = IDENTIFIED_VARIANTS if identified else VARIANTS
-    command = excitation(guess, args.duration, args.margin, args.seed, variants)
+    command = excitation(guess, args.duration, args.margin, args.seed, identified=identified)
     from invpend.identify.log import write_log, write_signal
 
     if true is None:

@@ -42,7 +42,7 @@ class Agent(NamedTuple):
     ``obs``, Episode Q0."""
     metrics: tuple[str, ...] = ("critic_loss", "actor_loss", "q_mean")
     """The names of :attr:`update`'s metrics, in its order: each episode's progress row holds their means over the
-    episode's updates (:data:`invpend.runs.runner.PROGRESS`)."""
+    episode's updates (:data:`invpend.runs.progress.PROGRESS`)."""
 
 
 def policy_network(cfg: AgentConfig) -> Actor:

@@ -127,14 +127,15 @@ def fit(cfg: AgentConfig, state: ModelState, replay: Replay, key):
     return state._replace(params=optax.apply_updates(state.params, updates), opt=opt, fits=state.fits + 1), value
 
 
-def imagine(cfg: AgentConfig, state: ModelState, act: Callable, outcome: Callable, obs, key) -> Transitions:
+def imagine(cfg: AgentConfig, state: ModelState, act: Callable, judge: Callable, obs, key) -> Transitions:
     """Imagined transitions from the real observations ``obs`` (batch, obs_dim).
 
     Each is rolled by the model for a depth drawn from 0 to ``model_horizon - 1`` steps, or fewer where it leaves
     the track first, and the transition at that depth is kept.
 
     :param act: ``(obs (batch, obs_dim), key) -> actions (batch, 1)``, the agent's exploring action
-    :param outcome: ``(next obs, action) -> (reward, terminated)``, the task's on an observation
+    :param judge: ``(next obs, action) -> (reward, terminated)``, the task's on an observation
+        (:func:`invpend.envs.transition.observed_outcome`)
     """
     n = obs.shape[0]
     k_depth, k_roll = jax.random.split(key)
@@ -144,7 +145,7 @@ def imagine(cfg: AgentConfig, state: ModelState, act: Callable, outcome: Callabl
         action = act(o, k_act)
         member = jax.random.randint(k_member, (n,), 0, cfg.model_ensemble)
         nxt = jnp.take_along_axis(predict(cfg, state, o, action), member[None, :, None], axis=0)[0]
-        reward, terminated = outcome(nxt, action)
+        reward, terminated = judge(nxt, action)
         tr = Transitions(o, action, reward.astype(jnp.float32), nxt, terminated.astype(jnp.float32))
         return nxt, tr
 

@@ -14,9 +14,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from invpend.envs.float_transition import float_transition
 from invpend.envs.guard import guard
 from invpend.envs.render import draw_cart_pole
-from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation, outcome
+from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation
+from invpend.envs.transition import TaskWiring, start
 from invpend.errors import InvalidValue, real_number, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
@@ -118,37 +120,41 @@ class CartPoleSwingUpEnv(gym.Env):
         self.initial = initial
         self.render_mode = render_mode
         self.dt = CONTROL_PERIOD
-        self._rig_params, self._wiring = scalar.float_rig(self.params, obs_noise, action_delay)
+        self._rig_params, rig_wiring = scalar.float_rig(self.params, obs_noise, action_delay)
+        self._wiring = TaskWiring(rig_wiring, self.task)
+        self._force_limit = float(self._rig_params.constants.force_limit)
         # Unbounded entries get float32's largest value, as Gymnasium's CartPole does: an infinite
         # bound makes check_env warn and some libraries' normalisers fail.
         big = np.finfo(np.float32).max
         high = np.array([1.0, 1.0, big, big, big], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self._rig = rig.reset(None, initial_state("hanging"), self._rig_params, self._wiring, backend=scalar.FLOAT)[0]
+        self._task = start(rig.reset(None, initial_state("hanging"), self._rig_params, rig_wiring,
+                                     backend=scalar.FLOAT)[0], 0)
         self._steps = 0
         self._disturbance_forces = np.zeros(self.max_episode_steps)
 
     @property
     def state(self) -> np.ndarray:
         """The plant's true state (x, x_dot, theta, theta_dot); setting it moves the plant there."""
-        return self._rig.plant
+        return self._task.rig.plant
 
     @state.setter
     def state(self, value: np.ndarray) -> None:
-        self._rig = self._rig._replace(plant=np.asarray(value, dtype=np.float64))
+        self._task = self._task._replace(rig=self._task.rig._replace(plant=np.asarray(value, dtype=np.float64)))
 
     def _noise(self) -> np.ndarray | None:
-        return (self._rig_params.obs_noise * self.np_random.standard_normal(4)) if self._wiring.noisy else None
+        return (self._rig_params.obs_noise * self.np_random.standard_normal(4)) if self._wiring.rig.noisy else None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        start = initial_state(self.initial, self.np_random, self.initial_noise)
+        at = initial_state(self.initial, self.np_random, self.initial_noise)
         self._steps = 0
         self._disturbance_forces = np.asarray(
             self.disturbance.forces(self.max_episode_steps, self.dt, self.np_random), dtype=np.float64
         )
-        self._rig, reading = rig.reset(None, start, self._rig_params, self._wiring, self._noise(), scalar.FLOAT)
+        rig_state, reading = rig.reset(None, at, self._rig_params, self._wiring.rig, self._noise(), scalar.FLOAT)
+        self._task = self._task._replace(rig=rig_state)
         return np.asarray(observation(reading), dtype=np.float32), {"state": self.state.copy()}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -157,17 +163,15 @@ class CartPoleSwingUpEnv(gym.Env):
             raise InvalidValue(f"the action must be finite, got {a!r}")
         a = min(max(a, -1.0), 1.0)
         d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
-        # the rig in floats, its actuator and plant compiled by numba: a JAX call per step would cost more in
-        # dispatch than the step's arithmetic (the vector environment batches the JAX rig instead)
-        self._rig, reading = rig.advance(self._rig, a * self.params.force_limit, self._rig_params, self._wiring, d,
-                                         self._noise(), scalar.FLOAT)
-        applied = self._rig.applied
-        r, terminated = outcome(self.state, applied, self.task, self.params.track_limit)
-        obs = observation(reading)
+        # the task's transition in floats, the rig's actuator and plant compiled by numba: a JAX call per step would
+        # cost more in dispatch than the step's arithmetic (the vector environment batches the JAX transition instead)
+        self._task, obs, r, terminated, _ = float_transition(self._task, a, self._rig_params, self._wiring,
+                                                             self._force_limit, d, self._noise())
         self._steps += 1
         terminated = bool(terminated)
         truncated = (not terminated) and self._steps >= self.max_episode_steps
-        info = {"state": self.state.copy(), "force": float(applied), "disturbance": d}
+        applied = float(self._task.rig.applied)
+        info = {"state": self.state.copy(), "force": applied, "disturbance": d}
         return obs, float(r), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:

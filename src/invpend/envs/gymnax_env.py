@@ -38,9 +38,9 @@ try:
 except ImportError as e:  # pragma: no cover - depends on the extra
     raise ImportError("invpend.envs.gymnax_env needs gymnax: pip install 'invpend[functional]'") from e
 
-from invpend.envs.guard import GuardNumbers, guard
 from invpend.envs.gym_env import check_episode
-from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track, outcome
+from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track
+from invpend.envs.transition import TaskState, TaskWiring, transition
 from invpend.errors import whole_number
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
@@ -95,7 +95,8 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         self.initial, self.initial_noise = initial, initial_noise
         self.substeps, self.track_guard = substeps, bool(track_guard)
         # noise and delay are always wired: a rig without them adds zero and hands on the command itself
-        self.wiring = rig.Wiring(substeps=substeps, delayed=True, noisy=True, estimate=bool(estimate))
+        self.wiring = TaskWiring(rig.Wiring(substeps=substeps, delayed=True, noisy=True, estimate=bool(estimate)),
+                                 self.task, "rig" if self.track_guard else None)
         self.obs_shape = (5,)
 
     @property
@@ -107,20 +108,16 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         p = params.rig
         rig.check_one(p, "EnvParams.rig")
         action = jnp.clip(jnp.reshape(action, (1,)), -1.0, 1.0)
-        if self.track_guard:
-            c = p.constants
-            numbers = GuardNumbers(c.force_limit, c.cart_mass, c.pole_mass, p.track_limit)
-            action = guard(action, state.rig.plant, numbers)
-        after, reading = rig.step(key, state.rig, action[0] * p.constants.force_limit, p, self.wiring)
-        reward, terminated = outcome(after.plant, after.applied, self.task, p.track_limit)
-        info = {"force": after.applied, "action": action}
-        return observation(reading), EnvState(rig=after, reading=reading, time=state.time + 1), reward, terminated, info
+        task = TaskState(state.rig, jnp.zeros(0, jnp.float32))
+        after, obs, reward, terminated, info = transition(key, task, action, p, self.wiring)
+        next_state = EnvState(rig=after.rig, reading=info["reading"], time=state.time + 1)
+        return obs, next_state, reward, terminated, {"force": after.rig.applied, "action": info["action"]}
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
         rig.check_one(params.rig, "EnvParams.rig")
         start = jnp.asarray(initial_state(self.initial, key, self.initial_noise), dtype=float)
         # fold_in: the start is drawn from the key itself, as before the rig had sensors
-        state, reading = rig.reset(jax.random.fold_in(key, 1), start, params.rig, self.wiring)
+        state, reading = rig.reset(jax.random.fold_in(key, 1), start, params.rig, self.wiring.rig)
         return observation(reading), EnvState(rig=state, reading=reading, time=0)
 
     def get_obs(self, state: EnvState, params: EnvParams | None = None, key: jax.Array | None = None) -> jax.Array:

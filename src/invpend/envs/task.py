@@ -57,6 +57,12 @@ class TaskConfig:
     out_of_track_penalty: float = 100.0
     """Subtracted on the step the cart leaves the track (B_t of Eq. 20)."""
 
+    @property
+    def weights(self) -> tuple[float, float, float, float, float]:
+        """(reward_scale, theta_weight, x_weight, force_weight, out_of_track_penalty): the reward's numbers, the form
+        a compiled verdict takes (:func:`verdict_over`)."""
+        return (self.reward_scale, self.theta_weight, self.x_weight, self.force_weight, self.out_of_track_penalty)
+
     def __post_init__(self) -> None:
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise InvalidValue(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
@@ -68,7 +74,17 @@ class TaskConfig:
 
 def wrap_angle(theta: Any) -> Any:
     """theta wrapped to (-pi, pi]; works on numpy and JAX arrays alike."""
-    return math.pi - namespace(theta).mod(math.pi - theta, 2 * math.pi)
+    return _WRAP[namespace(theta)](theta)
+
+
+def wrap_over(xp: Any) -> Any:
+    """:func:`wrap_angle` over the array namespace ``xp``: numba compiles it over numpy for the float twin of the
+    transition (:mod:`invpend.envs.float_transition`)."""
+
+    def wrap(theta: Any) -> Any:
+        return math.pi - xp.mod(math.pi - theta, 2 * math.pi)
+
+    return wrap
 
 
 def angle_wrapped(state: Any) -> Any:
@@ -84,11 +100,22 @@ def angle_wrapped(state: Any) -> Any:
 def observation(state: Any) -> Any:
     """[sin theta, cos theta, theta_dot, x, x_dot] (:data:`OBSERVATION`, float32)."""
     xp = namespace(state)
-    x, x_dot, theta, theta_dot = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
-    features = [xp.sin(theta), xp.cos(theta), theta_dot, x, x_dot]
+    features = list(_FEATURES[xp](state))
     if xp is np and state.ndim == 1:  # one state of the environment: stacking numpy scalars costs microseconds
         return np.array(features, dtype=np.float32)
     return xp.stack(features, axis=-1).astype(xp.float32)
+
+
+def features_over(xp: Any) -> Any:
+    """The observation's features of a state (or of a batch, along its last axis), in the order of
+    :data:`OBSERVATION`, over the array namespace ``xp``: numba compiles it over numpy for the float twin of the
+    transition (:mod:`invpend.envs.float_transition`)."""
+
+    def features(state: Any) -> Any:
+        theta = state[..., 2]
+        return xp.sin(theta), xp.cos(theta), state[..., 3], state[..., 0], state[..., 1]
+
+    return features
 
 
 def agent_observation(state: Any, commands: Any) -> Any:
@@ -110,16 +137,35 @@ def out_of_track(state: Any, track_limit: float = PlantParams.track_limit) -> An
 
 def reward(next_state: Any, applied_force: Any, task: TaskConfig, track_limit: float = PlantParams.track_limit) -> Any:
     """Eq. 20 for the state reached after applying ``applied_force`` over one step (u_{t-1} of Simulink)."""
-    theta = wrap_angle(next_state[..., 2])
-    x = next_state[..., 0]
-    cost = task.theta_weight * theta**2 + task.x_weight * x**2 + task.force_weight * applied_force**2
-    return -task.reward_scale * cost - task.out_of_track_penalty * out_of_track(next_state, track_limit)
+    return outcome(next_state, applied_force, task, track_limit)[0]
 
 
 def outcome(next_state: Any, applied_force: Any, task: TaskConfig, track_limit: float) -> Any:
     """The task's verdict on one step of the rig (:func:`invpend.rig.step.step`), from the state it reached and the
     force that acted: (the Eq. 20 reward, terminated). Pure, on numpy and JAX values alike."""
-    return reward(next_state, applied_force, task, track_limit), out_of_track(next_state, track_limit)
+    xp = namespace(next_state, applied_force)
+    return _VERDICT[xp](next_state[..., 0], next_state[..., 2], applied_force, task.weights, track_limit)
+
+
+def verdict_over(xp: Any, wrap: Any) -> Any:
+    """:func:`outcome`'s arithmetic over the array namespace ``xp`` and the angle's wrap (:func:`wrap_over`'s), from
+    the cart's position, the pole's angle, the force that acted and the reward's weights (:attr:`TaskConfig.weights`):
+    numba compiles it over numpy for the float twin of the transition (:mod:`invpend.envs.float_transition`), so the
+    reward is written once."""
+
+    def verdict(x: Any, theta: Any, applied_force: Any, weights: Any, track_limit: Any) -> Any:
+        scale, theta_weight, x_weight, force_weight, penalty = weights
+        theta = wrap(theta)
+        cost = theta_weight * theta**2 + x_weight * x**2 + force_weight * applied_force**2
+        off = xp.abs(x) > track_limit
+        return -scale * cost - penalty * off, off
+
+    return verdict
+
+
+_WRAP = {np: wrap_over(np), jnp: wrap_over(jnp)}
+_FEATURES = {np: features_over(np), jnp: features_over(jnp)}
+_VERDICT = {xp: verdict_over(xp, wrap) for xp, wrap in _WRAP.items()}
 
 
 def initial_state(kind: str, rng: Any = None, noise: float = 0.05) -> Any:

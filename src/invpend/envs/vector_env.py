@@ -1,9 +1,9 @@
 """A native vector environment: N copies of the swing-up task stepped by one compiled, vmapped call.
 
-``gym.make_vec(invpend.ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")`` makes one. The rig's step
-and the task's reward and termination are :func:`invpend.rig.step.advance` and :func:`invpend.envs.task.outcome`,
-batched with ``jax.vmap`` over the states and, if ``params`` is a list, over the plants too. With encoders on any
-plant, every copy observes their positions and the velocities estimated from them, as the single environment does.
+``gym.make_vec(invpend.ENV_ID, num_envs=N, vectorization_mode="vector_entry_point")`` makes one. Each copy's step
+is the task's one transition (:func:`invpend.envs.transition.transition`), batched with ``jax.vmap`` over the
+states and, if ``params`` is a list, over the plants too. With encoders on any plant, every copy observes their
+positions and the velocities estimated from them, as the single environment does.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from gymnasium.vector.utils import batch_space
 
 from invpend._jax import float64, jax, jnp
 from invpend.envs.gym_env import CartPoleSwingUpEnv, check_episode
-from invpend.envs.task import TaskConfig, initial_state, observation, outcome
+from invpend.envs.task import TaskConfig, initial_state, observation
+from invpend.envs.transition import TaskState, TaskWiring, transition
 from invpend.errors import InvalidValue, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
@@ -26,24 +27,24 @@ from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.variation import fixed
 
 
-def _batched_step(task: TaskConfig, plants: list[PlantParams], wiring: rig.Wiring) -> Callable[..., Any]:
-    """:func:`invpend.rig.step.advance` and :func:`invpend.envs.task.outcome` over a batch of rigs,
-    ``(states, motors, positions, commands, disturbances) -> (N, 15)``: the next state, observation, reward,
-    terminated, applied force, the actuator's next force and the encoders' reading packed into one float64 array
-    (one transfer back per step instead of seven). The plants are fixed for the environment's life, so they are
-    compiled in rather than passed at every step (each argument costs dispatch time)."""
+def _batched_step(wiring: TaskWiring, plants: list[PlantParams]) -> Callable[..., Any]:
+    """:func:`invpend.envs.transition.transition` over a batch of rigs, ``(states, motors, positions, actions,
+    disturbances) -> (N, 15)``: the next state, observation, reward, terminated, applied force, the actuator's next
+    force and the encoders' reading packed into one float64 array (one transfer back per step instead of seven). The
+    plants are fixed for the environment's life, so they are compiled in rather than passed at every step (each
+    argument costs dispatch time)."""
     params = rig.stack([fixed({}, p) for p in plants])
 
-    def one(state: Any, motor: Any, positions: Any, command: Any, disturbance: Any, params: Any) -> Any:
-        before = rig.RigState(state, motor, jnp.zeros(rig.MAX_DELAY + 1, state.dtype), positions, motor)
-        after, reading = rig.advance(before, command, params, wiring, disturbance)
-        reward, terminated = outcome(after.plant, after.applied, task, params.track_limit)
-        scalars = jnp.stack([reward, terminated, after.applied, after.motor]).astype(state.dtype)
-        return jnp.concatenate([after.plant, observation(reading).astype(state.dtype), scalars, after.positions])
+    def one(state: Any, motor: Any, positions: Any, action: Any, disturbance: Any, params: Any) -> Any:
+        before = TaskState(rig.RigState(state, motor, jnp.zeros(rig.MAX_DELAY + 1, state.dtype), positions, motor),
+                           jnp.zeros(0, jnp.float32))
+        after, obs, reward, terminated, _ = transition(None, before, action, params, wiring, disturbance)
+        scalars = jnp.stack([reward, terminated, after.rig.applied, after.rig.motor]).astype(state.dtype)
+        return jnp.concatenate([after.rig.plant, obs.astype(state.dtype), scalars, after.rig.positions])
 
     batched = jax.vmap(one)
-    return jax.jit(lambda states, motors, positions, commands, disturbances: batched(
-        states, motors, positions, commands, disturbances, params))
+    return jax.jit(lambda states, motors, positions, actions, disturbances: batched(
+        states, motors, positions, actions, disturbances, params))
 
 
 class CartPoleSwingUpVectorEnv(VectorEnv):
@@ -98,9 +99,8 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         self.initial, self.initial_noise, self.max_episode_steps = initial, initial_noise, steps
         self.render_mode = None
         self.dt = CONTROL_PERIOD
-        self._force_limits = np.array([p.force_limit for p in plants])
         self._wiring = rig.Wiring(substeps=plants[0].substeps, estimate=any(p.has_encoders for p in plants))
-        self._step_all = _batched_step(self.task, plants, self._wiring)
+        self._step_all = _batched_step(TaskWiring(self._wiring, self.task), plants)
         single = CartPoleSwingUpEnv(plants[0], task=self.task)
         self.single_observation_space = single.observation_space
         self.single_action_space = single.action_space
@@ -138,7 +138,7 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         a = np.clip(a, -1.0, 1.0)
         now = np.minimum(self._steps, self.max_episode_steps - 1)
         d = self._disturbance_forces[np.arange(self.num_envs), now]
-        out = np.array(self._step_all(self.state, self._motors, self._positions, a * self._force_limits, d))
+        out = np.array(self._step_all(self.state, self._motors, self._positions, a[:, None], d))
         nxt, obs, rewards, applied = out[:, :4], out[:, 4:9].astype(np.float32), out[:, 9], out[:, 11]
         self._motors, self._positions = out[:, 12], out[:, 13:15]
         terminated = out[:, 10] > 0

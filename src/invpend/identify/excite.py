@@ -121,13 +121,16 @@ def _open_loop(command, p, x0, substeps):
 
 @float64
 def excitation(plant: PlantParams, duration: float = 20.0, margin: float = 0.25, seed: int = 0,
-               variants: tuple = VARIANTS) -> np.ndarray:
+               variants: tuple | None = None, identified: bool = False) -> np.ndarray:
     """The commands to play, one per control period: :func:`shape` at the largest amplitude (at most 80 % of the
     force limit) that keeps the cart within ``(1 - margin) * track_limit`` on ``plant`` and ``variants`` of it
-    (:data:`VARIANTS` for a guess, :data:`IDENTIFIED_VARIANTS` for a rig identified already).
+    (by default :data:`VARIANTS` for a guess, or with ``identified`` :data:`IDENTIFIED_VARIANTS`: a rig identified
+    already is known to about 10 %, so its signal may come closer to the rail's margin).
 
     :raises InvalidValue: if even :data:`MIN_AMPLITUDE` of the force limit leaves that margin
     """
+    if variants is None:
+        variants = IDENTIFIED_VARIANTS if identified else VARIANTS
     if not 5.0 <= duration <= 600.0:
         raise InvalidValue(f"duration must be 5 to 600 s, got {duration:g}")
     if not 0.0 <= margin < 1.0:

@@ -72,7 +72,7 @@ class Claim:
     what: str
 
     @property
-    def outcome(self) -> str:
+    def decision(self) -> str:
         """'unmeasurable' (no values on one side), 'no interval' (too few seeds), 'undecided' (the interval
         includes 0.5) or 'decided'."""
         if not math.isfinite(self.p.value):

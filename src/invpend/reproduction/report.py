@@ -110,7 +110,7 @@ def ours(o: Ours) -> str:
 def sentence(c: Claim) -> str:
     """The sentence a probability of improvement supports: a difference only where its CI excludes 0.5."""
     text = f"P({c.better} {c.what} {c.worse}) = {estimate(c.p, 2)}"
-    outcome = c.outcome
+    outcome = c.decision
     if outcome == "unmeasurable":
         return text + ": not measurable here (no values on one side)."
     if outcome == "no interval":

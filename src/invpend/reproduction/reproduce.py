@@ -15,7 +15,7 @@ from invpend.reproduction import report
 from invpend.reproduction.analysis import HELD_GROUPS, RIG_GROUP
 from invpend.reproduction.experiments import ABLATION, agent_runs, classical_runs, train_config
 from invpend.reproduction.results import Plan
-from invpend.runs.runner import KEPT
+from invpend.runs.keeping import KEPT
 from invpend.runs.sweep import Job, run_sweep
 from invpend.training.validation import DRAWN_PLANTS
 

@@ -20,15 +20,13 @@ it and calls :func:`actuate` before :func:`invpend.rig.plant.step`.
 
 from __future__ import annotations
 
+from typing import Any
+
 from invpend._jax import jnp
 from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.plant import is_static_zero
 
-__all__ = ["actuate", "is_ideal"]
-
-xp = jnp
-"""The array namespace of :func:`actuate`: :mod:`invpend.rig.scalar` compiles the same code with numpy."""
-
+__all__ = ["actuate", "is_ideal", "stages", "stages_over"]
 
 def is_ideal(c) -> bool:
     """The actuator has neither dead zone nor lag, known when the function is traced (not drawn in it)."""
@@ -52,11 +50,21 @@ def actuate(motor, command, c, dt=CONTROL_PERIOD):
     return stages(motor, command, c, dt)
 
 
-def stages(motor, command, c, dt=CONTROL_PERIOD):
-    """:func:`actuate`'s three stages, for any constants (drawn ones too)."""
-    u = command - xp.minimum(xp.maximum(command, -c.force_deadband), c.force_deadband)
-    u = xp.minimum(xp.maximum(u, -c.force_limit), c.force_limit)
-    tau = c.actuator_lag
-    # 1 - e^(-T/tau) without cancellation at long lags; tau = 0 gives 1 and a mean factor of exactly 0.
-    gain = -xp.expm1(-dt / xp.maximum(tau, 1e-12))
-    return motor + (u - motor) * gain, u + (motor - u) * (tau / dt * gain)
+def stages_over(xp: Any) -> Any:
+    """:func:`actuate`'s three stages for any constants (drawn ones too), over the array namespace ``xp``:
+    :data:`stages` is them in ``jax.numpy``, and :mod:`invpend.rig.scalar` compiles them over numpy with numba, so
+    the actuator is written once."""
+
+    def stages(motor, command, c, dt=CONTROL_PERIOD):
+        u = command - xp.minimum(xp.maximum(command, -c.force_deadband), c.force_deadband)
+        u = xp.minimum(xp.maximum(u, -c.force_limit), c.force_limit)
+        tau = c.actuator_lag
+        # 1 - e^(-T/tau) without cancellation at long lags; tau = 0 gives 1 and a mean factor of exactly 0.
+        gain = -xp.expm1(-dt / xp.maximum(tau, 1e-12))
+        return motor + (u - motor) * gain, u + (motor - u) * (tau / dt * gain)
+
+    return stages
+
+
+stages = stages_over(jnp)
+"""The actuator's stages in ``jax.numpy``: ``stages(motor, command, c, dt) -> (motor, mean force)``."""

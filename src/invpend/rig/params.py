@@ -140,6 +140,17 @@ class PlantParams:
         return self.motor_torque_constant > 0
 
     @property
+    def max_force(self) -> float:
+        """The largest force the actuator gives in N: ``force_limit``, or with a motor the lesser of it and the
+        voltage limit's force (:func:`motor_terms`). A normalised action of +-1 commands it (the task's
+        transition, a policy file's scale)."""
+        if not self.has_motor:
+            return self.force_limit
+        per_volt, _ = motor_terms(self.motor_torque_constant, self.motor_resistance, self.motor_gear_ratio,
+                                  self.motor_pinion_radius)
+        return min(self.force_limit, per_volt * self.motor_voltage_limit)
+
+    @property
     def has_encoders(self) -> bool:
         """x or theta is measured by an encoder that quantises it (and velocities are then estimated)."""
         return self.x_resolution > 0 or self.theta_counts != math.inf

@@ -16,6 +16,7 @@ so the Gymnasium environment, the compiled training loop and the evaluation shar
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -24,7 +25,8 @@ from invpend._jax import float64, jax, jit, jnp, namespace
 from invpend.rig.params import CONTROL_PERIOD, PlantParams, centroid_inertia, motor_terms
 
 __all__ = ["CONTROL_PERIOD", "PlantConstants", "accelerations", "constants", "derivatives", "energy",
-           "force_for_cart_acceleration", "linearise", "rk4", "rollout", "saturate", "stacked_constants", "step"]
+           "force_for_cart_acceleration", "linearise", "rk4", "rollout", "runge_kutta", "saturate", "stacked_constants",
+           "step"]
 
 
 class PlantConstants(NamedTuple):
@@ -144,15 +146,23 @@ def derivatives(state: Any, force: Any, c: PlantConstants) -> Any:
     return xp.stack([x_dot, x_ddot, theta_dot, theta_ddot])
 
 
-def rk4(s: Any, total: Any, c: PlantConstants, h: Any) -> Any:
-    """One classical Runge-Kutta step of length ``h`` of ds/dt = :func:`derivatives` ``(s, total, c)``:
-    arithmetic on arrays, shared like :func:`accelerations` with the numba-compiled plant (which binds
-    ``derivatives`` to its own)."""
-    k1 = derivatives(s, total, c)
-    k2 = derivatives(s + 0.5 * h * k1, total, c)
-    k3 = derivatives(s + 0.5 * h * k2, total, c)
-    k4 = derivatives(s + h * k3, total, c)
-    return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+def runge_kutta(derivatives_of: Callable[[Any, Any, Any], Any]) -> Callable[[Any, Any, Any, Any], Any]:
+    """``rk4(s, total, c, h)``: one classical Runge-Kutta step of length ``h`` of ds/dt = ``derivatives_of(s, total,
+    c)``. Arithmetic on arrays over the derivatives it is given: :data:`rk4` is it over :func:`derivatives`, and
+    :mod:`invpend.rig.scalar` compiles it with numba over its float derivatives, so RK4 is written once."""
+
+    def rk4(s: Any, total: Any, c: Any, h: Any) -> Any:
+        k1 = derivatives_of(s, total, c)
+        k2 = derivatives_of(s + 0.5 * h * k1, total, c)
+        k3 = derivatives_of(s + 0.5 * h * k2, total, c)
+        k4 = derivatives_of(s + h * k3, total, c)
+        return s + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    return rk4
+
+
+rk4 = runge_kutta(derivatives)
+"""One RK4 step of :func:`derivatives`: ``rk4(s, total, c, h)``."""
 
 
 def step(state: Any, force: Any, disturbance: Any, c: PlantConstants, substeps: int = 10,

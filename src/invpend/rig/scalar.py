@@ -1,8 +1,9 @@
 """The plant of :mod:`invpend.rig.plant` for one plant in plain float64, compiled by numba: the Gymnasium
 environment's step, where a compiled JAX call per step would cost more in dispatch than in arithmetic.
 
-Nothing here restates the physics: numba compiles :func:`invpend.rig.plant.accelerations` and
-:func:`invpend.rig.plant.rk4` themselves, and :func:`invpend.rig.actuator.stages`; this module only binds them to
+Nothing here restates the physics: numba compiles :func:`invpend.rig.plant.accelerations`, the RK4 step of
+:func:`invpend.rig.plant.runge_kutta` and the actuator's stages of :func:`invpend.rig.actuator.stages_over` as they
+are, each given what it computes over (the float derivatives, numpy); this module only binds them to
 ``math.sin``/``math.cos``/``math.tanh`` and numpy. ``tests/test_plant.py`` checks that both paths agree to
 1e-10 over random trajectories. numba caches the compiled code on disk, so a new process pays for
 compiling once.
@@ -11,7 +12,6 @@ compiling once.
 from __future__ import annotations
 
 import math
-import types
 
 import numba
 import numpy as np
@@ -33,14 +33,9 @@ def _derivatives(s: np.ndarray, total: float, c: plant.PlantConstants) -> np.nda
     return np.array([s[1], x_ddot, s[3], theta_ddot])
 
 
-# plant.rk4's own code, its name ``derivatives`` bound to the float one above.
-_rk4 = numba.njit(cache=True)(types.FunctionType(plant.rk4.__code__, {**plant.rk4.__globals__,
-                                                                       "derivatives": _derivatives}, "rk4"))
-
-
-# actuator.stages' own code with numpy for its array namespace.
-_actuate = numba.njit(cache=True)(types.FunctionType(actuator.stages.__code__, {**actuator.stages.__globals__,
-                                                                              "xp": np}, "stages"))
+# plant's RK4 over the float derivatives above, and the actuator's stages over numpy: the same code, compiled
+_rk4 = numba.njit(cache=True)(plant.runge_kutta(_derivatives))
+_actuate = numba.njit(cache=True)(actuator.stages_over(np))
 
 
 @numba.njit(cache=True)

@@ -13,7 +13,7 @@ import tomli_w
 from invpend.agents import IMPROVEMENTS, registration
 from invpend.agents.config import SHARED, AgentConfig, applies, default_of, other_agents_names
 from invpend.envs.task import TaskConfig
-from invpend.errors import ConfigError, InvalidValue, typed_value
+from invpend.errors import ConfigError, InvalidValue, UsageError, typed_value
 from invpend.host.files import read_toml
 from invpend.rig.params import PlantParams
 from invpend.training.config import TrainConfig
@@ -128,6 +128,15 @@ def same_config(text_a: str, text_b: str, but: tuple[str, ...] = ()) -> bool:
 
 def load_toml(path: str | Path, base: TrainConfig | None = None) -> TrainConfig:
     return from_dict(read_toml(path), base)
+
+
+def agent_of(agent: str | None, config_file: str | Path | None) -> str:
+    """The agent a new run trains: ``agent`` (``--agent``), else its config file's ``agent``, else improved DDPG.
+    The two given and different are refused, rather than one beating the other in silence."""
+    in_file = read_toml(config_file).get("agent") if config_file else None
+    if agent and in_file is not None and in_file != agent:
+        raise UsageError(f"--agent {agent} and the config file's agent = {in_file!r} disagree; give one")
+    return agent or (in_file if isinstance(in_file, str) else None) or "improved-ddpg"
 
 
 def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = None, switches: dict | None = None,

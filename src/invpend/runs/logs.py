@@ -1,7 +1,7 @@
 """A run's progress as TensorBoard event files (``train --tensorboard``), beside its ``progress.csv``.
 
 The writer is tensorboardX's (the ``logs`` extra), which needs neither TensorFlow nor torch. Each episode's row
-(:data:`invpend.runs.runner.PROGRESS`) becomes scalars at the episode's number; ``tensorboard --logdir RUN`` shows
+(:data:`invpend.runs.progress.PROGRESS`) becomes scalars at the episode's number; ``tensorboard --logdir RUN`` shows
 them, and a folder of seeds shows each seed as its own run.
 """
 

@@ -41,7 +41,10 @@ from invpend.host.files import atomic_write
 from invpend.host.xla import worker_flags
 from invpend.rig.disturbances import scenario
 from invpend.runs.config_file import SECTIONS, from_dict, read_toml, same_config, to_toml
-from invpend.runs.runner import Diverged, RunResult, RunStatus, in_processes, read_progress, train
+from invpend.runs.pool import in_processes
+from invpend.runs.progress import read_progress
+from invpend.runs.runner import RunResult, train
+from invpend.runs.stopping import Diverged, RunStatus
 from invpend.training.config import TrainConfig
 from invpend.training.presets import PRESETS, apply_preset
 

@@ -1,9 +1,12 @@
-"""The compiled training episode and the loop between episodes.
+"""The compiled training episode.
 
-One call of :func:`make_episode_fn`'s function runs a whole episode, compiled: every environment
-step (actor, exploration noise, the plant, the reward), its storage in the main pool and one gradient
-update per step, then the small-pool settlement, Episode Q0 and the deterministic behavioural-success
-episode. It is a ``lax.while_loop`` rather than a fixed-length ``lax.scan`` so that an episode that
+One call of :func:`make_episode_fn`'s function runs a whole episode, compiled. Each environment step reads top to
+bottom as PureJaxRL's and Brax's do (:func:`make_env_step`): **act** (the agent exploring, or the warm-up),
+**transition** (the task's one step, :func:`invpend.envs.transition.transition`: the guard, the rig, the reward),
+**store** (the main pool) and **learn** (``updates_per_step`` gradient updates); the loop's state is an
+:class:`EpisodeLoop` updated with ``_replace``, and every key is split in :func:`split_keys`. After the loop: the
+small-pool settlement, Episode Q0 and the deterministic behavioural-success episode, which runs the same
+transition. It is a ``lax.while_loop`` rather than a fixed-length ``lax.scan`` so that an episode that
 leaves the track after 25 steps costs 25 steps, not 1250. Python runs only between episodes:
 progress, stop rules, checkpoints (:mod:`invpend.runs.runner`).
 
@@ -15,7 +18,7 @@ seed's numbers identical whether it is trained alone or beside others.
 from __future__ import annotations
 
 from functools import partial
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from invpend import agents
 from invpend._jax import jax, jnp
@@ -32,17 +35,9 @@ from invpend.agents.replay import (
     replay_add,
     sample_minibatch,
 )
-from invpend.envs.guard import guard
-from invpend.envs.task import (
-    agent_observation,
-    behavioural_success,
-    initial_state,
-    out_of_track,
-    outcome,
-    remember,
-    reward,
-    wrap_angle,
-)
+from invpend.envs.task import agent_observation, behavioural_success, initial_state, remember, wrap_angle
+from invpend.envs.transition import TaskState, TaskWiring, observed_outcome, transition
+from invpend.errors import InvalidValue
 from invpend.rig import step as rig
 from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.variation import draw, fixed
@@ -65,15 +60,14 @@ class Carry(NamedTuple):
 
 
 class EpisodeLoop(NamedTuple):
-    """The state of one episode's ``lax.while_loop``, step to step."""
+    """The state of one episode's ``lax.while_loop``, step to step (updated with ``_replace``)."""
 
     carry: Carry
-    rig: rig.RigState
-    """The rig's state: the plant's true state, the actuator's force, the delay line, the encoders' last reading."""
+    task: TaskState
+    """The task's state: the rig's (the plant's true state, the actuator's force, the delay line, the encoders' last
+    reading) and the agent's last ``past_commands`` normalised commands, newest first."""
     obs: jax.Array
     """What the agent observes of it (the rig's reading and its past commands)."""
-    commands: jax.Array
-    """The agent's last ``past_commands`` normalised commands, newest first."""
     t: jax.Array
     """Steps taken in this episode."""
     done: jax.Array
@@ -139,10 +133,10 @@ def actor_law(actor, actor_params, limit: float):
     return law
 
 
-def policy_wiring(cfg: TrainConfig) -> rig.Wiring:
-    """The rig of the run's deterministic episodes (the success check, Q0's rollout): its plant's substeps, and the
-    encoders' estimate when the run has them; no delay, no noise."""
-    return rig.Wiring(substeps=cfg.plant.substeps, estimate=cfg.estimates_velocities)
+def policy_wiring(cfg: TrainConfig) -> TaskWiring:
+    """The task of the run's deterministic episodes (the success check, Q0's rollout): its plant's substeps, and the
+    encoders' estimate when the run has them; no delay, no noise, no guard."""
+    return TaskWiring(rig.Wiring(substeps=cfg.plant.substeps, estimate=cfg.estimates_velocities), cfg.task)
 
 
 def no_commands(cfg: TrainConfig):
@@ -150,29 +144,32 @@ def no_commands(cfg: TrainConfig):
     return jnp.zeros(cfg.agent_config.past_commands, jnp.float32)
 
 
+def _deterministic_start(cfg: TrainConfig, start=None):
+    """(the task's state, the agent's first observation) of a deterministic episode from ``start`` (default
+    hanging), with the rig and wiring it runs on."""
+    params, wiring = fixed({}, cfg.plant), policy_wiring(cfg)
+    s0 = jnp.asarray(initial_state("hanging") if start is None else start, float)
+    rig_state, reading = rig.reset(None, s0, params, wiring.rig)
+    commands = no_commands(cfg)
+    return TaskState(rig_state, commands), agent_observation(reading, commands), params, wiring
+
+
 def make_policy_rollout(cfg: TrainConfig, start=None):
     """A deterministic episode of ``max_steps`` from ``start`` (default hanging), which carries on past the
     track's end: ``actor params -> (states (T+1, 4), rewards (T,), terminated (T,))``."""
     actor = policy_network(cfg.agent_config)
-    params, wiring = fixed({}, cfg.plant), policy_wiring(cfg)
-    limit = cfg.plant.force_limit
-
-    s0 = jnp.asarray(initial_state("hanging") if start is None else start, float)
 
     def rollout(actor_params):
-        law = actor_law(actor, actor_params, limit)
+        state0, obs0, params, wiring = _deterministic_start(cfg, start)
 
         def one(loop, _):
-            state, memory = loop
-            state, reading = rig.read(state, params, wiring)
-            memory, command = law(memory, reading)
-            state = rig.drive(state, command, params, wiring)
-            r, term = outcome(state.plant, state.applied, cfg.task, cfg.plant.track_limit)
-            return (state, memory), (state.plant, r, term)
+            state, obs = loop
+            action = actor.apply(actor_params, obs[None, :])[0]
+            state, obs, r, term, _ = transition(None, state, action, params, wiring)
+            return (state, obs), (state.rig.plant, r, term)
 
-        _, (states, rewards, terminated) = jax.lax.scan(one, (rig.at_rest(s0, params, wiring), no_commands(cfg)),
-                                                        None, length=cfg.task.max_steps)
-        return jnp.concatenate([s0[None], states]), rewards, terminated
+        _, (states, rewards, terminated) = jax.lax.scan(one, (state0, obs0), None, length=cfg.task.max_steps)
+        return jnp.concatenate([state0.rig.plant[None], states]), rewards, terminated
 
     return rollout
 
@@ -190,32 +187,26 @@ def make_success_check(cfg: TrainConfig):
     rollout, for a fraction of the steps while the agent is in the local optimum.
     """
     actor = policy_network(cfg.agent_config)
-    params, wiring = fixed({}, cfg.plant), policy_wiring(cfg)
-    limit = cfg.plant.force_limit
     within = int(round(cfg.success_within / CONTROL_PERIOD))
 
-    s0 = jnp.asarray(initial_state("hanging"), float)
-
     def check(actor_params):
-        law = actor_law(actor, actor_params, limit)
+        state0, obs0, params, wiring = _deterministic_start(cfg)
 
         def running(loop):
             _, _, k, failed = loop
             return (~failed) & (k < cfg.task.max_steps)
 
         def one(loop):
-            state, memory, k, _ = loop
-            state, reading = rig.read(state, params, wiring)
-            memory, command = law(memory, reading)
-            state = rig.drive(state, command, params, wiring)
-            s2 = state.plant
+            state, obs, k, _ = loop
+            action = actor.apply(actor_params, obs[None, :])[0]
+            state, obs, _, _, _ = transition(None, state, action, params, wiring)
+            s2 = state.rig.plant
             outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
             failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
-            return state, memory, k + 1, failed
+            return state, obs, k + 1, failed
 
-        state, _, _, failed = jax.lax.while_loop(
-            running, one, (rig.at_rest(s0, params, wiring), no_commands(cfg), jnp.int32(0), jnp.bool_(False)))
-        return (~failed) & (jnp.abs(wrap_angle(state.plant[2])) < cfg.success_angle)
+        state, _, _, failed = jax.lax.while_loop(running, one, (state0, obs0, jnp.int32(0), jnp.bool_(False)))
+        return (~failed) & (jnp.abs(wrap_angle(state.rig.plant[2])) < cfg.success_angle)
 
     return check
 
@@ -248,43 +239,50 @@ def make_true_q0(cfg: TrainConfig):
     return true_q0
 
 
-def imagined_outcome(cfg: TrainConfig):
+def imagined_verdict(cfg: TrainConfig):
     """``(next obs, action) -> (reward, terminated)``: the task's reward and termination on an imagined observation
-    (:mod:`invpend.agents.model`), the state read back from its features and the force the commanded one."""
-    limit, track = cfg.plant.force_limit, cfg.plant.track_limit
-
-    def outcome(obs, action):
-        state = jnp.stack([obs[..., 3], obs[..., 4], jnp.arctan2(obs[..., 0], obs[..., 1]), obs[..., 2]], axis=-1)
-        return reward(state, action[..., 0] * limit, cfg.task, track), out_of_track(state, track)
-
-    return outcome
+    (:func:`invpend.envs.transition.observed_outcome` with the run's plant)."""
+    return partial(observed_outcome, force_limit=cfg.plant.force_limit, track_limit=cfg.plant.track_limit,
+                   task=cfg.task)
 
 
-def make_learning(cfg: TrainConfig, nets):
-    """``(agent state, model, explore, main pool, small pools, key, key) -> (agent state, model, all metrics
-    finite)``: the ``updates_per_step`` gradient updates of one environment step, each from its own minibatch;
-    with a learned model first its own step, and part of each minibatch imagined."""
+def make_update(cfg: TrainConfig, nets):
+    """``(agent state, model, explore, main pool, small pools, key, key) -> (agent state, (finite, metrics))``: one
+    gradient update from its own minibatch, part of it imagined where the run has a learned model."""
     ac = cfg.agent_config
     agent_fns = agents.get(cfg.agent)
     imagined = int(round(ac.model_fraction * ac.minibatch)) if ac.model_ensemble else 0
-    outcome = imagined_outcome(cfg)
+    judge = imagined_verdict(cfg)
+
+    def with_imagined(batch, agent, model, explore, key):
+        def act(obs, k):
+            return jax.vmap(lambda o, kk: agent_fns.act(ac, nets, agent, explore, o, kk)[0])(
+                obs, jax.random.split(k, obs.shape[0]))
+
+        # the starts are the minibatch's own first observations, which the imagined ones replace
+        fake = dynamics.imagine(ac, model, act, judge, batch.obs[:imagined], jax.random.fold_in(key, 1))
+        if batch.horizon is not None:
+            fake = fake._replace(horizon=jnp.ones(imagined, jnp.int32))
+        if batch.last is not None:
+            fake = fake._replace(last=fake.terminal)
+        return jax.tree_util.tree_map(lambda f, b: jnp.concatenate([f, b[imagined:]]), fake, batch)
 
     def one_update(agent, model, explore, replay, pools, k_batch, k_update):
         batch = sample_minibatch(ac, replay, pools, k_batch)
         if imagined:
-            def act(obs, key):
-                return jax.vmap(lambda o, k: agent_fns.act(ac, nets, agent, explore, o, k)[0])(
-                    obs, jax.random.split(key, obs.shape[0]))
-
-            # the starts are the minibatch's own first observations, which the imagined ones replace
-            fake = dynamics.imagine(ac, model, act, outcome, batch.obs[:imagined], jax.random.fold_in(k_batch, 1))
-            if batch.horizon is not None:
-                fake = fake._replace(horizon=jnp.ones(imagined, jnp.int32))
-            if batch.last is not None:
-                fake = fake._replace(last=fake.terminal)
-            batch = jax.tree_util.tree_map(lambda f, b: jnp.concatenate([f, b[imagined:]]), fake, batch)
+            batch = with_imagined(batch, agent, model, explore, k_batch)
         agent, metrics = agent_fns.update(ac, nets, agent, batch, k_update)
         return agent, (jnp.all(jnp.isfinite(jnp.stack(list(metrics.values())))), metrics)
+
+    return one_update
+
+
+def make_learning(cfg: TrainConfig, nets):
+    """``(agent state, model, explore, main pool, small pools, key, key) -> (agent state, model, all metrics
+    finite, metrics)``: the ``updates_per_step`` gradient updates of one environment step (:func:`make_update`);
+    with a learned model first its own step."""
+    ac = cfg.agent_config
+    one_update = make_update(cfg, nets)
 
     def learn(agent, model, explore, replay, pools, k_batch, k_update):
         model_ok = jnp.bool_(True)
@@ -302,15 +300,15 @@ def make_learning(cfg: TrainConfig, nets):
     return learn
 
 
-def warmup_policy(cfg: TrainConfig):
+def warmup_policy(cfg: TrainConfig, controller=None):
     """What acts during the warm-up (:attr:`TrainConfig.warmup`), ``(memory, state, key) -> (memory, action in
-    [-1, 1])``, and its memory at an episode's start: uniformly random actions (no memory), or the controller
-    designed for the nominal plant with its noise."""
+    [-1, 1])``, and its memory at an episode's start: uniformly random actions (no memory), or ``controller``, the
+    classical controller of that name designed for the nominal plant (:mod:`invpend.runs` makes it), with its
+    noise."""
     if cfg.warmup == "uniform":
         return lambda memory, s, key: (memory, jax.random.uniform(key, (1,), jnp.float32, -1.0, 1.0)), jnp.bool_(False)
-    from invpend.controllers.registry import make_controller
-
-    controller: Any = make_controller(cfg.warmup, cfg.plant)  # a feedback controller: it has a law (WARMUPS)
+    if controller is None:
+        raise InvalidValue(f"warmup = {cfg.warmup!r} needs its controller (invpend.runs.warmup.warmup_controller)")
     law, limit = controller.law(), cfg.plant.force_limit
 
     def noisy_law(memory, s, key):
@@ -322,31 +320,88 @@ def warmup_policy(cfg: TrainConfig):
     return noisy_law, controller.initial_memory()
 
 
-def make_behaviour(cfg: TrainConfig, nets):
+class StepKeys(NamedTuple):
+    """The keys of one environment step, split from the run's key in :func:`split_keys`, as is every key of an
+    episode."""
+
+    carry: jax.Array
+    """The run's key after the step."""
+    explore: jax.Array
+    batch: jax.Array
+    update: jax.Array
+    sensor: jax.Array | None
+    """The rig's sensor noise; None where no rig is drawn (no noise is in the graph)."""
+
+
+class StartKeys(NamedTuple):
+    """The keys of an episode's start."""
+
+    carry: jax.Array
+    start: jax.Array
+    plant: jax.Array | None
+    sensor: jax.Array | None
+
+
+def split_keys(key, drawn: bool, start: bool = False):
+    """The keys of an environment step (:class:`StepKeys`) or of an episode's start (:class:`StartKeys`), split from
+    the run's ``key``. ``drawn``: the episode's rig is drawn, and reads its sensors with noise. The only place an
+    episode splits keys: their order is the run's numbers."""
+    if start:
+        if drawn:
+            carry, begin, plant, sensor = jax.random.split(key, 4)
+            return StartKeys(carry, begin, plant, sensor)
+        carry, begin = jax.random.split(key)
+        return StartKeys(carry, begin, None, None)
+    if drawn:
+        carry, explore, batch, update, sensor = jax.random.split(key, 5)
+        return StepKeys(carry, explore, batch, update, sensor)
+    carry, explore, batch, update = jax.random.split(key, 4)
+    return StepKeys(carry, explore, batch, update, None)
+
+
+def make_act(cfg: TrainConfig, nets, warmup=None):
     """What acts in a training episode, ``(carry, warm-up memory, state, obs, key) -> (action, explore, warm-up
     memory)``, and the warm-up's memory at an episode's start: the agent exploring, or the warm-up in its first
-    ``random_steps`` steps, and the track guard over either."""
+    ``random_steps`` steps (``warmup``: the controller of :attr:`TrainConfig.warmup`). The track guard is the
+    transition's."""
     ac = cfg.agent_config
     agent_fns = agents.get(cfg.agent)
-    warmup_act, warmup_start = warmup_policy(cfg)
+    warmup_act, warmup_start = warmup_policy(cfg, warmup)
 
-    def behave(carry: Carry, memory, s, obs, key):
+    def act(carry: Carry, memory, s, obs, key):
         action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, key)
         if ac.random_steps > 0:
             memory, prior = warmup_act(memory, s, key)
             action = jnp.where(carry.steps < ac.random_steps, prior, action)
-        if cfg.track_guard:
-            action = guard(action, s, cfg.plant)
         return action, explore, memory
 
-    return behave, warmup_start
+    return act, warmup_start
 
 
-def make_episode_fn(cfg: TrainConfig, log_losses: bool = True):
+def store(cfg: TrainConfig, replay: Replay, tr: Transitions, t) -> Replay:
+    """The main pool with the step's transition; with n-step returns, marked where its episode ends."""
+    if cfg.agent_config.n_step > 1:
+        ends = (tr.terminal.astype(bool) | (t + 1 >= cfg.task.max_steps)).astype(jnp.float32)
+        return replay_add(replay, tr._replace(last=ends))
+    return replay_add(replay, tr)
+
+
+def training_wiring(cfg: TrainConfig) -> TaskWiring:
+    """The task of the training episodes: a drawn rig's sensor noise and delay are in the graph only when rigs are
+    drawn, and the guard, where the run has one, acts on the nominal plant's numbers (a rig's software limit)."""
+    ranges = bool(cfg.randomization)
+    return TaskWiring(rig.Wiring(substeps=cfg.plant.substeps, delayed=ranges, noisy=ranges,
+                                 estimate=cfg.estimates_velocities),
+                      cfg.task, cfg.plant if cfg.track_guard else None)
+
+
+def make_episode_fn(cfg: TrainConfig, log_losses: bool = True, warmup=None):
     """The compiled episode for one seed: ``(Carry, drawn) -> (Carry, EpisodeStats)``.
 
     With ``log_losses`` its statistics hold the means of the updates' metrics over the episode (the losses, the
     minibatches' mean Q, SAC's temperature); without, none (``bench/throughput.py`` measures what they cost).
+    ``warmup`` is the controller of :attr:`TrainConfig.warmup` where that is not 'uniform'
+    (:func:`invpend.runs.runner.warmup_controller`).
 
     With ``cfg.randomize`` each episode first draws its plant (:func:`invpend.rig.variation.draw`); the agent
     then sees the state through that plant's sensor noise, and its commands act after that plant's delay.
@@ -354,88 +409,121 @@ def make_episode_fn(cfg: TrainConfig, log_losses: bool = True):
     ``drawn`` (default True) is read only with ``cfg.randomize_from = "success"``: False trains the episode on
     the nominal plant, with the same draws.
     """
-    ac = cfg.agent_config
     agent_fns = agents.get(cfg.agent)
-    nets = agent_fns.networks(ac, cfg.plant.force_limit)
-    task = cfg.task
-    limit = cfg.plant.force_limit
-    steps_max = task.max_steps
-    success_check = make_success_check(cfg)
-    ranges = cfg.randomization
-    nominal = jax.tree_util.tree_map(jnp.asarray, fixed({}, cfg.plant))
-    learn = make_learning(cfg, nets)
-
-    # a drawn rig's sensor noise and delay are in the graph only when rigs are drawn
-    wiring = rig.Wiring(substeps=cfg.plant.substeps, delayed=bool(ranges), noisy=bool(ranges),
-                        estimate=cfg.estimates_velocities)
-    behave, warmup_start = make_behaviour(cfg, nets)
+    nets = agent_fns.networks(cfg.agent_config, cfg.plant.force_limit)
+    wiring = training_wiring(cfg)
     logged = agent_fns.metrics if log_losses else ()
-
-    def env_step(plant, loop: EpisodeLoop) -> EpisodeLoop:
-        carry, s, obs, commands, t = loop.carry, loop.rig.plant, loop.obs, loop.commands, loop.t
-        if ranges:
-            key, k_noise, k_batch, k_update, k_sensor = jax.random.split(carry.key, 5)
-        else:
-            (key, k_noise, k_batch, k_update), k_sensor = jax.random.split(carry.key, 4), None
-        action, explore, warm_memory = behave(carry, loop.warmup, s, obs, k_noise)
-        state, reading = rig.step(k_sensor, loop.rig, action[0].astype(float) * limit, plant, wiring)
-        r, term = outcome(state.plant, state.applied, task, plant.track_limit)
-        commands = remember(commands, action)
-        obs2 = agent_observation(reading, commands)
-        tr = Transitions(obs, action, r.astype(jnp.float32), obs2, term.astype(jnp.float32))
-        if ac.n_step > 1:
-            ends = (term | (t + 1 >= steps_max)).astype(jnp.float32)
-            replay = replay_add(carry.replay, tr._replace(last=ends))
-        else:
-            replay = replay_add(carry.replay, tr)
-        steps = carry.steps + 1
-        ready = (replay.size >= max(ac.learning_starts, 1)) & (steps % ac.update_every == 0)
-
-        def learned(a, m):
-            a, m, ok, metrics = learn(a, m, carry.explore, replay, carry.pools, k_batch, k_update)
-            return a, m, ok, {name: metrics[name].astype(jnp.float32) for name in loop.learned}
-
-        agent, model, ok, metrics = jax.lax.cond(
-            ready, learned, lambda a, m: (a, m, jnp.bool_(True), jax.tree_util.tree_map(jnp.zeros_like, loop.learned)),
-            carry.agent, carry.model)
-        episode = jax.tree_util.tree_map(lambda buf, v: buf.at[t].set(v), loop.episode, tr)
-        carry = carry._replace(agent=agent, replay=replay, explore=explore, key=key, steps=steps, model=model)
-        sums = jax.tree_util.tree_map(jnp.add, loop.learned, metrics)
-        return EpisodeLoop(carry, state, obs2, commands, t + 1, term, loop.reward + r, episode, loop.finite & ok,
-                           warm_memory, sums, loop.learning_steps + ready.astype(jnp.int32))
+    act, warmup_start = make_act(cfg, nets, warmup)
+    env_step = make_env_step(cfg, nets, act, wiring)
+    begin = make_episode_start(cfg, nets, wiring, warmup_start, logged)
+    finish = make_episode_end(cfg)
 
     def episode_fn(carry: Carry, drawn=True):
+        init, plant, q0 = begin(carry, drawn)
+        end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < cfg.task.max_steps),
+                                 lambda loop: env_step(plant, loop), init)
+        return finish(end, q0)
+
+    return episode_fn
+
+
+def make_env_step(cfg: TrainConfig, nets, act, wiring: TaskWiring):
+    """One step of a training episode, ``(the episode's rig, loop) -> loop``: act, transition, store, learn."""
+    learn_or_wait = make_learn_or_wait(cfg, nets)
+    drawn_rigs = bool(cfg.randomization)
+
+    def env_step(plant, loop: EpisodeLoop) -> EpisodeLoop:
+        keys = split_keys(loop.carry.key, drawn_rigs)
+        # act
+        action, explore, warm_memory = act(loop.carry, loop.warmup, loop.task.rig.plant, loop.obs, keys.explore)
+        # transition
+        task, obs, r, term, info = transition(keys.sensor, loop.task, action, plant, wiring)
+        tr = Transitions(loop.obs, info["action"], r.astype(jnp.float32), obs, term.astype(jnp.float32))
+        # store
+        replay = store(cfg, loop.carry.replay, tr, loop.t)
+        # learn
+        ready, (agent, model, ok, metrics) = learn_or_wait(loop, replay, keys)
+        carry = loop.carry._replace(agent=agent, replay=replay, explore=explore, key=keys.carry,
+                                    steps=loop.carry.steps + 1, model=model)
+        return loop._replace(
+            carry=carry, task=task, obs=obs, t=loop.t + 1, done=term, reward=loop.reward + r,
+            episode=jax.tree_util.tree_map(lambda buf, v: buf.at[loop.t].set(v), loop.episode, tr),
+            finite=loop.finite & ok, warmup=warm_memory, learned=jax.tree_util.tree_map(jnp.add, loop.learned, metrics),
+            learning_steps=loop.learning_steps + ready.astype(jnp.int32))
+
+    return env_step
+
+
+def make_learn_or_wait(cfg: TrainConfig, nets):
+    """``(loop, main pool, keys) -> (ready, (agent, model, finite, metrics))``: the step's updates once the pool is
+    ready and the step is due, else the agent as it was."""
+    ac = cfg.agent_config
+    learn = make_learning(cfg, nets)
+
+    def learn_or_wait(loop: EpisodeLoop, replay: Replay, keys: StepKeys):
+        carry = loop.carry
+        ready = (replay.size >= max(ac.learning_starts, 1)) & ((carry.steps + 1) % ac.update_every == 0)
+
+        def learned(a, m):
+            a, m, ok, metrics = learn(a, m, carry.explore, replay, carry.pools, keys.batch, keys.update)
+            return a, m, ok, {name: metrics[name].astype(jnp.float32) for name in loop.learned}
+
+        def waited(a, m):
+            return a, m, jnp.bool_(True), jax.tree_util.tree_map(jnp.zeros_like, loop.learned)
+
+        return ready, jax.lax.cond(ready, learned, waited, carry.agent, carry.model)
+
+    return learn_or_wait
+
+
+def make_episode_start(cfg: TrainConfig, nets, wiring: TaskWiring, warmup_start, logged):
+    """``(carry, drawn) -> (the loop's first state, the episode's rig, Q0 at the start)``: the rig drawn where the run
+    draws them, the start, the first reading."""
+    ac = cfg.agent_config
+    agent_fns = agents.get(cfg.agent)
+    ranges = cfg.randomization
+    nominal = jax.tree_util.tree_map(jnp.asarray, fixed({}, cfg.plant))
+
+    def begin(carry: Carry, drawn):
+        keys = split_keys(carry.key, bool(ranges), start=True)
+        plant = nominal
         if ranges:
-            key, k_start, k_plant, k_sensor = jax.random.split(carry.key, 4)
-            plant = draw(ranges, k_plant, cfg.plant)
+            plant = draw(ranges, keys.plant, cfg.plant)
             if cfg.randomize_from != "start":
                 plant = jax.tree_util.tree_map(lambda d, n: jnp.where(drawn, d, n), plant, nominal)
-        else:
-            (key, k_start), plant = jax.random.split(carry.key), nominal
-        s0 = initial_state(cfg.initial, k_start, cfg.initial_noise)
+        s0 = initial_state(cfg.initial, keys.start, cfg.initial_noise)
         commands = no_commands(cfg)
         q0 = agent_fns.q0(nets, carry.agent, agent_observation(s0, commands))
-        state0, reading0 = rig.reset(k_sensor if ranges else None, s0, plant, wiring)
-        carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=key)
-        init = EpisodeLoop(carry, state0, agent_observation(reading0, commands), commands, jnp.int32(0),
-                           jnp.bool_(False), jnp.asarray(0.0, float), empty_transitions((steps_max,), ac.obs_dim),
-                           jnp.bool_(True), warmup_start, {name: jnp.float32(0.0) for name in logged},
-                           jnp.int32(0))
-        end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < steps_max), lambda loop: env_step(plant, loop),
-                                 init)
-        carry, length, ep_reward, episode, finite = end.carry, end.t, end.reward, end.episode, end.finite
+        rig_state, reading = rig.reset(keys.sensor, s0, plant, wiring.rig)
+        carry = carry._replace(explore=agent_fns.episode_start(carry.explore), key=keys.carry)
+        loop = EpisodeLoop(
+            carry=carry, task=TaskState(rig_state, commands), obs=agent_observation(reading, commands),
+            t=jnp.int32(0), done=jnp.bool_(False), reward=jnp.asarray(0.0, float),
+            episode=empty_transitions((cfg.task.max_steps,), ac.obs_dim), finite=jnp.bool_(True),
+            warmup=warmup_start, learned={name: jnp.float32(0.0) for name in logged}, learning_steps=jnp.int32(0))
+        return loop, plant, q0
+
+    return begin
+
+
+def make_episode_end(cfg: TrainConfig):
+    """``(the loop's last state, Q0) -> (carry, EpisodeStats)``: the small-pool settlement, the success check, the
+    statistics."""
+    ac = cfg.agent_config
+    agent_fns = agents.get(cfg.agent)
+    success_check = make_success_check(cfg)
+
+    def finish(end: EpisodeLoop, q0):
+        carry = end.carry
         if ac.small_pool:
-            pools, _ = pools_settle(carry.pools, episode, length, ac.pool_splits)
+            pools, _ = pools_settle(carry.pools, end.episode, end.t, ac.pool_splits)
             carry = carry._replace(pools=pools)
         stats = EpisodeStats(
-            reward=ep_reward,
-            length=length,
-            q0=q0,
-            finite=finite & jnp.isfinite(q0),
+            reward=end.reward, length=end.t, q0=q0, finite=end.finite & jnp.isfinite(q0),
             success=success_check(agent_fns.policy(carry.agent)),
             losses={name: jnp.where(end.learning_steps > 0, total / jnp.maximum(end.learning_steps, 1), jnp.nan)
                     for name, total in end.learned.items()},
         )
         return carry, stats
 
-    return episode_fn
+    return finish

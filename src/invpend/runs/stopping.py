@@ -1,0 +1,104 @@
+"""How a run ends: its status (:class:`RunStatus`), its stop rule between episodes (:class:`StopRule`: the first
+success, the paper's criterion, the patience after the first success), and Ctrl-C or SIGTERM taken at an episode's
+boundary (:class:`interrupt_flag`)."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Callable
+from enum import StrEnum
+from typing import Literal
+
+from invpend.training.config import TrainConfig
+
+__all__ = ["Diverged", "RunStatus", "StopRule", "interrupt_flag", "patience_spent"]
+
+
+class RunStatus(StrEnum):
+    """How a run ended. ``results.csv`` writes the value; a failed run's is followed by ``": "`` and the reason."""
+
+    SUCCESS = "success"
+    """Stopped by its stop rule: the first behavioural success, or the patience after it."""
+    PAPER = "paper"
+    """Stopped by the paper's average-reward criterion."""
+    MAX_EPISODES = "max_episodes"
+    INTERRUPTED = "interrupted"
+    """Ctrl-C or SIGTERM: checkpointed, to be resumed."""
+    STOPPED = "stopped"
+    """Its callback returned False: checkpointed, to be resumed."""
+    DIVERGED = "diverged"
+    FAILED = "failed"
+    """Could not run (a bad configuration, a corrupt checkpoint)."""
+
+    @classmethod
+    def of(cls, text: str) -> RunStatus:
+        """The status a ``results.csv`` value records (``"failed: reason"`` is FAILED)."""
+        return cls.FAILED if text.startswith(f"{cls.FAILED.value}:") else cls(text)
+
+    @property
+    def finished(self) -> bool:
+        """The run trained to its end (its numbers count), as opposed to interrupted, diverged or failed."""
+        return self in (RunStatus.SUCCESS, RunStatus.PAPER, RunStatus.MAX_EPISODES)
+
+
+class Diverged(RuntimeError):
+    """A loss or Q value became NaN or infinite; the last good checkpoint is kept."""
+
+
+class interrupt_flag:
+    """Within the block, Ctrl-C (SIGINT) or SIGTERM only raises a flag; the loop saves at the end of the
+    episode under way and stops. An exception at an arbitrary line could leave the carry one episode
+    ahead of the progress rows it would be saved with."""
+
+    def __enter__(self) -> Callable[[], bool]:
+        self._flag = False
+        self._previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._raise_flag)
+        return lambda: self._flag
+
+    def _raise_flag(self, signum: int, frame: object) -> None:
+        self._flag = True
+
+    def __exit__(self, *exc: object) -> Literal[False]:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def patience_spent(rows: list[dict], patience: int) -> bool:
+    """Whether ``patience`` evaluations have passed since the first success without a better score."""
+    best = since = None
+    for r in rows:
+        score = r.get("eval_score")
+        if score is not None:
+            improved = best is None or score > best
+            best = score if improved else best
+            if since is not None:
+                since = 0 if improved else since + 1
+        if since is None and r["success"]:
+            since = 0
+    return since is not None and since >= patience
+
+
+def _stop_column(cfg: TrainConfig) -> str | None:
+    """The progress column that ends a run under its stop rule."""
+    if cfg.stop == "paper":
+        return "paper_criterion_cumulative" if cfg.paper_average == "cumulative" else "paper_criterion"
+    return "success" if cfg.stop == "success" else None
+
+
+class StopRule:
+    """The run's stop rule, read after each episode's row: the status it stops with, or None to go on."""
+
+    def __init__(self, cfg: TrainConfig):
+        self.cfg, self.column = cfg, _stop_column(cfg)
+
+    def __call__(self, rows: list[dict]) -> str | None:
+        if not rows:
+            return None
+        if self.cfg.patience:
+            return "success" if patience_spent(rows, self.cfg.patience) else None
+        return self.cfg.stop if self.column and rows[-1][self.column] else None
