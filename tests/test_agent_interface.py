@@ -117,8 +117,8 @@ def test_td3_updates_actor_and_targets_every_second_step_and_the_critics_every_s
 def test_registered_defaults():
     assert AgentConfig.for_agent("ddpg").n_critics == 1
     td3_cfg = AgentConfig.for_agent("td3")
-    assert (td3_cfg.twin_critics, td3_cfg.target_smoothing, td3_cfg.policy_delay, td3_cfg.noise,
-            td3_cfg.gaussian_sigma, td3_cfg.small_pool) == (True, True, 2, "gaussian", 0.1, False)
+    assert (td3_cfg.twin_critics, td3_cfg.own.target_smoothing, td3_cfg.own.policy_delay, td3_cfg.own.noise,
+            td3_cfg.own.gaussian_sigma, td3_cfg.small_pool) == (True, True, 2, "gaussian", 0.1, False)
     assert AgentConfig.for_agent("sac").n_critics == 2
 
 
@@ -144,8 +144,8 @@ def test_bad_agent_values(agent, bad):
 
 @pytest.mark.parametrize("name", list(AGENTS))
 def test_each_agent_owns_its_hyperparameters(name):
-    """An agent's own hyperparameters are its module's dataclass, read by name beside the shared ones; a name only
-    another agent reads is not there."""
+    """An agent's own hyperparameters are its module's dataclass, read there or by name beside the shared ones (no
+    attribute forwarded); a name only another agent reads is not there."""
     from invpend.agents import hyperparameters
 
     cfg = AgentConfig.for_agent(name)
@@ -153,12 +153,14 @@ def test_each_agent_owns_its_hyperparameters(name):
     flat = cfg.flat()
     assert set(flat) == {f.name for f in dataclasses.fields(AgentConfig) if f.name != "own"} | {
         f.name for f in dataclasses.fields(cfg.own)}
-    assert all(getattr(cfg, k) == v for k, v in flat.items())
+    assert all(cfg.value(k) == v for k, v in flat.items())
+    assert all(getattr(cfg.own, f.name) == flat[f.name] for f in dataclasses.fields(cfg.own))
+    assert not any(hasattr(cfg, f.name) for f in dataclasses.fields(cfg.own))
     others = {"ddpg": "policy_delay", "improved-ddpg": "entropy_coefficient", "td3": "target_update_every",
               "sac": "noise"}[name]
     assert others not in flat
-    with pytest.raises(AttributeError):
-        getattr(cfg, others)
+    with pytest.raises(InvalidValue, match=f"no hyperparameter {others!r}"):
+        cfg.value(others)
     with pytest.raises(InvalidValue, match=f"{others} does not apply"):
         cfg.replace(**{others: 1})
 

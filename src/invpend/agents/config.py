@@ -2,10 +2,11 @@
 check them.
 
 An agent's own hyperparameters are a frozen dataclass of its module (``DDPGConfig``, ``TD3Config``,
-``SACConfig``; named by its registration, :data:`invpend.agents.AGENTS`), held as :attr:`AgentConfig.own`. The
-configuration file and the command line see both as one table, ``[agent_config]``: :meth:`AgentConfig.flat`,
-:meth:`AgentConfig.replace` and :meth:`AgentConfig.for_agent` route each name to the dataclass that defines it,
-and a name that belongs to another agent is refused with one line that says who reads it.
+``SACConfig``; named by its registration, :data:`invpend.agents.AGENTS`), held as :attr:`AgentConfig.own` and
+read there (``cfg.own.noise``). The configuration file and the command line see both as one table,
+``[agent_config]``: :meth:`AgentConfig.flat`, :meth:`AgentConfig.value`, :meth:`AgentConfig.replace` and
+:meth:`AgentConfig.for_agent` route each name to the dataclass that defines it, and a name that belongs to another
+agent is refused with one line that says who reads it.
 """
 
 from __future__ import annotations
@@ -145,14 +146,14 @@ class AgentConfig:
         """Transitions of a minibatch drawn from the effective pool (0 without the small pool)."""
         return int(round(self.pool_fraction * self.minibatch)) if self.small_pool else 0
 
-    def __getattr__(self, name: str):
-        # the agent's own hyperparameters read by name, as the one table of the configuration file shows them
-        if name.startswith("__") or name == "own":
-            raise AttributeError(name)
-        own = self.__dict__.get("own")
-        if own is not None and name in _names(type(own)):
-            return getattr(own, name)
-        raise AttributeError(f"{type(self).__name__} has no hyperparameter {name!r}")
+    def value(self, name: str) -> Any:
+        """The hyperparameter ``name``, shared or the agent's own (:meth:`flat`'s), read by its name as the
+        configuration file and the command line name it."""
+        values = self.flat()
+        if name not in values:
+            owner = type(self.own).__name__ if self.own else "AgentConfig"
+            raise InvalidValue(f"{owner} has no hyperparameter {name!r}")
+        return values[name]
 
     @classmethod
     def for_agent(cls, agent: str, **overrides) -> AgentConfig:

@@ -446,17 +446,23 @@ def _controller_terms() -> str:
             "pulse's peak), — where any pulse does not settle.\n")
 
 
-def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainConfig) -> str:
+def _header(plan, wall_s, defaults: TrainConfig) -> list[str]:
     quick = " (QUICK RUN: fewer seeds and episodes; not the full reproduction)" if plan.quick else ""
     seeds = f"{len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per paper-preset agent"
-    tables = result.tables
-    lines = [learning_line(v) for v in result.learning] + [holding_line(v) for v in result.holding]
-    parts = [
+    return [
         f"# invpend: reproduction of Hu et al. (2023){quick}\n",
         f"{seeds}; episode budgets: paper preset {plan.paper_episodes}, fast preset {plan.fast_episodes}; "
         f"this invocation took {wall_s / 60:.1f} min (finished training runs in `runs/` are reused, so a re-run is "
         f"faster than the first).\n",
         _terms(defaults),
+    ]
+
+
+def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainConfig) -> str:
+    tables = result.tables
+    lines = [learning_line(v) for v in result.learning] + [holding_line(v) for v in result.holding]
+    parts = [
+        *_header(plan, wall_s, defaults),
         "Values are the median over seeds with the range in brackets. The *paper preset* uses the paper's "
         "hyperparameters; the *fast preset* is ours (the value of hanging for ever bootstrapped after leaving the "
         "track, training episodes from random angles, a random warm-up, stronger Gaussian exploration).\n",

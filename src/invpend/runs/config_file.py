@@ -69,7 +69,7 @@ def _build(cls, table: dict, base, where: str, also: dict | None = None):
             values[key] = v  # another agent's: refused below, naming who reads it
             continue
         name = key if where == "the configuration" else f"{where}.{key}"
-        values[key] = typed_value(name, v, getattr(base, key))
+        values[key] = typed_value(name, v, settable[key] if settable is not None else getattr(base, key))
     try:
         return base.replace(**values) if cls is AgentConfig else dataclasses.replace(base, **values)
     except (InvalidValue, TypeError) as e:

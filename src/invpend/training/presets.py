@@ -104,7 +104,7 @@ def identify(cfg: TrainConfig) -> str:
     """The name of the preset ``cfg`` was made with ('custom' if none matches): the agent's hyperparameters
     and the training start as the preset sets them, the improved agent's switches as they are."""
     for name in PRESETS:
-        switches = {k: getattr(cfg.agent_config, k) for k in IMPROVEMENTS if applies(cfg.agent, k)}
+        switches = {k: cfg.agent_config.value(k) for k in IMPROVEMENTS if applies(cfg.agent, k)}
         base = TrainConfig(agent=cfg.agent, agent_config=AgentConfig.for_agent(cfg.agent, **switches))
         ref = apply_preset(base, name)
         if ref.agent_config == cfg.agent_config and ref.initial == cfg.initial and ref.warmup == cfg.warmup and (
