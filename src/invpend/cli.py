@@ -20,6 +20,7 @@ from pathlib import Path
 from invpend.agents import AGENTS, IMPROVEMENTS
 from invpend.controllers.registry import help_text as controller_help
 from invpend.errors import InvpendError, UsageError
+from invpend.host.files import check_apart
 from invpend.rig.disturbances import PAPER_NOISE_SEED, SCENARIOS
 from invpend.rig.disturbances import help_text as scenario_help
 
@@ -210,8 +211,8 @@ def cmd_simulate(args) -> int:
         raise UsageError("--forces goes with --controller open-loop")
     check_writable(args.out, "trajectory")
     check_figure(args.plot)
-    if args.out and args.plot and Path(args.out).resolve() == Path(args.plot).resolve():
-        raise UsageError(f"--out and --plot name the same file {args.out}")
+    check_apart({"trajectory (--out)": args.out, "plot (--plot)": args.plot},
+                {"rig file": args.rig, "forces file": args.forces})
     from invpend.controllers import read_forces
     from invpend.evaluation.metrics import metrics
 
@@ -569,6 +570,8 @@ def cmd_identify(args) -> int:
     facts, given = _facts(args)
     check_writable(args.out, "rig file")
     check_figure(args.plot, "fit figure")
+    check_apart({"rig file (--out)": args.out, "fit figure (--plot)": args.plot},
+                {"rig file (--rig)": args.rig, **{f"log {path}": path for path in args.log}})
     logs = [read_log(path) for path in args.log]
     from invpend.identify.fit import identify
     from invpend.identify.report import plot_fit, rig_file, summary
@@ -621,8 +624,11 @@ def cmd_excite(args) -> int:
     guess, _ = _facts(args)
     identified = bool(args.rig) and bool(_rig_file(args).intervals)
     check_writable(args.out, "signal")
+    check_apart({"signal (--out)": args.out}, {"rig file (--rig)": args.rig, "true rig (--simulate)": args.simulate})
     if not (math.isfinite(args.noise) and args.noise >= 0):
         raise UsageError(f"--noise must be a finite number >= 0, got {args.noise:g}")
+    if args.noise and not args.simulate:
+        raise UsageError("--noise is --simulate's sensor noise: give it with --simulate TRUE_RIG.toml")
     true = None
     if args.simulate:
         from invpend.rig.rigfile import load_rig

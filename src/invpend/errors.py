@@ -6,7 +6,10 @@ a value also derive from :class:`ValueError`, as Python's own do.
 """
 
 import math
+import numbers
 from typing import Any
+
+import numpy as np
 
 
 class InvpendError(Exception):
@@ -38,23 +41,37 @@ class UsageError(InvpendError):
 
 
 def is_whole(value: object, low: int = 0, high: int | None = None) -> bool:
-    """``value`` is a whole number (not a bool) in [low, high]."""
-    return isinstance(value, int) and not isinstance(value, bool) and value >= low and (high is None or value <= high)
+    """``value`` is a whole number (not a bool; a numpy integer is one) in [low, high]."""
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
+        return False
+    whole = int(value)
+    return whole >= low and (high is None or whole <= high)
 
 
 def whole_number(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
     """``value`` if it is a whole number (not a bool) in [low, high], else :class:`InvalidValue` naming ``name``."""
     if not is_whole(value, low, high):
         within = f">= {low}" if high is None else f"from {low} to {high}"
-        raise InvalidValue(f"{name} must be a whole number {within}, got {value!r}")
-    return value
+        raise InvalidValue(f"{name} must be a whole number {within}, got {shown(value)}")
+    return int(value)
 
 
 def real_number(name: str, value: Any, low: float = 0.0) -> float:
     """``value`` as a float if it is a finite number (not a bool) >= low, else :class:`InvalidValue` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= low):
-        raise InvalidValue(f"{name} must be a finite number >= {low:g}, got {value!r}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not (
+            math.isfinite(float(value)) and float(value) >= low):
+        raise InvalidValue(f"{name} must be a finite number >= {low:g}, got {shown(value)}")
     return float(value)
+
+
+SHOWN = 60
+"""The most characters of a value an error message echoes."""
+
+
+def shown(value: Any, limit: int = SHOWN) -> str:
+    """``repr(value)`` cut to ``limit`` characters: an error is one line, never a whole row or list echoed."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def typed_value(name: str, value: Any, default: Any) -> Any:

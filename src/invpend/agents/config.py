@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole
@@ -201,6 +203,10 @@ def whole_at_least(low: int):
 def check_fields(obj, ranges: dict, choices: dict | None = None) -> None:
     """:class:`~invpend.errors.InvalidValue` naming the first field of ``obj`` outside its range (``ranges``: name ->
     (predicate, its words)) or not one of its ``choices``: the one check of every hyperparameter dataclass."""
+    for f in dataclasses.fields(obj):  # numpy's numbers stand for Python's (a config file writes Python's)
+        value = getattr(obj, f.name)
+        if isinstance(value, (np.integer, np.floating)) and not isinstance(value, np.bool_):
+            object.__setattr__(obj, f.name, value.item())
     for name, (ok, rule) in ranges.items():
         if not ok(getattr(obj, name)):
             raise InvalidValue(f"{name} must be {rule}, got {getattr(obj, name)!r}")

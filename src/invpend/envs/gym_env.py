@@ -19,7 +19,7 @@ from invpend.envs.guard import guard
 from invpend.envs.render import draw_cart_pole
 from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation
 from invpend.envs.transition import TaskWiring, start
-from invpend.errors import InvalidValue, real_number, whole_number
+from invpend.errors import InvalidValue, real_number, shown, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance
@@ -158,7 +158,13 @@ class CartPoleSwingUpEnv(gym.Env):
         return np.asarray(observation(reading), dtype=np.float32), {"state": self.state.copy()}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        try:
+            values = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidValue(f"the action must be a number in [-1, 1] (shape (1,)), got {shown(action)}") from None
+        if values.size != 1:
+            raise InvalidValue(f"the action must hold one value (shape (1,)), got shape {values.shape}")
+        a = float(values.reshape(-1)[0])
         if not math.isfinite(a):
             raise InvalidValue(f"the action must be finite, got {a!r}")
         a = min(max(a, -1.0), 1.0)

@@ -60,6 +60,11 @@ class Trajectory:
         )
 
 
+MAX_DURATION = 3600.0
+"""The longest run :func:`simulate` takes, in s: an hour of a rig, 180,000 steps at 20 ms (a few MB); a longer one
+asks for memory in proportion, and nothing it measures needs it."""
+
+
 def simulate(
     controller: Controller,
     params: PlantParams = PlantParams(),
@@ -84,8 +89,8 @@ def simulate(
     """
     if estimate is None:
         estimate = estimates_for(controller, params)
-    if not (math.isfinite(duration) and duration > 0):
-        raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
+        raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {duration!r}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     n = int(round(duration / dt))
     dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)

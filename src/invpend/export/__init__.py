@@ -14,7 +14,7 @@ from pathlib import Path
 from invpend.controllers.policy import PolicyController, load_policy
 from invpend.errors import InvalidValue, InvpendError, PolicyError, UsageError
 from invpend.export.c_source import write_c
-from invpend.host.files import seed_folders
+from invpend.host.files import check_apart, seed_folders
 from invpend.runs.config_file import load_toml
 from invpend.training.presets import identify
 
@@ -57,6 +57,8 @@ def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
         if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
             raise UsageError(f"cannot write {path}: permission denied")
     folder = policy_folder(run_dir)
+    check_apart(dict(zip(("export", "export's header"), targets, strict=False)),
+                {f"run's {p.name}": p for p in folder.iterdir() if p.is_file()})
     policy: PolicyController = load_policy(folder)
     meta = policy_metadata(folder)
     try:

@@ -4,11 +4,12 @@ files with one-line errors."""
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 import tomllib
 from pathlib import Path
 
-from invpend.errors import ConfigError
+from invpend.errors import ConfigError, UsageError
 
 
 def seed_folders(folder: Path) -> list[Path]:
@@ -61,15 +62,50 @@ def _umask() -> int:
     return mask
 
 
+BOM = b"\xef\xbb\xbf"
+"""The UTF-8 byte order mark some editors (Excel, Notepad) put at a text file's start."""
+
+
+def not_a_regular_file(path: str | Path) -> str | None:
+    """Why ``path`` cannot be read as a file's contents (a folder, a FIFO, a device: reading one would wait or read
+    for ever), or None where it is a regular file or does not exist (the reader says so)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a folder"
+    return None if stat.S_ISREG(mode) else "is not a regular file (a FIFO or a device?)"
+
+
 def read_toml(path: str | Path, what: str = "config") -> dict:
     """The tables of a TOML file; :class:`~invpend.errors.ConfigError` (naming ``what`` file) if it is missing,
-    unreadable or not TOML."""
+    not a regular file, unreadable or not TOML. A UTF-8 byte order mark is skipped."""
+    why = not_a_regular_file(path)
+    if why:
+        raise ConfigError(f"{what} file {path} {why}")
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            data = f.read()
+        return tomllib.loads(data.removeprefix(BOM).decode())
     except FileNotFoundError:
         raise ConfigError(f"{what} file {path} does not exist") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ConfigError(f"{what} file {path} is not valid TOML: {e}") from None
     except OSError as e:
         raise ConfigError(f"cannot read {what} file {path}: {e.strerror}") from None
+
+
+def check_apart(outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None] | None = None) -> None:
+    """:class:`~invpend.errors.UsageError` before any work if an output (by what it is) would land on one of the
+    command's inputs or on another of its outputs: the same file by any name (symbolic links, ``./``, ``..``)."""
+    seen: dict[str, str] = {}
+    for kind, named in (("input", inputs or {}), ("output", outputs)):
+        for what, path in named.items():
+            if path is None:
+                continue
+            key = os.path.realpath(path)
+            if key in seen and (kind == "output"):
+                raise UsageError(f"the {what} {path} is the same file as the {seen[key]}: it would be overwritten; "
+                                 f"give another")
+            seen.setdefault(key, what)

@@ -18,8 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from invpend.errors import InvalidValue
-from invpend.host.files import atomic_write
+from invpend.errors import InvalidValue, shown
+from invpend.host.files import atomic_write, not_a_regular_file
 from invpend.rig.params import CONTROL_PERIOD
 
 COLUMNS = ("t", "command", "x", "theta")
@@ -46,8 +46,11 @@ class RigLog(NamedTuple):
 def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
     """The log at ``path``, checked: the header, numbers in every cell, one row each control period with none
     missing, and at least ``min_seconds`` of it."""
+    why = not_a_regular_file(path)
+    if why:
+        raise InvalidValue(f"log {path} {why}")
     try:
-        with open(path, newline="") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: a byte order mark is skipped
             rows = list(csv.reader(f))
     except FileNotFoundError:
         raise InvalidValue(f"log {path} does not exist") from None
@@ -66,9 +69,9 @@ def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
         try:
             numbers = [float(cell) for cell in row]
         except ValueError:
-            raise InvalidValue(f"log {path} line {line}: {row} holds something that is not a number") from None
+            raise InvalidValue(f"log {path} line {line}: {shown(row)} holds something that is not a number") from None
         if not all(math.isfinite(v) for v in numbers):
-            raise InvalidValue(f"log {path} line {line}: every cell must be finite, got {row}")
+            raise InvalidValue(f"log {path} line {line}: every cell must be finite, got {shown(row)}")
         values.append(numbers)
     data = np.asarray(values, dtype=np.float64).reshape(-1, len(COLUMNS))
     log = RigLog(*data.T)
@@ -83,6 +86,11 @@ def check_periods(log: RigLog, where: str) -> None:
     if len(log.t) < 2:
         raise InvalidValue(f"log {where} has fewer than two rows")
     gaps = np.diff(log.t)
+    back = np.flatnonzero(gaps <= 0)
+    if back.size:
+        i = int(back[0])
+        raise InvalidValue(f"log {where}: rows out of order: t = {log.t[i + 1]:g} s follows t = {log.t[i]:g} s "
+                           f"(the rows must be in time order, one per period)")
     bad = np.flatnonzero(np.abs(gaps - CONTROL_PERIOD) > 1e-3 * CONTROL_PERIOD)
     if bad.size:
         i = int(bad[0])

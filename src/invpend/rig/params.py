@@ -29,6 +29,16 @@ __all__ = ["CONTROL_PERIOD", "COULOMB_SPEED", "POLE_INERTIA_KINDS", "ParameterEr
            "field_names", "motor_terms"]
 
 
+MAX_SUBSTEPS = 1000
+"""The most RK4 substeps a control period takes: 20 us at 20 ms, far finer than any rig needs; more only costs time."""
+BOUNDS = {
+    "cart_mass": (1e-12, 1e4, "kg"), "pole_mass": (1e-12, 1e4, "kg"), "pole_half_length": (1e-3, 100.0, "m"),
+    "gravity": (1e-3, 1e3, "m/s^2"), "force_limit": (1e-3, 1e6, "N"), "coulomb_speed": (1e-6, 10.0, "m/s"),
+}
+"""The ranges beyond which a plant's number does harm rather than describe a rig (a mass of 1e-300 kg makes the LQR's
+Riccati equation singular): far wider than any real cart-pole's."""
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Parameters of the cart-pole. Lengths in m, masses in kg, forces in N."""
@@ -105,8 +115,9 @@ class PlantParams:
                     )
                 continue
             if f.name == "substeps":
-                if not is_whole(value, 1):
-                    raise ParameterError(f"substeps must be a whole number >= 1, got {value!r}")
+                if not is_whole(value, 1, MAX_SUBSTEPS):
+                    raise ParameterError(f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, got {value!r}")
+                object.__setattr__(self, f.name, int(value))
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{f.name} must be a number, got {value!r}")
@@ -120,6 +131,9 @@ class PlantParams:
                      "coulomb_speed"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name, (low, high, unit) in BOUNDS.items():
+            if not low <= getattr(self, name) <= high:
+                raise ParameterError(f"{name} must be from {low:g} to {high:g} {unit}, got {getattr(self, name)!r}")
         if not (self.theta_counts == math.inf or (self.theta_counts >= 1 and self.theta_counts.is_integer())):
             raise ParameterError(f"theta_counts must be positive and whole (counts per revolution; inf for an exact "
                                  f"angle), got {self.theta_counts!r}")
@@ -168,13 +182,16 @@ class PlantParams:
         return dataclasses.replace(self, **changes)
 
     def with_assignments(self, assignments: list[str]) -> PlantParams:
-        """Apply ``NAME=VALUE`` strings (as from ``--set``), parsing each value by its field's type."""
+        """Apply ``NAME=VALUE`` strings (as from ``--set``), parsing each value by its field's type; a name given
+        twice is refused (which one was meant?)."""
         changes: dict[str, Any] = {}
         for text in assignments:
             name, sep, raw = text.partition("=")
             name, raw = name.strip(), raw.strip()
             if not sep or not name or not raw:
                 raise ParameterError(f"expected NAME=VALUE, got {text!r}")
+            if name in changes:
+                raise ParameterError(f"{name} is given twice; give it once")
             if name not in field_names():
                 raise ParameterError(f"unknown plant parameter {name!r}; known: {', '.join(field_names())}")
             if name == "pole_inertia":

@@ -110,9 +110,8 @@ def train(config: TrainConfig | str = "paper", out: str | Path | None = None, re
     :return: the run: its folder, its rows, how it ended, and :meth:`RunResult.policy`
     """
     cfg = _config(config)
+    _check_call(out, resume, callback)
     if out is None:
-        if resume:
-            raise UsageError("resume=True continues the run in out: name its folder")
         out = free_run_folder(Path("runs"), cfg.agent)
     started = time.perf_counter()  # the run's clock covers its set-up and every compilation
     out = Path(out)
@@ -130,6 +129,28 @@ def train(config: TrainConfig | str = "paper", out: str | Path | None = None, re
     finally:
         if board is not None:
             board.close()
+
+
+def _check_call(out: object, resume: bool, callback: object) -> None:
+    """:func:`train`'s arguments checked before any work, as the command line checks its flags."""
+    if not isinstance(resume, bool):
+        raise TypeError(f"resume must be True or False, got {resume!r}")
+    if out is not None and not isinstance(out, (str, Path)):
+        raise TypeError(f"out must be a folder's path (str or Path), got {type(out).__name__}")
+    if callback is not None and not callable(callback):
+        sb3 = hasattr(callback, "on_step") or hasattr(callback, "_on_step")
+        raise TypeError("callback must be a function of each episode's progress row (return False to stop)"
+                        + (": a Stable-Baselines3 callback object is not one; wrap what it does in a function"
+                           if sb3 else f", got {type(callback).__name__}"))
+    if out is None:
+        if resume:
+            raise UsageError("resume=True continues the run in out: name its folder")
+        return
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"cannot train into {folder}: it is a file")
+    if resume and not (folder / "config.toml").is_file():
+        raise UsageError(f"resume=True continues a run, and {folder} holds none (no config.toml)")
 
 
 def _train_loop(cfg: TrainConfig, out: Path, config_text: str, carry: Any, rows: list[dict], kept: dict,

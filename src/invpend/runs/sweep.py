@@ -232,7 +232,7 @@ def run_job(cfg_text: str, folder: str, replace_mismatched: bool = False) -> dic
     if replace_mismatched and existing is not None and not same_config(existing, cfg_text):
         shutil.rmtree(out)
     try:
-        result = train(cfg, out, resume=True)
+        result = train(cfg, out, resume=(out / "config.toml").is_file())  # a run begun here goes on
         status = result.stopped_by
     except Diverged:
         status = RunStatus.DIVERGED

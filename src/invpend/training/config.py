@@ -117,12 +117,15 @@ class TrainConfig:
         if self.paper_average not in PAPER_AVERAGES:
             raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, got {self.paper_average!r}")
         for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
-            whole_number(name, getattr(self, name), 1)
-        whole_number("seed", self.seed, 0)
+            object.__setattr__(self, name, whole_number(name, getattr(self, name), 1))
+        object.__setattr__(self, "seed", whole_number("seed", self.seed, 0))
         if self.initial not in INITIAL_STATES:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
             raise InvalidValue("success_within must be a positive number of seconds")
+        if not (isinstance(self.success_angle, (int, float)) and 0 < self.success_angle < math.inf):
+            raise InvalidValue(f"success_angle must be a positive number of radians (|theta| below it counts as "
+                               f"balanced), got {self.success_angle!r}")
         if not isinstance(self.track_guard, bool):
             raise InvalidValue(f"track_guard must be true or false, got {self.track_guard!r}")
         self._check_warmup()
@@ -139,7 +142,7 @@ class TrainConfig:
 
     def _check_evaluation_and_randomisation(self) -> None:
         for name in ("eval_every", "patience"):
-            whole_number(name, getattr(self, name), 0)
+            object.__setattr__(self, name, whole_number(name, getattr(self, name), 0))
         if self.patience and not (self.eval_every and self.stop == "success"):
             raise InvalidValue("patience needs stop = 'success' and eval_every >= 1 (it counts evaluations)")
         names = [name for name, _, _ in self.randomization]

@@ -1,0 +1,176 @@
+"""Careless inputs of a first hour (issue 43, in part): an output on its own input, a FIFO, a byte order mark, rows out
+of order, numbers beyond what does harm, a name given twice, the Python API's arguments and the environment's action.
+Each is answered in one line (exit code 2 on the command line), before any work."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from invpend.cli import main
+from invpend.errors import ConfigError, InvalidValue, ParameterError, UsageError, shown, whole_number
+from invpend.identify.log import read_log
+from invpend.rig.params import PlantParams
+
+
+def refused(capsys, argv, needle):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("invpend: error: ") and needle in err, err
+    return err
+
+
+def _log(path, rows=1001, period=0.02, first=""):
+    lines = ["t,command,x,theta"] + [f"{k * period:.2f},0,0,3.14159" for k in range(rows)]
+    path.write_text(first + "\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def test_an_output_on_an_input_or_on_another_output_is_refused_and_nothing_is_touched(tmp_path, capsys):
+    log = _log(tmp_path / "log.csv")
+    before = log.read_text()
+    refused(capsys, ["identify", str(log), "--out", str(log)], "same file as the log")
+    refused(capsys, ["identify", str(log), "--out", str(tmp_path / "fit.png"), "--plot",
+                     str(tmp_path / "." / "fit.png")], "same file")
+    (tmp_path / "guess.toml").write_text("[plant]\ntrack_limit = 0.4\n")
+    refused(capsys, ["excite", "--rig", str(tmp_path / "guess.toml"), "--out", str(tmp_path / "guess.toml")],
+            "same file as the rig file")
+    os.symlink(log, tmp_path / "link.csv")  # the same file by another name
+    refused(capsys, ["identify", str(tmp_path / "link.csv"), "--out", str(log)], "same file")
+    assert log.read_text() == before and sorted(p.name for p in tmp_path.iterdir()) == ["guess.toml", "link.csv",
+                                                                                          "log.csv"]
+
+
+def test_an_export_over_its_own_runs_files_is_refused(tmp_path, capsys):
+    import jax
+
+    from invpend.agents.config import AgentConfig
+    from invpend.controllers.policy import save_policy
+    from invpend.runs.config_file import to_toml
+    from invpend.training.config import TrainConfig
+    from invpend.training.episode import init_carry
+
+    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg", hidden=(8, 8)))
+    save_policy(tmp_path, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor))
+    (tmp_path / "config.toml").write_text(to_toml(cfg))
+    before = (tmp_path / "policy.json").read_text()
+    refused(capsys, ["export", str(tmp_path), "--format", "c", "--out", str(tmp_path / "policy.json")],
+            "same file as the run's policy.json")
+    refused(capsys, ["export", str(tmp_path), "--format", "onnx", "--out", str(tmp_path / "config.toml")],
+            "same file as the run's config.toml")
+    assert (tmp_path / "policy.json").read_text() == before
+
+
+def test_a_fifo_is_refused_instead_of_waited_on(tmp_path):
+    fifo = tmp_path / "log.csv"
+    os.mkfifo(fifo)
+    with pytest.raises(InvalidValue, match="not a regular file"):
+        read_log(fifo)
+    from invpend.host.files import read_toml
+
+    with pytest.raises(ConfigError, match="not a regular file"):
+        read_toml(fifo)
+
+
+def test_a_byte_order_mark_is_read_past(tmp_path):
+    assert read_log(_log(tmp_path / "log.csv", first="\ufeff")).t.size == 1001
+    from invpend.host.files import read_toml
+
+    (tmp_path / "c.toml").write_bytes(b"\xef\xbb\xbf[plant]\ncart_mass = 2.0\n")
+    assert read_toml(tmp_path / "c.toml") == {"plant": {"cart_mass": 2.0}}
+
+
+def test_rows_out_of_order_are_named_as_such(tmp_path):
+    path = tmp_path / "log.csv"
+    lines = ["t,command,x,theta"] + [f"{k * 0.02:.2f},0,0,3" for k in range(1001)]
+    lines[501], lines[502] = lines[502], lines[501]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InvalidValue, match="out of order: t = 10 s follows t = 10.02 s"):
+        read_log(path)
+
+
+def test_a_long_bad_row_is_not_echoed_whole(tmp_path):
+    path = tmp_path / "log.csv"
+    path.write_text("t,command,x,theta\n0," + "9" * 5000 + "x,0,0\n")
+    with pytest.raises(InvalidValue) as e:
+        read_log(path)
+    assert len(str(e.value)) < 200 and "..." in str(e.value)
+    assert len(shown(list(range(1000)))) == 60
+
+
+@pytest.mark.parametrize(("name", "value", "needle"), [
+    ("substeps", 100_000_000, "substeps must be a whole number from 1 to 1000"),
+    ("cart_mass", 1e-300, "cart_mass must be from 1e-12 to 10000 kg"),
+    ("pole_mass", 1e300, "pole_mass must be from"), ("pole_half_length", 1e-9, "pole_half_length must be from"),
+])
+def test_numbers_beyond_what_does_harm_are_refused(name, value, needle):
+    with pytest.raises(ParameterError, match=needle):
+        PlantParams(**{name: value})
+
+
+def test_a_simulation_of_a_thousand_centuries_is_refused_before_it_asks_for_memory():
+    from invpend import make_controller, simulate
+
+    with pytest.raises(InvalidValue, match="duration must be from 0 to 3600 s"):
+        simulate(make_controller("lqr", PlantParams()), duration=1e12)
+
+
+def test_semantics_refused(tmp_path, capsys):
+    refused(capsys, ["simulate", "--set", "cart_mass=1", "--set", "cart_mass=2"], "cart_mass is given twice")
+    refused(capsys, ["excite", "--noise", "0.01", "--out", str(tmp_path / "s.csv")], "--noise is --simulate's")
+    from invpend.training.config import TrainConfig
+
+    for angle in (0.0, -0.1, math.nan):
+        with pytest.raises(InvalidValue, match="success_angle must be a positive number"):
+            TrainConfig(success_angle=angle)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_numpy_numbers_stand_for_whole_numbers_and_are_written_as_python_ones():
+    from invpend import make_config
+    from invpend.runs.config_file import to_toml
+
+    assert whole_number("n", np.int32(3)) == 3 and type(whole_number("n", np.int64(3))) is int
+    cfg = make_config("sac", "efficient", seed=np.int64(4), max_episodes=np.int32(7))
+    assert cfg.seed == 4 and type(cfg.seed) is int and "seed = 4" in to_toml(cfg)
+    assert cfg.agent_config.replace(minibatch=np.int64(64)).minibatch == 64
+    with pytest.raises(InvalidValue):
+        whole_number("n", np.float64(3.0))
+
+
+def test_the_python_train_checks_its_arguments_before_any_work(tmp_path):
+    from invpend import train
+
+    class SB3Like:
+        def on_step(self):
+            return True
+
+    with pytest.raises(TypeError, match="callback must be a function"):
+        train("efficient", tmp_path / "a", callback=3)
+    with pytest.raises(TypeError, match="Stable-Baselines3 callback object"):
+        train("efficient", tmp_path / "a", callback=SB3Like())
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(UsageError, match="it is a file"):
+        train("efficient", tmp_path / "file")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UsageError, match="holds none"):
+        train("efficient", tmp_path / "empty", resume=True)
+    with pytest.raises(TypeError, match="out must be"):
+        train("efficient", 42)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "file"] and not any((tmp_path / "empty").iterdir())
+
+
+def test_the_environment_checks_the_actions_shape():
+    import gymnasium as gym
+
+    import invpend
+
+    env = gym.make(invpend.ENV_ID).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(InvalidValue, match="one value"):
+        env.step(np.zeros(2, np.float32))
+    with pytest.raises(InvalidValue, match="a number"):
+        env.step("left")
+    assert math.isfinite(env.step(np.zeros(1, np.float32))[1])
