@@ -11,7 +11,7 @@ import pytest
 
 from invpend import agents
 from invpend.agents import AGENTS, sac, td3
-from invpend.agents.config import AgentConfig, check_applies
+from invpend.agents.config import SECTIONS, AgentConfig, check_applies
 from invpend.agents.interface import policy_network
 from invpend.agents.replay import Transitions
 from invpend.errors import InvalidValue
@@ -118,7 +118,7 @@ def test_registered_defaults():
     assert AgentConfig.for_agent("ddpg").n_critics == 1
     td3_cfg = AgentConfig.for_agent("td3")
     assert (td3_cfg.twin_critics, td3_cfg.own.target_smoothing, td3_cfg.own.policy_delay, td3_cfg.own.noise,
-            td3_cfg.own.gaussian_sigma, td3_cfg.small_pool) == (True, True, 2, "gaussian", 0.1, False)
+            td3_cfg.own.gaussian_sigma, td3_cfg.pool.small_pool) == (True, True, 2, "gaussian", 0.1, False)
     assert AgentConfig.for_agent("sac").n_critics == 2
 
 
@@ -151,8 +151,9 @@ def test_each_agent_owns_its_hyperparameters(name):
     cfg = AgentConfig.for_agent(name)
     assert type(cfg.own) is hyperparameters(name)
     flat = cfg.flat()
-    assert set(flat) == {f.name for f in dataclasses.fields(AgentConfig) if f.name != "own"} | {
-        f.name for f in dataclasses.fields(cfg.own)}
+    sections = {f.name for name in SECTIONS for f in dataclasses.fields(getattr(cfg, name))}
+    assert set(flat) == {f.name for f in dataclasses.fields(AgentConfig) if f.name not in {"own", *SECTIONS}} | (
+        sections | {f.name for f in dataclasses.fields(cfg.own)})
     assert all(cfg.value(k) == v for k, v in flat.items())
     assert all(getattr(cfg.own, f.name) == flat[f.name] for f in dataclasses.fields(cfg.own))
     assert not any(hasattr(cfg, f.name) for f in dataclasses.fields(cfg.own))

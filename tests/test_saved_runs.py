@@ -32,3 +32,32 @@ def test_another_agents_setting_in_an_old_file_is_still_refused_when_it_is_not_i
     (tmp_path / "c.toml").write_text(text)
     with pytest.raises(ConfigError, match="noise does not apply to agent sac"):
         load_toml(tmp_path / "c.toml")
+
+
+@pytest.mark.parametrize("agent", ["ddpg", "td3", "sac"])
+def test_a_config_file_names_the_agents_own_table_and_its_sections(agent):
+    """``[agent_config]`` holds the shared hyperparameters; the small pool, n-step returns and the learned model each
+    a table of their own, and the agent's own are in the table of its module (``[agent_config.ddpg]``); the layout
+    of the stops before them (every name in ``[agent_config]``) reads as the same run."""
+    from invpend.agents.config import own_table
+
+    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent, n_step=3)), "efficient")
+    tables = tomllib.loads(to_toml(cfg))["agent_config"]
+    own = own_table(type(cfg.agent_config.own))
+    assert set(tables) - set(cfg.agent_config.flat()) == {"pool", "returns", "model", own}
+    assert tables["returns"] == {"n_step": 3} and "noise" not in tables and "n_step" not in tables
+    flat_layout = {**tomllib.loads(to_toml(cfg)), "agent_config": cfg.agent_config.flat()}
+    assert from_dict(flat_layout) == from_dict(tomllib.loads(to_toml(cfg))) == cfg
+
+
+def test_another_agents_table_or_a_key_outside_its_table_is_refused():
+    from invpend.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="agent_config.sac holds agent sac's own hyperparameters; this run's agent "
+                                          "is ddpg"):
+        from_dict({"agent": "ddpg", "agent_config": {"sac": {"target_entropy": -1.0}}})
+    with pytest.raises(ConfigError, match="unknown key 'tau' in agent_config.pool"):
+        from_dict({"agent_config": {"pool": {"tau": 0.1}}})
+    with pytest.raises(ConfigError, match="unknown table agent_config.pools"):
+        from_dict({"agent_config": {"pools": {"pool_fraction": 0.1}}})
+    assert from_dict({"agent": "td3", "agent_config": {"td3": {"policy_delay": 3}}}).agent_config.own.policy_delay == 3

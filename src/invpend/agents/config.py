@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,8 +22,73 @@ from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole
 
-__all__ = ["AgentConfig", "applies", "check_applies", "check_fields", "hanging_value", "non_negative", "positive",
-           "default_of", "other_agents_names", "whole_at_least", "with_own"]
+__all__ = ["SECTIONS", "AgentConfig", "LearnedModel", "NStepReturns", "SmallPool", "applies", "check_applies",
+           "check_fields", "default_of", "hanging_value", "non_negative", "other_agents_names", "own_table", "positive",
+           "whole_at_least", "with_own"]
+
+
+
+@dataclass(frozen=True)
+class SmallPool:
+    """Improved DDPG's change 3, the recursive small experience pool (Hu et al. 2023, section 3.1;
+    :mod:`invpend.agents.replay`): its switch and its sizes."""
+
+    small_pool: bool = False
+    """Improved DDPG change 3: the recursive small experience pool (section 3.1)."""
+    pool_splits: int = 10
+    """n: small pools per episode."""
+    pool_capacity: int = 100_000
+    """Transitions the effective pool holds."""
+    pool_fraction: float = 0.25
+    """rho: fraction of each minibatch drawn from the effective pool."""
+    pool_history: int = 100_000
+    """Scores kept for the running median (a ring once full)."""
+
+    def __post_init__(self):
+        check_fields(self, {**{name: (positive, "positive") for name in ("pool_splits", "pool_capacity",
+                                                                         "pool_history")},
+                            "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")})
+
+
+@dataclass(frozen=True)
+class NStepReturns:
+    """*Ours*, an option for every agent: n-step returns (:func:`invpend.agents.replay.replay_sample_n_step`)."""
+
+    n_step: int = 1
+    """*Ours*, an option: n-step returns (Sutton 1988; as in Rainbow and D4PG). Each target sums the next
+    ``n_step`` rewards of the main pool, discounted, then bootstraps gamma^n times the value there; fewer rewards
+    where the episode ends (or the pool's newest transition comes) first. Transitions drawn from the small pool
+    stay one-step. 1: one-step targets (the paper's)."""
+
+    def __post_init__(self):
+        check_fields(self, {"n_step": (whole_at_least(1), "a whole number >= 1")})
+
+
+@dataclass(frozen=True)
+class LearnedModel:
+    """*Ours*, an option for every agent: a learned model of the plant (:mod:`invpend.agents.model`)."""
+
+    model_ensemble: int = 0
+    """*Ours*, an option for every agent: a learned model of the plant (:mod:`invpend.agents.model`; MBPO's scheme,
+    Janner et al. 2019) of this many MLPs, from which ``model_fraction`` of every minibatch is imagined. 0 (the
+    paper's): no model."""
+    model_fraction: float = 0.5
+    """With a model: the fraction of each minibatch that is imagined (the rest is drawn from the pools)."""
+    model_horizon: int = 1
+    """With a model: imagined transitions are taken after up to this many model steps from a real observation."""
+    model_lr: float = 1e-3
+    """With a model: Adam's learning rate for its members."""
+    model_hidden: tuple[int, ...] = (64, 64)
+    """With a model: the widths of each member's hidden SiLU layers."""
+
+    def __post_init__(self):
+        check_fields(self, {"model_lr": (positive, "positive"),
+                            "model_ensemble": (whole_at_least(0), "a whole number >= 0"),
+                            "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+                            "model_horizon": (whole_at_least(1), "a whole number >= 1")})
+        if not (isinstance(self.model_hidden, tuple) and self.model_hidden
+                and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.model_hidden)):
+            raise InvalidValue(f"model_hidden must be a list of whole numbers >= 1, got {self.model_hidden!r}")
 
 
 @dataclass(frozen=True)
@@ -33,8 +98,6 @@ class AgentConfig:
 
     twin_critics: bool = False
     """Improved DDPG change 1: two critics, the target uses the smaller target value (Eq. 18). TD3 and SAC: on."""
-    small_pool: bool = False
-    """Improved DDPG change 3: the recursive small experience pool (section 3.1)."""
     critic_lr: float = 1e-3
     """Adam learning rate of the critic(s) (Table 2)."""
     actor_lr: float = 5e-4
@@ -81,19 +144,6 @@ class AgentConfig:
     updates_per_step: int = 1
     """Gradient updates per environment step that updates (*ours*, an option; REDQ's and DroQ's
     "update-to-data ratio"): each draws its own minibatch."""
-    n_step: int = 1
-    """*Ours*, an option: n-step returns (Sutton 1988; as in Rainbow and D4PG). Each target sums the next
-    ``n_step`` rewards of the main pool, discounted, then bootstraps gamma^n times the value there; fewer rewards
-    where the episode ends (or the pool's newest transition comes) first. Transitions drawn from the small pool
-    stay one-step. 1: one-step targets (the paper's)."""
-    pool_splits: int = 10
-    """n: small pools per episode."""
-    pool_capacity: int = 100_000
-    """Transitions the effective pool holds."""
-    pool_fraction: float = 0.25
-    """rho: fraction of each minibatch drawn from the effective pool."""
-    pool_history: int = 100_000
-    """Scores kept for the running median (a ring once full)."""
     terminal_value: float = 0.0
     """The value bootstrapped after the cart leaves the track. 0 (faithful): leaving is absorbing, and
     leaving within half a second beats never swinging up: the local optimum of ``docs/task.md``. *Ours*, an
@@ -101,18 +151,12 @@ class AgentConfig:
     makes leaving no better than never swinging up (:func:`hanging_value`)."""
     hidden: tuple[int, int] = (128, 200)
     """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
-    model_ensemble: int = 0
-    """*Ours*, an option for every agent: a learned model of the plant (:mod:`invpend.agents.model`; MBPO's scheme,
-    Janner et al. 2019) of this many MLPs, from which ``model_fraction`` of every minibatch is imagined. 0 (the
-    paper's): no model."""
-    model_fraction: float = 0.5
-    """With a model: the fraction of each minibatch that is imagined (the rest is drawn from the pools)."""
-    model_horizon: int = 1
-    """With a model: imagined transitions are taken after up to this many model steps from a real observation."""
-    model_lr: float = 1e-3
-    """With a model: Adam's learning rate for its members."""
-    model_hidden: tuple[int, ...] = (64, 64)
-    """With a model: the widths of each member's hidden SiLU layers."""
+    pool: SmallPool = field(default_factory=SmallPool)
+    """The small experience pool (:class:`SmallPool`): improved DDPG's change 3, off by default."""
+    returns: NStepReturns = field(default_factory=NStepReturns)
+    """n-step returns (:class:`NStepReturns`): one-step by default, the paper's."""
+    model: LearnedModel = field(default_factory=LearnedModel)
+    """A learned model of the plant (:class:`LearnedModel`): none by default, the paper's."""
     past_commands: int = 0
     """*Ours*, an option: how many of the agent's own last commands (normalised, newest first) follow the five
     state features in its observation (:func:`invpend.envs.task.agent_observation`). Under an action delay the
@@ -128,9 +172,6 @@ class AgentConfig:
                 and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.hidden)):
             raise InvalidValue(f"hidden must be two whole numbers >= 1 (the actor's and critics' two hidden layers), "
                                f"got {self.hidden!r}")
-        if not (isinstance(self.model_hidden, tuple) and self.model_hidden
-                and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.model_hidden)):
-            raise InvalidValue(f"model_hidden must be a list of whole numbers >= 1, got {self.model_hidden!r}")
         if self.minibatch > self.replay_capacity:
             raise InvalidValue("minibatch must not exceed replay_capacity")
 
@@ -146,7 +187,7 @@ class AgentConfig:
     @property
     def pool_draws(self) -> int:
         """Transitions of a minibatch drawn from the effective pool (0 without the small pool)."""
-        return int(round(self.pool_fraction * self.minibatch)) if self.small_pool else 0
+        return int(round(self.pool.pool_fraction * self.minibatch)) if self.pool.small_pool else 0
 
     def value(self, name: str) -> Any:
         """The hyperparameter ``name``, shared or the agent's own (:meth:`flat`'s), read by its name as the
@@ -165,26 +206,57 @@ class AgentConfig:
                   **overrides}
         own_class = hyperparameters(agent)
         _refuse_others(values, own_class, agent)
-        mine = _names(own_class)
-        return cls(**{k: v for k, v in values.items() if k not in mine},
-                   own=own_class(**{k: v for k, v in values.items() if k in mine}))
+        top, sections, own = _routed(values, own_class)
+        return cls(**top, **{name: SECTIONS[name](**v) for name, v in sections.items()}, own=own_class(**own))
 
     def replace(self, **changes) -> AgentConfig:
-        """A copy with some hyperparameters changed, shared or the agent's own by name."""
+        """A copy with some hyperparameters changed, shared, a section's or the agent's own, by name."""
         own_class = type(self.own) if self.own is not None else None
         _refuse_others(changes, own_class, None)
-        mine = _names(own_class) if own_class else frozenset()
-        own = {k: v for k, v in changes.items() if k in mine}
+        top, sections, own = _routed(changes, own_class)
+        top |= {name: dataclasses.replace(getattr(self, name), **v) for name, v in sections.items()}
         if own:
-            rest = {k: v for k, v in changes.items() if k not in mine}
-            changes = {**rest, "own": dataclasses.replace(self.own, **own)}
-        return dataclasses.replace(self, **changes)
+            top["own"] = dataclasses.replace(self.own, **own)
+        return dataclasses.replace(self, **top)
 
     def flat(self) -> dict[str, Any]:
-        """Every hyperparameter by name, the shared ones then the agent's own: the ``[agent_config]`` table."""
-        shared = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "own"}
-        own = {} if self.own is None else {f.name: getattr(self.own, f.name) for f in dataclasses.fields(self.own)}
-        return shared | own
+        """Every hyperparameter by name: the shared ones, its sections' (:data:`SECTIONS`), then the agent's own."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if f.name != "own" and f.name not in SECTIONS}
+        for name in SECTIONS:
+            values |= _values(getattr(self, name))
+        return values | ({} if self.own is None else _values(self.own))
+
+    def tables(self) -> dict[str, Any]:
+        """The hyperparameters as a configuration file shows them: the shared ones, then one table a section and
+        one named by the agent's module for its own (``[agent_config.ddpg]``)."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if f.name != "own" and f.name not in SECTIONS}
+        values |= {name: _values(getattr(self, name)) for name in SECTIONS}
+        if self.own is not None:
+            values[own_table(type(self.own))] = _values(self.own)
+        return values
+
+
+def _values(section: Any) -> dict[str, Any]:
+    return {f.name: getattr(section, f.name) for f in dataclasses.fields(section)}
+
+
+def _routed(values: dict, own_class) -> tuple[dict, dict, dict]:
+    """``values`` by name split into (AgentConfig's own fields, each section's, the agent's own dataclass's)."""
+    mine = _names(own_class) if own_class else frozenset()
+    top: dict = {}
+    sections: dict = {}
+    own: dict = {}
+    for name, value in values.items():
+        section = next((s for s, cls in SECTIONS.items() if name in _names(cls)), None)
+        if name in mine:
+            own[name] = value
+        elif section is not None:
+            sections.setdefault(section, {})[name] = value
+        else:
+            top[name] = value
+    return top, sections, own
 
 
 def positive(v):
@@ -219,8 +291,17 @@ def _names(cls) -> frozenset:
     return frozenset(f.name for f in dataclasses.fields(cls))
 
 
-SHARED = frozenset(f.name for f in dataclasses.fields(AgentConfig) if f.name != "own")
-"""The hyperparameters every agent reads."""
+SECTIONS = {"pool": SmallPool, "returns": NStepReturns, "model": LearnedModel}
+"""The sections of :class:`AgentConfig`, each a dataclass of its own: the field that holds it, and its class."""
+SHARED = frozenset(f.name for f in dataclasses.fields(AgentConfig) if f.name != "own" and f.name not in SECTIONS
+                   ) | frozenset().union(*(_names(cls) for cls in SECTIONS.values()))
+"""The hyperparameters every agent reads (its sections' among them), by name."""
+
+
+def own_table(own_class: type) -> str:
+    """The name of the table that holds an agent's own hyperparameters in a configuration file: its module's
+    (``ddpg`` for DDPG and the improved DDPG, ``td3``, ``sac``)."""
+    return own_class.__module__.rsplit(".", 1)[-1]
 
 
 def other_agents_names() -> frozenset:
@@ -256,15 +337,12 @@ def _refuse_others(values: dict, own_class, agent: str | None) -> None:
 
 _RANGES = {
     **{name: (positive, "positive") for name in (
-        "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every", "pool_splits",
-        "pool_capacity", "pool_history", "model_lr")},
+        "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every")},
     **{name: (non_negative, ">= 0") for name in ("random_steps", "learning_starts", "l2_regularisation")},
-    **{name: (whole_at_least(0), "a whole number >= 0") for name in ("past_commands", "model_ensemble")},
-    "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-    **{name: (whole_at_least(1), "a whole number >= 1") for name in ("updates_per_step", "n_step", "model_horizon")},
+    "past_commands": (whole_at_least(0), "a whole number >= 0"),
+    "updates_per_step": (whole_at_least(1), "a whole number >= 1"),
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
-    "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
     "terminal_value": (math.isfinite, "finite"),
 }
 """The allowed range of each numeric field of :class:`AgentConfig` (a predicate and its words)."""

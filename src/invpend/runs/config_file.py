@@ -10,8 +10,18 @@ from typing import Any
 
 import tomli_w
 
-from invpend.agents import IMPROVEMENTS, registration
-from invpend.agents.config import SHARED, AgentConfig, applies, default_of, other_agents_names
+from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
+from invpend.agents.config import (
+    SECTIONS as AGENT_SECTIONS,
+)
+from invpend.agents.config import (
+    SHARED,
+    AgentConfig,
+    applies,
+    default_of,
+    other_agents_names,
+    own_table,
+)
 from invpend.envs.task import TaskConfig
 from invpend.errors import ConfigError, InvalidValue, UsageError, typed_value
 from invpend.host.files import read_toml
@@ -44,9 +54,10 @@ def to_toml(cfg: TrainConfig) -> str:
         del top["rig"]  # a run without a rig file writes the file it always has
     for name in SECTIONS:
         section = getattr(cfg, name)
-        values = section.flat() if isinstance(section, AgentConfig) else {
+        values = section.tables() if isinstance(section, AgentConfig) else {
             f.name: getattr(section, f.name) for f in dataclasses.fields(section)}
-        top[name] = {k: _plain(v) for k, v in values.items()}
+        top[name] = {k: ({kk: _plain(vv) for kk, vv in v.items()} if isinstance(v, dict) else _plain(v))
+                     for k, v in values.items()}
     return tomli_w.dumps(top)
 
 
@@ -74,6 +85,31 @@ def _build(cls, table: dict, base, where: str, also: dict | None = None):
         return base.replace(**values) if cls is AgentConfig else dataclasses.replace(base, **values)
     except (InvalidValue, TypeError) as e:
         raise ConfigError(f"{where}: {e}") from None
+
+
+def _flattened(table: dict, agent: str) -> dict:
+    """The ``[agent_config]`` table by hyperparameter name: its sections' tables (``[agent_config.pool]``, ...) and
+    the agent's own (``[agent_config.ddpg]``, named by its module) opened, each key checked against the table that
+    holds it. A file written before the sections (every name in ``[agent_config]``) reads as it is."""
+    own_class = hyperparameters(agent)
+    tables = {**AGENT_SECTIONS, own_table(own_class): own_class}
+    others = {own_table(hyperparameters(a)): a for a in AGENTS}
+    flat: dict = {}
+    for key, value in table.items():
+        if not isinstance(value, dict):
+            flat[key] = value
+            continue
+        if key not in tables:
+            if key in others:
+                raise ConfigError(f"agent_config.{key} holds agent {others[key]}'s own hyperparameters; this run's "
+                                  f"agent is {agent} (its own table is agent_config.{own_table(own_class)})")
+            raise ConfigError(f"unknown table agent_config.{key}; known: {', '.join(sorted(tables))}")
+        known = {f.name for f in dataclasses.fields(tables[key])}
+        for name, v in value.items():
+            if name not in known:
+                raise ConfigError(f"unknown key {name!r} in agent_config.{key}; known: {', '.join(sorted(known))}")
+            flat[name] = v
+    return flat
 
 
 def _applying(table: dict, base: AgentConfig) -> dict:
@@ -106,7 +142,8 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
     except InvalidValue as e:
         raise ConfigError(str(e)) from None
     sections = {
-        "agent_config": _build(AgentConfig, data.get("agent_config", {}), agent_base, "agent_config"),
+        "agent_config": _build(AgentConfig, _flattened(data.get("agent_config", {}), agent), agent_base,
+                               "agent_config"),
         "task": _build(TaskConfig, data.get("task", {}), base.task, "task"),
         "plant": _build(PlantParams, data.get("plant", {}), base.plant, "plant"),
     }
