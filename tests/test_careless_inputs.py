@@ -174,3 +174,39 @@ def test_the_environment_checks_the_actions_shape():
     with pytest.raises(InvalidValue, match="a number"):
         env.step("left")
     assert math.isfinite(env.step(np.zeros(1, np.float32))[1])
+
+
+def test_a_write_that_fails_for_the_machines_reasons_ends_in_one_line_and_leaves_no_file(tmp_path, capsys,
+                                                                                         monkeypatch):
+    """A full disk under ``simulate --out``: the atomic write fails, one line, exit 2, and neither the file nor its
+    temporary is left; an OSError of a write anywhere else in a command is answered the same way."""
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full)
+    refused(capsys, ["simulate", "--controller", "lqr", "--out", str(tmp_path / "run.csv")],
+            "cannot write " + str(tmp_path / "run.csv") + ": No space left on device")
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    from invpend.evaluation.simulate import Trajectory
+
+    def read_only(self, path):
+        raise OSError(errno.EROFS, "Read-only file system", str(path))
+
+    monkeypatch.setattr(Trajectory, "save_csv", read_only)
+    refused(capsys, ["simulate", "--controller", "lqr", "--out", str(tmp_path / "run.csv")], "Read-only file system")
+
+
+def test_a_run_killed_before_its_configuration_is_written_leaves_no_folder(tmp_path, monkeypatch):
+    import invpend.runs.runner as runner
+
+    def killed(path, write, durable=True):  # the kill comes while config.toml is written
+        assert path.parent.exists()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "atomic_write", killed)
+    with pytest.raises(KeyboardInterrupt):
+        runner.train("efficient", tmp_path / "runs" / "a")
+    assert list((tmp_path / "runs").iterdir()) == []  # neither the run's folder nor the one it was made in

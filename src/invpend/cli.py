@@ -11,6 +11,7 @@ answers in 0.2 s this way).
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
 import os
@@ -32,6 +33,9 @@ EXIT_USAGE = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
+WRITE_FAILURES = {errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT, errno.EFBIG}
+"""The errors of a write that fails for the machine's reasons, answered in one line: the disk is full, the folder
+read-only or not ours, the file too large."""
 """What a Unix tool killed by SIGPIPE gives: the reader (``| head``) closed the pipe before the output ended."""
 
 
@@ -731,6 +735,13 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except InvpendError as e:
         print(f"invpend: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as e:
+        if e.errno not in WRITE_FAILURES:
+            raise
+        # a write that the checks before the work could not foresee (a full disk, a folder made read-only since)
+        print(f"invpend: error: cannot write {e.filename or ''}: {e.strerror}".replace("write : ", "write: "),
+              file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("invpend: interrupted", file=sys.stderr)

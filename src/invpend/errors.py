@@ -36,6 +36,14 @@ class PolicyError(InvpendError):
     """A policy folder is missing, or its files are corrupt."""
 
 
+class WriteError(InvpendError):
+    """A file could not be written (a full disk, a folder made read-only under a run): nothing half-written is left."""
+
+    def __init__(self, message: str, errno: int | None = None):
+        super().__init__(message)
+        self.errno = errno
+
+
 class UsageError(InvpendError):
     """A command line that cannot be carried out (conflicting flags, a folder that cannot be written)."""
 

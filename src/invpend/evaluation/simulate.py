@@ -13,6 +13,7 @@ import numpy as np
 
 from invpend.controllers.base import Controller
 from invpend.errors import InvalidValue
+from invpend.host.files import atomic_write
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance, pulse_onsets
@@ -44,7 +45,9 @@ class Trajectory:
         return np.column_stack([self.t, self.states, self.force, self.disturbance])
 
     def save_csv(self, path: str | Path) -> None:
-        np.savetxt(path, self.rows(), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
+        """The trajectory as CSV, written atomically: a failed write leaves the old file or none, never part of one."""
+        atomic_write(Path(path), lambda f: np.savetxt(f, self.rows(), delimiter=",", header=",".join(CSV_COLUMNS),
+                                                      comments="", fmt="%.10g"))
 
     @classmethod
     def load_csv(cls, path: str | Path, track_limit: float = PlantParams.track_limit,

@@ -9,7 +9,7 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from invpend.errors import ConfigError, UsageError
+from invpend.errors import ConfigError, UsageError, WriteError
 
 
 def seed_folders(folder: Path) -> list[Path]:
@@ -25,7 +25,10 @@ def atomic_write(path: Path, write, durable: bool = True) -> None:
         that is rebuilt from a durable one anyway (``progress.csv`` from the checkpoint) can skip the cost
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise WriteError(f"cannot write {path}: {e.strerror}", e.errno) from None
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
@@ -34,9 +37,11 @@ def atomic_write(path: Path, write, durable: bool = True) -> None:
                 os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private; give it the usual permissions
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(e, OSError) and not isinstance(e, WriteError):
+            raise WriteError(f"cannot write {path}: {e.strerror or e}", e.errno) from None
         raise
     if not durable:
         return

@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
+import shutil
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,7 +24,7 @@ from typing import Any
 
 from invpend._jax import float64, jax
 from invpend.controllers.policy import POLICY, PolicyController, load_policy
-from invpend.errors import CheckpointError, UsageError
+from invpend.errors import CheckpointError, UsageError, WriteError
 from invpend.host.files import atomic_write, remove_leftovers, seed_folders
 from invpend.runs import checkpoint, logs
 from invpend.runs.config_file import load_toml, provenance_toml, resolve, same_config, to_toml
@@ -75,9 +78,28 @@ def _start(cfg: TrainConfig, out: Path, config_text: str, resume: bool) -> tuple
             raise CheckpointError(f"checkpoint in {out} was written with another configuration")
         _record_budget(out / "config.toml", cfg.max_episodes)
         return carry, meta["rows"], stored or kept
-    record = f"{config_text}\n{provenance_toml()}"
-    atomic_write(out / "config.toml", lambda f: f.write(record.encode()))
+    _create_run_folder(out, f"{config_text}\n{provenance_toml()}")
     return template, [], kept
+
+
+def _create_run_folder(out: Path, record: str) -> None:
+    """``out`` made at once with its ``config.toml``: a folder beside it, renamed into place, so that a kill leaves
+    the run's folder with its configuration or no folder at all. An empty ``out`` is replaced; one that holds other
+    files takes the configuration beside them."""
+    if out.is_dir() and any(out.iterdir()):
+        atomic_write(out / "config.toml", lambda f: f.write(record.encode()))
+        return
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    except OSError as e:
+        raise WriteError(f"cannot create the run folder {out}: {e.strerror}", e.errno) from None
+    try:
+        atomic_write(staging / "config.toml", lambda f: f.write(record.encode()))
+        os.rename(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
 
 
 def _record_budget(path: Path, max_episodes: int) -> None:
@@ -117,7 +139,6 @@ def train(config: TrainConfig | str = "paper", out: str | Path | None = None, re
     out = Path(out)
     if not resume and (out / "checkpoint.npz").exists():
         raise UsageError(f"{out} holds a run already: resume=True continues it, or give another folder")
-    out.mkdir(parents=True, exist_ok=True)
     if tensorboard:
         logs.check_available()
     config_text = to_toml(cfg)
@@ -302,14 +323,16 @@ def find_runs(folder: Path) -> tuple[TrainConfig, list[int] | None]:
 
 
 def new_run_folder(folder: Path) -> Path:
-    """Create ``folder`` for a new run; it must not hold anything yet."""
+    """``folder`` checked for a new run: it must not hold anything yet, and it can be made (:func:`train` makes it
+    with its configuration at once)."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise UsageError(f"cannot make the run folder {folder}: it is a file")
     if folder.exists() and any(folder.iterdir()):
         raise UsageError(f"{folder} is not empty: use --resume {folder} to continue it, or another --out")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UsageError(f"cannot create {folder}: {e.strerror}") from None
+    existing = next(p for p in [folder, *folder.parents] if p.exists())
+    if not existing.is_dir():
+        raise UsageError(f"cannot make the run folder {folder}: {existing} is a file")
+    if not os.access(existing, os.W_OK):
+        raise UsageError(f"cannot make the run folder {folder}: {existing} is not writable")
     return folder
