@@ -44,23 +44,13 @@ def test_an_output_on_an_input_or_on_another_output_is_refused_and_nothing_is_to
 
 
 def test_an_export_over_its_own_runs_files_is_refused(tmp_path, capsys):
-    import jax
-
-    from invpend.agents.config import AgentConfig
-    from invpend.controllers.policy import save_policy
-    from invpend.runs.config_file import to_toml
-    from invpend.training.config import TrainConfig
-    from invpend.training.episode import init_carry
-
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg", hidden=(8, 8)))
-    save_policy(tmp_path, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor))
-    (tmp_path / "config.toml").write_text(to_toml(cfg))
-    before = (tmp_path / "policy.json").read_text()
-    refused(capsys, ["export", str(tmp_path), "--format", "c", "--out", str(tmp_path / "policy.json")],
+    run = _policy_folder(tmp_path / "run")
+    before = (run / "policy.json").read_text()
+    refused(capsys, ["export", str(run), "--format", "c", "--out", str(run / "policy.json")],
             "same file as the run's policy.json")
-    refused(capsys, ["export", str(tmp_path), "--format", "onnx", "--out", str(tmp_path / "config.toml")],
+    refused(capsys, ["export", str(run), "--format", "onnx", "--out", str(run / "config.toml")],
             "same file as the run's config.toml")
-    assert (tmp_path / "policy.json").read_text() == before
+    assert (run / "policy.json").read_text() == before
 
 
 def test_a_fifo_is_refused_instead_of_waited_on(tmp_path):
@@ -210,3 +200,45 @@ def test_a_run_killed_before_its_configuration_is_written_leaves_no_folder(tmp_p
     with pytest.raises(KeyboardInterrupt):
         runner.train("efficient", tmp_path / "runs" / "a")
     assert list((tmp_path / "runs").iterdir()) == []  # neither the run's folder nor the one it was made in
+
+
+def _policy_folder(folder):
+    import jax
+
+    from invpend.agents.config import AgentConfig
+    from invpend.controllers.policy import save_policy
+    from invpend.runs.config_file import to_toml
+    from invpend.training.config import TrainConfig
+    from invpend.training.episode import init_carry
+
+    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg", hidden=(8, 8)))
+    folder.mkdir()
+    save_policy(folder, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor))
+    (folder / "config.toml").write_text(to_toml(cfg))
+    return folder
+
+
+@pytest.mark.parametrize(("spoil", "needle"), [
+    (lambda meta, z: meta.update(activations=["relu", "swish", "tanh"]), "activations must be 3 of relu, tanh"),
+    (lambda meta, z: z.update(w1=np.zeros((7, 8), np.float32)), "layer 1's weights (7, 8)"),
+    (lambda meta, z: z.update(w2=np.full((8, 1), np.nan, np.float32)), "layer 2 holds a weight that is not finite"),
+    (lambda meta, z: z.update(w2=np.zeros((8, 2), np.float32), b2=np.zeros(2, np.float32)), "gives 2 outputs"),
+    (lambda meta, z: meta.update(force_limit=-3.0), "force_limit must be a positive number"),
+])
+def test_a_policy_file_is_checked_as_a_network_on_load_and_export(tmp_path, capsys, spoil, needle):
+    import json
+
+    from invpend import load_policy
+    from invpend.errors import PolicyError
+
+    folder = _policy_folder(tmp_path / "run")
+    meta = json.loads((folder / "policy.json").read_text())
+    with np.load(folder / "policy.npz") as arrays:
+        z = dict(arrays)
+    spoil(meta, z)
+    (folder / "policy.json").write_text(json.dumps(meta))
+    np.savez(folder / "policy.npz", **z)
+    with pytest.raises(PolicyError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        load_policy(folder)
+    refused(capsys, ["export", str(folder), "--format", "c", "--out", str(tmp_path / "p.c")], needle)
+    assert not (tmp_path / "p.c").exists()

@@ -21,7 +21,7 @@ import numpy as np
 from invpend._jax import jnp
 from invpend.controllers.base import Controller, Law
 from invpend.envs.task import OBSERVATION, agent_observation, observation, remember
-from invpend.errors import InvalidValue, PolicyError
+from invpend.errors import InvalidValue, PolicyError, shown
 from invpend.host.files import atomic_write, seed_folders
 from invpend.rig.sensing import estimated_state
 
@@ -223,6 +223,29 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, n
     atomic_write(out / f"{name}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
 
+ACTIVATIONS = ("relu", "tanh")
+"""The activations a policy file's layers may have (every agent's policy is relu, relu, tanh)."""
+
+
+def check_network(layers: list[tuple[np.ndarray, np.ndarray]], activations: Any, where: str) -> None:
+    """:class:`~invpend.errors.PolicyError` in one line unless ``layers`` are a network: known activations, one a
+    layer, weight matrices whose shapes chain, biases of their outputs, one output, every number finite."""
+    if not (isinstance(activations, list) and len(activations) == len(layers)
+            and all(a in ACTIVATIONS for a in activations)):
+        raise PolicyError(f"policy in {where}: activations must be {len(layers)} of {', '.join(ACTIVATIONS)}, "
+                          f"got {shown(activations)}")
+    width = layers[0][0].shape[0] if layers and layers[0][0].ndim == 2 else None
+    for i, (w, b) in enumerate(layers):
+        if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
+            raise PolicyError(f"policy in {where}: layer {i}'s weights {w.shape} and bias {b.shape} do not follow "
+                              f"the layer before (width {width})")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+            raise PolicyError(f"policy in {where}: layer {i} holds a weight that is not finite")
+        width = w.shape[1]
+    if width != 1:
+        raise PolicyError(f"policy in {where}: its last layer gives {width} outputs, not the one action")
+
+
 def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
     """The policy ``name`` saved in the run folder ``run_dir`` (or the policy file ``run_dir``, a ``NAME.npz`` such
     as ``runs/sac/last-policy.npz``), ready for :meth:`PolicyController.predict`.
@@ -251,6 +274,10 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         velocities = meta.get("velocities", "state")
         if velocities not in VELOCITIES.values():
             raise PolicyError(f"policy in {run_dir}: unknown velocities {velocities!r}")
+        check_network(layers, meta["activations"], str(run_dir))
+        force_limit = float(meta["force_limit"])
+        if not (math.isfinite(force_limit) and force_limit > 0):
+            raise PolicyError(f"policy in {run_dir}: force_limit must be a positive number, got {force_limit!r}")
         return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past,
                                 velocities == "estimated", meta)
     except PolicyError:
