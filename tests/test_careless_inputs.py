@@ -242,3 +242,26 @@ def test_a_policy_file_is_checked_as_a_network_on_load_and_export(tmp_path, caps
         load_policy(folder)
     refused(capsys, ["export", str(folder), "--format", "c", "--out", str(tmp_path / "p.c")], needle)
     assert not (tmp_path / "p.c").exists()
+
+
+@pytest.mark.parametrize(("name", "initial", "steps"), [("lqr", "upright", 300), ("pid", "upright", 300),
+                                                        ("energy-lqr", "hanging", 1250)])
+def test_a_classical_controller_predicts_as_a_policy_does(name, initial, steps):
+    """``predict(obs)`` on the environment's observations, as SB3's ``evaluate_policy`` calls it: the controller
+    balances (or swings up and balances) the Gymnasium environment it never saw the state of."""
+    import gymnasium as gym
+
+    import invpend
+    from invpend import make_controller
+
+    env = gym.make(invpend.ENV_ID, initial=initial)
+    controller = make_controller(name, PlantParams())
+    obs, _ = env.reset(seed=0)
+    action, state = controller.predict(obs, episode_start=np.ones(1, bool))
+    assert action.shape == (1,) and action.dtype == np.float32 and state is None
+    for _ in range(steps):
+        obs, _, terminated, _, _ = env.step(controller.predict(obs)[0])
+        assert not terminated
+    assert abs(math.atan2(obs[0], obs[1])) < 0.2
+    batch, _ = controller.predict(np.stack([obs, obs]))
+    assert batch.shape == (2, 1) and np.all(np.abs(batch) <= 1)

@@ -55,6 +55,7 @@ class LawController(Controller):
 
     def reset(self) -> None:
         self._memory = self.initial_memory()
+        self._memories: list | None = None
 
     def __call__(self, t: float, state: ArrayLike) -> float:
         if not hasattr(self, "_step"):
@@ -63,6 +64,45 @@ class LawController(Controller):
             self.reset()
         self._memory, force = self._step(self._memory, np.asarray(state, dtype=np.float64))
         return float(force)
+
+    def full_force(self) -> float:
+        """The force in N of a normalised action of 1: the largest its plant's actuator gives (the plant it was
+        designed for, ``self.params``; a law without one says its own)."""
+        params = getattr(self, "params", None)
+        if params is None:
+            raise NotImplementedError(f"{type(self).__name__} has no plant: give it full_force()")
+        return float(params.max_force)
+
+    def predict(self, observation: ArrayLike, state: Any = None, episode_start: ArrayLike | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The law's actions for the environment's observations, as Stable-Baselines3's ``predict`` (so that its
+        ``evaluate_policy`` takes a classical controller): ``(actions, None)``, the force as a share of
+        :meth:`full_force`, in [-1, 1].
+
+        :param observation: one observation ``(5,)`` or a batch ``(n, 5)``
+            (:data:`~invpend.envs.task.OBSERVATION`); each row keeps its own memory (a PID's integrals, a swing-up's
+            catch), cleared where ``episode_start`` is true, or by :meth:`reset`
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        rows = obs.reshape(-1, obs.shape[-1]) if obs.ndim else obs.reshape(1, 1)
+        if obs.ndim not in (1, 2) or rows.shape[1] != 5:
+            raise InvalidValue(f"predict takes observations of shape (5,) or (n, 5), got shape {obs.shape}")
+        if not hasattr(self, "_step"):
+            self._step = self.law()
+        memories = getattr(self, "_memories", None)
+        if memories is None or len(memories) != len(rows):
+            memories = [self.initial_memory() for _ in rows]
+        if episode_start is not None:
+            for row in np.flatnonzero(np.asarray(episode_start, dtype=bool).reshape(-1)):
+                memories[int(row)] = self.initial_memory()
+        states = np.stack([rows[:, 3], rows[:, 4], np.arctan2(rows[:, 0], rows[:, 1]), rows[:, 2]], axis=1)
+        forces = np.empty(len(rows))
+        for i, s in enumerate(states):
+            memories[i], force = self._step(memories[i], s)
+            forces[i] = float(force)
+        self._memories = memories
+        actions = np.clip(forces / self.full_force(), -1.0, 1.0).astype(np.float32)
+        return (actions.reshape(-1, 1) if obs.ndim == 2 else actions.reshape(1)), None
 
 
 class OpenLoop(Controller):

@@ -52,6 +52,9 @@ class DualLoopPID(LawController):
     def initial_memory(self) -> np.ndarray:
         return np.zeros(2)  # the integrals of x and of theta
 
+    def full_force(self) -> float:
+        return float(self.force_limit)
+
     def law(self) -> Law:
         d, a, dt, limit = self.displacement, self.angle, self.dt, self.force_limit
 
