@@ -20,7 +20,9 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
+from invpend.envs.render import draw_cart_pole
 from invpend.envs.vector_env import CartPoleSwingUpVectorEnv
+from invpend.errors import InvalidValue
 
 __all__ = ["SB3VecEnv"]
 
@@ -30,10 +32,16 @@ class SB3VecEnv(VecEnv):
     takes the other arguments: ``params``, ``disturbance``, ``initial``, ``task``...) behind SB3's ``VecEnv``.
 
     ``seed(s)`` seeds the next reset, as SB3's own vector envs do (the copies draw from one generator, so the
-    seed is the first copy's: ``s + i`` of SB3's convention is not needed)."""
+    seed is the first copy's: ``s + i`` of SB3's convention is not needed).
 
-    def __init__(self, num_envs: int = 1, **kwargs: Any):
+    With ``render_mode="rgb_array"`` it renders each copy (:meth:`get_images`), which SB3's ``render`` tiles and its
+    ``VecVideoRecorder`` records."""
+
+    def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs: Any):
+        if render_mode not in (None, "rgb_array"):
+            raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         self.env = CartPoleSwingUpVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+        self.env.render_mode = render_mode  # SB3 reads it of its envs (get_attr) to know what it may render
         super().__init__(num_envs, self.env.single_observation_space, self.env.single_action_space)
         self._actions: np.ndarray | None = None
 
@@ -55,6 +63,12 @@ class SB3VecEnv(VecEnv):
             infos[i]["terminal_observation"] = info["final_obs"][i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, rewards.astype(np.float32), dones, infos
+
+    def get_images(self) -> list[np.ndarray | None]:
+        """Each copy's picture (:func:`invpend.envs.render.draw_cart_pole`), None without ``render_mode``."""
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return [draw_cart_pole(state, params) for state, params in zip(self.env.state, self.env.params, strict=True)]
 
     def close(self) -> None:
         self.env.close()
