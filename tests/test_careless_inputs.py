@@ -265,3 +265,34 @@ def test_a_classical_controller_predicts_as_a_policy_does(name, initial, steps):
     assert abs(math.atan2(obs[0], obs[1])) < 0.2
     batch, _ = controller.predict(np.stack([obs, obs]))
     assert batch.shape == (2, 1) and np.all(np.abs(batch) <= 1)
+
+
+@pytest.mark.slow
+def test_a_step_budget_stops_a_run_and_a_run_resumes_from_its_folder_alone(tmp_path):
+    """``total_steps`` ends the run after the episode that reaches it (status max_steps); ``train(out=DIR,
+    resume=True)`` reads the run's configuration from its folder and extends nothing it was not asked to."""
+    from invpend import make_config, train
+    from invpend.envs.task import TaskConfig
+    from invpend.runs.stopping import RunStatus
+
+    cfg = make_config("ddpg", "efficient", stop="none", max_episodes=50, total_steps=150, seed=1, checkpoint_every=1,
+                      task=TaskConfig(max_steps=100), true_q0_every=50)
+    run = train(cfg, tmp_path / "run")
+    assert run.stopped_by == RunStatus.MAX_STEPS and run.rows[-1]["steps"] >= 150 > run.rows[-2]["steps"]
+    again = train(out=tmp_path / "run", resume=True)  # nothing left to do: the budget is spent
+    assert again.stopped_by == RunStatus.MAX_STEPS and again.rows == run.rows
+    with pytest.raises(TypeError, match="config must be a TrainConfig"):
+        train(3.5, tmp_path / "other")
+
+
+def test_reset_with_a_seed_varies_a_random_start_and_not_hanging():
+    import gymnasium as gym
+
+    import invpend
+
+    def start(initial, seed):
+        return gym.make(invpend.ENV_ID, initial=initial).reset(seed=seed)[1]["state"]
+
+    assert not np.array_equal(start("random-hanging", 0), start("random-hanging", 1))
+    np.testing.assert_array_equal(start("random-hanging", 3), start("random-hanging", 3))
+    np.testing.assert_array_equal(start("hanging", 0), start("hanging", 1))

@@ -240,8 +240,9 @@ def cmd_simulate(args) -> int:
 
 def _train_flags(args) -> dict:
     """Every flag of ``invpend train`` that sets the run, by its name on the command line: None where not given."""
-    names = ["config", "rig", "out", "seed", "seeds", "stop", "checkpoint_every", "eval_every", "patience", "randomize",
-             "validate_on", "randomize_from", "warmup", "track_guard", "past_commands", *IMPROVEMENTS]
+    names = ["config", "rig", "out", "seed", "seeds", "total_steps", "stop", "checkpoint_every", "eval_every",
+             "patience", "randomize", "validate_on", "randomize_from", "warmup", "track_guard", "past_commands",
+             *IMPROVEMENTS]
     flags = {f"--{name.replace('_', '-')}": getattr(args, name) for name in names}
     flags["--agent"], flags["--preset"] = args.agent, args.preset
     return flags
@@ -260,7 +261,8 @@ def _train_target(args):
         raise UsageError("give --seed N or --seeds A,B,C, not both")
     agent_values = {k: getattr(args, k) for k in IMPROVEMENTS} | {"past_commands": args.past_commands}
     cfg = resolve(agent_of(args.agent, args.config), args.preset or "paper", args.config, agent_values, rig=args.rig,
-                  max_episodes=args.max_episodes, checkpoint_every=args.checkpoint_every, stop=args.stop,
+                  max_episodes=args.max_episodes, total_steps=args.total_steps,
+                  checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
                   randomize_from=args.randomize_from, warmup=args.warmup, track_guard=args.track_guard)
@@ -441,6 +443,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
     tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
     tr.add_argument("--max-episodes", type=_positive_int, dest="max_episodes", help="default 500")
+    tr.add_argument("--total-steps", type=_positive_int, dest="total_steps", metavar="N",
+                    help="also stop once the run's environment steps reach N, after the episode under way "
+                    "(SB3's total_timesteps; default: none)")
     tr.add_argument("--stop", help="success (default): first behavioural success; "
                     "paper: the paper's average-reward criterion; none: all episodes")
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")

@@ -60,7 +60,9 @@ class CartPoleSwingUpEnv(gym.Env):
     ## Starting state
     At rest with x = 0 and the pole hanging (theta = pi) by default; ``initial`` may be 'upright',
     'random-hanging' / 'random-upright' (every variable perturbed by U(-initial_noise, initial_noise)) or
-    'anywhere' (theta uniform on the circle).
+    'anywhere' (theta uniform on the circle). The random starts draw from the environment's generator, so
+    ``reset(seed=...)`` varies them (and repeats them for a seed); 'hanging' and 'upright' are the same state
+    whatever the seed.
 
     ## Episode end
     Terminated on the step where |x| > ``params.track_limit`` (3.5 m). Truncated after ``max_episode_steps``

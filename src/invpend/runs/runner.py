@@ -112,7 +112,7 @@ def _record_budget(path: Path, max_episodes: int) -> None:
 
 
 @float64
-def train(config: TrainConfig | str = "paper", out: str | Path | None = None, resume: bool = False,
+def train(config: TrainConfig | str | None = None, out: str | Path | None = None, resume: bool = False,
           callback: Callable[[dict], bool | None] | None = None, tensorboard: bool = False) -> RunResult:
     """Train one seed into the run folder ``out``; with ``resume``, continue the run there from its checkpoint.
 
@@ -122,7 +122,8 @@ def train(config: TrainConfig | str = "paper", out: str | Path | None = None, re
         policy = run.policy()
 
     :param config: the run's :class:`~invpend.training.config.TrainConfig` (:func:`invpend.make_config` builds one
-        from a preset), or a preset's name for improved DDPG on it
+        from a preset), or a preset's name for improved DDPG on it; None: with ``resume``, the run's own (its
+        ``config.toml``), else the paper preset
     :param out: a new or empty folder (default: ``runs/AGENT-N``, the first N free); with ``resume``, the run's
     :param callback: called with each episode's progress row (:data:`PROGRESS`) once it is written; returning
         False stops the run after that episode, checkpointed (:attr:`RunStatus.STOPPED`), as a Stable-Baselines3
@@ -131,8 +132,8 @@ def train(config: TrainConfig | str = "paper", out: str | Path | None = None, re
         (:mod:`invpend.runs.logs`; the ``logs`` extra)
     :return: the run: its folder, its rows, how it ended, and :meth:`RunResult.policy`
     """
-    cfg = _config(config)
     _check_call(out, resume, callback)
+    cfg = load_run_config(Path(out)) if config is None and resume and out is not None else _config(config)
     if out is None:
         out = free_run_folder(Path("runs"), cfg.agent)
     started = time.perf_counter()  # the run's clock covers its set-up and every compilation
@@ -183,7 +184,7 @@ def _train_loop(cfg: TrainConfig, out: Path, config_text: str, carry: Any, rows:
     policies = KeptPolicies(cfg, out, rows, kept)
     wall0 = started - (rows[-1]["wall_s"] if rows else 0.0)
     stop_rule = StopRule(cfg)
-    stopped = stop_rule(rows)
+    stopped = stop_rule(rows) or _step_budget_spent(cfg, rows)
     if stopped or len(rows) >= cfg.max_episodes:
         return RunResult(out, rows, RunStatus(stopped or RunStatus.MAX_EPISODES))
     saved_at = len(rows)
@@ -207,7 +208,7 @@ def _train_loop(cfg: TrainConfig, out: Path, config_text: str, carry: Any, rows:
             if board is not None:
                 board.write(row)
             halted = callback is not None and callback(row) is False
-            stopped = RunStatus.STOPPED if halted else stop_rule(rows)
+            stopped = RunStatus.STOPPED if halted else stop_rule(rows) or _step_budget_spent(cfg, rows)
             if stopped or interrupted() or len(rows) % cfg.checkpoint_every == 0 or len(rows) >= cfg.max_episodes:
                 policies.save(carry, config_text)
                 saved_at = len(rows)
@@ -216,6 +217,13 @@ def _train_loop(cfg: TrainConfig, out: Path, config_text: str, carry: Any, rows:
             if interrupted():
                 return RunResult(out, rows, RunStatus.INTERRUPTED)
     return RunResult(out, rows, RunStatus.MAX_EPISODES)
+
+
+def _step_budget_spent(cfg: TrainConfig, rows: list[dict]) -> str | None:
+    """:attr:`RunStatus.MAX_STEPS` once the run's environment steps reach its ``total_steps`` (SB3's
+    ``total_timesteps``; the episode under way is finished first)."""
+    spent = cfg.total_steps and rows and rows[-1]["steps"] >= cfg.total_steps
+    return RunStatus.MAX_STEPS if spent else None
 
 
 def _row(cfg: TrainConfig, episode: int, carry: Any, stats: Any, true_q0_fn: Any, policies: KeptPolicies,
@@ -256,11 +264,13 @@ def _finite_or_none(value: Any) -> float | None:
 
 
 def _config(config: object) -> TrainConfig:
+    if config is None:
+        return make_config()
     if isinstance(config, TrainConfig):
         return config
     if isinstance(config, str):
         return make_config(preset=config)
-    raise UsageError(f"config must be a TrainConfig or a preset's name, got {config!r}")
+    raise TypeError(f"config must be a TrainConfig, a preset's name or None, got {type(config).__name__}")
 
 
 def make_config(agent: str = "improved-ddpg", preset: str = "paper", rig: str | Path | None = None,

@@ -23,6 +23,8 @@ class RunStatus(StrEnum):
     PAPER = "paper"
     """Stopped by the paper's average-reward criterion."""
     MAX_EPISODES = "max_episodes"
+    MAX_STEPS = "max_steps"
+    """Its environment steps reached ``total_steps``."""
     INTERRUPTED = "interrupted"
     """Ctrl-C or SIGTERM: checkpointed, to be resumed."""
     STOPPED = "stopped"
@@ -39,7 +41,7 @@ class RunStatus(StrEnum):
     @property
     def finished(self) -> bool:
         """The run trained to its end (its numbers count), as opposed to interrupted, diverged or failed."""
-        return self in (RunStatus.SUCCESS, RunStatus.PAPER, RunStatus.MAX_EPISODES)
+        return self in (RunStatus.SUCCESS, RunStatus.PAPER, RunStatus.MAX_EPISODES, RunStatus.MAX_STEPS)
 
 
 class Diverged(RuntimeError):

@@ -41,6 +41,9 @@ class TrainConfig:
     """'success': stop at the first behavioural success (:func:`invpend.envs.task.behavioural_success`);
     'paper': at the paper's criterion;
     'none': run all max_episodes."""
+    total_steps: int = 0
+    """Training also stops once its environment steps reach this many, after the episode under way (SB3's
+    ``total_timesteps``); 0: no step budget, ``max_episodes`` alone."""
     checkpoint_every: int = 10
     """Write a checkpoint every this many episodes (and at the end, and on Ctrl-C)."""
     paper_threshold: float = -400.0
@@ -119,6 +122,7 @@ class TrainConfig:
         for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
             object.__setattr__(self, name, whole_number(name, getattr(self, name), 1))
         object.__setattr__(self, "seed", whole_number("seed", self.seed, 0))
+        object.__setattr__(self, "total_steps", whole_number("total_steps", self.total_steps, 0))
         if self.initial not in INITIAL_STATES:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
