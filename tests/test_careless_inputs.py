@@ -296,3 +296,29 @@ def test_reset_with_a_seed_varies_a_random_start_and_not_hanging():
     assert not np.array_equal(start("random-hanging", 0), start("random-hanging", 1))
     np.testing.assert_array_equal(start("random-hanging", 3), start("random-hanging", 3))
     np.testing.assert_array_equal(start("hanging", 0), start("hanging", 1))
+
+
+@pytest.mark.parametrize(("kind", "values", "needle"), [
+    ("agent", {"replay_capacity": 10**12}, "replay_capacity"), ("agent", {"hidden": (10**6, 64)}, "hidden must be"),
+    ("agent", {"updates_per_step": 10**6}, "updates_per_step"), ("agent", {"model_ensemble": 10**4}, "model_ensemble"),
+    ("task", {"max_steps": 10**9}, "max_steps"), ("train", {"max_episodes": 10**12}, "max_episodes"),
+    ("train", {"seed": 2**40}, "seed"), ("train", {"randomize": ("obs_noise=0:0.01",) * 100}, "at most 64"),
+])
+def test_counts_and_sizes_beyond_what_does_harm_are_refused(kind, values, needle):
+    from invpend.agents.config import AgentConfig
+    from invpend.envs.task import TaskConfig
+    from invpend.training.config import TrainConfig
+
+    with pytest.raises(InvalidValue, match=needle):
+        {"agent": AgentConfig.for_agent, "task": TaskConfig, "train": TrainConfig}[kind](
+            *(("sac",) if kind == "agent" else ()), **values)
+
+
+def test_grids_and_ranges_of_whole_effects_are_whole_and_bounded(tmp_path, capsys):
+    refused(capsys, ["train", "--randomize", "action_delay=0:1.5", "--out", str(tmp_path / "run")],
+            "range's ends must be whole numbers")
+    refused(capsys, ["robustness", "--controller", "lqr", "--grid", "actuator_lag=0:0.05:100000", "--out",
+                     str(tmp_path / "maps")], "N must be from 2 to 101 points")
+    refused(capsys, ["train", "--seeds", ",".join(map(str, range(2000))), "--out", str(tmp_path / "run")],
+            "at most 1000 seeds")
+    assert list(tmp_path.iterdir()) == []

@@ -88,7 +88,7 @@ def test_one_step_pools_keep_no_episode_ends():
 
 @pytest.mark.parametrize("bad", [0, 2.5, True])
 def test_bad_n_step_is_refused(bad):
-    with pytest.raises(InvalidValue, match="n_step must be a whole number >= 1"):
+    with pytest.raises(InvalidValue, match="n_step must be a whole number from 1 to 1,000"):
         AgentConfig.for_agent("sac", n_step=bad)
 
 

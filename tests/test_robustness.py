@@ -84,7 +84,7 @@ def test_a_map_excites_its_controller_and_an_absurd_plant_is_not_held():
 @pytest.mark.parametrize("grid,needle", [
     ("wheel_size=1:2:3", "unknown variable"),
     ("pole_mass=0.4:0.1:3", "LO must be below HI"),
-    ("pole_mass=0.1:0.4:1", "at least 2"),
+    ("pole_mass=0.1:0.4:1", "N must be from 2 to 101"),
     ("pole_mass=-1:0.4:3", "pole_mass"),
     ("action_delay=0:5:3", "within 0 to 3"),
     ("obs_noise=0.5x:1:3", "only a plant parameter"),

@@ -195,13 +195,13 @@ def test_divergence_stops_with_a_message_and_keeps_the_checkpoint(tmp_path, caps
     ("max_episodes = 'many'\n", "max_episodes"),
     ("this is not toml", "not valid TOML"),
     ("agent = 'sac'\n[agent_config]\nou_sigma = 0.3\n", "ou_sigma does not apply to agent sac"),
-    ("agent = 'td3'\n[agent_config]\nupdates_per_step = 0\n", "updates_per_step must be a whole number >= 1"),
-    ("agent = 'sac'\n[agent_config]\nn_step = 0\n", "n_step must be a whole number >= 1"),
+    ("agent = 'td3'\n[agent_config]\nupdates_per_step = 0\n", "updates_per_step must be a whole number from 1 to 100"),
+    ("agent = 'sac'\n[agent_config]\nn_step = 0\n", "n_step must be a whole number from 1 to 1,000"),
     ("warmup_noise = -0.1\n", "warmup_noise must be a number >= 0"),
     ("warmup_noise = nan\n", "warmup_noise must be a number >= 0"),
     ("track_guard = 1\n", "track_guard must be bool"),
-    ("[agent_config]\nmodel_ensemble = -2\n", "model_ensemble must be a whole number >= 0"),
-    ("[agent_config]\nmodel_hidden = []\n", "model_hidden must be a list of whole numbers >= 1"),
+    ("[agent_config]\nmodel_ensemble = -2\n", "model_ensemble must be a whole number from 0 to 100"),
+    ("[agent_config]\nmodel_hidden = []\n", "model_hidden must be 1 to 8 whole numbers"),
     ("[agent_config]\nmodel_fraction = 2.0\n", "model_fraction must be in [0, 1]"),
 ])
 def test_bad_configs_are_exit_2(tmp_path, capsys, content, needle):

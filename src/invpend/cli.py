@@ -20,7 +20,7 @@ from pathlib import Path
 
 from invpend.agents import AGENTS, IMPROVEMENTS
 from invpend.controllers.registry import help_text as controller_help
-from invpend.errors import InvpendError, UsageError
+from invpend.errors import InvpendError, UsageError, shown
 from invpend.host.files import check_apart
 from invpend.rig.disturbances import PAPER_NOISE_SEED, SCENARIOS
 from invpend.rig.disturbances import help_text as scenario_help
@@ -33,6 +33,8 @@ EXIT_USAGE = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
+MAX_SEEDS = 1000
+"""The most seeds one command trains."""
 WRITE_FAILURES = {errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT, errno.EFBIG}
 """The errors of a write that fails for the machine's reasons, answered in one line: the disk is full, the folder
 read-only or not ours, the file too large."""
@@ -79,9 +81,11 @@ def _seed_list(text: str) -> list[int]:
     try:
         seeds = [int(part) for part in text.split(",") if part.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {shown(text)}") from None
     if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(f"expected distinct seeds >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected distinct seeds >= 0, got {shown(text)}")
+    if len(seeds) > MAX_SEEDS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds at once, got {len(seeds)}")
     return seeds
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
-from invpend.errors import InvalidValue, is_whole
+from invpend.errors import InvalidValue, is_whole, shown
 
 __all__ = ["SECTIONS", "AgentConfig", "LearnedModel", "NStepReturns", "SmallPool", "applies", "check_applies",
            "check_fields", "default_of", "hanging_value", "non_negative", "other_agents_names", "own_table", "positive",
@@ -45,8 +45,8 @@ class SmallPool:
     """Scores kept for the running median (a ring once full)."""
 
     def __post_init__(self):
-        check_fields(self, {**{name: (positive, "positive") for name in ("pool_splits", "pool_capacity",
-                                                                         "pool_history")},
+        check_fields(self, {"pool_splits": whole_in(1, 10_000), "pool_capacity": whole_in(1, MAX_TRANSITIONS),
+                            "pool_history": whole_in(1, MAX_TRANSITIONS),
                             "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")})
 
 
@@ -61,7 +61,7 @@ class NStepReturns:
     stay one-step. 1: one-step targets (the paper's)."""
 
     def __post_init__(self):
-        check_fields(self, {"n_step": (whole_at_least(1), "a whole number >= 1")})
+        check_fields(self, {"n_step": whole_in(1, 1000)})
 
 
 @dataclass(frozen=True)
@@ -82,13 +82,13 @@ class LearnedModel:
     """With a model: the widths of each member's hidden SiLU layers."""
 
     def __post_init__(self):
-        check_fields(self, {"model_lr": (positive, "positive"),
-                            "model_ensemble": (whole_at_least(0), "a whole number >= 0"),
+        check_fields(self, {"model_lr": (positive, "positive"), "model_ensemble": whole_in(0, 100),
                             "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-                            "model_horizon": (whole_at_least(1), "a whole number >= 1")})
-        if not (isinstance(self.model_hidden, tuple) and self.model_hidden
-                and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.model_hidden)):
-            raise InvalidValue(f"model_hidden must be a list of whole numbers >= 1, got {self.model_hidden!r}")
+                            "model_horizon": whole_in(1, 100)})
+        if not (isinstance(self.model_hidden, tuple) and 1 <= len(self.model_hidden) <= 8
+                and all(is_whole(w, 1, MAX_WIDTH) for w in self.model_hidden)):
+            raise InvalidValue(f"model_hidden must be 1 to 8 whole numbers from 1 to {MAX_WIDTH}, got "
+                               f"{shown(self.model_hidden)}")
 
 
 @dataclass(frozen=True)
@@ -169,9 +169,9 @@ class AgentConfig:
     def __post_init__(self):
         check_fields(self, _RANGES, _CHOICES)
         if not (isinstance(self.hidden, tuple) and len(self.hidden) == 2
-                and all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in self.hidden)):
-            raise InvalidValue(f"hidden must be two whole numbers >= 1 (the actor's and critics' two hidden layers), "
-                               f"got {self.hidden!r}")
+                and all(is_whole(w, 1, MAX_WIDTH) for w in self.hidden)):
+            raise InvalidValue(f"hidden must be two whole numbers from 1 to {MAX_WIDTH} (the actor's and critics' two "
+                               f"hidden layers), got {shown(self.hidden)}")
         if self.minibatch > self.replay_capacity:
             raise InvalidValue("minibatch must not exceed replay_capacity")
 
@@ -267,6 +267,18 @@ def non_negative(v):
     return v >= 0
 
 
+MAX_TRANSITIONS = 10_000_000
+"""The most transitions a pool holds: about 0.6 GB of float32 for the paper's observation; more asks for memory a
+laptop has not."""
+MAX_WIDTH = 4096
+"""The widest hidden layer a network takes."""
+
+
+def whole_in(low: int, high: int) -> tuple:
+    """A range for :func:`check_fields`: a whole number (not a bool) from ``low`` to ``high``, and its words."""
+    return (lambda v: is_whole(v, low, high), f"a whole number from {low} to {high:,}")
+
+
 def whole_at_least(low: int):
     """A predicate for :func:`check_fields`: a whole number (not a bool) >= ``low``."""
     return lambda v: is_whole(v, low)
@@ -336,11 +348,10 @@ def _refuse_others(values: dict, own_class, agent: str | None) -> None:
 
 
 _RANGES = {
-    **{name: (positive, "positive") for name in (
-        "critic_lr", "actor_lr", "grad_clip", "minibatch", "replay_capacity", "update_every")},
+    **{name: (positive, "positive") for name in ("critic_lr", "actor_lr", "grad_clip", "update_every")},
     **{name: (non_negative, ">= 0") for name in ("random_steps", "learning_starts", "l2_regularisation")},
-    "past_commands": (whole_at_least(0), "a whole number >= 0"),
-    "updates_per_step": (whole_at_least(1), "a whole number >= 1"),
+    "minibatch": whole_in(1, 65_536), "replay_capacity": whole_in(1, MAX_TRANSITIONS),
+    "past_commands": whole_in(0, 100), "updates_per_step": whole_in(1, 100),
     "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
     "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
     "terminal_value": (math.isfinite, "finite"),

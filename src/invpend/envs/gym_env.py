@@ -17,7 +17,7 @@ from gymnasium import spaces
 from invpend.envs.float_transition import float_transition
 from invpend.envs.guard import guard
 from invpend.envs.render import draw_cart_pole
-from invpend.envs.task import INITIAL_STATES, TaskConfig, initial_state, observation
+from invpend.envs.task import INITIAL_STATES, MAX_STEPS, TaskConfig, initial_state, observation
 from invpend.envs.transition import TaskWiring, start
 from invpend.errors import InvalidValue, real_number, shown, whole_number
 from invpend.rig import scalar
@@ -25,7 +25,7 @@ from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
-MAX_EPISODE_STEPS = 1_000_000
+MAX_EPISODE_STEPS = MAX_STEPS
 """The longest episode an environment takes (5.6 hours of 20 ms steps): its disturbance is drawn ahead."""
 
 

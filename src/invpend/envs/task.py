@@ -15,8 +15,11 @@ from typing import Any
 import numpy as np
 
 from invpend._jax import jax, jnp, namespace
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, whole_number
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
+
+MAX_STEPS = 1_000_000
+"""The longest episode, in steps (5.6 hours at 20 ms): a training episode's buffers are as long."""
 
 OBSERVATION = ("sin(theta)", "cos(theta)", "theta_dot", "x", "x_dot")
 """The names of the observation's values, in order (:func:`observation`)."""
@@ -64,8 +67,7 @@ class TaskConfig:
         return (self.reward_scale, self.theta_weight, self.x_weight, self.force_weight, self.out_of_track_penalty)
 
     def __post_init__(self) -> None:
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
-            raise InvalidValue(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
+        object.__setattr__(self, "max_steps", whole_number("max_steps", self.max_steps, 1, MAX_STEPS))
         for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):

@@ -30,7 +30,7 @@ from invpend.rig import step as rig
 from invpend.rig.disturbances import scenario
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.sensing import estimates_for
-from invpend.rig.variation import check_box, closed_loop, fixed, parse_range
+from invpend.rig.variation import WHOLE, check_box, closed_loop, fixed, parse_range
 
 EXCITATION = "pulse"
 """The disturbance a map runs under unless told: the paper's pulse train, 1 N from 5 s on."""
@@ -57,6 +57,10 @@ class Axis:
         return self.name
 
 
+MAX_POINTS = 101
+"""The most points an axis of a map takes: a map of two axes is then at most 10,201 closed loops."""
+
+
 def parse_axis(text: str, nominal: PlantParams = PlantParams()) -> Axis:
     """``NAME=LO:HI:N`` as an :class:`Axis`; bad input raises :class:`~invpend.errors.InvalidValue`."""
     head, sep, count = text.rpartition(":")
@@ -67,10 +71,10 @@ def parse_axis(text: str, nominal: PlantParams = PlantParams()) -> Axis:
         n = int(count)
     except ValueError:
         raise InvalidValue(f"{name}: N must be a whole number, got {count!r}") from None
-    if n < 2:
-        raise InvalidValue(f"{name}: N must be at least 2, got {n}")
+    if not 2 <= n <= MAX_POINTS:
+        raise InvalidValue(f"{name}: N must be from 2 to {MAX_POINTS} points, got {n}")
     values = np.linspace(lo, hi, n)
-    if name == "action_delay":
+    if name in WHOLE:
         values = np.unique(np.round(values)).astype(float)
     return Axis(name, tuple(float(v) for v in values))
 

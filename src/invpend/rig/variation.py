@@ -31,6 +31,10 @@ PLANT_VARIABLES = tuple(f.name for f in dataclasses.fields(PlantParams) if f.nam
 VARIABLES = PLANT_VARIABLES + IMPERFECTIONS
 
 
+WHOLE = {"action_delay": "control periods", "theta_counts": "counts a revolution"}
+"""The quantities that vary in whole units: a range of them has whole ends."""
+
+
 def parse_range(text: str, nominal: PlantParams = PlantParams(), form: str = "NAME=LO:HI") -> tuple[str, float, float]:
     """``NAME=LO:HI`` as (name, lo, hi) in absolute units; bad input raises :class:`~invpend.errors.InvalidValue`
     (its message shows ``form``)."""
@@ -46,6 +50,9 @@ def parse_range(text: str, nominal: PlantParams = PlantParams(), form: str = "NA
         raise InvalidValue(f"{name}: LO must be below HI, got {lo:g} and {hi:g}")
     if name == "action_delay" and (lo < 0 or hi > MAX_DELAY):
         raise InvalidValue(f"action_delay must be within 0 to {MAX_DELAY} steps")
+    if name in WHOLE and not all(float(v).is_integer() for v in (lo, hi)):
+        raise InvalidValue(f"{name} counts whole {WHOLE[name]}: its range's ends must be whole numbers, got "
+                           f"{lo:g} and {hi:g}")
     if name == "obs_noise" and lo < 0:
         raise InvalidValue("obs_noise must not be negative")
     if name in PLANT_VARIABLES:

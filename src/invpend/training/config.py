@@ -20,6 +20,14 @@ from invpend.rig.sensing import uses_encoders
 from invpend.rig.variation import check_box, parse_range
 
 STOP_RULES = ("success", "paper", "none")
+MAX_EPISODES = 1_000_000
+"""The most episodes a run is given (and the longest interval between its checkpoints, evaluations, ...)."""
+MAX_TOTAL_STEPS = 10_000_000_000
+"""The largest step budget (``total_steps``)."""
+MAX_SEED = 2**32 - 1
+"""The largest seed: JAX's keys take 32 bits."""
+MAX_RANGES = 64
+"""The most ranges ``randomize`` lists (every variable of a rig is fewer)."""
 PAPER_AVERAGES = ("cumulative", "window")
 WARMUPS = ("uniform", "energy-lqr", "lqr", "pid")
 """What may act during the agent's ``random_steps``: uniformly random actions, or a classical controller."""
@@ -120,9 +128,9 @@ class TrainConfig:
         if self.paper_average not in PAPER_AVERAGES:
             raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, got {self.paper_average!r}")
         for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
-            object.__setattr__(self, name, whole_number(name, getattr(self, name), 1))
-        object.__setattr__(self, "seed", whole_number("seed", self.seed, 0))
-        object.__setattr__(self, "total_steps", whole_number("total_steps", self.total_steps, 0))
+            object.__setattr__(self, name, whole_number(name, getattr(self, name), 1, MAX_EPISODES))
+        object.__setattr__(self, "seed", whole_number("seed", self.seed, 0, MAX_SEED))
+        object.__setattr__(self, "total_steps", whole_number("total_steps", self.total_steps, 0, MAX_TOTAL_STEPS))
         if self.initial not in INITIAL_STATES:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
@@ -146,9 +154,11 @@ class TrainConfig:
 
     def _check_evaluation_and_randomisation(self) -> None:
         for name in ("eval_every", "patience"):
-            object.__setattr__(self, name, whole_number(name, getattr(self, name), 0))
+            object.__setattr__(self, name, whole_number(name, getattr(self, name), 0, MAX_EPISODES))
         if self.patience and not (self.eval_every and self.stop == "success"):
             raise InvalidValue("patience needs stop = 'success' and eval_every >= 1 (it counts evaluations)")
+        if not isinstance(self.randomize, str) and len(self.randomize) > MAX_RANGES:
+            raise InvalidValue(f"randomize lists {len(self.randomize)} ranges; at most {MAX_RANGES}")
         names = [name for name, _, _ in self.randomization]
         if len(set(names)) < len(names):
             raise InvalidValue("randomize names a variable twice")
