@@ -109,3 +109,20 @@ def test_domain_randomisation_draws_the_gymnax_environments_rigs():
         np.testing.assert_array_equal(forces[k] > 0, delay <= k)
     true_cos = np.cos(np.asarray(state.rig.plant[:, 2]))
     assert np.all(np.abs(np.asarray(obs[:, 1]) - true_cos) > 0)  # every copy's reading is noisy
+
+
+def test_a_bad_action_or_params_is_refused_when_traced_and_a_nan_action_is_harmless():
+    from invpend.errors import InvalidValue
+
+    env = CartPoleSwingUp()
+    params = env.default_params
+    key = jax.random.PRNGKey(0)
+    _, state = env.reset(key, params)
+    with pytest.raises(InvalidValue, match="one value"):
+        jax.jit(env.step)(key, state, jnp.zeros(2), params)
+    with pytest.raises(InvalidValue, match="EnvParams"):
+        env.step(key, state, jnp.zeros(1), {"rig": params.rig})
+    obs, after, reward, *_ = jax.jit(env.step)(key, state, jnp.array([jnp.nan]), params)
+    still, *_ = jax.jit(env.step)(key, state, jnp.zeros(1), params)
+    assert bool(jnp.all(jnp.isfinite(obs))) and bool(jnp.isfinite(reward))
+    np.testing.assert_array_equal(np.asarray(obs), np.asarray(still))  # NaN commands what 0 commands

@@ -41,7 +41,7 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 from invpend.envs.gym_env import check_episode
 from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track
 from invpend.envs.transition import TaskState, TaskWiring, transition
-from invpend.errors import whole_number
+from invpend.errors import InvalidValue, whole_number
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
@@ -71,11 +71,27 @@ class EnvParams(environment.EnvParams):
     """Truncation after this many steps of 20 ms."""
 
 
+def _checked(params: Any) -> rig.RigParams:
+    """``params.rig``, refused at trace time unless ``params`` is one copy's :class:`EnvParams`."""
+    if not isinstance(params, EnvParams):
+        raise InvalidValue(f"params must be the environment's EnvParams (env.default_params), got "
+                           f"{type(params).__name__}")
+    if not isinstance(params.rig, rig.RigParams):
+        raise InvalidValue(f"EnvParams.rig must be a RigParams (invpend.rig.variation.fixed or draw), got "
+                           f"{type(params.rig).__name__}")
+    rig.check_one(params.rig, "EnvParams.rig")
+    return params.rig
+
+
 class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
     """Swing the pole up from hanging and balance it: the task of :class:`invpend.envs.gym_env.CartPoleSwingUpEnv`
     (the same action and observation, the Eq. 20 reward, the same starting states and episode end),
     without disturbance forces. After an episode ends, ``step`` resets as gymnax does and gives the last
     observation in ``info["final_observation"]``.
+
+    A NaN or infinite action commands no force (``info["action"]`` is 0), so that one bad output in a batch of
+    copies does not poison the others; an action of another shape, or params that are not one copy's
+    :class:`EnvParams`, are refused when the step is traced.
 
     :param task: the reward's weights (its ``max_steps`` is the default of ``max_steps_in_episode``)
     :param initial: 'hanging' (default), 'upright', 'random-hanging', 'random-upright' or 'anywhere'
@@ -105,16 +121,19 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
 
     def step_env(self, key: jax.Array, state: EnvState, action: Any, params: EnvParams
                  ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict[Any, Any]]:
-        p = params.rig
-        rig.check_one(p, "EnvParams.rig")
-        action = jnp.clip(jnp.reshape(action, (1,)), -1.0, 1.0)
+        p = _checked(params)
+        if jnp.size(action) != 1:  # shapes are known when the step is traced: this costs nothing at run time
+            raise InvalidValue(f"the action must hold one value (shape (1,)), got shape {jnp.shape(action)}")
+        action = jnp.reshape(action, (1,))
+        # a NaN or infinite action commands no force: one bad output of a network must not poison the batch
+        action = jnp.clip(jnp.where(jnp.isfinite(action), action, 0.0), -1.0, 1.0)
         task = TaskState(state.rig, jnp.zeros(0, jnp.float32))
         after, obs, reward, terminated, info = transition(key, task, action, p, self.wiring)
         next_state = EnvState(rig=after.rig, reading=info["reading"], time=state.time + 1)
         return obs, next_state, reward, terminated, {"force": after.rig.applied, "action": info["action"]}
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
-        rig.check_one(params.rig, "EnvParams.rig")
+        _checked(params)
         start = jnp.asarray(initial_state(self.initial, key, self.initial_noise), dtype=float)
         # fold_in: the start is drawn from the key itself, as before the rig had sensors
         state, reading = rig.reset(jax.random.fold_in(key, 1), start, params.rig, self.wiring.rig)
