@@ -13,6 +13,9 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+exclude_docs: |
+  hooks.py
+  griffe_roles.py
 hooks:
   - docs/hooks.py
 plugins:

@@ -1,6 +1,7 @@
 """A griffe extension for the API reference: the docstrings' Sphinx roles (``:class:`~invpend.errors.PolicyError```,
 ``:func:`simulate```) become mkdocstrings cross-references that link, where the target is documented, and code
-otherwise. The docstrings keep the roles, which ``help()`` and editors show as they are.
+otherwise; a reST literal block (a paragraph ending in ``::`` and the indented lines after it) becomes a code block,
+its ``::`` a colon. The docstrings keep their reST, which ``help()`` and editors show as it is.
 
 A name is looked up as written, then from the object's class, its module and the package, as Sphinx does.
 """
@@ -12,6 +13,42 @@ import re
 import griffe
 
 ROLE = re.compile(r":(?:py:)?(class|func|meth|mod|data|attr|exc|obj|const):`(~?)([^`<>]+?)`")
+
+
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip())
+
+
+def literal_blocks(text: str) -> str:
+    """``text`` with each reST literal block as a fenced code block: ``Example::`` then an indented block becomes
+    ``Example:`` and the block in a fence (a lone ``::`` goes); the roles inside it are left as they are."""
+    lines, out, i = text.split("\n"), [], 0
+    while i < len(lines):
+        line = lines[i]
+        if not line.rstrip().endswith("::"):
+            out.append(line)
+            i += 1
+            continue
+        head = line.rstrip()[:-2].rstrip()
+        base = _indent(line)
+        block, j = [], i + 1
+        while j < len(lines) and (not lines[j].strip() or _indent(lines[j]) > base):
+            block.append(lines[j])
+            j += 1
+        while block and not block[-1].strip():
+            block.pop()
+        while block and not block[0].strip():
+            block.pop(0)
+        if not any(b.strip() for b in block):  # no block follows: a colon is all it says
+            out.append(head + ":" if head.strip() else line)
+            i += 1
+            continue
+        cut = min(_indent(b) for b in block if b.strip())
+        if head.strip():
+            out.append(head + (":" if not head.endswith(":") else ""))
+        out += ["", " " * base + "```python", *[" " * base + b[cut:] for b in block], " " * base + "```", ""]
+        i = j
+    return "\n".join(out)
 
 
 def _documented(pkg, path: str):
@@ -52,7 +89,8 @@ class SphinxRoles(griffe.Extension):
         if obj.is_alias:
             return
         if obj.docstring is not None:
-            obj.docstring.value = ROLE.sub(lambda m: self._link(pkg, obj, m), obj.docstring.value)
+            text = literal_blocks(obj.docstring.value)
+            obj.docstring.value = ROLE.sub(lambda m: self._link(pkg, obj, m), text)
         for member in obj.members.values():
             if not member.is_alias:
                 self._walk(pkg, member)
