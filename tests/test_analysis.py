@@ -64,3 +64,20 @@ def test_the_verdict_names_the_bootstrap(monkeypatch):
     monkeypatch.setattr(stats, "RESAMPLES", 1234)
     md = report.markdown(plan, 0.0, empty, [], report.TrainConfig())
     assert "stratified bootstrap, 1234 resamples" in md and "95 % confidence" in md
+
+
+def test_a_quick_runs_table_a_shows_the_fast_preset_where_the_paper_preset_balanced_none():
+    """In a quick run an agent whose paper-preset seeds balanced none shows its fast preset's policies in table (a),
+    and says so; one that balanced, and every agent of a full run, shows the paper preset's."""
+    from invpend.reproduction.analysis import table_a_runs
+    from invpend.reproduction.results import ControllerRuns
+
+    def runs(label, balanced):
+        return ControllerRuns(label, "hanging", {"pulse": [{"balanced": b} for b in balanced]})
+
+    faithful = [runs("ddpg", [False, False]), runs("improved-ddpg", [False, True])]
+    fast = [runs("ddpg", [True, True]), runs("improved-ddpg", [True, True]), runs("sac", [True])]
+    shown, substituted = table_a_runs(fast, faithful, quick=True)
+    assert substituted == ["ddpg"] and shown["ddpg"] is fast[0] and shown["improved-ddpg"] is faithful[1]
+    shown, substituted = table_a_runs(fast, faithful, quick=False)
+    assert substituted == [] and shown["ddpg"] is faithful[0]

@@ -10,7 +10,7 @@ how many digits a column shows is part of its :class:`Column`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -299,6 +299,21 @@ def _ours(figure: PaperFigure, agent: str, training: dict, runs_by_label: dict) 
 TABLE_A = columns("figure", "paper DDPG", "ours DDPG", "paper improved DDPG", "ours improved DDPG")
 
 
+def table_a_runs(all_runs: list[ControllerRuns], faithful: list[ControllerRuns], quick: bool
+                 ) -> tuple[dict, list[str]]:
+    """The runs table (a) shows, by agent, and the agents shown by a substitute: the paper preset's policies (the
+    faithful reproduction); in a quick run, an agent none of whose paper-preset seeds balanced in either experiment
+    shows its fast preset's policies instead, so that a newcomer sees the comparison. The full run stays the
+    paper's."""
+    runs = {r.label: r for r in (faithful or all_runs)}
+    if not (quick and faithful):
+        return runs, []
+    fast = {r.label: r for r in all_runs}
+    substituted = [label for label, r in runs.items() if label in fast and not any(
+        m["balanced"] for ms in r.metrics.values() for m in ms)]
+    return runs | {label: fast[label] for label in substituted}, substituted
+
+
 def paper_table(training: dict, runs_by_label: dict) -> Table:
     """Table (a): each of the paper's figures with ours for DDPG and improved DDPG."""
     return Table("a_paper_vs_ours", TABLE_A, [
@@ -536,12 +551,15 @@ class Analysis:
     disagreements: list[Disagreement]
     claims: dict[str, list[HeldClaim]]
     """``"h"`` and ``"k"``: the held-fraction claims of those sections."""
+    substituted: list[str] = field(default_factory=list)
+    """The agents whose experiment cells of table (a) show the fast preset's policies (:func:`table_a_runs`)."""
 
 
 def analyse(training: dict, ablation: dict, all_runs: list[ControllerRuns], plan, faithful=(), robustness=None,
             kept=(), held=None, held_agents=None, rig=None) -> Analysis:
     """Every table and verdict of the report (the arguments as for :func:`invpend.reproduction.report.build`)."""
-    table_a = paper_table(training, {r.label: r for r in (faithful or all_runs)})
+    shown, substituted = table_a_runs(all_runs, list(faithful), plan.quick)
+    table_a = paper_table(training, shown)
     tables: dict[str, Any] = {"a": table_a, "b": training_table(training), "c": ablation_table(ablation),
               "d": controller_table(all_runs), "e": statistics_table(training, ablation, plan),
               "f": settled_table(all_runs, list(faithful)), "g": overestimation_table(training),
@@ -559,4 +577,4 @@ def analyse(training: dict, ablation: dict, all_runs: list[ControllerRuns], plan
     if rig:
         tables["k"], claims["k"] = rig_table(*rig)
     holding = holding_verdict(all_runs, "fast") + holding_verdict(list(faithful), "paper")
-    return Analysis(tables, verdict(training, plan), holding, disagreements(table_a), claims)
+    return Analysis(tables, verdict(training, plan), holding, disagreements(table_a), claims, substituted)

@@ -446,6 +446,17 @@ def _controller_terms() -> str:
             "pulse's peak), — where any pulse does not settle.\n")
 
 
+def _substitute_note(substituted: list[str], plan) -> str:
+    """Where a quick run's table (a) shows the fast preset's policies (:func:`analysis.table_a_runs`), said so."""
+    if not substituted:
+        return ""
+    names = " and ".join({"ddpg": "DDPG", "improved-ddpg": "improved DDPG"}.get(a, a) for a in substituted)
+    return (f"**Quick run: a substitute.** The paper preset balanced none of the {len(plan.paper_seeds)} seeds of "
+            f"{names} within {plan.paper_episodes} episodes, so their experiment cells below show the **fast "
+            f"preset's** policies instead, for a comparison to read; the training row stays the paper preset's. "
+            f"The full run (`invpend reproduce`) shows the paper preset's throughout.\n")
+
+
 def _header(plan, wall_s, defaults: TrainConfig) -> list[str]:
     quick = " (QUICK RUN: fewer seeds and episodes; not the full reproduction)" if plan.quick else ""
     seeds = f"{len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per paper-preset agent"
@@ -477,6 +488,7 @@ def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainC
         "## (a) The paper's figures and ours\n",
         "Experiment metrics for the agents use the paper preset's policies, the faithful reproduction (a seed that "
         "did not swing up counts as not balanced). " + _recovery_terms(),
+        _substitute_note(result.substituted, plan),
         md_table(tables["a"]),
         f"Where we disagree with the paper (more than {AGREEMENT * 100:g} % apart, or no value):\n",
         (bullets(disagreement_line(d) for d in result.disagreements) if result.disagreements else "- nowhere\n"),
