@@ -322,3 +322,30 @@ def test_grids_and_ranges_of_whole_effects_are_whole_and_bounded(tmp_path, capsy
     refused(capsys, ["train", "--seeds", ",".join(map(str, range(2000))), "--out", str(tmp_path / "run")],
             "at most 1000 seeds")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_gym_make_with_a_horizon_beyond_the_tasks_gives_episodes_of_that_length():
+    """``gym.make(ENV_ID, max_episode_steps=N)`` truncates at N, beyond the task's 1250 steps too, never silently at
+    1250; an environment made directly keeps its own horizon; a seeded disturbance is drawn on as it would have been
+    drawn at once."""
+    import gymnasium as gym
+
+    import invpend
+    from invpend.envs.gym_env import CartPoleSwingUpEnv
+    from invpend.rig.disturbances import WhiteNoise
+
+    def length(env):
+        env.reset(seed=0)
+        for k in range(1, 3000):
+            *_, terminated, truncated, _ = env.step(np.zeros(1, np.float32))
+            if terminated or truncated:
+                return k, truncated
+
+    assert length(gym.make(invpend.ENV_ID, max_episode_steps=2000)) == (2000, True)
+    assert length(gym.make(invpend.ENV_ID)) == (1250, True)
+    assert length(gym.make(invpend.ENV_ID, max_episode_steps=300)) == (300, True)
+    assert length(CartPoleSwingUpEnv()) == (1250, True)
+    env = CartPoleSwingUpEnv(disturbance=WhiteNoise(seed=1))
+    env.reset(seed=0)
+    env._draw_further()
+    np.testing.assert_array_equal(env._disturbance_forces, WhiteNoise(seed=1).forces(2500, env.dt))

@@ -78,8 +78,10 @@ class CartPoleSwingUpEnv(gym.Env):
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights (:class:`~invpend.envs.task.TaskConfig`)
     :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``). ``gym.make`` takes a keyword
-        of this name for itself: its ``TimeLimit`` (the spec's 1250 steps, or N) can shorten an episode, and a longer
-        one takes ``gym.make(ENV_ID, task=TaskConfig(max_steps=N), max_episode_steps=N)``
+        of this name for itself, for its ``TimeLimit`` (the spec's 1250 steps, or N): an environment made by
+        ``gym.make`` leaves the truncation to that wrapper, so ``gym.make(ENV_ID, max_episode_steps=N)`` gives
+        episodes of N steps, longer than the task's too (the disturbance is drawn further as the episode goes on),
+        and ``max_episode_steps=-1`` endless ones
     :param render_mode: None or 'rgb_array'
     :param obs_noise: standard deviation of the sensors' Gaussian noise on each state variable (0: none)
     :param action_delay: whole steps between an action and its force (0 to 3)
@@ -112,6 +114,7 @@ class CartPoleSwingUpEnv(gym.Env):
 
             params = load_rig(rig_file).plant
         self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task)
+        self._own_limit = max_episode_steps is not None  # given: truncate there, even inside gym.make's TimeLimit
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         if disturbance is not None and not isinstance(disturbance, Disturbance):
@@ -170,17 +173,33 @@ class CartPoleSwingUpEnv(gym.Env):
         if not math.isfinite(a):
             raise InvalidValue(f"the action must be finite, got {a!r}")
         a = min(max(a, -1.0), 1.0)
-        d = float(self._disturbance_forces[min(self._steps, self.max_episode_steps - 1)])
+        if self._steps >= len(self._disturbance_forces):
+            self._draw_further()
+        d = float(self._disturbance_forces[self._steps])
         # the task's transition in floats, the rig's actuator and plant compiled by numba: a JAX call per step would
         # cost more in dispatch than the step's arithmetic (the vector environment batches the JAX transition instead)
         self._task, obs, r, terminated, _ = float_transition(self._task, a, self._rig_params, self._wiring,
                                                              self._force_limit, d, self._noise())
         self._steps += 1
         terminated = bool(terminated)
-        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        truncated = (not terminated) and self._steps >= self._limit()
         applied = float(self._task.rig.applied)
         info = {"state": self.state.copy(), "force": applied, "disturbance": d}
         return obs, float(r), terminated, truncated, info
+
+    def _limit(self) -> float:
+        """Where this environment truncates an episode itself: at ``max_episode_steps``, unless ``gym.make`` made it
+        (its spec is set) without being given one: then its ``TimeLimit`` truncates, wherever it was asked to."""
+        return self.max_episode_steps if self._own_limit or self.spec is None else math.inf
+
+    def _draw_further(self) -> None:
+        """The disturbance of an episode that outlasts the task's horizon, drawn on: a seeded source continues as it
+        would have been drawn at once, one drawn from the environment's generator goes on drawing from it."""
+        n = len(self._disturbance_forces)
+        if 2 * n > MAX_EPISODE_STEPS:
+            raise InvalidValue(f"an episode longer than {MAX_EPISODE_STEPS} steps is not taken: reset it")
+        more = np.asarray(self.disturbance.forces(2 * n, self.dt, self.np_random), dtype=np.float64)[n:]
+        self._disturbance_forces = np.concatenate([self._disturbance_forces, more])
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
