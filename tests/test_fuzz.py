@@ -5,6 +5,7 @@ exception. The budget of examples is fixed and the draws derandomised, so CI run
 
 
 import math
+import os
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -354,14 +355,17 @@ def _rig_files(folder) -> None:
     (folder / "header.csv").write_text("time,u,x,theta\n" + "\n".join(rows) + "\n")
     (folder / "rig.toml").write_text("[plant]\ntrack_limit = 0.4\n")
     (folder / "bad-rig.toml").write_text("[plant]\ncart_mass = -1.0\n")
+    os.mkfifo(folder / "fifo.csv")  # reading it would wait for ever: it must be refused
 
 
 @CLI_FUZZ
 @given(st.sampled_from(["identify", "excite"]),
-       st.sampled_from(["log.csv", "gap.csv", "short.csv", "header.csv", "nowhere.csv", "empty", "file"]),
+       st.sampled_from(["log.csv", "gap.csv", "short.csv", "header.csv", "nowhere.csv", "empty", "file",
+                        "fifo.csv"]),
        st.lists(st.sampled_from(["--set", "--rig", "--plot", "--duration", "--margin", "--noise", "--simulate",
                                  "--engine"]), max_size=3, unique=True),
-       st.sampled_from(["out.toml", "out.csv", "empty", "nowhere/out.toml", "full"]),
+       st.sampled_from(["out.toml", "out.csv", "empty", "nowhere/out.toml", "full", "log.csv", "rig.toml",
+                        "./log.csv"]),
        st.data())
 def test_identify_and_excite_answer_before_their_work_or_leave_nothing(tmp_path_factory, capsys, monkeypatch, command,
                                                                        log, flags, out, data):
@@ -374,14 +378,69 @@ def test_identify_and_excite_answer_before_their_work_or_leave_nothing(tmp_path_
     argv += ["--out", out]
     sets = ["track_limit=0.4", "cart_mass=0.5", "cart_mass=-1", "mass=1", "theta_counts=0.5"]
     values = {"--set": st.sampled_from(sets),
-              "--rig": st.sampled_from(["rig.toml", "bad-rig.toml", "nowhere.toml", "log.csv"]),
-              "--plot": st.sampled_from(["fit.png", "fit.png2", "out.toml", "empty"]),
+              "--rig": st.sampled_from(["rig.toml", "bad-rig.toml", "nowhere.toml", "log.csv", "fifo.csv"]),
+              "--plot": st.sampled_from(["fit.png", "fit.png2", "out.toml", "empty", "out.png"]),
               "--duration": FLAG_VALUES, "--margin": FLAG_VALUES, "--noise": FLAG_VALUES,
               "--simulate": st.sampled_from(["rig.toml", "bad-rig.toml", "nowhere.toml"]),
               "--engine": st.sampled_from(["invpend", "mujoco", "ode"])}
     for flag in flags:
         argv += [flag, data.draw(values[flag])]
     _answers_in_one_line(argv, folder, capsys)
+
+
+class _SB3LikeCallback:
+    def on_step(self) -> bool:
+        return True
+
+
+@CLI_FUZZ
+@given(st.sampled_from([None, "efficient", "best", 3, "config"]), st.sampled_from(["run", "file", "empty", "full", 42]),
+       st.sampled_from([False, True, 1, "yes"]), st.sampled_from([None, "function", 3, "sb3"]))
+def test_the_python_train_checks_its_arguments_before_any_work(tmp_path_factory, monkeypatch, config, out, resume,
+                                                               callback):
+    """``invpend.train`` with drawn arguments: its work reached, or a TypeError or invpend's own error naming the
+    argument, with the folder as it was."""
+    import invpend.runs.runner as runner
+    from invpend import make_config
+
+    folder = tmp_path_factory.mktemp("api")
+    _lay_out(folder, [])
+    monkeypatch.chdir(folder)
+
+    def reached(*args, **kwargs):
+        raise _ReachedWork
+
+    monkeypatch.setattr(runner, "_start", reached)
+    config = make_config("sac", "efficient") if config == "config" else config
+    callback = {"function": lambda row: None, "sb3": _SB3LikeCallback()}.get(callback, callback)
+    before = _snapshot(folder)
+    try:
+        runner.train(config, out, resume=resume, callback=callback)
+    except _ReachedWork:
+        return
+    except (TypeError, InvpendError) as e:
+        assert "\n" not in str(e) and str(e)
+    assert _snapshot(folder) == before
+
+
+@FUZZ
+@given(st.sampled_from(["ddpg", "improved-ddpg", "td3", "sac"]),
+       st.dictionaries(st.sampled_from(["replay_capacity", "minibatch", "hidden", "updates_per_step", "past_commands",
+                                        "n_step", "model_ensemble", "model_horizon", "model_hidden", "pool_capacity",
+                                        "pool_splits", "pool_history"]),
+                       st.one_of(NUMBERS, st.lists(st.integers(-2, 10**7), max_size=3).map(tuple)), max_size=3))
+def test_sizes_are_bounded_or_refused(agent, values):
+    """Every count and size an agent is given is refused in one line or bounded: nothing accepted asks for more than
+    :data:`invpend.agents.config.MAX_TRANSITIONS` transitions or layers wider than ``MAX_WIDTH``."""
+    from invpend.agents.config import MAX_TRANSITIONS, MAX_WIDTH, AgentConfig
+
+    try:
+        cfg = AgentConfig.for_agent(agent, **values)
+    except InvpendError as e:
+        assert "\n" not in str(e)
+        return
+    assert cfg.replay_capacity <= MAX_TRANSITIONS and cfg.pool.pool_capacity <= MAX_TRANSITIONS
+    assert max(cfg.hidden + cfg.model.model_hidden) <= MAX_WIDTH and cfg.updates_per_step <= 100
 
 
 def test_the_fuzzers_draws_include_bad_and_good_values():
