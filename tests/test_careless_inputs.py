@@ -349,3 +349,11 @@ def test_gym_make_with_a_horizon_beyond_the_tasks_gives_episodes_of_that_length(
     env.reset(seed=0)
     env._draw_further()
     np.testing.assert_array_equal(env._disturbance_forces, WhiteNoise(seed=1).forces(2500, env.dt))
+
+
+def test_durations_beyond_what_does_harm_are_refused_before_any_work(tmp_path, capsys):
+    refused(capsys, ["animate", "--duration", "1000", "--out", str(tmp_path / "a.gif")], "more than a GIF of 5000")
+    refused(capsys, ["robustness", "--controller", "lqr", "--grid", "pole_mass=0.1:0.2:2", "--duration", "5000",
+                     "--out", str(tmp_path / "maps")], "duration must be from 0 to 600 s")
+    refused(capsys, ["simulate", "--duration", "1e12"], "duration must be from 0 to 3600 s")
+    assert list(tmp_path.iterdir()) == []

@@ -404,7 +404,9 @@ def cmd_animate(args) -> int:
     if check_name(args.controller) == "open-loop":
         raise UsageError("animate takes a feedback controller: pid, lqr, energy-lqr or policy:DIR")
     check_writable(args.out, "animation")
-    from invpend.envs.render import write_gif
+    from invpend.envs.render import check_frames, write_gif
+
+    check_frames(args.duration, args.fps)
 
     params, _, _, traj = _closed_loop(args)
     frames = write_gif(traj, params, args.out, f"{args.controller}  {args.scenario}", args.fps)
@@ -520,9 +522,17 @@ def _add_sweep(sub) -> None:
 def cmd_robustness(args) -> int:
     from rich.table import Table
 
-    from invpend.evaluation.robustness import check_grid, mappable, parse_axis, robustness_map, write_csv
+    from invpend.evaluation.robustness import (
+        check_duration,
+        check_grid,
+        mappable,
+        parse_axis,
+        robustness_map,
+        write_csv,
+    )
     from invpend.reproduction.plots import plot_robustness
 
+    check_duration(args.duration)
     nominal = _rig_plant(args)
     axes = [parse_axis(g, nominal) for g in args.grid]
     check_grid(axes, nominal)

@@ -8,6 +8,7 @@ import math
 import numpy as np
 from PIL import Image, ImageDraw
 
+from invpend.errors import InvalidValue
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 
@@ -39,13 +40,32 @@ def draw_cart_pole(state, params: PlantParams, width: int = 600, height: int = 3
     return np.asarray(img, dtype=np.uint8)
 
 
+MAX_FRAMES = 5000
+"""The most frames a GIF is drawn with: 200 s at 25 frames per second."""
+
+
+def _every(fps: int) -> int:
+    return max(1, int(round(1 / (CONTROL_PERIOD * fps))))
+
+
+def check_frames(duration: float, fps: int) -> None:
+    """:class:`~invpend.errors.InvalidValue` before any work if a GIF of ``duration`` seconds at ``fps`` would hold
+    more than :data:`MAX_FRAMES` frames."""
+    frames = math.ceil(duration / (CONTROL_PERIOD * _every(fps)))
+    if frames > MAX_FRAMES:
+        raise InvalidValue(f"{frames} frames ({duration:g} s at {fps} per second) is more than a GIF of {MAX_FRAMES} "
+                           f"takes: a shorter --duration or fewer --fps")
+
+
 def write_gif(traj, params: PlantParams, path, label: str, fps: int = 25) -> int:
     """Draw ``traj`` (an :class:`~invpend.evaluation.simulate.Trajectory`) frame by frame into the GIF ``path``,
     ``fps`` frames per second of simulated time, each captioned with ``label``, the time and the force.
 
     :return: the number of frames written
+    :raises InvalidValue: for more than :data:`MAX_FRAMES` frames (a GIF holds them all in memory)
     """
-    every = max(1, int(round(1 / (CONTROL_PERIOD * fps))))
+    every = _every(fps)
+    check_frames(len(traj.t) * CONTROL_PERIOD, fps)
     frames = []
     for k in range(0, len(traj.t), every):
         img = Image.fromarray(draw_cart_pole(traj.states[k], params))

@@ -57,8 +57,18 @@ class Axis:
         return self.name
 
 
+MAX_MAP_DURATION = 600.0
+"""The longest closed loop of a map, in s: each of its points runs it (10 minutes of a rig is far past any
+recovery)."""
 MAX_POINTS = 101
 """The most points an axis of a map takes: a map of two axes is then at most 10,201 closed loops."""
+
+
+def check_duration(duration: float) -> None:
+    """:class:`~invpend.errors.InvalidValue` unless ``duration`` is a map's closed loop's: 0 to
+    :data:`MAX_MAP_DURATION` s."""
+    if not (math.isfinite(duration) and 0 < duration <= MAX_MAP_DURATION):
+        raise InvalidValue(f"duration must be from 0 to {MAX_MAP_DURATION:g} s, got {duration!r}")
 
 
 def parse_axis(text: str, nominal: PlantParams = PlantParams()) -> Axis:
@@ -179,8 +189,7 @@ def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCIT
         the other effects of a rig; the controller is still designed for ``nominal``
     """
     ctl = mappable(controller, nominal)
-    if not (math.isfinite(duration) and duration > 0):
-        raise InvalidValue(f"duration must be a positive number of seconds, got {duration!r}")
+    check_duration(duration)
     initial = initial or default_start(controller)
     base = dict(base or {})
     for name in base:
