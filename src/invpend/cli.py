@@ -50,9 +50,9 @@ def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number, got {shown(text)}") from None
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {shown(text)}")
     return value
 
 
@@ -60,20 +60,20 @@ def _int(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {shown(text)}") from None
 
 
 def _positive_int(text: str) -> int:
     value = _int(text)
     if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {shown(text)}")
     return value
 
 
 def _count(text: str) -> int:
     value = _int(text)
     if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {shown(text)}")
     return value
 
 
@@ -398,7 +398,7 @@ def cmd_sweep(args) -> int:
 
 def cmd_animate(args) -> int:
     if not args.out.lower().endswith(".gif"):
-        raise UsageError(f"--out must name a .gif file, got {args.out!r}")
+        raise UsageError(f"--out must name a .gif file, got {shown(args.out)}")
     from invpend.controllers.registry import check_name
 
     if check_name(args.controller) == "open-loop":

@@ -92,5 +92,5 @@ def typed_value(name: str, value: Any, default: Any) -> Any:
     if isinstance(default, bool) != isinstance(value, bool) or (
         not isinstance(default, bool) and type(default) in (int, str) and type(value) is not type(default)
     ) or (isinstance(default, float) and not isinstance(value, float)):
-        raise ConfigError(f"{name} must be {type(default).__name__}, got {value!r}")
+        raise ConfigError(f"{name} must be {type(default).__name__}, got {shown(value)}")
     return value

@@ -277,7 +277,7 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         check_network(layers, meta["activations"], str(run_dir))
         force_limit = float(meta["force_limit"])
         if not (math.isfinite(force_limit) and force_limit > 0):
-            raise PolicyError(f"policy in {run_dir}: force_limit must be a positive number, got {force_limit!r}")
+            raise PolicyError(f"policy in {run_dir}: force_limit must be a positive number, got {shown(force_limit)}")
         return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past,
                                 velocities == "estimated", meta)
     except PolicyError:

@@ -35,7 +35,7 @@ def check_episode(initial: str, initial_noise: float, max_episode_steps: int | N
     if initial not in INITIAL_STATES:
         raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(map(str, INITIAL_STATES))}")
     if task is not None and not isinstance(task, TaskConfig):
-        raise InvalidValue(f"task must be a TaskConfig, got {task!r}")
+        raise InvalidValue(f"task must be a TaskConfig, got {shown(task)}")
     steps = (task or TaskConfig()).max_steps if max_episode_steps is None else max_episode_steps
     return (real_number("initial_noise", initial_noise),
             whole_number("max_episode_steps", steps, 1, MAX_EPISODE_STEPS))
@@ -118,7 +118,8 @@ class CartPoleSwingUpEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         if disturbance is not None and not isinstance(disturbance, Disturbance):
-            raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, got {disturbance!r}")
+            raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, "
+                               f"got {shown(disturbance)}")
         self.params = params if params is not None else PlantParams()
         self.task = task if task is not None else TaskConfig()
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
@@ -171,7 +172,7 @@ class CartPoleSwingUpEnv(gym.Env):
             raise InvalidValue(f"the action must hold one value (shape (1,)), got shape {values.shape}")
         a = float(values.reshape(-1)[0])
         if not math.isfinite(a):
-            raise InvalidValue(f"the action must be finite, got {a!r}")
+            raise InvalidValue(f"the action must be finite, got {shown(a)}")
         a = min(max(a, -1.0), 1.0)
         if self._steps >= len(self._disturbance_forces):
             self._draw_further()

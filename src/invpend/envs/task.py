@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from invpend._jax import jax, jnp, namespace
-from invpend.errors import InvalidValue, whole_number
+from invpend.errors import InvalidValue, shown, whole_number
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 MAX_STEPS = 1_000_000
@@ -71,7 +71,7 @@ class TaskConfig:
         for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise InvalidValue(f"{name} must be a finite number >= 0, got {value!r}")
+                raise InvalidValue(f"{name} must be a finite number >= 0, got {shown(value)}")
 
 
 def wrap_angle(theta: Any) -> Any:

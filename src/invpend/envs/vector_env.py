@@ -19,7 +19,7 @@ from invpend._jax import float64, jax, jnp
 from invpend.envs.gym_env import CartPoleSwingUpEnv, check_episode
 from invpend.envs.task import TaskConfig, initial_state, observation
 from invpend.envs.transition import TaskState, TaskWiring, transition
-from invpend.errors import InvalidValue, whole_number
+from invpend.errors import InvalidValue, shown, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance
@@ -78,11 +78,13 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
         whole_number("num_envs", num_envs, 1)
         modes = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
         if autoreset_mode not in modes and autoreset_mode not in [m.value for m in modes]:
-            raise InvalidValue(f"autoreset_mode must be {' or '.join(m.value for m in modes)}, got {autoreset_mode!r}")
+            raise InvalidValue(f"autoreset_mode must be {' or '.join(m.value for m in modes)}, "
+                               f"got {shown(autoreset_mode)}")
         self.metadata = {**self.metadata, "autoreset_mode": AutoresetMode(autoreset_mode)}
         initial_noise, steps = check_episode(initial, initial_noise, max_episode_steps, task)
         if disturbance is not None and not isinstance(disturbance, Disturbance):
-            raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, got {disturbance!r}")
+            raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, "
+                               f"got {shown(disturbance)}")
         if render_mode is not None:
             raise InvalidValue("the vector environment does not render; use the single one")
         plants = [params or PlantParams()] * num_envs if not isinstance(params, Sequence) else list(params)
@@ -134,7 +136,7 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
         if not np.all(np.isfinite(a)):
-            raise InvalidValue(f"every action must be finite, got {a[~np.isfinite(a)][0]!r}")
+            raise InvalidValue(f"every action must be finite, got {shown(a[~np.isfinite(a)][0])}")
         a = np.clip(a, -1.0, 1.0)
         now = np.minimum(self._steps, self.max_episode_steps - 1)
         d = self._disturbance_forces[np.arange(self.num_envs), now]

@@ -24,7 +24,7 @@ from invpend._jax import float64, jax, jnp
 from invpend.controllers.base import LawController
 from invpend.controllers.registry import default_initial, make_controller
 from invpend.envs.task import initial_state
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, shown
 from invpend.evaluation.metrics import held_metrics
 from invpend.rig import step as rig
 from invpend.rig.disturbances import scenario
@@ -68,19 +68,19 @@ def check_duration(duration: float) -> None:
     """:class:`~invpend.errors.InvalidValue` unless ``duration`` is a map's closed loop's: 0 to
     :data:`MAX_MAP_DURATION` s."""
     if not (math.isfinite(duration) and 0 < duration <= MAX_MAP_DURATION):
-        raise InvalidValue(f"duration must be from 0 to {MAX_MAP_DURATION:g} s, got {duration!r}")
+        raise InvalidValue(f"duration must be from 0 to {MAX_MAP_DURATION:g} s, got {shown(duration)}")
 
 
 def parse_axis(text: str, nominal: PlantParams = PlantParams()) -> Axis:
     """``NAME=LO:HI:N`` as an :class:`Axis`; bad input raises :class:`~invpend.errors.InvalidValue`."""
     head, sep, count = text.rpartition(":")
     if not sep or head.count(":") != 1:
-        raise InvalidValue(f"expected NAME=LO:HI:N, got {text!r}")
+        raise InvalidValue(f"expected NAME=LO:HI:N, got {shown(text)}")
     name, lo, hi = parse_range(head, nominal, form="NAME=LO:HI:N")
     try:
         n = int(count)
     except ValueError:
-        raise InvalidValue(f"{name}: N must be a whole number, got {count!r}") from None
+        raise InvalidValue(f"{name}: N must be a whole number, got {shown(count)}") from None
     if not 2 <= n <= MAX_POINTS:
         raise InvalidValue(f"{name}: N must be from 2 to {MAX_POINTS} points, got {n}")
     values = np.linspace(lo, hi, n)

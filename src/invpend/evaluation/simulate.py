@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from invpend.controllers.base import Controller
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, shown
 from invpend.host.files import atomic_write
 from invpend.rig import scalar
 from invpend.rig import step as rig
@@ -93,7 +93,7 @@ def simulate(
     if estimate is None:
         estimate = estimates_for(controller, params)
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
-        raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {duration!r}")
+        raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {shown(duration)}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     n = int(round(duration / dt))
     dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, shown
 
 PAPER_NOISE_SEED = 23341
 """Seed of the paper's Band-Limited White Noise block (the block's default)."""
@@ -65,9 +65,9 @@ class WhiteNoise(Disturbance):
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.power) and self.power >= 0):
-            raise InvalidValue(f"white-noise power must be finite and >= 0, got {self.power!r}")
+            raise InvalidValue(f"white-noise power must be finite and >= 0, got {shown(self.power)}")
         if not (math.isfinite(self.sample_time) and self.sample_time > 0):
-            raise InvalidValue(f"white-noise sample_time must be finite and > 0, got {self.sample_time!r}")
+            raise InvalidValue(f"white-noise sample_time must be finite and > 0, got {shown(self.sample_time)}")
 
     @property
     def std(self) -> float:
@@ -100,13 +100,13 @@ class Pulse(Disturbance):
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.amplitude):
-            raise InvalidValue(f"pulse amplitude must be finite, got {self.amplitude!r}")
+            raise InvalidValue(f"pulse amplitude must be finite, got {shown(self.amplitude)}")
         if not (math.isfinite(self.period) and self.period > 0):
-            raise InvalidValue(f"pulse period must be > 0, got {self.period!r}")
+            raise InvalidValue(f"pulse period must be > 0, got {shown(self.period)}")
         if not (0.0 <= self.width <= 1.0):
-            raise InvalidValue(f"pulse width must be a fraction in [0, 1], got {self.width!r}")
+            raise InvalidValue(f"pulse width must be a fraction in [0, 1], got {shown(self.width)}")
         if not (math.isfinite(self.delay) and self.delay >= 0):
-            raise InvalidValue(f"pulse delay must be >= 0, got {self.delay!r}")
+            raise InvalidValue(f"pulse delay must be >= 0, got {shown(self.delay)}")
 
     def value(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)

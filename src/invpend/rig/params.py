@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from invpend.errors import ParameterError, is_whole
+from invpend.errors import ParameterError, is_whole, shown
 
 POLE_INERTIA_KINDS = ("rod", "point")
 
@@ -111,18 +111,19 @@ class PlantParams:
             if f.name == "pole_inertia":
                 if value not in POLE_INERTIA_KINDS:
                     raise ParameterError(
-                        f"pole_inertia must be one of {', '.join(POLE_INERTIA_KINDS)}, got {value!r}"
+                        f"pole_inertia must be one of {', '.join(POLE_INERTIA_KINDS)}, got {shown(value)}"
                     )
                 continue
             if f.name == "substeps":
                 if not is_whole(value, 1, MAX_SUBSTEPS):
-                    raise ParameterError(f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, got {value!r}")
+                    raise ParameterError(f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, "
+                                         f"got {shown(value)}")
                 object.__setattr__(self, f.name, int(value))
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f"{f.name} must be a number, got {value!r}")
+                raise ParameterError(f"{f.name} must be a number, got {shown(value)}")
             if not math.isfinite(value) and not (f.name == "theta_counts" and value == math.inf):
-                raise ParameterError(f"{f.name} must be finite, got {value!r}")
+                raise ParameterError(f"{f.name} must be finite, got {shown(value)}")
             object.__setattr__(self, f.name, float(value))
         self._check_ranges()
 
@@ -130,20 +131,21 @@ class PlantParams:
         for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit",
                      "coulomb_speed"):
             if getattr(self, name) <= 0:
-                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+                raise ParameterError(f"{name} must be positive, got {shown(getattr(self, name))}")
         for name, (low, high, unit) in BOUNDS.items():
             if not low <= getattr(self, name) <= high:
-                raise ParameterError(f"{name} must be from {low:g} to {high:g} {unit}, got {getattr(self, name)!r}")
+                raise ParameterError(f"{name} must be from {low:g} to {high:g} {unit}, "
+                                     f"got {shown(getattr(self, name))}")
         if not (self.theta_counts == math.inf or (self.theta_counts >= 1 and self.theta_counts.is_integer())):
             raise ParameterError(f"theta_counts must be positive and whole (counts per revolution; inf for an exact "
-                                 f"angle), got {self.theta_counts!r}")
+                                 f"angle), got {shown(self.theta_counts)}")
         for name in ("motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit"):
             if getattr(self, name) <= 0:
-                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+                raise ParameterError(f"{name} must be positive, got {shown(getattr(self, name))}")
         for name in ("cart_friction", "pivot_friction", "coulomb_friction", "actuator_lag", "force_deadband",
                      "x_resolution", "motor_torque_constant"):
             if getattr(self, name) < 0:
-                raise ParameterError(f"{name} must not be negative, got {getattr(self, name)!r}")
+                raise ParameterError(f"{name} must not be negative, got {shown(getattr(self, name))}")
         if self.force_deadband >= self.force_limit:
             raise ParameterError(f"force_deadband ({self.force_deadband:g} N) must be below force_limit "
                                  f"({self.force_limit:g} N): no command could move the cart")
@@ -189,7 +191,7 @@ class PlantParams:
             name, sep, raw = text.partition("=")
             name, raw = name.strip(), raw.strip()
             if not sep or not name or not raw:
-                raise ParameterError(f"expected NAME=VALUE, got {text!r}")
+                raise ParameterError(f"expected NAME=VALUE, got {shown(text)}")
             if name in changes:
                 raise ParameterError(f"{name} is given twice; give it once")
             if name not in field_names():
@@ -200,12 +202,12 @@ class PlantParams:
                 try:
                     changes[name] = int(raw)
                 except ValueError:
-                    raise ParameterError(f"substeps must be a whole number, got {raw!r}") from None
+                    raise ParameterError(f"substeps must be a whole number, got {shown(raw)}") from None
             else:
                 try:
                     changes[name] = float(raw)
                 except ValueError:
-                    raise ParameterError(f"{name} must be a number, got {raw!r}") from None
+                    raise ParameterError(f"{name} must be a number, got {shown(raw)}") from None
         return self.replace(**changes)
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import tomli_w
 
-from invpend.errors import ConfigError, InvalidValue, typed_value
+from invpend.errors import ConfigError, InvalidValue, shown, typed_value
 from invpend.host.files import atomic_write, read_toml
 from invpend.rig.params import ParameterError, PlantParams
 
@@ -91,7 +91,7 @@ def _intervals(path, table: dict, plant: PlantParams, names) -> dict[str, tuple[
               and all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b) for b in bounds))
         if key not in names or not ok or bounds[0] > bounds[1]:
             raise ConfigError(f"rig file {path}: intervals.{key} must be a plant parameter's [low, high], "
-                              f"got {bounds!r}")
+                              f"got {shown(bounds)}")
         if not bounds[0] <= getattr(plant, key) <= bounds[1]:
             raise ConfigError(f"rig file {path}: intervals.{key} = {bounds} does not hold plant.{key}")
         intervals[key] = (float(bounds[0]), float(bounds[1]))

@@ -16,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-from invpend.errors import InvalidValue, real_number, whole_number
+from invpend.errors import InvalidValue, real_number, shown, whole_number
 from invpend.rig import actuator, plant
 from invpend.rig import step as rig
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
@@ -84,7 +84,7 @@ def float_rig(params: PlantParams, obs_noise: float = 0.0, action_delay: int = 0
     """One rig in floats for :data:`FLOAT`: (its parameters, the stages it holds), for the Gymnasium environment
     and :func:`invpend.evaluation.simulate.simulate`."""
     if not isinstance(params, PlantParams):
-        raise InvalidValue(f"params must be a PlantParams, got {params!r}")
+        raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
     obs_noise = real_number("obs_noise", obs_noise)
     action_delay = whole_number("action_delay", action_delay, 0, rig.MAX_DELAY)
     wiring = rig.Wiring(substeps=params.substeps, delayed=action_delay > 0, noisy=obs_noise > 0,

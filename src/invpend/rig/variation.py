@@ -20,7 +20,7 @@ import itertools
 import math
 
 from invpend._jax import jax, jnp
-from invpend.errors import InvalidValue, ParameterError
+from invpend.errors import InvalidValue, ParameterError, shown
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.plant import array_namespace, constants
@@ -42,7 +42,7 @@ def parse_range(text: str, nominal: PlantParams = PlantParams(), form: str = "NA
     name = name.strip()
     parts = spec.split(":")
     if not sep or len(parts) != 2:
-        raise InvalidValue(f"expected {form}, got {text!r}")
+        raise InvalidValue(f"expected {form}, got {shown(text)}")
     if name not in VARIABLES:
         raise InvalidValue(f"unknown variable {name!r}; choose from {', '.join(VARIABLES)}")
     lo, hi = (_bound(p, name, nominal) for p in parts)
@@ -87,7 +87,7 @@ def _bound(text: str, name: str, nominal: PlantParams) -> float:
     except ValueError:
         raise InvalidValue(f"{name}: {text!r} is not a number") from None
     if not math.isfinite(value):
-        raise InvalidValue(f"{name}: bounds must be finite, got {text!r}")
+        raise InvalidValue(f"{name}: bounds must be finite, got {shown(text)}")
     if scaled:
         if name not in PLANT_VARIABLES:
             raise InvalidValue(f"{name}: only a plant parameter can be scaled (x)")

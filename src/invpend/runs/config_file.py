@@ -23,7 +23,7 @@ from invpend.agents.config import (
     own_table,
 )
 from invpend.envs.task import TaskConfig
-from invpend.errors import ConfigError, InvalidValue, UsageError, typed_value
+from invpend.errors import ConfigError, InvalidValue, UsageError, shown, typed_value
 from invpend.host.files import read_toml
 from invpend.rig.params import PlantParams
 from invpend.training.config import TrainConfig
@@ -133,7 +133,7 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
             raise ConfigError(f"{name} must be a table")
     agent = top.get("agent", base.agent)
     if not isinstance(agent, str):
-        raise ConfigError(f"agent must be a string, got {agent!r}")
+        raise ConfigError(f"agent must be a string, got {shown(agent)}")
     try:
         own = set(IMPROVEMENTS) | set(registration(agent).defaults) | set(registration(base.agent).defaults)
         agent_base = AgentConfig.for_agent(agent, **{

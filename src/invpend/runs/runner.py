@@ -24,7 +24,7 @@ from typing import Any
 
 from invpend._jax import float64, jax
 from invpend.controllers.policy import POLICY, PolicyController, load_policy
-from invpend.errors import CheckpointError, UsageError, WriteError
+from invpend.errors import CheckpointError, UsageError, WriteError, shown
 from invpend.host.files import atomic_write, remove_leftovers, seed_folders
 from invpend.runs import checkpoint, logs
 from invpend.runs.config_file import load_toml, provenance_toml, resolve, same_config, to_toml
@@ -156,7 +156,7 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
 def _check_call(out: object, resume: bool, callback: object) -> None:
     """:func:`train`'s arguments checked before any work, as the command line checks its flags."""
     if not isinstance(resume, bool):
-        raise TypeError(f"resume must be True or False, got {resume!r}")
+        raise TypeError(f"resume must be True or False, got {shown(resume)}")
     if out is not None and not isinstance(out, (str, Path)):
         raise TypeError(f"out must be a folder's path (str or Path), got {type(out).__name__}")
     if callback is not None and not callable(callback):

@@ -14,7 +14,7 @@ from invpend.envs.task import (
     SUCCESS_WITHIN,
     TaskConfig,
 )
-from invpend.errors import InvalidValue, whole_number
+from invpend.errors import InvalidValue, shown, whole_number
 from invpend.rig.params import PlantParams
 from invpend.rig.sensing import uses_encoders
 from invpend.rig.variation import check_box, parse_range
@@ -126,7 +126,8 @@ class TrainConfig:
         if self.stop not in STOP_RULES:
             raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
         if self.paper_average not in PAPER_AVERAGES:
-            raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, got {self.paper_average!r}")
+            raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, "
+                               f"got {shown(self.paper_average)}")
         for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
             object.__setattr__(self, name, whole_number(name, getattr(self, name), 1, MAX_EPISODES))
         object.__setattr__(self, "seed", whole_number("seed", self.seed, 0, MAX_SEED))
@@ -137,9 +138,9 @@ class TrainConfig:
             raise InvalidValue("success_within must be a positive number of seconds")
         if not (isinstance(self.success_angle, (int, float)) and 0 < self.success_angle < math.inf):
             raise InvalidValue(f"success_angle must be a positive number of radians (|theta| below it counts as "
-                               f"balanced), got {self.success_angle!r}")
+                               f"balanced), got {shown(self.success_angle)}")
         if not isinstance(self.track_guard, bool):
-            raise InvalidValue(f"track_guard must be true or false, got {self.track_guard!r}")
+            raise InvalidValue(f"track_guard must be true or false, got {shown(self.track_guard)}")
         self._check_warmup()
         self._check_evaluation_and_randomisation()
 
@@ -148,7 +149,7 @@ class TrainConfig:
             raise InvalidValue(f"unknown warmup {self.warmup!r}; choose from {', '.join(WARMUPS)}")
         noise = self.warmup_noise
         if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not (0 <= noise < math.inf):
-            raise InvalidValue(f"warmup_noise must be a number >= 0, got {noise!r}")
+            raise InvalidValue(f"warmup_noise must be a number >= 0, got {shown(noise)}")
         if self.warmup != "uniform" and self.agent_config.random_steps < 1:
             raise InvalidValue(f"warmup = {self.warmup!r} acts during the agent's random_steps; set random_steps >= 1")
 
@@ -164,12 +165,12 @@ class TrainConfig:
             raise InvalidValue("randomize names a variable twice")
         check_box({name: (lo, hi) for name, lo, hi in self.randomization}, self.plant)
         if self.validate_on not in VALIDATE_ON:
-            raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {self.validate_on!r}")
+            raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {shown(self.validate_on)}")
         if self.validate_on == "randomised" and not self.randomize:
             raise InvalidValue("validate_on = 'randomised' needs randomize ranges to draw the plants from")
         if self.randomize_from not in RANDOMIZE_FROM:
             raise InvalidValue(f"randomize_from must be one of {', '.join(RANDOMIZE_FROM)}, "
-                               f"got {self.randomize_from!r}")
+                               f"got {shown(self.randomize_from)}")
         if self.randomize_from != "start" and not self.randomize:
             raise InvalidValue("randomize_from needs randomize ranges to draw the plants from")
 
@@ -184,7 +185,7 @@ class TrainConfig:
     def randomization(self) -> tuple[tuple[str, float, float], ...]:
         """``randomize`` as (name, lo, hi) in absolute units, scaled ones resolved against ``plant``."""
         if isinstance(self.randomize, str) or not all(isinstance(r, str) for r in self.randomize):
-            raise InvalidValue(f"randomize must be a list of 'NAME=LO:HI' strings, got {self.randomize!r}")
+            raise InvalidValue(f"randomize must be a list of 'NAME=LO:HI' strings, got {shown(self.randomize)}")
         return tuple(parse_range(r, self.plant) for r in self.randomize)
 
     def replace(self, **changes: Any) -> TrainConfig:
