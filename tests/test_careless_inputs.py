@@ -357,3 +357,24 @@ def test_durations_beyond_what_does_harm_are_refused_before_any_work(tmp_path, c
                      "--out", str(tmp_path / "maps")], "duration must be from 0 to 600 s")
     refused(capsys, ["simulate", "--duration", "1e12"], "duration must be from 0 to 3600 s")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_forces_file_that_is_a_fifo_is_refused(tmp_path, capsys):
+    os.mkfifo(tmp_path / "forces.csv")
+    refused(capsys, ["simulate", "--controller", "open-loop", "--forces", str(tmp_path / "forces.csv")],
+            "not a regular file")
+
+
+@pytest.mark.slow
+def test_a_full_disk_at_a_checkpoint_ends_the_run_in_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import invpend.runs.runner as runner
+
+    def full(path, row):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(runner, "append_progress", full)
+    refused(capsys, ["train", "--agent", "ddpg", "--preset", "efficient", "--max-episodes", "1", "--out",
+                     str(tmp_path / "run")], "No space left on device")
+    assert not list(tmp_path.rglob("*.tmp")) and all(p.stat().st_size > 0 for p in tmp_path.rglob("*") if p.is_file())

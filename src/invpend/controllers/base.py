@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from invpend.errors import InvalidValue
+from invpend.host.files import not_a_regular_file
 from invpend.rig.params import CONTROL_PERIOD
 
 Law = Callable[[Any, Any], tuple[Any, Any]]
@@ -129,8 +130,11 @@ def read_forces(path: str | Path) -> np.ndarray:
 
     :raises InvalidValue: with a one-line reason for a missing, unreadable or malformed file
     """
+    why = not_a_regular_file(path)
+    if why:
+        raise InvalidValue(f"forces file {path} {why}")
     try:
-        with open(path, newline="") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:
             reader = csv.DictReader(f)
             names = [n.strip() for n in reader.fieldnames or []]
             if "force" not in names:
