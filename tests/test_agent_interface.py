@@ -117,7 +117,7 @@ def test_td3_updates_actor_and_targets_every_second_step_and_the_critics_every_s
 def test_registered_defaults():
     assert AgentConfig.for_agent("ddpg").n_critics == 1
     td3_cfg = AgentConfig.for_agent("td3")
-    assert (td3_cfg.twin_critics, td3_cfg.own.target_smoothing, td3_cfg.own.policy_delay, td3_cfg.own.noise,
+    assert (td3_cfg.own.twin_critics, td3_cfg.own.target_smoothing, td3_cfg.own.policy_delay, td3_cfg.own.noise,
             td3_cfg.own.gaussian_sigma, td3_cfg.pool.small_pool) == (True, True, 2, "gaussian", 0.1, False)
     assert AgentConfig.for_agent("sac").n_critics == 2
 

@@ -96,8 +96,6 @@ class AgentConfig:
     """The hyperparameters every agent reads, and the agent's own (:attr:`own`). Defaults: the paper's Table 2 and
     the MathWorks example; each agent's own defaults on top (:data:`invpend.agents.AGENTS`)."""
 
-    twin_critics: bool = False
-    """Improved DDPG change 1: two critics, the target uses the smaller target value (Eq. 18). TD3 and SAC: on."""
     critic_lr: float = 1e-3
     """Adam learning rate of the critic(s) (Table 2)."""
     actor_lr: float = 5e-4
@@ -182,7 +180,8 @@ class AgentConfig:
 
     @property
     def n_critics(self) -> int:
-        return 2 if self.twin_critics else 1
+        """Two with twin critics (the agent's own: :class:`~invpend.agents.actor_critic.CriticsConfig`), else one."""
+        return 2 if self.own is not None and self.own.twin_critics else 1
 
     @property
     def pool_draws(self) -> int:

@@ -17,6 +17,7 @@ import optax
 
 from invpend._jax import jax, jnp
 from invpend.agents.actor_critic import (
+    CriticsConfig,
     critic_network,
     init_critics,
     optimiser,
@@ -36,9 +37,10 @@ __all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Explorat
 
 
 @dataclass(frozen=True)
-class DeterministicConfig:
+class DeterministicConfig(CriticsConfig):
     """The hyperparameters of a deterministic actor's agent (DDPG, improved DDPG, TD3) beside the shared ones
-    (:class:`~invpend.agents.config.AgentConfig`): its exploration noise and the smoothing of its target action."""
+    (:class:`~invpend.agents.config.AgentConfig`): its critics (twin or one), its exploration noise and the smoothing
+    of its target action."""
 
     target_smoothing: bool = False
     """Improved DDPG change 2: clipped Gaussian noise on the target action (Eq. 19). TD3: on."""

@@ -17,6 +17,7 @@ import optax
 
 from invpend._jax import jax, jnp
 from invpend.agents.actor_critic import (
+    CriticsConfig,
     critic_network,
     init_critics,
     optimiser,
@@ -37,8 +38,9 @@ LOG_STD_RANGE = (-20.0, 2.0)
 
 
 @dataclass(frozen=True)
-class SACConfig:
-    """SAC's own hyperparameters (Haarnoja et al. 2018): the entropy's tuning and the targets' period."""
+class SACConfig(CriticsConfig):
+    """SAC's own hyperparameters (Haarnoja et al. 2018): its critics (twin by default), the entropy's tuning and the
+    targets' period."""
 
     entropy_coefficient: float = 1.0
     """The entropy coefficient alpha at the start; it is then tuned automatically (Adam at ``actor_lr``) so that the
