@@ -21,7 +21,7 @@ from pathlib import Path
 from invpend.agents import AGENTS, IMPROVEMENTS
 from invpend.controllers.registry import help_text as controller_help
 from invpend.errors import InvpendError, UsageError, shown
-from invpend.host.files import check_apart
+from invpend.host.files import check_apart, check_folder
 from invpend.rig.disturbances import PAPER_NOISE_SEED, SCENARIOS
 from invpend.rig.disturbances import help_text as scenario_help
 
@@ -115,17 +115,6 @@ def check_figure(path: str | None, what: str = "plot") -> None:
     suffix = Path(path).suffix.lower().lstrip(".")
     if suffix not in FIGURE_FORMATS:
         raise UsageError(f"cannot draw {what} {path}: its name must end in one of .{', .'.join(FIGURE_FORMATS)}")
-
-
-def check_folder(path: str, what: str) -> Path:
-    """Fail before any work if ``path`` cannot be (or become) a folder to write ``what`` into."""
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise UsageError(f"cannot write {what} into {path}: it is a file")
-    existing = next(q for q in [p, *p.parents] if q.exists())
-    if not os.access(existing, os.W_OK):
-        raise UsageError(f"cannot write {what} into {path}: permission denied")
-    return p
 
 
 def _make_dir(path: Path) -> Path:
@@ -759,8 +748,8 @@ def main(argv: list[str] | None = None) -> int:
         if e.errno not in WRITE_FAILURES:
             raise
         # a write that the checks before the work could not foresee (a full disk, a folder made read-only since)
-        print(f"invpend: error: cannot write {e.filename or ''}: {e.strerror}".replace("write : ", "write: "),
-              file=sys.stderr)
+        where = f" {e.filename}" if e.filename else ""
+        print(f"invpend: error: cannot write{where}: {e.strerror}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("invpend: interrupted", file=sys.stderr)

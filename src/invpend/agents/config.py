@@ -220,17 +220,20 @@ class AgentConfig:
 
     def flat(self) -> dict[str, Any]:
         """Every hyperparameter by name: the shared ones, its sections' (:data:`SECTIONS`), then the agent's own."""
-        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                  if f.name != "own" and f.name not in SECTIONS}
+        values = self._shared()
         for name in SECTIONS:
             values |= _values(getattr(self, name))
         return values | ({} if self.own is None else _values(self.own))
 
+    def _shared(self) -> dict[str, Any]:
+        """The hyperparameters every agent reads that are not in a section, by name."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name != "own" and f.name not in SECTIONS}
+
     def tables(self) -> dict[str, Any]:
         """The hyperparameters as a configuration file shows them: the shared ones, then one table a section and
         one named by the agent's module for its own (``[agent_config.ddpg]``)."""
-        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                  if f.name != "own" and f.name not in SECTIONS}
+        values: dict[str, Any] = self._shared()
         values |= {name: _values(getattr(self, name)) for name in SECTIONS}
         if self.own is not None:
             values[own_table(type(self.own))] = _values(self.own)

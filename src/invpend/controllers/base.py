@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from invpend.envs.task import observed_state
 from invpend.errors import InvalidValue
 from invpend.host.files import not_a_regular_file
 from invpend.rig.params import CONTROL_PERIOD
@@ -96,7 +97,7 @@ class LawController(Controller):
         if episode_start is not None:
             for row in np.flatnonzero(np.asarray(episode_start, dtype=bool).reshape(-1)):
                 memories[int(row)] = self.initial_memory()
-        states = np.stack([rows[:, 3], rows[:, 4], np.arctan2(rows[:, 0], rows[:, 1]), rows[:, 2]], axis=1)
+        states = observed_state(rows)
         forces = np.empty(len(rows))
         for i, s in enumerate(states):
             memories[i], force = self._step(memories[i], s)

@@ -40,7 +40,7 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 
 from invpend.envs.gym_env import check_episode
 from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track
-from invpend.envs.transition import TaskState, TaskWiring, transition
+from invpend.envs.transition import TaskWiring, start, transition
 from invpend.errors import InvalidValue, whole_number
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
@@ -127,8 +127,7 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         action = jnp.reshape(action, (1,))
         # a NaN or infinite action commands no force: one bad output of a network must not poison the batch
         action = jnp.clip(jnp.where(jnp.isfinite(action), action, 0.0), -1.0, 1.0)
-        task = TaskState(state.rig, jnp.zeros(0, jnp.float32))
-        after, obs, reward, terminated, info = transition(key, task, action, p, self.wiring)
+        after, obs, reward, terminated, info = transition(key, start(state.rig, 0), action, p, self.wiring)
         next_state = EnvState(rig=after.rig, reading=info["reading"], time=state.time + 1)
         return obs, next_state, reward, terminated, {"force": after.rig.applied, "action": info["action"]}
 

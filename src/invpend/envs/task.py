@@ -108,6 +108,13 @@ def observation(state: Any) -> Any:
     return xp.stack(features, axis=-1).astype(xp.float32)
 
 
+def observed_state(obs: Any) -> Any:
+    """The state (x, x_dot, theta, theta_dot) an :func:`observation` shows (theta wrapped), along its last axis: the
+    inverse of its features, on numpy and JAX arrays alike."""
+    xp = namespace(obs)
+    return xp.stack([obs[..., 3], obs[..., 4], xp.arctan2(obs[..., 0], obs[..., 1]), obs[..., 2]], axis=-1)
+
+
 def features_over(xp: Any) -> Any:
     """The observation's features of a state (or of a batch, along its last axis), in the order of
     :data:`OBSERVATION`, over the array namespace ``xp``: numba compiles it over numpy for the float twin of the

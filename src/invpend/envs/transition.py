@@ -21,7 +21,7 @@ import numpy as np
 
 from invpend._jax import jnp
 from invpend.envs.guard import GuardNumbers, guard
-from invpend.envs.task import TaskConfig, agent_observation, outcome, remember
+from invpend.envs.task import TaskConfig, agent_observation, observed_state, outcome, remember
 from invpend.rig import step as rig
 
 __all__ = ["TaskState", "TaskWiring", "guarded", "observed_outcome", "start", "transition"]
@@ -86,11 +86,6 @@ def transition(key: Any, state: TaskState, action: Any, params: rig.RigParams, w
     action = guarded(action, state, params, wiring, jnp)
     after, reading = rig.step(key, state.rig, action[0].astype(float) * params.constants.force_limit, params,
                               wiring.rig, disturbance)
-    return _judged(state, after, reading, action, params, wiring)
-
-
-def _judged(state: TaskState, after: rig.RigState, reading: Any, action: Any, params: rig.RigParams,
-            wiring: TaskWiring) -> tuple[TaskState, Any, Any, Any, dict]:
     reward, terminated = outcome(after.plant, after.applied, wiring.task, params.track_limit)
     commands = remember(state.commands, action)
     obs = agent_observation(reading, commands)
@@ -101,6 +96,4 @@ def observed_outcome(obs: Any, action: Any, force_limit: Any, track_limit: Any, 
     """The task's verdict (:func:`invpend.envs.task.outcome`) on a step known only by the observation it reached
     and its normalised action: a learned model's imagined step (:mod:`invpend.agents.model`). The state is read
     back from the observation's features, the force is the commanded one."""
-    xp = jnp
-    state = xp.stack([obs[..., 3], obs[..., 4], xp.arctan2(obs[..., 0], obs[..., 1]), obs[..., 2]], axis=-1)
-    return outcome(state, action[..., 0] * force_limit, task, track_limit)
+    return outcome(observed_state(obs), action[..., 0] * force_limit, task, track_limit)

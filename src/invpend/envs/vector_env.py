@@ -18,7 +18,7 @@ from gymnasium.vector.utils import batch_space
 from invpend._jax import float64, jax, jnp
 from invpend.envs.gym_env import CartPoleSwingUpEnv, check_episode
 from invpend.envs.task import TaskConfig, initial_state, observation
-from invpend.envs.transition import TaskState, TaskWiring, transition
+from invpend.envs.transition import TaskWiring, start, transition
 from invpend.errors import InvalidValue, shown, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
@@ -36,8 +36,7 @@ def _batched_step(wiring: TaskWiring, plants: list[PlantParams]) -> Callable[...
     params = rig.stack([fixed({}, p) for p in plants])
 
     def one(state: Any, motor: Any, positions: Any, action: Any, disturbance: Any, params: Any) -> Any:
-        before = TaskState(rig.RigState(state, motor, jnp.zeros(rig.MAX_DELAY + 1, state.dtype), positions, motor),
-                           jnp.zeros(0, jnp.float32))
+        before = start(rig.RigState(state, motor, jnp.zeros(rig.MAX_DELAY + 1, state.dtype), positions, motor), 0)
         after, obs, reward, terminated, _ = transition(None, before, action, params, wiring, disturbance)
         scalars = jnp.stack([reward, terminated, after.rig.applied, after.rig.motor]).astype(state.dtype)
         return jnp.concatenate([after.rig.plant, obs.astype(state.dtype), scalars, after.rig.positions])

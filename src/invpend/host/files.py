@@ -25,11 +25,9 @@ def atomic_write(path: Path, write, durable: bool = True) -> None:
         that is rebuilt from a durable one anyway (``progress.csv`` from the checkpoint) can skip the cost
     """
     path = Path(path)
+    tmp = None
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise WriteError(f"cannot write {path}: {e.strerror}", e.errno) from None
-    try:
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
@@ -38,9 +36,9 @@ def atomic_write(path: Path, write, durable: bool = True) -> None:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private; give it the usual permissions
         os.replace(tmp, path)
     except BaseException as e:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        if isinstance(e, OSError) and not isinstance(e, WriteError):
+        if isinstance(e, OSError):
             raise WriteError(f"cannot write {path}: {e.strerror or e}", e.errno) from None
         raise
     if not durable:
@@ -99,6 +97,21 @@ def read_toml(path: str | Path, what: str = "config") -> dict:
         raise ConfigError(f"{what} file {path} is not valid TOML: {e}") from None
     except OSError as e:
         raise ConfigError(f"cannot read {what} file {path}: {e.strerror}") from None
+
+
+def check_folder(path: str | Path, what: str) -> Path:
+    """``path`` as a folder to write ``what`` into, refused in one line (:class:`~invpend.errors.UsageError`) before
+    any work if it cannot be one, or become one: a file there or above it, or no right to write where it would be
+    made."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"cannot write {what} into {path}: it is a file")
+    existing = next(q for q in [p, *p.parents] if q.exists())
+    if not existing.is_dir():
+        raise UsageError(f"cannot write {what} into {path}: {existing} is a file")
+    if not os.access(existing, os.W_OK):
+        raise UsageError(f"cannot write {what} into {path}: permission denied")
+    return p
 
 
 def check_apart(outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None] | None = None) -> None:

@@ -25,7 +25,7 @@ from typing import Any
 from invpend._jax import float64, jax
 from invpend.controllers.policy import POLICY, PolicyController, load_policy
 from invpend.errors import CheckpointError, UsageError, WriteError, shown
-from invpend.host.files import atomic_write, remove_leftovers, seed_folders
+from invpend.host.files import atomic_write, check_folder, remove_leftovers, seed_folders
 from invpend.runs import checkpoint, logs
 from invpend.runs.config_file import load_toml, provenance_toml, resolve, same_config, to_toml
 from invpend.runs.keeping import KEPT, KeptPolicies, compiled
@@ -335,14 +335,7 @@ def find_runs(folder: Path) -> tuple[TrainConfig, list[int] | None]:
 def new_run_folder(folder: Path) -> Path:
     """``folder`` checked for a new run: it must not hold anything yet, and it can be made (:func:`train` makes it
     with its configuration at once)."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise UsageError(f"cannot make the run folder {folder}: it is a file")
+    folder = check_folder(folder, "the run")
     if folder.exists() and any(folder.iterdir()):
         raise UsageError(f"{folder} is not empty: use --resume {folder} to continue it, or another --out")
-    existing = next(p for p in [folder, *folder.parents] if p.exists())
-    if not existing.is_dir():
-        raise UsageError(f"cannot make the run folder {folder}: {existing} is a file")
-    if not os.access(existing, os.W_OK):
-        raise UsageError(f"cannot make the run folder {folder}: {existing} is not writable")
     return folder
