@@ -1,7 +1,8 @@
 """Do two versions of invpend compute the same numbers? Short runs of every agent and preset, runs with every rig
 effect on, ``simulate`` and ``robustness`` outputs with rig effects, and steps of the Gymnasium, vector and gymnax
 environments, made by this tree and by another commit side by side in one run, then compared file by file (a
-run's ``progress.csv`` without its wall-time column, ``policy.npz`` array by array, the rest byte for byte).
+run's ``progress.csv`` without its wall-time column and ``policy.json`` by the columns and keys both write,
+``policy.npz`` array by array, the rest byte for byte).
 
     python bench/same_numbers.py --against 7f77597            # exit 1 and the differing files if any differ
 
@@ -150,6 +151,10 @@ def same(a: Path, b: Path) -> bool:
         def rows(p):
             return [{k: v for k, v in r.items() if k in shared} for r in csv.DictReader(p.open())]
         return rows(a) == rows(b)
+    if a.name.endswith("policy.json"):
+        # the keys both versions write: a key one of them adds (a new fact recorded) is new, not a changed number
+        x, y = json.loads(a.read_text()), json.loads(b.read_text())
+        return all(x[k] == y[k] for k in set(x) & set(y))
     if a.suffix in (".npz", ".npy"):
         x, y = np.load(a, allow_pickle=False), np.load(b, allow_pickle=False)
         if a.suffix == ".npy":

@@ -36,7 +36,7 @@ def test_an_agent_acts_updates_and_gives_a_policy_of_one_shape(name):
     state = agent.init(cfg, jax.random.PRNGKey(0))
     explore = agent.episode_start(agent.exploration(cfg, FORCE_LIMIT))
     obs = jnp.ones(5, jnp.float32)
-    act = jax.jit(lambda key: agent.act(cfg, nets, state, explore, obs, key)[0])
+    act = jax.jit(lambda key: agent.act(cfg, nets, state, explore, obs, key, 0.02)[0])
     actions = [act(jax.random.PRNGKey(k)) for k in range(20)]
     assert all(a.shape == (1,) and a.dtype == jnp.float32 and -1 <= float(a[0]) <= 1 for a in actions)
     assert len({float(a[0]) for a in actions}) > 1  # it explores

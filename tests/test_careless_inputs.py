@@ -276,7 +276,7 @@ def test_a_step_budget_stops_a_run_and_a_run_resumes_from_its_folder_alone(tmp_p
     from invpend.runs.stopping import RunStatus
 
     cfg = make_config("ddpg", "efficient", stop="none", max_episodes=50, total_steps=150, seed=1, checkpoint_every=1,
-                      task=TaskConfig(max_steps=100), true_q0_every=50)
+                      task=TaskConfig(duration=2), true_q0_every=50)
     run = train(cfg, tmp_path / "run")
     assert run.stopped_by == RunStatus.MAX_STEPS and run.rows[-1]["steps"] >= 150 > run.rows[-2]["steps"]
     again = train(out=tmp_path / "run", resume=True)  # nothing left to do: the budget is spent
@@ -301,7 +301,7 @@ def test_reset_with_a_seed_varies_a_random_start_and_not_hanging():
 @pytest.mark.parametrize(("kind", "values", "needle"), [
     ("agent", {"replay_capacity": 10**12}, "replay_capacity"), ("agent", {"hidden": (10**6, 64)}, "hidden must be"),
     ("agent", {"updates_per_step": 10**6}, "updates_per_step"), ("agent", {"model_ensemble": 10**4}, "model_ensemble"),
-    ("task", {"max_steps": 10**9}, "max_steps"), ("train", {"max_episodes": 10**12}, "max_episodes"),
+    ("task", {"duration": -1.0}, "duration must be"), ("train", {"max_episodes": 10**12}, "max_episodes"),
     ("train", {"seed": 2**40}, "seed"), ("train", {"randomize": ("obs_noise=0:0.01",) * 100}, "at most 64"),
 ])
 def test_counts_and_sizes_beyond_what_does_harm_are_refused(kind, values, needle):
@@ -312,6 +312,16 @@ def test_counts_and_sizes_beyond_what_does_harm_are_refused(kind, values, needle
     with pytest.raises(InvalidValue, match=needle):
         {"agent": AgentConfig.for_agent, "task": TaskConfig, "train": TrainConfig}[kind](
             *(("sac",) if kind == "agent" else ()), **values)
+
+
+def test_an_episode_of_too_many_steps_at_the_rigs_period_is_refused():
+    from invpend.envs.task import TaskConfig
+    from invpend.rig.params import PlantParams
+    from invpend.training.config import TrainConfig
+
+    TrainConfig(task=TaskConfig(duration=20_000.0))  # 1,000,000 steps at 20 ms
+    with pytest.raises(InvalidValue, match="2000000 steps; at most"):
+        TrainConfig(task=TaskConfig(duration=20_000.0), plant=PlantParams(control_period=0.01))
 
 
 def test_grids_and_ranges_of_whole_effects_are_whole_and_bounded(tmp_path, capsys):

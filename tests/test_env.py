@@ -20,7 +20,7 @@ def test_registered_on_import():
 def test_the_spec_gives_the_horizon_and_gym_make_can_shorten_or_lengthen_it():
     from invpend.envs.task import TaskConfig
 
-    assert gym.make(invpend.ENV_ID).spec.max_episode_steps == TaskConfig().max_steps
+    assert gym.make(invpend.ENV_ID).spec.max_episode_steps == TaskConfig().steps(0.02)
 
     def steps(env):
         env.reset(seed=0)
@@ -32,7 +32,7 @@ def test_the_spec_gives_the_horizon_and_gym_make_can_shorten_or_lengthen_it():
                 return n
 
     assert steps(gym.make(invpend.ENV_ID, max_episode_steps=30)) == 30
-    assert steps(gym.make(invpend.ENV_ID, task=TaskConfig(max_steps=1400), max_episode_steps=1400)) == 1400
+    assert steps(gym.make(invpend.ENV_ID, task=TaskConfig(duration=28), max_episode_steps=1400)) == 1400
 
 
 def test_making_and_stepping_the_env_imports_no_jax():

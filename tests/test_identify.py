@@ -50,7 +50,7 @@ def _log(seconds=6.0):
 
 
 @pytest.mark.parametrize("change, message", [
-    (lambda t, u, x, th: (t * 2, u, x, th), "0.04 s apart"),
+    (lambda t, u, x, th: (t * 100, u, x, th), "2 s apart"),
     (lambda t, u, x, th: (np.delete(t, 50), np.delete(u, 50), np.delete(x, 50), np.delete(th, 50)), "1 rows missing"),
     (lambda t, u, x, th: (t[:100], u[:100], x[:100], th[:100]), "at least 5 s"),
 ])
@@ -93,7 +93,7 @@ def test_the_excitation_keeps_the_cart_inside_the_margin_on_every_variant(float6
     assert 0.05 * GUESS.force_limit <= np.max(np.abs(command)) <= 0.8 * GUESS.force_limit
     for factors in variants:
         states = _open_loop(jnp.asarray(command), _rig(_scaled(GUESS, factors)), jnp.asarray([0, 0, math.pi, 0.0]),
-                            GUESS.substeps)
+                            GUESS)
         assert np.max(np.abs(np.asarray(states)[:, 0])) <= (1 - margin) * GUESS.track_limit + 1e-9
     # rich: large and small commands, and a quiet end in which the pole swings freely
     moving = np.abs(command[: int(0.8 * len(command))])

@@ -79,7 +79,7 @@ def test_with_the_track_guarded_it_learns_in_a_few_episodes(patient_guarded_run)
     # the random warm-up's episode, which without the guard leaves the track within a few hundred steps, runs to
     # its end, and so do (all but at most one of) the learner's
     lengths = np.diff([0] + [row["steps"] for row in result.rows[:result.first_success]])
-    assert lengths[0] == cfg.task.max_steps and np.sum(lengths < cfg.task.max_steps) <= 1, lengths
+    assert lengths[0] == cfg.episode_steps and np.sum(lengths < cfg.episode_steps) <= 1, lengths
     m = metrics(simulate(load_policy(result.out), duration=25.0))
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
 

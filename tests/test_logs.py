@@ -16,7 +16,7 @@ from invpend.envs.task import TaskConfig
 from invpend.runs.logs import FOLDER, SCALARS
 from invpend.training.episode import init_carry, make_episode_fn
 
-TINY = dict(max_episodes=3, seed=0, task=TaskConfig(max_steps=60), true_q0_every=100)
+TINY = dict(max_episodes=3, seed=0, task=TaskConfig(duration=1.2), true_q0_every=100)
 
 
 def _events(run) -> dict:

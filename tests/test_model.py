@@ -101,7 +101,7 @@ def test_an_imagined_rollout_keeps_the_transition_that_leaves_the_track():
 def test_a_run_with_a_model_fits_it_inside_the_compiled_episode():
     ac = AgentConfig.for_agent("sac", model_ensemble=2, model_hidden=(32, 32), minibatch=32, learning_starts=32,
                                replay_capacity=400, pool_capacity=400)
-    cfg = TrainConfig(agent="sac", seed=0, task=TaskConfig(max_steps=150), agent_config=ac)
+    cfg = TrainConfig(agent="sac", seed=0, task=TaskConfig(duration=3), agent_config=ac)
     first = init_carry(cfg)
     carry, stats = jax.jit(make_episode_fn(cfg))(first)
     assert bool(stats.finite) and int(stats.length) > 32

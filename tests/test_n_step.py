@@ -100,7 +100,7 @@ def test_an_n_step_run_learns_finite_values_and_resumes_exactly(agent, tmp_path)
     from invpend.runs.runner import train
 
     cfg = resolve(agent, "fast", max_episodes=4, stop="none", checkpoint_every=1, seed=1)
-    cfg = cfg.replace(eval_every=0, task=TaskConfig(max_steps=200),
+    cfg = cfg.replace(eval_every=0, task=TaskConfig(duration=4),
                       agent_config=cfg.agent_config.replace(random_steps=300, n_step=3, pool_splits=4))
     whole = train(cfg, tmp_path / "whole")
     assert len(whole.rows) == 4 and all(np.isfinite(r["q0"]) for r in whole.rows)

@@ -36,7 +36,7 @@ def test_using_invpend_leaves_jax_in_float32(tmp_path):
     env.step(env.action_space.sample())
     simulate(make_controller("energy-lqr"), duration=0.5)
     robustness_map("lqr", [parse_axis("pole_mass=0.5x:2x:2")], duration=0.5)
-    cfg = TrainConfig(task=TaskConfig(max_steps=30), max_episodes=2, true_q0_every=1,
+    cfg = TrainConfig(task=TaskConfig(duration=0.6), max_episodes=2, true_q0_every=1,
                       agent_config=AgentConfig.for_agent("improved-ddpg", replay_capacity=500, pool_capacity=100))
     train(cfg, tmp_path / "run")
     assert not jax.config.jax_enable_x64

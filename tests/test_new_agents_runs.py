@@ -16,7 +16,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("float64")]
 
 def config(agent):
     cfg = resolve(agent, "fast", max_episodes=4, stop="none", checkpoint_every=1, seed=3)
-    return cfg.replace(eval_every=2, true_q0_every=2, task=TaskConfig(max_steps=200),
+    return cfg.replace(eval_every=2, true_q0_every=2, task=TaskConfig(duration=4),
                        agent_config=cfg.agent_config.replace(random_steps=300))
 
 

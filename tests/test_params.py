@@ -14,7 +14,7 @@ def test_defaults_are_table_1():
 def test_field_names_are_the_documented_ones():
     assert set(field_names()) == {
         "cart_mass", "pole_mass", "pole_half_length", "cart_friction", "pivot_friction",
-        "gravity", "force_limit", "track_limit", "pole_inertia", "substeps",
+        "gravity", "force_limit", "track_limit", "pole_inertia", "substeps", "control_period",
         "coulomb_friction", "coulomb_speed", "actuator_lag", "force_deadband", "x_resolution", "theta_counts",
         "motor_torque_constant", "motor_resistance", "motor_gear_ratio", "motor_pinion_radius", "motor_voltage_limit",
     }

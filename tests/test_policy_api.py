@@ -18,7 +18,7 @@ from invpend.training.config import TrainConfig
 from invpend.training.episode import init_carry
 
 K = 2
-CFG = TrainConfig(agent="improved-ddpg", seed=3, task=TaskConfig(max_steps=60),
+CFG = TrainConfig(agent="improved-ddpg", seed=3, task=TaskConfig(duration=1.2),
                   agent_config=AgentConfig.for_agent("improved-ddpg", replay_capacity=5000, pool_capacity=600,
                                                      past_commands=K))
 
@@ -115,7 +115,7 @@ def test_sb3_evaluate_policy_runs_an_invpend_policy(folder):
     assert np.isfinite(mean)
 
 
-TINY = dict(max_episodes=4, seed=0, task=TaskConfig(max_steps=40), true_q0_every=100)
+TINY = dict(max_episodes=4, seed=0, task=TaskConfig(duration=0.8), true_q0_every=100)
 
 
 @pytest.mark.slow

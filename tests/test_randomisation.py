@@ -53,7 +53,7 @@ def test_the_delay_line_hands_on_the_command_of_delay_steps_ago():
 
 
 SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
-    "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200), seed=5)
+    "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(duration=4), seed=5)
 
 
 def _episodes(cfg, n=3, drawn=True):

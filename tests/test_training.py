@@ -71,7 +71,7 @@ def test_same_seed_same_progress_and_files(tmp_path, fast_config, capsys):
     for name in ("config.toml", "checkpoint.npz", "policy.npz", "policy.json"):
         assert (tmp_path / "a" / name).exists()
     text = (tmp_path / "a/config.toml").read_text()
-    assert 'agent = "improved-ddpg"' in text and "max_steps = 200" in text and "twin_critics = true" in text
+    assert 'agent = "improved-ddpg"' in text and "duration = 4.0" in text and "twin_critics = true" in text
     # what the numbers depend on besides the configuration, ignored when the file is read back as one
     provenance = tomllib.loads(text)["provenance"]
     assert provenance["jax"] == jax.__version__ and provenance["jaxlib"] and provenance["cpu"] and provenance["xla_isa"]

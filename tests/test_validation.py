@@ -22,7 +22,7 @@ from invpend.training.validation import DRAWN_PLANTS, SUITE, drawn_plants, make_
 pytestmark = pytest.mark.usefixtures("float64")
 
 SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
-    "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(max_steps=200))
+    "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(duration=4))
 
 
 def test_the_suite_shares_no_seed_with_the_experiments():
@@ -152,7 +152,7 @@ def _suite_states(policy, cfg):
     from invpend.evaluation.robustness import batched_closed_loop
     from invpend.training.validation import suite_forces
 
-    forces = suite_forces(cfg.task.max_steps)
+    forces = suite_forces(cfg.episode_steps)
     return np.stack([batched_closed_loop(policy, [{}], f, (0.0, 0.0, math.pi, 0.0))[0] for f in forces])
 
 

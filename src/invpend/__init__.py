@@ -77,7 +77,7 @@ def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
-        # the task's 25 s at 20 ms (invpend.envs.task.TaskConfig.max_steps), for tools that read the horizon from
+        # the task's 25 s at 20 ms (invpend.envs.task.TaskConfig.duration), for tools that read the horizon from
         # the spec; the environment truncates there itself, and follows a horizon gym.make is given
         register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv", max_episode_steps=1250,
                  vector_entry_point="invpend.envs.vector_env:CartPoleSwingUpVectorEnv")

@@ -187,11 +187,11 @@ def _closed_loop(args, forces=None):
     model = nominal.with_assignments(args.model or [])  # what the controller is designed for or assumes
     if not any(a.split("=", 1)[0].strip() == "track_limit" for a in args.model or []):
         model = model.replace(track_limit=params.track_limit)  # the rail is measured, not modelled
+    # the controller runs in the rig's loop: at its period, whatever the model says
+    model = model.replace(control_period=params.control_period)
     duration = args.duration
     if duration is None:
-        from invpend.rig.params import CONTROL_PERIOD
-
-        duration = len(forces) * CONTROL_PERIOD if forces is not None else 10.0
+        duration = len(forces) * params.control_period if forces is not None else 10.0
     initial = args.initial or default_initial(args.controller)
     controller = make_controller(args.controller, model, forces)
     traj = simulate(controller, params, scenario(args.scenario, args.seed), initial_state(initial), duration)
@@ -395,7 +395,7 @@ def cmd_animate(args) -> int:
     check_writable(args.out, "animation")
     from invpend.envs.render import check_frames, write_gif
 
-    check_frames(args.duration, args.fps)
+    check_frames(args.duration, args.fps, _rig_plant(args).with_assignments(args.set or []).control_period)
 
     params, _, _, traj = _closed_loop(args)
     frames = write_gif(traj, params, args.out, f"{args.controller}  {args.scenario}", args.fps)
@@ -577,21 +577,31 @@ def _facts(args) -> tuple:
 
 def cmd_identify(args) -> int:
     from invpend.identify.fit import FITTED
-    from invpend.identify.log import read_log
+    from invpend.identify.log import check_against, read_log, zeroed
 
     facts, given = _facts(args)
     check_writable(args.out, "rig file")
     check_figure(args.plot, "fit figure")
     check_apart({"rig file (--out)": args.out, "fit figure (--plot)": args.plot},
                 {"rig file (--rig)": args.rig, **{f"log {path}": path for path in args.log}})
-    logs = [read_log(path) for path in args.log]
+    if not (math.isfinite(args.command_gain) and args.command_gain > 0):
+        raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got "
+                         f"{args.command_gain:g}")
+    logs, offsets = [], []
+    for path in args.log:
+        log = read_log(path).scaled(args.command_gain)
+        check_against(log, facts, path)
+        log, offset = zeroed(log, path)
+        logs.append(log)
+        offsets.append(offset)
     from invpend.identify.fit import identify
     from invpend.identify.report import plot_fit, rig_file, summary
     from invpend.rig.rigfile import write_rig
 
     known = tuple(n for n in given if n in FITTED)
     result = identify(logs, facts, known=known)
-    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known)
+    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, args.command_gain,
+                   offsets)
     write_rig(args.out, rig)
     if args.plot:
         plot_fit(result, args.plot)
@@ -602,9 +612,12 @@ def cmd_identify(args) -> int:
     from rich.table import Table
 
     rms = result.held_out_rms
-    table = Table(title=f"{', '.join(args.log)}: {result.fit_seconds:g} s fitted, "
-                        f"{result.held_out_seconds:g} s held out (rms x {rms['x'] * 1000:.3g} mm, "
-                        f"θ {math.degrees(rms['theta']):.3g}°)")
+    table = Table(title=f"{', '.join(args.log)}: a row every {result.log_period * 1000:g} ms (jitter "
+                        f"{result.jitter:.1%}); {result.segments} segments of {result.used_seconds:.3g} s of the "
+                        f"{result.fit_seconds:g} s fitted, {result.held_out_seconds:g} s held out (rms x "
+                        f"{rms['x'] * 1000:.3g} mm, θ {math.degrees(rms['theta']):.3g}°); the pole's zero "
+                        + ", ".join(f"{math.degrees(o):+.3g}° off" if o else "not read (never at rest)"
+                                    for o in offsets))
     for col in ("parameter", "value", "95 % interval", "identified"):
         table.add_column(col)
     for r in rows:
@@ -618,13 +631,16 @@ def cmd_identify(args) -> int:
 def _add_identify(sub) -> None:
     idf = sub.add_parser("identify", help="fit a rig's masses, length, frictions, lag and dead zone to its log")
     idf.add_argument("log", metavar="LOG.csv", nargs="+",
-                     help="t,command,x,theta, one row per 20 ms (s, N, m, rad); several logs are fitted together, "
-                     "and the end of the last is held out")
+                     help="t,command,x,theta, a row every period of the rig's log, 0.5 to 50 ms (s, N or the "
+                     "command's unit, m, rad); several logs (of one period) are fitted together, and the end of the "
+                     "last is held out")
     idf.add_argument("--out", required=True, metavar="RIG.toml", help="the rig file to write")
     idf.add_argument("--set", action="append", metavar="NAME=VALUE",
                      help="a fact of the rig, not fitted: the rail (track_limit), force_limit, x_resolution, "
                      "theta_counts; a fitted parameter given here is held at its value (repeatable)")
     idf.add_argument("--rig", metavar="RIG.toml", help="a rig file whose plant holds the facts and the first guess")
+    idf.add_argument("--command-gain", type=float, default=1.0, metavar="N_PER_UNIT",
+                     help="newtons per unit of the log's command (volts, PWM duty), a fact; 1 for a command in N")
     idf.add_argument("--plot", metavar="FIT.png", help="draw the held-out log beside the fitted rig's prediction")
     idf.add_argument("--json", action="store_true", help="print the fit as JSON")
     idf.set_defaults(func=cmd_identify)
@@ -654,7 +670,7 @@ def cmd_excite(args) -> int:
     if true is None:
         import numpy as np
 
-        write_signal(args.out, np.arange(len(command)) * 0.02, command)
+        write_signal(args.out, np.arange(len(command)) * guess.control_period, command)
         print(f"wrote {args.out}: {args.duration:g} s, peak {np.max(np.abs(command)):.3g} N")
         return 0
     from invpend.identify.excite import play, play_mujoco

@@ -39,7 +39,7 @@ def test_sb3_trains_on_the_native_vector_env_through_its_adapter():
     from invpend.envs.task import TaskConfig
 
     torch.set_num_threads(1)
-    envs = VecMonitor(SB3VecEnv(4, task=TaskConfig(max_steps=50), max_episode_steps=50))
+    envs = VecMonitor(SB3VecEnv(4, task=TaskConfig(duration=1), max_episode_steps=50))
     envs.seed(0)
     obs = envs.reset()
     for _ in range(50):

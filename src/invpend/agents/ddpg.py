@@ -30,7 +30,6 @@ from invpend.agents.config import AgentConfig, check_fields, non_negative, posit
 from invpend.agents.interface import Agent, policy_network
 from invpend.agents.networks import Actor, Critic
 from invpend.agents.replay import Transitions
-from invpend.rig.params import CONTROL_PERIOD
 
 __all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Exploration", "Nets", "act", "agent_init",
            "critic_target", "episode_q0", "exploration", "networks", "update"]
@@ -126,14 +125,14 @@ def episode_start(explore: Exploration) -> Exploration:
     return explore._replace(noise=jnp.float32(0.0))
 
 
-def act(cfg: AgentConfig, nets: Nets, state: AgentState, explore: Exploration, obs, key):
-    """The actor's action plus OU noise (Euler-Maruyama at the control period, as the MathWorks example) or
-    Gaussian noise, clipped to [-1, 1]."""
+def act(cfg: AgentConfig, nets: Nets, state: AgentState, explore: Exploration, obs, key, period: float):
+    """The actor's action plus OU noise (Euler-Maruyama at the control period ``period``, as the MathWorks example)
+    or Gaussian noise, clipped to [-1, 1]."""
     a = nets.actor.apply(state.actor, obs[None, :])[0]
     eps = jax.random.normal(key, (1,), jnp.float32)
     if cfg.own.noise == "ou":
-        noise = explore.noise + cfg.own.ou_theta * (0.0 - explore.noise) * CONTROL_PERIOD \
-            + explore.sigma * math.sqrt(CONTROL_PERIOD) * eps[0]
+        noise = explore.noise + cfg.own.ou_theta * (0.0 - explore.noise) * period \
+            + explore.sigma * math.sqrt(period) * eps[0]
         kick = noise
     else:
         noise = explore.noise

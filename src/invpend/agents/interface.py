@@ -31,7 +31,8 @@ class Agent(NamedTuple):
     episode_start: Callable[[Any], Any]
     """``explore -> explore`` at the start of each episode (an OU process restarts at zero)."""
     act: Callable[..., tuple[Any, Any]]
-    """``(cfg, nets, state, explore, obs, key) -> (action (1,) in [-1, 1], explore)``: the exploring action."""
+    """``(cfg, nets, state, explore, obs, key, period) -> (action (1,) in [-1, 1], explore)``: the exploring action,
+    ``period`` the control period in s (a static float: a noise process in time, such as OU, steps by it)."""
     update: Callable[..., tuple[Any, dict]]
     """``(cfg, nets, state, batch, key) -> (state, metrics)``: one gradient update from a minibatch of
     :class:`~invpend.agents.replay.Transitions`; the metrics (scalars) must stay finite."""

@@ -103,7 +103,7 @@ def sample(nets: Nets, actor_params, obs, key):
     return action, log_prob
 
 
-def act(cfg: AgentConfig, nets: Nets, state: SACState, explore, obs, key):
+def act(cfg: AgentConfig, nets: Nets, state: SACState, explore, obs, key, period: float):
     action, _ = sample(nets, state.actor, obs[None, :], key)
     return action[0], explore
 

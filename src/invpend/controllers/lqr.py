@@ -272,7 +272,7 @@ class RailSwingUp(LawController):
         level = catch_value(self.riccati, self.params.track_limit, g["catch_level"])
         return rail_law(constants(self.params), self.lqr.law(), g["energy_gain"], g["max_acceleration"],
                         g["position_gain"], g["velocity_gain"], g["amplitude"], g["energy_target"],
-                        self.riccati, level, self.params.track_limit)
+                        self.riccati, level, self.params.track_limit, dt=self.params.control_period)
 
 
 def catch_value(riccati: np.ndarray, track_limit: float, level: float) -> float:
@@ -291,7 +291,8 @@ def rail_weights(params: PlantParams) -> tuple:
 
 
 def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: Any, amplitude: Any, energy_target: Any,
-             riccati: Any, catch_value: Any, track_limit: Any, catch_angle: float = 0.5) -> Law:
+             riccati: Any, catch_value: Any, track_limit: Any, catch_angle: float = 0.5,
+             dt: float = CONTROL_PERIOD) -> Law:
     """:class:`RailSwingUp`'s law from the plant's constants ``c`` (:func:`invpend.rig.plant.constants`) and its gains
     (numbers, or JAX values when :func:`design_for_rail` tries many plants and gains in one compiled program). LQR
     catches where its cost-to-go ``s^T S s`` (``riccati`` S) is below ``catch_value`` (:func:`catch_value`): where
@@ -313,7 +314,7 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
         caught = near | (caught & ~(xp.abs(theta) > 2 * catch_angle))
         # a smooth sign: the hanging pole's own small motion must not make the reference chatter. Near rest
         # (REST_ENERGY) a square wave at the pole's natural frequency, +1 first, starts and grows the swing
-        resonance = xp.where(xp.sin(xp.sqrt(mgl / inertia) * periods * CONTROL_PERIOD) >= 0, 1.0, -1.0)
+        resonance = xp.where(xp.sin(xp.sqrt(mgl / inertia) * periods * dt) >= 0, 1.0, -1.0)
         sign = xp.where(energy < -REST_ENERGY * 2 * mgl, resonance, xp.tanh(state[3] * xp.cos(theta) / 0.1))
         # pumping towards a little above the upright energy (energy_target times 2 m g l): the pole then passes the
         # top with some speed rather than creeping up to it, which hinge friction would stop short of
@@ -354,7 +355,7 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
     names = tuple(RAIL_GRID)
     combos = np.array(list(itertools.product(*RAIL_GRID.values())))
     combos[:, names.index("amplitude")] *= params.track_limit / 0.4
-    steps = int(round(duration / CONTROL_PERIOD))
+    steps = int(round(duration / params.control_period))
     start = jnp.asarray((0.0, 0.0, np.pi, 0.0), float)
     room = (1 - margin) * params.track_limit
     gain_names = ("energy_gain", "max_acceleration", "position_gain", "velocity_gain", "amplitude", "energy_target")
@@ -368,9 +369,9 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
         level = g[names.index("catch_level")] * catch_value(riccati, params.track_limit, 1.0)
         k_e, a_max, k_x, k_v, amplitude, energy_target = (g[names.index(n)] for n in gain_names)
         law = rail_law(v.constants, lqr, k_e, a_max, k_x, k_v, amplitude, energy_target, jnp.asarray(riccati), level,
-                       params.track_limit)
+                       params.track_limit, dt=params.control_period)
         memory = (jnp.bool_(False), jnp.int32(0))
-        states = closed_loop(law, memory, start.at[2].add(offset), jnp.zeros(steps, float), v, None, params.substeps,
+        states = closed_loop(law, memory, start.at[2].add(offset), jnp.zeros(steps, float), v, None, params,
                              estimate=encoders)
         down = jnp.abs(wrap_angle(states[:, 2])) >= 0.2
         return jnp.max(jnp.abs(states[:, 0])), jnp.max(jnp.where(down, jnp.arange(steps + 1), -1))
@@ -384,7 +385,7 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
         k = jnp.asarray(lqr_gain(model, rail_weights(params)))
         reach, last_down = (np.asarray(a) for a in tries(jnp.asarray(combos), v, k, factors.get("start", 0.0),
                                                            model.has_encoders))
-        ok = (reach <= room) & (last_down < steps - int(round(2.0 / CONTROL_PERIOD)))
+        ok = (reach <= room) & (last_down < steps - int(round(2.0 / params.control_period)))
         if i == 0:
             nominal = ok
         held += ok

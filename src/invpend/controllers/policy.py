@@ -23,6 +23,7 @@ from invpend.controllers.base import Controller, Law
 from invpend.envs.task import OBSERVATION, agent_observation, observation, remember
 from invpend.errors import InvalidValue, PolicyError, shown
 from invpend.host.files import atomic_write, seed_folders
+from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.sensing import estimated_state
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -59,8 +60,12 @@ class PolicyController(Controller):
     name = "policy"
 
     def __init__(self, weights: list[tuple[np.ndarray, np.ndarray]], activations: list[str], force_limit: float,
-                 past_commands: int = 0, estimates_velocities: bool = False, meta: dict | None = None):
+                 past_commands: int = 0, estimates_velocities: bool = False, meta: dict | None = None,
+                 control_period: float = CONTROL_PERIOD):
         self.weights = weights
+        self.control_period = float(control_period)
+        """The period in s it was trained to act at (its rig's :attr:`~invpend.rig.params.PlantParams.control_period`;
+        0.02 for a policy file that does not say)."""
         self.activations = activations
         self.force_limit = float(force_limit)
         self.past_commands = int(past_commands)
@@ -140,7 +145,7 @@ class PolicyController(Controller):
         if starts is not None:
             previous[starts] = batch[starts]
         self.readings = batch
-        states = estimated_state(previous.T, batch.T).T
+        states = estimated_state(previous.T, batch.T, self.control_period).T
         obs = observation(states)
         return self.predict(obs[0] if now.ndim == 1 else obs, episode_start=episode_start)
 
@@ -194,11 +199,12 @@ def _episode_starts(episode_start: ArrayLike | None, n: int) -> np.ndarray | Non
 
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, name: str = POLICY,
-                past_commands: int = 0, estimates_velocities: bool = False, rig: dict | None = None) -> None:
+                past_commands: int = 0, estimates_velocities: bool = False, rig: dict | None = None,
+                control_period: float = CONTROL_PERIOD) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
     as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's;
     ``estimates_velocities``: it was trained on velocities estimated from encoder positions; ``rig``: the rig it
-    was trained for (its file and plant), recorded in ``NAME.json``."""
+    was trained for (its file and plant), recorded in ``NAME.json``; ``control_period``: the period it acts at."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
@@ -212,6 +218,7 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, n
         "past_commands": past_commands,
         "activations": ["relu"] * (len(layers) - 1) + ["tanh"],
         "force_limit": force_limit,
+        "control_period": control_period,
         "velocities": VELOCITIES[estimates_velocities],
         "layers": len(layers),
         "note": "force = force_limit * tanh(W_last ... relu(W0 obs + b0) ...), kernels are (inputs, outputs)",
@@ -278,8 +285,12 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         force_limit = float(meta["force_limit"])
         if not (math.isfinite(force_limit) and force_limit > 0):
             raise PolicyError(f"policy in {run_dir}: force_limit must be a positive number, got {shown(force_limit)}")
+        period = meta.get("control_period", CONTROL_PERIOD)  # written before the period was a rig's: the paper's
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or not 0 < period < math.inf:
+            raise PolicyError(f"policy in {run_dir}: control_period must be a positive number of seconds, got "
+                              f"{shown(period)}")
         return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past,
-                                velocities == "estimated", meta)
+                                velocities == "estimated", meta, float(period))
     except PolicyError:
         raise
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, json.JSONDecodeError) as e:
@@ -288,8 +299,12 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
 
 def load_policy_controller(path: str | Path, params: PlantParams | None = None) -> PolicyController:
     """``policy:PATH`` of the command line: a run folder's policy, or one ``NAME.npz`` of it (such as
-    ``last-policy.npz``); the force limit is the plant's if given."""
+    ``last-policy.npz``); the force limit is the plant's if given, and its control period must be the plant's
+    (a policy acts at the period it learnt at: :class:`~invpend.errors.PolicyError` otherwise)."""
     ctl = load_policy(path)
     if params is not None:
+        if not math.isclose(ctl.control_period, params.control_period, rel_tol=1e-9):
+            raise PolicyError(f"policy {path} acts every {ctl.control_period * 1000:g} ms; this rig's control period "
+                              f"is {params.control_period * 1000:g} ms (train it at the rig's period)")
         ctl.force_limit = params.force_limit
     return ctl

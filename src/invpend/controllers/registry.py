@@ -30,7 +30,7 @@ class Registration(NamedTuple):
 def _pid(params: PlantParams, forces: np.ndarray | None) -> Controller:
     from invpend.controllers.pid import DualLoopPID
 
-    return DualLoopPID(force_limit=params.force_limit)
+    return DualLoopPID(force_limit=params.force_limit, dt=params.control_period)
 
 
 def _lqr(params: PlantParams, forces: np.ndarray | None) -> Controller:
@@ -51,7 +51,7 @@ def _open_loop(params: PlantParams, forces: np.ndarray | None) -> Controller:
 
     if forces is None:
         raise InvalidValue("the open-loop controller needs forces")
-    return OpenLoop(forces)
+    return OpenLoop(forces, dt=params.control_period)
 
 
 CONTROLLERS = {

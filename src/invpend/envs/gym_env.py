@@ -30,13 +30,14 @@ MAX_EPISODE_STEPS = MAX_STEPS
 
 
 def check_episode(initial: str, initial_noise: float, max_episode_steps: int | None,
-                  task: TaskConfig | None) -> tuple[float, int]:
-    """The environments' shared arguments checked: (the initial noise, the episode's steps)."""
+                  task: TaskConfig | None, period: float = CONTROL_PERIOD) -> tuple[float, int]:
+    """The environments' shared arguments checked: (the initial noise, the episode's steps, by default the task's
+    duration at the control period ``period``)."""
     if initial not in INITIAL_STATES:
         raise InvalidValue(f"unknown initial state {initial!r}; choose from {', '.join(map(str, INITIAL_STATES))}")
     if task is not None and not isinstance(task, TaskConfig):
         raise InvalidValue(f"task must be a TaskConfig, got {shown(task)}")
-    steps = (task or TaskConfig()).max_steps if max_episode_steps is None else max_episode_steps
+    steps = (task or TaskConfig()).steps(period) if max_episode_steps is None else max_episode_steps
     return (real_number("initial_noise", initial_noise),
             whole_number("max_episode_steps", steps, 1, MAX_EPISODE_STEPS))
 
@@ -77,7 +78,8 @@ class CartPoleSwingUpEnv(gym.Env):
     :param initial: one of 'hanging', 'upright', 'random-hanging', 'random-upright', 'anywhere'
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights (:class:`~invpend.envs.task.TaskConfig`)
-    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``). ``gym.make`` takes a keyword
+    :param max_episode_steps: steps before truncation (defaults to the task's duration at the plant's control
+        period, ``task.steps(params.control_period)``). ``gym.make`` takes a keyword
         of this name for itself, for its ``TimeLimit`` (the spec's 1250 steps, or N): an environment made by
         ``gym.make`` leaves the truncation to that wrapper, so ``gym.make(ENV_ID, max_episode_steps=N)`` gives
         episodes of N steps, longer than the task's too (the disturbance is drawn further as the episode goes on),
@@ -113,19 +115,23 @@ class CartPoleSwingUpEnv(gym.Env):
             from invpend.rig.rigfile import load_rig
 
             params = load_rig(rig_file).plant
-        self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task)
+        if params is not None and not isinstance(params, PlantParams):
+            raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
+        self.params = params if params is not None else PlantParams()
+        self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task,
+                                                                   self.params.control_period)
         self._own_limit = max_episode_steps is not None  # given: truncate there, even inside gym.make's TimeLimit
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         if disturbance is not None and not isinstance(disturbance, Disturbance):
             raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, "
                                f"got {shown(disturbance)}")
-        self.params = params if params is not None else PlantParams()
         self.task = task if task is not None else TaskConfig()
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
         self.initial = initial
         self.render_mode = render_mode
-        self.dt = CONTROL_PERIOD
+        self.dt = self.params.control_period
+        self.metadata = {**self.metadata, "render_fps": int(round(1 / self.dt))}
         self._rig_params, rig_wiring = scalar.float_rig(self.params, obs_noise, action_delay)
         self._wiring = TaskWiring(rig_wiring, self.task)
         self._force_limit = float(self._rig_params.constants.force_limit)

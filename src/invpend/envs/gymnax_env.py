@@ -67,8 +67,8 @@ class EnvParams(environment.EnvParams):
     rig: rig.RigParams = struct.field(default_factory=lambda: fixed({}, PlantParams()))
     """The rig (:func:`invpend.rig.variation.fixed` or :func:`~invpend.rig.variation.draw`; stack several with
     :func:`invpend.rig.step.stack`)."""
-    max_steps_in_episode: int = TaskConfig.max_steps
-    """Truncation after this many steps of 20 ms."""
+    max_steps_in_episode: int = TaskConfig().steps(PlantParams.control_period)
+    """Truncation after this many control periods (by default the task's 25 s at 20 ms)."""
 
 
 def _checked(params: Any) -> rig.RigParams:
@@ -93,31 +93,35 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
     copies does not poison the others; an action of another shape, or params that are not one copy's
     :class:`EnvParams`, are refused when the step is traced.
 
-    :param task: the reward's weights (its ``max_steps`` is the default of ``max_steps_in_episode``)
+    :param task: the reward's weights (its duration at ``control_period`` is the default of
+        ``max_steps_in_episode``)
     :param initial: 'hanging' (default), 'upright', 'random-hanging', 'random-upright' or 'anywhere'
     :param initial_noise: half-width of the random initial perturbation
-    :param substeps: RK4 substeps per 20 ms step
+    :param substeps: RK4 substeps per control period
+    :param control_period: the control period in s (a fact of the rig, the same for every copy)
     :param estimate: observe the encoders' positions and velocities estimated from them, not the state
     :param track_guard: guard the track's ends (:mod:`invpend.envs.guard`): where the cart could no longer stop,
         full force toward the centre replaces the action; ``info["action"]`` is the action applied
     """
 
     def __init__(self, task: TaskConfig | None = None, initial: str = "hanging", initial_noise: float = 0.05,
-                 substeps: int = PlantParams.substeps, estimate: bool = False, track_guard: bool = False):
+                 substeps: int = PlantParams.substeps, estimate: bool = False, track_guard: bool = False,
+                 control_period: float = PlantParams.control_period):
         super().__init__()
         initial_noise, _ = check_episode(initial, initial_noise, None, task)
         whole_number("substeps", substeps, 1)
+        period = PlantParams(substeps=substeps, control_period=control_period)  # both checked as a plant's
         self.task = task if task is not None else TaskConfig()
         self.initial, self.initial_noise = initial, initial_noise
         self.substeps, self.track_guard = substeps, bool(track_guard)
         # noise and delay are always wired: a rig without them adds zero and hands on the command itself
-        self.wiring = TaskWiring(rig.Wiring(substeps=substeps, delayed=True, noisy=True, estimate=bool(estimate)),
+        self.wiring = TaskWiring(rig.Wiring.of(period, delayed=True, noisy=True, estimate=bool(estimate)),
                                  self.task, "rig" if self.track_guard else None)
         self.obs_shape = (5,)
 
     @property
     def default_params(self) -> EnvParams:
-        return EnvParams(max_steps_in_episode=self.task.max_steps)
+        return EnvParams(max_steps_in_episode=self.task.steps(self.wiring.rig.dt))
 
     def step_env(self, key: jax.Array, state: EnvState, action: Any, params: EnvParams
                  ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict[Any, Any]]:

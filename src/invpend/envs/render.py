@@ -44,14 +44,14 @@ MAX_FRAMES = 5000
 """The most frames a GIF is drawn with: 200 s at 25 frames per second."""
 
 
-def _every(fps: int) -> int:
-    return max(1, int(round(1 / (CONTROL_PERIOD * fps))))
+def _every(fps: int, period: float) -> int:
+    return max(1, int(round(1 / (period * fps))))
 
 
-def check_frames(duration: float, fps: int) -> None:
-    """:class:`~invpend.errors.InvalidValue` before any work if a GIF of ``duration`` seconds at ``fps`` would hold
-    more than :data:`MAX_FRAMES` frames."""
-    frames = math.ceil(duration / (CONTROL_PERIOD * _every(fps)))
+def check_frames(duration: float, fps: int, period: float = CONTROL_PERIOD) -> None:
+    """:class:`~invpend.errors.InvalidValue` before any work if a GIF of ``duration`` seconds at ``fps`` (of a rig
+    of control period ``period``) would hold more than :data:`MAX_FRAMES` frames."""
+    frames = math.ceil(duration / (period * _every(fps, period)))
     if frames > MAX_FRAMES:
         raise InvalidValue(f"{frames} frames ({duration:g} s at {fps} per second) is more than a GIF of {MAX_FRAMES} "
                            f"takes: a shorter --duration or fewer --fps")
@@ -64,8 +64,9 @@ def write_gif(traj, params: PlantParams, path, label: str, fps: int = 25) -> int
     :return: the number of frames written
     :raises InvalidValue: for more than :data:`MAX_FRAMES` frames (a GIF holds them all in memory)
     """
-    every = _every(fps)
-    check_frames(len(traj.t) * CONTROL_PERIOD, fps)
+    period = params.control_period
+    every = _every(fps, period)
+    check_frames(len(traj.t) * period, fps, period)
     frames = []
     for k in range(0, len(traj.t), every):
         img = Image.fromarray(draw_cart_pole(traj.states[k], params))

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from invpend._jax import jax, jnp, namespace
-from invpend.errors import InvalidValue, shown, whole_number
+from invpend.errors import InvalidValue, shown
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 MAX_STEPS = 1_000_000
@@ -40,15 +40,17 @@ SUCCESS_WITHIN = 5.0
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """The reward's weights and the episode's length (the track limit is the plant's,
-    :attr:`~invpend.rig.params.PlantParams.track_limit`).
+    """The reward's weights and the episode's length in seconds (the track limit and the control period are the
+    plant's, :attr:`~invpend.rig.params.PlantParams.track_limit` and
+    :attr:`~invpend.rig.params.PlantParams.control_period`).
 
     The reward is paper Eq. 20: ``r_t = -scale * (theta_weight*theta_t^2 + x_weight*x_t^2 +
     force_weight*u_{t-1}^2) - out_of_track_penalty * B_t``, theta wrapped to (-pi, pi].
     """
 
-    max_steps: int = 1250
-    """Steps of Ts = 20 ms before truncation: 25 s (MathWorks example)."""
+    duration: float = 25.0
+    """An episode's length in s before truncation: 25 s (MathWorks example), 1250 steps at the paper's 20 ms. Its
+    steps are this over the plant's control period (:meth:`steps`)."""
     reward_scale: float = 0.1
     """The factor 0.1 of Eq. 20."""
     theta_weight: float = 5.0
@@ -66,8 +68,20 @@ class TaskConfig:
         a compiled verdict takes (:func:`verdict_over`)."""
         return (self.reward_scale, self.theta_weight, self.x_weight, self.force_weight, self.out_of_track_penalty)
 
+    def steps(self, period: float) -> int:
+        """The episode's steps at the control period ``period``: :attr:`duration` over it, at least one, at most
+        :data:`MAX_STEPS` (:class:`~invpend.errors.InvalidValue` beyond)."""
+        steps = max(1, int(round(self.duration / period)))
+        if steps > MAX_STEPS:
+            raise InvalidValue(f"an episode of {self.duration:g} s at {period:g} s a step is {steps} steps; at most "
+                               f"{MAX_STEPS}")
+        return steps
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "max_steps", whole_number("max_steps", self.max_steps, 1, MAX_STEPS))
+        if isinstance(self.duration, bool) or not isinstance(self.duration, (int, float)) \
+                or not (math.isfinite(self.duration) and self.duration > 0):
+            raise InvalidValue(f"duration must be a positive number of seconds, got {shown(self.duration)}")
+        object.__setattr__(self, "duration", float(self.duration))
         for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
@@ -219,10 +233,11 @@ def balance_start(theta_wrapped: Any, angle: float = BALANCE_ANGLE) -> Any:
 
 
 def behavioural_success(states: Any, track_limit: float = PlantParams.track_limit, angle: float = BALANCE_ANGLE,
-                        within: float = SUCCESS_WITHIN) -> Any:
-    """Behavioural success of one deterministic episode, from its states (the initial one included):
-    the cart never leaves the track, and |theta| < ``angle`` from ``within`` seconds at the latest to the end."""
+                        within: float = SUCCESS_WITHIN, dt: float = CONTROL_PERIOD) -> Any:
+    """Behavioural success of one deterministic episode, from its states (the initial one included, one every
+    control period ``dt``): the cart never leaves the track, and |theta| < ``angle`` from ``within`` seconds at the
+    latest to the end."""
     xp = namespace(states)
     off = xp.any(xp.abs(states[:, 0]) > track_limit)
     start = balance_start(wrap_angle(states[:, 2]), angle)
-    return (~off) & (start <= int(round(within / CONTROL_PERIOD))) & (start < states.shape[0])
+    return (~off) & (start <= int(round(within / dt))) & (start < states.shape[0])

@@ -23,7 +23,7 @@ from invpend.errors import InvalidValue, shown, whole_number
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance
-from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
 
 
@@ -59,12 +59,12 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
 
     :param num_envs: how many copies
     :param params: one plant for all copies, or a sequence of ``num_envs`` plants (one per copy, the same
-        ``substeps``), batched with ``vmap``
+        ``substeps`` and control period), batched with ``vmap``
     :param disturbance: force on each cart, drawn per copy and episode from the environment's generator
     :param initial: starting state, as for the single environment
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights and episode length
-    :param max_episode_steps: steps before truncation (defaults to ``task.max_steps``)
+    :param max_episode_steps: steps before truncation (defaults to the task's duration at the plants' period)
     :param autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``AutoresetMode.SAME_STEP``
     """
 
@@ -80,7 +80,6 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
             raise InvalidValue(f"autoreset_mode must be {' or '.join(m.value for m in modes)}, "
                                f"got {shown(autoreset_mode)}")
         self.metadata = {**self.metadata, "autoreset_mode": AutoresetMode(autoreset_mode)}
-        initial_noise, steps = check_episode(initial, initial_noise, max_episode_steps, task)
         if disturbance is not None and not isinstance(disturbance, Disturbance):
             raise InvalidValue(f"disturbance must be a Disturbance of invpend.rig.disturbances, "
                                f"got {shown(disturbance)}")
@@ -91,16 +90,17 @@ class CartPoleSwingUpVectorEnv(VectorEnv):
             raise InvalidValue("params must be a PlantParams or a sequence of them, one per environment")
         if len(plants) != num_envs:
             raise InvalidValue(f"params holds {len(plants)} plants for {num_envs} environments")
-        if len({p.substeps for p in plants}) != 1:
-            raise InvalidValue("every plant of a vector environment needs the same substeps")
+        if len({(p.substeps, p.control_period) for p in plants}) != 1:
+            raise InvalidValue("every plant of a vector environment needs the same substeps and control period")
+        initial_noise, steps = check_episode(initial, initial_noise, max_episode_steps, task, plants[0].control_period)
         self.num_envs = num_envs
         self.params = plants
         self.task = task if task is not None else TaskConfig()
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
         self.initial, self.initial_noise, self.max_episode_steps = initial, initial_noise, steps
         self.render_mode = None
-        self.dt = CONTROL_PERIOD
-        self._wiring = rig.Wiring(substeps=plants[0].substeps, estimate=any(p.has_encoders for p in plants))
+        self.dt = plants[0].control_period
+        self._wiring = rig.Wiring.of(plants[0], estimate=any(p.has_encoders for p in plants))
         self._step_all = _batched_step(TaskWiring(self._wiring, self.task), plants)
         single = CartPoleSwingUpEnv(plants[0], task=self.task)
         self.single_observation_space = single.observation_space

@@ -218,17 +218,18 @@ def metrics(traj: Trajectory) -> Metrics:
     return Metrics(**result)  # type: ignore[arg-type]  # the fields named and typed above
 
 
-def held_metrics(states: np.ndarray, track_limits: np.ndarray) -> dict[str, np.ndarray]:
-    """For a batch of runs (states (runs, steps + 1, 4) from t = 0): held (never off the track, balanced within
-    0.2 rad by 5 s and to the end: the behavioural success), swing-up time (the balance phase's start) and the
-    settled max |theta| over t >= 5 s (the last sample of a shorter run; NaN where not held)."""
+def held_metrics(states: np.ndarray, track_limits: np.ndarray, dt: float = CONTROL_PERIOD) -> dict[str, np.ndarray]:
+    """For a batch of runs (states (runs, steps + 1, 4) from t = 0, one every control period ``dt``): held (never
+    off the track, balanced within 0.2 rad by 5 s and to the end: the behavioural success), swing-up time (the
+    balance phase's start) and the settled max |theta| over t >= 5 s (the last sample of a shorter run; NaN where
+    not held)."""
     n = states.shape[1]
-    t = np.arange(n) * CONTROL_PERIOD
+    t = np.arange(n) * dt
     theta = wrap_angle(states[:, :, 2])
     off = np.any(np.abs(states[:, :, 0]) > np.asarray(track_limits)[:, None], axis=1)
     start = np.array([int(_balance_index(th)) for th in theta])
     balanced = (start < n) & ~off
-    held = np.array([bool(behavioural_success(s, limit)) for s, limit in zip(states, track_limits, strict=True)])
+    held = np.array([bool(behavioural_success(s, limit, dt=dt)) for s, limit in zip(states, track_limits, strict=True)])
     settled = t >= min(SETTLED_FROM, t[-1]) - 1e-9
     swing_up = np.where(balanced, t[np.minimum(start, n - 1)], np.nan)
     late = np.where(held, np.max(np.abs(theta[:, settled]), axis=1), np.nan)

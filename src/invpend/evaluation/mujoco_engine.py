@@ -22,7 +22,7 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 
 from invpend._jax import float64
 from invpend.rig import scalar
-from invpend.rig.params import CONTROL_PERIOD, PlantParams, motor_terms
+from invpend.rig.params import PlantParams, motor_terms
 
 __all__ = ["MujocoCartPole", "model_xml", "simulate"]
 
@@ -69,7 +69,7 @@ class MujocoCartPole:
         self._amplifier = scalar.constants(params.replace(actuator_lag=0.0))
         self.model = mujoco.MjModel.from_xml_string(model_xml(params, timestep))
         self.data = mujoco.MjData(self.model)
-        self.substeps = int(round(CONTROL_PERIOD / timestep))
+        self.substeps = int(round(params.control_period / timestep))
 
     def reset(self, state) -> np.ndarray:
         mujoco.mj_resetData(self.model, self.data)
@@ -96,8 +96,8 @@ class MujocoCartPole:
 def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, start=(0.0, 0.0, math.pi, 0.0),
              duration: float = 10.0, delay: int = 0, estimate: bool | None = None, timestep: float = 5e-4):
     """:func:`invpend.evaluation.simulate.simulate` with MuJoCo as the plant: ``controller`` (any
-    :class:`~invpend.controllers.base.Controller`) every 20 ms behind the same encoders and velocity estimate,
-    its command ``delay`` whole steps late; the :class:`~invpend.evaluation.simulate.Trajectory`."""
+    :class:`~invpend.controllers.base.Controller`) every control period behind the same encoders and velocity estimate,
+    its command ``delay`` whole periods late; the :class:`~invpend.evaluation.simulate.Trajectory`."""
     from invpend.evaluation.simulate import Trajectory
     from invpend.rig import step as rig
     from invpend.rig.disturbances import NoDisturbance, pulse_onsets
@@ -107,8 +107,9 @@ def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, 
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     if estimate is None:
         estimate = estimates_for(controller, params)
-    n = int(round(duration / CONTROL_PERIOD))
-    forces = np.asarray(disturbance.forces(n, CONTROL_PERIOD, None), dtype=np.float64)
+    period = params.control_period
+    n = int(round(duration / period))
+    forces = np.asarray(disturbance.forces(n, period, None), dtype=np.float64)
     engine = MujocoCartPole(params, timestep)
 
     def engine_step(state, command, f_dist, c, substeps, dt):  # MuJoCo in place of the plant (its actuator inside)
@@ -116,16 +117,16 @@ def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, 
 
     backend = rig.Backend(np, lambda motor, command, c, dt: (motor, command), engine_step)
     rig_params = fixed({"action_delay": delay}, params)
-    wiring = rig.Wiring(delayed=delay > 0, estimate=estimate)
+    wiring = rig.Wiring.of(params, delayed=delay > 0, estimate=estimate)
     states, applied = np.empty((n + 1, 4)), np.full(n + 1, np.nan)
     states[0] = engine.reset(start)
     state = rig.at_rest(states[0], rig_params, wiring, backend)
     controller.reset()
     for k in range(n):
         state, reading = rig.read(state, rig_params, wiring)
-        state = rig.drive(state, float(controller(k * CONTROL_PERIOD, reading)), rig_params, wiring, forces[k],
+        state = rig.drive(state, float(controller(k * period, reading)), rig_params, wiring, forces[k],
                           backend)
         states[k + 1], applied[k] = state.plant, state.applied
-    return Trajectory(t=np.arange(n + 1) * CONTROL_PERIOD, states=states, force=applied,
+    return Trajectory(t=np.arange(n + 1) * period, states=states, force=applied,
                       disturbance=np.append(forces, np.nan), pulse_onsets=pulse_onsets(disturbance, duration),
                       track_limit=params.track_limit)

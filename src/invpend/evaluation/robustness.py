@@ -28,7 +28,7 @@ from invpend.errors import InvalidValue, shown
 from invpend.evaluation.metrics import held_metrics
 from invpend.rig import step as rig
 from invpend.rig.disturbances import scenario
-from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.params import PlantParams
 from invpend.rig.sensing import estimates_for
 from invpend.rig.variation import WHOLE, check_box, closed_loop, fixed, parse_range
 
@@ -138,7 +138,7 @@ def batched_closed_loop(controller: LawController, points: list[dict], disturban
     noisy = any(p.get("obs_noise", 0.0) > 0 for p in points)
 
     def one(v, key):
-        return closed_loop(law, memory0, start, dist, v, key if noisy else None, nominal.substeps, estimate)
+        return closed_loop(law, memory0, start, dist, v, key if noisy else None, nominal, estimate)
 
     return np.asarray(jax.jit(jax.vmap(one))(_variations(points, nominal), keys))
 
@@ -195,12 +195,12 @@ def robustness_map(controller: str, axes: list[Axis], scenario_name: str = EXCIT
     for name in base:
         parse_range(f"{name}={base[name]}:{base[name] + 1}", nominal)  # a known variable with a valid value
     points = [{**base, **p} for p in grid_points(axes)]
-    n = int(round(duration / CONTROL_PERIOD))
-    dist = scenario(scenario_name).forces(n, CONTROL_PERIOD, np.random.default_rng(seed))
+    n = int(round(duration / nominal.control_period))
+    dist = scenario(scenario_name).forces(n, nominal.control_period, np.random.default_rng(seed))
     estimate = estimates_velocities(ctl, points, nominal)
     states = batched_closed_loop(ctl, points, dist, initial_state(initial), nominal, seed, estimate)
     track = np.array([p.get("track_limit", nominal.track_limit) for p in points])
-    return Map(controller, initial, axes, points, held_metrics(states, track), scenario_name,
+    return Map(controller, initial, axes, points, held_metrics(states, track, nominal.control_period), scenario_name,
                "estimated" if estimate else "state", base)
 
 

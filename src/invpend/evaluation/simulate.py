@@ -17,7 +17,7 @@ from invpend.host.files import atomic_write
 from invpend.rig import scalar
 from invpend.rig import step as rig
 from invpend.rig.disturbances import Disturbance, NoDisturbance, pulse_onsets
-from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.params import PlantParams
 from invpend.rig.sensing import estimates_for
 
 EXPERIMENTS = ("white-noise", "pulse")
@@ -74,12 +74,12 @@ def simulate(
     disturbance: Disturbance | None = None,
     initial_state: Sequence[float] | np.ndarray = (0.0, 0.0, math.pi, 0.0),
     duration: float = 10.0,
-    dt: float = CONTROL_PERIOD,
     rng: np.random.Generator | None = None,
     stop_off_track: bool = False,
     estimate: bool | None = None,
 ) -> Trajectory:
-    """Run ``controller`` on the plant for ``duration`` seconds.
+    """Run ``controller`` on the plant for ``duration`` seconds, every control period of the plant
+    (:attr:`~invpend.rig.params.PlantParams.control_period`).
 
     :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
         termination); by default the run continues so that every experiment has the same length.
@@ -95,6 +95,7 @@ def simulate(
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
         raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {shown(duration)}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
+    dt = params.control_period
     n = int(round(duration / dt))
     dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)
     states = np.full((n + 1, 4), np.nan)
@@ -102,7 +103,7 @@ def simulate(
     states[0] = np.asarray(initial_state, dtype=np.float64)
     controller.reset()
     rig_params, wiring = scalar.float_rig(params)
-    wiring = dataclasses.replace(wiring, estimate=estimate, dt=dt)
+    wiring = dataclasses.replace(wiring, estimate=estimate)
     backend = scalar.FLOAT
     state = rig.at_rest(states[0], rig_params, wiring, backend)
     last = n

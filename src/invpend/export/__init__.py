@@ -15,6 +15,7 @@ from invpend.controllers.policy import PolicyController, load_policy
 from invpend.errors import InvalidValue, InvpendError, PolicyError, UsageError
 from invpend.export.c_source import write_c
 from invpend.host.files import check_apart, seed_folders
+from invpend.rig.params import CONTROL_PERIOD
 from invpend.runs.config_file import load_toml
 from invpend.training.presets import identify
 
@@ -75,6 +76,7 @@ def policy_metadata(folder: Path) -> dict:
     """What the exported files record about where the policy came from."""
     meta = json.loads((folder / "policy.json").read_text())
     info = {"run": str(folder.resolve()), "agent": meta.get("agent", "?"), "force_limit": str(meta["force_limit"]),
+            "control_period": str(meta.get("control_period", CONTROL_PERIOD)),
             "preset": "unknown", "plant": "unknown", "seed": "unknown", "rig": meta.get("rig", {}).get("file", "none")}
     try:
         cfg = load_toml(folder / "config.toml")

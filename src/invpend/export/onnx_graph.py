@@ -19,7 +19,6 @@ from onnx import TensorProto, helper, numpy_helper
 from invpend import __version__
 from invpend.controllers.policy import PolicyController
 from invpend.host.files import atomic_write
-from invpend.rig.params import CONTROL_PERIOD
 
 OPSET = 17
 
@@ -34,7 +33,7 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
     inputs = [helper.make_tensor_value_info("state", TensorProto.FLOAT, ["batch", 4])]
     nodes: list = []
     if policy.estimates_velocities:
-        inputs, nodes = _velocity_estimator(inits)
+        inputs, nodes = _velocity_estimator(inits, policy.control_period)
     nodes += [
         helper.make_node("Gather", ["state", "theta_col"], ["theta"], axis=1),
         helper.make_node("Sin", ["theta"], ["sin_theta"]),
@@ -69,10 +68,10 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
     return model
 
 
-def _velocity_estimator(inits: list) -> tuple[list, list]:
+def _velocity_estimator(inits: list, period: float) -> tuple[list, list]:
     """The inputs ``positions`` and ``past_positions`` and the nodes that make ``state`` of them:
     (x, (x - x_past) / Ts, theta, (theta - theta_past) / Ts)."""
-    inits += [numpy_helper.from_array(np.array(CONTROL_PERIOD, np.float32), "period"),
+    inits += [numpy_helper.from_array(np.array(period, np.float32), "period"),
               numpy_helper.from_array(np.array([0], np.int64), "x_col"),
               numpy_helper.from_array(np.array([1], np.int64), "angle_col")]
     inputs = [helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", 2])
@@ -88,7 +87,7 @@ def _velocity_estimator(inits: list) -> tuple[list, list]:
 
 
 def _doc(policy: PolicyController) -> str:
-    period = f"call every {CONTROL_PERIOD * 1000:g} ms, hold the force"
+    period = f"call every {policy.control_period * 1000:g} ms, hold the force"
     if policy.estimates_velocities:
         return ("positions [x (m), theta (rad, 0 upright)] as the encoders read them now, past_positions as read "
                 f"at the last call -> force on the cart (N); velocities estimated inside; {period}")

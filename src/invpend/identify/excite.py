@@ -20,7 +20,7 @@ from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
 from invpend.identify.log import RigLog
 from invpend.rig import step as rig
-from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.params import PlantParams
 from invpend.rig.variation import closed_loop, fixed
 
 __all__ = ["BAND", "VARIANTS", "excitation", "play", "play_mujoco"]
@@ -57,9 +57,10 @@ def shape(plant: PlantParams, duration: float, seed: int = 0) -> np.ndarray:
     """The signal's shape, peak 1, one value per control period: the force that moves a free cart of the rig's
     mass along a multisine path (so that played open loop it ends at rest and does not drift), each sine's
     force of one size, under a slow envelope and with smooth ends."""
-    steps = int(round(duration / CONTROL_PERIOD))
+    period = plant.control_period
+    steps = int(round(duration / period))
     fine = 20  # the path's grid within a period: its second difference is the force
-    t = np.arange(steps * fine + 2) * (CONTROL_PERIOD / fine)
+    t = np.arange(steps * fine + 2) * (period / fine)
     f0 = natural_frequency(plant)
     lo, hi = BAND[0] * f0, BAND[1] * f0
     k = np.arange(1, LINES + 1)
@@ -72,7 +73,7 @@ def shape(plant: PlantParams, duration: float, seed: int = 0) -> np.ndarray:
     window = 0.5 - 0.5 * np.cos(np.pi * ramp)  # smooth: the path, its speed and its force start and end at 0
     envelope = 0.575 + 0.425 * np.cos(2 * np.pi * 2 * t / end)  # twice from 1 to 0.15 and back
     path = path * window * envelope * (t <= end)
-    force = np.diff(path, 2) / (CONTROL_PERIOD / fine) ** 2
+    force = np.diff(path, 2) / (period / fine) ** 2
     # the mean force over each period, which moves the cart through the path's points at the periods' ends
     signal = force[: steps * fine].reshape(steps, fine).mean(axis=1)
     return signal / np.max(np.abs(signal))
@@ -85,7 +86,7 @@ def play(command: np.ndarray, plant: PlantParams, obs_noise: float = 0.0, delay:
     rig's own encoders, quantised, plus ``obs_noise``), from hanging at rest unless ``start`` is given."""
     p = fixed({"action_delay": delay}, plant)
     x0 = jnp.asarray(start if start is not None else (0.0, 0.0, math.pi, 0.0), float)
-    states = np.asarray(_open_loop(jnp.asarray(command, float), p, x0, plant.substeps))
+    states = np.asarray(_open_loop(jnp.asarray(command, float), p, x0, plant))
     positions = states[:-1][:, (0, 2)]
     positions = positions + obs_noise * np.random.default_rng(seed).standard_normal(positions.shape)
     return _encoders(command, positions, plant)
@@ -97,7 +98,8 @@ def play_mujoco(command: np.ndarray, plant: PlantParams, obs_noise: float = 0.0,
     from invpend.controllers.base import OpenLoop
     from invpend.evaluation.mujoco_engine import simulate
 
-    traj = simulate(OpenLoop(command), plant, duration=len(command) * CONTROL_PERIOD, estimate=False)
+    period = plant.control_period
+    traj = simulate(OpenLoop(command, period), plant, duration=len(command) * period, estimate=False)
     positions = traj.states[:-1][:, (0, 2)]
     positions = positions + obs_noise * np.random.default_rng(seed).standard_normal(positions.shape)
     return _encoders(command, positions, plant)
@@ -110,13 +112,13 @@ def _encoders(command, positions, plant: PlantParams) -> RigLog:
 
     c = scalar.constants(plant)
     counts = np.array([read_positions(np.array([x, 0.0, th, 0.0]), c) for x, th in positions])
-    t = np.arange(len(command)) * CONTROL_PERIOD
+    t = np.arange(len(command)) * plant.control_period
     return RigLog(t, np.asarray(command, np.float64), counts[:, 0], counts[:, 1])
 
 
-def _open_loop(command, p, x0, substeps):
+def _open_loop(command, p, x0, plant: PlantParams):
     law = lambda k, reading: (k + 1, command[k])  # noqa: E731
-    return closed_loop(law, jnp.int32(0), x0, jnp.zeros(command.shape[0], float), p, None, substeps)
+    return closed_loop(law, jnp.int32(0), x0, jnp.zeros(command.shape[0], float), p, None, plant)
 
 
 @float64
@@ -140,7 +142,7 @@ def excitation(plant: PlantParams, duration: float = 20.0, margin: float = 0.25,
     rigs = rig.stack([fixed({}, _scaled(plant, v)) for v in variants])
     x0 = jnp.asarray((0.0, 0.0, math.pi, 0.0), float)
     reach = jax.jit(jax.vmap(lambda a, p: jnp.max(jnp.abs(_open_loop(a * jnp.asarray(unit), p, x0,
-                                                                      plant.substeps)[:, 0])), (None, 0)))
+                                                                      plant)[:, 0])), (None, 0)))
 
     def fits(amplitude: float) -> bool:
         return bool(jnp.max(reach(amplitude, rigs)) <= room)

@@ -1,7 +1,8 @@
 """Grey-box identification of a rig from its log: the rig's own step (:mod:`invpend.rig.step`), differentiated in
 JAX, fitted to the logged encoder readings by multiple shooting.
 
-The log is cut into segments of :data:`SEGMENT` periods. Each segment starts from a state of its own (the cart's
+The log is simulated at its own period (the rig's controller may run at another), the command held between rows.
+It is cut into segments of :data:`SEGMENT` seconds. Each segment starts from a state of its own (the cart's
 and pole's positions and velocities and the actuator's force), fitted beside the rig's parameters, and is
 simulated through the logged commands; the residuals are the simulated positions minus the logged ones, each
 channel scaled by its noise. Short segments keep the problem close to linear, so that a poor first guess (the
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -30,7 +32,7 @@ from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
 from invpend.identify.log import RigLog
 from invpend.rig import step as rig
-from invpend.rig.params import CONTROL_PERIOD, PlantParams
+from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
 
 __all__ = ["FITTED", "Identification", "identify"]
@@ -49,12 +51,19 @@ MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "po
 """The largest 95 % half-width at which a parameter counts as identified: 10 % of the value for the masses and the
 length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
 (N*s/m, N, N*m*s, s, N, m/s)."""
-SEGMENT = 25
-"""Periods per shooting segment (0.5 s)."""
+SEGMENT = 0.5
+"""Seconds per shooting segment (25 periods at 20 ms)."""
+READINGS = 25
+"""The most readings a segment compares, evenly spaced (every reading at 20 ms, every 20th at 1 kHz): readings
+closer than the pole's and cart's motion changes add cost and correlated noise, not information. The commands are
+never decimated: each acts over its own period."""
+MAX_SEGMENTS = 64
+"""The most segments fitted (32 s of log), spread evenly over a longer log's moving parts: a long log then costs
+what 32 s do, and its parts all count."""
 HELD_OUT = 0.25
 """The share of the log, at its end, held out of the fit."""
-PREDICT = (10, 50)
-"""On the held-out part: fit the state on the first 10 periods of each 50, predict the other 40."""
+PREDICT = (0.2, 1.0)
+"""On the held-out part: fit the state on the first 0.2 s of each second, predict the other 0.8 s."""
 RK4_REACH = 2.5
 """The fit's sharpest dry friction: ``F_c / (M v_c)`` times the substep at most this (RK4's region of stability ends at
 2.785 on the negative axis; past it the cart's speed chatters about zero where it should stand still)."""
@@ -80,6 +89,14 @@ class Identification:
     held_out: dict[str, np.ndarray]
     """For the figure: 't', the logged 'x' and 'theta', and the predicted 'x_fit', 'theta_fit' (NaN where the
     state was fitted)."""
+    log_period: float = 0.02
+    """The logs' period in s (the median gap between their time stamps)."""
+    jitter: float = 0.0
+    """The largest gap's distance from that period, as a share of it."""
+    used_seconds: float = 0.0
+    """The seconds of log the fit's segments span (the cart moving; at most :data:`MAX_SEGMENTS` segments)."""
+    segments: int = 0
+    """How many segments of :data:`SEGMENT` s the fit used."""
 
 
 def _noise_floor(plant: PlantParams) -> np.ndarray:
@@ -89,55 +106,85 @@ def _noise_floor(plant: PlantParams) -> np.ndarray:
     return np.array([max(x, 1e-5), max(theta, 1e-4)])
 
 
-def _wiring(plant: PlantParams) -> rig.Wiring:
-    return rig.Wiring(substeps=plant.substeps)
+def log_wiring(facts: PlantParams, period: float) -> rig.Wiring:
+    """The rig's loop at a log's ``period``: RK4 substeps no longer than the facts' own (their control period over
+    their substeps)."""
+    substeps = max(1, math.ceil(facts.substeps * period / facts.control_period - 1e-9))
+    return rig.Wiring(substeps=substeps, dt=period)
 
 
-def _sharpest(values: dict, facts: PlantParams):
-    """``values`` with the dry friction's speed v_c no smaller than RK4 at the facts' substeps resolves
+def _sharpest(values: dict, wiring: rig.Wiring):
+    """``values`` with the dry friction's speed v_c no smaller than RK4 at the loop's substeps resolves
     (:data:`RK4_REACH`): a rail that sticks pulls the fit towards a true sign, and past the integrator's stability
     the simulated cart chatters instead of sticking."""
     values = dict(values)
-    rate = RK4_REACH * facts.substeps / CONTROL_PERIOD
+    rate = RK4_REACH * wiring.substeps / wiring.dt
     floor = values["coulomb_friction"] / (values["cart_mass"] * rate) * (1 + 1e-6)
     values["coulomb_speed"] = jnp.maximum(values["coulomb_speed"], floor) if isinstance(floor, jax.Array) \
         else max(values["coulomb_speed"], floor)
     return values
 
 
-def _rig(z, facts: PlantParams):
-    return fixed(_sharpest(dict(zip(FITTED, z * SCALE, strict=True)), facts), facts)
+def _rig(z, facts: PlantParams, wiring: rig.Wiring):
+    return fixed(_sharpest(dict(zip(FITTED, z * SCALE, strict=True)), wiring), facts)
 
 
-def _simulate(z, local, commands, facts: PlantParams):
+def _simulate(z, local, commands, facts: PlantParams, wiring: rig.Wiring):
     """Positions (x, theta) at the segment's start and after each of its commands: (len(commands) + 1, 2)."""
-    p = _rig(z, facts)
+    p = _rig(z, facts, wiring)
     start = local[:4]
     state = rig.RigState(start, local[4], jnp.zeros(rig.MAX_DELAY + 1, float), jnp.zeros(2, float),
                          jnp.zeros((), float))
 
     def period(state, u):
-        state = rig.drive(state, u, p, _wiring(facts))
+        state = rig.drive(state, u, p, wiring)
         return state, state.plant[jnp.array([0, 2])]
 
     _, positions = jax.lax.scan(period, state, commands)
     return jnp.concatenate([start[jnp.array([0, 2])][None], positions])
 
 
+STILL = 0.02
+"""The window in s over which a cart that moves at most two encoder counts stands still (one period at 20 ms)."""
+
+
 def stuck_periods(log: RigLog, resolution: float) -> np.ndarray:
-    """The control periods in which the cart stood still (moved at most two counts over this period and the one
-    before): where a rig's static friction held it, which the smooth dry friction of invpend's model (a sign
-    through zero, no stiction) cannot show."""
-    step = np.abs(np.diff(log.x))
-    small = step <= 2 * max(resolution, 1e-5)
-    return small & np.concatenate([[True], small[:-1]])
+    """The log's periods in which the cart stood still (moved at most two counts over :data:`STILL` seconds up to
+    this period's end, and over the window before): where a rig's static friction held it, which the smooth dry
+    friction of invpend's model (a sign through zero, no stiction) cannot show."""
+    k = max(1, int(round(STILL / log.period)))
+    ahead = np.concatenate([log.x[k:], np.repeat(log.x[-1], k)])
+    moved = np.abs(ahead - log.x)[:-1]  # over the k periods from each period's start
+    small = moved <= 2 * max(resolution, 1e-5)
+    return small & np.concatenate([np.ones(k, bool), small[:-k]])[:len(small)]
 
 
-def _segments(log: RigLog, length: int, resolution: float = 0.0):
+def segment_shape(period: float) -> tuple[int, int]:
+    """(periods, stride) of a segment at a log's ``period``: :data:`SEGMENT` seconds, its readings compared every
+    ``stride`` periods (at most :data:`READINGS` of them)."""
+    stride = max(1, math.ceil(SEGMENT / period / READINGS - 1e-9))
+    return stride * max(1, int(round(SEGMENT / period / stride))), stride
+
+
+END_STOP = 0.005
+"""How near the rail's end (m) a reading counts as at the end stop: a collision the model does not hold."""
+
+
+def blocked_periods(log: RigLog, resolution: float, track_limit: float) -> np.ndarray:
+    """The log's periods the model cannot show: the cart standing still (:func:`stuck_periods`), at an end stop
+    (within :data:`END_STOP` of ``track_limit``), or the pole's sensor jumping (wrapping or saturating: more than a
+    radian in a period)."""
+    near_end = np.abs(log.x) >= track_limit - END_STOP
+    jumps = np.abs(np.diff(log.theta)) > 1.0
+    return stuck_periods(log, resolution) | near_end[:-1] | near_end[1:] | jumps
+
+
+def _segments(log: RigLog, length: int, resolution: float = 0.0, track_limit: float = math.inf):
     """(starts, commands (S, length), readings (S, length + 1, 3)) of ``log``'s segments: x, theta and the weight of
-    each reading, 1 until the cart first stands still in the segment (:func:`stuck_periods`) and 0 from then on.
-    Each segment starts at a period in which the cart moves."""
-    stuck = stuck_periods(log, resolution)
+    each reading, 1 until the model first cannot show the segment (:func:`blocked_periods`) and 0 from then on.
+    Each segment starts at a period in which the cart moves; of more than :data:`MAX_SEGMENTS`, as many spread
+    evenly."""
+    stuck = blocked_periods(log, resolution, track_limit)
     found: list[int] = []
     s = 0
     while s + length < len(log.t):
@@ -148,6 +195,8 @@ def _segments(log: RigLog, length: int, resolution: float = 0.0):
         found.append(start)
         s = start + length
     starts = np.asarray(found, int)
+    if len(starts) > MAX_SEGMENTS:
+        starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_SEGMENTS)).astype(int)]
     if not len(starts):
         return starts, np.zeros((0, length)), np.zeros((0, length + 1, 3))
     commands = np.stack([log.command[s:s + length] for s in starts])
@@ -162,7 +211,7 @@ def _first_states(log: RigLog, starts, z, facts: PlantParams) -> np.ndarray:
     actuator gives for the previous command."""
     x, th = log.x, log.theta
     prev, nxt = np.maximum(starts - 1, 0), np.minimum(starts + 1, len(x) - 1)
-    span = (nxt - prev) * CONTROL_PERIOD
+    span = (nxt - prev) * log.period
     deadband = float(z[FITTED.index("force_deadband")] * SCALE[FITTED.index("force_deadband")])
     u = log.command[prev] * (starts > 0)
     force = np.clip(u - np.clip(u, -deadband, deadband), -facts.force_limit, facts.force_limit)
@@ -173,8 +222,10 @@ class _Problem:
     """The multiple-shooting least-squares problem over stretches of log (one per log), its Jacobian per segment."""
 
     def __init__(self, facts: PlantParams, sigma: np.ndarray, commands: np.ndarray, readings: np.ndarray,
-                 layout: list | None = None):
-        self.facts, self.sigma = facts, jnp.asarray(sigma)
+                 wiring: rig.Wiring, stride: int = 1, layout: list | None = None):
+        """``readings`` (S, periods // stride + 1, 3): every ``stride``-th of the segments' readings, from the
+        first."""
+        self.facts, self.sigma, self.wiring = facts, jnp.asarray(sigma), wiring
         self.layout = layout or []
         """(log, segment starts) of each log, for the segments' first guesses."""
         self.commands, self.readings = jnp.asarray(commands), jnp.asarray(readings)
@@ -185,21 +236,29 @@ class _Problem:
 
         def residual(z, offset, guess, commands, readings):
             local = guess + offset * jnp.asarray(LOCAL_SCALE)
-            error = (_simulate(z, local, commands, facts) - readings[:, :2]) / sigma_
+            error = (_simulate(z, local, commands, facts, wiring)[::stride] - readings[:, :2]) / sigma_
             return (error * readings[:, 2:]).reshape(-1)
 
         self._residuals = jax.jit(jax.vmap(residual, (None, 0, 0, 0, 0)))
         self._jacobians = jax.jit(jax.vmap(jax.jacfwd(residual, argnums=(0, 1)), (None, 0, 0, 0, 0)))
 
     @classmethod
-    def of(cls, parts: list[RigLog], facts: PlantParams, length: int, sigma: np.ndarray) -> _Problem:
-        """The problem over the segments of ``parts`` (:func:`_segments`)."""
-        cut = [(part, _segments(part, length, facts.x_resolution)) for part in parts]
+    def of(cls, parts: list[RigLog], facts: PlantParams, sigma: np.ndarray) -> _Problem:
+        """The problem over the segments of ``parts`` (:func:`_segments`, :func:`segment_shape` at their period)."""
+        period = parts[0].period
+        length, stride = segment_shape(period)
+        cut = [(part, _segments(part, length, facts.x_resolution, facts.track_limit)) for part in parts]
         cut = [(part, c) for part, c in cut if len(c[0])]
         if not cut:
             raise InvalidValue("the cart stands still all through the log: nothing to identify a rig from")
         return cls(facts, sigma, np.concatenate([c for _, (_, c, _) in cut]),
-                   np.concatenate([r for _, (_, _, r) in cut]), [(part, starts) for part, (starts, _, _) in cut])
+                   np.concatenate([r[:, ::stride] for _, (_, _, r) in cut]), log_wiring(facts, period), stride,
+                   [(part, starts) for part, (starts, _, _) in cut])
+
+    @property
+    def seconds(self) -> float:
+        """The seconds of log its segments span."""
+        return self.count * self.commands.shape[1] * self.wiring.dt
 
 
     def first_states(self, z) -> jnp.ndarray:
@@ -286,18 +345,22 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     logs = [logs] if isinstance(logs, RigLog) else list(logs)
     guess = guess or facts
     last = logs[-1]
+    period = last.period
+    if any(not math.isclose(log.period, period, rel_tol=1e-6) for log in logs):
+        raise InvalidValue(f"the logs come at different periods ({', '.join(f'{log.period:g}' for log in logs)} s); "
+                           f"fit logs of one period together")
     steps = len(last.t)
     cut = int(round(steps * (1 - HELD_OUT)))
     parts, held = [*logs[:-1], last.part(0, cut)], last.part(cut, steps)
     seconds = sum(log.seconds for log in logs)
-    if cut < 4 * SEGMENT or len(held.t) < PREDICT[1]:
+    if cut * period < 4 * SEGMENT or len(held.t) * period < PREDICT[1] - 1e-9:
         raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
     if all(np.ptp(log.command) == 0.0 for log in logs):
         raise InvalidValue("the log's command never changes: nothing to identify a rig from")
     upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05])
     z0 = np.array([getattr(guess, name) for name in FITTED]) / SCALE
     sigma = _noise_floor(facts)
-    problem = _Problem.of(parts, facts, SEGMENT, sigma)
+    problem = _Problem.of(parts, facts, sigma)
     first = problem.first_states(z0)
     free = np.array([name not in known for name in FITTED])
     v, out = _solve(problem, z0, first, upper, free=free)
@@ -305,20 +368,44 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     r = out.fun.reshape(problem.count, -1, 2)
     used = problem.used.reshape(problem.count, -1, 2)
     sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))
-    problem = _Problem.of(parts, facts, SEGMENT, sigma)
+    problem = _Problem.of(parts, facts, sigma)
     v, out = _solve(problem, v[:len(FITTED)], first + jnp.asarray(v[len(FITTED):].reshape(problem.count, -1)
                                                                   * LOCAL_SCALE), upper, free=free)
     z = v[:len(FITTED)]
-    values = {name: float(value) for name, value in _sharpest(dict(zip(FITTED, z * SCALE, strict=True)), facts).items()
-              if name not in known}
-    intervals, identified = _intervals(out, problem, values, free)
+    values = {name: float(value) for name, value in
+              _sharpest(dict(zip(FITTED, z * SCALE, strict=True)), problem.wiring).items() if name not in known}
+    intervals, identified = _intervals(out, problem, values, free, _clamped(values, z, upper, problem.wiring))
     plant = facts.replace(**values)
     rms, curves = _held_out(held, plant, guess.replace(**{k: getattr(facts, k) for k in known}), sigma)
-    held_seconds = (steps - cut) * CONTROL_PERIOD
-    return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves)
+    held_seconds = (steps - cut) * period
+    return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves,
+                          period, max(log.jitter for log in logs), problem.seconds, problem.count)
 
 
-def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarray):
+PHYSICAL_ZERO = ("cart_friction", "coulomb_friction", "pivot_friction", "actuator_lag", "force_deadband")
+"""The fitted parameters whose lower bound, zero, is the physics' own: none of it. The others' bounds are the
+fit's (a mass of 10 g, a dry friction's speed RK4 resolves)."""
+
+
+def _clamped(values: dict[str, float], z: np.ndarray, upper: np.ndarray, wiring: rig.Wiring) -> set[str]:
+    """The fitted parameters that ended on a bound of the fit's rather than of the physics (:data:`PHYSICAL_ZERO`):
+    the log says only that the value lies beyond it, so they cannot be identified."""
+    scaled = z * SCALE
+    floor = _sharpest({**values, "coulomb_speed": 0.0}, wiring)["coulomb_speed"] if "coulomb_speed" in values \
+        else 0.0
+    out = set()
+    for i, name in enumerate(FITTED):
+        if name not in values:
+            continue
+        low = max(LOWER[i], floor) if name == "coulomb_speed" else LOWER[i]
+        at_low = name not in PHYSICAL_ZERO and values[name] <= low * (1 + 1e-3)
+        if at_low or scaled[i] >= upper[i] * (1 - 1e-3):
+            out.add(name)
+    return out
+
+
+def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarray,
+               clamped: frozenset[str] | set[str] = frozenset()):
     n = int(free.sum())
     names = [name for name, f in zip(FITTED, free, strict=True) if f]
     scale = SCALE[free]
@@ -339,27 +426,42 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
         bottom = min(float(lower[i]), value)
         intervals[name] = (max(value - half, bottom), value + half) if math.isfinite(half) else (bottom, math.inf)
         kind, size = MATTERS[name]
-        identified[name] = half <= (size * value if kind == "relative" else size)
+        identified[name] = half <= (size * value if kind == "relative" else size) and name not in clamped
+        if name in clamped:  # the truth lies beyond the bound: the interval reaches past it, the curvature is moot
+            low_side = value <= float(lower[i]) * 1.001 or name == "coulomb_speed"
+            intervals[name] = (0.0, max(value + half, value * 2)) if low_side else (value - half, math.inf)
     return intervals, identified
 
 
+MAX_PREDICTIONS = 16
+"""The most seconds of the held-out part predicted, spread evenly over it."""
+
+
 def _held_out(held: RigLog, plant: PlantParams, prior: PlantParams, sigma) -> tuple[dict, dict]:
-    """Predict each second of ``held`` from a state fitted to its first 0.2 s, with the fitted plant and the prior."""
-    fit_n, length = PREDICT
+    """Predict each second of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) from a state fitted to its
+    first 0.2 s, with the fitted plant and the prior."""
+    period = held.period
+    fit_n, length = (int(round(s / period)) for s in PREDICT)
+    stride = max(1, math.ceil(fit_n / 10))
+    fit_n = stride * max(1, fit_n // stride)
+    wiring = log_wiring(plant, period)
     rms, curves = {}, {"t": held.t, "x": held.x, "theta": held.theta}
+    starts = np.arange(0, len(held.t) - length + 1, length)
+    if len(starts) > MAX_PREDICTIONS:
+        starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_PREDICTIONS)).astype(int)]
+    commands = jnp.asarray(np.stack([held.command[s:s + length - 1] for s in starts]))
     for label, p in (("", plant), ("_prior", prior)):
         z = np.array([getattr(p, name) for name in FITTED]) / SCALE
         predicted = np.full((len(held.t), 2), np.nan)
-        starts = np.arange(0, len(held.t) - length + 1, length)
-        heads = [np.stack([held.x[s:s + fit_n + 1], held.theta[s:s + fit_n + 1], np.ones(fit_n + 1)], 1)
+        heads = [np.stack([held.x[s:s + fit_n + 1], held.theta[s:s + fit_n + 1], np.ones(fit_n + 1)], 1)[::stride]
                  for s in starts]
-        head = _Problem(p, sigma, np.stack([held.command[s:s + fit_n] for s in starts]), np.stack(heads))
+        head = _Problem(p, sigma, np.stack([held.command[s:s + fit_n] for s in starts]), np.stack(heads), wiring,
+                        stride)
         first = jnp.asarray(_first_states(held, starts, z, p))
         v, _ = _solve(head, z, first, np.full(len(FITTED), np.inf), fit_globals=False)
-        states = np.asarray(first) + v[len(FITTED):].reshape(len(starts), -1) * LOCAL_SCALE
-        for s, local in zip(starts, states, strict=True):
-            positions = np.asarray(_simulate(jnp.asarray(z), jnp.asarray(local),
-                                             jnp.asarray(held.command[s:s + length - 1]), p))
+        states = jnp.asarray(np.asarray(first) + v[len(FITTED):].reshape(len(starts), -1) * LOCAL_SCALE)
+        runs = jax.jit(jax.vmap(partial(_simulate, facts=p, wiring=wiring), (None, 0, 0)))
+        for s, positions in zip(starts, np.asarray(runs(jnp.asarray(z), states, commands)), strict=True):
             predicted[s + fit_n:s + length] = positions[fit_n:]
         seen = ~np.isnan(predicted[:, 0])
         rms["x" + label] = float(np.sqrt(np.mean((predicted[seen, 0] - held.x[seen]) ** 2)))

@@ -1,12 +1,18 @@
-"""A rig's log: what a real rig gives, one row per control period.
+"""A rig's log: what a real rig gives, one row per period of its logging loop.
 
     t,command,x,theta
     0.00,0.0,0.0000,3.1416
     0.02,1.5,0.0000,3.1416
 
-Units s, N, m and rad (theta = 0 upright, pi hanging, as everywhere in invpend). The command in a row acts from
-its ``t`` to the next row's; the encoders' readings are taken at ``t``, before it acts. No velocities: a rig
-gives none. :func:`read_log` refuses, in one line, a log of another period, with missing rows, or too short.
+Units s, m and rad (theta = 0 upright, pi hanging, as everywhere in invpend); the command in newtons, or in the rig's
+own unit (volts, PWM duty) with its gain given (``command_gain``, newtons per unit). The command in a row acts from
+its ``t`` to the next row's (held between rows); the encoders' readings are taken at ``t``, before it acts. No
+velocities: a rig gives none.
+
+The rows come at the log's own period, any from :data:`MIN_PERIOD` to :data:`MAX_PERIOD`: the median gap between
+time stamps. Real-time loops jitter: gaps within :data:`JITTER` of the period are taken as one period (and
+:attr:`RigLog.jitter` says how far they went). :func:`read_log` refuses, in one line, gaps beyond that (rows missing),
+rows out of order, or a log too short.
 """
 
 from __future__ import annotations
@@ -20,15 +26,18 @@ import numpy as np
 
 from invpend.errors import InvalidValue, shown
 from invpend.host.files import atomic_write, not_a_regular_file
-from invpend.rig.params import CONTROL_PERIOD
 
 COLUMNS = ("t", "command", "x", "theta")
 MIN_SECONDS = 5.0
 """The shortest log :func:`read_log` takes: a few swings of the pole (about 1.3 s each) to fit on, and some held out."""
+MIN_PERIOD, MAX_PERIOD = 5e-4, 0.05
+"""The logs' periods taken, in s: 0.5 ms (2 kHz) to 50 ms (20 Hz)."""
+JITTER = 0.05
+"""How far a gap between rows may stray from the log's period, as a share of it: real-time loops are a few % off."""
 
 
 class RigLog(NamedTuple):
-    """A log's columns as float64 arrays, one entry per control period."""
+    """A log's columns as float64 arrays, one entry per period of the log."""
 
     t: np.ndarray
     command: np.ndarray
@@ -36,16 +45,32 @@ class RigLog(NamedTuple):
     theta: np.ndarray
 
     @property
+    def period(self) -> float:
+        """The log's period in s: the median gap between its time stamps (rounded to 0.1 us)."""
+        return float(np.round(np.median(np.diff(self.t)), 7)) if len(self.t) > 1 else 0.0
+
+    @property
+    def jitter(self) -> float:
+        """The largest gap's distance from the period, as a share of it."""
+        period = self.period
+        return float(np.max(np.abs(np.diff(self.t) - period)) / period) if period > 0 else 0.0
+
+    @property
     def seconds(self) -> float:
-        return len(self.t) * CONTROL_PERIOD
+        return len(self.t) * self.period
 
     def part(self, start: int, stop: int) -> RigLog:
         return RigLog(*(column[start:stop] for column in self))
 
+    def scaled(self, gain: float) -> RigLog:
+        """The log with its command in newtons: the rig's unit times ``gain`` (N per unit)."""
+        return self._replace(command=self.command * gain)
+
 
 def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
-    """The log at ``path``, checked: the header, numbers in every cell, one row each control period with none
-    missing, and at least ``min_seconds`` of it."""
+    """The log at ``path``, checked: the header, numbers in every cell, rows at one period from
+    :data:`MIN_PERIOD` to :data:`MAX_PERIOD` (within :data:`JITTER`) with none missing, and at least ``min_seconds``
+    of it."""
     why = not_a_regular_file(path)
     if why:
         raise InvalidValue(f"log {path} {why}")
@@ -82,7 +107,8 @@ def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
 
 
 def check_periods(log: RigLog, where: str) -> None:
-    """One row every control period, none missing, none repeated."""
+    """One row every period of the log (within :data:`JITTER`), none missing, none repeated, the period within
+    :data:`MIN_PERIOD` to :data:`MAX_PERIOD`."""
     if len(log.t) < 2:
         raise InvalidValue(f"log {where} has fewer than two rows")
     gaps = np.diff(log.t)
@@ -91,29 +117,91 @@ def check_periods(log: RigLog, where: str) -> None:
         i = int(back[0])
         raise InvalidValue(f"log {where}: rows out of order: t = {log.t[i + 1]:g} s follows t = {log.t[i]:g} s "
                            f"(the rows must be in time order, one per period)")
-    bad = np.flatnonzero(np.abs(gaps - CONTROL_PERIOD) > 1e-3 * CONTROL_PERIOD)
+    period = log.period
+    if not MIN_PERIOD <= period <= MAX_PERIOD:
+        raise InvalidValue(f"log {where}: rows {period:g} s apart; invpend takes logs of {MIN_PERIOD * 1000:g} to "
+                           f"{MAX_PERIOD * 1000:g} ms a row")
+    bad = np.flatnonzero(np.abs(gaps - period) > JITTER * period)
     if bad.size:
         i = int(bad[0])
         gap = gaps[i]
-        if np.ptp(gaps) < 1e-3 * CONTROL_PERIOD:  # every row the same time apart: another period
-            raise InvalidValue(f"log {where}: rows {gap:g} s apart; invpend's control period is {CONTROL_PERIOD:g} s "
-                               f"(one row per period)")
-        if gap > CONTROL_PERIOD and abs(gap / CONTROL_PERIOD - round(gap / CONTROL_PERIOD)) < 1e-3:
-            raise InvalidValue(f"log {where}: {round(gap / CONTROL_PERIOD) - 1:.0f} rows missing after t = "
-                               f"{log.t[i]:g} s")
-        raise InvalidValue(f"log {where}: rows {gap:g} s apart after t = {log.t[i]:g} s; invpend's control period is "
-                           f"{CONTROL_PERIOD:g} s (one row per period)")
+        if gap > period and round(gap / period) >= 2 and abs(gap / period - round(gap / period)) < 2 * JITTER:
+            raise InvalidValue(f"log {where}: {round(gap / period) - 1:.0f} rows missing after t = {log.t[i]:g} s "
+                               f"(the log's period is {period:g} s)")
+        raise InvalidValue(f"log {where}: rows {gap:g} s apart after t = {log.t[i]:g} s, where the log's period is "
+                           f"{period:g} s: more than {JITTER:.0%} off (one row per period)")
+
+
+def check_against(log: RigLog, facts, where: str) -> None:
+    """The log agrees with the rig's facts (a :class:`~invpend.rig.params.PlantParams`), checked before any fit: no
+    reading beyond the rail, no command beyond the force limit. One line naming the first row that does not."""
+    beyond = np.flatnonzero(np.abs(log.x) > facts.track_limit * (1 + 1e-9))
+    if beyond.size:
+        i = int(beyond[0])
+        raise InvalidValue(f"log {where}: x = {log.x[i]:g} m at t = {log.t[i]:g} s is beyond the rail "
+                           f"(track_limit {facts.track_limit:g} m): is the rail given right, or x in m?")
+    over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9))
+    if over.size:
+        i = int(over[0])
+        raise InvalidValue(f"log {where}: a command of {log.command[i]:g} N at t = {log.t[i]:g} s is beyond the "
+                           f"force limit ({facts.force_limit:g} N): is the limit given right, or the command's "
+                           f"gain (--command-gain)?")
+
+
+REST = 1.5
+"""The seconds over which :func:`pole_zero` reads the hanging pole's centre: more than one swing of a rig's pole (about
+1 s), the cart still (within a millimetre: at rest, or held at an end stop) and the pole within 0.6 rad."""
+
+
+def pole_zero(log: RigLog, where: str) -> float:
+    """The pole's sensor offset in rad: the centre of the hanging pole's swing (its resting angle, or the middle of a
+    free swing's extremes) while the cart stands still, minus pi; 0 if the cart never stands still that long.
+    A pole resting near theta = 0 (a log that counts 0 hanging), or angles that look like degrees, are refused in one
+    line: invpend counts theta in rad, 0 upright and pi hanging."""
+    if np.ptp(log.theta) > 8 * math.pi and np.max(np.abs(log.theta)) > 90:
+        raise InvalidValue(f"log {where}: theta spans {np.ptp(log.theta):.4g}; is it in degrees? invpend takes rad "
+                           f"(0 upright, pi hanging)")
+    k = max(2, int(round(REST / log.period)))
+    if len(log.t) <= k:
+        return 0.0
+    windows = np.lib.stride_tricks.sliding_window_view
+    angles = windows(log.theta, k)
+    still = (np.ptp(angles, axis=1) <= 0.6) & (np.ptp(windows(log.x, k), axis=1) <= 1e-3)
+    if not still.any():
+        return 0.0
+    rest = float(np.median(0.5 * (angles.max(axis=1) + angles.min(axis=1))[still]))
+    offset = math.remainder(rest - math.pi, 2 * math.pi)
+    if abs(offset) <= 0.5:
+        return offset
+    if abs(math.remainder(rest, 2 * math.pi)) <= 0.5:
+        raise InvalidValue(f"log {where}: the pole rests at theta = {rest:.3g} rad, which this log counts as "
+                           f"hanging; invpend counts 0 upright and pi hanging (add pi to theta)")
+    raise InvalidValue(f"log {where}: the pole rests at theta = {rest:.3g} rad, neither hanging (pi) nor near it: "
+                       f"cannot tell the angle's convention (invpend: rad, 0 upright, pi hanging)")
+
+
+def zeroed(log: RigLog, where: str) -> tuple[RigLog, float]:
+    """(``log`` with the pole's sensor offset taken off theta, the offset in rad: :func:`pole_zero`)."""
+    offset = pole_zero(log, where)
+    return log._replace(theta=log.theta - offset), offset
+
+
+def _decimals(period: float) -> int:
+    """The decimals a time stamp needs at ``period``: 2 at 20 ms, 3 at 1 ms or 21 ms."""
+    return next((d for d in range(2, 8) if abs(round(period, d) - period) < 1e-9), 7)
 
 
 def write_log(path: str | Path, log: RigLog) -> None:
     """Write ``log`` as :func:`read_log` reads it, atomically."""
-    lines = [",".join(COLUMNS)] + [f"{t:.2f},{u:.9g},{x:.9g},{th:.9g}" for t, u, x, th in zip(*log, strict=True)]
+    d = _decimals(log.period)
+    lines = [",".join(COLUMNS)] + [f"{t:.{d}f},{u:.9g},{x:.9g},{th:.9g}" for t, u, x, th in zip(*log, strict=True)]
     text = "\n".join(lines) + "\n"
     atomic_write(Path(path), lambda f: f.write(text.encode()))
 
 
 def write_signal(path: str | Path, t: np.ndarray, command: np.ndarray) -> None:
     """An excitation signal to play on a rig: ``t,command``, one row per control period."""
-    lines = ["t,command"] + [f"{a:.2f},{u:.9g}" for a, u in zip(t, command, strict=True)]
+    d = _decimals(float(t[1] - t[0])) if len(t) > 1 else 2
+    lines = ["t,command"] + [f"{a:.{d}f},{u:.9g}" for a, u in zip(t, command, strict=True)]
     text = "\n".join(lines) + "\n"
     atomic_write(Path(path), lambda f: f.write(text.encode()))

@@ -11,10 +11,15 @@ from invpend.rig.rigfile import RigFile
 __all__ = ["plot_fit", "rig_file", "summary"]
 
 
-def rig_file(result: Identification, log_path: str, facts: tuple[str, ...]) -> RigFile:
+def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], command_gain: float = 1.0,
+             theta_offsets: list[float] | None = None) -> RigFile:
     """The rig file of ``result``: the fitted values, their intervals, which the log pinned down, and the facts."""
     rms = result.held_out_rms
-    fit = {"log": str(log_path), "seconds_fitted": result.fit_seconds, "seconds_held_out": result.held_out_seconds,
+    fit = {"log": str(log_path), "log_period_s": result.log_period, "log_jitter": result.jitter,
+           "command_gain_n_per_unit": command_gain, "theta_offset_rad": list(theta_offsets or [0.0]),
+           "segments": result.segments,
+           "seconds_in_segments": result.used_seconds,
+           "seconds_fitted": result.fit_seconds, "seconds_held_out": result.held_out_seconds,
            "held_out_rms_x_m": rms["x"], "held_out_rms_theta_rad": rms["theta"],
            "prior_rms_x_m": rms["x_prior"], "prior_rms_theta_rad": rms["theta_prior"]}
     values = {k: _round(v) for k, v in result.values.items()}

@@ -47,7 +47,6 @@ from invpend.reproduction.plots import (
 from invpend.reproduction.results import EXPERIMENT_DURATION, EXPERIMENTS, ControllerRuns, Summary
 from invpend.reproduction.stats import Estimate
 from invpend.rig.disturbances import Pulse, pulse_onsets
-from invpend.rig.params import CONTROL_PERIOD
 from invpend.training.config import TrainConfig
 from invpend.training.presets import apply_preset
 from invpend.training.validation import SUITE
@@ -303,7 +302,7 @@ def _suite() -> str:
 
 
 def _episode_s() -> float:
-    return TrainConfig().task.max_steps * CONTROL_PERIOD
+    return TrainConfig().task.duration
 
 
 def kept_section(table: Table, plan) -> str:

@@ -22,8 +22,8 @@ against the swing-up's speeds (about 1 m/s), large enough for RK4 at 2 ms (F_c/v
 stays far inside its stability region for F_c up to a few N)."""
 
 CONTROL_PERIOD = 0.02
-"""Ts: the controller acts every 20 ms with zero-order hold (MathWorks example). It is not a field of
-:class:`PlantParams` because the agents' discretised noise and the experiments' time bases assume it."""
+"""Ts: the paper's control period, 20 ms with zero-order hold (MathWorks example): the default of
+:attr:`PlantParams.control_period`, which every loop reads."""
 
 __all__ = ["CONTROL_PERIOD", "COULOMB_SPEED", "POLE_INERTIA_KINDS", "ParameterError", "PlantParams", "centroid_inertia",
            "field_names", "motor_terms"]
@@ -34,6 +34,7 @@ MAX_SUBSTEPS = 1000
 BOUNDS = {
     "cart_mass": (1e-12, 1e4, "kg"), "pole_mass": (1e-12, 1e4, "kg"), "pole_half_length": (1e-3, 100.0, "m"),
     "gravity": (1e-3, 1e3, "m/s^2"), "force_limit": (1e-3, 1e6, "N"), "coulomb_speed": (1e-6, 10.0, "m/s"),
+    "control_period": (1e-4, 0.5, "s"),
 }
 """The ranges beyond which a plant's number does harm rather than describe a rig (a mass of 1e-300 kg makes the LQR's
 Riccati equation singular): far wider than any real cart-pole's."""
@@ -64,6 +65,11 @@ class PlantParams:
     """'rod': uniform rod of length 2l, inertia m*l^2/3 about its centroid (*ours*); 'point': inertia 0."""
     substeps: int = 10
     """RK4 substeps per control period (*ours*: 10 substeps of 2 ms at Ts = 20 ms)."""
+    control_period: float = CONTROL_PERIOD
+    """Ts in s: the rig's controller reads its sensors and sends a command every period, and the command is held
+    until the next (zero-order hold). A fact of the rig (its real-time loop's period), read by every loop: the rig's
+    step, the task's steps per episode, the agents' exploration noise, the classical controllers, the exported
+    policies. Default :data:`CONTROL_PERIOD`, the paper's 20 ms."""
     coulomb_friction: float = 0.0
     """Dry friction F_c on the cart in N, force -F_c*tanh(x_dot/v_c) with v_c = :attr:`coulomb_speed`
     (a smooth sign, after Andersson, Söderberg and Björklund 2007; no stiction). Real rails: up to about 1 N.
@@ -129,7 +135,7 @@ class PlantParams:
 
     def _check_ranges(self) -> None:
         for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "force_limit", "track_limit",
-                     "coulomb_speed"):
+                     "coulomb_speed", "control_period"):
             if getattr(self, name) <= 0:
                 raise ParameterError(f"{name} must be positive, got {shown(getattr(self, name))}")
         for name, (low, high, unit) in BOUNDS.items():

@@ -87,6 +87,5 @@ def float_rig(params: PlantParams, obs_noise: float = 0.0, action_delay: int = 0
         raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
     obs_noise = real_number("obs_noise", obs_noise)
     action_delay = whole_number("action_delay", action_delay, 0, rig.MAX_DELAY)
-    wiring = rig.Wiring(substeps=params.substeps, delayed=action_delay > 0, noisy=obs_noise > 0,
-                        estimate=params.has_encoders)
+    wiring = rig.Wiring.of(params, delayed=action_delay > 0, noisy=obs_noise > 0, estimate=params.has_encoders)
     return rig.RigParams(constants(params), params.track_limit, float(obs_noise), np.int32(action_delay)), wiring

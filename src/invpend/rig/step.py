@@ -84,7 +84,13 @@ class Wiring:
     estimate: bool = False
     """The reading is the encoders' positions and velocities estimated from them (:mod:`invpend.rig.sensing`)."""
     dt: float = CONTROL_PERIOD
-    """The control period in s."""
+    """The control period in s (the plant's :attr:`~invpend.rig.params.PlantParams.control_period`)."""
+
+    @classmethod
+    def of(cls, plant: Any, **stages: bool) -> Wiring:
+        """The wiring of a loop on ``plant`` (a :class:`~invpend.rig.params.PlantParams`): its substeps and control
+        period, with the ``stages`` named (``delayed``, ``noisy``, ``estimate``)."""
+        return cls(substeps=plant.substeps, dt=plant.control_period, **stages)
 
 
 class Backend(NamedTuple):

@@ -27,7 +27,9 @@ from invpend.rig.plant import array_namespace, constants
 from invpend.rig.step import MAX_DELAY, RigParams
 
 IMPERFECTIONS = ("obs_noise", "action_delay")
-PLANT_VARIABLES = tuple(f.name for f in dataclasses.fields(PlantParams) if f.name not in ("pole_inertia", "substeps"))
+PLANT_VARIABLES = tuple(f.name for f in dataclasses.fields(PlantParams)
+                        if f.name not in ("pole_inertia", "substeps", "control_period"))
+"""The plant's parameters a range may vary; its kind of pole, substeps and control period are the loop's shape."""
 VARIABLES = PLANT_VARIABLES + IMPERFECTIONS
 
 
@@ -117,9 +119,11 @@ def draw(ranges: tuple[tuple[str, float, float], ...], key, nominal: PlantParams
     return fixed(values, nominal)
 
 
-def closed_loop(law, memory0, start, disturbance, v: RigParams, key, substeps: int, estimate: bool = False):
+def closed_loop(law, memory0, start, disturbance, v: RigParams, key, nominal: PlantParams, estimate: bool = False):
     """One closed loop of ``law(memory, reading) -> (memory, force)`` on the rig ``v`` from ``start``, with
     ``disturbance`` (N, one value per control step): the states (steps + 1, 4). Pure, for ``vmap``.
+
+    :param nominal: the plant whose substeps and control period the loop takes (``v`` may vary its other numbers)
 
     :param key: draws the sensor noise, one draw for the whole run; None for a batch in which no rig has any:
         the draws are most of the cost of a small policy's loop beside its network.
@@ -131,7 +135,7 @@ def closed_loop(law, memory0, start, disturbance, v: RigParams, key, substeps: i
         noise = rig.sensor_noise(key, v, (steps, 4))
     else:
         noise = jnp.zeros((steps, 4), float)
-    wiring = rig.Wiring(substeps=substeps, delayed=True, estimate=estimate)
+    wiring = rig.Wiring.of(nominal, delayed=True, estimate=estimate)
 
     def tick(carry, inputs):
         state, memory = carry

@@ -141,13 +141,28 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
         }) if agent != base.agent else base.agent_config
     except InvalidValue as e:
         raise ConfigError(str(e)) from None
+    plant = _build(PlantParams, data.get("plant", {}), base.plant, "plant")
     sections = {
         "agent_config": _build(AgentConfig, _flattened(data.get("agent_config", {}), agent), agent_base,
                                "agent_config"),
-        "task": _build(TaskConfig, data.get("task", {}), base.task, "task"),
-        "plant": _build(PlantParams, data.get("plant", {}), base.plant, "plant"),
+        "task": _build(TaskConfig, _task_table(data.get("task", {}), plant), base.task, "task"),
+        "plant": plant,
     }
     return _build(TrainConfig, top, base, "the configuration", also=sections)
+
+
+def _task_table(table: dict, plant: PlantParams) -> dict:
+    """``table`` with an episode's length in steps (``max_steps``, as files wrote it before the control period was
+    the rig's) as its duration in seconds at the plant's period."""
+    if "max_steps" not in table:
+        return table
+    if "duration" in table:
+        raise ConfigError("task gives both max_steps and duration; give the duration in seconds")
+    steps = table["max_steps"]
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+        raise ConfigError(f"task.max_steps must be a whole number >= 1, got {shown(steps)}")
+    rest = {k: v for k, v in table.items() if k != "max_steps"}
+    return {**rest, "duration": steps * plant.control_period}
 
 
 def same_config(text_a: str, text_b: str, but: tuple[str, ...] = ()) -> bool:

@@ -48,7 +48,7 @@ class KeptPolicies:
         result: dict[str, float | int | None] = {"eval_score": None, "eval_held": None}
         if self.suite is not None and (episode % self.cfg.eval_every == 0 or first_success):
             previous = self.best_score()
-            score, held = validation.score(self.suite(actor), self.track_limits)
+            score, held = validation.score(self.suite(actor), self.track_limits, self.cfg.plant.control_period)
             if previous is None or score > previous:
                 self.kept["best"] = actor
             result = {"eval_score": score, "eval_held": held}
@@ -63,7 +63,8 @@ class KeptPolicies:
         last = jax.device_get(policy_params(cfg, carry))
         write = partial(save_policy, self.out, cfg.agent, cfg.plant.max_force,
                         past_commands=cfg.agent_config.past_commands,
-                        estimates_velocities=cfg.estimates_velocities, rig=rig_record(cfg))
+                        estimates_velocities=cfg.estimates_velocities, rig=rig_record(cfg),
+                        control_period=cfg.plant.control_period)
         if not scored:
             write(last)
             return

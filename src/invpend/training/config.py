@@ -141,6 +141,7 @@ class TrainConfig:
                                f"balanced), got {shown(self.success_angle)}")
         if not isinstance(self.track_guard, bool):
             raise InvalidValue(f"track_guard must be true or false, got {shown(self.track_guard)}")
+        self.task.steps(self.plant.control_period)  # an episode's length in steps within bounds
         self._check_warmup()
         self._check_evaluation_and_randomisation()
 
@@ -173,6 +174,11 @@ class TrainConfig:
                                f"got {shown(self.randomize_from)}")
         if self.randomize_from != "start" and not self.randomize:
             raise InvalidValue("randomize_from needs randomize ranges to draw the plants from")
+
+    @property
+    def episode_steps(self) -> int:
+        """An episode's steps: the task's duration at the plant's control period (:meth:`TaskConfig.steps`)."""
+        return self.task.steps(self.plant.control_period)
 
     @property
     def estimates_velocities(self) -> bool:

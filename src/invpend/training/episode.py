@@ -39,7 +39,6 @@ from invpend.envs.task import agent_observation, behavioural_success, initial_st
 from invpend.envs.transition import TaskState, TaskWiring, observed_outcome, transition
 from invpend.errors import InvalidValue
 from invpend.rig import step as rig
-from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.variation import draw, fixed
 from invpend.training.config import TrainConfig
 
@@ -112,7 +111,7 @@ def _init_carry(cfg: TrainConfig, key) -> Carry:
     agent = agents.get(cfg.agent)
     # fold_in: a run without a model keeps the keys it had before models existed
     model = dynamics.init(ac, jax.random.fold_in(key, 1))
-    return Carry(agent.init(ac, k_agent), init_replay(ac), init_pools(ac, cfg.task.max_steps),
+    return Carry(agent.init(ac, k_agent), init_replay(ac), init_pools(ac, cfg.episode_steps),
                  agent.exploration(ac, cfg.plant.force_limit), k_run, jnp.int32(0), model)
 
 
@@ -136,7 +135,7 @@ def actor_law(actor, actor_params, limit: float):
 def policy_wiring(cfg: TrainConfig) -> TaskWiring:
     """The task of the run's deterministic episodes (the success check, Q0's rollout): its plant's substeps, and the
     encoders' estimate when the run has them; no delay, no noise, no guard."""
-    return TaskWiring(rig.Wiring(substeps=cfg.plant.substeps, estimate=cfg.estimates_velocities), cfg.task)
+    return TaskWiring(rig.Wiring.of(cfg.plant, estimate=cfg.estimates_velocities), cfg.task)
 
 
 def no_commands(cfg: TrainConfig):
@@ -155,7 +154,7 @@ def _deterministic_start(cfg: TrainConfig, start=None):
 
 
 def make_policy_rollout(cfg: TrainConfig, start=None):
-    """A deterministic episode of ``max_steps`` from ``start`` (default hanging), which carries on past the
+    """A deterministic episode of the task's steps from ``start`` (default hanging), which carries on past the
     track's end: ``actor params -> (states (T+1, 4), rewards (T,), terminated (T,))``."""
     actor = policy_network(cfg.agent_config)
 
@@ -168,7 +167,7 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
             state, obs, r, term, _ = transition(None, state, action, params, wiring)
             return (state, obs), (state.rig.plant, r, term)
 
-        _, (states, rewards, terminated) = jax.lax.scan(one, (state0, obs0), None, length=cfg.task.max_steps)
+        _, (states, rewards, terminated) = jax.lax.scan(one, (state0, obs0), None, length=cfg.episode_steps)
         return jnp.concatenate([state0.rig.plant[None], states]), rewards, terminated
 
     return rollout
@@ -176,7 +175,8 @@ def make_policy_rollout(cfg: TrainConfig, start=None):
 
 def episode_success(states, cfg: TrainConfig):
     """:func:`invpend.envs.task.behavioural_success` with the run's plant and thresholds."""
-    return behavioural_success(states, cfg.plant.track_limit, cfg.success_angle, cfg.success_within)
+    return behavioural_success(states, cfg.plant.track_limit, cfg.success_angle, cfg.success_within,
+                               cfg.plant.control_period)
 
 
 def make_success_check(cfg: TrainConfig):
@@ -187,14 +187,14 @@ def make_success_check(cfg: TrainConfig):
     rollout, for a fraction of the steps while the agent is in the local optimum.
     """
     actor = policy_network(cfg.agent_config)
-    within = int(round(cfg.success_within / CONTROL_PERIOD))
+    within = int(round(cfg.success_within / cfg.plant.control_period))
 
     def check(actor_params):
         state0, obs0, params, wiring = _deterministic_start(cfg)
 
         def running(loop):
             _, _, k, failed = loop
-            return (~failed) & (k < cfg.task.max_steps)
+            return (~failed) & (k < cfg.episode_steps)
 
         def one(loop):
             state, obs, k, _ = loop
@@ -256,7 +256,7 @@ def make_update(cfg: TrainConfig, nets):
 
     def with_imagined(batch, agent, model, explore, key):
         def act(obs, k):
-            return jax.vmap(lambda o, kk: agent_fns.act(ac, nets, agent, explore, o, kk)[0])(
+            return jax.vmap(lambda o, kk: agent_fns.act(ac, nets, agent, explore, o, kk, cfg.plant.control_period)[0])(
                 obs, jax.random.split(k, obs.shape[0]))
 
         # the starts are the minibatch's own first observations, which the imagined ones replace
@@ -369,7 +369,7 @@ def make_act(cfg: TrainConfig, nets, warmup=None):
     warmup_act, warmup_start = warmup_policy(cfg, warmup)
 
     def act(carry: Carry, memory, s, obs, key):
-        action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, key)
+        action, explore = agent_fns.act(ac, nets, carry.agent, carry.explore, obs, key, cfg.plant.control_period)
         if ac.random_steps > 0:
             memory, prior = warmup_act(memory, s, key)
             action = jnp.where(carry.steps < ac.random_steps, prior, action)
@@ -381,7 +381,7 @@ def make_act(cfg: TrainConfig, nets, warmup=None):
 def store(cfg: TrainConfig, replay: Replay, tr: Transitions, t) -> Replay:
     """The main pool with the step's transition; with n-step returns, marked where its episode ends."""
     if cfg.agent_config.returns.n_step > 1:
-        ends = (tr.terminal.astype(bool) | (t + 1 >= cfg.task.max_steps)).astype(jnp.float32)
+        ends = (tr.terminal.astype(bool) | (t + 1 >= cfg.episode_steps)).astype(jnp.float32)
         return replay_add(replay, tr._replace(last=ends))
     return replay_add(replay, tr)
 
@@ -390,8 +390,7 @@ def training_wiring(cfg: TrainConfig) -> TaskWiring:
     """The task of the training episodes: a drawn rig's sensor noise and delay are in the graph only when rigs are
     drawn, and the guard, where the run has one, acts on the nominal plant's numbers (a rig's software limit)."""
     ranges = bool(cfg.randomization)
-    return TaskWiring(rig.Wiring(substeps=cfg.plant.substeps, delayed=ranges, noisy=ranges,
-                                 estimate=cfg.estimates_velocities),
+    return TaskWiring(rig.Wiring.of(cfg.plant, delayed=ranges, noisy=ranges, estimate=cfg.estimates_velocities),
                       cfg.task, cfg.plant if cfg.track_guard else None)
 
 
@@ -420,7 +419,7 @@ def make_episode_fn(cfg: TrainConfig, log_losses: bool = True, warmup=None):
 
     def episode_fn(carry: Carry, drawn=True):
         init, plant, q0 = begin(carry, drawn)
-        end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < cfg.task.max_steps),
+        end = jax.lax.while_loop(lambda loop: (~loop.done) & (loop.t < cfg.episode_steps),
                                  lambda loop: env_step(plant, loop), init)
         return finish(end, q0)
 
@@ -499,7 +498,7 @@ def make_episode_start(cfg: TrainConfig, nets, wiring: TaskWiring, warmup_start,
         loop = EpisodeLoop(
             carry=carry, task=TaskState(rig_state, commands), obs=agent_observation(reading, commands),
             t=jnp.int32(0), done=jnp.bool_(False), reward=jnp.asarray(0.0, float),
-            episode=empty_transitions((cfg.task.max_steps,), ac.obs_dim), finite=jnp.bool_(True),
+            episode=empty_transitions((cfg.episode_steps,), ac.obs_dim), finite=jnp.bool_(True),
             warmup=warmup_start, learned={name: jnp.float32(0.0) for name in logged}, learning_steps=jnp.int32(0))
         return loop, plant, q0
 

@@ -86,7 +86,7 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
         return cfg
     if name == "fast":
         values = {"terminal_value": round(hanging_value(cfg.agent_config.discount, cfg.task), 3),
-                  "random_steps": cfg.task.max_steps, "noise": "gaussian", "gaussian_sigma": 0.2, "tau": 5e-3}
+                  "random_steps": cfg.episode_steps, "noise": "gaussian", "gaussian_sigma": 0.2, "tau": 5e-3}
         ac = cfg.agent_config.replace(**{k: v for k, v in values.items() if applies(cfg.agent, k)})
         return cfg.replace(agent_config=ac, initial="anywhere", eval_every=5)
     if name == "efficient":

@@ -47,9 +47,9 @@ PLANTS_SEED = 4242
 """Draws those plants and their sensor noise (the robustness maps' noise uses seed 0)."""
 
 
-def suite_forces(steps: int) -> np.ndarray:
-    """The disturbance of every suite episode: (episodes, steps) in N."""
-    return np.stack([d.forces(steps, CONTROL_PERIOD) for d in SUITE.values()])
+def suite_forces(steps: int, dt: float = CONTROL_PERIOD) -> np.ndarray:
+    """The disturbance of every suite episode: (episodes, steps) in N, at the control period ``dt``."""
+    return np.stack([d.forces(steps, dt) for d in SUITE.values()])
 
 
 def drawn_plants(cfg: TrainConfig) -> RigParams | None:
@@ -72,14 +72,14 @@ def make_validation(cfg: TrainConfig):
     nominal plant's five, then five for each drawn plant."""
     actor = policy_network(cfg.agent_config)
     limit = cfg.plant.force_limit
-    forces = jnp.asarray(suite_forces(cfg.task.max_steps))
+    forces = jnp.asarray(suite_forces(cfg.episode_steps, cfg.plant.control_period))
     nominal, plants = fixed({}, cfg.plant), drawn_plants(cfg)
     start = initial_state("hanging")
     memory0 = no_commands(cfg)
     noise_keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED + 1), DRAWN_PLANTS)
 
     def on(law, plant, key):
-        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant.substeps,
+        return jax.vmap(lambda d: closed_loop(law, memory0, start, d, plant, key, cfg.plant,
                                               cfg.estimates_velocities))(forces)
 
     def states(actor_params):
@@ -93,8 +93,9 @@ def make_validation(cfg: TrainConfig):
     return states
 
 
-def score(states: np.ndarray, track_limit) -> tuple[float, int]:
-    """(the suite's score, how many of its episodes were held); ``track_limit``: one, or each episode's."""
-    m = held_metrics(np.asarray(states), np.broadcast_to(track_limit, states.shape[:1]))
+def score(states: np.ndarray, track_limit, dt: float = CONTROL_PERIOD) -> tuple[float, int]:
+    """(the suite's score, how many of its episodes were held); ``track_limit``: one, or each episode's; ``dt``
+    the control period."""
+    m = held_metrics(np.asarray(states), np.broadcast_to(track_limit, states.shape[:1]), dt)
     per_episode = np.where(m["held"], m["settled_max_abs_theta"], math.pi)
     return -float(np.mean(per_episode)), int(np.sum(m["held"]))

@@ -1,0 +1,160 @@
+"""The control period is a fact of the rig, and logs of real rigs come at their own period, in their own unit, with
+their sensor's offset and their end stops: read, checked against the facts, and fitted."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from invpend.cli import main
+from invpend.errors import InvalidValue
+from invpend.identify.log import RigLog, check_against, pole_zero, read_log, write_log, zeroed
+from invpend.rig.params import PlantParams
+
+REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "real-logs" / "sensorsini-step-2022" / "log.csv"
+
+
+def _log(period, seconds=6.0, jitter=0.0, seed=0):
+    n = int(round(seconds / period))
+    t = np.arange(n) * period + np.random.default_rng(seed).uniform(-jitter, jitter, n) * period
+    return RigLog(t, np.sin(t), np.zeros(n), np.full(n, math.pi))
+
+
+def _write(path, log):
+    with open(path, "w") as f:
+        f.write("t,command,x,theta\n")
+        for row in zip(*log, strict=True):
+            f.write(",".join(f"{v:.9g}" for v in row) + "\n")
+
+
+@pytest.mark.parametrize("period", [0.001, 0.005, 0.021, 0.05])
+def test_a_log_at_its_own_period_is_read_with_its_period(tmp_path, period):
+    write_log(tmp_path / "log.csv", _log(period))
+    log = read_log(tmp_path / "log.csv")
+    assert log.period == pytest.approx(period) and log.seconds == pytest.approx(6.0, rel=1e-2)
+
+
+def test_time_stamps_that_jitter_by_a_few_percent_are_taken_and_the_jitter_told(tmp_path):
+    _write(tmp_path / "log.csv", _log(0.01, jitter=0.015))
+    log = read_log(tmp_path / "log.csv")
+    assert log.period == pytest.approx(0.01, rel=0.01) and 0.01 < log.jitter <= 0.05
+    _write(tmp_path / "bad.csv", _log(0.01, jitter=0.2))
+    with pytest.raises(InvalidValue, match="more than 5% off"):
+        read_log(tmp_path / "bad.csv")
+
+
+def test_a_log_faster_than_2_khz_or_slower_than_20_hz_is_refused(tmp_path):
+    for period in (1e-4, 0.1):
+        write_log(tmp_path / "log.csv", _log(period, seconds=20.0))
+        with pytest.raises(InvalidValue, match="invpend takes logs of 0.5 to 50 ms"):
+            read_log(tmp_path / "log.csv")
+
+
+def test_readings_beyond_the_rail_or_commands_beyond_the_limit_are_refused_before_any_fit(tmp_path, capsys):
+    log = _log(0.02)
+    facts = PlantParams(track_limit=0.2, force_limit=2.0)
+    with pytest.raises(InvalidValue, match="beyond the rail"):
+        check_against(log._replace(x=np.linspace(0, 0.3, len(log.t))), facts, "log.csv")
+    with pytest.raises(InvalidValue, match="beyond the force limit"):
+        check_against(log._replace(command=3 * log.command), facts, "log.csv")
+    write_log(tmp_path / "log.csv", log._replace(command=3 * log.command))
+    assert main(["identify", str(tmp_path / "log.csv"), "--set", "force_limit=2", "--out",
+                 str(tmp_path / "rig.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "beyond the force limit" in err and not (tmp_path / "rig.toml").exists()
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", "-1", "--out",
+                 str(tmp_path / "rig.toml")]) == 2
+
+
+def test_the_poles_zero_is_found_where_it_hangs_at_rest_and_a_wrong_convention_is_refused():
+    log = _log(0.02)
+    still = log._replace(command=0 * log.command)
+    assert pole_zero(still._replace(theta=still.theta + 0.14), "log") == pytest.approx(0.14)
+    fixed, offset = zeroed(still._replace(theta=still.theta - 0.05), "log")
+    assert offset == pytest.approx(-0.05) and np.allclose(fixed.theta, math.pi)
+    with pytest.raises(InvalidValue, match="counts as hanging"):
+        pole_zero(still._replace(theta=still.theta * 0 + 0.02), "log")
+    with pytest.raises(InvalidValue, match="degrees"):
+        pole_zero(still._replace(theta=np.linspace(0, 360, len(log.t))), "log")
+    swinging = still._replace(theta=math.pi + 0.3 * np.sin(2 * math.pi * log.t))
+    assert pole_zero(swinging, "log") == 0.0  # never at rest: nothing to read the zero from
+
+
+def test_the_period_reaches_every_loop_from_the_plant():
+    from invpend.envs.gym_env import CartPoleSwingUpEnv
+    from invpend.envs.task import TaskConfig
+    from invpend.training.config import TrainConfig
+
+    plant = PlantParams(control_period=0.005)
+    env = CartPoleSwingUpEnv(plant)
+    assert env.dt == 0.005 and env.max_episode_steps == 5000 and env.metadata["render_fps"] == 200
+    assert TrainConfig(plant=plant).episode_steps == 5000 and TaskConfig().steps(0.02) == 1250
+    with pytest.raises(InvalidValue, match="control_period"):
+        PlantParams(control_period=2.0)
+
+
+def test_energy_lqr_swings_up_and_holds_at_5_ms():
+    from invpend.controllers.registry import make_controller
+    from invpend.envs.task import behavioural_success
+    from invpend.evaluation.simulate import simulate
+
+    plant = PlantParams(control_period=0.005)
+    traj = simulate(make_controller("energy-lqr", plant, None), plant, duration=15.0)
+    assert len(traj.t) == 3001 and traj.t[1] == pytest.approx(0.005)
+    assert bool(behavioural_success(traj.states, plant.track_limit, dt=plant.control_period))
+
+
+def test_a_policy_records_its_period_and_refuses_a_rig_of_another(tmp_path):
+    from invpend.controllers.policy import load_policy, load_policy_controller, save_policy
+    from invpend.errors import PolicyError
+
+    params = {"params": {f"Dense_{i}": {"kernel": np.ones((a, b), np.float32) * 0.01, "bias": np.zeros(b, np.float32)}
+                         for i, (a, b) in enumerate(((5, 8), (8, 1)))}}
+    save_policy(tmp_path, "sac", 10.0, params, control_period=0.01)
+    assert load_policy(tmp_path).control_period == 0.01
+    load_policy_controller(tmp_path, PlantParams(control_period=0.01))
+    with pytest.raises(PolicyError, match="acts every 10 ms"):
+        load_policy_controller(tmp_path, PlantParams())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("period", "gain", "zero", "jitter"), [(0.001, 2.5, 0.0, 0.0), (0.021, 1.0, 0.12, 0.02)])
+def test_simulated_logs_at_other_periods_in_volts_or_with_an_offset_recover_their_rig(tmp_path, capsys, float64,
+                                                                                      period, gain, zero, jitter):
+    """A rig logged at 1 ms with its command in volts (2.5 N/V), or at 21 ms with jittering time stamps and a pole
+    sensor 0.12 rad off: the masses and length within 10 %."""
+    from invpend.identify.excite import excitation, play
+
+    true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.32, cart_friction=1.5,
+                       coulomb_friction=0.3, actuator_lag=0.02, force_deadband=0.4, track_limit=0.4,
+                       theta_counts=4096.0, x_resolution=2e-5, control_period=period)
+    facts = PlantParams(track_limit=0.4, theta_counts=4096.0, x_resolution=2e-5, control_period=period)
+    log = play(excitation(facts, 20.0), true, seed=1)
+    x = log.x
+    t = log.t + np.random.default_rng(2).uniform(-jitter, jitter, len(log.t)) * period
+    rest = int(round(0.5 / period))  # half a second hanging at rest first, where the pole's zero shows
+    log = RigLog(np.concatenate([np.arange(rest) * period, t + rest * period]),
+                 np.concatenate([np.zeros(rest), log.command / gain]),
+                 np.concatenate([np.zeros(rest), x]), np.concatenate([np.full(rest, math.pi), log.theta]) + zero)
+    _write(tmp_path / "log.csv", log)
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", str(gain), "--set", "track_limit=0.4",
+                 "--set", "theta_counts=4096", "--set", "x_resolution=2e-5", "--set",
+                 f"force_limit={facts.force_limit * 1.7}", "--out", str(tmp_path / "rig.toml"), "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    values = {r["parameter"]: r["value"] for r in out["parameters"]}
+    for name in ("cart_mass", "pole_mass", "pole_half_length"):
+        assert values[name] == pytest.approx(getattr(true, name), rel=0.10), (name, values)
+    assert out["log_period_s"] == pytest.approx(period, rel=1e-3)
+    assert out["theta_offset_rad"][0] == pytest.approx(zero, abs=2e-3)
+
+
+@pytest.mark.skipif(not REAL_LOG.exists(), reason="the shared real log is not on this machine")
+def test_the_shared_real_log_is_read_at_its_period_and_its_poles_zero_found():
+    log = read_log(REAL_LOG)
+    assert log.period == pytest.approx(0.02) and log.seconds > 130
+    check_against(log.scaled(4.5), PlantParams(track_limit=0.198, force_limit=4.5), str(REAL_LOG))
+    # its cart never stands still for a swing (a step response from the first period): no zero to read, none made up
+    assert pole_zero(log, str(REAL_LOG)) == 0.0
