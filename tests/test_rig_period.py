@@ -77,8 +77,10 @@ def test_the_poles_zero_is_found_where_it_hangs_at_rest_and_a_wrong_convention_i
         pole_zero(still._replace(theta=still.theta * 0 + 0.02), "log")
     with pytest.raises(InvalidValue, match="degrees"):
         pole_zero(still._replace(theta=np.linspace(0, 360, len(log.t))), "log")
-    swinging = still._replace(theta=math.pi + 0.3 * np.sin(2 * math.pi * log.t))
-    assert pole_zero(swinging, "log") == 0.0  # never at rest: nothing to read the zero from
+    swinging = still._replace(theta=math.pi + 0.1 + 0.3 * np.sin(2 * math.pi * log.t))
+    assert pole_zero(swinging, "log") == pytest.approx(0.1, abs=0.01)  # the swing's centre
+    pushed = swinging._replace(x=0.1 * np.sin(3 * log.t))
+    assert pole_zero(pushed, "log") == 0.0  # the cart always accelerating: no zero to read, none made up
 
 
 def test_the_period_reaches_every_loop_from_the_plant():
@@ -156,5 +158,26 @@ def test_the_shared_real_log_is_read_at_its_period_and_its_poles_zero_found():
     log = read_log(REAL_LOG)
     assert log.period == pytest.approx(0.02) and log.seconds > 130
     check_against(log.scaled(4.5), PlantParams(track_limit=0.198, force_limit=4.5), str(REAL_LOG))
-    # its cart never stands still for a swing (a step response from the first period): no zero to read, none made up
-    assert pole_zero(log, str(REAL_LOG)) == 0.0
+    # the pole swings about 7.8 degrees off pi while the cart runs at a steady speed: the sensor's offset
+    assert math.degrees(pole_zero(log, str(REAL_LOG))) == pytest.approx(7.8, abs=0.5)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not REAL_LOG.exists(), reason="the shared real log is not on this machine")
+def test_the_shared_real_rig_is_identified_from_its_first_20_s_with_its_datasheets_facts(tmp_path, capsys):
+    """SensorsINI's cart-pole (published: pole half-length 0.1975 m, pole 0.087 kg, cart 0.230 kg, 4.5 N at full
+    duty, a rail of 0.198 m either side, cart friction 4.6 N*s/m): with the weighed masses as facts, the pole's
+    length comes within 5 % and is identified, and the held-out angle within 6 degrees."""
+    rows = REAL_LOG.read_text().splitlines()[:1001]
+    (tmp_path / "log.csv").write_text("\n".join(rows) + "\n")
+    facts = ["track_limit=0.198", "force_limit=4.5", "theta_counts=4096", "x_resolution=8.4e-5", "cart_mass=0.23",
+             "pole_mass=0.087"]
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", "4.5",
+                 *(a for f in facts for a in ("--set", f)), "--out", str(tmp_path / "rig.toml"), "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    rows_ = {r["parameter"]: r for r in out["parameters"]}
+    assert rows_["pole_half_length"]["value"] == pytest.approx(0.1975, rel=0.05)
+    assert rows_["pole_half_length"]["identified"]
+    assert 0.1 < out["theta_offset_rad"][0] < 0.2 and out["held_out_rms_theta_rad"] < math.radians(6)

@@ -391,8 +391,7 @@ def _clamped(values: dict[str, float], z: np.ndarray, upper: np.ndarray, wiring:
     """The fitted parameters that ended on a bound of the fit's rather than of the physics (:data:`PHYSICAL_ZERO`):
     the log says only that the value lies beyond it, so they cannot be identified."""
     scaled = z * SCALE
-    floor = _sharpest({**values, "coulomb_speed": 0.0}, wiring)["coulomb_speed"] if "coulomb_speed" in values \
-        else 0.0
+    floor = _sharpest({**dict(zip(FITTED, scaled, strict=True)), "coulomb_speed": 0.0}, wiring)["coulomb_speed"]
     out = set()
     for i, name in enumerate(FITTED):
         if name not in values:

@@ -150,12 +150,13 @@ def check_against(log: RigLog, facts, where: str) -> None:
 
 REST = 1.5
 """The seconds over which :func:`pole_zero` reads the hanging pole's centre: more than one swing of a rig's pole (about
-1 s), the cart still (within a millimetre: at rest, or held at an end stop) and the pole within 0.6 rad."""
+1 s), the cart not accelerating (within a millimetre of a straight line: at rest, held at an end stop, or running at
+a steady speed) and the pole within 0.6 rad."""
 
 
 def pole_zero(log: RigLog, where: str) -> float:
     """The pole's sensor offset in rad: the centre of the hanging pole's swing (its resting angle, or the middle of a
-    free swing's extremes) while the cart stands still, minus pi; 0 if the cart never stands still that long.
+    free swing's extremes) while the cart does not accelerate, minus pi; 0 if it always does.
     A pole resting near theta = 0 (a log that counts 0 hanging), or angles that look like degrees, are refused in one
     line: invpend counts theta in rad, 0 upright and pi hanging."""
     if np.ptp(log.theta) > 8 * math.pi and np.max(np.abs(log.theta)) > 90:
@@ -165,8 +166,11 @@ def pole_zero(log: RigLog, where: str) -> float:
     if len(log.t) <= k:
         return 0.0
     windows = np.lib.stride_tricks.sliding_window_view
-    angles = windows(log.theta, k)
-    still = (np.ptp(angles, axis=1) <= 0.6) & (np.ptp(windows(log.x, k), axis=1) <= 1e-3)
+    angles, places = windows(log.theta, k), windows(log.x, k)
+    s = np.arange(k) - (k - 1) / 2  # a straight line through each window of x, by least squares
+    slope = places @ s / (s @ s)
+    off_line = places - places.mean(axis=1, keepdims=True) - slope[:, None] * s
+    still = (np.ptp(angles, axis=1) <= 0.6) & (np.max(np.abs(off_line), axis=1) <= 1e-3)
     if not still.any():
         return 0.0
     rest = float(np.median(0.5 * (angles.max(axis=1) + angles.min(axis=1))[still]))
