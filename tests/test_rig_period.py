@@ -166,12 +166,12 @@ def test_the_shared_real_log_is_read_at_its_period_and_its_poles_zero_found():
 @pytest.mark.skipif(not REAL_LOG.exists(), reason="the shared real log is not on this machine")
 def test_the_shared_real_rig_is_identified_from_its_first_20_s_with_its_datasheets_facts(tmp_path, capsys):
     """SensorsINI's cart-pole (published: pole half-length 0.1975 m, pole 0.087 kg, cart 0.230 kg, 4.5 N at full
-    duty, a rail of 0.198 m either side, cart friction 4.6 N*s/m): with the weighed masses as facts, the pole's
-    length comes within 5 % and is identified, and the held-out angle within 6 degrees."""
+    duty, a rail of 0.198 m either side, cart friction 4.6 N*s/m): with the weighed pole as a fact (the cart's
+    effective mass, its motor's inertia with it, fitted), the pole's length comes within 5 % and is identified, and
+    the held-out angle within 4 degrees."""
     rows = REAL_LOG.read_text().splitlines()[:1001]
     (tmp_path / "log.csv").write_text("\n".join(rows) + "\n")
-    facts = ["track_limit=0.198", "force_limit=4.5", "theta_counts=4096", "x_resolution=8.4e-5", "cart_mass=0.23",
-             "pole_mass=0.087"]
+    facts = ["track_limit=0.198", "force_limit=4.5", "theta_counts=4096", "x_resolution=8.4e-5", "pole_mass=0.087"]
     assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", "4.5",
                  *(a for f in facts for a in ("--set", f)), "--out", str(tmp_path / "rig.toml"), "--json"]) == 0
     import json
@@ -180,4 +180,33 @@ def test_the_shared_real_rig_is_identified_from_its_first_20_s_with_its_datashee
     rows_ = {r["parameter"]: r for r in out["parameters"]}
     assert rows_["pole_half_length"]["value"] == pytest.approx(0.1975, rel=0.05)
     assert rows_["pole_half_length"]["identified"]
-    assert 0.1 < out["theta_offset_rad"][0] < 0.2 and out["held_out_rms_theta_rad"] < math.radians(6)
+    assert 0.1 < out["theta_offset_rad"][0] < 0.2 and out["held_out_rms_theta_rad"] < math.radians(4)
+
+
+def test_a_command_in_volts_needs_its_gain_or_a_weighed_mass(tmp_path, capsys):
+    write_log(tmp_path / "log.csv", _log(0.02))
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-unit", "V", "--out",
+                 str(tmp_path / "rig.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot separate its gain from the masses" in err
+
+
+@pytest.mark.slow
+def test_a_logs_gain_is_fitted_with_the_cart_weighed_and_its_force_offset_found(float64):
+    """A rig commanded in volts (2.5 N/V) with a constant 0.3 N on its cart (a tilted track): with the cart's mass
+    weighed, the gain comes within 2 % and the offset within 0.05 N; without any mass the fit is refused."""
+    from invpend.identify.excite import excitation, play
+    from invpend.identify.fit import identify
+
+    true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.32, cart_friction=1.5, coulomb_friction=0.3,
+                       actuator_lag=0.02, track_limit=0.4, theta_counts=4096.0, x_resolution=2e-5)
+    facts = PlantParams(track_limit=0.4, theta_counts=4096.0, x_resolution=2e-5, cart_mass=0.8)
+    command = excitation(facts, 20.0)
+    log = play(command + 0.3, true, seed=1)._replace(command=command / 2.5)
+    with pytest.raises(InvalidValue, match="cannot separate"):
+        identify(log, facts, command_gain=None)
+    fit = identify(log, facts, known=("cart_mass",), command_gain=None)
+    assert fit.command_gain == pytest.approx(2.5, rel=0.02) and fit.identified["command_gain"]
+    assert fit.force_offset == pytest.approx(0.3, abs=0.05)
+    for name in ("pole_mass", "pole_half_length"):
+        assert fit.values[name] == pytest.approx(getattr(true, name), rel=0.10)

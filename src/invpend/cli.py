@@ -584,13 +584,17 @@ def cmd_identify(args) -> int:
     check_figure(args.plot, "fit figure")
     check_apart({"rig file (--out)": args.out, "fit figure (--plot)": args.plot},
                 {"rig file (--rig)": args.rig, **{f"log {path}": path for path in args.log}})
-    if not (math.isfinite(args.command_gain) and args.command_gain > 0):
-        raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got "
-                         f"{args.command_gain:g}")
+    gain = args.command_gain if args.command_gain is not None else (1.0 if args.command_unit == "N" else None)
+    if gain is not None and not (math.isfinite(gain) and gain > 0):
+        raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
+    if gain is None and not {"cart_mass", "pole_mass"} & set(given):
+        raise UsageError(f"a command in {args.command_unit}: the motion alone cannot separate its gain from the "
+                         f"masses; give --command-gain (N per {args.command_unit}) or a weighed mass (--set "
+                         f"pole_mass=KG) to fit it")
     logs, offsets = [], []
     for path in args.log:
-        log = read_log(path).scaled(args.command_gain)
-        check_against(log, facts, path)
+        log = read_log(path)
+        check_against(log.scaled(gain) if gain is not None else log, facts, path, commands=gain is not None)
         log, offset = zeroed(log, path)
         logs.append(log)
         offsets.append(offset)
@@ -599,9 +603,8 @@ def cmd_identify(args) -> int:
     from invpend.rig.rigfile import write_rig
 
     known = tuple(n for n in given if n in FITTED)
-    result = identify(logs, facts, known=known)
-    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, args.command_gain,
-                   offsets)
+    result = identify(logs, facts, known=known, command_gain=gain)
+    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, gain, offsets)
     write_rig(args.out, rig)
     if args.plot:
         plot_fit(result, args.plot)
@@ -639,8 +642,11 @@ def _add_identify(sub) -> None:
                      help="a fact of the rig, not fitted: the rail (track_limit), force_limit, x_resolution, "
                      "theta_counts; a fitted parameter given here is held at its value (repeatable)")
     idf.add_argument("--rig", metavar="RIG.toml", help="a rig file whose plant holds the facts and the first guess")
-    idf.add_argument("--command-gain", type=float, default=1.0, metavar="N_PER_UNIT",
-                     help="newtons per unit of the log's command (volts, PWM duty), a fact; 1 for a command in N")
+    idf.add_argument("--command-unit", choices=("N", "V", "duty"), default="N",
+                     help="the log's command: newtons (the default), volts or PWM duty")
+    idf.add_argument("--command-gain", type=float, metavar="N_PER_UNIT",
+                     help="newtons per unit of the command, a fact (1 for newtons); without it a command in V or "
+                     "duty has its gain fitted, which needs a weighed mass (--set pole_mass=KG)")
     idf.add_argument("--plot", metavar="FIT.png", help="draw the held-out log beside the fitted rig's prediction")
     idf.add_argument("--json", action="store_true", help="print the fit as JSON")
     idf.set_defaults(func=cmd_identify)

@@ -39,15 +39,21 @@ __all__ = ["FITTED", "Identification", "identify"]
 
 FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
           "actuator_lag", "force_deadband", "coulomb_speed")
-"""The parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
-SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01])
+"""The plant's parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
+OF_THE_LOG = ("command_gain", "force_offset")
+"""The log's own numbers fitted beside them: the newtons per unit of its command (held where given as a fact) and a
+constant force on the cart in N (an amplifier's offset, a tilted track)."""
+PARAMETERS = FITTED + OF_THE_LOG
+SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01, 1.0, 0.1])
 """Each parameter's typical size: the optimiser works on the parameters divided by it."""
-LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001])
-"""Each parameter's lower bound. The dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit."""
+LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 1e-3, -np.inf])
+"""Each parameter's lower bound. The dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit;
+the force offset's is set by the force limit (:func:`identify`)."""
 MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
            "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
            "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),
-           "force_deadband": ("absolute", 0.15), "coulomb_speed": ("absolute", 0.005)}
+           "force_deadband": ("absolute", 0.15), "coulomb_speed": ("absolute", 0.005),
+           "command_gain": ("relative", 0.05), "force_offset": ("absolute", 0.1)}
 """The largest 95 % half-width at which a parameter counts as identified: 10 % of the value for the masses and the
 length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
 (N*s/m, N, N*m*s, s, N, m/s)."""
@@ -97,6 +103,10 @@ class Identification:
     """The seconds of log the fit's segments span (the cart moving; at most :data:`MAX_SEGMENTS` segments)."""
     segments: int = 0
     """How many segments of :data:`SEGMENT` s the fit used."""
+    command_gain: float = 1.0
+    """Newtons per unit of the log's command: the fact given, or fitted (then in :attr:`intervals`)."""
+    force_offset: float = 0.0
+    """The constant force on the cart the fit found, in N (in :attr:`intervals`)."""
 
 
 def _noise_floor(plant: PlantParams) -> np.ndarray:
@@ -126,18 +136,26 @@ def _sharpest(values: dict, wiring: rig.Wiring):
 
 
 def _rig(z, facts: PlantParams, wiring: rig.Wiring):
-    return fixed(_sharpest(dict(zip(FITTED, z * SCALE, strict=True)), wiring), facts)
+    n = len(FITTED)
+    return fixed(_sharpest(dict(zip(FITTED, z[:n] * SCALE[:n], strict=True)), wiring), facts)
+
+
+def _of_the_log(z) -> tuple:
+    """(the command's gain in N per unit, the constant force in N) of the scaled parameters ``z``."""
+    n = len(FITTED)
+    return z[n] * SCALE[n], z[n + 1] * SCALE[n + 1]
 
 
 def _simulate(z, local, commands, facts: PlantParams, wiring: rig.Wiring):
     """Positions (x, theta) at the segment's start and after each of its commands: (len(commands) + 1, 2)."""
     p = _rig(z, facts, wiring)
+    gain, offset = _of_the_log(z)
     start = local[:4]
     state = rig.RigState(start, local[4], jnp.zeros(rig.MAX_DELAY + 1, float), jnp.zeros(2, float),
                          jnp.zeros((), float))
 
     def period(state, u):
-        state = rig.drive(state, u, p, wiring)
+        state = rig.drive(state, gain * u, p, wiring, offset)
         return state, state.plant[jnp.array([0, 2])]
 
     _, positions = jax.lax.scan(period, state, commands)
@@ -213,9 +231,39 @@ def _first_states(log: RigLog, starts, z, facts: PlantParams) -> np.ndarray:
     prev, nxt = np.maximum(starts - 1, 0), np.minimum(starts + 1, len(x) - 1)
     span = (nxt - prev) * log.period
     deadband = float(z[FITTED.index("force_deadband")] * SCALE[FITTED.index("force_deadband")])
-    u = log.command[prev] * (starts > 0)
+    u = float(_of_the_log(z)[0]) * log.command[prev] * (starts > 0)
     force = np.clip(u - np.clip(u, -deadband, deadband), -facts.force_limit, facts.force_limit)
     return np.stack([x[starts], (x[nxt] - x[prev]) / span, th[starts], (th[nxt] - th[prev]) / span, force], axis=1)
+
+
+def _unfitted(facts: PlantParams) -> PlantParams:
+    """``facts`` with its fitted parameters at the defaults: what a compiled residual takes as constant (the fitted
+    ones come in as arguments)."""
+    return facts.replace(**{name: getattr(PlantParams(), name) for name in FITTED})
+
+
+def _residual(z, offset, guess, commands, readings, sigma, facts, wiring, stride):
+    local = guess + offset * jnp.asarray(LOCAL_SCALE)
+    error = (_simulate(z, local, commands, facts, wiring)[::stride] - readings[:, :2]) / sigma
+    return (error * readings[:, 2:]).reshape(-1)
+
+
+@partial(jax.jit, static_argnames=("facts", "wiring", "stride"))
+def _residuals(z, offsets, guess, commands, readings, sigma, *, facts, wiring, stride):
+    return jax.vmap(lambda o, g, c, r: _residual(z, o, g, c, r, sigma, facts, wiring, stride))(
+        offsets, guess, commands, readings)
+
+
+@partial(jax.jit, static_argnames=("facts", "wiring", "stride"))
+def _jacobians(z, offsets, guess, commands, readings, sigma, *, facts, wiring, stride):
+    one = jax.jacfwd(_residual, argnums=(0, 1))
+    return jax.vmap(lambda o, g, c, r: one(z, o, g, c, r, sigma, facts, wiring, stride))(
+        offsets, guess, commands, readings)
+
+
+@partial(jax.jit, static_argnames=("facts", "wiring"))
+def _predictions(z, states, commands, *, facts, wiring):
+    return jax.vmap(lambda s, u: _simulate(z, s, u, facts, wiring))(states, commands)
 
 
 class _Problem:
@@ -232,15 +280,11 @@ class _Problem:
         self.count = len(commands)
         self.used = np.repeat(np.asarray(readings)[:, :, 2:] > 0, 2, axis=2).reshape(-1)
         """Which residuals count (the rest are weighted out, the cart standing still)."""
-        sigma_ = self.sigma
-
-        def residual(z, offset, guess, commands, readings):
-            local = guess + offset * jnp.asarray(LOCAL_SCALE)
-            error = (_simulate(z, local, commands, facts, wiring)[::stride] - readings[:, :2]) / sigma_
-            return (error * readings[:, 2:]).reshape(-1)
-
-        self._residuals = jax.jit(jax.vmap(residual, (None, 0, 0, 0, 0)))
-        self._jacobians = jax.jit(jax.vmap(jax.jacfwd(residual, argnums=(0, 1)), (None, 0, 0, 0, 0)))
+        # the compiled programs depend on the facts only through what is not fitted: a fit, its refit and the
+        # held-out predictions of the fitted rig and of the first guess share them
+        self._static = {"facts": _unfitted(facts), "wiring": wiring, "stride": stride}
+        self._residuals = partial(_residuals, **self._static)
+        self._jacobians = partial(_jacobians, **self._static)
 
     @classmethod
     def of(cls, parts: list[RigLog], facts: PlantParams, sigma: np.ndarray) -> _Problem:
@@ -266,33 +310,36 @@ class _Problem:
         return jnp.asarray(np.concatenate([_first_states(part, starts, z, self.facts) for part, starts in self.layout]))
 
     def split(self, v):
-        n = len(FITTED)
+        n = len(PARAMETERS)
         return v[:n], v[n:].reshape(self.count, len(LOCAL_SCALE))
 
     def residuals(self, v, guess):
         z, offsets = self.split(v)
         return np.asarray(self._residuals(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands,
-                                          self.readings)).reshape(-1)
+                                          self.readings, self.sigma)).reshape(-1)
 
     def jacobian(self, v, guess):
         z, offsets = self.split(v)
-        jz, jl = self._jacobians(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings)
+        jz, jl = self._jacobians(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings,
+                                 self.sigma)
         jz, jl = np.asarray(jz), np.asarray(jl)
         rows, locals_ = jz.shape[1], jl.shape[2]
-        full = np.zeros((self.count * rows, len(FITTED) + self.count * locals_))
-        full[:, :len(FITTED)] = jz.reshape(-1, len(FITTED))
+        n = len(PARAMETERS)
+        full = np.zeros((self.count * rows, n + self.count * locals_))
+        full[:, :n] = jz.reshape(-1, n)
         for s in range(self.count):
-            full[s * rows:(s + 1) * rows, len(FITTED) + s * locals_:len(FITTED) + (s + 1) * locals_] = jl[s]
+            full[s * rows:(s + 1) * rows, n + s * locals_:n + (s + 1) * locals_] = jl[s]
         return full
 
 
-def _solve(problem: _Problem, z0: np.ndarray, guess, upper: np.ndarray, fit_globals: bool = True,
+def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, fit_globals: bool = True,
            free: np.ndarray | None = None):
     """The least-squares solution (the rig's scaled parameters fixed at ``z0`` unless ``fit_globals``; of them,
-    only those where ``free`` is true vary)."""
-    n = len(FITTED)
+    only those where ``free`` is true vary; ``bounds``: the parameters' (lower, upper), unscaled)."""
+    n = len(PARAMETERS)
+    lower, upper = bounds
     v0 = np.concatenate([z0, np.zeros(problem.count * len(LOCAL_SCALE))])
-    lo = np.concatenate([LOWER / SCALE, np.full(problem.count * len(LOCAL_SCALE), -np.inf)])
+    lo = np.concatenate([lower / SCALE, np.full(problem.count * len(LOCAL_SCALE), -np.inf)])
     hi = np.concatenate([upper / SCALE, np.full(problem.count * len(LOCAL_SCALE), np.inf)])
     v0[:n] = np.clip(v0[:n], lo[:n], hi[:n])
     if free is not None and not free.all():
@@ -333,7 +380,7 @@ def _effective_share(r: np.ndarray, used: np.ndarray, count: int) -> float:
 
 @float64
 def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), guess: PlantParams | None = None,
-             known: tuple[str, ...] = ()) -> Identification:
+             known: tuple[str, ...] = (), command_gain: float | None = 1.0) -> Identification:
     """The rig's fitted parameters, their intervals and the held-out error.
 
     :param logs: the rig's log, or several (a two-stage identification's), as
@@ -341,6 +388,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     :param facts: the rig's known parameters (the rail, the force limit, the encoders' resolutions); its fitted
         fields are the first guess unless ``guess`` is given
     :param known: fitted parameters that are facts here, held at their value in ``facts``
+    :param command_gain: newtons per unit of the logs' command, a fact; None fits it, which needs a weighed mass in
+        ``known`` (the motion alone scales the gain and the masses together)
     """
     logs = [logs] if isinstance(logs, RigLog) else list(logs)
     guess = guess or facts
@@ -357,29 +406,42 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
         raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
     if all(np.ptp(log.command) == 0.0 for log in logs):
         raise InvalidValue("the log's command never changes: nothing to identify a rig from")
-    upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05])
-    z0 = np.array([getattr(guess, name) for name in FITTED]) / SCALE
+    weighed = [name for name in ("cart_mass", "pole_mass") if name in known]
+    if command_gain is None and not weighed:
+        raise InvalidValue("the motion alone cannot separate the command's gain from the masses: give the gain "
+                           "(newtons per unit of the command) or a weighed mass (pole_mass, cart_mass) as a fact")
+    bounds = (np.concatenate([LOWER[:-1], [-0.5 * facts.force_limit]]),
+              np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05,
+                        1e4, 0.5 * facts.force_limit]))
+    # a gain to fit starts where the largest command gives the force limit
+    gain0 = command_gain if command_gain is not None else \
+        facts.force_limit / max(float(np.max(np.abs(log.command))) for log in logs)
+    z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0]) / SCALE
     sigma = _noise_floor(facts)
     problem = _Problem.of(parts, facts, sigma)
     first = problem.first_states(z0)
-    free = np.array([name not in known for name in FITTED])
-    v, out = _solve(problem, z0, first, upper, free=free)
+    free = np.array([name not in known for name in FITTED] + [command_gain is None, True])
+    v, out = _solve(problem, z0, first, bounds, free=free)
     # the residuals' own size per channel is the noise the curvature needs; refit once with it
     r = out.fun.reshape(problem.count, -1, 2)
     used = problem.used.reshape(problem.count, -1, 2)
     sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))
     problem = _Problem.of(parts, facts, sigma)
-    v, out = _solve(problem, v[:len(FITTED)], first + jnp.asarray(v[len(FITTED):].reshape(problem.count, -1)
-                                                                  * LOCAL_SCALE), upper, free=free)
-    z = v[:len(FITTED)]
+    n = len(PARAMETERS)
+    v, out = _solve(problem, v[:n], first + jnp.asarray(v[n:].reshape(problem.count, -1) * LOCAL_SCALE), bounds,
+                    free=free)
+    z = v[:n]
     values = {name: float(value) for name, value in
-              _sharpest(dict(zip(FITTED, z * SCALE, strict=True)), problem.wiring).items() if name not in known}
-    intervals, identified = _intervals(out, problem, values, free, _clamped(values, z, upper, problem.wiring))
+              _sharpest(dict(zip(FITTED, z * SCALE, strict=False)), problem.wiring).items() if name not in known}
+    gain, offset = (float(a) for a in _of_the_log(z))
+    fitted = {**values, "force_offset": offset, **({"command_gain": gain} if command_gain is None else {})}
+    intervals, identified = _intervals(out, problem, fitted, free, _clamped(fitted, z, bounds, problem.wiring))
     plant = facts.replace(**values)
-    rms, curves = _held_out(held, plant, guess.replace(**{k: getattr(facts, k) for k in known}), sigma)
+    prior = guess.replace(**{k: getattr(facts, k) for k in known})
+    rms, curves = _held_out(held, (plant, gain, offset), (prior, gain0, 0.0), sigma)
     held_seconds = (steps - cut) * period
     return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves,
-                          period, max(log.jitter for log in logs), problem.seconds, problem.count)
+                          period, max(log.jitter for log in logs), problem.seconds, problem.count, gain, offset)
 
 
 PHYSICAL_ZERO = ("cart_friction", "coulomb_friction", "pivot_friction", "actuator_lag", "force_deadband")
@@ -387,18 +449,19 @@ PHYSICAL_ZERO = ("cart_friction", "coulomb_friction", "pivot_friction", "actuato
 fit's (a mass of 10 g, a dry friction's speed RK4 resolves)."""
 
 
-def _clamped(values: dict[str, float], z: np.ndarray, upper: np.ndarray, wiring: rig.Wiring) -> set[str]:
+def _clamped(values: dict[str, float], z: np.ndarray, bounds: tuple, wiring: rig.Wiring) -> set[str]:
     """The fitted parameters that ended on a bound of the fit's rather than of the physics (:data:`PHYSICAL_ZERO`):
     the log says only that the value lies beyond it, so they cannot be identified."""
     scaled = z * SCALE
-    floor = _sharpest({**dict(zip(FITTED, scaled, strict=True)), "coulomb_speed": 0.0}, wiring)["coulomb_speed"]
+    lower, upper = bounds
+    floor = _sharpest({**dict(zip(FITTED, scaled, strict=False)), "coulomb_speed": 0.0}, wiring)["coulomb_speed"]
     out = set()
-    for i, name in enumerate(FITTED):
+    for i, name in enumerate(PARAMETERS):
         if name not in values:
             continue
-        low = max(LOWER[i], floor) if name == "coulomb_speed" else LOWER[i]
-        at_low = name not in PHYSICAL_ZERO and values[name] <= low * (1 + 1e-3)
-        if at_low or scaled[i] >= upper[i] * (1 - 1e-3):
+        low = max(lower[i], floor) if name == "coulomb_speed" else lower[i]
+        at_low = name not in PHYSICAL_ZERO and values[name] <= low + 1e-3 * abs(low)
+        if at_low or scaled[i] >= upper[i] - 1e-3 * abs(upper[i]):
             out.add(name)
     return out
 
@@ -406,7 +469,7 @@ def _clamped(values: dict[str, float], z: np.ndarray, upper: np.ndarray, wiring:
 def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarray,
                clamped: frozenset[str] | set[str] = frozenset()):
     n = int(free.sum())
-    names = [name for name, f in zip(FITTED, free, strict=True) if f]
+    names = [name for name, f in zip(PARAMETERS, free, strict=True) if f]
     scale = SCALE[free]
     jac, r = out.jac, out.fun
     dof = max(int(problem.used.sum()) - jac.shape[1], 1)
@@ -416,7 +479,7 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
     inv = (vt[keep].T / sv[keep] ** 2) @ vt[keep]
     unseen = ~np.isclose(np.sum(vt[keep][:, :n] ** 2, axis=0), 1.0, atol=1e-6)  # a direction the log cannot see
     std = np.sqrt(np.maximum(np.diag(inv)[:n] * s2, 0.0)) * scale
-    std = np.where(unseen & (std == 0), np.inf, std)
+    std = np.where(unseen, np.inf, std)  # partly in a direction the log cannot see: no interval from it
     intervals, identified = {}, {}
     lower = LOWER[free]
     for i, name in enumerate(names):
@@ -425,7 +488,7 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
         bottom = min(float(lower[i]), value)
         intervals[name] = (max(value - half, bottom), value + half) if math.isfinite(half) else (bottom, math.inf)
         kind, size = MATTERS[name]
-        identified[name] = half <= (size * value if kind == "relative" else size) and name not in clamped
+        identified[name] = 0 < half <= (size * value if kind == "relative" else size) and name not in clamped
         if name in clamped:  # the truth lies beyond the bound: the interval reaches past it, the curvature is moot
             low_side = value <= float(lower[i]) * 1.001 or name == "coulomb_speed"
             intervals[name] = (0.0, max(value + half, value * 2)) if low_side else (value - half, math.inf)
@@ -436,31 +499,32 @@ MAX_PREDICTIONS = 16
 """The most seconds of the held-out part predicted, spread evenly over it."""
 
 
-def _held_out(held: RigLog, plant: PlantParams, prior: PlantParams, sigma) -> tuple[dict, dict]:
+def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma) -> tuple[dict, dict]:
     """Predict each second of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) from a state fitted to its
-    first 0.2 s, with the fitted plant and the prior."""
+    first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset)."""
     period = held.period
     fit_n, length = (int(round(s / period)) for s in PREDICT)
     stride = max(1, math.ceil(fit_n / 10))
     fit_n = stride * max(1, fit_n // stride)
-    wiring = log_wiring(plant, period)
+    wiring = log_wiring(fitted[0], period)
     rms, curves = {}, {"t": held.t, "x": held.x, "theta": held.theta}
     starts = np.arange(0, len(held.t) - length + 1, length)
     if len(starts) > MAX_PREDICTIONS:
         starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_PREDICTIONS)).astype(int)]
     commands = jnp.asarray(np.stack([held.command[s:s + length - 1] for s in starts]))
-    for label, p in (("", plant), ("_prior", prior)):
-        z = np.array([getattr(p, name) for name in FITTED]) / SCALE
+    for label, (p, gain, offset) in (("", fitted), ("_prior", prior)):
+        z = np.array([getattr(p, name) for name in FITTED] + [gain, offset]) / SCALE
         predicted = np.full((len(held.t), 2), np.nan)
         heads = [np.stack([held.x[s:s + fit_n + 1], held.theta[s:s + fit_n + 1], np.ones(fit_n + 1)], 1)[::stride]
                  for s in starts]
         head = _Problem(p, sigma, np.stack([held.command[s:s + fit_n] for s in starts]), np.stack(heads), wiring,
                         stride)
         first = jnp.asarray(_first_states(held, starts, z, p))
-        v, _ = _solve(head, z, first, np.full(len(FITTED), np.inf), fit_globals=False)
-        states = jnp.asarray(np.asarray(first) + v[len(FITTED):].reshape(len(starts), -1) * LOCAL_SCALE)
-        runs = jax.jit(jax.vmap(partial(_simulate, facts=p, wiring=wiring), (None, 0, 0)))
-        for s, positions in zip(starts, np.asarray(runs(jnp.asarray(z), states, commands)), strict=True):
+        unbounded = np.full(len(PARAMETERS), np.inf)
+        v, _ = _solve(head, z, first, (-unbounded, unbounded), fit_globals=False)
+        states = jnp.asarray(np.asarray(first) + v[len(PARAMETERS):].reshape(len(starts), -1) * LOCAL_SCALE)
+        runs = _predictions(jnp.asarray(z), states, commands, facts=_unfitted(p), wiring=wiring)
+        for s, positions in zip(starts, np.asarray(runs), strict=True):
             predicted[s + fit_n:s + length] = positions[fit_n:]
         seen = ~np.isnan(predicted[:, 0])
         rms["x" + label] = float(np.sqrt(np.mean((predicted[seen, 0] - held.x[seen]) ** 2)))

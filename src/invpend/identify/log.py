@@ -132,16 +132,17 @@ def check_periods(log: RigLog, where: str) -> None:
                            f"{period:g} s: more than {JITTER:.0%} off (one row per period)")
 
 
-def check_against(log: RigLog, facts, where: str) -> None:
+def check_against(log: RigLog, facts, where: str, commands: bool = True) -> None:
     """The log agrees with the rig's facts (a :class:`~invpend.rig.params.PlantParams`), checked before any fit: no
-    reading beyond the rail, no command beyond the force limit. One line naming the first row that does not."""
+    reading beyond the rail, and (``commands``: the command in newtons) no command beyond the force limit. One line
+    naming the first row that does not."""
     beyond = np.flatnonzero(np.abs(log.x) > facts.track_limit * (1 + 1e-9))
     if beyond.size:
         i = int(beyond[0])
         raise InvalidValue(f"log {where}: x = {log.x[i]:g} m at t = {log.t[i]:g} s is beyond the rail "
                            f"(track_limit {facts.track_limit:g} m): is the rail given right, or x in m?")
-    over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9))
-    if over.size:
+    over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9)) if commands else []
+    if len(over):
         i = int(over[0])
         raise InvalidValue(f"log {where}: a command of {log.command[i]:g} N at t = {log.t[i]:g} s is beyond the "
                            f"force limit ({facts.force_limit:g} N): is the limit given right, or the command's "

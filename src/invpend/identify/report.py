@@ -5,18 +5,19 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from invpend.identify.fit import FITTED, Identification
+from invpend.identify.fit import PARAMETERS, Identification
 from invpend.rig.rigfile import RigFile
 
 __all__ = ["plot_fit", "rig_file", "summary"]
 
 
-def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], command_gain: float = 1.0,
+def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], command_gain: float | None = 1.0,
              theta_offsets: list[float] | None = None) -> RigFile:
     """The rig file of ``result``: the fitted values, their intervals, which the log pinned down, and the facts."""
     rms = result.held_out_rms
     fit = {"log": str(log_path), "log_period_s": result.log_period, "log_jitter": result.jitter,
-           "command_gain_n_per_unit": command_gain, "theta_offset_rad": list(theta_offsets or [0.0]),
+           "command_gain_n_per_unit": result.command_gain, "command_gain_fitted": command_gain is None,
+           "force_offset_n": result.force_offset, "theta_offset_rad": list(theta_offsets or [0.0]),
            "segments": result.segments,
            "seconds_in_segments": result.used_seconds,
            "seconds_fitted": result.fit_seconds, "seconds_held_out": result.held_out_seconds,
@@ -24,8 +25,9 @@ def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], comm
            "prior_rms_x_m": rms["x_prior"], "prior_rms_theta_rad": rms["theta_prior"]}
     values = {k: _round(v) for k, v in result.values.items()}
     intervals = {k: (min(_round(lo), values[k]), max(_round(hi), values[k])) for k, (lo, hi) in result.intervals.items()
-                 if math.isfinite(lo) and math.isfinite(hi)}
-    return RigFile(result.plant.replace(**values), intervals, dict(result.identified), facts, fit)
+                 if k in values and math.isfinite(lo) and math.isfinite(hi)}
+    identified = {k: v for k, v in result.identified.items() if k in values}
+    return RigFile(result.plant.replace(**values), intervals, identified, facts, fit)
 
 
 def _round(value: float) -> float:
@@ -34,10 +36,12 @@ def _round(value: float) -> float:
 
 
 def summary(result: Identification) -> list[dict]:
-    """One row per fitted parameter: its value, 95 % interval and whether the log identified it."""
-    return [{"parameter": name, "value": result.values[name], "low": result.intervals[name][0],
+    """One row per fitted parameter (the plant's, then the log's: its command's gain where fitted, its force
+    offset): its value, 95 % interval and whether the log identified it."""
+    values = {**result.values, "command_gain": result.command_gain, "force_offset": result.force_offset}
+    return [{"parameter": name, "value": values[name], "low": result.intervals[name][0],
              "high": result.intervals[name][1], "identified": result.identified[name]}
-            for name in FITTED if name in result.values]
+            for name in PARAMETERS if name in result.intervals]
 
 
 def plot_fit(result: Identification, path: str | Path) -> None:
