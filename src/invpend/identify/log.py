@@ -141,7 +141,7 @@ def check_against(log: RigLog, facts, where: str, commands: bool = True) -> None
         i = int(beyond[0])
         raise InvalidValue(f"log {where}: x = {log.x[i]:g} m at t = {log.t[i]:g} s is beyond the rail "
                            f"(track_limit {facts.track_limit:g} m): is the rail given right, or x in m?")
-    over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9)) if commands else []
+    over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9)) if commands else np.zeros(0, int)
     if len(over):
         i = int(over[0])
         raise InvalidValue(f"log {where}: a command of {log.command[i]:g} N at t = {log.t[i]:g} s is beyond the "
