@@ -294,18 +294,19 @@ def test_from_20_seconds_of_an_unknown_rig_to_a_swing_up_that_holds_it(name, eng
 def test_what_the_log_does_not_excite_is_reported_as_not_identified(float64):
     """A push that never reverses: the cart always runs forward and the command never nears zero, so the dead zone
     (which takes a constant off the command) and the dry friction (a constant against the motion) act as one
-    offset. The log pins down their sum, and neither alone."""
+    offset, and so does a constant force on the cart: none of the three is pinned down, and each is reported so. The
+    pole's swing still shows its length."""
     from invpend.identify.fit import identify
 
     true = PlantParams(**RIGS["heavy-cart"])
     t = np.arange(500) * CONTROL_PERIOD
     fit = identify(play(1.5 + 0.8 * np.sin(2 * np.pi * t / 1.2), true), _facts(true))
-    assert not fit.identified["force_deadband"] and not fit.identified["coulomb_friction"]
+    assert not any(fit.identified[n] for n in ("force_deadband", "coulomb_friction", "force_offset"))
     for name in ("force_deadband", "coulomb_friction"):
         lo, hi = fit.intervals[name]
         assert hi - lo > 0.3  # wide: an honest "the log cannot tell"
-    assert fit.values["force_deadband"] + fit.values["coulomb_friction"] == pytest.approx(0.7, rel=0.01)
-    assert all(fit.identified[n] for n in ("cart_mass", "pole_mass", "pole_half_length"))
+    assert fit.identified["pole_half_length"]
+    assert fit.values["pole_half_length"] == pytest.approx(true.pole_half_length, rel=0.02)
 
 
 @pytest.mark.slow

@@ -210,3 +210,35 @@ def test_a_logs_gain_is_fitted_with_the_cart_weighed_and_its_force_offset_found(
     assert fit.force_offset == pytest.approx(0.3, abs=0.05)
     for name in ("pole_mass", "pole_half_length"):
         assert fit.values[name] == pytest.approx(getattr(true, name), rel=0.10)
+
+
+@pytest.mark.slow
+def test_a_reading_delay_of_a_quarter_period_or_two_periods_is_found(float64):
+    """A rig whose commands act 5 ms late in a 20 ms log (simulated at 5 ms, each command held four periods, every
+    fourth reading kept), and one whose act 40 ms late: the delay within 2 ms, the masses and length within 10 %."""
+    from invpend.identify.excite import excitation, play
+    from invpend.identify.fit import identify
+
+    true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.32, cart_friction=1.5, coulomb_friction=0.3,
+                       actuator_lag=0.02, force_deadband=0.4, track_limit=0.4, theta_counts=4096.0,
+                       x_resolution=2e-5)
+    facts = PlantParams(track_limit=0.4, theta_counts=4096.0, x_resolution=2e-5)
+    command = excitation(facts, 20.0)
+    fine = play(np.repeat(command, 4), true.replace(control_period=0.005), delay=1, seed=1)
+    late = RigLog(fine.t[::4], command, fine.x[::4], fine.theta[::4])
+    for log, delay in ((late, 0.005), (play(command, true, delay=2, seed=1), 0.04)):
+        fit = identify(log, facts)
+        assert fit.reading_delay == pytest.approx(delay, abs=0.002)
+        for name in ("cart_mass", "pole_mass", "pole_half_length"):
+            assert fit.values[name] == pytest.approx(getattr(true, name), rel=0.10)
+
+
+def test_a_log_finer_than_its_given_encoders_is_refused():
+    log = _log(0.02)
+    moving = log._replace(x=np.arange(len(log.t)) * 1e-5)
+    check_against(moving, PlantParams(x_resolution=1e-5), "log.csv")
+    with pytest.raises(InvalidValue, match="less than the given encoder's count"):
+        check_against(moving, PlantParams(x_resolution=1e-4), "log.csv")
+    swinging = log._replace(theta=math.pi + 0.001 * np.arange(len(log.t)))
+    with pytest.raises(InvalidValue, match="theta moves by 0.001"):
+        check_against(swinging, PlantParams(theta_counts=1024.0), "log.csv")

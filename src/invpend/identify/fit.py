@@ -40,20 +40,25 @@ __all__ = ["FITTED", "Identification", "identify"]
 FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
           "actuator_lag", "force_deadband", "coulomb_speed")
 """The plant's parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
-OF_THE_LOG = ("command_gain", "force_offset")
-"""The log's own numbers fitted beside them: the newtons per unit of its command (held where given as a fact) and a
-constant force on the cart in N (an amplifier's offset, a tilted track)."""
+OF_THE_LOG = ("command_gain", "force_offset", "reading_delay")
+"""The log's own numbers fitted beside them: the newtons per unit of its command (held where given as a fact), a
+constant force on the cart in N (an amplifier's offset, a tilted track), and the delay in s between a command's row
+and its acting on the cart as the readings see it (a sensor read late, a command sent late: from the log alone the
+two are one latency), from none to :data:`HISTORY` periods."""
 PARAMETERS = FITTED + OF_THE_LOG
-SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01, 1.0, 0.1])
+HISTORY = 3
+"""The periods of command before each segment that a reading delay may reach back to."""
+SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01, 1.0, 0.1, 0.01])
 """Each parameter's typical size: the optimiser works on the parameters divided by it."""
-LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 1e-3, -np.inf])
+LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 1e-3, -np.inf, 0.0])
 """Each parameter's lower bound. The dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit;
 the force offset's is set by the force limit (:func:`identify`)."""
 MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
            "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
            "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),
            "force_deadband": ("absolute", 0.15), "coulomb_speed": ("absolute", 0.005),
-           "command_gain": ("relative", 0.05), "force_offset": ("absolute", 0.1)}
+           "command_gain": ("relative", 0.05), "force_offset": ("absolute", 0.1),
+           "reading_delay": ("absolute", 0.003)}
 """The largest 95 % half-width at which a parameter counts as identified: 10 % of the value for the masses and the
 length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
 (N*s/m, N, N*m*s, s, N, m/s)."""
@@ -107,6 +112,11 @@ class Identification:
     """Newtons per unit of the log's command: the fact given, or fitted (then in :attr:`intervals`)."""
     force_offset: float = 0.0
     """The constant force on the cart the fit found, in N (in :attr:`intervals`)."""
+    reading_delay: float = 0.0
+    """The delay the fit found between a command's row and its effect in the readings, in s (in :attr:`intervals`)."""
+    segments_at: tuple = ()
+    """Where each segment fitted starts, in s of its log's time stamps: (log's index, t) pairs. Between them the cart
+    stood still, hit an end stop or the pole's sensor jumped (:func:`blocked_periods`)."""
 
 
 def _noise_floor(plant: PlantParams) -> np.ndarray:
@@ -141,15 +151,26 @@ def _rig(z, facts: PlantParams, wiring: rig.Wiring):
 
 
 def _of_the_log(z) -> tuple:
-    """(the command's gain in N per unit, the constant force in N) of the scaled parameters ``z``."""
+    """(the command's gain in N per unit, the constant force in N, the reading delay in s) of the scaled
+    parameters ``z``."""
     n = len(FITTED)
-    return z[n] * SCALE[n], z[n + 1] * SCALE[n + 1]
+    return tuple(z[n + i] * SCALE[n + i] for i in range(len(OF_THE_LOG)))
+
+
+def with_history(command: np.ndarray, start: int | np.integer, periods: int) -> np.ndarray:
+    """``command[start:start + periods]`` after the :data:`HISTORY` commands before it (the first command repeated
+    before the log's start)."""
+    return command[np.clip(np.arange(start - HISTORY, start + periods), 0, len(command) - 1)]
 
 
 def _simulate(z, local, commands, facts: PlantParams, wiring: rig.Wiring):
-    """Positions (x, theta) at the segment's start and after each of its commands: (len(commands) + 1, 2)."""
+    """Positions (x, theta) at the segment's start and after each of its commands, (len(commands) - HISTORY + 1, 2):
+    ``commands`` holds :data:`HISTORY` earlier ones first (:func:`with_history`), which a reading delay reaches."""
     p = _rig(z, facts, wiring)
-    gain, offset = _of_the_log(z)
+    gain, offset, delay = _of_the_log(z)
+    # delayed by a fraction of a period, a held command acts partly over the next: the period's mean of the two
+    at = jnp.arange(commands.shape[0] - HISTORY) + HISTORY - delay / wiring.dt
+    commands = jnp.interp(at, jnp.arange(commands.shape[0], dtype=at.dtype), commands)
     start = local[:4]
     state = rig.RigState(start, local[4], jnp.zeros(rig.MAX_DELAY + 1, float), jnp.zeros(2, float),
                          jnp.zeros((), float))
@@ -198,7 +219,8 @@ def blocked_periods(log: RigLog, resolution: float, track_limit: float) -> np.nd
 
 
 def _segments(log: RigLog, length: int, resolution: float = 0.0, track_limit: float = math.inf):
-    """(starts, commands (S, length), readings (S, length + 1, 3)) of ``log``'s segments: x, theta and the weight of
+    """(starts, commands (S, HISTORY + length), readings (S, length + 1, 3)) of ``log``'s segments: x, theta and the
+    weight of
     each reading, 1 until the model first cannot show the segment (:func:`blocked_periods`) and 0 from then on.
     Each segment starts at a period in which the cart moves; of more than :data:`MAX_SEGMENTS`, as many spread
     evenly."""
@@ -216,8 +238,8 @@ def _segments(log: RigLog, length: int, resolution: float = 0.0, track_limit: fl
     if len(starts) > MAX_SEGMENTS:
         starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_SEGMENTS)).astype(int)]
     if not len(starts):
-        return starts, np.zeros((0, length)), np.zeros((0, length + 1, 3))
-    commands = np.stack([log.command[s:s + length] for s in starts])
+        return starts, np.zeros((0, HISTORY + length)), np.zeros((0, length + 1, 3))
+    commands = np.stack([with_history(log.command, s, length) for s in starts])
     weights = [np.concatenate([[1.0], np.cumsum(stuck[s:s + length]) == 0]) for s in starts]
     readings = np.stack([np.stack([log.x[s:s + length + 1], log.theta[s:s + length + 1], w], axis=1)
                          for s, w in zip(starts, weights, strict=True)])
@@ -299,10 +321,14 @@ class _Problem:
                    np.concatenate([r[:, ::stride] for _, (_, _, r) in cut]), log_wiring(facts, period), stride,
                    [(part, starts) for part, (starts, _, _) in cut])
 
+    def segments_at(self) -> tuple:
+        """(the log's index, the segment's first time stamp) of every segment."""
+        return tuple((i, float(part.t[s])) for i, (part, starts) in enumerate(self.layout) for s in starts)
+
     @property
     def seconds(self) -> float:
         """The seconds of log its segments span."""
-        return self.count * self.commands.shape[1] * self.wiring.dt
+        return self.count * (self.commands.shape[1] - HISTORY) * self.wiring.dt
 
 
     def first_states(self, z) -> jnp.ndarray:
@@ -410,18 +436,22 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     if command_gain is None and not weighed:
         raise InvalidValue("the motion alone cannot separate the command's gain from the masses: give the gain "
                            "(newtons per unit of the command) or a weighed mass (pole_mass, cart_mass) as a fact")
-    bounds = (np.concatenate([LOWER[:-1], [-0.5 * facts.force_limit]]),
-              np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05,
-                        1e4, 0.5 * facts.force_limit]))
+    lower = LOWER.copy()
+    lower[PARAMETERS.index("force_offset")] = -0.5 * facts.force_limit
+    bounds = (lower, np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05,
+                               1e4, 0.5 * facts.force_limit, HISTORY * period]))
     # a gain to fit starts where the largest command gives the force limit
     gain0 = command_gain if command_gain is not None else \
         facts.force_limit / max(float(np.max(np.abs(log.command))) for log in logs)
-    z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0]) / SCALE
+    z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0, 0.0]) / SCALE
     sigma = _noise_floor(facts)
     problem = _Problem.of(parts, facts, sigma)
     first = problem.first_states(z0)
-    free = np.array([name not in known for name in FITTED] + [command_gain is None, True])
-    v, out = _solve(problem, z0, first, bounds, free=free)
+    free = np.array([name not in known for name in FITTED] + [command_gain is None, True, True])
+    # the delay waits for the refit: freed from the start it trades places with the actuator's lag, and a poor first
+    # guess then settles where both are wrong (the shared real log: a lag of 0.25 s)
+    undelayed = free & (np.array(PARAMETERS) != "reading_delay")
+    v, out = _solve(problem, z0, first, bounds, free=undelayed)
     # the residuals' own size per channel is the noise the curvature needs; refit once with it
     r = out.fun.reshape(problem.count, -1, 2)
     used = problem.used.reshape(problem.count, -1, 2)
@@ -433,15 +463,17 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     z = v[:n]
     values = {name: float(value) for name, value in
               _sharpest(dict(zip(FITTED, z * SCALE, strict=False)), problem.wiring).items() if name not in known}
-    gain, offset = (float(a) for a in _of_the_log(z))
-    fitted = {**values, "force_offset": offset, **({"command_gain": gain} if command_gain is None else {})}
+    gain, offset, delay = (float(a) for a in _of_the_log(z))
+    fitted = {**values, "force_offset": offset, "reading_delay": delay,
+              **({"command_gain": gain} if command_gain is None else {})}
     intervals, identified = _intervals(out, problem, fitted, free, _clamped(fitted, z, bounds, problem.wiring))
     plant = facts.replace(**values)
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
-    rms, curves = _held_out(held, (plant, gain, offset), (prior, gain0, 0.0), sigma)
+    rms, curves = _held_out(held, (plant, gain, offset, delay), (prior, gain0, 0.0, 0.0), sigma)
     held_seconds = (steps - cut) * period
     return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves,
-                          period, max(log.jitter for log in logs), problem.seconds, problem.count, gain, offset)
+                          period, max(log.jitter for log in logs), problem.seconds, problem.count, gain, offset,
+                          delay, problem.segments_at())
 
 
 PHYSICAL_ZERO = ("cart_friction", "coulomb_friction", "pivot_friction", "actuator_lag", "force_deadband")
@@ -501,7 +533,7 @@ MAX_PREDICTIONS = 16
 
 def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma) -> tuple[dict, dict]:
     """Predict each second of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) from a state fitted to its
-    first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset)."""
+    first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset, reading delay)."""
     period = held.period
     fit_n, length = (int(round(s / period)) for s in PREDICT)
     stride = max(1, math.ceil(fit_n / 10))
@@ -511,14 +543,14 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma) -> tuple[dict, d
     starts = np.arange(0, len(held.t) - length + 1, length)
     if len(starts) > MAX_PREDICTIONS:
         starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_PREDICTIONS)).astype(int)]
-    commands = jnp.asarray(np.stack([held.command[s:s + length - 1] for s in starts]))
-    for label, (p, gain, offset) in (("", fitted), ("_prior", prior)):
-        z = np.array([getattr(p, name) for name in FITTED] + [gain, offset]) / SCALE
+    commands = jnp.asarray(np.stack([with_history(held.command, s, length - 1) for s in starts]))
+    for label, (p, *of_the_log) in (("", fitted), ("_prior", prior)):
+        z = np.array([getattr(p, name) for name in FITTED] + of_the_log) / SCALE
         predicted = np.full((len(held.t), 2), np.nan)
         heads = [np.stack([held.x[s:s + fit_n + 1], held.theta[s:s + fit_n + 1], np.ones(fit_n + 1)], 1)[::stride]
                  for s in starts]
-        head = _Problem(p, sigma, np.stack([held.command[s:s + fit_n] for s in starts]), np.stack(heads), wiring,
-                        stride)
+        head = _Problem(p, sigma, np.stack([with_history(held.command, s, fit_n) for s in starts]), np.stack(heads),
+                        wiring, stride)
         first = jnp.asarray(_first_states(held, starts, z, p))
         unbounded = np.full(len(PARAMETERS), np.inf)
         v, _ = _solve(head, z, first, (-unbounded, unbounded), fit_globals=False)

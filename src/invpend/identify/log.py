@@ -134,13 +134,21 @@ def check_periods(log: RigLog, where: str) -> None:
 
 def check_against(log: RigLog, facts, where: str, commands: bool = True) -> None:
     """The log agrees with the rig's facts (a :class:`~invpend.rig.params.PlantParams`), checked before any fit: no
-    reading beyond the rail, and (``commands``: the command in newtons) no command beyond the force limit. One line
-    naming the first row that does not."""
+    reading beyond the rail, no reading that moves by less than its encoder's count, and (``commands``: the command
+    in newtons) no command beyond the force limit. One line naming the first row that does not."""
     beyond = np.flatnonzero(np.abs(log.x) > facts.track_limit * (1 + 1e-9))
     if beyond.size:
         i = int(beyond[0])
         raise InvalidValue(f"log {where}: x = {log.x[i]:g} m at t = {log.t[i]:g} s is beyond the rail "
                            f"(track_limit {facts.track_limit:g} m): is the rail given right, or x in m?")
+    for name, column, count in (("x", log.x, facts.x_resolution),
+                                ("theta", log.theta, 2 * math.pi / facts.theta_counts)):
+        steps = np.abs(np.diff(column))
+        finer = np.flatnonzero((steps > 0) & (steps < 0.5 * count))
+        if count > 0 and finer.size:
+            i = int(finer[0])
+            raise InvalidValue(f"log {where}: {name} moves by {steps[i]:.3g} after t = {log.t[i]:g} s, less than the "
+                               f"given encoder's count ({count:.3g}): is the resolution given right?")
     over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9)) if commands else np.zeros(0, int)
     if len(over):
         i = int(over[0])

@@ -17,8 +17,10 @@ def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], comm
     rms = result.held_out_rms
     fit = {"log": str(log_path), "log_period_s": result.log_period, "log_jitter": result.jitter,
            "command_gain_n_per_unit": result.command_gain, "command_gain_fitted": command_gain is None,
-           "force_offset_n": result.force_offset, "theta_offset_rad": list(theta_offsets or [0.0]),
+           "force_offset_n": result.force_offset, "reading_delay_s": result.reading_delay,
+           "theta_offset_rad": list(theta_offsets or [0.0]),
            "segments": result.segments,
+           "segments_start_s": [round(t, 4) for _, t in result.segments_at],
            "seconds_in_segments": result.used_seconds,
            "seconds_fitted": result.fit_seconds, "seconds_held_out": result.held_out_seconds,
            "held_out_rms_x_m": rms["x"], "held_out_rms_theta_rad": rms["theta"],
@@ -38,7 +40,8 @@ def _round(value: float) -> float:
 def summary(result: Identification) -> list[dict]:
     """One row per fitted parameter (the plant's, then the log's: its command's gain where fitted, its force
     offset): its value, 95 % interval and whether the log identified it."""
-    values = {**result.values, "command_gain": result.command_gain, "force_offset": result.force_offset}
+    values = {**result.values, "command_gain": result.command_gain, "force_offset": result.force_offset,
+              "reading_delay": result.reading_delay}
     return [{"parameter": name, "value": values[name], "low": result.intervals[name][0],
              "high": result.intervals[name][1], "identified": result.identified[name]}
             for name in PARAMETERS if name in result.intervals]
