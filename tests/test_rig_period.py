@@ -242,3 +242,45 @@ def test_a_log_finer_than_its_given_encoders_is_refused():
     swinging = log._replace(theta=math.pi + 0.001 * np.arange(len(log.t)))
     with pytest.raises(InvalidValue, match="theta moves by 0.001"):
         check_against(swinging, PlantParams(theta_counts=1024.0), "log.csv")
+
+
+def test_end_stops_and_a_jumping_angle_are_cut_from_the_fit_as_a_cart_standing_still_is():
+    from invpend.identify.fit import END_STOP, blocked_periods
+
+    n = 200
+    t = np.arange(n) * 0.02
+    x = np.minimum(0.01 * np.arange(n), 0.4)  # runs into the stop at 0.4 m and stays there
+    theta = math.pi + 0.2 * np.sin(t)
+    theta[150:] += 2 * math.pi  # the sensor wraps
+    blocked = blocked_periods(RigLog(t, np.ones(n), x, theta), 1e-5, 0.4)
+    at_stop = np.flatnonzero(x >= 0.4 - END_STOP)[0]
+    assert not blocked[: at_stop - 1].any() and blocked[at_stop:].all()
+    free = RigLog(t, np.ones(n), 0.001 * np.arange(n), theta)
+    assert np.flatnonzero(blocked_periods(free, 1e-5, 10.0)).tolist() == [149]
+
+
+def test_a_rig_file_carries_its_control_period(tmp_path):
+    from invpend.rig.rigfile import RigFile, load_rig, write_rig
+
+    write_rig(tmp_path / "rig.toml", RigFile(PlantParams(control_period=0.005, track_limit=0.3)))
+    assert load_rig(tmp_path / "rig.toml").plant.control_period == 0.005
+    assert "control_period = 0.005" in (tmp_path / "rig.toml").read_text()
+
+
+def test_an_exported_policy_records_its_period(tmp_path):
+    from invpend.controllers.policy import save_policy
+    from invpend.export import export
+
+    params = {"params": {f"Dense_{i}": {"kernel": np.ones((a, b), np.float32) * 0.01, "bias": np.zeros(b, np.float32)}
+                         for i, (a, b) in enumerate(((5, 8), (8, 1)))}}
+    (tmp_path / "run").mkdir()
+    save_policy(tmp_path / "run", "sac", 10.0, params, control_period=0.005, estimates_velocities=True)
+    export(tmp_path / "run", "c", tmp_path / "policy.c")
+    header = (tmp_path / "policy.h").read_text()
+    assert "every control period, 5 ms (200 Hz)" in header and "INVPEND_POLICY_PERIOD_S 0.005" in header
+    onnx = pytest.importorskip("onnx")
+    export(tmp_path / "run", "onnx", tmp_path / "policy.onnx")
+    model = onnx.load(str(tmp_path / "policy.onnx"))
+    period = next(i for i in model.graph.initializer if i.name == "period")
+    assert onnx.numpy_helper.to_array(period) == pytest.approx(0.005)
+    assert {p.key: p.value for p in model.metadata_props}["control_period"] == "0.005"

@@ -667,7 +667,8 @@ def cmd_excite(args) -> int:
     if args.simulate:
         from invpend.rig.rigfile import load_rig
 
-        true = load_rig(args.simulate).plant
+        # the signal is played at its own period: the rig's log of it comes at that period
+        true = load_rig(args.simulate).plant.replace(control_period=guess.control_period)
     if args.engine == "mujoco" and true is None:
         raise UsageError("--engine mujoco goes with --simulate TRUE_RIG.toml")
     command = excitation(guess, args.duration, args.margin, args.seed, identified=identified)
