@@ -46,3 +46,47 @@ def test_a_run_from_the_cache_gives_the_same_numbers(tmp_path):
     assert any(cache.iterdir()), "the run wrote nothing into the cache"
     from_cache = _train(tmp_path / "from-cache", cache)
     assert len(without) == 3 and without == filling == from_cache
+
+
+LIBRARY_RUN = """
+import sys, pathlib, jax, invpend
+from invpend.envs.task import TaskConfig
+tmp, cache = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+assert jax.config.jax_compilation_cache_dir is None
+cfg = invpend.make_config(preset="efficient").replace(max_episodes=1, task=TaskConfig(duration=1.0), true_q0_every=100)
+invpend.train(cfg, tmp / "run-off", compilation_cache=False)
+print("off", cache.exists() and any(cache.iterdir()))
+invpend.train(cfg, tmp / "run")
+written = set(cache.iterdir())
+print("on", len(written) > 0, jax.config.jax_compilation_cache_dir is None,
+      jax.config.jax_persistent_cache_min_compile_time_secs)
+jax.jit(lambda a: a * 3.25 + 1.5)(jax.numpy.arange(7.0)).block_until_ready()  # compiled after the run
+print("after", set(cache.iterdir()) == written)
+"""
+
+
+def test_the_librarys_train_keeps_a_cache_for_the_run_only_and_restores_jax(tmp_path):
+    """invpend.train caches its compiled programs in the command line's folder and leaves JAX's configuration as it
+    found it: a program compiled after the run is not cached; ``compilation_cache=False`` caches nothing."""
+    env = {k: v for k, v in os.environ.items() if k not in ("JAX_COMPILATION_CACHE_DIR", CACHE_SWITCH)}
+    env[CACHE_SWITCH] = str(tmp_path / "cache")
+    done = subprocess.run([sys.executable, "-c", LIBRARY_RUN, str(tmp_path), str(tmp_path / "cache")], env=env,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split("\n")[:3] == ["off False", "on True True 1.0", "after True"], done.stdout
+
+
+def test_the_librarys_train_leaves_a_callers_own_cache_alone(monkeypatch, tmp_path):
+    import jax
+
+    import invpend
+    from invpend.envs.task import TaskConfig
+
+    theirs = jax.config.jax_compilation_cache_dir  # the test suite's own (tests/conftest.py)
+    assert theirs is not None
+    monkeypatch.setenv(CACHE_SWITCH, str(tmp_path / "cache"))
+    cfg = invpend.make_config(preset="efficient").replace(max_episodes=1, task=TaskConfig(duration=1.0), true_q0_every=100)
+    invpend.train(cfg, tmp_path / "run")
+    assert jax.config.jax_compilation_cache_dir == theirs and not (tmp_path / "cache").exists()
+    with pytest.raises(TypeError, match="compilation_cache must be True or False"):
+        invpend.train(cfg, tmp_path / "run-bad", compilation_cache="yes")

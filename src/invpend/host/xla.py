@@ -4,10 +4,12 @@ they end with the process that started them.
 This module imports nothing heavy: the flag must be set before JAX is first imported.
 """
 
+import contextlib
 import ctypes
 import os
 import signal
 import sys
+from collections.abc import Iterator
 
 SINGLE_THREAD_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
@@ -66,8 +68,8 @@ def compilation_cache_folder() -> str | None:
 def use_compilation_cache() -> None:
     """Turn JAX's persistent compilation cache on for this process and the workers it starts, in
     :func:`compilation_cache_folder`, unless the user has placed it (``JAX_COMPILATION_CACHE_DIR``) or turned it
-    off. It must run before JAX is imported; the command line calls it, and a library caller who wants the cache
-    sets ``JAX_COMPILATION_CACHE_DIR`` or ``jax.config.update("jax_compilation_cache_dir", ...)`` themselves.
+    off. It must run before JAX is imported; the command line calls it. The library's :func:`invpend.train` keeps
+    the same cache for the span of a run instead (:func:`compilation_cache_during_run`).
 
     XLA's compiled programs are stored under a key of the program, the compiler's options and the XLA flags, so a
     program read from the cache is the one a compilation would give, and its numbers are the same
@@ -79,3 +81,29 @@ def use_compilation_cache() -> None:
         os.environ["JAX_COMPILATION_CACHE_DIR"] = folder
         # every program, not only those that took a second to compile: a run's set-up compiles many small ones
         os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+
+
+@contextlib.contextmanager
+def compilation_cache_during_run(wanted: bool = True) -> Iterator[None]:
+    """JAX's persistent compilation cache on for the span of a library call (:func:`invpend.train`), in
+    :func:`compilation_cache_folder`, and JAX's configuration as it was afterwards: a guest's cache, not a change to
+    its caller's process. Nothing is done if the caller has a cache of their own (``jax_compilation_cache_dir`` set,
+    as the command line sets it), if :data:`CACHE_SWITCH` is ``off``, or unless ``wanted``."""
+    import jax
+    from jax.experimental.compilation_cache import compilation_cache as cache
+
+    folder = compilation_cache_folder() if wanted else None
+    if folder is None or jax.config.jax_compilation_cache_dir is not None:
+        yield
+        return
+    before = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_compilation_cache_dir", folder)
+    # every program, not only those that took a second to compile: a run's set-up compiles many small ones
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    cache.reset_cache()  # JAX decides once whether a cache is used: it decides again, now and after the run
+    try:
+        yield
+    finally:
+        jax.config.update("jax_compilation_cache_dir", None)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", before)
+        cache.reset_cache()

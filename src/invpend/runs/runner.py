@@ -26,6 +26,7 @@ from invpend._jax import float64, jax
 from invpend.controllers.policy import POLICY, PolicyController, load_policy
 from invpend.errors import CheckpointError, UsageError, WriteError, shown
 from invpend.host.files import atomic_write, check_folder, remove_leftovers, seed_folders
+from invpend.host.xla import compilation_cache_during_run
 from invpend.runs import checkpoint, logs
 from invpend.runs.config_file import load_toml, provenance_toml, resolve, same_config, to_toml
 from invpend.runs.keeping import KEPT, KeptPolicies, compiled
@@ -113,7 +114,8 @@ def _record_budget(path: Path, max_episodes: int) -> None:
 
 @float64
 def train(config: TrainConfig | str | None = None, out: str | Path | None = None, resume: bool = False,
-          callback: Callable[[dict], bool | None] | None = None, tensorboard: bool = False) -> RunResult:
+          callback: Callable[[dict], bool | None] | None = None, tensorboard: bool = False,
+          compilation_cache: bool = True) -> RunResult:
     """Train one seed into the run folder ``out``; with ``resume``, continue the run there from its checkpoint.
 
     Example::
@@ -130,9 +132,14 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
         callback does. It runs inside the run's float64 scope (:mod:`invpend._jax`).
     :param tensorboard: also write each episode's row as TensorBoard scalars into ``out/tensorboard``
         (:mod:`invpend.runs.logs`; the ``logs`` extra)
+    :param compilation_cache: keep the run's compiled programs in the command line's cache folder, so that the next
+        run starts in seconds (:func:`invpend.host.xla.compilation_cache_during_run`): for the run only, JAX's
+        configuration restored after it; a cache of the caller's own is used as it is. False: none
     :return: the run: its folder, its rows, how it ended, and :meth:`RunResult.policy`
     """
     _check_call(out, resume, callback)
+    if not isinstance(compilation_cache, bool):
+        raise TypeError(f"compilation_cache must be True or False, got {shown(compilation_cache)}")
     cfg = load_run_config(Path(out)) if config is None and resume and out is not None else _config(config)
     if out is None:
         out = free_run_folder(Path("runs"), cfg.agent)
@@ -143,14 +150,15 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
     if tensorboard:
         logs.check_available()
     config_text = to_toml(cfg)
-    carry, rows, kept = _start(cfg, out, config_text, resume)
-    write_progress(out / "progress.csv", rows)
-    board = logs.TensorBoardLog(out, rows) if tensorboard else None
-    try:
-        return _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, board)
-    finally:
-        if board is not None:
-            board.close()
+    with compilation_cache_during_run(compilation_cache):
+        carry, rows, kept = _start(cfg, out, config_text, resume)
+        write_progress(out / "progress.csv", rows)
+        board = logs.TensorBoardLog(out, rows) if tensorboard else None
+        try:
+            return _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, board)
+        finally:
+            if board is not None:
+                board.close()
 
 
 def _check_call(out: object, resume: bool, callback: object) -> None:
