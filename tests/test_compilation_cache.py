@@ -85,7 +85,8 @@ def test_the_librarys_train_leaves_a_callers_own_cache_alone(monkeypatch, tmp_pa
     theirs = jax.config.jax_compilation_cache_dir  # the test suite's own (tests/conftest.py)
     assert theirs is not None
     monkeypatch.setenv(CACHE_SWITCH, str(tmp_path / "cache"))
-    cfg = invpend.make_config(preset="efficient").replace(max_episodes=1, task=TaskConfig(duration=1.0), true_q0_every=100)
+    cfg = invpend.make_config(preset="efficient").replace(max_episodes=1, task=TaskConfig(duration=1.0),
+                                                          true_q0_every=100)
     invpend.train(cfg, tmp_path / "run")
     assert jax.config.jax_compilation_cache_dir == theirs and not (tmp_path / "cache").exists()
     with pytest.raises(TypeError, match="compilation_cache must be True or False"):

@@ -93,10 +93,10 @@ def compilation_cache_during_run(wanted: bool = True) -> Iterator[None]:
     from jax.experimental.compilation_cache import compilation_cache as cache
 
     folder = compilation_cache_folder() if wanted else None
-    if folder is None or jax.config.jax_compilation_cache_dir is not None:
+    if folder is None or getattr(jax.config, "jax_compilation_cache_dir") is not None:  # noqa: B009 (untyped)
         yield
         return
-    before = jax.config.jax_persistent_cache_min_compile_time_secs
+    before = getattr(jax.config, "jax_persistent_cache_min_compile_time_secs")  # noqa: B009 (untyped)
     jax.config.update("jax_compilation_cache_dir", folder)
     # every program, not only those that took a second to compile: a run's set-up compiles many small ones
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
