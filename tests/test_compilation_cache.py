@@ -13,6 +13,8 @@ from invpend.host.xla import CACHE_SWITCH, compilation_cache_folder, use_compila
 def test_the_cache_is_in_the_users_cache_folder_unless_placed_or_off(monkeypatch, tmp_path):
     monkeypatch.delenv(CACHE_SWITCH, raising=False)
     monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)
+    # use_compilation_cache sets it for the process it runs in: restored after the test, as the others are
+    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
     import platformdirs
 
     assert compilation_cache_folder().startswith(platformdirs.user_cache_dir("invpend"))
@@ -53,13 +55,14 @@ import sys, pathlib, jax, invpend
 from invpend.envs.task import TaskConfig
 tmp, cache = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
 assert jax.config.jax_compilation_cache_dir is None
+least = jax.config.jax_persistent_cache_min_compile_time_secs
 cfg = invpend.make_config(preset="efficient").replace(max_episodes=1, task=TaskConfig(duration=1.0), true_q0_every=100)
 invpend.train(cfg, tmp / "run-off", compilation_cache=False)
 print("off", cache.exists() and any(cache.iterdir()))
 invpend.train(cfg, tmp / "run")
 written = set(cache.iterdir())
 print("on", len(written) > 0, jax.config.jax_compilation_cache_dir is None,
-      jax.config.jax_persistent_cache_min_compile_time_secs)
+      jax.config.jax_persistent_cache_min_compile_time_secs == least)
 jax.jit(lambda a: a * 3.25 + 1.5)(jax.numpy.arange(7.0)).block_until_ready()  # compiled after the run
 print("after", set(cache.iterdir()) == written)
 """
@@ -73,7 +76,7 @@ def test_the_librarys_train_keeps_a_cache_for_the_run_only_and_restores_jax(tmp_
     done = subprocess.run([sys.executable, "-c", LIBRARY_RUN, str(tmp_path), str(tmp_path / "cache")], env=env,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.split("\n")[:3] == ["off False", "on True True 1.0", "after True"], done.stdout
+    assert done.stdout.split("\n")[:3] == ["off False", "on True True True", "after True"], done.stdout
 
 
 def test_the_librarys_train_leaves_a_callers_own_cache_alone(monkeypatch, tmp_path):
