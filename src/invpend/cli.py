@@ -175,6 +175,11 @@ def _rig_plant(args):
     return _rig_file(args).plant if getattr(args, "rig", None) else PlantParams()
 
 
+def _simulated_plant(args):
+    """The plant ``simulate`` and ``animate`` run: the rig file's (or the paper's) with ``--set``."""
+    return _rig_plant(args).with_assignments(args.set or [])
+
+
 def _closed_loop(args, forces=None):
     """The plant, the controller, its starting state and its trajectory, as ``simulate`` and ``animate`` run them."""
     from invpend.controllers.registry import default_initial, make_controller
@@ -182,8 +187,7 @@ def _closed_loop(args, forces=None):
     from invpend.evaluation.simulate import simulate
     from invpend.rig.disturbances import scenario
 
-    nominal = _rig_plant(args)
-    params = nominal.with_assignments(args.set or [])
+    nominal, params = _rig_plant(args), _simulated_plant(args)
     model = nominal.with_assignments(args.model or [])  # what the controller is designed for or assumes
     if not any(a.split("=", 1)[0].strip() == "track_limit" for a in args.model or []):
         model = model.replace(track_limit=params.track_limit)  # the rail is measured, not modelled
@@ -395,7 +399,7 @@ def cmd_animate(args) -> int:
     check_writable(args.out, "animation")
     from invpend.envs.render import check_frames, write_gif
 
-    check_frames(args.duration, args.fps, _rig_plant(args).with_assignments(args.set or []).control_period)
+    check_frames(args.duration, args.fps, _simulated_plant(args).control_period)
 
     params, _, _, traj = _closed_loop(args)
     frames = write_gif(traj, params, args.out, f"{args.controller}  {args.scenario}", args.fps)
@@ -576,7 +580,7 @@ def _facts(args) -> tuple:
 
 
 def cmd_identify(args) -> int:
-    from invpend.identify.fit import FITTED
+    from invpend.identify.fit import FITTED, check_gain_or_mass
     from invpend.identify.log import check_against, read_log, zeroed
 
     facts, given = _facts(args)
@@ -587,10 +591,7 @@ def cmd_identify(args) -> int:
     gain = args.command_gain if args.command_gain is not None else (1.0 if args.command_unit == "N" else None)
     if gain is not None and not (math.isfinite(gain) and gain > 0):
         raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
-    if gain is None and not {"cart_mass", "pole_mass"} & set(given):
-        raise UsageError(f"a command in {args.command_unit}: the motion alone cannot separate its gain from the "
-                         f"masses; give --command-gain (N per {args.command_unit}) or a weighed mass (--set "
-                         f"pole_mass=KG) to fit it")
+    check_gain_or_mass(gain, given)
     logs, offsets = [], []
     for path in args.log:
         log = read_log(path)
@@ -619,7 +620,7 @@ def cmd_identify(args) -> int:
                         f"{result.jitter:.1%}); {result.segments} segments of {result.used_seconds:.3g} s of the "
                         f"{result.fit_seconds:g} s fitted, {result.held_out_seconds:g} s held out (rms x "
                         f"{rms['x'] * 1000:.3g} mm, θ {math.degrees(rms['theta']):.3g}°); the pole's zero "
-                        + ", ".join(f"{math.degrees(o):+.3g}° off" if o else "not read (never at rest)"
+                        + ", ".join(f"{math.degrees(o):+.3g}° off" if o else "not read (the cart never still or steady)"
                                     for o in offsets))
     for col in ("parameter", "value", "95 % interval", "identified"):
         table.add_column(col)

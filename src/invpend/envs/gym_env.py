@@ -115,11 +115,10 @@ class CartPoleSwingUpEnv(gym.Env):
             from invpend.rig.rigfile import load_rig
 
             params = load_rig(rig_file).plant
-        if params is not None and not isinstance(params, PlantParams):
-            raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
         self.params = params if params is not None else PlantParams()
+        self._rig_params, rig_wiring = scalar.float_rig(self.params, obs_noise, action_delay)  # checks them
         self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task,
-                                                                   self.params.control_period)
+                                                                   rig_wiring.dt)
         self._own_limit = max_episode_steps is not None  # given: truncate there, even inside gym.make's TimeLimit
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
@@ -130,9 +129,8 @@ class CartPoleSwingUpEnv(gym.Env):
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
         self.initial = initial
         self.render_mode = render_mode
-        self.dt = self.params.control_period
+        self.dt = rig_wiring.dt
         self.metadata = {**self.metadata, "render_fps": int(round(1 / self.dt))}
-        self._rig_params, rig_wiring = scalar.float_rig(self.params, obs_noise, action_delay)
         self._wiring = TaskWiring(rig_wiring, self.task)
         self._force_limit = float(self._rig_params.constants.force_limit)
         # Unbounded entries get float32's largest value, as Gymnasium's CartPole does: an infinite

@@ -110,12 +110,12 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         super().__init__()
         initial_noise, _ = check_episode(initial, initial_noise, None, task)
         whole_number("substeps", substeps, 1)
-        period = PlantParams(substeps=substeps, control_period=control_period)  # both checked as a plant's
+        loop = PlantParams(substeps=substeps, control_period=control_period)  # both checked as a plant's
         self.task = task if task is not None else TaskConfig()
         self.initial, self.initial_noise = initial, initial_noise
         self.substeps, self.track_guard = substeps, bool(track_guard)
         # noise and delay are always wired: a rig without them adds zero and hands on the command itself
-        self.wiring = TaskWiring(rig.Wiring.of(period, delayed=True, noisy=True, estimate=bool(estimate)),
+        self.wiring = TaskWiring(rig.Wiring.of(loop, delayed=True, noisy=True, estimate=bool(estimate)),
                                  self.task, "rig" if self.track_guard else None)
         self.obs_shape = (5,)
 

@@ -145,9 +145,14 @@ def _sharpest(values: dict, wiring: rig.Wiring):
     return values
 
 
-def _rig(z, facts: PlantParams, wiring: rig.Wiring):
+def _plant_values(z) -> dict:
+    """The plant's fitted parameters (:data:`FITTED`) of the scaled parameters ``z``, by name."""
     n = len(FITTED)
-    return fixed(_sharpest(dict(zip(FITTED, z[:n] * SCALE[:n], strict=True)), wiring), facts)
+    return dict(zip(FITTED, z[:n] * SCALE[:n], strict=True))
+
+
+def _rig(z, facts: PlantParams, wiring: rig.Wiring):
+    return fixed(_sharpest(_plant_values(z), wiring), facts)
 
 
 def _of_the_log(z) -> tuple:
@@ -220,9 +225,8 @@ def blocked_periods(log: RigLog, resolution: float, track_limit: float) -> np.nd
 
 def _segments(log: RigLog, length: int, resolution: float = 0.0, track_limit: float = math.inf):
     """(starts, commands (S, HISTORY + length), readings (S, length + 1, 3)) of ``log``'s segments: x, theta and the
-    weight of
-    each reading, 1 until the model first cannot show the segment (:func:`blocked_periods`) and 0 from then on.
-    Each segment starts at a period in which the cart moves; of more than :data:`MAX_SEGMENTS`, as many spread
+    weight of each reading, 1 until the model first cannot show the segment (:func:`blocked_periods`) and 0 from then
+    on. Each segment starts at a period in which the cart moves; of more than :data:`MAX_SEGMENTS`, as many spread
     evenly."""
     stuck = blocked_periods(log, resolution, track_limit)
     found: list[int] = []
@@ -304,9 +308,9 @@ class _Problem:
         """Which residuals count (the rest are weighted out, the cart standing still)."""
         # the compiled programs depend on the facts only through what is not fitted: a fit, its refit and the
         # held-out predictions of the fitted rig and of the first guess share them
-        self._static = {"facts": _unfitted(facts), "wiring": wiring, "stride": stride}
-        self._residuals = partial(_residuals, **self._static)
-        self._jacobians = partial(_jacobians, **self._static)
+        static = {"facts": _unfitted(facts), "wiring": wiring, "stride": stride}
+        self._residuals = partial(_residuals, **static)
+        self._jacobians = partial(_jacobians, **static)
 
     @classmethod
     def of(cls, parts: list[RigLog], facts: PlantParams, sigma: np.ndarray) -> _Problem:
@@ -404,6 +408,14 @@ def _effective_share(r: np.ndarray, used: np.ndarray, count: int) -> float:
     return (1 - rho) / (1 + rho)
 
 
+def check_gain_or_mass(command_gain: float | None, known) -> None:
+    """:class:`~invpend.errors.InvalidValue` unless the command's gain is a fact or a mass is (``known`` holds
+    ``cart_mass`` or ``pole_mass``): the motion alone scales the gain and the masses together."""
+    if command_gain is None and not {"cart_mass", "pole_mass"} & set(known):
+        raise InvalidValue("the motion alone cannot separate its gain from the masses: give the command's gain "
+                           "(newtons per unit; --command-gain) or a weighed mass as a fact (--set pole_mass=KG)")
+
+
 @float64
 def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), guess: PlantParams | None = None,
              known: tuple[str, ...] = (), command_gain: float | None = 1.0) -> Identification:
@@ -432,22 +444,11 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
         raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
     if all(np.ptp(log.command) == 0.0 for log in logs):
         raise InvalidValue("the log's command never changes: nothing to identify a rig from")
-    weighed = [name for name in ("cart_mass", "pole_mass") if name in known]
-    if command_gain is None and not weighed:
-        raise InvalidValue("the motion alone cannot separate the command's gain from the masses: give the gain "
-                           "(newtons per unit of the command) or a weighed mass (pole_mass, cart_mass) as a fact")
-    lower = LOWER.copy()
-    lower[PARAMETERS.index("force_offset")] = -0.5 * facts.force_limit
-    bounds = (lower, np.array([50.0, 20.0, 3.0, 50.0, 0.5 * facts.force_limit, 1.0, 0.5, 0.5 * facts.force_limit, 0.05,
-                               1e4, 0.5 * facts.force_limit, HISTORY * period]))
-    # a gain to fit starts where the largest command gives the force limit
-    gain0 = command_gain if command_gain is not None else \
-        facts.force_limit / max(float(np.max(np.abs(log.command))) for log in logs)
-    z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0, 0.0]) / SCALE
+    check_gain_or_mass(command_gain, known)
+    bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain)
     sigma = _noise_floor(facts)
     problem = _Problem.of(parts, facts, sigma)
     first = problem.first_states(z0)
-    free = np.array([name not in known for name in FITTED] + [command_gain is None, True, True])
     # the delay waits for the refit: freed from the start it trades places with the actuator's lag, and a poor first
     # guess then settles where both are wrong (the shared real log: a lag of 0.25 s)
     undelayed = free & (np.array(PARAMETERS) != "reading_delay")
@@ -462,7 +463,7 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
                     free=free)
     z = v[:n]
     values = {name: float(value) for name, value in
-              _sharpest(dict(zip(FITTED, z * SCALE, strict=False)), problem.wiring).items() if name not in known}
+              _sharpest(_plant_values(z), problem.wiring).items() if name not in known}
     gain, offset, delay = (float(a) for a in _of_the_log(z))
     fitted = {**values, "force_offset": offset, "reading_delay": delay,
               **({"command_gain": gain} if command_gain is None else {})}
@@ -476,6 +477,22 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
                           delay, problem.segments_at())
 
 
+def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, known: tuple[str, ...],
+                 command_gain: float | None) -> tuple:
+    """(the parameters' (lower, upper) bounds, the scaled first guess, which are free, the first guess of the gain)."""
+    lower = LOWER.copy()
+    lower[PARAMETERS.index("force_offset")] = -0.5 * facts.force_limit
+    limit = facts.force_limit
+    upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * limit, 1.0, 0.5, 0.5 * limit, 0.05, 1e4, 0.5 * limit,
+                      HISTORY * logs[-1].period])
+    # a gain to fit starts where the largest command gives the force limit
+    gain0 = command_gain if command_gain is not None else \
+        limit / max(float(np.max(np.abs(log.command))) for log in logs)
+    z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0, 0.0]) / SCALE
+    free = np.array([name not in known for name in FITTED] + [command_gain is None, True, True])
+    return (lower, upper), z0, free, gain0
+
+
 PHYSICAL_ZERO = ("cart_friction", "coulomb_friction", "pivot_friction", "actuator_lag", "force_deadband")
 """The fitted parameters whose lower bound, zero, is the physics' own: none of it. The others' bounds are the
 fit's (a mass of 10 g, a dry friction's speed RK4 resolves)."""
@@ -486,7 +503,7 @@ def _clamped(values: dict[str, float], z: np.ndarray, bounds: tuple, wiring: rig
     the log says only that the value lies beyond it, so they cannot be identified."""
     scaled = z * SCALE
     lower, upper = bounds
-    floor = _sharpest({**dict(zip(FITTED, scaled, strict=False)), "coulomb_speed": 0.0}, wiring)["coulomb_speed"]
+    floor = _sharpest({**_plant_values(z), "coulomb_speed": 0.0}, wiring)["coulomb_speed"]
     out = set()
     for i, name in enumerate(PARAMETERS):
         if name not in values:
