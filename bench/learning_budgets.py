@@ -3,9 +3,9 @@ this machine's CPU and with XLA's instruction set capped (as another machine wou
 
     python bench/learning_budgets.py [--seeds 10] [--isa native|AVX] [--setup NAME ...] [--out bench-runs/budgets]
 
-For each run: the episode of the first behavioural success, the episode it stopped at, and the validation
-suite's held count of the first-success and the kept policy. The summary gives the worst seed, which with a
-margin is the test's budget. Runs are kept in --out and reused.
+For each run: the episode of the first behavioural success and of the first controller, the episode it stopped at,
+and the validation suite's held count of the first-success and the kept policy. The summary gives the worst seed,
+which with a margin is the test's budget. Runs are kept in --out and reused.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ def main() -> None:
     from learning_setups import SETUPS
 
     from invpend.runs.pool import train_seeds
+    from invpend.runs.stopping import rank
 
     summary = {}
     for name in args.setup or list(SETUPS):
@@ -47,8 +48,9 @@ def main() -> None:
             r = results[s]
             scored = [row for row in r.rows if row.get("eval_held") is not None]
             first = next((row for row in r.rows if row["success"]), None)
-            best = max(scored, key=lambda row: row["eval_score"], default=None)
-            runs.append({"seed": s, "first_success": r.first_success, "stopped_at": len(r.rows),
+            best = max(scored, key=rank, default=None)
+            runs.append({"seed": s, "first_success": r.first_success, "first_controller": r.first_controller,
+                         "stopped_at": len(r.rows),
                          "stopped_by": r.stopped_by, "first_held": first and first.get("eval_held"),
                          "best_held": best and best["eval_held"]})
         solved = [run["first_success"] for run in runs if run["first_success"] is not None]
@@ -56,6 +58,7 @@ def main() -> None:
                          "worst_first_success": max(solved, default=None),
                          "worst_stopped_at": max(run["stopped_at"] for run in runs), "budget": setup.budget}
         print(f"{name} ({args.isa}): first success {[run['first_success'] for run in runs]}, "
+              f"first controller {[run['first_controller'] for run in runs]}, "
               f"stopped at {[run['stopped_at'] for run in runs]}, kept held {[run['best_held'] for run in runs]}; "
               f"worst {summary[name]['worst_first_success']}, budget {setup.budget}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -50,6 +50,9 @@ class Setup:
     """Whether the track's ends are guarded in the training episodes (``TrainConfig.track_guard``)."""
     preset: str = "fast"
     """The preset trained (:mod:`invpend.training.presets`)."""
+    stop: str = "first-success"
+    """The run's stop rule: the first success, which the budgets measured before the suite judged controllers, or
+    'controller' (the setups measured to the first controller)."""
 
     def config(self, seed: int | None = None, max_episodes: int | None = None) -> TrainConfig:
         raise NotImplementedError
@@ -67,7 +70,7 @@ class Nominal(Setup):
     def config(self, seed=None, max_episodes=None):
         cfg = _preset(self.preset, self.agent, self.seed if seed is None else seed, max_episodes or self.budget,
                       track_guard=self.track_guard)
-        return cfg.replace(patience=self.patience) if self.patience else cfg
+        return cfg.replace(stop=self.stop, patience=self.patience)
 
 
 @dataclass(frozen=True)
@@ -79,7 +82,7 @@ class Randomised(Setup):
 
     def config(self, seed=None, max_episodes=None):
         cfg = _preset(self.preset, self.agent, self.seed if seed is None else seed, max_episodes or self.budget,
-                      randomize=RANDOMISATION, track_guard=self.track_guard)
+                      randomize=RANDOMISATION, track_guard=self.track_guard).replace(stop=self.stop)
         if self.past_commands:
             cfg = cfg.replace(validate_on="randomised",
                               agent_config=cfg.agent_config.replace(past_commands=self.past_commands))
@@ -102,9 +105,11 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
     # native: the same runs by bench/efficient_recipe.py (variant improved-ddpg-guard, which scores no policy)
     "guard": {"native": [11, 6, 7, 11, 8, 3, 13, 14, 11, 7],
               "AVX": [5, 8, 6, 5, 12, 11, 11, 7, 10, 9]},
-    # native: the same runs by bench/efficient_recipe.py (variant improved-ddpg-guard-h64, which scores no policy)
-    "efficient": {"native": [4, 8, 8, 7, 12, 12, 5, 8, 11, 6],
-                  "AVX": [15, 4, 7, 10, 6, 7, 5, 5, 18, 13]},
+    # to the first controller (the kept policy holds every episode of the validation suite); native: the same runs
+    # by bench/episodes_to_controller.py (improved DDPG, preset efficient). To the first success they were native
+    # 4 8 8 7 12 12 5 8 11 6 and AVX 15 4 7 10 6 7 5 5 18 13 (bench/efficient_recipe.py)
+    "efficient": {"native": [22, 12, 9, 16, 23, 12, 19, 19, 9, 11],
+                  "AVX": [15, 13, 8, 16, 16, 18, 6, 21, 26, 13]},
 }
 """Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
 0-9, by ``python bench/learning_budgets.py --isa native`` and ``--isa AVX``. "native" is the CPU of the day: an
@@ -117,6 +122,6 @@ SETUPS: dict[str, Setup] = {
     "nominal-patience": Nominal(seed=0, budget=70, patience=2, kept_holds=4, track_guard=True),
     "sac": Nominal(seed=0, budget=90, agent="sac"),
     "guard": Nominal(seed=0, budget=30, track_guard=True),
-    "efficient": Nominal(seed=0, budget=30, preset="efficient"),
+    "efficient": Nominal(seed=0, budget=40, preset="efficient", stop="controller"),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

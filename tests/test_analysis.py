@@ -50,10 +50,11 @@ def test_the_prose_reads_the_recovery_band_from_evaluation(monkeypatch):
 
 
 def test_the_prose_reads_the_validation_suite(monkeypatch):
-    assert report._suite().startswith("five 25 s episodes from hanging: no disturbance, white noise with seeds")
-    monkeypatch.setattr(report, "SUITE", {"no disturbance": None, "white noise, seed 7": None, "pulse train": None})
-    assert report._suite() == "three 25 s episodes from hanging: no disturbance, white noise with seeds 7, and the " \
-                              "pulse train"
+    from invpend.training import validation
+
+    assert report._suite().startswith("32 episodes of 25 s drawn with seed 31415: 12 near hanging")
+    monkeypatch.setattr(validation, "PUSHES", 3)
+    assert "with 3 pushes of 2 to 4 N" in report._suite()
 
 
 def test_the_verdict_names_the_bootstrap(monkeypatch):

@@ -29,6 +29,18 @@ def test_simulate_writes_csv_plot_and_json(tmp_path, capsys):
     assert png.stat().st_size > 10_000
 
 
+def test_simulate_judges_a_controller_on_the_validation_suite(capsys):
+    code, stdout, _ = run(capsys, "simulate", "--controller", "energy-lqr", "--suite", "--json")
+    record = json.loads(stdout)
+    assert code == 0 and record["held"] == record["episodes"] == 32 and record["is_controller"]
+    assert record["by_start"]["near upright"] == {"held": 10, "episodes": 10} and record["not_held"] == []
+    code, stdout, _ = run(capsys, "simulate", "--controller", "lqr", "--suite")
+    assert code == 0 and "not a controller" in stdout and "near upright 10/10" in stdout
+    assert "not held: near hanging" in stdout
+    code, _, err = run(capsys, "simulate", "--suite", "--scenario", "pulse")
+    assert code == 2 and err.count("\n") == 1 and "drop --scenario" in err
+
+
 def test_simulate_table_and_set(capsys):
     code, stdout, _ = run(capsys, "simulate", "--controller", "energy-lqr", "--set", "cart_mass=0.5", "--duration", "5")
     assert code == 0 and "swing_up_time" in stdout

@@ -150,3 +150,28 @@ def test_bad_export_input_is_one_line_and_exit_2(untrained, tmp_path, monkeypatc
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_export_says_what_the_suite_found_and_whether_the_guard_is_in_it(tmp_path):
+    """A policy file's verdict of the validation suite, and the track guard its run trained with, are stated in the C
+    header and the ONNX metadata: the guard trained with is not part of the exported controller, as it was judged."""
+    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7, track_guard=True)
+    run = tmp_path / "run"
+    run.mkdir()
+    judged = {"episode": 12, "held": 32, "episodes": 32, "controller": True, "score": -0.02}
+    save_policy(run, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor), judged=judged)
+    (run / "config.toml").write_text(to_toml(cfg))
+    export(run, "c", tmp_path / "policy.c")
+    head = (tmp_path / "policy.h").read_text()
+    assert "Judged: a controller: held 32 of the validation suite's 32 starts and pushes (episode 12)." in head
+    assert "Track guard: trained with the track guard in its training episodes; not part of this controller" in head
+    (run / "config.toml").write_text(to_toml(cfg.replace(track_guard=False)))
+    save_policy(run, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor))
+    export(run, "c", tmp_path / "bare.c")
+    head = (tmp_path / "bare.h").read_text()
+    assert "Judged: not judged by the validation suite." in head and "Track guard: none in training" in head
+    onnx = pytest.importorskip("onnx", reason="the 'export' extra is not installed")
+    save_policy(run, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor), judged=judged)
+    export(run, "onnx", tmp_path / "policy.onnx")
+    props = {p.key: p.value for p in onnx.load(str(tmp_path / "policy.onnx")).metadata_props}
+    assert props["judged"].startswith("a controller: held 32") and props["track_guard"].startswith("none in training")

@@ -84,20 +84,29 @@ def test_with_the_track_guarded_it_learns_in_a_few_episodes(patient_guarded_run)
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
 
 
-def test_the_efficient_preset_learns_in_a_few_episodes(tmp_path):
+def test_the_efficient_preset_learns_a_controller_in_a_few_episodes(tmp_path):
     """Improved DDPG with ``--preset efficient`` (the fast preset, the track's ends guarded in the training
-    episodes, hidden layers of 64 and 64), seed 0 of the setup ``efficient``: behavioural success within its
-    budget, and its policy file, 64 and 64 wide, swings up and balances without the guard."""
+    episodes, hidden layers of 64 and 64), seed 0 of the setup ``efficient``, stopped at the first controller: within
+    its budget (derived from 10 seeds on two instruction sets), and its policy file, 64 and 64 wide, run by the
+    step-by-step simulation without the guard, holds every start and push of the validation suite, none of which it
+    trained on."""
+    import numpy as np
+
     from invpend.controllers.policy import load_policy
-    from invpend.evaluation.metrics import metrics
+    from invpend.evaluation.metrics import held_metrics
     from invpend.evaluation.simulate import simulate
+    from invpend.rig.disturbances import Recorded
+    from invpend.rig.params import PlantParams
     from invpend.runs.runner import train
+    from invpend.training.validation import EPISODES, suite
 
     setup = SETUPS["efficient"]
     result = train(setup.config(), tmp_path / "efficient")
-    assert result.stopped_by == "success", f"no behavioural success in {len(result.rows)} episodes"
-    assert result.first_success <= setup.budget
+    assert result.stopped_by == "controller", f"no controller in {len(result.rows)} episodes"
+    assert result.first_controller <= setup.budget
     policy = load_policy(result.out)
     assert [w.shape[1] for w, _ in policy.weights] == [64, 64, 1]
-    m = metrics(simulate(policy, duration=25.0))
-    assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
+    episodes = suite(PlantParams(), 1250)
+    states = np.stack([simulate(policy, PlantParams(), Recorded(f), s, duration=25.0).states
+                       for s, f in zip(episodes.starts, episodes.forces, strict=True)])
+    assert held_metrics(states, np.full(EPISODES, 3.5))["held"].all()

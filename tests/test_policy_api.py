@@ -148,8 +148,9 @@ def test_train_refuses_a_folder_with_a_run_and_an_unknown_preset_or_field(tmp_pa
 @pytest.mark.slow
 @pytest.mark.learning
 def test_the_guides_ten_lines_train_load_and_hold(tmp_path, monkeypatch, capsys):
-    """The first example of docs/guide/python.md, run as written: the efficient preset's run, its policy loaded and
-    run in the Gymnasium environment for 25 s, upright at the end inside the rail."""
+    """The first example of docs/guide/python.md, run as written: the efficient preset's run stopped at a controller
+    (the validation suite's starts and pushes held), its policy loaded and run in the Gymnasium environment for 25 s,
+    upright at the end inside the rail."""
     import re
     from pathlib import Path
 
@@ -159,7 +160,7 @@ def test_the_guides_ten_lines_train_load_and_hold(tmp_path, monkeypatch, capsys)
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "python.md", "exec"), {})
     words = capsys.readouterr().out.split()
-    assert words[:2] == ["success", "upright"] and abs(float(words[4])) < 3.5
+    assert words[:2] == ["controller", "upright"] and abs(float(words[4])) < 3.5
 
 
 def test_predict_from_encoders_estimates_the_velocities_as_the_closed_loop_does(folder):

@@ -100,3 +100,14 @@ def test_the_gymnasium_wrapper_takes_only_invpends_environment():
 
     with pytest.raises(InvalidValue, match="CartPoleSwingUpEnv"):
         TrackGuard(gym.make("Pendulum-v1"))
+
+
+def test_on_a_short_rail_the_guard_leaves_the_cart_room_to_move():
+    """A real rig's rail of 0.2 m either side: a fixed 0.2 m margin guarded every outward move from the centre; the
+    margin is a quarter of a short rail, so a cart at 5 cm from the centre moving out at 0.1 m/s is left alone, and
+    one that could no longer stop before the end is not."""
+    rig = PlantParams(track_limit=0.2, force_limit=4.5, cart_mass=0.23, pole_mass=0.087)
+    assert float(guard(np.float32(0.3), np.array([0.05, 0.1, 0.0, 0.0]), rig, xp=np)) == pytest.approx(0.3)
+    assert float(guard(np.float32(0.3), np.array([0.12, 1.5, 0.0, 0.0]), rig, xp=np)) == -1.0
+    # on the paper's rail the margin is the fixed one
+    assert float(guard(np.float32(0.3), np.array([3.5 - MARGIN - 0.01, 1.0, 0.0, 0.0]), PlantParams(), xp=np)) == -1.0

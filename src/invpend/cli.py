@@ -182,10 +182,23 @@ def _simulated_plant(args):
 
 def _closed_loop(args, forces=None):
     """The plant, the controller, its starting state and its trajectory, as ``simulate`` and ``animate`` run them."""
-    from invpend.controllers.registry import default_initial, make_controller
+    from invpend.controllers.registry import default_initial
     from invpend.envs.task import initial_state
     from invpend.evaluation.simulate import simulate
     from invpend.rig.disturbances import scenario
+
+    params, controller = _plant_and_controller(args, forces)
+    duration = args.duration
+    if duration is None:
+        duration = len(forces) * params.control_period if forces is not None else 10.0
+    initial = args.initial or default_initial(args.controller)
+    traj = simulate(controller, params, scenario(args.scenario, args.seed), initial_state(initial), duration)
+    return params, initial, duration, traj
+
+
+def _plant_and_controller(args, forces=None):
+    """The simulated plant and the controller, designed for (or assuming) ``--model`` on it."""
+    from invpend.controllers.registry import make_controller
 
     nominal, params = _rig_plant(args), _simulated_plant(args)
     model = nominal.with_assignments(args.model or [])  # what the controller is designed for or assumes
@@ -193,19 +206,43 @@ def _closed_loop(args, forces=None):
         model = model.replace(track_limit=params.track_limit)  # the rail is measured, not modelled
     # the controller runs in the rig's loop: at its period, whatever the model says
     model = model.replace(control_period=params.control_period)
-    duration = args.duration
-    if duration is None:
-        duration = len(forces) * params.control_period if forces is not None else 10.0
-    initial = args.initial or default_initial(args.controller)
-    controller = make_controller(args.controller, model, forces)
-    traj = simulate(controller, params, scenario(args.scenario, args.seed), initial_state(initial), duration)
-    return params, initial, duration, traj
+    return params, make_controller(args.controller, model, forces)
+
+
+def _judge(args) -> int:
+    """``simulate --suite``: the controller on the validation suite's starts and pushes, held or not."""
+    from invpend.envs.task import TaskConfig
+    from invpend.training.validation import EPISODES, judge
+
+    params, controller = _plant_and_controller(args)
+    verdict = judge(controller, params, args.duration or TaskConfig().duration)
+    held = int(verdict.held.sum())
+    if args.json:
+        print(json.dumps({"controller": args.controller, "held": held, "episodes": EPISODES,
+                          "is_controller": verdict.controller,
+                          "by_start": {k: {"held": h, "episodes": n} for k, (h, n) in verdict.by_start().items()},
+                          "not_held": [n for n, h in zip(verdict.names, verdict.held, strict=True) if not h]}))
+        return 0
+    kinds = ", ".join(f"{kind} {h}/{n}" for kind, (h, n) in verdict.by_start().items())
+    print(f"{args.controller}: held {held} of the validation suite's {EPISODES} starts and pushes ({kinds}): "
+          f"{'a controller' if verdict.controller else 'not a controller'}")
+    for name, h in zip(verdict.names, verdict.held, strict=True):
+        if not h:
+            print(f"  not held: {name}")
+    return 0
 
 
 def cmd_simulate(args) -> int:
     from invpend.controllers.registry import check_name
 
     check_name(args.controller)
+    if args.suite:
+        given = [flag for flag, value in (("--forces", args.forces), ("--scenario", args.scenario != "none"),
+                                          ("--initial", args.initial), ("--out", args.out), ("--plot", args.plot))
+                 if value]
+        if given or args.controller == "open-loop":
+            raise UsageError(f"--suite runs the validation suite's own starts and disturbances; drop "
+                             f"{given[0] if given else '--controller open-loop'}")
     if args.controller == "open-loop" and args.forces is None:
         raise UsageError("--controller open-loop needs --forces FILE")
     if args.forces is not None and args.controller != "open-loop":
@@ -218,6 +255,8 @@ def cmd_simulate(args) -> int:
     from invpend.evaluation.metrics import metrics
 
     forces = read_forces(args.forces) if args.forces else None
+    if args.suite:
+        return _judge(args)
     _, initial, duration, traj = _closed_loop(args, forces)
     m = metrics(traj)
     if args.out:
@@ -322,18 +361,20 @@ def _print_summary(results: dict, as_json: bool = False) -> None:
     from rich.table import Table
 
     records = [{"seed": seed, "episodes": len(r.rows), "paper_criterion_first_met": r.first_paper,
-                "first_behavioural_success": r.first_success, "stopped_by": str(r.stopped_by),
+                "first_behavioural_success": r.first_success, "first_controller": r.first_controller,
+                "stopped_by": str(r.stopped_by),
                 "wall_s": r.rows[-1]["wall_s"] if r.rows else 0.0, "folder": str(r.out)} for seed, r in results.items()]
     if as_json:
         print(json.dumps({"runs": records}))
         return
     table = Table(title="training")
-    for col in ("seed", "episodes", "paper criterion first met", "first behavioural success", "stopped by", "wall s",
-                "folder"):
+    for col in ("seed", "episodes", "paper criterion first met", "first behavioural success", "first controller",
+                "stopped by", "wall s", "folder"):
         table.add_column(col)
     for r in records:
         table.add_row(str(r["seed"]), str(r["episodes"]), str(r["paper_criterion_first_met"] or "—"),
-                      str(r["first_behavioural_success"] or "—"), r["stopped_by"], f"{r['wall_s']:.1f}", r["folder"])
+                      str(r["first_behavioural_success"] or "—"), str(r["first_controller"] or "—"), r["stopped_by"],
+                      f"{r['wall_s']:.1f}", r["folder"])
     console().print(table)
 
 
@@ -425,6 +466,10 @@ def _add_simulate(sub) -> None:
     sim.add_argument("--out", metavar="traj.csv", help="write the trajectory as CSV")
     sim.add_argument("--plot", metavar="traj.png", help="draw x, θ, ẋ, θ̇ against time")
     sim.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    sim.add_argument("--suite", action="store_true",
+                     help="instead of one run: the validation suite's starts and pushes (near hanging, any angle, near "
+                     "upright; noise, pulses, pushes), each --duration s (default 25), and how many the controller "
+                     "holds: a controller holds all")
     sim.set_defaults(func=cmd_simulate)
 
 
@@ -445,14 +490,16 @@ def _add_train(sub) -> None:
     tr.add_argument("--total-steps", type=_positive_int, dest="total_steps", metavar="N",
                     help="also stop once the run's environment steps reach N, after the episode under way "
                     "(SB3's total_timesteps; default: none)")
-    tr.add_argument("--stop", help="success (default): first behavioural success; "
-                    "paper: the paper's average-reward criterion; none: all episodes")
+    tr.add_argument("--stop", help="controller (default): the first policy that holds the validation suite's "
+                    "starts and pushes; first-success: the first behavioural success from hanging (the paper's "
+                    "comparison; --preset hardware's, with its patience); paper: the paper's average-reward "
+                    "criterion; none: all episodes")
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
     tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
                     help="score the policy on the validation suite every K episodes and keep the best as policy.npz "
                     "(default 5 with --preset fast or efficient, 1 with hardware, else 0: never)")
     tr.add_argument("--patience", type=_count, metavar="N",
-                    help="with --stop success: stop N evaluations after the first success without a better score "
+                    help="with --stop first-success: stop N evaluations after the first success without a better score "
                     "(default 50 with --preset hardware, else 0: at the first success)")
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "

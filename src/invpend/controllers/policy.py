@@ -200,11 +200,12 @@ def _episode_starts(episode_start: ArrayLike | None, n: int) -> np.ndarray | Non
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, name: str = POLICY,
                 past_commands: int = 0, estimates_velocities: bool = False, rig: dict | None = None,
-                control_period: float = CONTROL_PERIOD) -> None:
+                control_period: float = CONTROL_PERIOD, judged: dict | None = None) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
     as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's;
     ``estimates_velocities``: it was trained on velocities estimated from encoder positions; ``rig``: the rig it
-    was trained for (its file and plant), recorded in ``NAME.json``; ``control_period``: the period it acts at."""
+    was trained for (its file and plant), recorded in ``NAME.json``; ``control_period``: the period it acts at;
+    ``judged``: what the validation suite found of it (``held``, ``episodes``, ``controller``), recorded too."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
@@ -225,6 +226,8 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, n
     }
     if rig:
         meta["rig"] = rig
+    if judged:
+        meta["judged"] = judged
     out = Path(out)
     atomic_write(out / f"{name}.npz", lambda f: np.savez(f, **arrays))  # type: ignore[arg-type]  # numpy stubs: kwds
     atomic_write(out / f"{name}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))

@@ -14,14 +14,18 @@ from typing import Any, NamedTuple, Protocol
 
 from invpend._jax import jnp
 
-__all__ = ["BRAKING", "MARGIN", "GuardNumbers", "guard"]
+__all__ = ["BRAKING", "MARGIN", "MARGIN_SHARE", "GuardNumbers", "guard"]
 
 BRAKING = 0.5
 """The deceleration the guard counts on, as a fraction of the force limit over the cart's and the pole's mass:
 the swinging pole pulls on the cart by up to about a third of the force limit."""
 MARGIN = 0.2
 """The distance (m) before the track's end at which the guarded cart should stand still: more than one control
-period's travel at 5 m/s."""
+period's travel at 5 m/s ..."""
+MARGIN_SHARE = 0.25
+"""... or this share of the rail's half-length where that is less: on a short rail a fixed 0.2 m left the cart
+nothing (a rail of 0.4 m either side of a real rig's centre, a margin of 0.2 m, guarded every outward move), and
+it moves slower there."""
 
 
 class GuardedPlant(Protocol):
@@ -46,15 +50,17 @@ class GuardNumbers(NamedTuple):
     track_limit: Any
 
 
-def guard(action, state, plant: GuardedPlant, xp=jnp, margin: Any = MARGIN, braking: Any = BRAKING):
+def guard(action, state, plant: GuardedPlant, xp=jnp, margin: Any = None, braking: Any = BRAKING):
     """``action`` (normalised, shape (1,) or a number), or full force toward the centre where the cart at ``state``
     (x, x_dot, theta, theta_dot) moves outward and its braking distance (at ``braking``: :data:`BRAKING`) reaches
-    the track's end less ``margin`` (m).
+    the track's end less ``margin`` (m; by default :data:`MARGIN`, or :data:`MARGIN_SHARE` of a short rail).
 
     :param xp: the array module, ``jax.numpy`` (in the compiled episode) or ``numpy`` (the Gymnasium wrapper
         :class:`invpend.envs.gym_env.TrackGuard`)
     """
     x, v = state[0], state[1]
+    if margin is None:
+        margin = xp.minimum(MARGIN, MARGIN_SHARE * plant.track_limit)
     deceleration = braking * plant.force_limit / (plant.cart_mass + plant.pole_mass)
     room = plant.track_limit - margin - xp.abs(x)
     guarded = (x * v > 0) & (v * v >= 2.0 * deceleration * room)

@@ -72,16 +72,28 @@ def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
         raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
 
 
+def judgement(judged: dict | None) -> str:
+    """The validation suite's verdict on a policy, in words, from its ``policy.json``."""
+    if not judged:
+        return "not judged by the validation suite"
+    verdict = "a controller" if judged.get("controller") else "not a controller"
+    return (f"{verdict}: held {judged['held']} of the validation suite's {judged['episodes']} starts and pushes "
+            f"(episode {judged['episode']})")
+
+
 def policy_metadata(folder: Path) -> dict:
     """What the exported files record about where the policy came from."""
     meta = json.loads((folder / "policy.json").read_text())
     info = {"run": str(folder.resolve()), "agent": meta.get("agent", "?"), "force_limit": str(meta["force_limit"]),
             "control_period": str(meta.get("control_period", CONTROL_PERIOD)),
-            "preset": "unknown", "plant": "unknown", "seed": "unknown", "rig": meta.get("rig", {}).get("file", "none")}
+            "preset": "unknown", "plant": "unknown", "seed": "unknown", "rig": meta.get("rig", {}).get("file", "none"),
+            "judged": judgement(meta.get("judged")), "track_guard": "unknown"}
     try:
         cfg = load_toml(folder / "config.toml")
     except InvpendError:
         return info  # a policy copied out of its run folder: what it is, not where it came from
-    info.update(preset=identify(cfg), seed=str(cfg.seed), rig=cfg.rig or "none",
+    info.update(preset=identify(cfg), seed=str(cfg.seed), rig=cfg.rig or "none", track_guard=(
+                "trained with the track guard in its training episodes; not part of this controller, which was "
+                "judged without it" if cfg.track_guard else "none in training, none here"),
                 plant=", ".join(f"{k}={getattr(cfg.plant, k)}" for k in cfg.plant.__dataclass_fields__))
     return info

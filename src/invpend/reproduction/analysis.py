@@ -173,20 +173,23 @@ def holding_verdict(all_runs: list[ControllerRuns], preset: str = "fast") -> lis
     return out
 
 
-TABLE_B = columns("agent", "preset", "seeds", "solved", "episodes to success", "met paper criterion (cumulative)",
-                  "episodes to it", f"met windowed criterion (last {TrainConfig().paper_window})", "episodes to it",
-                  "wall s to success", c9=3)
+TABLE_B = columns("agent", "preset", "seeds", "solved", "episodes to success", "reached a controller",
+                  "episodes to a controller", "met paper criterion (cumulative)", "episodes to it",
+                  f"met windowed criterion (last {TrainConfig().paper_window})", "episodes to it", "wall s to success",
+                  c11=3)
 
 
 def training_table(training: dict) -> Table:
-    """Table (b): per agent and preset, seeds solved and episodes to success and to the paper's criterion
-    on either average."""
+    """Table (b): per agent and preset, seeds solved and episodes to success, to a controller (the validation suite
+    held, :mod:`invpend.training.validation`) and to the paper's criterion on either average."""
     rows = []
     for (agent, preset), results in sorted(training.items()):
         succ, paper, walls = episodes_stats(results)
         window = [r.first_paper for r in results.values()]
+        controller = [r.first_controller for r in results.values()]
         rows.append((agent, preset, len(results), sum(s is not None for s in succ), summary(succ),
-                     sum(p is not None for p in paper), summary(paper),
+                     sum(c is not None for c in controller), summary(controller), sum(p is not None for p in paper),
+                     summary(paper),
                      sum(p is not None for p in window), summary(window), summary(walls)))
     return Table("b_episodes_to_solve", TABLE_B, rows)
 

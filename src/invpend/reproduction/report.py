@@ -47,9 +47,9 @@ from invpend.reproduction.plots import (
 from invpend.reproduction.results import EXPERIMENT_DURATION, EXPERIMENTS, ControllerRuns, Summary
 from invpend.reproduction.stats import Estimate
 from invpend.rig.disturbances import Pulse, pulse_onsets
+from invpend.training import validation
 from invpend.training.config import TrainConfig
 from invpend.training.presets import apply_preset
-from invpend.training.validation import SUITE
 
 __all__ = ["RESULTS_PAGE", "build", "results_page", "to_html"]
 
@@ -292,13 +292,8 @@ def results_page(md: str, plan, command: str) -> str:
 
 
 def _suite() -> str:
-    """The validation suite in words: 'five 25 s episodes from hanging: no disturbance, white noise with seeds
-    1, 2, 3, and the pulse train'."""
-    noise = [name.rsplit(" ", 1)[1] for name in SUITE if name.startswith("white noise, seed ")]
-    others = [name for name in SUITE if not name.startswith("white noise")]
-    number = {3: "three", 4: "four", 5: "five", 6: "six", 7: "seven"}.get(len(SUITE), str(len(SUITE)))
-    parts = [others[0], f"white noise with seeds {', '.join(noise)}", *(f"the {n}" for n in others[1:])]
-    return f"{number} {_episode_s():g} s episodes from hanging: {', '.join(parts[:-1])}, and {parts[-1]}"
+    """The validation suite in words (:func:`invpend.training.validation.describe`)."""
+    return validation.describe(_episode_s())
 
 
 def _episode_s() -> float:
@@ -491,8 +486,11 @@ def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainC
         md_table(tables["a"]),
         f"Where we disagree with the paper (more than {AGREEMENT * 100:g} % apart, or no value):\n",
         (bullets(disagreement_line(d) for d in result.disagreements) if result.disagreements else "- nowhere\n"),
-        "## (b) Episodes to the paper's criterion and to behavioural success\n",
+        "## (b) Episodes to the paper's criterion, to behavioural success and to a controller\n",
         md_table(tables["b"]),
+        f"A controller holds every episode of the validation suite ({_suite()}), scored after every episode whose "
+        "success check passed; the runs stop by the paper's comparison (the first success, then the patience), so a "
+        "seed that did not reach a controller before it stopped counts as not reached.\n",
         "With the fast preset, training episodes start at rest at a random angle, so their rewards are not those "
         "of episodes from hanging; the success check always starts hanging. Shaded: the range over seeds (a seed "
         "stops at its first success, so later episodes show fewer seeds).\n",

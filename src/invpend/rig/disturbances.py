@@ -141,6 +141,22 @@ class Sum(Disturbance):
         return Sum(self.parts + (other,))
 
 
+class Recorded(Disturbance):
+    """A force given for each control step (N): a recorded one, or one made elsewhere (the validation suite's,
+    :func:`invpend.training.validation.suite`); zero after its last step."""
+
+    def __init__(self, forces: np.ndarray):
+        self.values = np.asarray(forces, dtype=np.float64)
+        if self.values.ndim != 1 or not np.all(np.isfinite(self.values)):
+            raise InvalidValue("a recorded disturbance is one finite force (N) a control step")
+
+    def forces(self, n_steps: int, dt: float, rng: np.random.Generator | None = None) -> np.ndarray:
+        out = np.zeros(n_steps)
+        kept = min(n_steps, len(self.values))
+        out[:kept] = self.values[:kept]
+        return out
+
+
 SCENARIOS = {
     "none": ("no disturbance", lambda seed: NoDisturbance()),
     "white-noise": ("Simulink's band-limited white noise on the cart, the paper's", lambda seed: WhiteNoise(seed=seed)),

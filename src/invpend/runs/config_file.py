@@ -26,7 +26,7 @@ from invpend.envs.task import TaskConfig
 from invpend.errors import ConfigError, InvalidValue, UsageError, shown, typed_value
 from invpend.host.files import read_toml
 from invpend.rig.params import PlantParams
-from invpend.training.config import TrainConfig
+from invpend.training.config import LEGACY_STOP, TrainConfig
 from invpend.training.presets import apply_preset
 
 SECTIONS = {"agent_config": AgentConfig, "task": TaskConfig, "plant": PlantParams}
@@ -206,7 +206,7 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
     values = {k: v for k, v in top.items() if v is not None}
-    if values.get("stop", cfg.stop) != "success" and "patience" not in values:
+    if "stop" in values and LEGACY_STOP.get(values["stop"], values["stop"]) != cfg.stop and "patience" not in values:
         values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
     return cfg.replace(**values)
 

@@ -25,6 +25,7 @@ SCALARS = {
     "alpha": "train/entropy_temperature",
     "eval_score": "validation/score",
     "eval_held": "validation/held",
+    "controller": "validation/controller",
     "true_q0": "q0/true_return",
     "q0_hanging": "q0/critic_at_hanging",
     "success": "episode/success",

@@ -19,6 +19,7 @@ PROGRESS = {
     "paper_criterion": bool, "success": bool, "wall_s": float, "mean_reward": float,
     "paper_criterion_cumulative": bool, "true_q0": float, "q0_hanging": float, "eval_score": float,
     "eval_held": int, "length": int, "critic_loss": float, "actor_loss": float, "q_mean": float, "alpha": float,
+    "controller": bool,
 }
 """The columns of ``progress.csv`` and their types, in order: the episode number (from 1), environment steps
 and gradient updates so far, the episode's reward, its average over the last ``paper_window`` episodes
@@ -31,7 +32,10 @@ deterministic episode from hanging beside the critic's estimate there, and, wher
 the validation suite (every ``eval_every`` episodes and at the first success), its score and how many of
 the suite's episodes it held (:mod:`invpend.training.validation`); then the episode's length in steps, and the
 means over its gradient updates of the critics' loss, the actor's loss and the minibatches' mean Q (empty in an
-episode that learned nothing), and for SAC the entropy temperature alpha (empty for the other agents)."""
+episode that learned nothing), and for SAC the entropy temperature alpha (empty for the other agents); last, where
+the policy was scored, whether it is a controller: it held the suite's share ``controller_share``
+(:func:`invpend.training.validation.is_controller`). The first row where it did counts the episodes to a
+controller."""
 
 def _format(value: object) -> str:
     if value is None:

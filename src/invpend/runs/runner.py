@@ -57,6 +57,12 @@ class RunResult:
         return next((r["episode"] for r in self.rows if r["success"]), None)
 
     @property
+    def first_controller(self) -> int | None:
+        """The first episode whose policy held the validation suite (:mod:`invpend.training.validation`): episodes to
+        a controller; None where none did, or the run never scored one."""
+        return next((r["episode"] for r in self.rows if r.get("controller")), None)
+
+    @property
     def first_paper(self) -> int | None:
         """The first episode at which the windowed paper criterion held (the MathWorks example's average)."""
         return next((r["episode"] for r in self.rows if r["paper_criterion"]), None)
@@ -249,7 +255,7 @@ def _row(cfg: TrainConfig, episode: int, carry: Any, stats: Any, true_q0_fn: Any
         "success": bool(stats.success),
         "true_q0": true_q0,
         "q0_hanging": q0_hanging,
-        **policies.after_episode(episode, policy_params(cfg, carry), first_success),
+        **policies.after_episode(episode, policy_params(cfg, carry), bool(stats.success), first_success),
         "wall_s": round(time.perf_counter() - wall0, 3),
         "length": int(stats.length),
         **{name: _finite_or_none(value) for name, value in stats.losses.items()},

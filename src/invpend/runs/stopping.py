@@ -1,6 +1,6 @@
 """How a run ends: its status (:class:`RunStatus`), its stop rule between episodes (:class:`StopRule`: the first
-success, the paper's criterion, the patience after the first success), and Ctrl-C or SIGTERM taken at an episode's
-boundary (:class:`interrupt_flag`)."""
+controller, the first success, the paper's criterion, the patience after either), and Ctrl-C or SIGTERM taken at an
+episode's boundary (:class:`interrupt_flag`)."""
 
 from __future__ import annotations
 
@@ -12,14 +12,16 @@ from typing import Literal
 
 from invpend.training.config import TrainConfig
 
-__all__ = ["Diverged", "RunStatus", "StopRule", "interrupt_flag", "patience_spent"]
+__all__ = ["Diverged", "RunStatus", "StopRule", "interrupt_flag", "patience_spent", "rank"]
 
 
 class RunStatus(StrEnum):
     """How a run ended. ``results.csv`` writes the value; a failed run's is followed by ``": "`` and the reason."""
 
+    CONTROLLER = "controller"
+    """Stopped at a policy that holds the validation suite (``stop = "controller"``)."""
     SUCCESS = "success"
-    """Stopped by its stop rule: the first behavioural success, or the patience after it."""
+    """Stopped at the first behavioural success, or the patience after it (``stop = "first-success"``)."""
     PAPER = "paper"
     """Stopped by the paper's average-reward criterion."""
     MAX_EPISODES = "max_episodes"
@@ -41,7 +43,8 @@ class RunStatus(StrEnum):
     @property
     def finished(self) -> bool:
         """The run trained to its end (its numbers count), as opposed to interrupted, diverged or failed."""
-        return self in (RunStatus.SUCCESS, RunStatus.PAPER, RunStatus.MAX_EPISODES, RunStatus.MAX_STEPS)
+        return self in (RunStatus.CONTROLLER, RunStatus.SUCCESS, RunStatus.PAPER, RunStatus.MAX_EPISODES,
+                        RunStatus.MAX_STEPS)
 
 
 class Diverged(RuntimeError):
@@ -70,26 +73,38 @@ class interrupt_flag:
         return False
 
 
-def patience_spent(rows: list[dict], patience: int) -> bool:
-    """Whether ``patience`` evaluations have passed since the first success without a better score."""
+def rank(row: dict) -> tuple[int, float] | None:
+    """How a scored row's policy ranks on the validation suite, larger better: the episodes it held, then its score
+    (None where the row was not scored). A row written before ``eval_held`` existed ranks by its score."""
+    score = row.get("eval_score")
+    return None if score is None else (row.get("eval_held") or 0, score)
+
+
+def patience_spent(rows: list[dict], patience: int, since_column: str = "success") -> bool:
+    """Whether ``patience`` evaluations have passed since the first row with ``since_column`` (the first success, or
+    the first controller) without a better rank (:func:`rank`)."""
     best = since = None
     for r in rows:
-        score = r.get("eval_score")
+        score = rank(r)
         if score is not None:
             improved = best is None or score > best
             best = score if improved else best
             if since is not None:
                 since = 0 if improved else since + 1
-        if since is None and r["success"]:
+        if since is None and r.get(since_column):
             since = 0
     return since is not None and since >= patience
+
+
+STATUS = {"controller": RunStatus.CONTROLLER, "first-success": RunStatus.SUCCESS, "paper": RunStatus.PAPER}
+"""The status a run stopped by each stop rule ends with."""
 
 
 def _stop_column(cfg: TrainConfig) -> str | None:
     """The progress column that ends a run under its stop rule."""
     if cfg.stop == "paper":
         return "paper_criterion_cumulative" if cfg.paper_average == "cumulative" else "paper_criterion"
-    return "success" if cfg.stop == "success" else None
+    return {"first-success": "success", "controller": "controller"}.get(cfg.stop)
 
 
 class StopRule:
@@ -102,5 +117,6 @@ class StopRule:
         if not rows:
             return None
         if self.cfg.patience:
-            return "success" if patience_spent(rows, self.cfg.patience) else None
-        return self.cfg.stop if self.column and rows[-1][self.column] else None
+            spent = patience_spent(rows, self.cfg.patience, self.column or "success")
+            return STATUS[self.cfg.stop] if spent else None
+        return STATUS[self.cfg.stop] if self.column and rows[-1].get(self.column) else None

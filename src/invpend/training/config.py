@@ -19,7 +19,9 @@ from invpend.rig.params import PlantParams
 from invpend.rig.sensing import uses_encoders
 from invpend.rig.variation import check_box, parse_range
 
-STOP_RULES = ("success", "paper", "none")
+STOP_RULES = ("controller", "first-success", "paper", "none")
+LEGACY_STOP = {"success": "first-success"}
+"""Stop rules by the names files written before a rule was renamed give them."""
 MAX_EPISODES = 1_000_000
 """The most episodes a run is given (and the longest interval between its checkpoints, evaluations, ...)."""
 MAX_TOTAL_STEPS = 10_000_000_000
@@ -45,10 +47,17 @@ class TrainConfig:
     """Seeds the networks' initialisation, the exploration noise and the minibatches."""
     max_episodes: int = 500
     """Training stops after this many episodes at the latest."""
-    stop: str = "success"
-    """'success': stop at the first behavioural success (:func:`invpend.envs.task.behavioural_success`);
+    stop: str = "controller"
+    """'controller': stop at the first policy that holds the validation suite's starts and pushes
+    (:mod:`invpend.training.validation`, at least ``controller_share`` of its episodes), scored after every episode
+    whose behavioural success check passes, and keep it;
+    'first-success': at the first behavioural success, one deterministic episode from hanging
+    (:func:`invpend.envs.task.behavioural_success`: the paper's comparison, and the default before the suite judged
+    controllers);
     'paper': at the paper's criterion;
     'none': run all max_episodes."""
+    controller_share: float = 1.0
+    """The share of the validation suite's episodes a policy must hold to be a controller (1: every one)."""
     total_steps: int = 0
     """Training also stops once its environment steps reach this many, after the episode under way (SB3's
     ``total_timesteps``); 0: no step budget, ``max_episodes`` alone."""
@@ -76,13 +85,14 @@ class TrainConfig:
     success_angle: float = BALANCE_ANGLE
     """... and stay within it to the end of the deterministic 25 s episode (rad)."""
     eval_every: int = 0
-    """Every this many episodes, and at the first behavioural success, score the deterministic policy on the
-    validation suite (:mod:`invpend.training.validation`) and keep the best-scoring one as ``policy.npz`` (the last as
-    ``last-policy.npz``, the first successful one as ``first-success-policy.npz``). 0: no evaluation;
-    ``policy.npz`` is the last policy."""
+    """Every this many episodes, and after every episode whose behavioural success check passes, score the
+    deterministic policy on the validation suite (:mod:`invpend.training.validation`) and keep the best-ranked one as
+    ``policy.npz`` (the last as ``last-policy.npz``, the first successful one as ``first-success-policy.npz``). With
+    ``stop = "controller"`` the policy is scored so even with 0, and the same files are kept. 0 with another stop rule:
+    no evaluation; ``policy.npz`` is the last policy."""
     patience: int = 0
-    """With ``stop = "success"`` and evaluation: stop this many evaluations after the first success without
-    a better score. 0: stop at the first success."""
+    """With evaluation: stop this many evaluations after the first controller (``stop = "controller"``) or the first
+    success (``stop = "first-success"``) without a better rank on the validation suite. 0: stop there."""
     randomize: tuple[str, ...] = ()
     """Domain randomisation: ``NAME=LO:HI`` ranges (:mod:`invpend.rig.variation`: plant parameters, ``obs_noise``,
     ``action_delay``) from which each training episode's plant is drawn afresh, inside the compiled episode.
@@ -123,6 +133,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         # the agent's own hyperparameters: its defaults where none are given, another agent's carried over by name
         object.__setattr__(self, "agent_config", with_own(self.agent, self.agent_config))
+        object.__setattr__(self, "stop", LEGACY_STOP.get(self.stop, self.stop))
         if self.stop not in STOP_RULES:
             raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
         if self.paper_average not in PAPER_AVERAGES:
@@ -157,8 +168,12 @@ class TrainConfig:
     def _check_evaluation_and_randomisation(self) -> None:
         for name in ("eval_every", "patience"):
             object.__setattr__(self, name, whole_number(name, getattr(self, name), 0, MAX_EPISODES))
-        if self.patience and not (self.eval_every and self.stop == "success"):
-            raise InvalidValue("patience needs stop = 'success' and eval_every >= 1 (it counts evaluations)")
+        if self.patience and not (self.eval_every and self.stop in ("controller", "first-success")):
+            raise InvalidValue("patience needs stop = 'controller' or 'first-success' and eval_every >= 1 (it counts "
+                               "evaluations)")
+        share = self.controller_share
+        if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
+            raise InvalidValue(f"controller_share must be a share in (0, 1], got {shown(share)}")
         if not isinstance(self.randomize, str) and len(self.randomize) > MAX_RANGES:
             raise InvalidValue(f"randomize lists {len(self.randomize)} ranges; at most {MAX_RANGES}")
         names = [name for name, _, _ in self.randomization]
@@ -174,6 +189,12 @@ class TrainConfig:
                                f"got {shown(self.randomize_from)}")
         if self.randomize_from != "start" and not self.randomize:
             raise InvalidValue("randomize_from needs randomize ranges to draw the plants from")
+
+    @property
+    def judged(self) -> bool:
+        """The run scores its policies on the validation suite: every ``eval_every`` episodes, or to stop at a
+        controller."""
+        return bool(self.eval_every) or self.stop == "controller"
 
     @property
     def episode_steps(self) -> int:

@@ -95,6 +95,7 @@ def apply_preset(cfg: TrainConfig, name: str) -> TrainConfig:
     if name == "hardware":
         fast = apply_preset(cfg, "fast")
         return fast.replace(randomize=HARDWARE, randomize_from=HARDWARE_RANDOMIZE_FROM, validate_on="randomised",
+                            stop="first-success",
                             eval_every=HARDWARE_EVAL_EVERY, patience=HARDWARE_PATIENCE,
                             agent_config=fast.agent_config.replace(past_commands=HARDWARE_PAST_COMMANDS))
     raise InvalidValue(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
