@@ -95,11 +95,12 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
     # guarded; unguarded they were native 67 26 112 32 56 56 33 55 40 29 and AVX 43 102 44 66 55 61 55 56 25 28
     "randomised-commands": {"native": [5, 12, 6, 9, 7, 7, 10, 5, 20, 14],
                             "AVX": [7, 8, 8, 14, 10, 6, 12, 5, 42, 12]},
-    # guarded; the kept policy held all 5 of the suite's episodes on 19 of the 20, 4 on native seed 2 (unguarded:
-    # 5 on each, stopped at native 45 65 45 110 25 25 45 80 45 55 and AVX 40 55 50 50 115 40 45 60 40 95); their
-    # first successes are the setup guard's, episode for episode
-    "nominal-patience": {"native": [20, 30, 15, 30, 45, 30, 30, 20, 35, 30],
-                         "AVX": [30, 25, 40, 25, 25, 25, 30, 25, 45, 30]},
+    # guarded, scored after every successful episode; the kept policy held all 32 of the suite's episodes on 19 of
+    # the 20, 27 on native seed 3 (scored every 5 episodes on the five-episode suite before, they stopped at native
+    # 20 30 15 30 45 30 30 20 35 30 and AVX 30 25 40 25 25 25 30 25 45 30); their first successes are the setup
+    # guard's, episode for episode
+    "nominal-patience": {"native": [15, 13, 12, 13, 14, 18, 19, 16, 15, 14],
+                         "AVX": [15, 16, 15, 17, 17, 17, 24, 16, 15, 15]},
     "sac": {"native": [31, 37, 17, 33, 20, 16, 10, 50, 29, 31],
             "AVX": [17, 25, 12, 21, 44, 26, 17, 54, 40, 46]},
     # native: the same runs by bench/efficient_recipe.py (variant improved-ddpg-guard, which scores no policy)
@@ -108,10 +109,11 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
     # to the first controller (the kept policy holds every episode of the validation suite); native: the same runs
     # by bench/episodes_to_controller.py (improved DDPG, preset efficient). To the first success they were native
     # 4 8 8 7 12 12 5 8 11 6 and AVX 15 4 7 10 6 7 5 5 18 13 (bench/efficient_recipe.py)
-    "efficient": {"native": [22, 12, 9, 16, 23, 12, 19, 19, 9, 11],
+    "efficient": {"native": [22, 12, 8, 7, 13, 12, 7, 8, 11, 30],
                   "AVX": [15, 13, 8, 16, 16, 18, 6, 21, 26, 13]},
 }
-"""Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped), seeds
+"""Episodes to the first behavioural success (``nominal-patience``: episodes until the run stopped; ``efficient``: to
+the first controller, where it stops), seeds
 0-9, by ``python bench/learning_budgets.py --isa native`` and ``--isa AVX``. "native" is the CPU of the day: an
 Intel Xeon with AVX-512 for ``nominal`` and ``sac``, an AMD EPYC with AVX2 for the guarded setups (each run's
 ``config.toml`` records it)."""
@@ -119,9 +121,9 @@ Intel Xeon with AVX-512 for ``nominal`` and ``sac``, an AMD EPYC with AVX2 for t
 SETUPS: dict[str, Setup] = {
     "nominal": Nominal(seed=0, budget=160),
     "randomised-commands": Randomised(seed=1, budget=70, past_commands=RANDOMISED_PAST_COMMANDS, track_guard=True),
-    "nominal-patience": Nominal(seed=0, budget=70, patience=2, kept_holds=4, track_guard=True),
+    "nominal-patience": Nominal(seed=0, budget=40, patience=2, kept_holds=27, track_guard=True),
     "sac": Nominal(seed=0, budget=90, agent="sac"),
     "guard": Nominal(seed=0, budget=30, track_guard=True),
-    "efficient": Nominal(seed=0, budget=40, preset="efficient", stop="controller"),
+    "efficient": Nominal(seed=0, budget=50, preset="efficient", stop="controller"),
 }
 """The learning tests' runs by name (``bench/learning_budgets.py --setup NAME``)."""

@@ -232,7 +232,7 @@ def test_the_kept_policy_is_the_best_on_the_suite(patient_guarded_run):
     first = next(r for r in rows if r["success"])
     best = max((r for r in rows if r["eval_score"] is not None), key=rank)
     assert result.stopped_by == "success" and first["eval_score"] is not None
-    assert best["eval_held"] >= setup.kept_holds and best["eval_score"] >= first["eval_score"]
+    assert best["eval_held"] >= setup.kept_holds and rank(best) >= rank(first)
     kept, _ = score(_suite_states(load_policy(result.out), cfg), 3.5)
     assert kept == pytest.approx(best["eval_score"], abs=1e-4)
     first_kept, _ = score(_suite_states(load_policy(result.out, "first-success-policy"), cfg), 3.5)

@@ -496,11 +496,12 @@ def _add_train(sub) -> None:
                     "criterion; none: all episodes")
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
     tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
-                    help="score the policy on the validation suite every K episodes and keep the best as policy.npz "
-                    "(default 5 with --preset fast or efficient, 1 with hardware, else 0: never)")
+                    help="also score the policy on the validation suite every K episodes (it is scored after every "
+                    "successful one) and keep the best as policy.npz (default 5 with --preset fast or efficient, 1 "
+                    "with hardware, else 0)")
     tr.add_argument("--patience", type=_count, metavar="N",
-                    help="with --stop first-success: stop N evaluations after the first success without a better score "
-                    "(default 50 with --preset hardware, else 0: at the first success)")
+                    help="stop N evaluations after the first controller (with --stop first-success: the first "
+                    "success) without a better rank (default 50 with --preset hardware, else 0: stop there)")
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")

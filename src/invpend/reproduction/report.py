@@ -305,7 +305,7 @@ def kept_section(table: Table, plan) -> str:
     return "\n".join([
         "\n## (i) The kept policy against the first success\n",
         f"The fast-preset agents score their policy on a validation suite ({_suite()}; no seed shared with the "
-        f"experiments) every {every} episodes and at the first success, train on until {plan.patience} "
+        f"experiments) every {every} episodes and after every successful episode, train on until {plan.patience} "
         f"evaluation{'s' if plan.patience != 1 else ''} pass without a better score, and keep the best. Every agent "
         "in this report uses its kept policy; here each seed's kept policy is compared with the same run's policy "
         "at its first success, in the experiments. Lower is better, and a difference is real where the interval "

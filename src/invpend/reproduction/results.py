@@ -32,7 +32,8 @@ class Plan:
     """Episode budget of the fast preset."""
     patience: int = 4
     """The fast-preset agents (nominal and randomised) stop this many validation-suite evaluations (every 5
-    episodes) after their first success without a better score, and keep the best-scoring policy."""
+    episodes and after every successful one) after their first success without a better rank, and keep the
+    best-ranked policy."""
     hardware_patience: int | None = None
     """Evaluations (one per episode) the hardware agent trains on without a better score (default: the hardware
     preset's, :data:`~invpend.training.presets.HARDWARE_PATIENCE`)."""

@@ -29,7 +29,7 @@ set-up and every compilation included; a resumed run adds its own), the
 mean reward over all episodes so far (the paper's own average), whether the paper's criterion holds on
 that, and, every ``true_q0_every`` episodes (empty otherwise), the true discounted return of the
 deterministic episode from hanging beside the critic's estimate there, and, where the policy was scored on
-the validation suite (every ``eval_every`` episodes and at the first success), its score and how many of
+the validation suite (every ``eval_every`` episodes and after every successful episode), its score and how many of
 the suite's episodes it held (:mod:`invpend.training.validation`); then the episode's length in steps, and the
 means over its gradient updates of the critics' loss, the actor's loss and the minibatches' mean Q (empty in an
 episode that learned nothing), and for SAC the entropy temperature alpha (empty for the other agents); last, where

@@ -54,8 +54,9 @@ GRID_ONLY = ("preset", "seeds")
 POLICY_METRICS = ("balanced", "swing_up_time", "settled_max_abs_x_dot", "settled_max_abs_theta",
                   "settled_max_abs_theta_dot", "max_abs_x", "recovery_time", "recovery_settled", "rms_force")
 """The trained policy's metrics recorded per experiment (:func:`invpend.evaluation.metrics.metrics`)."""
-RUN_COLUMNS = ("status", "solved", "episodes_to_success", "steps_to_success", "episodes_to_paper_window",
-               "episodes_to_paper_cumulative", "episodes", "wall_s", "wall_s_to_success", "q0_bias")
+RUN_COLUMNS = ("status", "solved", "episodes_to_success", "steps_to_success", "episodes_to_controller",
+               "episodes_to_paper_window", "episodes_to_paper_cumulative", "episodes", "wall_s", "wall_s_to_success",
+               "q0_bias")
 METRICS_FILE = "metrics.json"
 
 
@@ -207,6 +208,7 @@ def _summary(result: RunResult, status: str) -> dict:
         "solved": first is not None,
         "episodes_to_success": first,
         "steps_to_success": rows[first - 1]["steps"] if first else None,
+        "episodes_to_controller": result.first_controller,
         "episodes_to_paper_window": result.first_paper,
         "episodes_to_paper_cumulative": result.first_paper_cumulative,
         "episodes": len(rows),
