@@ -175,3 +175,35 @@ def test_the_export_says_what_the_suite_found_and_whether_the_guard_is_in_it(tmp
     export(run, "onnx", tmp_path / "policy.onnx")
     props = {p.key: p.value for p in onnx.load(str(tmp_path / "policy.onnx")).metadata_props}
     assert props["judged"].startswith("a controller: held 32") and props["track_guard"].startswith("none in training")
+
+
+def test_a_policy_behind_the_guard_exports_with_it(tmp_path):
+    """A policy that acts behind the track guard (``policy_guard``) exports as one: the C function and the ONNX graph
+    give the policy file's guarded force on states of a short rail, where the guard acts on many of them."""
+    from invpend.envs.guard import guard_record
+    from invpend.rig.params import PlantParams
+
+    rail = PlantParams(track_limit=0.4)
+    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7, track_guard=True,
+                      policy_guard=True, plant=rail)
+    run = tmp_path / "run"
+    run.mkdir()
+    save_policy(run, cfg.agent, rail.force_limit, jax.device_get(init_carry(cfg).agent.actor),
+                guard=guard_record(rail))
+    (run / "config.toml").write_text(to_toml(cfg))
+    policy = load_policy(run)
+    rng = np.random.default_rng(1)
+    states = np.column_stack([rng.uniform(-0.4, 0.4, 2000), rng.uniform(-3, 3, 2000), rng.uniform(-3, 3, 2000),
+                              rng.uniform(-5, 5, 2000)]).astype(np.float32)
+    want = np.array([policy(0.0, s) for s in states])
+    policy._guarded = None
+    assert np.mean(want != np.array([policy(0.0, s) for s in states])) > 0.05  # the guard acts on these states
+    export(run, "c", tmp_path / "policy.c")
+    assert "Track guard: part of this controller" in (tmp_path / "policy.h").read_text()
+    if CC:
+        c_policy = compile_c(tmp_path / "policy.c", tmp_path)
+        assert np.max(np.abs(np.array([c_policy(s) for s in states]) - want)) < 1e-3
+    ort = pytest.importorskip("onnxruntime", reason="the 'export' extra is not installed")
+    export(run, "onnx", tmp_path / "policy.onnx")
+    got = ort.InferenceSession(str(tmp_path / "policy.onnx")).run(None, {"state": states})[0][:, 0]
+    assert np.max(np.abs(got - want)) < 1e-3

@@ -158,6 +158,10 @@ def test_training_on_a_rig_draws_its_identified_parameters_from_their_intervals(
     assert set(kept) <= set(cfg.randomize)
     assert 'rig = "' in to_toml(cfg)
     assert "rig =" not in to_toml(resolve("improved-ddpg", "hardware"))  # a run without one writes what it did
+    # a controller for a real rig keeps the guard it trains behind, unless told otherwise
+    assert not cfg.policy_guard and resolve("improved-ddpg", "efficient", rig=tmp_path / "rig.toml").policy_guard
+    assert not resolve("improved-ddpg", "efficient", rig=tmp_path / "rig.toml", policy_guard=False).policy_guard
+    assert not resolve("improved-ddpg", "efficient", rig=tmp_path / "rig.toml", track_guard=False).policy_guard
 
 
 def test_a_rig_whose_dry_friction_turns_sharply_trains_on_positive_speeds(tmp_path):

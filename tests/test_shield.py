@@ -111,3 +111,35 @@ def test_on_a_short_rail_the_guard_leaves_the_cart_room_to_move():
     assert float(guard(np.float32(0.3), np.array([0.12, 1.5, 0.0, 0.0]), rig, xp=np)) == -1.0
     # on the paper's rail the margin is the fixed one
     assert float(guard(np.float32(0.3), np.array([3.5 - MARGIN - 0.01, 1.0, 0.0, 0.0]), PlantParams(), xp=np)) == -1.0
+
+
+def test_a_policy_behind_the_guard_is_judged_predicted_and_simulated_with_it(tmp_path):
+    """``policy_guard``: the policy file records the guard's numbers; its numpy predict, its call as a controller and
+    its JAX law all apply the guard to the network's command, and the suite judges that controller."""
+    from invpend.controllers.policy import load_policy, save_policy
+    from invpend.envs.guard import guard_record
+    from invpend.errors import InvalidValue
+
+    with pytest.raises(InvalidValue, match="track_guard"):
+        TrainConfig(policy_guard=True)
+    rail = PlantParams(track_limit=0.4)
+    cfg = TrainConfig(seed=3, track_guard=True, policy_guard=True, plant=rail)
+    actor = jax.device_get(init_carry(cfg).agent.actor)
+    save_policy(tmp_path, cfg.agent, rail.force_limit, actor, guard=guard_record(rail))
+    policy = load_policy(tmp_path)
+    assert policy.guard == guard_record(rail) and policy.guard["margin"] == pytest.approx(0.1)
+    bare = load_policy(tmp_path)
+    bare._guarded = None
+    rng = np.random.default_rng(0)
+    states = np.column_stack([rng.uniform(-0.4, 0.4, 400), rng.uniform(-3, 3, 400), rng.uniform(-3, 3, 400),
+                              rng.uniform(-5, 5, 400)])
+    obs = np.column_stack([np.sin(states[:, 2]), np.cos(states[:, 2]), states[:, 3], states[:, 0], states[:, 1]])
+    guarded, raw = policy.predict(obs)[0][:, 0], bare.predict(obs)[0][:, 0]
+    expected = np.asarray(guard(jnp.asarray(raw), jnp.asarray(states.T), rail))
+    np.testing.assert_allclose(guarded, expected, atol=1e-6)
+    assert 20 < np.sum(guarded != raw) < 400  # the guard acts where the cart could no longer stop, only there
+    law = jax.jit(policy.law())
+    forces = np.array([float(law(policy.initial_memory(), jnp.asarray(s))[1]) for s in states[:50]])
+    called = np.array([policy(0.0, s) for s in states[:50]])
+    np.testing.assert_allclose(forces, guarded[:50] * rail.force_limit, atol=1e-4)
+    np.testing.assert_allclose(called, guarded[:50] * rail.force_limit, atol=1e-4)

@@ -277,7 +277,8 @@ def cmd_simulate(args) -> int:
 def _train_flags(args) -> dict:
     """Every flag of ``invpend train`` that sets the run, by its name on the command line: None where not given."""
     names = ["config", "rig", "out", "seed", "seeds", "total_steps", "stop", "checkpoint_every", "eval_every",
-             "patience", "randomize", "validate_on", "randomize_from", "warmup", "track_guard", "past_commands",
+             "patience", "randomize", "validate_on", "randomize_from", "warmup", "track_guard", "policy_guard",
+             "past_commands",
              *IMPROVEMENTS]
     flags = {f"--{name.replace('_', '-')}": getattr(args, name) for name in names}
     flags["--agent"], flags["--preset"] = args.agent, args.preset
@@ -301,7 +302,8 @@ def _train_target(args):
                   checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
-                  randomize_from=args.randomize_from, warmup=args.warmup, track_guard=args.track_guard)
+                  randomize_from=args.randomize_from, warmup=args.warmup, track_guard=args.track_guard,
+                  policy_guard=args.policy_guard)
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
 
 
@@ -517,6 +519,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--track-guard", dest="track_guard", action=argparse.BooleanOptionalAction, default=None,
                     help="guard the track's ends in training episodes, as a rig's software limit: full force toward "
                     "the centre where the cart could no longer stop (the success check runs without it)")
+    tr.add_argument("--policy-guard", dest="policy_guard", action=argparse.BooleanOptionalAction, default=None,
+                    help="with --track-guard: the controller is the policy behind the guard, judged and exported with "
+                    "it (a rig's software limit; for short rails)")
     tr.add_argument("--past-commands", type=_count, dest="past_commands", metavar="K",
                     help="the agent also observes its own last K commands (default 0); for a plant with "
                     "action_delay, K at least the delay makes the delayed plant Markov")

@@ -4,7 +4,8 @@ The format (``invpend-policy-1``) is two files in a run folder: ``policy.npz`` h
 as ``w0, b0, w1, b1, ...`` (kernels shaped (inputs, outputs), float32); ``policy.json`` names the
 agent, the observation layout, the activations, the force limit, ``past_commands``, how many of its own
 last commands the policy reads after the five state features (0 if absent), and ``velocities``, whether
-it was trained on the state's velocities or on estimates from encoder positions ('state' if absent).
+it was trained on the state's velocities or on estimates from encoder positions ('state' if absent), and, where the
+policy acts behind the track guard, ``guard``: the numbers it guards on (:func:`invpend.envs.guard.guard_record`).
 Running it needs numpy alone: the form in which a policy leaves Python.
 """
 
@@ -20,6 +21,7 @@ import numpy as np
 
 from invpend._jax import jnp
 from invpend.controllers.base import Controller, Law
+from invpend.envs.guard import recorded_guard
 from invpend.envs.task import OBSERVATION, agent_observation, observation, remember
 from invpend.errors import InvalidValue, PolicyError, shown
 from invpend.host.files import atomic_write, seed_folders
@@ -74,6 +76,10 @@ class PolicyController(Controller):
         (:mod:`invpend.rig.sensing`), and its export estimates them itself."""
         self.meta = dict(meta or {})
         """What ``policy.json`` records: the agent, the observation's layout, the rig it was trained for."""
+        self.guard = self.meta.get("guard")
+        """The track guard it acts behind (its numbers, :func:`invpend.envs.guard.guard_record`), or None: every
+        closed loop, :meth:`predict` and the exports apply it to the network's command."""
+        self._guarded = recorded_guard(self.guard) if self.guard else None
         self.reset()
 
     def reset(self) -> None:
@@ -118,6 +124,8 @@ class PolicyController(Controller):
         batch = obs[None] if one else obs
         memory = self._memory_for(len(batch), episode_start)
         actions = self.actions(np.concatenate([batch, memory], axis=1))
+        if self._guarded is not None:  # the guard reads the cart's position and speed, the observation's last two
+            actions = self._guarded(actions[:, 0], batch[:, [3, 4]].T, np)[:, None]
         if self.past_commands:
             self.commands = np.concatenate([actions, memory], axis=1)[:, :self.past_commands]
             self.commands = self.commands[0] if one else self.commands
@@ -165,6 +173,8 @@ class PolicyController(Controller):
         x, x_dot, theta, theta_dot = (float(v) for v in np.asarray(state, dtype=np.float64))
         features = np.array([math.sin(theta), math.cos(theta), theta_dot, x, x_dot], dtype=np.float32)
         a = self.action(np.concatenate([features, self.commands]))
+        if self._guarded is not None:
+            a = float(self._guarded(np.float32(a), np.array([x, x_dot]), np))
         self.commands = np.concatenate([np.array([a], np.float32), self.commands])[:self.past_commands]
         return a * self.force_limit
 
@@ -173,14 +183,15 @@ class PolicyController(Controller):
         batched closed loops (:mod:`invpend.evaluation.robustness`); this numpy class stays the reference that needs
         nothing but numpy."""
         layers = [(jnp.asarray(w), jnp.asarray(b)) for w, b in self.weights]
-        acts, limit = list(self.activations), self.force_limit
+        acts, limit, guarded = list(self.activations), self.force_limit, self._guarded
 
         def policy(commands: Any, state: Any) -> tuple[Any, Any]:
             h = agent_observation(state, commands)  # float32 throughout, as the numpy reference
             for (w, b), act in zip(layers, acts, strict=True):
                 h = h @ w + b
                 h = jnp.maximum(h, 0) if act == "relu" else jnp.tanh(h)
-            return remember(commands, h[0]), limit * h[0].astype(float)
+            a = h[0] if guarded is None else guarded(h[0], state)
+            return remember(commands, a), limit * a.astype(float)
 
         return policy
 
@@ -200,12 +211,14 @@ def _episode_starts(episode_start: ArrayLike | None, n: int) -> np.ndarray | Non
 
 def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, name: str = POLICY,
                 past_commands: int = 0, estimates_velocities: bool = False, rig: dict | None = None,
-                control_period: float = CONTROL_PERIOD, judged: dict | None = None) -> None:
+                control_period: float = CONTROL_PERIOD, judged: dict | None = None, guard: dict | None = None
+                ) -> None:
     """Write the actor (flax parameters ``{"params": {"Dense_0": {"kernel", "bias"}, ...}}``) into ``out``
     as ``NAME.npz`` and ``NAME.json`` (default ``policy``), each atomically; ``past_commands`` as the agent's;
     ``estimates_velocities``: it was trained on velocities estimated from encoder positions; ``rig``: the rig it
     was trained for (its file and plant), recorded in ``NAME.json``; ``control_period``: the period it acts at;
-    ``judged``: what the validation suite found of it (``held``, ``episodes``, ``controller``), recorded too."""
+    ``judged``: what the validation suite found of it (``held``, ``episodes``, ``controller``), recorded too;
+    ``guard``: the track guard it acts behind (:func:`invpend.envs.guard.guard_record`)."""
     params = actor_params["params"]
     layers = sorted(params, key=lambda name: int(name.split("_")[-1]))
     arrays = {}
@@ -228,6 +241,8 @@ def save_policy(out: Path, agent: str, force_limit: float, actor_params: dict, n
         meta["rig"] = rig
     if judged:
         meta["judged"] = judged
+    if guard:
+        meta["guard"] = guard
     out = Path(out)
     atomic_write(out / f"{name}.npz", lambda f: np.savez(f, **arrays))  # type: ignore[arg-type]  # numpy stubs: kwds
     atomic_write(out / f"{name}.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
@@ -292,12 +307,28 @@ def load_policy(run_dir: str | Path, name: str = POLICY) -> PolicyController:
         if isinstance(period, bool) or not isinstance(period, (int, float)) or not 0 < period < math.inf:
             raise PolicyError(f"policy in {run_dir}: control_period must be a positive number of seconds, got "
                               f"{shown(period)}")
+        _check_guard(meta.get("guard"), run_dir)
         return PolicyController(layers, list(meta["activations"]), float(meta["force_limit"]), past,
                                 velocities == "estimated", meta, float(period))
     except PolicyError:
         raise
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, json.JSONDecodeError) as e:
         raise PolicyError(f"policy in {run_dir} is corrupt or unreadable ({type(e).__name__})") from None
+
+
+def _check_guard(record: object, run_dir: Path) -> None:
+    """:class:`PolicyError` unless a policy file's ``guard`` is absent or the guard's numbers, each finite and > 0
+    (the margin and braking >= 0)."""
+    if record is None:
+        return
+    names = ("force_limit", "cart_mass", "pole_mass", "track_limit", "margin", "braking")
+    if not isinstance(record, dict) or set(record) != set(names):
+        raise PolicyError(f"policy in {run_dir}: guard must give {', '.join(names)}")
+    for name in names:
+        value = record[name]
+        number = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+        if not (number and (value >= 0 if name in ("margin", "braking", "pole_mass") else value > 0)):
+            raise PolicyError(f"policy in {run_dir}: guard {name} must be a positive number, got {shown(value)}")
 
 
 def load_policy_controller(path: str | Path, params: PlantParams | None = None) -> PolicyController:

@@ -14,7 +14,7 @@ from typing import Any, NamedTuple, Protocol
 
 from invpend._jax import jnp
 
-__all__ = ["BRAKING", "MARGIN", "MARGIN_SHARE", "GuardNumbers", "guard"]
+__all__ = ["BRAKING", "MARGIN", "MARGIN_SHARE", "GuardNumbers", "guard", "guard_record", "recorded_guard"]
 
 BRAKING = 0.5
 """The deceleration the guard counts on, as a fraction of the force limit over the cart's and the pole's mass:
@@ -65,3 +65,17 @@ def guard(action, state, plant: GuardedPlant, xp=jnp, margin: Any = None, brakin
     room = plant.track_limit - margin - xp.abs(x)
     guarded = (x * v > 0) & (v * v >= 2.0 * deceleration * room)
     return xp.where(guarded, -xp.sign(v) * xp.ones_like(action), action).astype(action.dtype)
+
+
+def guard_record(plant: GuardedPlant) -> dict:
+    """What a policy file records of the guard deployed with it (``TrainConfig.policy_guard``): the numbers it
+    guards on, its margin and its braking, as floats."""
+    numbers = {name: float(getattr(plant, name)) for name in GuardNumbers._fields}
+    return numbers | {"margin": min(MARGIN, MARGIN_SHARE * numbers["track_limit"]), "braking": BRAKING}
+
+
+def recorded_guard(record: dict):
+    """``(action, state, xp) -> action``: the guard of a policy file's record (:func:`guard_record`)."""
+    numbers = GuardNumbers(*(float(record[name]) for name in GuardNumbers._fields))
+    margin, braking = float(record["margin"]), float(record["braking"])
+    return lambda action, state, xp=jnp: guard(action, state, numbers, xp, margin, braking)

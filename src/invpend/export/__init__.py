@@ -72,6 +72,17 @@ def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
         raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
 
 
+def _guard_words(cfg) -> str:
+    """Whether the track guard is part of the exported controller, in words."""
+    if cfg.policy_guard:
+        return "part of this controller, as in its training and its judging (the force limit toward the centre " \
+               "where the cart could no longer stop)"
+    if cfg.track_guard:
+        return "trained with the track guard in its training episodes; not part of this controller, which was judged " \
+               "without it"
+    return "none in training, none here"
+
+
 def judgement(judged: dict | None) -> str:
     """The validation suite's verdict on a policy, in words, from its ``policy.json``."""
     if not judged:
@@ -92,8 +103,6 @@ def policy_metadata(folder: Path) -> dict:
         cfg = load_toml(folder / "config.toml")
     except InvpendError:
         return info  # a policy copied out of its run folder: what it is, not where it came from
-    info.update(preset=identify(cfg), seed=str(cfg.seed), rig=cfg.rig or "none", track_guard=(
-                "trained with the track guard in its training episodes; not part of this controller, which was "
-                "judged without it" if cfg.track_guard else "none in training, none here"),
+    info.update(preset=identify(cfg), seed=str(cfg.seed), rig=cfg.rig or "none", track_guard=_guard_words(cfg),
                 plant=", ".join(f"{k}={getattr(cfg.plant, k)}" for k in cfg.plant.__dataclass_fields__))
     return info

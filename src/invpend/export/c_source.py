@@ -138,6 +138,22 @@ def _past_code(policy: PolicyController) -> tuple[str, str]:
     return read, shift
 
 
+def _guard_code(policy: PolicyController) -> str:
+    """The track guard the policy acts behind (:func:`invpend.envs.guard.guard`), where it has one."""
+    if not policy.guard:
+        return ""
+    g = policy.guard
+    deceleration = g["braking"] * g["force_limit"] / (g["cart_mass"] + g["pole_mass"])
+    room = g["track_limit"] - g["margin"]
+    return f"""    /* The track guard it was trained and judged behind: full force toward the centre where the cart,
+     * moving outward, could no longer stop {g["margin"]:g} m before the rail's end, braking at
+     * {deceleration:g} m/s^2. */
+    if (state[0] * state[1] > 0.0f
+        && state[1] * state[1] >= 2.0f * {_c_float(deceleration)} * ({_c_float(room)} - fabsf(state[0])))
+        force = state[1] > 0.0f ? -INVPEND_POLICY_FORCE_LIMIT_N : INVPEND_POLICY_FORCE_LIMIT_N;
+"""
+
+
 def source(policy: PolicyController, header_name: str) -> str:
     sizes = [policy.weights[0][0].shape[0]] + [w.shape[1] for w, _ in policy.weights]
     widest = max(sizes)
@@ -178,7 +194,7 @@ float invpend_policy({_signature(policy)})
     in[4] = state[1];
 {read}{chr(10).join(layers)}
     force = INVPEND_POLICY_FORCE_LIMIT_N * {result}[0];
-{shift}    return force;
+{_guard_code(policy)}{shift}    return force;
 }}
 """
 

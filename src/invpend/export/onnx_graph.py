@@ -54,7 +54,9 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
                   helper.make_node("Add", [f"z{i}", f"B{i}"], [f"a{i}"]),
                   helper.make_node("Relu" if act == "relu" else "Tanh", [f"a{i}"], [f"h{i + 1}"])]
         h = f"h{i + 1}"
-    nodes.append(helper.make_node("Mul", [h, "force_limit"], ["force"]))
+    nodes.append(helper.make_node("Mul", [h, "force_limit"], ["force" if not policy.guard else "unguarded"]))
+    if policy.guard:
+        nodes += _guard(inits, policy.guard)
     g = helper.make_graph(
         nodes, "invpend_policy", inputs,
         [helper.make_tensor_value_info("force", TensorProto.FLOAT, ["batch", 1])],
@@ -66,6 +68,31 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
     helper.set_model_props(model, {k: str(v) for k, v in meta.items()})
     onnx.checker.check_model(model, full_check=True)
     return model
+
+
+def _guard(inits: list, record: dict) -> list:
+    """The nodes of the track guard the policy acts behind (:func:`invpend.envs.guard.guard`): ``unguarded`` becomes
+    ``force``, full force toward the centre where the cart, moving outward, could no longer stop."""
+    deceleration = record["braking"] * record["force_limit"] / (record["cart_mass"] + record["pole_mass"])
+    inits += [numpy_helper.from_array(np.array([0], np.int64), "guard_x_col"),
+              numpy_helper.from_array(np.array([1], np.int64), "guard_v_col"),
+              numpy_helper.from_array(np.array(0.0, np.float32), "zero"),
+              numpy_helper.from_array(np.array(2.0 * deceleration, np.float32), "twice_deceleration"),
+              numpy_helper.from_array(np.array(record["track_limit"] - record["margin"], np.float32), "room")]
+    return [helper.make_node("Gather", ["state", "guard_x_col"], ["guard_x"], axis=1),
+            helper.make_node("Gather", ["state", "guard_v_col"], ["guard_v"], axis=1),
+            helper.make_node("Mul", ["guard_x", "guard_v"], ["x_v"]),
+            helper.make_node("Greater", ["x_v", "zero"], ["outward"]),
+            helper.make_node("Mul", ["guard_v", "guard_v"], ["v_v"]),
+            helper.make_node("Abs", ["guard_x"], ["abs_x"]),
+            helper.make_node("Sub", ["room", "abs_x"], ["room_left"]),
+            helper.make_node("Mul", ["twice_deceleration", "room_left"], ["stopping"]),
+            helper.make_node("GreaterOrEqual", ["v_v", "stopping"], ["too_fast"]),
+            helper.make_node("And", ["outward", "too_fast"], ["guarded"]),
+            helper.make_node("Sign", ["guard_v"], ["direction"]),
+            helper.make_node("Neg", ["direction"], ["inward"]),
+            helper.make_node("Mul", ["inward", "force_limit"], ["full_inward"]),
+            helper.make_node("Where", ["guarded", "full_inward", "unguarded"], ["force"])]
 
 
 def _velocity_estimator(inits: list, period: float) -> tuple[list, list]:

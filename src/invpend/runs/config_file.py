@@ -206,6 +206,8 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
     values = {k: v for k, v in top.items() if v is not None}
+    if values.get("track_guard") is False and "policy_guard" not in values:
+        values["policy_guard"] = False  # no guard in training, none in the policy
     if "stop" in values and LEGACY_STOP.get(values["stop"], values["stop"]) != cfg.stop and "patience" not in values:
         values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
     return cfg.replace(**values)
@@ -221,7 +223,8 @@ def on_rig(cfg: TrainConfig, path: str | Path) -> TrainConfig:
     """``cfg`` for the rig in the rig file at ``path``: its plant as the nominal one, and where ``cfg`` draws plants
     (``randomize``, as ``--preset hardware`` does), each identified parameter drawn from its interval (widened by
     :data:`RIG_SPREAD`), the rig's facts (its encoders, say) not drawn at all, and the other ranges as they were
-    (relative ones, such as ``0.5x:2x``, now around the rig's values)."""
+    (relative ones, such as ``0.5x:2x``, now around the rig's values); where it trains behind the track guard, the
+    guard is part of its policy (``policy_guard``)."""
     from invpend.rig.rigfile import load_rig, randomisation
 
     rig = load_rig(path)
@@ -231,6 +234,7 @@ def on_rig(cfg: TrainConfig, path: str | Path) -> TrainConfig:
     if randomize:
         randomize = tuple(r for r in randomize if r.split("=", 1)[0] not in replaced) + ranges
     try:
-        return cfg.replace(plant=rig.plant, randomize=randomize, rig=str(path))
+        # a controller for a real rig keeps the guard it trained behind, as the rig's software limit
+        return cfg.replace(plant=rig.plant, randomize=randomize, rig=str(path), policy_guard=cfg.track_guard)
     except InvalidValue as e:
         raise ConfigError(f"rig file {path}: {e}") from None

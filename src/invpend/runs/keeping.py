@@ -11,6 +11,7 @@ from typing import Any
 
 from invpend._jax import jax
 from invpend.controllers.policy import POLICY, save_policy
+from invpend.envs.guard import guard_record
 from invpend.runs import checkpoint
 from invpend.runs.stopping import rank
 from invpend.training import validation
@@ -77,7 +78,8 @@ class KeptPolicies:
         write = partial(save_policy, self.out, cfg.agent, cfg.plant.max_force,
                         past_commands=cfg.agent_config.past_commands,
                         estimates_velocities=cfg.estimates_velocities, rig=rig_record(cfg),
-                        control_period=cfg.plant.control_period)
+                        control_period=cfg.plant.control_period,
+                        guard=guard_record(cfg.plant) if cfg.policy_guard else None)
         if not scored:
             write(last)
             return

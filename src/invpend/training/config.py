@@ -119,6 +119,12 @@ class TrainConfig:
     software limit): where the cart could no longer stop before an end, full force toward the centre replaces the
     command, and the agent learns from the command applied. The success check and the evaluations run without
     it."""
+    policy_guard: bool = False
+    """*Ours*, an option (with ``track_guard``): the controller is the policy behind the same guard, on the reading it
+    acts on, as a rig's software limit would be: the success check, the validation suite, the policy file, its
+    ``predict`` and the exported ONNX and C files all include it. On a short rail a policy trained with the guard
+    leans on it (rail of 0.8 m: three of seven policies held the suite behind it, none without it). False: the guard
+    is training's alone, and the policy is judged and exported without it."""
     rig: str = ""
     """The rig file (``invpend identify``'s) the plant and its drawn ranges came from, '' for none: a record of
     where ``plant`` came from, which it holds."""
@@ -150,8 +156,11 @@ class TrainConfig:
         if not (isinstance(self.success_angle, (int, float)) and 0 < self.success_angle < math.inf):
             raise InvalidValue(f"success_angle must be a positive number of radians (|theta| below it counts as "
                                f"balanced), got {shown(self.success_angle)}")
-        if not isinstance(self.track_guard, bool):
-            raise InvalidValue(f"track_guard must be true or false, got {shown(self.track_guard)}")
+        for name in ("track_guard", "policy_guard"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidValue(f"{name} must be true or false, got {shown(getattr(self, name))}")
+        if self.policy_guard and not self.track_guard:
+            raise InvalidValue("policy_guard keeps the track guard in the policy: it needs track_guard = true")
         self.task.steps(self.plant.control_period)  # an episode's length in steps within bounds
         self._check_warmup()
         self._check_evaluation_and_randomisation()

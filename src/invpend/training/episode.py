@@ -35,6 +35,7 @@ from invpend.agents.replay import (
     replay_add,
     sample_minibatch,
 )
+from invpend.envs.guard import guard
 from invpend.envs.task import agent_observation, behavioural_success, initial_state, remember, wrap_angle
 from invpend.envs.transition import TaskState, TaskWiring, observed_outcome, transition
 from invpend.errors import InvalidValue
@@ -120,13 +121,16 @@ def policy_params(cfg: TrainConfig, carry: Carry) -> dict:
     return agents.get(cfg.agent).policy(carry.agent)
 
 
-def actor_law(actor, actor_params, limit: float):
+def actor_law(actor, actor_params, limit: float, guard_plant=None):
     """The deterministic policy (``actor``, a :func:`~invpend.agents.interface.policy_network`, with
     ``actor_params``) as a controller's law, ``(last commands, state) -> (last commands, force in N)``; the memory
-    (the agent's ``past_commands`` last normalised commands) starts as :func:`no_commands`."""
+    (the agent's ``past_commands`` last normalised commands) starts as :func:`no_commands`. ``guard_plant``: behind
+    the track guard on that plant's numbers (``TrainConfig.policy_guard``), which reads the state the law is given."""
 
     def law(commands, s):
         a = actor.apply(actor_params, agent_observation(s, commands)[None, :])[0, 0]
+        if guard_plant is not None:
+            a = guard(a, s, guard_plant)
         return remember(commands, a), a.astype(float) * limit
 
     return law
@@ -134,8 +138,10 @@ def actor_law(actor, actor_params, limit: float):
 
 def policy_wiring(cfg: TrainConfig) -> TaskWiring:
     """The task of the run's deterministic episodes (the success check, Q0's rollout): its plant's substeps, and the
-    encoders' estimate when the run has them; no delay, no noise, no guard."""
-    return TaskWiring(rig.Wiring.of(cfg.plant, estimate=cfg.estimates_velocities), cfg.task)
+    encoders' estimate when the run has them; no delay, no noise; the guard only where it is the policy's
+    (``policy_guard``)."""
+    return TaskWiring(rig.Wiring.of(cfg.plant, estimate=cfg.estimates_velocities), cfg.task,
+                      cfg.plant if cfg.policy_guard else None)
 
 
 def no_commands(cfg: TrainConfig):

@@ -185,7 +185,7 @@ def make_validation(cfg: TrainConfig):
     noise_keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED + 1), DRAWN_PLANTS)
 
     def states(actor_params):
-        law = actor_law(actor, actor_params, cfg.plant.force_limit)
+        law = actor_law(actor, actor_params, cfg.plant.force_limit, cfg.plant if cfg.policy_guard else None)
         return suite_loops(law, no_commands(cfg), cfg.plant, cfg.episode_steps, cfg.estimates_velocities, plants,
                            noise_keys)
 
