@@ -24,7 +24,9 @@
   time: about a sixth of the arithmetic per update and no more episodes. Over 20 seeds improved DDPG needs a
   median of 7.5 episodes to success and SAC 8.0; pinned to one core their median seeds reach it 16.6 s and 14.4 s
   after the start (``docs/benchmarks.md``). TD3, whose actor learns every second update, also takes 2 updates
-  per step (:data:`EFFICIENT_TD3`). More updates per step cut SAC's episodes further (4 with layer-normalised
+  per step (:data:`EFFICIENT_TD3`), and DDPG layer-normalised critics (:data:`EFFICIENT_DDPG`). A run stops at its
+  first controller (the validation suite held): over 20 seeds improved DDPG needs a median of 12.0 [10.0-17.5]
+  episodes, TD3 14.0, SAC 15.0 and DDPG 18.5, each agent on 20 of 20 seeds within 100 episodes. More updates per step cut SAC's episodes further (4 with layer-normalised
   critics: 4.0 over 20 seeds with the paper's layers) at six times the wall time.
 - ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
@@ -52,9 +54,16 @@ EFFICIENT_TD3 = {"updates_per_step": 2}
 over 10 seeds was 13 episodes to success, with two 8.5 (``docs/benchmarks.md``)."""
 
 
+EFFICIENT_DDPG = {"critic_layer_norm": True}
+"""... and for DDPG, whose single critic overestimates, layer-normalised critics: without them 3 of 20 seeds lost a
+near-controller and collapsed (rewards of a spinning pole) and reached none in 100 episodes; with them 20 of 20 did,
+a median of 18.5 [15.5-20.0] episodes to a controller against 19.5 [12.0-26.5] (``bench/episodes_to_controller.py``,
+``docs/benchmarks.md``)."""
+
+
 def efficient_changes(agent: str) -> dict:
     """What the efficient preset changes in agent ``agent``'s configuration on top of the fast preset."""
-    return EFFICIENT | (EFFICIENT_TD3 if agent == "td3" else {})
+    return EFFICIENT | {"td3": EFFICIENT_TD3, "ddpg": EFFICIENT_DDPG}.get(agent, {})
 
 
 HARDWARE = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "pivot_friction=0:0.005", "coulomb_friction=0:1",
