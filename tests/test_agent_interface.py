@@ -179,9 +179,9 @@ def test_every_preset_applies_to_every_agent(name):
     assert efficient.agent_config == fast.agent_config.replace(**efficient_changes(name))
     assert efficient.initial == "anywhere" and efficient.track_guard and not fast.track_guard
     assert efficient.agent_config.hidden == (64, 64) and fast.agent_config.hidden == (128, 200)
-    # TD3's actor learns every second update; no layer norm, which broke improved DDPG's critics
+    # TD3's actor learns every second update; layer norm only for DDPG's single critic (it broke improved DDPG's)
     assert efficient.agent_config.updates_per_step == (2 if name == "td3" else 1)
-    assert not efficient.agent_config.critic_layer_norm
+    assert efficient.agent_config.critic_layer_norm == (name == "ddpg")
     assert (fast.agent_config.flat().get("noise") == "gaussian") == (name != "sac")
     hardware = apply_preset(base, "hardware")
     assert hardware.agent_config == fast.agent_config.replace(past_commands=3) and hardware.validate_on == "randomised"

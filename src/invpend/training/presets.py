@@ -26,8 +26,9 @@
   after the start (``docs/benchmarks.md``). TD3, whose actor learns every second update, also takes 2 updates
   per step (:data:`EFFICIENT_TD3`), and DDPG layer-normalised critics (:data:`EFFICIENT_DDPG`). A run stops at its
   first controller (the validation suite held): over 20 seeds improved DDPG needs a median of 12.0 [10.0-17.5]
-  episodes, TD3 14.0, SAC 15.0 and DDPG 18.5, each agent on 20 of 20 seeds within 100 episodes. More updates per step cut SAC's episodes further (4 with layer-normalised
-  critics: 4.0 over 20 seeds with the paper's layers) at six times the wall time.
+  episodes, TD3 14.0, SAC 15.0 and DDPG 18.5, each agent on 20 of 20 seeds within 100 episodes. More updates per
+  step cut SAC's episodes further (4 with layer-normalised critics: 4.0 over 20 seeds with the paper's layers) at
+  six times the wall time.
 - ``hardware`` (*ours*): the fast preset on plants drawn afresh each episode from :data:`HARDWARE`, the
   plant's variations and every effect of a real rig together (actuator lag and dead zone, dry friction,
   encoders, so that the agent sees estimated velocities, sensor noise and a delay), observing its last
