@@ -64,7 +64,8 @@ a median of 18.5 [15.5-20.0] episodes to a controller against 19.5 [12.0-26.5] (
 
 def efficient_changes(agent: str) -> dict:
     """What the efficient preset changes in agent ``agent``'s configuration on top of the fast preset."""
-    return EFFICIENT | {"td3": EFFICIENT_TD3, "ddpg": EFFICIENT_DDPG}.get(agent, {})
+    own: dict[str, dict] = {"td3": EFFICIENT_TD3, "ddpg": EFFICIENT_DDPG}
+    return {**EFFICIENT, **own.get(agent, {})}
 
 
 HARDWARE = ("pole_mass=0.5x:2x", "cart_friction=0:6x", "pivot_friction=0:0.005", "coulomb_friction=0:1",
