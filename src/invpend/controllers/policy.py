@@ -21,7 +21,7 @@ import numpy as np
 
 from invpend._jax import jnp
 from invpend.controllers.base import Controller, Law
-from invpend.envs.guard import recorded_guard
+from invpend.envs.guard import RECORD, recorded_guard
 from invpend.envs.task import OBSERVATION, agent_observation, observation, remember
 from invpend.errors import InvalidValue, PolicyError, shown
 from invpend.host.files import atomic_write, seed_folders
@@ -321,10 +321,9 @@ def _check_guard(record: object, run_dir: Path) -> None:
     (the margin and braking >= 0)."""
     if record is None:
         return
-    names = ("force_limit", "cart_mass", "pole_mass", "track_limit", "margin", "braking")
-    if not isinstance(record, dict) or set(record) != set(names):
-        raise PolicyError(f"policy in {run_dir}: guard must give {', '.join(names)}")
-    for name in names:
+    if not isinstance(record, dict) or set(record) != set(RECORD):
+        raise PolicyError(f"policy in {run_dir}: guard must give {', '.join(RECORD)}")
+    for name in RECORD:
         value = record[name]
         number = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
         if not (number and (value >= 0 if name in ("margin", "braking", "pole_mass") else value > 0)):

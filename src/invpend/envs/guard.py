@@ -12,9 +12,12 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple, Protocol
 
+import numpy as np
+
 from invpend._jax import jnp
 
-__all__ = ["BRAKING", "MARGIN", "MARGIN_SHARE", "GuardNumbers", "guard", "guard_record", "recorded_guard"]
+__all__ = ["BRAKING", "MARGIN", "MARGIN_SHARE", "RECORD", "GuardNumbers", "deceleration", "guard", "guard_record",
+           "rail_margin", "recorded_guard", "recorded_numbers"]
 
 BRAKING = 0.5
 """The deceleration the guard counts on, as a fraction of the force limit over the cart's and the pole's mass:
@@ -50,6 +53,17 @@ class GuardNumbers(NamedTuple):
     track_limit: Any
 
 
+def rail_margin(track_limit: Any, xp=jnp) -> Any:
+    """The guard's margin on a rail of half-length ``track_limit``: :data:`MARGIN`, or :data:`MARGIN_SHARE` of a
+    short rail."""
+    return xp.minimum(MARGIN, MARGIN_SHARE * track_limit)
+
+
+def deceleration(plant: GuardedPlant, braking: Any = BRAKING) -> Any:
+    """The deceleration (m/s^2) the guard counts on: ``braking`` of what the force limit gives cart and pole."""
+    return braking * plant.force_limit / (plant.cart_mass + plant.pole_mass)
+
+
 def guard(action, state, plant: GuardedPlant, xp=jnp, margin: Any = None, braking: Any = BRAKING):
     """``action`` (normalised, shape (1,) or a number), or full force toward the centre where the cart at ``state``
     (x, x_dot, theta, theta_dot) moves outward and its braking distance (at ``braking``: :data:`BRAKING`) reaches
@@ -60,22 +74,30 @@ def guard(action, state, plant: GuardedPlant, xp=jnp, margin: Any = None, brakin
     """
     x, v = state[0], state[1]
     if margin is None:
-        margin = xp.minimum(MARGIN, MARGIN_SHARE * plant.track_limit)
-    deceleration = braking * plant.force_limit / (plant.cart_mass + plant.pole_mass)
+        margin = rail_margin(plant.track_limit, xp)
     room = plant.track_limit - margin - xp.abs(x)
-    guarded = (x * v > 0) & (v * v >= 2.0 * deceleration * room)
+    guarded = (x * v > 0) & (v * v >= 2.0 * deceleration(plant, braking) * room)
     return xp.where(guarded, -xp.sign(v) * xp.ones_like(action), action).astype(action.dtype)
+
+
+RECORD = (*GuardNumbers._fields, "margin", "braking")
+"""The fields of a policy file's ``guard`` (:func:`guard_record`)."""
 
 
 def guard_record(plant: GuardedPlant) -> dict:
     """What a policy file records of the guard deployed with it (``TrainConfig.policy_guard``): the numbers it
     guards on, its margin and its braking, as floats."""
     numbers = {name: float(getattr(plant, name)) for name in GuardNumbers._fields}
-    return numbers | {"margin": min(MARGIN, MARGIN_SHARE * numbers["track_limit"]), "braking": BRAKING}
+    return numbers | {"margin": float(rail_margin(numbers["track_limit"], np)), "braking": BRAKING}
+
+
+def recorded_numbers(record: dict) -> tuple[GuardNumbers, float, float]:
+    """(the plant's numbers, the margin, the braking) of a policy file's ``guard`` (:func:`guard_record`)."""
+    return (GuardNumbers(*(float(record[name]) for name in GuardNumbers._fields)), float(record["margin"]),
+            float(record["braking"]))
 
 
 def recorded_guard(record: dict):
     """``(action, state, xp) -> action``: the guard of a policy file's record (:func:`guard_record`)."""
-    numbers = GuardNumbers(*(float(record[name]) for name in GuardNumbers._fields))
-    margin, braking = float(record["margin"]), float(record["braking"])
+    numbers, margin, braking = recorded_numbers(record)
     return lambda action, state, xp=jnp: guard(action, state, numbers, xp, margin, braking)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from invpend.controllers.policy import PolicyController
+from invpend.envs.guard import deceleration, recorded_numbers
 from invpend.envs.task import OBS_DIM
 from invpend.host.files import atomic_write
 
@@ -142,14 +143,12 @@ def _guard_code(policy: PolicyController) -> str:
     """The track guard the policy acts behind (:func:`invpend.envs.guard.guard`), where it has one."""
     if not policy.guard:
         return ""
-    g = policy.guard
-    deceleration = g["braking"] * g["force_limit"] / (g["cart_mass"] + g["pole_mass"])
-    room = g["track_limit"] - g["margin"]
+    numbers, margin, braking = recorded_numbers(policy.guard)
+    slowing, room = deceleration(numbers, braking), numbers.track_limit - margin
     return f"""    /* The track guard it was trained and judged behind: full force toward the centre where the cart,
-     * moving outward, could no longer stop {g["margin"]:g} m before the rail's end, braking at
-     * {deceleration:g} m/s^2. */
+     * moving outward, could no longer stop {margin:g} m before the rail's end, braking at {slowing:g} m/s^2. */
     if (state[0] * state[1] > 0.0f
-        && state[1] * state[1] >= 2.0f * {_c_float(deceleration)} * ({_c_float(room)} - fabsf(state[0])))
+        && state[1] * state[1] >= 2.0f * {_c_float(slowing)} * ({_c_float(room)} - fabsf(state[0])))
         force = state[1] > 0.0f ? -INVPEND_POLICY_FORCE_LIMIT_N : INVPEND_POLICY_FORCE_LIMIT_N;
 """
 

@@ -18,6 +18,7 @@ from onnx import TensorProto, helper, numpy_helper
 
 from invpend import __version__
 from invpend.controllers.policy import PolicyController
+from invpend.envs.guard import deceleration, recorded_numbers
 from invpend.host.files import atomic_write
 
 OPSET = 17
@@ -73,12 +74,13 @@ def graph(policy: PolicyController, meta: dict) -> onnx.ModelProto:
 def _guard(inits: list, record: dict) -> list:
     """The nodes of the track guard the policy acts behind (:func:`invpend.envs.guard.guard`): ``unguarded`` becomes
     ``force``, full force toward the centre where the cart, moving outward, could no longer stop."""
-    deceleration = record["braking"] * record["force_limit"] / (record["cart_mass"] + record["pole_mass"])
+    numbers, margin, braking = recorded_numbers(record)
     inits += [numpy_helper.from_array(np.array([0], np.int64), "guard_x_col"),
               numpy_helper.from_array(np.array([1], np.int64), "guard_v_col"),
               numpy_helper.from_array(np.array(0.0, np.float32), "zero"),
-              numpy_helper.from_array(np.array(2.0 * deceleration, np.float32), "twice_deceleration"),
-              numpy_helper.from_array(np.array(record["track_limit"] - record["margin"], np.float32), "room")]
+              numpy_helper.from_array(np.array(2.0 * deceleration(numbers, braking), np.float32),
+                                      "twice_deceleration"),
+              numpy_helper.from_array(np.array(numbers.track_limit - margin, np.float32), "room")]
     return [helper.make_node("Gather", ["state", "guard_x_col"], ["guard_x"], axis=1),
             helper.make_node("Gather", ["state", "guard_v_col"], ["guard_v"], axis=1),
             helper.make_node("Mul", ["guard_x", "guard_v"], ["x_v"]),
