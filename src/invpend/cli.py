@@ -475,6 +475,21 @@ def _add_simulate(sub) -> None:
     sim.set_defaults(func=cmd_simulate)
 
 
+def _add_stop_flags(tr) -> None:
+    """``train``'s flags for how a run stops and which policy it keeps."""
+    tr.add_argument("--stop", help="controller (default): the first policy that holds the validation suite's "
+                    "starts and pushes; first-success: the first behavioural success from hanging (the paper's "
+                    "comparison; --preset hardware's, with its patience); paper: the paper's average-reward "
+                    "criterion; none: all episodes")
+    tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
+                    help="also score the policy on the validation suite every K episodes (it is scored after every "
+                    "successful one) and keep the best as policy.npz (default 5 with --preset fast or efficient, 1 "
+                    "with hardware, else 0)")
+    tr.add_argument("--patience", type=_count, metavar="N",
+                    help="stop N evaluations after the first controller (with --stop first-success: the first "
+                    "success) without a better rank (default 50 with --preset hardware, else 0: stop there)")
+
+
 def _add_train(sub) -> None:
     tr = sub.add_parser("train", help="train an agent (DDPG, improved DDPG, TD3, SAC) to swing up and balance")
     tr.add_argument("--agent", choices=AGENTS, help="; ".join(
@@ -492,18 +507,8 @@ def _add_train(sub) -> None:
     tr.add_argument("--total-steps", type=_positive_int, dest="total_steps", metavar="N",
                     help="also stop once the run's environment steps reach N, after the episode under way "
                     "(SB3's total_timesteps; default: none)")
-    tr.add_argument("--stop", help="controller (default): the first policy that holds the validation suite's "
-                    "starts and pushes; first-success: the first behavioural success from hanging (the paper's "
-                    "comparison; --preset hardware's, with its patience); paper: the paper's average-reward "
-                    "criterion; none: all episodes")
+    _add_stop_flags(tr)
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
-    tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
-                    help="also score the policy on the validation suite every K episodes (it is scored after every "
-                    "successful one) and keep the best as policy.npz (default 5 with --preset fast or efficient, 1 "
-                    "with hardware, else 0)")
-    tr.add_argument("--patience", type=_count, metavar="N",
-                    help="stop N evaluations after the first controller (with --stop first-success: the first "
-                    "success) without a better rank (default 50 with --preset hardware, else 0: stop there)")
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")
