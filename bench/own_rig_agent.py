@@ -1,85 +1,135 @@
-"""From an unknown rig to an agent that holds it: the way of ``bench/own_rig.py`` with a learnt controller at its end.
-A rig of ``tests/test_identify.py`` (default: the heavy cart on a rail of 0.8 m) is excited and logged for 2 x 10 s in
-an engine, identified, written as a rig file, and an agent is trained on it with ``invpend train --rig RIG.toml
---preset efficient``; each seed's kept policy then runs 30 s from hanging on the true rig, in invpend and in MuJoCo.
+"""From an unknown rig to an agent that holds it: the way of ``bench/own_rig.py`` with a learnt controller at its end,
+on rigs with rails of 0.8 to 1.5 m. Each rig of ``tests/test_identify.py``, on the rail given, is excited and logged
+for 2 x 10 s in an engine, identified, written as a rig file, and each agent is trained on it as
+``invpend train --rig RIG.toml --preset efficient`` does (behind the track guard, kept in the policy; stopped at the
+first policy that holds the validation suite on the fitted plant and on 8 plants drawn from the fit's intervals).
+Each seed's kept policy is then judged on the *true* rig: the suite's 32 starts and pushes in invpend, and 30 s from
+hanging in invpend and in MuJoCo.
 
-    python bench/own_rig_agent.py [--rig heavy-cart] [--engine mujoco] [--agent improved-ddpg] [--seeds 0,1,2,3]
-                                  [--max-episodes 300] [--out DIR]
+    python bench/own_rig_agent.py [--rigs heavy-cart:1.5,light:1.0,light:0.8] [--agents sac,improved-ddpg]
+                                  [--seeds 4] [--max-episodes 150] [--goal 100] [--engine mujoco] [--out DIR]
 
-The policy sees what the rig file says the rig gives (its encoders; the velocities estimated from them), as a
-controller on the rig would. Wall times are of this machine, the seeds trained in parallel.
+A rig is NAME:RAIL, the rail's whole length in m (its half, ``track_limit``, replaces the rig's own). The policy
+sees what the rig file says the rig gives (its encoders; the velocities estimated from them), as a controller on the
+rig would. Medians with 95 % bootstrap intervals (a seed without a controller counted at the budget), the share of
+seeds within ``--goal`` episodes with its exact binomial interval. Rig files and runs are kept in --out and reused.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from own_rig import identified  # noqa: E402
-from short_rail import first_success  # noqa: E402
-from test_identify import RIGS, _holds  # noqa: E402  (own_rig puts the tests on the path)
+from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
-from invpend.controllers.registry import make_controller  # noqa: E402
-from invpend.identify.report import rig_file  # noqa: E402
-from invpend.rig.params import PlantParams  # noqa: E402
-from invpend.rig.rigfile import write_rig  # noqa: E402
+single_threaded()  # before JAX is imported
+
+from own_rig import identified  # noqa: E402
+from test_identify import RIGS, _holds  # noqa: E402  (own_rig puts the tests on the path)
 
 FACT_NAMES = ("track_limit", "theta_counts", "x_resolution")
 """What the user gives with ``--set``: the rail and the encoders."""
 
 
+def rig_path(name: str, rail: float, engine: str, out: Path):
+    """The rig file of the rig ``name`` on a rail of ``rail`` m, identified from its logs in ``engine`` (reused when
+    written before), and the true rig."""
+    from invpend.identify.report import rig_file
+    from invpend.rig.params import PlantParams
+    from invpend.rig.rigfile import write_rig
+
+    true = PlantParams(**(RIGS[name] | {"track_limit": rail / 2}))
+    path = out / f"{name}-{rail:g}m" / "rig.toml"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        fit, seconds, _ = identified(true, engine)
+        write_rig(path, rig_file(fit, f"{name} on {rail:g} m in {engine}, 2 x 10 s", FACT_NAMES))
+        errors = ", ".join(f"{k} {100 * (fit.values[k] / getattr(true, k) - 1):+.1f} %"
+                           for k in ("cart_mass", "pole_mass", "pole_half_length"))
+        print(f"{name} on {rail:g} m: {seconds:g} s of {engine} log, fit {errors}, in "
+              f"{time.perf_counter() - start:.0f} s", flush=True)
+    return path, true
+
+
+def runs(agent: str, path: Path, true, seeds: list[int], budget: int, engine: str) -> list[dict]:
+    """Each seed's episodes to a controller of the fitted rig and its kept policy's verdicts on the true rig."""
+    from invpend.controllers.registry import make_controller
+    from invpend.runs.config_file import resolve
+    from invpend.runs.pool import train_seeds
+    from invpend.training.validation import judge
+
+    cfg = resolve(agent, "efficient", rig=path, max_episodes=budget, checkpoint_every=50, stop="controller")
+    folder = path.parent / agent
+    results = train_seeds(cfg, seeds, folder, resume=folder.exists())
+    rows = []
+    for s in seeds:
+        r, seed_dir = results[s], folder / f"seed-{s}"
+        policy = make_controller(f"policy:{seed_dir}", cfg.plant)
+        suite = judge(policy, true)
+        hanging = {e: _holds(policy, true, e) for e in ("invpend", engine)}
+        rows.append({"seed": s, "controller": r.first_controller, "first_success": r.first_success,
+                     "true_suite_held": int(suite.held.sum()), "suite_episodes": len(suite.held),
+                     "held_from_hanging": {e: bool(ok and reach <= true.track_limit)
+                                           for e, (ok, reach) in hanging.items()},
+                     "reach": {e: reach / true.track_limit for e, (_, reach) in hanging.items()},
+                     "wall_s": r.rows[-1]["wall_s"] if r.rows else None})
+    return rows
+
+
+def summary(rig: str, agent: str, rows: list[dict], budget: int, goal: int, engine: str) -> str:
+    from scipy import stats
+
+    from invpend.reproduction.stats import censored, interval
+
+    episodes = [r["controller"] for r in rows]
+    within = sum(e is not None and e <= goal for e in episodes)
+    share = stats.binomtest(within, len(rows)).proportion_ci(0.95, method="exact")
+    med = interval(censored(episodes, budget), "median")
+    suite = sorted(r["true_suite_held"] for r in rows)
+    held = sum(r["held_from_hanging"][engine] for r in rows)
+    listed = " ".join(str(e) if e is not None else f">{budget}" for e in episodes)
+    return (f"| {rig} | {agent} | {within}/{len(rows)} [{share.low:.0%}–{share.high:.0%}] | {med.value:.1f} "
+            f"[{med.low:.1f}–{med.high:.1f}] ({listed}) | {suite[0]}–{suite[-1]} of {rows[0]['suite_episodes']} | "
+            f"{held}/{len(rows)} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rig", default="heavy-cart", choices=list(RIGS))
+    parser.add_argument("--rigs", default="heavy-cart:1.5,light:1.0,light:0.8",
+                        help="NAME:RAIL, comma-separated: a rig of tests/test_identify.py on a rail of RAIL m")
     parser.add_argument("--engine", default="mujoco", choices=("invpend", "mujoco"),
-                        help="the engine that plays the rig for its logs")
-    parser.add_argument("--agent", default="improved-ddpg")
-    parser.add_argument("--seeds", default="0,1,2,3")
-    parser.add_argument("--max-episodes", type=int, default=300)
-    parser.add_argument("--out", type=Path, default=Path("own-rig-agent"))
+                        help="the engine that plays the rig for its logs and for the last check")
+    parser.add_argument("--agents", default="sac,improved-ddpg")
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--max-episodes", type=int, default=150)
+    parser.add_argument("--goal", type=int, default=100, help="the episodes a controller should come within")
+    parser.add_argument("--out", type=Path, default=Path("bench-runs/own-rig-agent"))
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    true = PlantParams(**RIGS[args.rig])
-    start = time.perf_counter()
-    fit, seconds, _ = identified(true, args.engine)
-    rig_path = args.out / "rig.toml"
-    write_rig(rig_path, rig_file(fit, f"{args.rig} in {args.engine}, 2 x 10 s", FACT_NAMES))
-    fitted_at = time.perf_counter() - start
-    train_dir = args.out / args.agent
-    subprocess.run([sys.executable, "-m", "invpend", "train", "--agent", args.agent, "--preset", "efficient",
-                    "--rig", str(rig_path), "--seeds", args.seeds, "--max-episodes", str(args.max_episodes),
-                    "--out", str(train_dir), "--json"], check=True, capture_output=True)
-    trained_at = time.perf_counter() - start
-    errors = ", ".join(f"{k} {100 * (fit.values[k] / getattr(true, k) - 1):+.1f} %"
-                       for k in ("cart_mass", "pole_mass", "pole_half_length"))
-    print(f"rig {args.rig}, logs from {args.engine}: {seconds:g} s of data, fit {errors}; fitted in {fitted_at:.0f} s, "
-          f"trained ({args.agent}, efficient, at most {args.max_episodes} episodes, seeds {args.seeds}) "
-          f"{trained_at:.0f} s after the logs")
-    print()
-    print("| seed | first success (episode) | held 30 s, invpend | held 30 s, MuJoCo | reach / rail (invpend, "
-          "MuJoCo) |")
-    print("| ---: | ---: | --- | --- | --- |")
-    rows = []
-    for seed in args.seeds.split(","):
-        seed_dir = train_dir / f"seed-{seed}"
-        first = first_success(seed_dir)
-        policy = make_controller(f"policy:{seed_dir}", fit.plant)
-        checks = [_holds(policy, true, engine) for engine in ("invpend", "mujoco")]
-        held = [ok and reach <= true.track_limit for ok, reach in checks]
-        rows.append({"seed": int(seed), "first_success": first, "held": held,
-                     "reach": [reach / true.track_limit for _, reach in checks]})
-        print(f"| {seed} | {first if first is not None else f'>{args.max_episodes}'} | "
-              + " | ".join("yes" if h else "no" for h in held) + " | "
-              + ", ".join(f"{r:.2f}" for r in rows[-1]["reach"]) + " |", flush=True)
-    (args.out / "results.json").write_text(json.dumps({"rig": args.rig, "engine": args.engine, "seconds": seconds,
-                                                       "fitted_s": fitted_at, "trained_s": trained_at,
-                                                       "rows": rows}, indent=1))
+    seeds = list(range(args.seeds))
+    lines, record = [], []
+    for spec in args.rigs.split(","):
+        name, rail = spec.split(":")
+        path, true = rig_path(name, float(rail), args.engine, args.out)
+        for agent in args.agents.split(","):
+            start = time.perf_counter()
+            rows = runs(agent, path, true, seeds, args.max_episodes, args.engine)
+            record.append({"rig": spec, "agent": agent, "rows": rows, "wall_s": time.perf_counter() - start})
+            lines.append(summary(f"{name}, {rail} m", agent, rows, args.max_episodes, args.goal, args.engine))
+            print(lines[-1], flush=True)
+    print(f"\n`invpend train --rig rig.toml --preset efficient`, {len(seeds)} seeds, at most {args.max_episodes} "
+          f"episodes; true rigs played in {args.engine}\n")
+    print(f"| rig | agent | controller within {args.goal} episodes [95% CI] | episodes to a controller, median "
+          f"[95% CI] (each seed) | suite held on the true rig | held 30 s from hanging, {args.engine} |")
+    print("| --- | --- | ---: | ---: | ---: | ---: |")
+    print("\n".join(lines))
+    (args.out / "results.json").write_text(json.dumps({"max_episodes": args.max_episodes, "engine": args.engine,
+                                                       "runs": record}, indent=1))
 
 
 if __name__ == "__main__":

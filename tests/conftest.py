@@ -25,6 +25,27 @@ import pytest
 
 from invpend.rig.params import PlantParams
 
+SHARED_RUNS = ("trained_run", "patient_guarded_run")
+"""The session's training runs that tests of several files share."""
+LONGEST_FIRST = ("tests/test_report.py", *SHARED_RUNS)
+"""The groups of tests that take longest, started first so that no worker is left with one at the end."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """With pytest-xdist (``-n 2 --dist loadgroup``, as CI runs): the tests of one file run in one worker, and so do
+    the tests that share a session's run, which a worker of their own would train again; the longest groups first."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        shared = [name for name in SHARED_RUNS if name in item.fixturenames]
+        item.add_marker(pytest.mark.xdist_group(shared[0] if shared else item.nodeid.split("::")[0]))
+
+    def order(item):
+        group = next(m.args[0] for m in item.iter_markers("xdist_group"))
+        return LONGEST_FIRST.index(group) if group in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items.sort(key=order)
+
 
 @pytest.fixture
 def params():

@@ -164,6 +164,43 @@ def test_training_on_a_rig_draws_its_identified_parameters_from_their_intervals(
     assert not resolve("improved-ddpg", "efficient", rig=tmp_path / "rig.toml", track_guard=False).policy_guard
 
 
+def test_a_run_on_a_rig_is_judged_on_plants_drawn_from_its_intervals(tmp_path):
+    """Trained on the fitted plant alone (the efficient preset), the policy kept must hold the suite also on rigs
+    the fit allows: the validation's plants are drawn from the intervals themselves, not widened."""
+    from invpend.runs.config_file import resolve
+    from invpend.training.validation import DRAWN_PLANTS, EPISODES, drawn_plants, track_limits
+
+    rig = RigFile(PlantParams(cart_mass=0.8, pole_mass=0.12, track_limit=0.4, theta_counts=2048.0),
+                  {"cart_mass": (0.79, 0.81), "pole_mass": (0.11, 0.13), "cart_friction": (0.0, 0.5)},
+                  {"cart_mass": True, "pole_mass": True, "cart_friction": False}, ("track_limit", "theta_counts"))
+    write_rig(tmp_path / "rig.toml", rig)
+    cfg = resolve("sac", "efficient", rig=tmp_path / "rig.toml")
+    assert not cfg.randomize and cfg.validate_on == "randomised"
+    assert cfg.validate_ranges == ("cart_mass=0.79:0.81", "pole_mass=0.11:0.13")  # not the friction: not identified
+    plants = drawn_plants(cfg)
+    masses = np.asarray(plants.constants.cart_mass)
+    assert masses.shape == (DRAWN_PLANTS,) and (masses >= 0.79).all() and (masses <= 0.81).all()
+    assert np.ptp(masses) > 0.005 and len(track_limits(cfg)) == (1 + DRAWN_PLANTS) * EPISODES
+    assert resolve("sac", "efficient", rig=tmp_path / "rig.toml", validate_on="nominal").validate_ranges == ()
+    # a preset that validates on the plants it trains on keeps them (the rig's widened intervals among them)
+    hardware = resolve("improved-ddpg", "hardware", rig=tmp_path / "rig.toml")
+    assert hardware.validate_on == "randomised" and hardware.validate_ranges == ()
+    assert hardware.validation_ranges == hardware.randomization
+
+
+def test_validation_ranges_are_checked_as_training_ranges_are():
+    from invpend.training.config import TrainConfig
+
+    for bad, words in ((dict(validate_ranges=("pole_mass=0.1:0.3",)), "validate_on = 'randomised'"),
+                       (dict(validate_on="randomised"), "needs randomize or validate_ranges"),
+                       (dict(validate_on="randomised", validate_ranges=("pole_mass=-1:0.3",)), "pole_mass"),
+                       (dict(validate_on="randomised", validate_ranges=("pole_mass=0.1:0.2", "pole_mass=0.2:0.3")),
+                        "validate_ranges names a variable twice"),
+                       (dict(validate_on="randomised", validate_ranges="pole_mass=0.1:0.2"), "list of")):
+        with pytest.raises(InvalidValue, match=words):
+            TrainConfig(**bad)
+
+
 def test_a_rig_whose_dry_friction_turns_sharply_trains_on_positive_speeds(tmp_path):
     """MuJoCo's rails fit the dry friction's speed at its bound, 1 mm/s, with an interval reaching down past it:
     widened for training it must stay a plant (v_c > 0), or ``--preset hardware`` refuses its own rig file."""

@@ -8,8 +8,9 @@ import pytest
 
 from invpend.evaluation.metrics import metrics
 from invpend.evaluation.simulate import Trajectory
-from invpend.reproduction.reproduce import Plan, reproduce
+from invpend.reproduction.reproduce import Plan, jobs, reproduce
 from invpend.rig.disturbances import Pulse
+from invpend.runs.sweep import run_sweep
 
 pytestmark = pytest.mark.slow
 
@@ -104,6 +105,8 @@ def test_rerun_reuses_finished_training(tiny_report, capsys):
     """A second run over the same folder trains nothing anew: progress files stay as they were."""
     out = tiny_report
     before = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
-    reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None)
+    # the sweep reproduce runs, with the jobs of the same plan: the experiments and maps after it are the fixture's
+    run_sweep(jobs(Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True)), out / "runs",
+              replace_mismatched=True)
     after = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
     assert before == after and len(before) == 11

@@ -277,8 +277,8 @@ def cmd_simulate(args) -> int:
 def _train_flags(args) -> dict:
     """Every flag of ``invpend train`` that sets the run, by its name on the command line: None where not given."""
     names = ["config", "rig", "out", "seed", "seeds", "total_steps", "stop", "checkpoint_every", "eval_every",
-             "patience", "randomize", "validate_on", "randomize_from", "warmup", "track_guard", "policy_guard",
-             "past_commands",
+             "patience", "randomize", "validate_on", "validate_ranges", "randomize_from", "warmup", "track_guard",
+             "policy_guard", "past_commands",
              *IMPROVEMENTS]
     flags = {f"--{name.replace('_', '-')}": getattr(args, name) for name in names}
     flags["--agent"], flags["--preset"] = args.agent, args.preset
@@ -302,6 +302,7 @@ def _train_target(args):
                   checkpoint_every=args.checkpoint_every, stop=args.stop,
                   seed=args.seed, eval_every=args.eval_every, patience=args.patience,
                   randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
+                  validate_ranges=tuple(args.validate_ranges) if args.validate_ranges else None,
                   randomize_from=args.randomize_from, warmup=args.warmup, track_guard=args.track_guard,
                   policy_guard=args.policy_guard)
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
@@ -517,7 +518,11 @@ def _add_train(sub) -> None:
                     "the first behavioural success, then drawn plants (a curriculum; --preset hardware's)")
     tr.add_argument("--validate-on", dest="validate_on", metavar="WHERE",
                     help="nominal (default): the validation suite on the nominal plant; randomised: also on "
-                    "8 fixed plants drawn from the --randomize ranges")
+                    "8 fixed plants drawn from the --validate-range ranges, or the --randomize ranges without them "
+                    "(--rig: from the rig file's intervals)")
+    tr.add_argument("--validate-range", action="append", dest="validate_ranges", metavar="NAME=LO:HI",
+                    help="with --validate-on randomised: draw the validation's plants from this range, apart from "
+                    "training's (repeatable; as --randomize)")
     tr.add_argument("--warmup", metavar="WHO",
                     help="what acts during the agent's random_steps: uniform (default: uniformly random actions) "
                     "or a controller (energy-lqr, lqr, pid) with noise: prior data from a classical controller")

@@ -88,7 +88,9 @@ def judgement(judged: dict | None) -> str:
     if not judged:
         return "not judged by the validation suite"
     verdict = "a controller" if judged.get("controller") else "not a controller"
-    return (f"{verdict}: held {judged['held']} of the validation suite's {judged['episodes']} starts and pushes "
+    plants = judged.get("plants", 1)
+    on = f" on {plants} plants (the nominal and {plants - 1} drawn)" if plants > 1 else ""
+    return (f"{verdict}: held {judged['held']} of the validation suite's {judged['episodes']} starts and pushes{on} "
             f"(episode {judged['episode']})")
 
 

@@ -296,16 +296,21 @@ class _Problem:
     """The multiple-shooting least-squares problem over stretches of log (one per log), its Jacobian per segment."""
 
     def __init__(self, facts: PlantParams, sigma: np.ndarray, commands: np.ndarray, readings: np.ndarray,
-                 wiring: rig.Wiring, stride: int = 1, layout: list | None = None):
+                 wiring: rig.Wiring, stride: int = 1, layout: list | None = None, padded: int = 0):
         """``readings`` (S, periods // stride + 1, 3): every ``stride``-th of the segments' readings, from the
-        first."""
-        self.facts, self.sigma, self.wiring = facts, jnp.asarray(sigma), wiring
+        first; ``padded``: run as that many segments, the copies weighted out, so that a smaller problem runs the
+        programs compiled for a larger one of the same segment's shape (the held-out predictions' heads)."""
+        self.facts, self.sigma, self.wiring, self.stride = facts, jnp.asarray(sigma), wiring, stride
         self.layout = layout or []
         """(log, segment starts) of each log, for the segments' first guesses."""
-        self.commands, self.readings = jnp.asarray(commands), jnp.asarray(readings)
         self.count = len(commands)
         self.used = np.repeat(np.asarray(readings)[:, :, 2:] > 0, 2, axis=2).reshape(-1)
         """Which residuals count (the rest are weighted out, the cart standing still)."""
+        extra = max(0, padded - self.count)
+        self._copies = np.zeros(extra, int)
+        weighted_out = np.asarray(readings)[self._copies] * np.array([1.0, 1.0, 0.0])
+        self.commands = jnp.asarray(np.concatenate([commands, np.asarray(commands)[self._copies]]))
+        self.readings = jnp.asarray(np.concatenate([readings, weighted_out]))
         # the compiled programs depend on the facts only through what is not fitted: a fit, its refit and the
         # held-out predictions of the fitted rig and of the first guess share them
         static = {"facts": _unfitted(facts), "wiring": wiring, "stride": stride}
@@ -343,16 +348,18 @@ class _Problem:
         n = len(PARAMETERS)
         return v[:n], v[n:].reshape(self.count, len(LOCAL_SCALE))
 
-    def residuals(self, v, guess):
+    def _padded(self, v, guess):
         z, offsets = self.split(v)
-        return np.asarray(self._residuals(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands,
-                                          self.readings, self.sigma)).reshape(-1)
+        offsets = np.concatenate([offsets, np.zeros((len(self._copies), offsets.shape[1]))])
+        guess = jnp.concatenate([jnp.asarray(guess), jnp.asarray(guess)[self._copies]])
+        return jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings, self.sigma
+
+    def residuals(self, v, guess):
+        return np.asarray(self._residuals(*self._padded(v, guess)))[:self.count].reshape(-1)
 
     def jacobian(self, v, guess):
-        z, offsets = self.split(v)
-        jz, jl = self._jacobians(jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings,
-                                 self.sigma)
-        jz, jl = np.asarray(jz), np.asarray(jl)
+        jz, jl = self._jacobians(*self._padded(v, guess))
+        jz, jl = np.asarray(jz)[:self.count], np.asarray(jl)[:self.count]
         rows, locals_ = jz.shape[1], jl.shape[2]
         n = len(PARAMETERS)
         full = np.zeros((self.count * rows, n + self.count * locals_))
@@ -470,7 +477,7 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     intervals, identified = _intervals(out, problem, fitted, free, _clamped(fitted, z, bounds, problem.wiring))
     plant = facts.replace(**values)
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
-    rms, curves = _held_out(held, (plant, gain, offset, delay), (prior, gain0, 0.0, 0.0), sigma)
+    rms, curves = _held_out(held, (plant, gain, offset, delay), (prior, gain0, 0.0, 0.0), sigma, problem)
     held_seconds = (steps - cut) * period
     return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves,
                           period, max(log.jitter for log in logs), problem.seconds, problem.count, gain, offset,
@@ -548,9 +555,11 @@ MAX_PREDICTIONS = 16
 """The most seconds of the held-out part predicted, spread evenly over it."""
 
 
-def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma) -> tuple[dict, dict]:
+def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem) -> tuple[dict, dict]:
     """Predict each second of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) from a state fitted to its
-    first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset, reading delay)."""
+    first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset, reading delay); the
+    heads are fitted by the programs compiled for the problem ``like`` where they fit its shape (compiling is most
+    of a fit's time)."""
     period = held.period
     fit_n, length = (int(round(s / period)) for s in PREDICT)
     stride = max(1, math.ceil(fit_n / 10))
@@ -561,13 +570,17 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma) -> tuple[dict, d
     if len(starts) > MAX_PREDICTIONS:
         starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_PREDICTIONS)).astype(int)]
     commands = jnp.asarray(np.stack([with_history(held.command, s, length - 1) for s in starts]))
+    # a head as long as the fit's segments, weighted out after its first fit_n periods, runs the fit's programs
+    periods = like.commands.shape[1] - HISTORY
+    shared = like.stride == stride and fit_n <= periods < length and len(starts) <= like.count
+    span = periods if shared else fit_n
     for label, (p, *of_the_log) in (("", fitted), ("_prior", prior)):
         z = np.array([getattr(p, name) for name in FITTED] + of_the_log) / SCALE
         predicted = np.full((len(held.t), 2), np.nan)
-        heads = [np.stack([held.x[s:s + fit_n + 1], held.theta[s:s + fit_n + 1], np.ones(fit_n + 1)], 1)[::stride]
-                 for s in starts]
-        head = _Problem(p, sigma, np.stack([with_history(held.command, s, fit_n) for s in starts]), np.stack(heads),
-                        wiring, stride)
+        heads = [np.stack([held.x[s:s + span + 1], held.theta[s:s + span + 1], np.arange(span + 1) <= fit_n],
+                          1)[::stride] for s in starts]
+        head = _Problem(p, sigma, np.stack([with_history(held.command, s, span) for s in starts]), np.stack(heads),
+                        wiring, stride, padded=like.count if shared else 0)
         first = jnp.asarray(_first_states(held, starts, z, p))
         unbounded = np.full(len(PARAMETERS), np.inf)
         v, _ = _solve(head, z, first, (-unbounded, unbounded), fit_globals=False)

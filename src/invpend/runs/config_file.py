@@ -208,6 +208,8 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     values = {k: v for k, v in top.items() if v is not None}
     if values.get("track_guard") is False and "policy_guard" not in values:
         values["policy_guard"] = False  # no guard in training, none in the policy
+    if values.get("validate_on") == "nominal" and "validate_ranges" not in values:
+        values["validate_ranges"] = ()  # the nominal plant alone, a rig file's intervals not drawn
     if "stop" in values and LEGACY_STOP.get(values["stop"], values["stop"]) != cfg.stop and "patience" not in values:
         values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
     return cfg.replace(**values)
@@ -224,7 +226,9 @@ def on_rig(cfg: TrainConfig, path: str | Path) -> TrainConfig:
     (``randomize``, as ``--preset hardware`` does), each identified parameter drawn from its interval (widened by
     :data:`RIG_SPREAD`), the rig's facts (its encoders, say) not drawn at all, and the other ranges as they were
     (relative ones, such as ``0.5x:2x``, now around the rig's values); where it trains behind the track guard, the
-    guard is part of its policy (``policy_guard``)."""
+    guard is part of its policy (``policy_guard``). Where ``cfg`` validates on the nominal plant alone, the validation
+    suite also runs on plants drawn from the intervals themselves (``validate_ranges``): the policy kept is a
+    controller of every rig the fit allows, not of its one best guess."""
     from invpend.rig.rigfile import load_rig, randomisation
 
     rig = load_rig(path)
@@ -233,8 +237,12 @@ def on_rig(cfg: TrainConfig, path: str | Path) -> TrainConfig:
     randomize = cfg.randomize
     if randomize:
         randomize = tuple(r for r in randomize if r.split("=", 1)[0] not in replaced) + ranges
+    validation = {}
+    if cfg.validate_on == "nominal" and (intervals := randomisation(rig)):
+        validation = {"validate_on": "randomised", "validate_ranges": intervals}
     try:
         # a controller for a real rig keeps the guard it trained behind, as the rig's software limit
-        return cfg.replace(plant=rig.plant, randomize=randomize, rig=str(path), policy_guard=cfg.track_guard)
+        return cfg.replace(plant=rig.plant, randomize=randomize, rig=str(path), policy_guard=cfg.track_guard,
+                           **validation)
     except InvalidValue as e:
         raise ConfigError(f"rig file {path}: {e}") from None

@@ -99,7 +99,8 @@ class KeptPolicies:
         if row is None or row.get("eval_held") is None:
             return None
         return {"episode": row["episode"], "held": row["eval_held"], "episodes": len(self.track_limits),
-                "controller": bool(row.get("controller")), "score": row["eval_score"]}
+                "plants": len(self.track_limits) // validation.EPISODES, "controller": bool(row.get("controller")),
+                "score": row["eval_score"]}
 
 
 def rig_record(cfg: TrainConfig) -> dict | None:

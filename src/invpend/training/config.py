@@ -29,7 +29,7 @@ MAX_TOTAL_STEPS = 10_000_000_000
 MAX_SEED = 2**32 - 1
 """The largest seed: JAX's keys take 32 bits."""
 MAX_RANGES = 64
-"""The most ranges ``randomize`` lists (every variable of a rig is fewer)."""
+"""The most ranges ``randomize`` (or ``validate_ranges``) lists (every variable of a rig is fewer)."""
 PAPER_AVERAGES = ("cumulative", "window")
 WARMUPS = ("uniform", "energy-lqr", "lqr", "pid")
 """What may act during the agent's ``random_steps``: uniformly random actions, or a classical controller."""
@@ -101,9 +101,13 @@ class TrainConfig:
     """When the drawn plants begin: 'start' (from the first episode) or 'success' (a curriculum: the nominal plant
     until the first behavioural success, so that the swing-up is learnt on one plant, then drawn plants)."""
     validate_on: str = "nominal"
-    """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (with ``randomize``: also
-    on plants drawn from its ranges, :func:`invpend.training.validation.drawn_plants`), so that a randomised run keeps
-    the policy that does best on the plants it was trained for."""
+    """Where the validation suite runs: 'nominal' (the nominal plant) or 'randomised' (also on plants drawn from
+    ``validate_ranges``, or ``randomize``'s without them: :func:`invpend.training.validation.drawn_plants`), so that a
+    randomised run keeps the policy that does best on the plants it was trained for."""
+    validate_ranges: tuple[str, ...] = ()
+    """``NAME=LO:HI`` ranges (as ``randomize``'s) of the plants the suite is drawn on with ``validate_on =
+    'randomised'``, apart from those training draws: ``--rig`` sets them to the rig file's intervals, so that a
+    policy trained on the fitted plant alone is a controller of every rig its fit allows. Empty: ``randomize``'s."""
     warmup: str = "uniform"
     """What acts during the agent's first ``random_steps`` steps: 'uniform', uniformly random actions (as
     Stable-Baselines3 before ``learning_starts``); or a classical controller by name ('energy-lqr', 'lqr',
@@ -183,16 +187,18 @@ class TrainConfig:
         share = self.controller_share
         if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
             raise InvalidValue(f"controller_share must be a share in (0, 1], got {shown(share)}")
-        if not isinstance(self.randomize, str) and len(self.randomize) > MAX_RANGES:
-            raise InvalidValue(f"randomize lists {len(self.randomize)} ranges; at most {MAX_RANGES}")
-        names = [name for name, _, _ in self.randomization]
-        if len(set(names)) < len(names):
-            raise InvalidValue("randomize names a variable twice")
-        check_box({name: (lo, hi) for name, lo, hi in self.randomization}, self.plant)
+        for name, ranges in (("randomize", self.randomization), ("validate_ranges", self.validation_ranges)):
+            names = [variable for variable, _, _ in ranges]
+            if len(set(names)) < len(names):
+                raise InvalidValue(f"{name} names a variable twice")
+            check_box({variable: (lo, hi) for variable, lo, hi in ranges}, self.plant)
         if self.validate_on not in VALIDATE_ON:
             raise InvalidValue(f"validate_on must be one of {', '.join(VALIDATE_ON)}, got {shown(self.validate_on)}")
-        if self.validate_on == "randomised" and not self.randomize:
-            raise InvalidValue("validate_on = 'randomised' needs randomize ranges to draw the plants from")
+        if self.validate_on == "randomised" and not self.validation_ranges:
+            raise InvalidValue("validate_on = 'randomised' needs randomize or validate_ranges ranges to draw the "
+                               "plants from")
+        if self.validate_ranges and self.validate_on != "randomised":
+            raise InvalidValue("validate_ranges are the plants of validate_on = 'randomised'; set it")
         if self.randomize_from not in RANDOMIZE_FROM:
             raise InvalidValue(f"randomize_from must be one of {', '.join(RANDOMIZE_FROM)}, "
                                f"got {shown(self.randomize_from)}")
@@ -220,9 +226,25 @@ class TrainConfig:
     @property
     def randomization(self) -> tuple[tuple[str, float, float], ...]:
         """``randomize`` as (name, lo, hi) in absolute units, scaled ones resolved against ``plant``."""
-        if isinstance(self.randomize, str) or not all(isinstance(r, str) for r in self.randomize):
-            raise InvalidValue(f"randomize must be a list of 'NAME=LO:HI' strings, got {shown(self.randomize)}")
-        return tuple(parse_range(r, self.plant) for r in self.randomize)
+        return _ranges("randomize", self.randomize, self.plant)
+
+    @property
+    def validation_ranges(self) -> tuple[tuple[str, float, float], ...]:
+        """The ranges the validation suite's drawn plants come from, as :attr:`randomization`: ``validate_ranges``,
+        or ``randomize``'s without them."""
+        if self.validate_ranges:
+            return _ranges("validate_ranges", self.validate_ranges, self.plant)
+        return self.randomization
 
     def replace(self, **changes: Any) -> TrainConfig:
         return dataclasses.replace(self, **changes)
+
+
+def _ranges(name: str, ranges: Any, plant: PlantParams) -> tuple[tuple[str, float, float], ...]:
+    """``ranges`` (``NAME=LO:HI`` strings) as (name, lo, hi) in absolute units, scaled ones resolved against
+    ``plant``."""
+    if isinstance(ranges, str) or not all(isinstance(r, str) for r in ranges):
+        raise InvalidValue(f"{name} must be a list of 'NAME=LO:HI' strings, got {shown(ranges)}")
+    if len(ranges) > MAX_RANGES:
+        raise InvalidValue(f"{name} lists {len(ranges)} ranges; at most {MAX_RANGES}")
+    return tuple(parse_range(r, plant) for r in ranges)

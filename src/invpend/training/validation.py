@@ -19,7 +19,8 @@ rail, within 0.2 rad by 5 s and to the end). A policy is a **controller** when i
 A run trained with domain randomisation may also validate on the plants it was trained for
 (``validate_on = "randomised"``): the same suite on each of :data:`DRAWN_PLANTS` plants drawn from its
 ``randomize`` ranges (sensor noise and delay included) with a fixed key, the same plants at every evaluation
-and in every run of that configuration, beside the nominal plant.
+and in every run of that configuration, beside the nominal plant. ``validate_ranges`` draws them from ranges of
+their own instead: a run on a rig file (``--rig``) is judged on plants drawn from the fit's intervals.
 
 Score (larger is better): minus the mean over the suite of the settled max |theta| (t >= 5 s, rad) of each
 episode, counting an episode that is not held (:func:`invpend.evaluation.metrics.held_metrics`) at pi, the largest
@@ -149,7 +150,7 @@ def drawn_plants(cfg: TrainConfig) -> RigParams | None:
     if cfg.validate_on != "randomised":
         return None
     keys = jax.random.split(jax.random.PRNGKey(PLANTS_SEED), DRAWN_PLANTS)
-    return rig.stack([draw(cfg.randomization, k, cfg.plant) for k in keys])
+    return rig.stack([draw(cfg.validation_ranges, k, cfg.plant) for k in keys])
 
 
 def track_limits(cfg: TrainConfig) -> np.ndarray:
