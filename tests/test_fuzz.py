@@ -208,8 +208,9 @@ def train_lines(draw):
     argv = ["train"]
     flags = draw(st.lists(st.sampled_from([
         "--agent", "--preset", "--seed", "--seeds", "--max-episodes", "--stop", "--checkpoint-every", "--eval-every",
-        "--patience", "--randomize", "--randomize-from", "--validate-on", "--warmup", "--past-commands", "--config",
-        "--resume", "--track-guard", "--no-twin-critics", "--out"]), max_size=4, unique=True))
+        "--patience", "--randomize", "--randomize-from", "--validate-on", "--validate-range", "--warmup",
+        "--past-commands", "--config", "--resume", "--track-guard", "--no-twin-critics", "--out"]), max_size=4,
+        unique=True))
     choices = {"--agent": ["ddpg", "improved-ddpg", "td3", "sac", "ppo"],
                "--preset": ["paper", "fast", "efficient", "hardware", "best"],
                "--stop": ["success", "paper", "none", "never"],
@@ -223,7 +224,7 @@ def train_lines(draw):
         elif flag == "--config":
             files.append(("config.toml", _toml(draw(tables()))))
             argv += [flag, "config.toml"]
-        elif flag == "--randomize":
+        elif flag in ("--randomize", "--validate-range"):
             argv += [flag, f"{draw(st.sampled_from(['pole_mass', 'force_deadband', 'obs_noise', 'x']))}="
                            f"{draw(BOUND)}:{draw(BOUND)}"]
         elif flag in choices:
