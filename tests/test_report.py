@@ -15,12 +15,16 @@ from invpend.runs.sweep import run_sweep
 pytestmark = pytest.mark.slow
 
 
+def _tiny_plan() -> Plan:
+    """One seed and two episodes a group: every group trained, every figure drawn."""
+    return Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True)
+
+
 @pytest.fixture(scope="module")
 def tiny_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     docs = tmp_path_factory.mktemp("docs")
-    reproduce(out, Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True), log=lambda _: None,
-              command="invpend reproduce --quick", publish=docs)
+    reproduce(out, _tiny_plan(), log=lambda _: None, command="invpend reproduce --quick", publish=docs)
     return out
 
 
@@ -106,7 +110,6 @@ def test_rerun_reuses_finished_training(tiny_report, capsys):
     out = tiny_report
     before = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
     # the sweep reproduce runs, with the jobs of the same plan: the experiments and maps after it are the fixture's
-    run_sweep(jobs(Plan(seeds=[0], paper_episodes=2, fast_episodes=2, quick=True)), out / "runs",
-              replace_mismatched=True)
+    run_sweep(jobs(_tiny_plan()), out / "runs", replace_mismatched=True)
     after = {p: p.read_text() for p in (out / "runs").rglob("progress.csv")}
     assert before == after and len(before) == 11

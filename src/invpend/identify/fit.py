@@ -350,8 +350,9 @@ class _Problem:
 
     def _padded(self, v, guess):
         z, offsets = self.split(v)
-        offsets = np.concatenate([offsets, np.zeros((len(self._copies), offsets.shape[1]))])
-        guess = jnp.concatenate([jnp.asarray(guess), jnp.asarray(guess)[self._copies]])
+        if len(self._copies):  # a padded problem's copies start where their segment does
+            offsets = np.concatenate([offsets, np.zeros((len(self._copies), offsets.shape[1]))])
+            guess = jnp.concatenate([jnp.asarray(guess), jnp.asarray(guess)[self._copies]])
         return jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings, self.sigma
 
     def residuals(self, v, guess):

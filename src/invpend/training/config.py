@@ -187,7 +187,10 @@ class TrainConfig:
         share = self.controller_share
         if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
             raise InvalidValue(f"controller_share must be a share in (0, 1], got {shown(share)}")
-        for name, ranges in (("randomize", self.randomization), ("validate_ranges", self.validation_ranges)):
+        checked = [("randomize", self.randomization)]
+        if self.validate_ranges:  # without them the validation draws randomize's, checked already
+            checked.append(("validate_ranges", self.validation_ranges))
+        for name, ranges in checked:
             names = [variable for variable, _, _ in ranges]
             if len(set(names)) < len(names):
                 raise InvalidValue(f"{name} names a variable twice")
