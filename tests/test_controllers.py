@@ -69,6 +69,47 @@ def test_lqr_is_optimal_against_perturbed_gains(params):
         assert cost(k * (1 + 0.05 * rng.standard_normal(4))) >= best - 1e-12
 
 
+def test_the_sampled_design_minimises_the_continuous_cost_under_a_hold(params):
+    """lqrd's gain, the command held over each 20 ms, gives the continuous cost its cost-to-go predicts, lower than the
+    continuous design's held alike (the cost integrated over 200 substeps a period); it tends to that design as the
+    period shrinks."""
+    a, b = linearise(params)
+    q, r = np.diag([1.0, 0.0, 5.0, 0.0]), 0.05
+    s0, period, substeps = np.array([0.1, 0.0, 0.2, -0.3]), params.control_period, 200
+    step = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 5))]]) * period / substeps)
+
+    def held_cost(k):
+        s, total = s0.copy(), 0.0
+        for _ in range(int(20.0 / period)):
+            u = -float(k @ s)
+            for _ in range(substeps):  # the trapezoid rule over the period
+                nxt = step[:4, :4] @ s + step[:4, 4] * u
+                total += 0.5 * (s @ q @ s + nxt @ q @ nxt + 2 * r * u**2) * period / substeps
+                s = nxt
+        return total
+
+    sampled, riccati = lqr_solution(params, period=period)
+    assert held_cost(sampled) == pytest.approx(s0 @ riccati @ s0, rel=1e-4)
+    assert held_cost(sampled) < held_cost(lqr_gain(params)) * (1 - 1e-3)
+    np.testing.assert_allclose(lqr_gain(params, period=1e-5), lqr_gain(params), rtol=1e-4)
+
+
+def test_at_a_long_period_only_the_sampled_design_holds(params):
+    """At 150 ms a period the continuous design, held, loses the pole from 0.1 rad; lqrd holds it, and energy-lqrd
+    swings it up and holds it. At 50 ms, the longest period of a rig's log, both hold 0.3 rad."""
+    from invpend.controllers.registry import make_controller
+
+    rig = params.replace(control_period=0.05)
+    for sampled in (False, True):
+        assert metrics(simulate(LQR(rig, sampled=sampled), rig, None, (0.0, 0.0, 0.3, 0.0), 10.0))["balanced"]
+    slow = params.replace(control_period=0.15)
+    assert not metrics(simulate(LQR(slow), slow, None, (0.0, 0.0, 0.1, 0.0), 10.0))["balanced"]
+    held = metrics(simulate(LQR(slow, sampled=True), slow, None, (0.0, 0.0, 0.1, 0.0), 10.0))
+    assert held["balanced"] and held["max_abs_theta"] < 0.11
+    up = metrics(simulate(make_controller("energy-lqrd", slow), slow, None, initial_state("hanging"), 10.0))
+    assert up["balanced"] and not up["left_track"]
+
+
 @pytest.mark.parametrize("experiment", ["white-noise", "pulse"])
 def test_pid_from_upright_holds_the_pole(params, experiment):
     m = metrics(simulate(DualLoopPID(), params, scenario(experiment), initial_state("upright"), 10.0))

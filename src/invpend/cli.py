@@ -27,7 +27,7 @@ from invpend.rig.disturbances import help_text as scenario_help
 
 RIG_HELP = "a rig file (invpend identify writes one): its plant is the nominal one"
 SEED_HELP = "the disturbance's seed (default 23341)"
-INITIAL_HELP = "starting state (default: upright for pid and lqr, hanging otherwise)"
+INITIAL_HELP = "starting state (default: upright for the balance controllers pid, lqr and lqrd, hanging otherwise)"
 SET_HELP = "a parameter of the simulated plant (repeatable); the controller keeps its model"
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
@@ -439,7 +439,7 @@ def cmd_animate(args) -> int:
     from invpend.controllers.registry import check_name
 
     if check_name(args.controller) == "open-loop":
-        raise UsageError("animate takes a feedback controller: pid, lqr, energy-lqr or policy:DIR")
+        raise UsageError("animate takes a feedback controller: pid, lqr, lqrd, energy-lqr, energy-lqrd or policy:DIR")
     check_writable(args.out, "animation")
     from invpend.envs.render import check_frames, write_gif
 
@@ -627,7 +627,7 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--scenario", choices=SCENARIOS, default="pulse",
                     help="the disturbance every point runs under (default pulse: every map excites its controller)")
     rb.add_argument("--initial", choices=("hanging", "upright", "tilted"),
-                    help="default: tilted (0.1 rad off upright) for pid and lqr, else hanging")
+                    help="default: tilted (0.1 rad off upright) for pid, lqr and lqrd, else hanging")
     rb.add_argument("--duration", type=_positive_float, default=10.0, metavar="SECONDS",
                     help="each point's run (default 10)")
     rb.add_argument("--rig", metavar="RIG.toml", help=RIG_HELP)

@@ -37,26 +37,58 @@ PAPER_R = _REWARD.force_weight
 """LQR's weight on the force: the reward's."""
 
 
-def lqr_gain(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = PAPER_R) -> np.ndarray:
-    """The continuous-time LQR gain K (shape (4,)) of u = -K s for the plant linearised upright
-    (python-control's ``lqr``)."""
-    return lqr_solution(params, q, r)[0]
+def lqr_gain(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = PAPER_R, period: float | None = None
+             ) -> np.ndarray:
+    """The LQR gain K (shape (4,)) of u = -K s for the plant linearised upright: the continuous-time design
+    (python-control's ``lqr``), or with ``period`` the sampled one (:func:`lqr_solution`)."""
+    return lqr_solution(params, q, r, period)[0]
 
 
-def lqr_solution(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = PAPER_R
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def lqr_solution(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = PAPER_R,
+                 period: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(K, S): :func:`lqr_gain` and the Riccati solution S, whose ``s^T S s`` is the linear closed loop's
     cost-to-go and falls along its every trajectory (a Lyapunov function).
 
-    What python-control's ``lqr`` computes without slycot, ``S = solve_continuous_are(A, B, Q, R)`` and ``K = R^-1
-    B^T S``, called directly: importing python-control costs a command more than a second, and its matplotlib
-    (``tests/test_controllers.py`` checks that the two agree to the last bit).
+    Without ``period``, what python-control's ``lqr`` computes without slycot, ``S = solve_continuous_are(A, B, Q, R)``
+    and ``K = R^-1 B^T S``, called directly: importing python-control costs a command more than a second, and its
+    matplotlib (``tests/test_controllers.py`` checks that the two agree to the last bit).
+
+    With ``period`` (s), the sampled-data design of MATLAB's ``lqrd``: the gain of the command held over each period
+    (a zero-order hold) that minimises the same continuous cost ``integral of s^T Q s + r u^2``, exactly, with
+    ``s^T S s`` its cost-to-go at the sampling instants (Franklin, Powell and Workman, *Digital Control of Dynamic
+    Systems*, 3rd ed., 1998, chapter 9). The hold's sampled plant and cost come from one matrix exponential (Van
+    Loan, "Computing integrals involving the matrix exponential", IEEE Trans. Automatic Control 23, 1978). It tends to
+    the continuous design as the period shrinks (11 % smaller gains at 20 ms on the paper's plant).
     """
     a, b = linearise(params)
     weights, cost = np.diag(np.asarray(q, dtype=np.float64)), np.array([[float(r)]])
-    riccati = scipy.linalg.solve_continuous_are(a, b, weights, cost)
-    gain = np.linalg.solve(cost, b.T @ riccati)
+    if period is None:
+        riccati = scipy.linalg.solve_continuous_are(a, b, weights, cost)
+        gain = np.linalg.solve(cost, b.T @ riccati)
+        return gain.reshape(4), riccati
+    plant_d, input_d, weights_d, cross_d, cost_d = sampled_plant_and_cost(a, b, weights, cost, period)
+    riccati = scipy.linalg.solve_discrete_are(plant_d, input_d, weights_d, cost_d, s=cross_d)
+    gain = np.linalg.solve(cost_d + input_d.T @ riccati @ input_d, input_d.T @ riccati @ plant_d + cross_d.T)
     return gain.reshape(4), riccati
+
+
+def sampled_plant_and_cost(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray, period: float
+                           ) -> tuple[np.ndarray, ...]:
+    """``(A_d, B_d, Q_d, N_d, R_d)``: ``s' = A_d s + B_d u`` with ``u`` held over ``period``, and the continuous cost
+    over one period, ``s^T Q_d s + 2 s^T N_d u + u^T R_d u``, by Van Loan's block exponential."""
+    n, m = b.shape
+    held = np.zeros((n + m, n + m))
+    held[:n, :n], held[:n, n:] = a, b
+    weights = scipy.linalg.block_diag(q, r)
+    blocks = scipy.linalg.expm(np.block([[-held.T, weights], [np.zeros_like(held), held]]) * period)
+    transition = blocks[n + m:, n + m:]
+    sampled = transition.T @ blocks[:n + m, n + m:]
+    sampled = (sampled + sampled.T) / 2
+    return transition[:n, :n], transition[:n, n:], sampled[:n, :n], sampled[:n, n:], sampled[n:, n:]
+
+
+def _period(params: PlantParams, sampled: bool) -> float | None:
+    return params.control_period if sampled else None
 
 
 def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray:
@@ -70,13 +102,19 @@ class LQR(LawController):
     :param params: the plant, linearised upright
     :param q: state weights on (x, x_dot, theta, theta_dot) (default: the reward's, (1, 0, 5, 0))
     :param r: force weight (default: the reward's, 0.05)
+    :param sampled: designed at the plant's ``control_period`` (MATLAB's ``lqrd``, :func:`lqr_solution`) rather than
+        in continuous time. Both hold the plant over the periods of real rigs (up to 50 ms, the sampled loop's slowest
+        pole within 0.2 % of the other's on the paper's plant and the real rig's fit); at 150 ms only the sampled one
+        does (``tests/test_controllers.py``)
     """
 
     name = "lqr"
 
-    def __init__(self, params: PlantParams = PlantParams(), q: Sequence[float] = PAPER_Q, r: float = PAPER_R) -> None:
+    def __init__(self, params: PlantParams = PlantParams(), q: Sequence[float] = PAPER_Q, r: float = PAPER_R,
+                 sampled: bool = False) -> None:
         self.params = params
-        self.gain = lqr_gain(params, q, r)
+        self.gain = lqr_gain(params, q, r, _period(params, sampled))
+        self.sampled = sampled
         self.force_limit = params.force_limit
 
         self.reset()
@@ -100,6 +138,7 @@ class EnergySwingUp(LawController):
     :param centring: (k_x, k_v): the PD term -k_x x - k_v x_dot added to the commanded acceleration
     :param catch_angle: LQR takes over when |wrap(theta)| < catch_angle (rad) ...
     :param catch_energy: ... and |E| < catch_energy * 2 m g l
+    :param sampled: the catch designed at the plant's control period (:class:`LQR`)
     """
 
     name = "energy-lqr"
@@ -114,9 +153,10 @@ class EnergySwingUp(LawController):
         catch_energy: float = 0.5,
         q: Sequence[float] = PAPER_Q,
         r: float = PAPER_R,
+        sampled: bool = False,
     ) -> None:
         self.params = params
-        self.lqr = LQR(params, q, r)
+        self.lqr = LQR(params, q, r, sampled)
         self.energy_gain = energy_gain
         self.max_acceleration = max_acceleration
         self.centring = centring
@@ -253,15 +293,16 @@ class RailSwingUp(LawController):
 
     :param params: the rig's model (its ``track_limit`` is the rail)
     :param gains: the design (default: :func:`design_for_rail` of ``params``)
+    :param sampled: the catch designed at the rig's control period (:class:`LQR`)
     """
 
     name = "energy-lqr"
 
-    def __init__(self, params: PlantParams, gains: dict | None = None) -> None:
+    def __init__(self, params: PlantParams, gains: dict | None = None, sampled: bool = False) -> None:
         self.params = params
-        self.gains = dict(gains if gains is not None else design_for_rail(params))
-        self.lqr = LQR(params, rail_weights(params))
-        self.riccati = lqr_solution(params, rail_weights(params))[1]
+        self.gains = dict(gains if gains is not None else design_for_rail(params, sampled=sampled))
+        self.lqr = LQR(params, rail_weights(params), sampled=sampled)
+        self.riccati = lqr_solution(params, rail_weights(params), period=_period(params, sampled))[1]
         self.reset()
 
     def initial_memory(self) -> tuple:
@@ -340,12 +381,14 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
 
 @functools.lru_cache(maxsize=32)  # a design takes seconds; the same rig asks for it again (simulate, maps, validation)
 @float64
-def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: float = 30.0) -> dict:
+def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: float = 30.0,
+                    sampled: bool = False) -> dict:
     """The gains of :data:`RAIL_GRID` under which :class:`RailSwingUp` on ``params`` swings the pole up from hanging
     at rest, holds it within 0.2 rad for the last 2 s of ``duration`` and keeps the cart within ``(1 - margin)`` of
     the rail all the while: of those, the one that does so on the most of :data:`MODEL_VARIANTS`, and of those the
     one up soonest on its worst variant. Every combination runs at once (``vmap``), on the whole rig the model holds
-    (actuator, friction, encoders). Raises :class:`~invpend.errors.InvalidValue` if none does.
+    (actuator, friction, encoders); the catch designed at the rig's control period if ``sampled`` (:class:`LQR`).
+    Raises :class:`~invpend.errors.InvalidValue` if none does.
     """
     import itertools
 
@@ -359,7 +402,7 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
     start = jnp.asarray((0.0, 0.0, np.pi, 0.0), float)
     room = (1 - margin) * params.track_limit
     gain_names = ("energy_gain", "max_acceleration", "position_gain", "velocity_gain", "amplitude", "energy_target")
-    _, riccati = lqr_solution(params, rail_weights(params))
+    _, riccati = lqr_solution(params, rail_weights(params), period=_period(params, sampled))
 
     def run(g: Any, v: Any, k: Any, offset: Any, encoders: bool) -> tuple[Any, Any]:
         def lqr(memory: Any, state: Any) -> tuple[Any, Any]:
@@ -382,7 +425,7 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
     for i, factors in enumerate(({}, *MODEL_VARIANTS)):
         model = model_variant(params, factors)
         v = jax.tree_util.tree_map(lambda a: jnp.asarray(a), fixed({}, model))
-        k = jnp.asarray(lqr_gain(model, rail_weights(params)))
+        k = jnp.asarray(lqr_gain(model, rail_weights(params), period=_period(params, sampled)))
         reach, last_down = (np.asarray(a) for a in tries(jnp.asarray(combos), v, k, factors.get("start", 0.0),
                                                            model.has_encoders))
         ok = (reach <= room) & (last_down < steps - int(round(2.0 / params.control_period)))

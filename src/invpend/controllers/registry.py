@@ -4,6 +4,7 @@ parses its arguments without JAX): each controller's module loads when one is ma
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -33,17 +34,19 @@ def _pid(params: PlantParams, forces: np.ndarray | None) -> Controller:
     return DualLoopPID(force_limit=params.force_limit, dt=params.control_period)
 
 
-def _lqr(params: PlantParams, forces: np.ndarray | None) -> Controller:
+def _lqr(params: PlantParams, forces: np.ndarray | None, sampled: bool = False) -> Controller:
     from invpend.controllers.lqr import LQR
 
-    return LQR(params)
+    return LQR(params, sampled=sampled)
 
 
-def _energy_lqr(params: PlantParams, forces: np.ndarray | None) -> Controller:
+def _energy_lqr(params: PlantParams, forces: np.ndarray | None, sampled: bool = False) -> Controller:
     from invpend.controllers.lqr import PAPER_RAIL, EnergySwingUp, RailSwingUp
 
     # on a rail shorter than the paper's, the swing-up is designed for it (on the model)
-    return EnergySwingUp(params) if params.track_limit >= PAPER_RAIL else RailSwingUp(params)
+    if params.track_limit >= PAPER_RAIL:
+        return EnergySwingUp(params, sampled=sampled)
+    return RailSwingUp(params, sampled=sampled)
 
 
 def _open_loop(params: PlantParams, forces: np.ndarray | None) -> Controller:
@@ -59,6 +62,10 @@ CONTROLLERS = {
     "lqr": Registration("LQR on the reward's weights, a balance controller", "upright", _lqr),
     "energy-lqr": Registration("energy swing-up with an LQR catch (on a rail shorter than the paper's, designed "
                                "for it on the model)", "hanging", _energy_lqr),
+    "lqrd": Registration("lqr designed at the rig's control period (MATLAB's lqrd), a balance controller", "upright",
+                         functools.partial(_lqr, sampled=True)),
+    "energy-lqrd": Registration("energy-lqr with its catch designed at the rig's control period", "hanging",
+                                functools.partial(_energy_lqr, sampled=True)),
     "open-loop": Registration("a forces file replayed", "hanging", _open_loop),
 }
 """The built-in controllers; ``policy:DIR`` names a trained actor, ``onnx:FILE`` an exported one."""
