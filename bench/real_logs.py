@@ -8,10 +8,11 @@ SensorsINI/CartPoleSimulation's ``cartpole_parameters.py``): a step-response exp
 PWM duty in [-1, 1] that the authors scale by 4.5 N (``u_max``, measured with the cart alone), the pole 0.087 kg and
 0.1975 m to its centre, the cart 0.230 kg, a rail of 0.198 m either side, cart friction about 4.6 N*s/m. Its first
 20 s are fitted three ways: with the pole weighed (the cart's effective mass, with its motor's inertia, fitted),
-with both masses weighed, and with neither. Each fit runs in a fresh process pinned to one core (compilation
-included, invpend's compilation cache off), as a user's first ``invpend identify`` would. The simulated logs are the
-heavy-cart rig of ``tests/test_identify.py`` at 1, 5, 20 and 21 ms (20 s each, played in invpend); their error is the
-largest of the masses' and the length's.
+with both masses weighed, and with neither; the readings near the rail's ends, and the contacts with its stops found
+among them, are counted. Each fit runs in a fresh process pinned to one core (compilation included, invpend's
+compilation cache off), as a user's first ``invpend identify`` would. The simulated logs are the heavy-cart rig of
+``tests/test_identify.py`` at 1, 5, 20 and 21 ms (20 s each, played in invpend); their error is the largest of the
+masses' and the length's.
 """
 
 from __future__ import annotations
@@ -62,12 +63,25 @@ def one_core(args: list[str], env: dict) -> tuple[float, subprocess.CompletedPro
     return time.perf_counter() - start, done
 
 
+def contacts(path: Path) -> str:
+    """How many of the log's readings are near the rail's ends, and in how many periods its cart strikes a stop."""
+    from invpend.identify.fit import END_STOP, end_stop_contacts
+    from invpend.identify.log import read_log
+
+    log, rail = read_log(path), float(FACTS[0].split("=")[1])
+    near = int((abs(log.x) >= rail - END_STOP).sum())
+    return (f"Readings within {END_STOP * 1000:g} mm of the rail's ends: {near} of {len(log.t)}; periods with a "
+            f"contact with a stop among them: {int(end_stop_contacts(log, rail).sum())}.\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--log", type=Path, default=LOG)
     ap.add_argument("--figures", type=Path, help="write the held-out figure and the swing-up's response here")
     ap.add_argument("--seconds", type=float, default=20.0, help="the seconds of the real log fitted")
     args = ap.parse_args()
+    if not args.log.is_file():
+        raise SystemExit(f"no log at {args.log}: give its path with --log")
     env = {**os.environ, "PYTHONPATH": str(HERE / "src"), "INVPEND_COMPILATION_CACHE": "off"}
     work = Path(tempfile.mkdtemp(prefix="real-logs-"))
     rows = args.log.read_text().splitlines()
@@ -75,6 +89,7 @@ def main() -> None:
     head.write_text("\n".join(rows[: 1 + int(round(args.seconds / 0.02))]) + "\n")
 
     print(f"## {args.log.parent.name}: the first {args.seconds:g} s\n")
+    print(contacts(head))
     print("| facts weighed | wall s (1 core) | pole length (m) | cart mass (kg) | cart friction (N*s/m) | lag (s) "
           "| held-out rms x (mm) | θ (°) | identified |")
     print("|---|---|---|---|---|---|---|---|---|")

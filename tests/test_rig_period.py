@@ -140,16 +140,22 @@ def test_simulated_logs_at_other_periods_in_volts_or_with_an_offset_recover_thei
                  np.concatenate([np.zeros(rest), log.command / gain]),
                  np.concatenate([np.zeros(rest), x]), np.concatenate([np.full(rest, math.pi), log.theta]) + zero)
     _write(tmp_path / "log.csv", log)
+    limit = facts.force_limit * 1.7  # in volts (the command's limit), or in newtons
+    given = ["--command-limit", str(limit / gain)] if gain != 1.0 else ["--set", f"force_limit={limit}"]
     assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", str(gain), "--set", "track_limit=0.4",
-                 "--set", "theta_counts=4096", "--set", "x_resolution=2e-5", "--set",
-                 f"force_limit={facts.force_limit * 1.7}", "--out", str(tmp_path / "rig.toml"), "--json"]) == 0
+                 "--set", "theta_counts=4096", "--set", "x_resolution=2e-5", *given, "--out",
+                 str(tmp_path / "rig.toml"), "--json"]) == 0
     import json
 
+    from invpend.rig.rigfile import load_rig
+
+    assert load_rig(tmp_path / "rig.toml").plant.force_limit == pytest.approx(limit)
     out = json.loads(capsys.readouterr().out)
     values = {r["parameter"]: r["value"] for r in out["parameters"]}
     for name in ("cart_mass", "pole_mass", "pole_half_length"):
         assert values[name] == pytest.approx(getattr(true, name), rel=0.10), (name, values)
     assert out["log_period_s"] == pytest.approx(period, rel=1e-3)
+    assert out["fit_step_s"] == pytest.approx(0.005 if period == 0.001 else period, rel=1e-3)
     assert out["theta_offset_rad"][0] == pytest.approx(zero, abs=2e-3)
 
 
@@ -183,6 +189,29 @@ def test_the_shared_real_rig_is_identified_from_its_first_20_s_with_its_datashee
     assert 0.1 < out["theta_offset_rad"][0] < 0.2 and out["held_out_rms_theta_rad"] < math.radians(4)
 
 
+@pytest.mark.parametrize(("flags", "message"), [
+    (["--command-unit", "duty", "--command-limit", "-1", "--command-gain", "4.5"],
+     "--command-limit must be a positive"),
+    (["--command-unit", "duty", "--command-limit", "1", "--command-gain", "3", "--set", "force_limit=4.5"],
+     "give 4.5 N per unit, not the command's gain 3"),
+    (["--command-unit", "duty", "--command-limit", "0.5", "--set", "pole_mass=0.1"],
+     "a command of 0.9 duty at t = 0 s is beyond the command's limit (0.5 duty)"),
+    (["--command-unit", "duty", "--command-limit", "0.5", "--command-gain", "4"],
+     "a command of 3.6 N at t = 0 s is beyond the force limit (2 N)"),
+])
+def test_the_force_limit_in_the_commands_unit_is_checked_against_the_log_and_the_gain(tmp_path, capsys, flags,
+                                                                                     message):
+    """--command-limit: the force limit in the command's unit (the gain times it), refused in one line where it is not
+    positive, where it and the force limit in N give another gain than the one given, or where a command of the log
+    exceeds it (in its unit while the gain is to be fitted)."""
+    log = _log(0.02)
+    write_log(tmp_path / "log.csv", log._replace(command=0.9 * np.sign(np.sin(log.t + 0.01))))
+    assert main(["identify", str(tmp_path / "log.csv"), *flags, "--out", str(tmp_path / "rig.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "rig.toml").exists()
+
+
 def test_a_command_in_volts_needs_its_gain_or_a_weighed_mass(tmp_path, capsys):
     write_log(tmp_path / "log.csv", _log(0.02))
     assert main(["identify", str(tmp_path / "log.csv"), "--command-unit", "V", "--out",
@@ -205,8 +234,9 @@ def test_a_logs_gain_is_fitted_with_the_cart_weighed_and_its_force_offset_found(
     log = play(command + 0.3, true, seed=1)._replace(command=command / 2.5)
     with pytest.raises(InvalidValue, match="cannot separate"):
         identify(log, facts, command_gain=None)
-    fit = identify(log, facts, known=("cart_mass",), command_gain=None)
+    fit = identify(log, facts, known=("cart_mass",), command_gain=None, command_limit=6.0)
     assert fit.command_gain == pytest.approx(2.5, rel=0.02) and fit.identified["command_gain"]
+    assert fit.plant.force_limit == pytest.approx(6.0 * fit.command_gain)  # 6 V of the supply, in N
     assert fit.force_offset == pytest.approx(0.3, abs=0.05)
     for name in ("pole_mass", "pole_half_length"):
         assert fit.values[name] == pytest.approx(getattr(true, name), rel=0.10)
@@ -257,6 +287,56 @@ def test_end_stops_and_a_jumping_angle_are_cut_from_the_fit_as_a_cart_standing_s
     assert not blocked[: at_stop - 1].any() and blocked[at_stop:].all()
     free = RigLog(t, np.ones(n), 0.001 * np.arange(n), theta)
     assert np.flatnonzero(blocked_periods(free, 1e-5, 10.0)).tolist() == [149]
+    # a cart that its friction brings to rest 3 mm from the end (1.6 m/s^2 at most, gently) strikes nothing: it is
+    # cut only where it stands still
+    coasting = 0.397 * (1 - np.exp(-t / 0.5))
+    blocked = blocked_periods(RigLog(t, np.ones(n), coasting, math.pi + 0.2 * np.sin(t)), 1e-5, 0.4)
+    near = np.flatnonzero(coasting[:-1] >= 0.4 - END_STOP)
+    moving = near[np.abs(np.diff(coasting))[near] > 4e-5]
+    assert len(moving) > 10 and not blocked[moving].any() and blocked[near[-1]]
+
+
+@pytest.mark.slow
+def test_a_log_whose_cart_strikes_its_end_stops_recovers_its_rig(float64, monkeypatch):
+    """MuJoCo's cart driven into stiff stops at the rail's ends (the excitation four times too strong): the contacts
+    are found and cut, and the masses and length come within 10 %; fitted through the contacts, the cart's mass is
+    off by more than a third."""
+    pytest.importorskip("mujoco")
+    from invpend.identify import fit as fitting
+    from invpend.identify.excite import excitation, play_mujoco
+
+    true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.32, cart_friction=1.5, coulomb_friction=0.3,
+                       actuator_lag=0.02, track_limit=0.4, theta_counts=4096.0, x_resolution=2e-5)
+    facts = PlantParams(track_limit=0.4, theta_counts=4096.0, x_resolution=2e-5)
+    log = play_mujoco(4.0 * excitation(facts, 20.0), true, end_stops=0.4, seed=1)
+    assert fitting.end_stop_contacts(log, 0.4).sum() >= 3
+    fit = fitting.identify(log, facts)
+    for name in ("cart_mass", "pole_mass", "pole_half_length"):
+        assert fit.values[name] == pytest.approx(getattr(true, name), rel=0.10), name
+    monkeypatch.setattr(fitting, "end_stop_contacts", lambda log, track_limit: np.zeros(len(log.t) - 1, bool))
+    through = fitting.identify(log, facts)
+    assert abs(through.values["cart_mass"] / true.cart_mass - 1) > 0.33
+
+
+def test_a_fast_log_is_fitted_in_steps_of_its_mean_commands_and_cut_where_any_of_its_rows_is_blocked():
+    """At 1 kHz the fit steps 5 ms, each step holding the mean of its five commands (the same impulse), at every fifth
+    reading; a contact with the end stop of 3 ms, between two of those readings, still cuts the step that holds it
+    (with those of the 20 ms over which its acceleration is seen)."""
+    from invpend.identify.fit import END_STOP, simulated
+
+    n = 2000
+    t = np.arange(n) * 0.001
+    x = 0.1 * np.sin(2 * t)
+    x[1001:1004] = 0.4 - END_STOP / 2  # a bounce off the stop between the readings kept at 1000 and 1005
+    log = RigLog(t, np.arange(n, dtype=float), x, math.pi + 0.2 * np.sin(3 * t))
+    coarse, blocked = simulated(log, 1e-5, 0.4)
+    assert coarse.period == pytest.approx(0.005) and len(coarse.t) == n // 5 and len(blocked) == n // 5 - 1
+    np.testing.assert_allclose(coarse.command[:3], [2.0, 7.0, 12.0])  # the means of rows 0-4, 5-9, 10-14
+    cut = np.flatnonzero(blocked)  # the step of rows 1000-1004, and those the 20 ms the contact is seen over span
+    assert 200 in cut and cut.min() >= 195 and cut.max() <= 205 and len(cut) == cut.max() - cut.min() + 1
+    assert not np.any(np.abs(coarse.x) > 0.39)  # no reading kept shows the contact
+    same, _ = simulated(RigLog(t[::20], t[::20], x[::20], log.theta[::20]), 1e-5, 0.4)
+    assert same.period == pytest.approx(0.02) and len(same.t) == n // 20
 
 
 def test_a_rig_file_carries_its_control_period(tmp_path):

@@ -642,6 +642,29 @@ def _facts(args) -> tuple:
     return base.with_assignments(args.set or []), given
 
 
+def _command_gain_and_limit(args, facts, given) -> tuple[float | None, float | None]:
+    """(newtons per unit of the log's command, None to fit it; the command's limit in its unit, None where the force
+    limit in N is the fact): ``--command-gain``, ``--command-limit`` and ``--set force_limit``, checked. The limit
+    given in both units is the gain."""
+    gain = args.command_gain if args.command_gain is not None else (1.0 if args.command_unit == "N" else None)
+    if gain is not None and not (math.isfinite(gain) and gain > 0):
+        raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
+    limit = args.command_limit
+    if limit is None:
+        return gain, None
+    if not (math.isfinite(limit) and limit > 0):
+        raise UsageError(f"--command-limit must be a positive number (in the command's unit), got {limit:g}")
+    if "force_limit" not in given:
+        return gain, limit
+    implied = facts.force_limit / limit
+    if gain is None:
+        return implied, None
+    if not math.isclose(gain, implied, rel_tol=1e-6):
+        raise UsageError(f"--set force_limit={facts.force_limit:g} (N) and --command-limit {limit:g} "
+                         f"({args.command_unit}) give {implied:g} N per unit, not the command's gain {gain:g}")
+    return gain, None
+
+
 def cmd_identify(args) -> int:
     from invpend.identify.fit import FITTED, check_gain_or_mass
     from invpend.identify.log import check_against, read_log, zeroed
@@ -651,14 +674,15 @@ def cmd_identify(args) -> int:
     check_figure(args.plot, "fit figure")
     check_apart({"rig file (--out)": args.out, "fit figure (--plot)": args.plot},
                 {"rig file (--rig)": args.rig, **{f"log {path}": path for path in args.log}})
-    gain = args.command_gain if args.command_gain is not None else (1.0 if args.command_unit == "N" else None)
-    if gain is not None and not (math.isfinite(gain) and gain > 0):
-        raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
+    gain, limit = _command_gain_and_limit(args, facts, given)
     check_gain_or_mass(gain, given)
     logs, offsets = [], []
     for path in args.log:
         log = read_log(path)
-        check_against(log.scaled(gain) if gain is not None else log, facts, path, commands=gain is not None)
+        if gain is not None:
+            check_against(log.scaled(gain), facts if limit is None else facts.replace(force_limit=gain * limit), path)
+        else:
+            check_against(log, facts, path, commands=limit is not None, unit=args.command_unit, limit=limit)
         log, offset = zeroed(log, path)
         logs.append(log)
         offsets.append(offset)
@@ -667,8 +691,9 @@ def cmd_identify(args) -> int:
     from invpend.rig.rigfile import write_rig
 
     known = tuple(n for n in given if n in FITTED)
-    result = identify(logs, facts, known=known, command_gain=gain)
-    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, gain, offsets)
+    result = identify(logs, facts, known=known, command_gain=gain, command_limit=limit)
+    rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, gain, offsets,
+                   limit)
     write_rig(args.out, rig)
     if args.plot:
         plot_fit(result, args.plot)
@@ -679,9 +704,12 @@ def cmd_identify(args) -> int:
     from rich.table import Table
 
     rms = result.held_out_rms
+    rows_a_step = round(result.step / result.log_period)
+    stepped = f", fitted in steps of {result.step * 1000:g} ms (each the mean of {rows_a_step} rows' commands)" \
+        if rows_a_step > 1 else ""
     table = Table(title=f"{', '.join(args.log)}: a row every {result.log_period * 1000:g} ms (jitter "
-                        f"{result.jitter:.1%}); {result.segments} segments of {result.used_seconds:.3g} s of the "
-                        f"{result.fit_seconds:g} s fitted, {result.held_out_seconds:g} s held out (rms x "
+                        f"{result.jitter:.1%}){stepped}; {result.segments} segments of {result.used_seconds:.3g} s of "
+                        f"the {result.fit_seconds:g} s fitted, {result.held_out_seconds:g} s held out (rms x "
                         f"{rms['x'] * 1000:.3g} mm, θ {math.degrees(rms['theta']):.3g}°); the pole's zero "
                         + ", ".join(f"{math.degrees(o):+.3g}° off" if o else "not read (the cart never still or steady)"
                                     for o in offsets))
@@ -711,6 +739,10 @@ def _add_identify(sub) -> None:
     idf.add_argument("--command-gain", type=float, metavar="N_PER_UNIT",
                      help="newtons per unit of the command, a fact (1 for newtons); without it a command in V or "
                      "duty has its gain fitted, which needs a weighed mass (--set pole_mass=KG)")
+    idf.add_argument("--command-limit", type=float, metavar="LIMIT",
+                     help="the command's largest value in its own unit (1 for full PWM duty, the supply's volts): the "
+                     "force limit is the gain times it, with a fitted gain too (else --set force_limit=N, in newtons; "
+                     "both together give the gain)")
     idf.add_argument("--plot", metavar="FIT.png", help="draw the held-out log beside the fitted rig's prediction")
     idf.add_argument("--json", action="store_true", help="print the fit as JSON")
     idf.set_defaults(func=cmd_identify)

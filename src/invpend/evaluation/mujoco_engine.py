@@ -27,20 +27,23 @@ from invpend.rig.params import PlantParams, motor_terms
 __all__ = ["MujocoCartPole", "model_xml", "simulate"]
 
 
-def model_xml(p: PlantParams, timestep: float = 5e-4) -> str:
-    """The MJCF of the cart-pole ``p``: x > 0 to the right, theta = 0 upright, theta > 0 leans the top to +x."""
+def model_xml(p: PlantParams, timestep: float = 5e-4, end_stops: float | None = None) -> str:
+    """The MJCF of the cart-pole ``p``: x > 0 to the right, theta = 0 upright, theta > 0 leans the top to +x; with
+    ``end_stops``, the cart strikes stops at +-that many m (a stiff joint limit: MuJoCo's constraint, 5 ms to settle,
+    critically damped), which invpend's plant does not hold."""
     j = max(p.pole_centroid_inertia, 1e-9)  # MuJoCo needs a positive inertia; 1e-9 stands for a point mass
     lag = f'dyntype="filter" dynprm="{p.actuator_lag}"' if p.actuator_lag > 0 else ""
     # a DC motor, as MuJoCo sees it: its back-EMF is damping on the slider, its voltage limit the control range
     per_volt, back_emf = motor_terms(p.motor_torque_constant, p.motor_resistance, p.motor_gear_ratio,
                                      p.motor_pinion_radius) if p.has_motor else (math.inf, 0.0)
     limit = min(p.force_limit, per_volt * p.motor_voltage_limit)
+    stops = f'limited="true" range="{-end_stops} {end_stops}" solreflimit="0.005 1"' if end_stops else ""
     return f"""<mujoco model="invpend-cartpole">
   <option timestep="{timestep}" integrator="RK4" gravity="0 0 {-p.gravity}"/>
   <worldbody>
     <body name="cart">
       <joint name="slider" type="slide" axis="1 0 0" damping="{p.cart_friction + back_emf}"
-             frictionloss="{p.coulomb_friction}"/>
+             frictionloss="{p.coulomb_friction}" {stops}/>
       <inertial pos="0 0 0" mass="{p.cart_mass}" diaginertia="1e-4 1e-4 1e-4"/>
       <body name="pole">
         <joint name="hinge" type="hinge" axis="0 1 0" damping="{p.pivot_friction}"/>
@@ -61,13 +64,14 @@ class MujocoCartPole:
 
     :param params: the plant; its ``force_deadband`` is applied to each command before the engine
     :param timestep: MuJoCo's integration step in s
+    :param end_stops: stops the cart strikes at +-this (m; :func:`model_xml`), or none
     """
 
-    def __init__(self, params: PlantParams = PlantParams(), timestep: float = 5e-4):
+    def __init__(self, params: PlantParams = PlantParams(), timestep: float = 5e-4, end_stops: float | None = None):
         self.params = params
         # invpend's actuator without its lag (MuJoCo's filter actuator lags): the dead zone and the limit
         self._amplifier = scalar.constants(params.replace(actuator_lag=0.0))
-        self.model = mujoco.MjModel.from_xml_string(model_xml(params, timestep))
+        self.model = mujoco.MjModel.from_xml_string(model_xml(params, timestep, end_stops))
         self.data = mujoco.MjData(self.model)
         self.substeps = int(round(params.control_period / timestep))
 
@@ -94,10 +98,12 @@ class MujocoCartPole:
 
 @float64
 def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, start=(0.0, 0.0, math.pi, 0.0),
-             duration: float = 10.0, delay: int = 0, estimate: bool | None = None, timestep: float = 5e-4):
+             duration: float = 10.0, delay: int = 0, estimate: bool | None = None, timestep: float = 5e-4,
+             end_stops: float | None = None):
     """:func:`invpend.evaluation.simulate.simulate` with MuJoCo as the plant: ``controller`` (any
     :class:`~invpend.controllers.base.Controller`) every control period behind the same encoders and velocity estimate,
-    its command ``delay`` whole periods late; the :class:`~invpend.evaluation.simulate.Trajectory`."""
+    its command ``delay`` whole periods late, the cart striking ``end_stops`` if given (:func:`model_xml`); the
+    :class:`~invpend.evaluation.simulate.Trajectory`."""
     from invpend.evaluation.simulate import Trajectory
     from invpend.rig import step as rig
     from invpend.rig.disturbances import NoDisturbance, pulse_onsets
@@ -110,7 +116,7 @@ def simulate(controller, params: PlantParams = PlantParams(), disturbance=None, 
     period = params.control_period
     n = int(round(duration / period))
     forces = np.asarray(disturbance.forces(n, period, None), dtype=np.float64)
-    engine = MujocoCartPole(params, timestep)
+    engine = MujocoCartPole(params, timestep, end_stops)
 
     def engine_step(state, command, f_dist, c, substeps, dt):  # MuJoCo in place of the plant (its actuator inside)
         return engine.step(command, f_dist), float(engine.data.actuator_force[0])

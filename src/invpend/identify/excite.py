@@ -92,14 +92,17 @@ def play(command: np.ndarray, plant: PlantParams, obs_noise: float = 0.0, delay:
     return _encoders(command, positions, plant)
 
 
-def play_mujoco(command: np.ndarray, plant: PlantParams, obs_noise: float = 0.0, seed: int = 0) -> RigLog:
+def play_mujoco(command: np.ndarray, plant: PlantParams, obs_noise: float = 0.0, seed: int = 0,
+                end_stops: float | None = None) -> RigLog:
     """:func:`play` with MuJoCo as the rig (:mod:`invpend.evaluation.mujoco_engine`, the compare extra): an engine
-    that is not invpend's, with its own dry friction (a constraint with stiction, not invpend's smooth sign)."""
+    that is not invpend's, with its own dry friction (a constraint with stiction, not invpend's smooth sign), and
+    stops the cart strikes at +-``end_stops`` m if given."""
     from invpend.controllers.base import OpenLoop
     from invpend.evaluation.mujoco_engine import simulate
 
     period = plant.control_period
-    traj = simulate(OpenLoop(command, period), plant, duration=len(command) * period, estimate=False)
+    traj = simulate(OpenLoop(command, period), plant, duration=len(command) * period, estimate=False,
+                    end_stops=end_stops)
     positions = traj.states[:-1][:, (0, 2)]
     positions = positions + obs_noise * np.random.default_rng(seed).standard_normal(positions.shape)
     return _encoders(command, positions, plant)

@@ -62,6 +62,13 @@ class RigLog(NamedTuple):
     def part(self, start: int, stop: int) -> RigLog:
         return RigLog(*(column[start:stop] for column in self))
 
+    def averaged(self, rows: int) -> RigLog:
+        """The log at ``rows`` times its period: every ``rows``-th reading, each with the mean of the ``rows`` commands
+        held from it (over the longer period, the same impulse); a last window of fewer rows is dropped."""
+        n = len(self.t) // rows * rows
+        return RigLog(self.t[:n:rows], self.command[:n].reshape(-1, rows).mean(axis=1), self.x[:n:rows],
+                      self.theta[:n:rows])
+
     def scaled(self, gain: float) -> RigLog:
         """The log with its command in newtons: the rig's unit times ``gain`` (N per unit)."""
         return self._replace(command=self.command * gain)
@@ -132,10 +139,12 @@ def check_periods(log: RigLog, where: str) -> None:
                            f"{period:g} s: more than {JITTER:.0%} off (one row per period)")
 
 
-def check_against(log: RigLog, facts, where: str, commands: bool = True) -> None:
+def check_against(log: RigLog, facts, where: str, commands: bool = True, unit: str = "N",
+                  limit: float | None = None) -> None:
     """The log agrees with the rig's facts (a :class:`~invpend.rig.params.PlantParams`), checked before any fit: no
-    reading beyond the rail, no reading that moves by less than its encoder's count, and (``commands``: the command
-    in newtons) no command beyond the force limit. One line naming the first row that does not."""
+    reading beyond the rail, no reading that moves by less than its encoder's count, and (``commands``) no command
+    beyond the limit: ``limit`` in the command's ``unit``, else the force limit (the command in newtons). One line
+    naming the first row that does not."""
     beyond = np.flatnonzero(np.abs(log.x) > facts.track_limit * (1 + 1e-9))
     if beyond.size:
         i = int(beyond[0])
@@ -149,11 +158,13 @@ def check_against(log: RigLog, facts, where: str, commands: bool = True) -> None
             i = int(finer[0])
             raise InvalidValue(f"log {where}: {name} moves by {steps[i]:.3g} after t = {log.t[i]:g} s, less than the "
                                f"given encoder's count ({count:.3g}): is the resolution given right?")
-    over = np.flatnonzero(np.abs(log.command) > facts.force_limit * (1 + 1e-9)) if commands else np.zeros(0, int)
+    bound = facts.force_limit if limit is None else limit
+    over = np.flatnonzero(np.abs(log.command) > bound * (1 + 1e-9)) if commands else np.zeros(0, int)
     if len(over):
         i = int(over[0])
-        raise InvalidValue(f"log {where}: a command of {log.command[i]:g} N at t = {log.t[i]:g} s is beyond the "
-                           f"force limit ({facts.force_limit:g} N): is the limit given right, or the command's "
+        what = "force limit" if limit is None else "command's limit"
+        raise InvalidValue(f"log {where}: a command of {log.command[i]:g} {unit} at t = {log.t[i]:g} s is beyond the "
+                           f"{what} ({bound:g} {unit}): is the limit given right, or the command's "
                            f"gain (--command-gain)?")
 
 

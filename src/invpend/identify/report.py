@@ -12,13 +12,16 @@ __all__ = ["plot_fit", "rig_file", "summary"]
 
 
 def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], command_gain: float | None = 1.0,
-             theta_offsets: list[float] | None = None) -> RigFile:
-    """The rig file of ``result``: the fitted values, their intervals, which the log pinned down, and the facts."""
+             theta_offsets: list[float] | None = None, command_limit: float | None = None) -> RigFile:
+    """The rig file of ``result``: the fitted values, their intervals, which the log pinned down, and the facts
+    (``command_limit``: the force limit was given in the command's unit)."""
     rms = result.held_out_rms
-    fit = {"log": str(log_path), "log_period_s": result.log_period, "log_jitter": result.jitter,
+    fit = {"log": str(log_path), "log_period_s": result.log_period, "fit_step_s": result.step,
+           "log_jitter": result.jitter,
            "command_gain_n_per_unit": result.command_gain, "command_gain_fitted": command_gain is None,
            "force_offset_n": result.force_offset, "reading_delay_s": result.reading_delay,
            "theta_offset_rad": list(theta_offsets or [0.0]),
+           **({"command_limit": command_limit} if command_limit is not None else {}),
            "segments": result.segments,
            "segments_start_s": [round(t, 4) for _, t in result.segments_at],
            "seconds_in_segments": result.used_seconds,
