@@ -364,7 +364,8 @@ def _rig_files(folder) -> None:
        st.sampled_from(["log.csv", "gap.csv", "short.csv", "header.csv", "nowhere.csv", "empty", "file",
                         "fifo.csv"]),
        st.lists(st.sampled_from(["--set", "--rig", "--plot", "--duration", "--margin", "--noise", "--simulate",
-                                 "--engine"]), max_size=3, unique=True),
+                                 "--engine", "--command-unit", "--command-gain", "--command-limit"]), max_size=3,
+                unique=True),
        st.sampled_from(["out.toml", "out.csv", "empty", "nowhere/out.toml", "full", "log.csv", "rig.toml",
                         "./log.csv"]),
        st.data())
@@ -383,7 +384,9 @@ def test_identify_and_excite_answer_before_their_work_or_leave_nothing(tmp_path_
               "--plot": st.sampled_from(["fit.png", "fit.png2", "out.toml", "empty", "out.png"]),
               "--duration": FLAG_VALUES, "--margin": FLAG_VALUES, "--noise": FLAG_VALUES,
               "--simulate": st.sampled_from(["rig.toml", "bad-rig.toml", "nowhere.toml"]),
-              "--engine": st.sampled_from(["invpend", "mujoco", "ode"])}
+              "--engine": st.sampled_from(["invpend", "mujoco", "ode"]),
+              "--command-unit": st.sampled_from(["N", "V", "duty", "amps"]), "--command-gain": FLAG_VALUES,
+              "--command-limit": FLAG_VALUES}
     for flag in flags:
         argv += [flag, data.draw(values[flag])]
     _answers_in_one_line(argv, folder, capsys)
