@@ -121,11 +121,13 @@ def test_a_policy_records_its_period_and_refuses_a_rig_of_another(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("period", "gain", "zero", "jitter"), [(0.001, 2.5, 0.0, 0.0), (0.021, 1.0, 0.12, 0.02)])
+@pytest.mark.parametrize(("period", "gain", "zero", "jitter"), [(0.001, 2.5, 0.0, 0.0), (0.005, 25.5, -0.05, 0.01),
+                                                                (0.021, 1.0, 0.12, 0.02)])
 def test_simulated_logs_at_other_periods_in_volts_or_with_an_offset_recover_their_rig(tmp_path, capsys, float64,
                                                                                       period, gain, zero, jitter):
-    """A rig logged at 1 ms with its command in volts (2.5 N/V), or at 21 ms with jittering time stamps and a pole
-    sensor 0.12 rad off: the masses and length within 10 %."""
+    """A rig logged at 1 ms with its command in volts (2.5 N/V), at 5 ms in PWM duty (25.5 N at full duty) with time
+    stamps jittering by 1 % and a pole sensor 0.05 rad off, or at 21 ms with jittering time stamps and a pole sensor
+    0.12 rad off: the masses and length within 10 %."""
     from invpend.identify.excite import excitation, play
 
     true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.32, cart_friction=1.5,
@@ -140,7 +142,7 @@ def test_simulated_logs_at_other_periods_in_volts_or_with_an_offset_recover_thei
                  np.concatenate([np.zeros(rest), log.command / gain]),
                  np.concatenate([np.zeros(rest), x]), np.concatenate([np.full(rest, math.pi), log.theta]) + zero)
     _write(tmp_path / "log.csv", log)
-    limit = facts.force_limit * 1.7  # in volts (the command's limit), or in newtons
+    limit = facts.force_limit * 1.7  # in the command's unit (its limit: 10.2 V, full duty), or in newtons
     given = ["--command-limit", str(limit / gain)] if gain != 1.0 else ["--set", f"force_limit={limit}"]
     assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", str(gain), "--set", "track_limit=0.4",
                  "--set", "theta_counts=4096", "--set", "x_resolution=2e-5", *given, "--out",
