@@ -95,15 +95,23 @@ def test_the_sampled_design_minimises_the_continuous_cost_under_a_hold(params):
 
 
 def test_at_a_long_period_only_the_sampled_design_holds(params):
-    """At 150 ms a period the continuous design, held, loses the pole from 0.1 rad; lqrd holds it, and energy-lqrd
-    swings it up and holds it. At 50 ms, the longest period of a rig's log, both hold 0.3 rad."""
+    """At 150 ms a period the continuous design, held, is unstable: lqr and energy-lqr refuse it in one line, and run
+    all the same it loses the pole from 0.1 rad; lqrd holds it, and energy-lqrd swings it up and holds it. At 50 ms,
+    the longest period of a rig's log, both hold 0.3 rad."""
+    from invpend.controllers.lqr import held_spectral_radius
     from invpend.controllers.registry import make_controller
+    from invpend.errors import InvalidValue
 
     rig = params.replace(control_period=0.05)
     for sampled in (False, True):
         assert metrics(simulate(LQR(rig, sampled=sampled), rig, None, (0.0, 0.0, 0.3, 0.0), 10.0))["balanced"]
     slow = params.replace(control_period=0.15)
-    assert not metrics(simulate(LQR(slow), slow, None, (0.0, 0.0, 0.1, 0.0), 10.0))["balanced"]
+    for name in ("lqr", "energy-lqr"):
+        with pytest.raises(InvalidValue, match="does not hold this plant at a control period of 150 ms.*lqrd"):
+            make_controller(name, slow)
+    continuous = LQR(params)  # the continuous gain is the same at any period: designed at 20 ms, run at 150
+    assert held_spectral_radius(slow, continuous.gain) > 1.0
+    assert not metrics(simulate(continuous, slow, None, (0.0, 0.0, 0.1, 0.0), 10.0))["balanced"]
     held = metrics(simulate(LQR(slow, sampled=True), slow, None, (0.0, 0.0, 0.1, 0.0), 10.0))
     assert held["balanced"] and held["max_abs_theta"] < 0.11
     up = metrics(simulate(make_controller("energy-lqrd", slow), slow, None, initial_state("hanging"), 10.0))

@@ -26,6 +26,7 @@ from invpend._jax import float64, jax, jnp, namespace
 from invpend.controllers.base import Law, LawController
 from invpend.envs.guard import GuardNumbers, guard
 from invpend.envs.task import TaskConfig, angle_wrapped, wrap_angle
+from invpend.errors import InvalidValue
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.plant import PlantConstants, constants, force_for_cart_acceleration, linearise
 
@@ -96,6 +97,14 @@ def closed_loop_eigenvalues(params: PlantParams, gain: np.ndarray) -> np.ndarray
     return np.linalg.eigvals(a - b @ gain.reshape(1, 4))
 
 
+def held_spectral_radius(params: PlantParams, gain: np.ndarray) -> float:
+    """The largest magnitude of the linear loop's poles with ``u = -K s`` held over the plant's control period (a
+    zero-order hold): below 1 the held loop is stable."""
+    a, b = linearise(params)
+    plant_d, input_d, *_ = sampled_plant_and_cost(a, b, np.zeros((4, 4)), np.zeros((1, 1)), params.control_period)
+    return float(np.max(np.abs(np.linalg.eigvals(plant_d - input_d @ gain.reshape(1, 4)))))
+
+
 class LQR(LawController):
     """u = -K (x, x_dot, wrap(theta), theta_dot), saturated.
 
@@ -115,6 +124,11 @@ class LQR(LawController):
         self.params = params
         self.gain = lqr_gain(params, q, r, _period(params, sampled))
         self.sampled = sampled
+        radius = held_spectral_radius(params, self.gain)
+        if radius >= 1.0:  # what a careful engineer checks of a continuous design before running it sampled
+            raise InvalidValue(f"LQR's continuous design does not hold this plant at a control period of "
+                               f"{params.control_period * 1000:g} ms (its held loop's largest pole {radius:.3g}, "
+                               f"outside the unit circle): lqrd and energy-lqrd design at the period")
         self.force_limit = params.force_limit
 
         self.reset()
@@ -392,7 +406,6 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
     """
     import itertools
 
-    from invpend.errors import InvalidValue
     from invpend.rig.variation import closed_loop, fixed
 
     names = tuple(RAIL_GRID)
