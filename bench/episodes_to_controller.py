@@ -62,19 +62,17 @@ def _value(text: str):
 
 
 def summary(name: str, record: dict, budget: int) -> str:
-    from scipy import stats
-
-    from invpend.reproduction.stats import censored, interval
+    from invpend.reproduction.stats import censored, interval, share
 
     episodes = record["controller"]
     reached = sum(e is not None for e in episodes)
     med = interval(censored(episodes, budget), "median")
-    share = stats.binomtest(reached, len(episodes)).proportion_ci(0.95, method="exact")
+    part = share(reached, len(episodes))
     firsts = interval(censored(record["first_success"], budget), "median")
     held = [h for h in record["held_at_first_success"] if h is not None]
     order = np.argsort(censored(episodes, budget))
     wall = record["wall_s"][order[len(order) // 2]]
-    return (f"| {name} | {reached}/{len(episodes)} [{share.low:.0%}–{share.high:.0%}] | {med.value:.1f} "
+    return (f"| {name} | {reached}/{len(episodes)} [{part.low:.0%}–{part.high:.0%}] | {med.value:.1f} "
             f"[{med.low:.1f}–{med.high:.1f}] | {firsts.value:.1f} [{firsts.low:.1f}–{firsts.high:.1f}] | "
             f"{np.median(held) if held else float('nan'):.0f} | {wall:.1f} |")
 

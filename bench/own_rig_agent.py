@@ -83,18 +83,16 @@ def runs(agent: str, path: Path, true, seeds: list[int], budget: int, engine: st
 
 
 def summary(rig: str, agent: str, rows: list[dict], budget: int, goal: int, engine: str) -> str:
-    from scipy import stats
-
-    from invpend.reproduction.stats import censored, interval
+    from invpend.reproduction.stats import censored, interval, share
 
     episodes = [r["controller"] for r in rows]
     within = sum(e is not None and e <= goal for e in episodes)
-    share = stats.binomtest(within, len(rows)).proportion_ci(0.95, method="exact")
+    part = share(within, len(rows))
     med = interval(censored(episodes, budget), "median")
     suite = sorted(r["true_suite_held"] for r in rows)
     held = sum(r["held_from_hanging"][engine] for r in rows)
     listed = " ".join(str(e) if e is not None else f">{budget}" for e in episodes)
-    return (f"| {rig} | {agent} | {within}/{len(rows)} [{share.low:.0%}–{share.high:.0%}] | {med.value:.1f} "
+    return (f"| {rig} | {agent} | {within}/{len(rows)} [{part.low:.0%}–{part.high:.0%}] | {med.value:.1f} "
             f"[{med.low:.1f}–{med.high:.1f}] ({listed}) | {suite[0]}–{suite[-1]} of {rows[0]['suite_episodes']} | "
             f"{held}/{len(rows)} |")
 

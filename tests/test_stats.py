@@ -42,3 +42,14 @@ def test_unsolved_runs_count_at_the_budget_and_in_the_curve():
     assert k[0] == 1 and len(k) == 10
     np.testing.assert_allclose(frac[[0, 2, 6, 9]], [0, 0.25, 0.75, 0.75])
     assert np.all(low <= frac) and np.all(frac <= high) and high[0] > 0
+
+
+def test_a_share_of_seeds_has_its_exact_clopper_pearson_interval():
+    """All of n seeds: the lower end is (alpha / 2) ** (1 / n), the upper 1; none: the mirror image."""
+    from invpend.reproduction.stats import share
+
+    every, none = share(12, 12), share(0, 12)
+    assert every.value == 1.0 and every.high == 1.0 and every.low == pytest.approx(0.025 ** (1 / 12))
+    assert none.value == 0.0 and none.low == 0.0 and none.high == pytest.approx(1 - 0.025 ** (1 / 12))
+    some = share(11, 12)
+    assert some.low < 11 / 12 < some.high and some.n == 12

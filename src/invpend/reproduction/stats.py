@@ -94,6 +94,12 @@ def censored(episodes, budget: int) -> list[float]:
     return [float(budget if e is None else e) for e in episodes]
 
 
+def share(count: int, n: int) -> Estimate:
+    """The share ``count / n`` of seeds with its exact (Clopper-Pearson) 95 % interval (``scipy.stats.binomtest``)."""
+    ci = stats.binomtest(int(count), int(n)).proportion_ci(CONFIDENCE, method="exact")
+    return Estimate(count / n, float(ci.low), float(ci.high), int(n))
+
+
 def solved_by_episode(episodes, budget: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The fraction of seeds solved by each episode 1..budget, with exact (Clopper-Pearson) 95 % bands.
 
@@ -103,7 +109,7 @@ def solved_by_episode(episodes, budget: int) -> tuple[np.ndarray, np.ndarray, np
     k = np.arange(1, budget + 1)
     first = np.asarray([np.inf if e is None else e for e in episodes], dtype=float)
     solved = (first[None, :] <= k[:, None]).sum(axis=1)
-    bands = {s: stats.binomtest(int(s), n).proportion_ci(CONFIDENCE, method="exact") for s in set(solved.tolist())}
+    bands = {s: share(s, n) for s in set(solved.tolist())}
     low = np.array([bands[s].low for s in solved])
     high = np.array([bands[s].high for s in solved])
     return k, solved / n, low, high
