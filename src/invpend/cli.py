@@ -719,6 +719,9 @@ def cmd_identify(args) -> int:
         table.add_row(r["parameter"], f"{r['value']:.4g}", f"{r['low']:.4g} – {r['high']:.4g}",
                       "yes" if r["identified"] else "no: the log does not pin it down")
     console().print(table)
+    if limit is not None and gain is None and not result.identified["command_gain"]:
+        print(f"note: the force limit, {result.plant.force_limit:.3g} N, is the fitted gain times --command-limit, "
+              f"and the log does not pin the gain down: weigh the cart (--set cart_mass=KG) or give --command-gain")
     print(f"wrote {args.out}" + (f" and {args.plot}" if args.plot else ""))
     return 0
 
