@@ -366,3 +366,22 @@ def test_an_exported_policy_records_its_period(tmp_path):
     period = next(i for i in model.graph.initializer if i.name == "period")
     assert onnx.numpy_helper.to_array(period) == pytest.approx(0.005)
     assert {p.key: p.value for p in model.metadata_props}["control_period"] == "0.005"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not REAL_LOG.exists(), reason="the shared real log is not on this machine")
+def test_a_force_limit_in_duty_on_a_gain_the_log_leaves_loose_is_said_so(tmp_path, capsys):
+    """The real log's first 20 s in PWM duty, its gain fitted with only the light pole weighed: the rig file's force
+    limit is the fitted gain times the full duty, and identify says that the gain, and the limit with it, is loose."""
+    from invpend.rig.rigfile import load_rig
+
+    rows = REAL_LOG.read_text().splitlines()[:1001]
+    (tmp_path / "log.csv").write_text("\n".join(rows) + "\n")
+    facts = ["track_limit=0.198", "theta_counts=4096", "x_resolution=8.4e-5", "pole_mass=0.087"]
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-unit", "duty", "--command-limit", "1",
+                 *(a for f in facts for a in ("--set", f)), "--out", str(tmp_path / "rig.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "note: the force limit" in out and "does not pin the gain down" in out
+    rig = load_rig(tmp_path / "rig.toml")
+    assert rig.plant.force_limit == pytest.approx(rig.fit["command_gain_n_per_unit"])
+    assert rig.fit["command_limit"] == 1.0 and rig.fit["command_gain_fitted"]
