@@ -385,3 +385,26 @@ def test_a_force_limit_in_duty_on_a_gain_the_log_leaves_loose_is_said_so(tmp_pat
     rig = load_rig(tmp_path / "rig.toml")
     assert rig.plant.force_limit == pytest.approx(rig.fit["command_gain_n_per_unit"])
     assert rig.fit["command_limit"] == 1.0 and rig.fit["command_gain_fitted"]
+
+
+def test_a_signal_for_a_rig_commanded_in_duty_is_the_force_over_its_gain(tmp_path, capsys):
+    """excite --command-unit duty --command-gain 4.5: the signal for a force limit of 4.5 N (full duty) over 4.5, and
+    --simulate's log in duty as identify reads it with the same flags; without a gain, refused in one line;
+    --command-limit sets the guess's force limit, and so the signal's reach."""
+    base = ["excite", "--set", "track_limit=0.4", "--duration", "6"]
+    assert main([*base, "--set", "force_limit=4.5", "--out", str(tmp_path / "n.csv")]) == 0  # full duty: 4.5 N
+    assert main([*base, "--command-unit", "duty", "--command-gain", "4.5", "--out", str(tmp_path / "duty.csv")]) == 0
+    newtons = np.loadtxt(tmp_path / "n.csv", delimiter=",", skiprows=1)
+    duty = np.loadtxt(tmp_path / "duty.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(duty[:, 1] * 4.5, newtons[:, 1], rtol=1e-8)
+    (tmp_path / "true.toml").write_text("[plant]\ntrack_limit = 0.4\ncart_mass = 0.6\n")
+    assert main([*base, "--command-unit", "duty", "--command-gain", "4.5", "--simulate", str(tmp_path / "true.toml"),
+                 "--out", str(tmp_path / "log.csv")]) == 0
+    np.testing.assert_allclose(read_log(tmp_path / "log.csv", min_seconds=1.0).command, duty[:, 1], rtol=1e-8)
+    capsys.readouterr()
+    assert main([*base, "--command-unit", "V", "--out", str(tmp_path / "v.csv")]) == 2
+    assert "needs its gain" in capsys.readouterr().err and not (tmp_path / "v.csv").exists()
+    assert main([*base, "--command-gain", "4.5", "--command-unit", "duty", "--command-limit", "0.1", "--out",
+                 str(tmp_path / "weak.csv")]) == 0
+    weak = np.loadtxt(tmp_path / "weak.csv", delimiter=",", skiprows=1)
+    assert np.max(np.abs(weak[:, 1])) <= 0.1 + 1e-9 < np.max(np.abs(duty[:, 1]))

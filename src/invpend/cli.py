@@ -645,11 +645,13 @@ def _facts(args) -> tuple:
 def _command_gain_and_limit(args, facts, given) -> tuple[float | None, float | None]:
     """(newtons per unit of the log's command, None to fit it; the command's limit in its unit, None where the force
     limit in N is the fact): ``--command-gain``, ``--command-limit`` and ``--set force_limit``, checked. The limit
-    given in both units is the gain."""
+    given in both units is the gain; a duty's limit is 1 unless a limit is given."""
     gain = args.command_gain if args.command_gain is not None else (1.0 if args.command_unit == "N" else None)
     if gain is not None and not (math.isfinite(gain) and gain > 0):
         raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
     limit = args.command_limit
+    if limit is None and args.command_unit == "duty" and "force_limit" not in given:
+        limit = 1.0  # a PWM duty's full scale, unless the force limit is given in N
     if limit is None:
         return gain, None
     if not (math.isfinite(limit) and limit > 0):
@@ -737,15 +739,8 @@ def _add_identify(sub) -> None:
                      help="a fact of the rig, not fitted: the rail (track_limit), force_limit, x_resolution, "
                      "theta_counts; a fitted parameter given here is held at its value (repeatable)")
     idf.add_argument("--rig", metavar="RIG.toml", help="a rig file whose plant holds the facts and the first guess")
-    idf.add_argument("--command-unit", choices=("N", "V", "duty"), default="N",
-                     help="the log's command: newtons (the default), volts or PWM duty")
-    idf.add_argument("--command-gain", type=float, metavar="N_PER_UNIT",
-                     help="newtons per unit of the command, a fact (1 for newtons); without it a command in V or "
-                     "duty has its gain fitted, which needs a weighed mass (--set pole_mass=KG)")
-    idf.add_argument("--command-limit", type=float, metavar="LIMIT",
-                     help="the command's largest value in its own unit (1 for full PWM duty, the supply's volts): the "
-                     "force limit is the gain times it, with a fitted gain too (else --set force_limit=N, in newtons; "
-                     "both together give the gain)")
+    _add_command_unit(idf, "the log's command", "a fact (1 for newtons); without it a command in V or duty has its "
+                      "gain fitted, which needs a weighed mass (--set pole_mass=KG)")
     idf.add_argument("--plot", metavar="FIT.png", help="draw the held-out log beside the fitted rig's prediction")
     idf.add_argument("--json", action="store_true", help="print the fit as JSON")
     idf.set_defaults(func=cmd_identify)
@@ -754,7 +749,12 @@ def _add_identify(sub) -> None:
 def cmd_excite(args) -> int:
     from invpend.identify.excite import excitation
 
-    guess, _ = _facts(args)
+    guess, given = _facts(args)
+    gain, limit = _command_gain_and_limit(args, guess, given)
+    if gain is None:
+        raise UsageError("a signal in V or duty needs its gain, newtons per unit (a guess will do): --command-gain")
+    if limit is not None:
+        guess = guess.replace(force_limit=gain * limit)
     identified = bool(args.rig) and bool(_rig_file(args).intervals)
     check_writable(args.out, "signal")
     check_apart({"signal (--out)": args.out}, {"rig file (--rig)": args.rig, "true rig (--simulate)": args.simulate})
@@ -776,15 +776,28 @@ def cmd_excite(args) -> int:
     if true is None:
         import numpy as np
 
-        write_signal(args.out, np.arange(len(command)) * guess.control_period, command)
-        print(f"wrote {args.out}: {args.duration:g} s, peak {np.max(np.abs(command)):.3g} N")
+        write_signal(args.out, np.arange(len(command)) * guess.control_period, command / gain)
+        unit = "" if args.command_unit == "N" else f" ({np.max(np.abs(command)) / gain:.3g} {args.command_unit})"
+        print(f"wrote {args.out}: {args.duration:g} s, peak {np.max(np.abs(command)):.3g} N{unit}")
         return 0
     from invpend.identify.excite import play, play_mujoco
 
     log = (play_mujoco if args.engine == "mujoco" else play)(command, true, obs_noise=args.noise, seed=args.seed)
-    write_log(args.out, log)
+    write_log(args.out, log.scaled(1.0 / gain))
     print(f"wrote {args.out}: the log of {args.simulate} ({args.engine}), max |x| {max(abs(log.x)):.3g} m")
     return 0
+
+
+def _add_command_unit(parser, what: str, gain_help: str) -> None:
+    """``--command-unit``, ``--command-gain`` and ``--command-limit``: a rig commanded in newtons, volts or duty."""
+    parser.add_argument("--command-unit", choices=("N", "V", "duty"), default="N",
+                        help=f"{what}: newtons (the default), volts or PWM duty")
+    parser.add_argument("--command-gain", type=float, metavar="N_PER_UNIT",
+                        help=f"newtons per unit of the command, {gain_help}")
+    parser.add_argument("--command-limit", type=float, metavar="LIMIT",
+                        help="the command's largest value in its own unit (the supply's volts; 1 for PWM duty unless "
+                        "given): the force limit is the gain times it (else --set force_limit=N, in newtons; both "
+                        "together give the gain)")
 
 
 def _add_excite(sub) -> None:
@@ -804,6 +817,8 @@ def _add_excite(sub) -> None:
                     help="what simulates --simulate's rig (mujoco: the compare extra's engine)")
     ex.add_argument("--noise", type=float, default=0.0, metavar="SD",
                     help="--simulate's sensor noise on x and theta before the encoders (m, rad)")
+    _add_command_unit(ex, "the signal's command (and --simulate's log's)",
+                      "which a signal in V or duty needs (a guess will do: the signal is the force over it)")
     ex.set_defaults(func=cmd_excite)
 
 
