@@ -70,9 +70,9 @@ FINEST = 0.005
 than this (5 ms at 1 kHz), each step holding the mean of its rows' commands: the same impulse, the cart's speed the
 same at the step's end, its position off by at most ``F h^2 / 8 M`` while the force moves within the step (under
 0.03 mm for 4.5 N on a 0.5 kg cart), less than an encoder's count. A fit's time then does not grow with the log's
-rate (at 1 kHz 7.1 s rather than 9.0 on one core, the rig recovered as closely); the
-readings compared are a few in 0.02 s (:data:`READINGS`) either way. What the model cannot show is found at the
-log's own rate (:func:`blocked_periods`): a step holding one such row is cut."""
+rate (at 1 kHz 7.1 s rather than 9.0 on one core, the rig recovered as closely); the readings compared are a few in
+0.02 s (:data:`READINGS`) either way. What the model cannot show is found at the log's own rate
+(:func:`blocked_periods`): a step holding one such row is cut."""
 READINGS = 25
 """The most readings a segment compares, evenly spaced (every reading at 20 ms, every 20th at 1 kHz): readings
 closer than the pole's and cart's motion changes add cost and correlated noise, not information. No command is
@@ -250,8 +250,10 @@ def end_stop_contacts(log: RigLog, track_limit: float) -> np.ndarray:
     contacts = np.zeros(max(n - 1, 0), bool)
     near = np.abs(log.x) >= track_limit - END_STOP
     k = max(1, int(round(STILL / log.period)))
-    if not near.any() or n <= 2 * k:
-        return contacts | (near[:-1] | near[1:]) if near.any() else contacts
+    if not near.any():
+        return contacts
+    if n <= 2 * k:  # too short to tell a strike from an approach: near is cut
+        return near[:-1] | near[1:]
     accel = np.zeros(n)
     accel[k:-k] = (log.x[2 * k:] - 2 * log.x[k:-k] + log.x[:-2 * k]) / (k * log.period) ** 2
     away = np.abs(accel[k:-k][~near[k:-k]])
