@@ -512,12 +512,7 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     """
     logs = [logs] if isinstance(logs, RigLog) else list(logs)
     guess = guess or facts
-    if command_limit is not None and command_gain is not None:
-        facts = facts.replace(force_limit=command_gain * command_limit)
-    # a limit that follows a gain yet to be fitted never binds on the log's commands (all within it): the fit
-    # saturates nothing, as the rig did not
-    simulated_facts = facts.replace(force_limit=UNSATURATED) if command_limit is not None and command_gain is None \
-        else facts
+    facts, simulated_facts = _limited(facts, command_gain, command_limit)
     last = logs[-1]
     period = last.period
     if any(not math.isclose(log.period, period, rel_tol=1e-6) for log in logs):
@@ -533,22 +528,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
         raise InvalidValue("the log's command never changes: nothing to identify a rig from")
     check_gain_or_mass(command_gain, known)
     bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain)
-    sigma = _noise_floor(facts)
-    problem = _Problem.of(parts, simulated_facts, sigma)
-    first = problem.first_states(z0)
-    # the delay waits for the refit: freed from the start it trades places with the actuator's lag, and a poor first
-    # guess then settles where both are wrong (the shared real log: a lag of 0.25 s)
-    undelayed = free & (np.array(PARAMETERS) != "reading_delay")
-    v, out = _solve(problem, z0, first, bounds, free=undelayed)
-    # the residuals' own size per channel is the noise the curvature needs; refit once with it
-    r = out.fun.reshape(problem.count, -1, 2)
-    used = problem.used.reshape(problem.count, -1, 2)
-    sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))
-    problem = _Problem.of(parts, simulated_facts, sigma)
-    n = len(PARAMETERS)
-    v, out = _solve(problem, v[:n], first + jnp.asarray(v[n:].reshape(problem.count, -1) * LOCAL_SCALE), bounds,
-                    free=free)
-    z = v[:n]
+    problem, v, out, sigma = _fit_and_refit(parts, simulated_facts, _noise_floor(facts), z0, bounds, free)
+    z = v[:len(PARAMETERS)]
     values = {name: float(value) for name, value in
               _sharpest(_plant_values(z), problem.wiring).items() if name not in known}
     gain, offset, delay = (float(a) for a in _of_the_log(z))
@@ -565,6 +546,39 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves,
                           period, problem.wiring.dt, max(log.jitter for log in logs), problem.seconds, problem.count,
                           gain, offset, delay, problem.segments_at())
+
+
+def _limited(facts: PlantParams, command_gain: float | None, command_limit: float | None
+             ) -> tuple[PlantParams, PlantParams]:
+    """(the facts, with the force limit the gain times ``command_limit`` where both are given; the facts the fit
+    simulates). A limit that follows a gain yet to be fitted never binds on the log's commands (all within it): the
+    fit saturates nothing, as the rig did not."""
+    if command_limit is None:
+        return facts, facts
+    if command_gain is not None:
+        facts = facts.replace(force_limit=command_gain * command_limit)
+        return facts, facts
+    return facts, facts.replace(force_limit=UNSATURATED)
+
+
+def _fit_and_refit(parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, z0: np.ndarray, bounds: tuple,
+                   free: np.ndarray) -> tuple:
+    """(the problem, its solution, scipy's result, the noise per channel): a fit at the noise floor ``sigma``, then a
+    refit from it with the residuals' own size per channel as the noise, which the curvature needs."""
+    problem = _Problem.of(parts, facts, sigma)
+    first = problem.first_states(z0)
+    # the delay waits for the refit: freed from the start it trades places with the actuator's lag, and a poor first
+    # guess then settles where both are wrong (the shared real log: a lag of 0.25 s)
+    undelayed = free & (np.array(PARAMETERS) != "reading_delay")
+    v, out = _solve(problem, z0, first, bounds, free=undelayed)
+    r = out.fun.reshape(problem.count, -1, 2)
+    used = problem.used.reshape(problem.count, -1, 2)
+    sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))
+    problem = _Problem.of(parts, facts, sigma)
+    n = len(PARAMETERS)
+    v, out = _solve(problem, v[:n], first + jnp.asarray(v[n:].reshape(problem.count, -1) * LOCAL_SCALE), bounds,
+                    free=free)
+    return problem, v, out, sigma
 
 
 def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, known: tuple[str, ...],
