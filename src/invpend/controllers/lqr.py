@@ -115,6 +115,7 @@ class LQR(LawController):
         in continuous time. Both hold the plant over the periods of real rigs (up to 50 ms, the sampled loop's slowest
         pole within 0.2 % of the other's on the paper's plant and the real rig's fit); at 150 ms only the sampled one
         does (``tests/test_controllers.py``)
+    :raises InvalidValue: the continuous design's loop, held over the plant's period, is unstable
     """
 
     name = "lqr"
@@ -122,10 +123,11 @@ class LQR(LawController):
     def __init__(self, params: PlantParams = PlantParams(), q: Sequence[float] = PAPER_Q, r: float = PAPER_R,
                  sampled: bool = False) -> None:
         self.params = params
-        self.gain = lqr_gain(params, q, r, _period(params, sampled))
-        self.sampled = sampled
-        radius = held_spectral_radius(params, self.gain)
-        if radius >= 1.0:  # what a careful engineer checks of a continuous design before running it sampled
+        self.gain, self.riccati = lqr_solution(params, q, r, _period(params, sampled))
+        # what a careful engineer checks of a continuous design before running it sampled (the sampled design's held
+        # loop is stable by construction)
+        radius = 0.0 if sampled else held_spectral_radius(params, self.gain)
+        if radius >= 1.0:
             raise InvalidValue(f"LQR's continuous design does not hold this plant at a control period of "
                                f"{params.control_period * 1000:g} ms (its held loop's largest pole {radius:.3g}, "
                                f"outside the unit circle): lqrd and energy-lqrd design at the period")
@@ -316,7 +318,7 @@ class RailSwingUp(LawController):
         self.params = params
         self.gains = dict(gains if gains is not None else design_for_rail(params, sampled=sampled))
         self.lqr = LQR(params, rail_weights(params), sampled=sampled)
-        self.riccati = lqr_solution(params, rail_weights(params), period=_period(params, sampled))[1]
+        self.riccati = self.lqr.riccati
         self.reset()
 
     def initial_memory(self) -> tuple:
