@@ -24,7 +24,7 @@ def _log(period, seconds=6.0, jitter=0.0, seed=0):
 def _write(path, log):
     with open(path, "w") as f:
         f.write("t,command,x,theta\n")
-        for row in zip(*log, strict=True):
+        for row in zip(*log[:4], strict=True):
             f.write(",".join(f"{v:.9g}" for v in row) + "\n")
 
 

@@ -695,7 +695,7 @@ def cmd_identify(args) -> int:
     known = tuple(n for n in given if n in FITTED)
     result = identify(logs, facts, known=known, command_gain=gain, command_limit=limit)
     rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, gain, offsets,
-                   limit)
+                   limit, args.command_unit)
     write_rig(args.out, rig)
     if args.plot:
         plot_fit(result, args.plot)
@@ -842,6 +842,117 @@ def _add_export(sub) -> None:
     ex.set_defaults(func=cmd_export)
 
 
+def cmd_run(args) -> int:
+    import signal
+
+    from invpend.controllers.registry import check_name
+    from invpend.deploy.session import run
+
+    if (args.controller is None) == (args.play is None):
+        raise UsageError("give --controller NAME or --play SIGNAL.csv, one of them")
+    if args.controller:
+        check_name(args.controller)
+    rig = _rig_file(args)
+    check_writable(args.log, "log")
+    check_apart({"log (--log)": args.log}, {"rig file (--rig)": args.rig, "signal (--play)": args.play})
+    # a terminated run ends as Ctrl-C does: the rig disabled and the log closed first
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    err = sys.stderr
+
+    def progress(row):
+        if not args.json:
+            print(f"\r  t {row['t']:5.0f}/{row['duration']:g} s  x {row['x']:+.3f} m  theta {row['theta']:+.3f} rad  "
+                  f"lost {row['lost']}", end="", file=err, flush=True)
+
+    def announce(notes):
+        for note in notes:
+            print(f"note: {note}", file=err)
+
+    try:
+        result = run(rig, args.link, args.duration, args.log, args.controller, args.play, not args.no_guard,
+                     progress, announce)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    summary = result.summary()
+    if args.json:
+        print(json.dumps(_json_safe(summary)))
+    else:
+        print("", file=err)
+        timing = ", ".join(f"{name.replace('_', ' ')} p50/p99/max {_ms(summary[name])}"
+                           for name in ("start_error", "round_trip"))
+        swing = summary["swing_up_time_s"]
+        print(f"{'balanced' if summary['balanced'] else 'not balanced'}"
+              + (f", swung up in {swing:.2f} s" if swing is not None else "")
+              + f"; max |x| {summary['max_abs_x_m'] or 0:.3f} m; {summary['rows']} rows, {summary['lost']} lost, "
+              f"{summary['guarded']} guarded; {timing}; log {args.log}")
+    if result.reason is not None:
+        print(f"invpend: stopped: {result.reason}", file=sys.stderr)
+    return result.exit_code
+
+
+def _ms(stats: dict) -> str:
+    return "/".join("—" if stats[k] is None else f"{stats[k]:.3g}" for k in ("p50_ms", "p99_ms", "max_ms")) + " ms"
+
+
+def _add_run(sub) -> None:
+    rn = sub.add_parser("run", help="drive a real rig (or invpend emulate's) in real time over a serial or UDP link")
+    rn.add_argument("--rig", required=True, metavar="RIG.toml", help="the rig file: its period, encoders, command "
+                    "unit and limits, which the rig's hello must match")
+    rn.add_argument("--link", required=True, metavar="LINK", help="udp:HOST:PORT or serial:PORT@BAUD")
+    rn.add_argument("--controller", help=controller_help() + " (designed on the rig file's plant)")
+    rn.add_argument("--play", metavar="SIGNAL.csv", help="play this signal of invpend excite open loop instead")
+    rn.add_argument("--duration", type=_positive_float, default=25.0, metavar="SECONDS", help="default 25")
+    rn.add_argument("--log", required=True, metavar="RUN.csv", help="the run's log, invpend identify's format "
+                    "with the loop's own columns")
+    rn.add_argument("--no-guard", action="store_true", help="no software limit at the rail (the end switches still "
+                    "stop the run)")
+    rn.add_argument("--json", action="store_true", help="print the summary as JSON")
+    rn.set_defaults(func=cmd_run)
+
+
+def cmd_emulate(args) -> int:
+    from invpend.deploy.emulator import Emulator, LinkEffects
+    from invpend.deploy.link import open_rig_side
+
+    rig = _rig_file(args)
+    plant = rig.plant.with_assignments(args.set or [])
+    effects = LinkEffects(args.latency, args.jitter, args.drop, args.seed)
+    if args.engine == "mujoco":
+        try:
+            import mujoco  # noqa: F401
+        except ImportError:
+            raise UsageError("--engine mujoco needs mujoco: pip install 'invpend[compare]'") from None
+    side = open_rig_side(args.link)
+    try:
+        emulator = Emulator(plant, rig.command, side, effects, args.engine)
+        print(f"emulating {args.rig} on {side.where} ({args.engine}; Ctrl-C ends it)", flush=True)
+        served = emulator.serve(args.duration if args.duration else math.inf)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        side.close()
+    print(f"served {served['readings']} readings, {served['commands']} commands", flush=True)
+    return 0
+
+
+def _add_emulate(sub) -> None:
+    em = sub.add_parser("emulate", help="play a rig in real time behind the link, to rehearse invpend run on")
+    em.add_argument("--rig", required=True, metavar="RIG.toml", help="the rig to play, every effect of its plant")
+    em.add_argument("--link", default="udp:127.0.0.1:9870", metavar="LINK",
+                    help="udp:HOST:PORT to listen on (default udp:127.0.0.1:9870), or pty for a serial port")
+    em.add_argument("--set", action="append", metavar="NAME=VALUE", help="a parameter of the played plant, "
+                    "beside the rig file's (repeatable): the true rig, where the file is the model")
+    em.add_argument("--engine", choices=("invpend", "mujoco"), default="invpend",
+                    help="what plays the plant: invpend's rig step (the default) or MuJoCo (the compare extra)")
+    em.add_argument("--latency", type=float, default=0.0, metavar="S", help="each reply's delay (default 0)")
+    em.add_argument("--jitter", type=float, default=0.0, metavar="S", help="a further delay, uniform to S")
+    em.add_argument("--drop", type=float, default=0.0, metavar="P", help="the share of frames lost each way")
+    em.add_argument("--seed", type=_count, default=0, help="which frames are lost, and the jitter's draws")
+    em.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="end after this long (default: "
+                    "until Ctrl-C)")
+    em.set_defaults(func=cmd_emulate)
+
+
 def _add_animate(sub) -> None:
     an = sub.add_parser("animate", help="draw the cart and pole over an experiment as a GIF")
     an.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
@@ -866,7 +977,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
     for add in (_add_simulate, _add_train, _add_sweep, _add_reproduce, _add_robustness, _add_export, _add_animate,
-                _add_excite, _add_identify):
+                _add_excite, _add_identify, _add_run, _add_emulate):
         add(sub)
     return parser
 

@@ -268,7 +268,8 @@ def blocked_periods(log: RigLog, resolution: float, track_limit: float) -> np.nd
     stop (:func:`end_stop_contacts`), or the pole's sensor jumping (wrapping or saturating: more than a radian in a
     period)."""
     jumps = np.abs(np.diff(log.theta)) > 1.0
-    return stuck_periods(log, resolution) | end_stop_contacts(log, track_limit) | jumps
+    lost = np.zeros(len(jumps), bool) if log.lost is None else log.lost[:-1] | log.lost[1:]  # the link lost a reading
+    return stuck_periods(log, resolution) | end_stop_contacts(log, track_limit) | jumps | lost
 
 
 def rows_per_step(period: float) -> int:
@@ -687,7 +688,7 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem) 
         runs = _predictions(jnp.asarray(z), states, commands, facts=_unfitted(p), wiring=wiring)
         for s, positions in zip(starts, np.asarray(runs), strict=True):
             predicted[s + fit_n:s + length] = positions[fit_n:]
-        seen = ~np.isnan(predicted[:, 0])
+        seen = ~np.isnan(predicted[:, 0]) & (True if held.lost is None else ~held.lost)
         rms["x" + label] = float(np.sqrt(np.mean((predicted[seen, 0] - held.x[seen]) ** 2)))
         rms["theta" + label] = float(np.sqrt(np.mean((predicted[seen, 1] - held.theta[seen]) ** 2)))
         if not label:

@@ -4,6 +4,10 @@
     0.00,0.0,0.0000,3.1416
     0.02,1.5,0.0000,3.1416
 
+Columns after these four are the logging loop's own and are ignored, but for ``lost``: a row marked 1 there (by
+``invpend run``: the link lost its reading) holds the command the rig held and no reading (``nan``), and the fit
+goes around it.
+
 Units s, m and rad (theta = 0 upright, pi hanging, as everywhere in invpend); the command in newtons, or in the rig's
 own unit (volts, PWM duty) with its gain given (``command_gain``, newtons per unit). The command in a row acts from
 its ``t`` to the next row's (held between rows); the encoders' readings are taken at ``t``, before it acts. No
@@ -43,6 +47,8 @@ class RigLog(NamedTuple):
     command: np.ndarray
     x: np.ndarray
     theta: np.ndarray
+    lost: np.ndarray | None = None
+    """Rows whose reading the link lost (their x and theta interpolated between their neighbours'), or None: none."""
 
     @property
     def period(self) -> float:
@@ -60,14 +66,15 @@ class RigLog(NamedTuple):
         return len(self.t) * self.period
 
     def part(self, start: int, stop: int) -> RigLog:
-        return RigLog(*(column[start:stop] for column in self))
+        lost = None if self.lost is None else self.lost[start:stop]
+        return RigLog(self.t[start:stop], self.command[start:stop], self.x[start:stop], self.theta[start:stop], lost)
 
     def averaged(self, rows: int) -> RigLog:
         """The log at ``rows`` times its period: every ``rows``-th reading, each with the mean of the ``rows`` commands
         held from it (over the longer period, the same impulse); a last window of fewer rows is dropped."""
         n = len(self.t) // rows * rows
         return RigLog(self.t[:n:rows], self.command[:n].reshape(-1, rows).mean(axis=1), self.x[:n:rows],
-                      self.theta[:n:rows])
+                      self.theta[:n:rows], None if self.lost is None else self.lost[:n:rows])
 
     def scaled(self, gain: float) -> RigLog:
         """The log with its command in newtons: the rig's unit times ``gain`` (N per unit)."""
@@ -90,27 +97,45 @@ def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
         raise InvalidValue(f"log {path} is a folder") from None
     except (UnicodeDecodeError, csv.Error) as e:
         raise InvalidValue(f"log {path} is not a CSV text file: {e}") from None
-    if not rows or [c.strip() for c in rows[0]] != list(COLUMNS):
+    header = [c.strip() for c in rows[0]] if rows else []
+    if header[:len(COLUMNS)] != list(COLUMNS):
         raise InvalidValue(f"log {path} must start with the header {','.join(COLUMNS)}")
-    values = []
+    marked = header.index("lost") if "lost" in header else None
+    values, lost = [], []
     for line, row in enumerate(rows[1:], start=2):
         if not row:
             continue
-        if len(row) != len(COLUMNS):
-            raise InvalidValue(f"log {path} line {line}: {len(row)} cells, expected {len(COLUMNS)}")
+        if len(row) != len(header):
+            raise InvalidValue(f"log {path} line {line}: {len(row)} cells, expected {len(header)}")
+        gone = marked is not None and row[marked].strip() == "1"
         try:
-            numbers = [float(cell) for cell in row]
+            numbers = [float(cell) for cell in row[:len(COLUMNS)]]
         except ValueError:
             raise InvalidValue(f"log {path} line {line}: {shown(row)} holds something that is not a number") from None
-        if not all(math.isfinite(v) for v in numbers):
+        if not all(math.isfinite(v) for v in (numbers[:2] if gone else numbers)):
             raise InvalidValue(f"log {path} line {line}: every cell must be finite, got {shown(row)}")
         values.append(numbers)
+        lost.append(gone)
     data = np.asarray(values, dtype=np.float64).reshape(-1, len(COLUMNS))
-    log = RigLog(*data.T)
+    mask = _filled(data, np.asarray(lost, bool), str(path))
+    log = RigLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3], mask)
     check_periods(log, str(path))
     if log.seconds < min_seconds:
         raise InvalidValue(f"log {path} holds {log.seconds:g} s; identification needs at least {min_seconds:g} s")
     return log
+
+
+def _filled(data: np.ndarray, lost: np.ndarray, where: str) -> np.ndarray | None:
+    """Interpolate lost rows' x and theta (columns 2 and 3 of ``data``, in place) between the rows around them; the
+    mask, or None where no row is lost."""
+    if not lost.any():
+        return None
+    if lost.all():
+        raise InvalidValue(f"log {where}: every row is marked lost")
+    t, seen = data[:, 0], ~lost
+    for column in (2, 3):
+        data[lost, column] = np.interp(t[lost], t[seen], data[seen, column])
+    return lost
 
 
 def check_periods(log: RigLog, where: str) -> None:
@@ -218,7 +243,7 @@ def _decimals(period: float) -> int:
 def write_log(path: str | Path, log: RigLog) -> None:
     """Write ``log`` as :func:`read_log` reads it, atomically."""
     d = _decimals(log.period)
-    lines = [",".join(COLUMNS)] + [f"{t:.{d}f},{u:.9g},{x:.9g},{th:.9g}" for t, u, x, th in zip(*log, strict=True)]
+    lines = [",".join(COLUMNS)] + [f"{t:.{d}f},{u:.9g},{x:.9g},{th:.9g}" for t, u, x, th in zip(*log[:4], strict=True)]
     text = "\n".join(lines) + "\n"
     atomic_write(Path(path), lambda f: f.write(text.encode()))
 

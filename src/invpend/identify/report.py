@@ -6,13 +6,14 @@ import math
 from pathlib import Path
 
 from invpend.identify.fit import PARAMETERS, Identification
-from invpend.rig.rigfile import RigFile
+from invpend.rig.rigfile import CommandScale, RigFile
 
 __all__ = ["plot_fit", "rig_file", "summary"]
 
 
 def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], command_gain: float | None = 1.0,
-             theta_offsets: list[float] | None = None, command_limit: float | None = None) -> RigFile:
+             theta_offsets: list[float] | None = None, command_limit: float | None = None,
+             command_unit: str = "N") -> RigFile:
     """The rig file of ``result``: the fitted values, their intervals, which the log pinned down, and the facts
     (``command_limit``: the force limit was given in the command's unit)."""
     rms = result.held_out_rms
@@ -32,7 +33,8 @@ def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], comm
     intervals = {k: (min(_round(lo), values[k]), max(_round(hi), values[k])) for k, (lo, hi) in result.intervals.items()
                  if k in values and math.isfinite(lo) and math.isfinite(hi)}
     identified = {k: v for k, v in result.identified.items() if k in values}
-    return RigFile(result.plant.replace(**values), intervals, identified, facts, fit)
+    scale = CommandScale(command_unit, result.command_gain if command_unit != "N" else 1.0)
+    return RigFile(result.plant.replace(**values), intervals, identified, facts, fit, scale)
 
 
 def _round(value: float) -> float:

@@ -9,6 +9,9 @@
     cart_mass = true
     [facts]                 # given, not fitted: the datasheet's (identify records which)
     names = ["track_limit", "force_limit", "x_resolution", "theta_counts"]
+    [command]               # what the rig is commanded in: its unit, newtons per unit (default: N, 1)
+    unit = "duty"
+    gain = 4.5
 
 ``--rig RIG.toml`` in ``train``, ``simulate``, ``robustness`` and ``animate``, and ``rig=`` in the Gymnasium
 environment, make the rig's plant the nominal one. Training with ``--preset hardware`` draws each identified
@@ -28,9 +31,43 @@ from invpend.errors import ConfigError, InvalidValue, shown, typed_value
 from invpend.host.files import atomic_write, read_toml
 from invpend.rig.params import ParameterError, PlantParams
 
-__all__ = ["RigFile", "load_rig", "randomisation", "write_rig"]
+__all__ = ["COMMAND_UNITS", "CommandScale", "RigFile", "load_rig", "randomisation", "write_rig"]
 
-SECTIONS = ("plant", "intervals", "identified", "facts", "fit")
+SECTIONS = ("plant", "intervals", "identified", "facts", "command", "fit")
+COMMAND_UNITS = ("N", "V", "duty")
+"""What a rig is commanded in: newtons, volts (a motor's amplifier), PWM duty (an H-bridge)."""
+
+
+@dataclass(frozen=True)
+class CommandScale:
+    """What a rig is commanded in: a command of ``c`` units gives ``gain * c`` newtons, and the rig takes at most its
+    plant's force limit over the gain (its full scale: 1 for a duty commanded in full)."""
+
+    unit: str = "N"
+    """:data:`COMMAND_UNITS`."""
+    gain: float = 1.0
+    """Newtons per unit of the command (1 for newtons)."""
+
+    def __post_init__(self) -> None:
+        if self.unit not in COMMAND_UNITS:
+            raise InvalidValue(f"command unit must be one of {', '.join(COMMAND_UNITS)}, got {shown(self.unit)}")
+        if isinstance(self.gain, bool) or not isinstance(self.gain, (int, float)) or not (
+                math.isfinite(self.gain) and self.gain > 0):
+            raise InvalidValue(f"command gain must be a positive number (N per unit), got {shown(self.gain)}")
+        if self.unit == "N" and self.gain != 1.0:
+            raise InvalidValue(f"a command in newtons has a gain of 1 N per N, got {self.gain:g}")
+        object.__setattr__(self, "gain", float(self.gain))
+
+    def limit(self, plant: PlantParams) -> float:
+        """The largest command in the rig's unit: the plant's force limit over the gain."""
+        return plant.max_force / self.gain
+
+    def to_unit(self, force: float) -> float:
+        """The command in the rig's unit of a force in N."""
+        return force / self.gain
+
+    def to_newtons(self, command: float) -> float:
+        return command * self.gain
 
 
 @dataclass(frozen=True)
@@ -47,6 +84,8 @@ class RigFile:
     """The parameters given, not fitted."""
     fit: dict = field(default_factory=dict)
     """How the fit went (the log, its seconds, the held-out error): a record, not read back."""
+    command: CommandScale = field(default_factory=CommandScale)
+    """What the rig is commanded in (its unit and gain): what ``invpend run`` sends it."""
 
     @property
     def source(self) -> str:
@@ -81,7 +120,15 @@ def load_rig(path: str | Path) -> RigFile:
     facts = table.get("facts", {}).get("names", [])
     if not isinstance(facts, list) or not all(isinstance(n, str) and n in names for n in facts):
         raise ConfigError(f"rig file {path}: facts.names must be a list of plant parameters")
-    return RigFile(plant, intervals, identified, tuple(facts), dict(table.get("fit", {})))
+    command = table.get("command", {})
+    unknown = set(command) - {"unit", "gain"}
+    if unknown:
+        raise ConfigError(f"rig file {path}: unknown key command.{sorted(unknown)[0]}; known: unit, gain")
+    try:
+        scale = CommandScale(**command)
+    except InvalidValue as e:
+        raise ConfigError(f"rig file {path}: {e}") from None
+    return RigFile(plant, intervals, identified, tuple(facts), dict(table.get("fit", {})), scale)
 
 
 def _intervals(path, table: dict, plant: PlantParams, names) -> dict[str, tuple[float, float]]:
@@ -111,6 +158,8 @@ def write_rig(path: str | Path, rig: RigFile) -> None:
         table["identified"] = dict(rig.identified)
     if rig.facts:
         table["facts"] = {"names": list(rig.facts)}
+    if rig.command != CommandScale():
+        table["command"] = {"unit": rig.command.unit, "gain": rig.command.gain}
     if rig.fit:
         table["fit"] = rig.fit
     text = tomli_w.dumps(table)

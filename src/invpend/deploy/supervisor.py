@@ -1,0 +1,68 @@
+"""The supervisor between a controller and a rig: what may be sent, and when the run must end.
+
+Every command passes it: saturated to the rig's force limit, then the rail's software limit (the guard of
+:mod:`invpend.envs.guard`, with the narrower margin of a safety limit rather than a training shield) ahead of the end
+stops, then put in the rig's own unit. Every reading passes it too: a NaN, a fault or watchdog flag of the rig's, an
+end switch, or the cart beyond the rail ends the run (:meth:`Supervisor.verdict`), and so does a link silent for
+:data:`WATCHDOG_PERIODS` (the loop's clock). What ends a run zeroes the command first (:mod:`invpend.deploy.loop`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from invpend.deploy.protocol import Reading
+from invpend.envs.guard import guard
+from invpend.rig.params import PlantParams
+from invpend.rig.rigfile import CommandScale
+
+__all__ = ["SAFETY_BRAKING", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor"]
+
+WATCHDOG_PERIODS = 2.5
+"""How long a link may be silent, in control periods, before the loop (no reading) or the rig (no command) gives up:
+two periods, and half of one for the link's jitter. One lost frame is ridden through; two in a row are not."""
+SAFETY_SHARE = 0.1
+"""The software limit stops the cart this share of the rail's half-length before its end stop (2 cm on a rail of
+0.2 m): a safety limit that a controller designed for the rail (the rail-aware swing-up) never meets."""
+SAFETY_BRAKING = 0.5
+"""The deceleration the software limit counts on, as a share of what the force limit gives the cart and pole."""
+
+
+@dataclass(frozen=True)
+class Supervisor:
+    """The limits of one rig: its plant (force limit, rail, masses for the braking distance) and its command's unit."""
+
+    plant: PlantParams
+    scale: CommandScale
+    guarded: bool = True
+    """The rail's software limit acts (``--no-guard`` turns it off: the end switches still stop the run)."""
+
+    def command(self, force: float, state: np.ndarray) -> tuple[float, bool]:
+        """(the command in the rig's unit for a controller's ``force`` in N at ``state``, whether the software
+        limit replaced it). A NaN force commands zero."""
+        full = self.plant.max_force
+        action = np.clip(force / full, -1.0, 1.0) if math.isfinite(force) else 0.0
+        limited = False
+        if self.guarded and np.all(np.isfinite(state[:2])):
+            kept = float(guard(np.float64(action), state, self.plant, np,
+                               SAFETY_SHARE * self.plant.track_limit, SAFETY_BRAKING))
+            limited, action = kept != action, kept
+        return self.scale.to_unit(float(action) * full), limited
+
+    def verdict(self, reading: Reading, x: float, theta: float) -> str | None:
+        """Why the run must end at this reading, or None."""
+        if not (math.isfinite(x) and math.isfinite(theta)):
+            return "the rig sent a reading that is not a number"
+        if reading.flag("fault"):
+            return "the rig reports a fault"
+        if reading.flag("watchdog"):
+            return "the rig's watchdog fired (no command reached it within two periods)"
+        for name, side in (("end_low", "negative"), ("end_high", "positive")):
+            if reading.flag(name):
+                return f"the cart struck the {side} end switch at x = {x:+.3f} m"
+        if abs(x) > self.plant.track_limit:
+            return f"the cart left the rail: x = {x:+.3f} m beyond +-{self.plant.track_limit:g} m"
+        return None
