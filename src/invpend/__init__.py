@@ -1,12 +1,14 @@
 """invpend: swing-up and balance of the first-order inverted pendulum with reinforcement learning
 and classical control, reproducing Hu et al., Appl. Sci. 2023, 13, 7594.
 
-Importing this package registers the Gymnasium environment ``invpend/CartPoleSwingUp-v0`` and nothing more:
+Importing this package registers the Gymnasium environments ``invpend/CartPoleSwingUp-v0`` and
+``invpend/CartPoleRig-v0`` (a real rig over a link) and nothing more:
 the public names below load their modules when first used, so ``import invpend`` imports no JAX.
 
 - :class:`PlantParams`, :class:`TaskConfig`: the plant and rig effects; the reward and the episode
 - :func:`make_controller`, :func:`simulate`, :func:`metrics`: a controller by name, a closed loop, its metrics
 - :data:`ENV_ID`, :class:`TrackGuard`: the Gymnasium environment and the track guard as its wrapper;
+  :data:`RIG_ENV_ID`: a real rig as one (``invpend.deploy``: the link, the supervisor, the real-time loop);
   :class:`CartPoleSwingUp`: the same task as a functional gymnax environment (the ``functional`` extra)
 - :func:`train`, :func:`make_config`, :class:`TrainConfig`: train a run (a preset's configuration, or your own)
 - :func:`load_policy`: a trained policy, with ``predict(obs)`` on one observation or a batch
@@ -14,7 +16,8 @@ the public names below load their modules when first used, so ``import invpend``
 
 The package's folders are its layers, in the order the data flows: ``rig`` (parameters, plant, actuator,
 sensors, the closed loop's step) -> ``envs`` (the task, the environments) -> ``agents``, ``controllers`` ->
-``evaluation`` -> ``training`` -> ``runs`` -> ``reproduction``, ``export`` -> ``cli`` (``docs/architecture.md``).
+``evaluation`` -> ``training`` -> ``runs`` -> ``reproduction``, ``export``, ``deploy`` -> ``cli``
+(``docs/architecture.md``).
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 ENV_ID = "invpend/CartPoleSwingUp-v0"
+RIG_ENV_ID = "invpend/CartPoleRig-v0"
+"""A real rig (or ``invpend emulate``'s) in real time: ``gym.make(RIG_ENV_ID, rig_file=..., link=...)``."""
 
 _PUBLIC = {
     "PlantParams": "invpend.rig.params",
@@ -43,9 +48,9 @@ _PUBLIC = {
 }
 """Each public name and the module that defines it."""
 
-__all__ = ["ENV_ID", "CartPoleSwingUp", "CartPoleSwingUpEnv", "PlantParams", "RigParams", "TaskConfig", "TrackGuard",
-           "TrainConfig", "__version__", "load_policy", "make_config", "make_controller", "metrics", "simulate",
-           "train"]
+__all__ = ["ENV_ID", "RIG_ENV_ID", "CartPoleSwingUp", "CartPoleSwingUpEnv", "PlantParams", "RigParams", "TaskConfig",
+           "TrackGuard", "TrainConfig", "__version__", "load_policy", "make_config", "make_controller", "metrics",
+           "simulate", "train"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
     from invpend.controllers.policy import load_policy
@@ -81,6 +86,10 @@ def _register() -> None:
         # the spec; the environment truncates there itself, and follows a horizon gym.make is given
         register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv", max_episode_steps=1250,
                  vector_entry_point="invpend.envs.vector_env:CartPoleSwingUpVectorEnv")
+    if RIG_ENV_ID not in registry:
+        # a real rig (invpend.deploy.rig_env): it truncates at the task's duration at the rig's period itself, and
+        # is not deterministic (time is real)
+        register(id=RIG_ENV_ID, entry_point="invpend.deploy.rig_env:CartPoleRigEnv", nondeterministic=True)
 
 
 _register()
