@@ -42,7 +42,7 @@ def test_the_rig_environment_homes_passes_the_checks_real_time_allows_and_swings
                 break
         assert truncated and held > 2 / base.dt  # upright for the last two seconds at least
         env.close()
-        assert base._link is None
+        assert base.closed
 
 
 def test_homing_brings_a_displaced_cart_back_and_fails_in_one_line_when_it_cannot(tmp_path):

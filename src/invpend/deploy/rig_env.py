@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from invpend.deploy.link import open_link
+from invpend.deploy.link import Link, open_link
 from invpend.deploy.loop import _disable, _sleep_until, connect, settle
 from invpend.deploy.protocol import Command, Reading, Sample
 from invpend.deploy.supervisor import WATCHDOG_PERIODS, Supervisor
@@ -77,14 +77,16 @@ class CartPoleRigEnv(gym.Env):
         high = np.array([1.0, 1.0, big, big, big], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self._link = open_link(link)
+        self._link: Link = open_link(link)
+        self.closed = False
         self._where = link
         try:
             self.hello, self.notes = connect(self._link, rig, link)
         except BaseException:
             self._link.close()
             raise
-        self._seq, self._enabled, self._offset, self._stopped = 0, False, 0.0, "not reset"
+        self._seq, self._enabled, self._offset = 0, False, 0.0
+        self._stopped: str | None = "not reset"
         self._state = np.array([0.0, 0.0, math.pi, 0.0])
 
     # -- the link, a period at a time ------------------------------------------------------------------------------
@@ -205,11 +207,10 @@ class CartPoleRigEnv(gym.Env):
         return observation(self._state), float(reward), terminated, truncated, info
 
     def close(self) -> None:
-        link = getattr(self, "_link", None)
-        if link is not None:
-            _disable(link, self._seq)
-            link.close()
-            self._link = None
+        if not getattr(self, "closed", True):
+            self.closed = True
+            _disable(self._link, self._seq)
+            self._link.close()
 
     def __del__(self) -> None:
         try:
