@@ -19,14 +19,15 @@ from invpend.envs.guard import guard
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import CommandScale
 
-__all__ = ["SAFETY_BRAKING", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor"]
+__all__ = ["SAFETY_BRAKING", "SAFETY_MARGIN", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor"]
 
 WATCHDOG_PERIODS = 2.5
 """How long a link may be silent, in control periods, before the loop (no reading) or the rig (no command) gives up:
 two periods, and half of one for the link's jitter. One lost frame is ridden through; two in a row are not."""
-SAFETY_SHARE = 0.1
+SAFETY_SHARE, SAFETY_MARGIN = 0.1, 0.05
 """The software limit stops the cart this share of the rail's half-length before its end stop (2 cm on a rail of
-0.2 m): a safety limit that a controller designed for the rail (the rail-aware swing-up) never meets."""
+0.2 m), or this many m where that is less (the paper's 3.5 m): a safety limit that a controller designed for the rail
+(the rail-aware swing-up, a policy behind its training guard, whose margin is wider) never meets."""
 SAFETY_BRAKING = 0.5
 """The deceleration the software limit counts on, as a share of what the force limit gives the cart and pole."""
 
@@ -40,6 +41,11 @@ class Supervisor:
     guarded: bool = True
     """The rail's software limit acts (``--no-guard`` turns it off: the end switches still stop the run)."""
 
+    @property
+    def margin(self) -> float:
+        """The software limit's margin before the end stop, in m."""
+        return min(SAFETY_SHARE * self.plant.track_limit, SAFETY_MARGIN)
+
     def command(self, force: float, state: np.ndarray) -> tuple[float, bool]:
         """(the command in the rig's unit for a controller's ``force`` in N at ``state``, whether the software
         limit replaced it). A NaN force commands zero."""
@@ -47,8 +53,7 @@ class Supervisor:
         action = np.clip(force / full, -1.0, 1.0) if math.isfinite(force) else 0.0
         limited = False
         if self.guarded and np.all(np.isfinite(state[:2])):
-            kept = float(guard(np.float64(action), state, self.plant, np,
-                               SAFETY_SHARE * self.plant.track_limit, SAFETY_BRAKING))
+            kept = float(guard(np.float64(action), state, self.plant, np, self.margin, SAFETY_BRAKING))
             limited, action = kept != action, kept
         return self.scale.to_unit(float(action) * full), limited
 
