@@ -9,6 +9,10 @@ runs in a process of its own, as a rig would on its own hardware; both share thi
 figures are an upper bound of what a dedicated PC and rig give. Without ``--policy`` the fast preset's improved DDPG
 is trained first (about half a minute) and its policy used.
 
+Beside each rate, the floor: the same deadline loop alone (the sleep, then the spin to the deadline), with no link
+and no controller, run in the same minute, which says how much of the start error is this machine's scheduler (a
+shared virtual machine's wake-ups come late by milliseconds at times).
+
 Goal (issue 50): the start error's p99 at most 10 % of the period at 200 Hz and below; 1 kHz reported as it is.
 """
 
@@ -19,8 +23,12 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+
+from invpend.deploy.loop import _sleep_until
 from invpend.deploy.session import run
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import RigFile, load_rig, write_rig
@@ -35,6 +43,16 @@ def emulated_run(rig: Path, controller: str, seconds: float, log: Path) -> dict:
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def floor(period: float, seconds: float) -> np.ndarray:
+    """The start errors of the bare deadline loop, in ms."""
+    t0 = time.monotonic() + period
+    errors = []
+    for k in range(int(round(seconds / period))):
+        _sleep_until(t0 + k * period)
+        errors.append(time.monotonic() - (t0 + k * period))
+    return np.array(errors) * 1000
 
 
 def trained_policy(folder: Path) -> Path:
@@ -55,19 +73,24 @@ def main() -> None:
         folder = Path(tmp)
         policy = args.policy or trained_policy(folder)
         print("| rate | controller | start error p50 / p99 / max, ms | p99 / period | round trip p50 / p99 / max, ms "
-              "| rows | lost | balanced |")
-        print("|---|---|---|---|---|---|---|---|")
+              "| rows | lost | balanced | ended |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for period in (0.02, 0.005, 0.001):
             rig = folder / f"rig-{period}.toml"
             write_rig(rig, RigFile(PlantParams(control_period=period)))
             controllers = ["energy-lqr"] + ([f"policy:{policy}"] if period == 0.02 else [])
+            e = floor(period, args.seconds)
+            print(f"| {1 / period:g} Hz | (the bare deadline loop) | {np.percentile(e, 50):.3f} / "
+                  f"{np.percentile(e, 99):.3f} / {e.max():.2f} | {np.percentile(e, 99) / (1000 * period):.1%} | | | | |"
+                  " |", flush=True)
             for controller in controllers:
                 s = emulated_run(rig, controller, args.seconds, folder / "run.csv")
                 e, r = s["start_error"], s["round_trip"]
                 name = "policy (improved DDPG, fast)" if controller.startswith("policy:") else controller
                 print(f"| {1 / period:g} Hz | {name} | {e['p50_ms']:.3f} / {e['p99_ms']:.3f} / {e['max_ms']:.2f} | "
                       f"{e['p99_ms'] / (1000 * period):.1%} | {r['p50_ms']:.3f} / {r['p99_ms']:.3f} / "
-                      f"{r['max_ms']:.2f} | {s['rows']} | {s['lost']} | {'yes' if s['balanced'] else 'no'} |",
+                      f"{r['max_ms']:.2f} | {s['rows']} | {s['lost']} | {'yes' if s['balanced'] else 'no'} | "
+                      f"{s['ended']} |",
                       flush=True)
 
 

@@ -26,7 +26,7 @@ def _held(log, seconds=5.0):
     return tail.size > 0 and np.max(np.abs(tail)) < 0.2
 
 
-def _lossy(period):
+def _lossy(period, latency=None):
     """A period of latency, 2 ms of jitter and 1 % of frames lost each way. Which frames go is fixed by the seed
     (frame by frame, whatever the timing). Two readings (or commands) in a row lost rightly stop the run (the
     supervisor, the rig's watchdog): at 1 % each way a 25 s run at 20 ms meets that with a chance of about 1 in 3, so
@@ -34,13 +34,14 @@ def _lossy(period):
     n = int(25 / period) + 200
 
     def rides_through(seed):
-        effects = LinkEffects(period, 0.002, 0.01, seed)
+        effects = LinkEffects(period if latency is None else latency, 0.002, 0.01, seed)
         readings = np.array([effects.lost(2, k, 0) or effects.lost(0x82, k, 1) for k in range(n)])
         commands = np.array([effects.lost(3, k, 0) for k in range(n)])
         return readings.sum() > 5 and not any(np.any(g[1:] & g[:-1]) for g in (readings, commands))
 
     seed = next(s for s in range(100) if rides_through(s))
-    return ["--latency", f"{period:g}", "--jitter", "0.002", "--drop", "0.01", "--seed", str(seed)]
+    return ["--latency", f"{period if latency is None else latency:g}", "--jitter", "0.002", "--drop", "0.01", "--seed",
+            str(seed)]
 
 
 @pytest.mark.parametrize("rig", ["paper", "real-fit"])
@@ -133,19 +134,57 @@ def test_a_rig_whose_hello_disagrees_with_the_rig_file_is_refused_in_one_line(tm
 
 
 def test_play_then_identify_recovers_the_emulated_rig(tmp_path):
-    """The lab's loop: excite, run --play on the rig, identify what it logged."""
+    """The lab's loop: excite, run --play on the rig over a link that loses frames, identify what it logged (around
+    the lost rows)."""
     true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.3, track_limit=0.4, cart_friction=0.5,
                        x_resolution=2e-5, theta_counts=4096)
     path = tmp_path / "rig.toml"
     write_rig(path, RigFile(true))
     facts = ["--set", "track_limit=0.4", "--set", "x_resolution=2e-5", "--set", "theta_counts=4096"]
     assert invpend("excite", *facts, "--duration", "20", "--out", str(tmp_path / "signal.csv")).returncode == 0
-    with emulated(path) as (link, _):
+    with emulated(path, *_lossy(0.02, latency=0.005)) as (link, _):
         done = invpend("run", "--rig", str(path), "--link", link, "--play", str(tmp_path / "signal.csv"),
                        "--duration", "20", "--log", str(tmp_path / "run.csv"))
     assert done.returncode == 0, done.stderr
+    assert read_run(tmp_path / "run.csv")["lost"].sum() > 0
     fitted = invpend("identify", str(tmp_path / "run.csv"), *facts, "--out", str(tmp_path / "fit.toml"), "--json")
     assert fitted.returncode == 0, fitted.stderr
     plant = load_rig(tmp_path / "fit.toml").plant
     for name in ("cart_mass", "pole_mass", "pole_half_length"):
         assert abs(getattr(plant, name) / getattr(true, name) - 1) < 0.10, (name, getattr(plant, name))
+
+
+def _full_push(tmp_path, seconds=3.0):
+    signal = tmp_path / "push.csv"
+    t = np.arange(int(seconds / 0.02)) * 0.02
+    signal.write_text("t,command\n" + "".join(f"{v:.2f},{15.0}\n" for v in t))
+    return signal
+
+
+def test_the_software_limit_keeps_a_cart_pushed_in_full_off_its_end_stop(tmp_path):
+    path = tmp_path / "rig.toml"
+    write_rig(path, RigFile(PlantParams(track_limit=0.4)))
+    with emulated(path) as (link, _):
+        done = invpend("run", "--rig", str(path), "--link", link, "--play", str(_full_push(tmp_path)),
+                       "--duration", "3", "--log", str(tmp_path / "run.csv"), "--json")
+    assert done.returncode == 0, done.stderr
+    log = read_run(tmp_path / "run.csv")
+    assert (log["supervisor"] == "guard").sum() > 5
+    assert np.nanmax(log["x"]) < 0.4 - 0.001  # short of the end switch
+    with emulated(path) as (link, _):
+        done = invpend("run", "--rig", str(path), "--link", link, "--play", str(_full_push(tmp_path)),
+                       "--duration", "3", "--log", str(tmp_path / "run.csv"), "--no-guard")
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines()[-1].startswith("invpend: stopped: the cart struck the positive end switch")
+    assert read_run(tmp_path / "run.csv")["command"][-1] == 0.0
+
+
+def test_mujoco_as_the_emulated_rig(tmp_path):
+    pytest.importorskip("mujoco")
+    path = tmp_path / "paper.toml"
+    write_rig(path, RigFile(PlantParams()))
+    with emulated(path, "--engine", "mujoco") as (link, _):
+        done = invpend("run", "--rig", str(path), "--link", link, "--controller", "energy-lqr", "--duration", "10",
+                       "--log", str(tmp_path / "run.csv"), "--json")
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["balanced"] and _held(read_run(tmp_path / "run.csv"), 3.0)

@@ -192,11 +192,16 @@ class _Log:
         self._file.close()
 
 
+SPIN = 3e-4
+"""The last seconds before a deadline are spun, not slept: a sleep's (or a select's) wake-up is later than that by
+up to a few tenths of a millisecond."""
+
+
 def _sleep_until(deadline: float) -> None:
     left = deadline - time.monotonic()
-    if left > 2e-4:
-        time.sleep(left - 2e-4)
-    while time.monotonic() < deadline:  # the last 0.2 ms spun: sleep's wake-up is coarser than that
+    if left > SPIN:
+        time.sleep(left - SPIN)
+    while time.monotonic() < deadline:
         pass
 
 
@@ -270,7 +275,7 @@ def drive(link: Link, hello: Hello, supervisor: Supervisor, force: Force, durati
             if k < n:
                 loop.ask(k, t0 + k * period)
                 k += 1
-            wake = t0 + k * period if k < n else time.monotonic() + silent
+            wake = t0 + k * period - SPIN if k < n else time.monotonic() + silent
             while (left := wake - time.monotonic()) > 0 and loop.next_row < n:
                 frame = link.receive(left)
                 now = time.monotonic()

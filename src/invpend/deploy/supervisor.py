@@ -2,7 +2,7 @@
 
 Every command passes it: saturated to the rig's force limit, then the rail's software limit (the guard of
 :mod:`invpend.envs.guard`, with the narrower margin of a safety limit rather than a training shield) ahead of the end
-stops, then put in the rig's own unit. Every reading passes it too: a NaN, a fault or watchdog flag of the rig's, an
+stops (within its margin, a command outward is replaced by full force back), then put in the rig's own unit. Every reading passes it too: a NaN, a fault or watchdog flag of the rig's, an
 end switch, or the cart beyond the rail ends the run (:meth:`Supervisor.verdict`), and so does a link silent for
 :data:`WATCHDOG_PERIODS` (the loop's clock). What ends a run zeroes the command first (:mod:`invpend.deploy.loop`).
 """
@@ -19,7 +19,7 @@ from invpend.envs.guard import guard
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import CommandScale
 
-__all__ = ["SAFETY_BRAKING", "SAFETY_MARGIN", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor"]
+__all__ = ["REACTION_PERIODS", "SAFETY_BRAKING", "SAFETY_MARGIN", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor"]
 
 WATCHDOG_PERIODS = 2.5
 """How long a link may be silent, in control periods, before the loop (no reading) or the rig (no command) gives up:
@@ -28,6 +28,9 @@ SAFETY_SHARE, SAFETY_MARGIN = 0.1, 0.05
 """The software limit stops the cart this share of the rail's half-length before its end stop (2 cm on a rail of
 0.2 m), or this many m where that is less (the paper's 3.5 m): a safety limit that a controller designed for the rail
 (the rail-aware swing-up, a policy behind its training guard, whose margin is wider) never meets."""
+REACTION_PERIODS = 1.5
+"""The periods between a reading and the command it gives acting in full, which the software limit counts as travel
+at the cart's speed: the backward-difference velocity is half a period old, the command is held one."""
 SAFETY_BRAKING = 0.5
 """The deceleration the software limit counts on, as a share of what the force limit gives the cart and pole."""
 
@@ -53,7 +56,12 @@ class Supervisor:
         action = np.clip(force / full, -1.0, 1.0) if math.isfinite(force) else 0.0
         limited = False
         if self.guarded and np.all(np.isfinite(state[:2])):
-            kept = float(guard(np.float64(action), state, self.plant, np, self.margin, SAFETY_BRAKING))
+            # the loop acts a period and a half late (the velocity estimate half a period, the command held one): the
+            # cart's travel in that time is room it no longer has
+            margin = self.margin + REACTION_PERIODS * self.plant.control_period * abs(float(state[1]))
+            kept = float(guard(np.float64(action), state, self.plant, np, margin, SAFETY_BRAKING))
+            if abs(state[0]) >= self.plant.track_limit - self.margin and kept * state[0] > 0:
+                kept = -math.copysign(1.0, state[0])  # within the margin, nothing pushes outward: braked back
             limited, action = kept != action, kept
         return self.scale.to_unit(float(action) * full), limited
 

@@ -178,6 +178,8 @@ def check_against(log: RigLog, facts, where: str, commands: bool = True, unit: s
     for name, column, count in (("x", log.x, facts.x_resolution),
                                 ("theta", log.theta, 2 * math.pi / facts.theta_counts)):
         steps = np.abs(np.diff(column))
+        if log.lost is not None:  # a lost row's reading is interpolated, not counted
+            steps[log.lost[:-1] | log.lost[1:]] = 0.0
         finer = np.flatnonzero((steps > 0) & (steps < 0.5 * count))
         if count > 0 and finer.size:
             i = int(finer[0])
