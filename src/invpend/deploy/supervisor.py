@@ -1,9 +1,10 @@
 """The supervisor between a controller and a rig: what may be sent, and when the run must end.
 
 Every command passes it: saturated to the rig's force limit, then the rail's software limit (the guard of
-:mod:`invpend.envs.guard`, with the narrower margin of a safety limit rather than a training shield) ahead of the end
-stops (within its margin, a command outward is replaced by full force back), then put in the rig's own unit. Every reading passes it too: a NaN, a fault or watchdog flag of the rig's, an
-end switch, or the cart beyond the rail ends the run (:meth:`Supervisor.verdict`), and so does a link silent for
+:mod:`invpend.envs.guard`, with the narrower margin of a safety limit rather than a training shield, and the loop's
+reaction time counted) ahead of the end stops (within its margin, a command outward is replaced by full force back),
+then put in the rig's own unit. Every reading passes it too: a NaN, a fault or watchdog flag of the rig's, an end
+switch, or the cart beyond the rail ends the run (:meth:`Supervisor.verdict`), and so does a link silent for
 :data:`WATCHDOG_PERIODS` (the loop's clock). What ends a run zeroes the command first (:mod:`invpend.deploy.loop`).
 """
 
