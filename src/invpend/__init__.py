@@ -16,7 +16,7 @@ the public names below load their modules when first used, so ``import invpend``
 
 The package's folders are its layers, in the order the data flows: ``rig`` (parameters, plant, actuator,
 sensors, the closed loop's step) -> ``envs`` (the task, the environments) -> ``agents``, ``controllers`` ->
-``evaluation`` -> ``training`` -> ``runs`` -> ``reproduction``, ``export``, ``deploy`` -> ``cli``
+``evaluation`` -> ``training`` -> ``runs`` -> ``deploy`` -> ``reproduction``, ``export`` -> ``cli``
 (``docs/architecture.md``).
 """
 

@@ -48,6 +48,10 @@ def namespace(*values: Any) -> Any:
     written over it (the plant's derivatives, the task's, the sensors', the controllers' laws) carry out the same
     IEEE operations in either."""
     numpy_like = (float, int, complex, np.ndarray, np.generic)
+    for value in values:  # a value that names its own namespace: a law traced into C (invpend.export.traced)
+        own = getattr(value, "__invpend_namespace__", None)
+        if own is not None:
+            return own()
     return np if all(isinstance(value, numpy_like) for value in values) else jnp
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,8 @@ from invpend.envs.guard import guard
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import CommandScale
 
-__all__ = ["REACTION_PERIODS", "SAFETY_BRAKING", "SAFETY_MARGIN", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor"]
+__all__ = ["REACTION_PERIODS", "SAFETY_BRAKING", "SAFETY_MARGIN", "SAFETY_SHARE", "WATCHDOG_PERIODS", "Supervisor",
+           "software_limit"]
 
 WATCHDOG_PERIODS = 2.5
 """How long a link may be silent, in control periods, before the loop (no reading) or the rig (no command) gives up:
@@ -53,18 +55,19 @@ class Supervisor:
     def command(self, force: float, state: np.ndarray) -> tuple[float, bool]:
         """(the command in the rig's unit for a controller's ``force`` in N at ``state``, whether the software
         limit replaced it). A NaN force commands zero."""
-        full = self.plant.max_force
-        action = np.clip(force / full, -1.0, 1.0) if math.isfinite(force) else 0.0
-        limited = False
+        action = np.clip(force / self.plant.max_force, -1.0, 1.0) if math.isfinite(force) else 0.0
+        kept = action
         if self.guarded and np.all(np.isfinite(state[:2])):
-            # the loop acts a period and a half late (the velocity estimate half a period, the command held one): the
-            # cart's travel in that time is room it no longer has
-            margin = self.margin + REACTION_PERIODS * self.plant.control_period * abs(float(state[1]))
-            kept = float(guard(np.float64(action), state, self.plant, np, margin, SAFETY_BRAKING))
-            if abs(state[0]) >= self.plant.track_limit - self.margin and kept * state[0] > 0:
-                kept = -math.copysign(1.0, state[0])  # within the margin, nothing pushes outward: braked back
-            limited, action = kept != action, kept
-        return self.scale.to_unit(float(action) * full), limited
+            kept = float(software_limit(np.float64(action), state, self.plant, self.margin, np))
+        return self.scale.to_unit(float(kept) * self.plant.max_force), kept != action
+
+    def limited(self, force: Any, state: Any, xp: Any) -> Any:
+        """The command in the rig's unit for ``force`` at ``state``, over the array namespace ``xp``: what
+        :meth:`command` sends, as one expression (a controller exported to C runs it after its law)."""
+        action = xp.clip(force / self.plant.max_force, -1.0, 1.0)
+        if self.guarded:
+            action = software_limit(action, state, self.plant, self.margin, xp)
+        return action * (self.plant.max_force / self.scale.gain)
 
     def verdict(self, reading: Reading, x: float, theta: float) -> str | None:
         """Why the run must end at this reading, or None."""
@@ -80,3 +83,15 @@ class Supervisor:
         if abs(x) > self.plant.track_limit:
             return f"the cart left the rail: x = {x:+.3f} m beyond +-{self.plant.track_limit:g} m"
         return None
+
+
+def software_limit(action: Any, state: Any, plant: PlantParams, margin: float, xp: Any) -> Any:
+    """The normalised ``action`` after the rail's software limit at ``state`` (x, x_dot, ...): the guard of
+    :mod:`invpend.envs.guard` with ``margin`` before the end stop and the loop's reaction counted as travel
+    (:data:`REACTION_PERIODS`), and within the margin nothing outward, full force back instead."""
+    # the loop acts a period and a half late (the velocity estimate half a period, the command held one): the cart's
+    # travel in that time is room it no longer has
+    reacting = margin + REACTION_PERIODS * plant.control_period * xp.abs(state[1])
+    kept = guard(action, state, plant, xp, reacting, SAFETY_BRAKING)
+    outward = (xp.abs(state[0]) >= plant.track_limit - margin) & (kept * state[0] > 0)
+    return xp.where(outward, -xp.sign(state[0]), kept)

@@ -90,7 +90,8 @@ class TaskConfig:
 
 def wrap_angle(theta: Any) -> Any:
     """theta wrapped to (-pi, pi]; works on numpy and JAX arrays alike."""
-    return _WRAP[namespace(theta)](theta)
+    xp = namespace(theta)
+    return (_WRAP[xp] if xp in _WRAP else wrap_over(xp))(theta)
 
 
 def wrap_over(xp: Any) -> Any:
