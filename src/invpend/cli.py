@@ -823,9 +823,18 @@ def _add_excite(sub) -> None:
 
 
 def cmd_export(args) -> int:
-    from invpend.export import export
+    from invpend.export import export, export_controller
 
-    written = export(args.run, args.format, args.out)
+    if (args.run is None) == (args.controller is None):
+        raise UsageError("give a run folder DIR (its trained policy) or --controller NAME --rig RIG.toml, one of them")
+    if args.controller is not None:
+        if args.rig is None:
+            raise UsageError("--controller exports for a rig: give --rig RIG.toml (its plant, period and command unit)")
+        written = export_controller(args.controller, _rig_file(args), args.rig, args.format, args.out)
+    else:
+        if args.rig is not None:
+            raise UsageError("--rig goes with --controller: a trained policy exports for the rig it was trained on")
+        written = export(args.run, args.format, args.out)
     if args.json:
         print(json.dumps({"format": args.format, "run": args.run, "written": [str(p) for p in written]}))
     else:
@@ -834,8 +843,13 @@ def cmd_export(args) -> int:
 
 
 def _add_export(sub) -> None:
-    ex = sub.add_parser("export", help="write a trained policy as ONNX or as a dependency-free C file")
-    ex.add_argument("run", metavar="DIR", help="a run folder, or one seed-N folder of a run of several seeds")
+    ex = sub.add_parser("export", help="write a trained policy as ONNX or C, or a classical controller as C for a rig")
+    ex.add_argument("run", metavar="DIR", nargs="?",
+                    help="a run folder, or one seed-N folder of a run of several seeds")
+    ex.add_argument("--controller", metavar="NAME", help="a controller of the registry (pid, lqr, lqrd, energy-lqr, "
+                    "energy-lqrd) as C99 for --rig's microcontroller: invpend_init/invpend_step/invpend_fault, in the "
+                    "rig's command unit")
+    ex.add_argument("--rig", metavar="RIG.toml", help="with --controller: the rig it is designed and exported for")
     ex.add_argument("--format", required=True, help="onnx (policy.onnx) or c (policy.c and policy.h beside it)")
     ex.add_argument("--out", required=True, metavar="PATH", help="the file to write")
     ex.add_argument("--json", action="store_true", help="print the files written as JSON")

@@ -22,6 +22,46 @@ from invpend.training.presets import identify
 FORMATS = ("onnx", "c")
 
 
+def check_targets(out: Path, fmt: str) -> list[Path]:
+    """The files an export to ``out`` writes (a C source's header beside it), checked writable first."""
+    if out.is_dir() or not out.name:
+        raise UsageError(f"cannot write {out}: it is a folder")
+    if fmt == "c" and out.suffix == ".h":
+        raise UsageError(f"cannot write the C source as {out}: its header {out.name} would overwrite it; name the "
+                         f"source .c")
+    targets = [out, out.with_suffix(".h")] if fmt == "c" else [out]
+    for path in targets:
+        if path.is_dir():
+            raise UsageError(f"cannot write {path}: it is a folder")
+        if not path.parent.is_dir():
+            raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
+        if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+            raise UsageError(f"cannot write {path}: permission denied")
+    return targets
+
+
+def check_suffix(out: Path, fmt: str) -> None:
+    """A C source named ``.c``, an ONNX graph ``.onnx``: the other way round is a slip of the user's."""
+    wanted = {"c": ".c", "onnx": ".onnx"}[fmt]
+    if out.suffix.lower() != wanted:
+        raise UsageError(f"cannot write {'the C source' if fmt == 'c' else 'the ONNX graph'} as {out}: name it "
+                         f"{wanted} (--format {fmt})")
+
+
+def export_controller(name: str, rig, rig_path: str | Path, fmt: str, out: str | Path) -> list[Path]:
+    """Write the classical controller ``name``, designed for ``rig`` (a :class:`~invpend.rig.rigfile.RigFile` read
+    from ``rig_path``), as C99 (:mod:`~invpend.export.controller_c`): ``out`` and its header beside it."""
+    if fmt != "c":
+        raise InvalidValue(f"a classical controller exports as C (--format c), not {fmt!r}: ONNX is for policies")
+    out = Path(out)
+    targets = check_targets(out, fmt)
+    check_apart(dict(zip(("export", "export's header"), targets, strict=False)), {"rig file (--rig)": rig_path})
+    check_suffix(out, fmt)
+    from invpend.export.controller_c import write_controller_c
+
+    return write_controller_c(name, rig, str(rig_path), out)
+
+
 def policy_folder(run_dir: str | Path) -> Path:
     """The folder holding the policy of a run: the run itself, or for a run of several seeds the first
     ``seed-N`` folder that holds one (pass ``DIR/seed-N`` to pick another)."""
@@ -44,22 +84,11 @@ def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
     if fmt not in FORMATS:
         raise InvalidValue(f"unknown export format {fmt!r}; choose from {', '.join(FORMATS)}")
     out = Path(out)
-    if out.is_dir() or not out.name:
-        raise UsageError(f"cannot write {out}: it is a folder")
-    targets = [out, out.with_suffix(".h")] if fmt == "c" else [out]
-    if fmt == "c" and out.suffix == ".h":
-        raise UsageError(f"cannot write the C source as {out}: its header {out.name} would overwrite it; name the "
-                         f"source .c")
-    for path in targets:
-        if path.is_dir():
-            raise UsageError(f"cannot write {path}: it is a folder")
-        if not path.parent.is_dir():
-            raise UsageError(f"cannot write {path}: folder {path.parent} does not exist")
-        if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-            raise UsageError(f"cannot write {path}: permission denied")
+    targets = check_targets(out, fmt)
     folder = policy_folder(run_dir)
     check_apart(dict(zip(("export", "export's header"), targets, strict=False)),
                 {f"run's {p.name}": p for p in folder.iterdir() if p.is_file()})
+    check_suffix(out, fmt)
     policy: PolicyController = load_policy(folder)
     meta = policy_metadata(folder)
     try:
