@@ -37,7 +37,7 @@ from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import CommandScale
 
-__all__ = ["PHYSICS_STEP", "Emulator", "LinkEffects", "hello_of"]
+__all__ = ["PHYSICS_STEP", "Emulator", "LinkEffects", "RealTimePlant", "hello_of"]
 
 PHYSICS_STEP = 1e-3
 """The emulated plant's longest step in s: a command that arrives mid-period acts within a millisecond of it."""
@@ -88,40 +88,32 @@ class LinkEffects:
         return ((z ^ (z >> 31)) >> 11) / 2**53 < self.drop
 
 
-@dataclass
-class Emulator:
-    """One emulated rig on ``side`` (:func:`invpend.deploy.link.open_rig_side`); :meth:`serve` runs it."""
+class RealTimePlant:
+    """The rig file's plant on the wall clock: stepped in steps of at most :data:`PHYSICS_STEP` (a whole fraction of
+    its period), each under the command held at its start, up to the moment it is asked about; its end stops, and its
+    encoders' counts as its hello states them (:func:`hello_of`)."""
 
-    plant: PlantParams
-    scale: CommandScale
-    side: UdpRigSide | PtyLink
-    effects: LinkEffects = field(default_factory=LinkEffects)
-    engine: str = "invpend"
-    start: tuple = (0.0, 0.0, math.pi, 0.0)
-
-    def __post_init__(self) -> None:
-        period = self.plant.control_period
+    def __init__(self, plant: PlantParams, scale: CommandScale, engine: str = "invpend",
+                 start: tuple = (0.0, 0.0, math.pi, 0.0)):
+        self.plant, self.scale, self.engine = plant, scale, engine
+        period = plant.control_period
         steps = max(1, math.ceil(period / PHYSICS_STEP - 1e-9))
         self.h = period / steps
-        fine = self.plant.replace(control_period=self.h, substeps=max(1, math.ceil(self.plant.substeps / steps)))
-        self.hello = hello_of(self.plant, self.scale)
-        self._rng = np.random.default_rng(self.effects.seed)
-        if self.engine == "mujoco":
+        fine = plant.replace(control_period=self.h, substeps=max(1, math.ceil(plant.substeps / steps)))
+        self.hello = hello_of(plant, scale)
+        if engine == "mujoco":
             from invpend.evaluation.mujoco_engine import MujocoCartPole
 
-            self._mujoco = MujocoCartPole(fine, end_stops=self.plant.track_limit)
-            self._mujoco.reset(self.start)
-        elif self.engine == "invpend":
+            self._mujoco = MujocoCartPole(fine, end_stops=plant.track_limit)
+            self._mujoco.reset(start)
+        elif engine == "invpend":
             self._params, self._wiring = scalar.float_rig(fine)
-            self._state = rig.at_rest(np.asarray(self.start, float), self._params, self._wiring, scalar.FLOAT)
+            self._state = rig.at_rest(np.asarray(start, float), self._params, self._wiring, scalar.FLOAT)
         else:
-            raise InvalidValue(f"--engine must be invpend or mujoco, got {self.engine!r}")
-        self.command = 0.0
-        self.enabled = False
-        self.flags = 0
-        self._out: list[tuple[float, int, Frame]] = []
-        self._sent = 0
-        self.served = {"readings": 0, "commands": 0, "lost_in": 0, "lost_out": 0, "watchdog": 0}
+            raise InvalidValue(f"--engine must be invpend or mujoco, got {engine!r}")
+        self.command, self.enabled = 0.0, False
+        self.t0 = time.monotonic()
+        self._steps = 0
 
     @property
     def state(self) -> np.ndarray:
@@ -142,22 +134,62 @@ class Emulator:
             s = s._replace(plant=plant)
         self._state = s
 
-    def _advance(self, now: float) -> None:
-        due = int((now - self._t0) / self.h)
+    def advance(self, now: float) -> None:
+        """Step the plant up to ``now`` (monotonic seconds)."""
+        due = int((now - self.t0) / self.h)
         while self._steps < due:
             self._step()
             self._steps += 1
 
-    def _reading(self, seq: int, now: float) -> Reading:
+    def drive(self, command: float, enabled: bool, now: float) -> None:
+        """From ``now`` on, ``command`` (the rig's unit, clipped to its limit; a NaN is 0), the motor enabled or not."""
+        self.advance(now)
+        limit = self.hello.command_limit
+        value = command if math.isfinite(command) else 0.0
+        self.command, self.enabled = min(max(value, -limit), limit), bool(enabled)
+
+    def counts(self, now: float) -> tuple[int, int, int]:
+        """(the cart's count, the pole's count, the end switches' flags) at ``now``."""
+        self.advance(now)
         x, _, theta, _ = self.state
-        flags = self.flags | (FLAGS["enabled"] if self.enabled else 0)
+        flags = 0
         if x <= -self.plant.track_limit + END_SWITCH:
             flags |= FLAGS["end_low"]
         if x >= self.plant.track_limit - END_SWITCH:
             flags |= FLAGS["end_high"]
-        counts = self.hello.theta_counts_per_rev / (2 * math.pi)
-        return Reading(seq, int((now - self._t0) * 1e6), int(round(x * self.hello.x_counts_per_m)),
-                       int(round((theta - self.hello.theta_at_zero) * counts)), flags)
+        per_rad = self.hello.theta_counts_per_rev / (2 * math.pi)
+        return (int(round(x * self.hello.x_counts_per_m)), int(round((theta - self.hello.theta_at_zero) * per_rad)),
+                flags)
+
+
+@dataclass
+class Emulator:
+    """One emulated rig on ``side`` (:func:`invpend.deploy.link.open_rig_side`); :meth:`serve` runs it."""
+
+    plant: PlantParams
+    scale: CommandScale
+    side: UdpRigSide | PtyLink
+    effects: LinkEffects = field(default_factory=LinkEffects)
+    engine: str = "invpend"
+    start: tuple = (0.0, 0.0, math.pi, 0.0)
+
+    def __post_init__(self) -> None:
+        self.rig = RealTimePlant(self.plant, self.scale, self.engine, self.start)
+        self.hello = self.rig.hello
+        self._rng = np.random.default_rng(self.effects.seed)
+        self.flags = 0
+        self._out: list[tuple[float, int, Frame]] = []
+        self._sent = 0
+        self.served = {"readings": 0, "commands": 0, "lost_in": 0, "lost_out": 0, "watchdog": 0}
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.rig.state
+
+    def _reading(self, seq: int, now: float) -> Reading:
+        x, theta, ends = self.rig.counts(now)
+        flags = self.flags | ends | (FLAGS["enabled"] if self.rig.enabled else 0)
+        return Reading(seq, int((now - self.rig.t0) * 1e6) & 0xFFFFFFFF, x, theta, flags)
 
     def _send(self, frame: Frame, now: float) -> None:
         if self.effects.lost(frame.kind, frame.seq, 1):
@@ -172,7 +204,8 @@ class Emulator:
             self.served["lost_in"] += 1
             return
         if isinstance(frame, HelloRequest):
-            self.enabled, self.command, self.flags = False, 0.0, 0  # a new session starts disabled
+            self.flags = 0
+            self.rig.drive(0.0, False, now)  # a new session starts disabled
             self._send(self.hello, now)
         elif isinstance(frame, Sample):
             self.served["readings"] += 1
@@ -180,36 +213,33 @@ class Emulator:
         elif isinstance(frame, Command):
             self.served["commands"] += 1
             self._last_command = now
-            limit = self.hello.command_limit
-            value = frame.value if math.isfinite(frame.value) else 0.0
-            self.command = min(max(value, -limit), limit)
-            if frame.enable and not self.enabled:
+            if frame.enable and not self.rig.enabled:
                 self.flags &= ~FLAGS["watchdog"]
-            self.enabled = bool(frame.enable) and not self.flags & FLAGS["watchdog"]
+            self.rig.drive(frame.value, bool(frame.enable) and not self.flags & FLAGS["watchdog"], now)
         elif isinstance(frame, Heartbeat):
             self._send(Heartbeat(frame.seq), now)
 
     def serve(self, duration: float = math.inf, stop=None) -> dict:
         """Play the rig for ``duration`` s of wall clock (or until ``stop()`` is true); what it served."""
-        self._t0 = time.monotonic()
-        self._steps = 0
-        self._last_command = self._t0
+        self.rig.t0 = time.monotonic()
+        self._last_command = self.rig.t0
         watchdog = WATCHDOG_PERIODS * self.plant.control_period
-        end = self._t0 + duration
+        end = self.rig.t0 + duration
+        h = self.rig.h
         while True:
             now = time.monotonic()
             if now >= end or (stop is not None and stop()):
                 break
-            wait = min(self.h, end - now, (self._out[0][0] - now) if self._out else self.h)
+            wait = min(h, end - now, (self._out[0][0] - now) if self._out else h)
             frame = self.side.receive(max(wait, 0.0))
             now = time.monotonic()
-            self._advance(now)
+            self.rig.advance(now)
             if frame is not None:
                 self._handle(frame, now)
             while self._out and self._out[0][0] <= now:
                 self.side.send(heapq.heappop(self._out)[2])
-            if self.enabled and now - self._last_command > watchdog:
-                self.enabled, self.command = False, 0.0
+            if self.rig.enabled and now - self._last_command > watchdog:
+                self.rig.drive(0.0, False, now)
                 self.flags |= FLAGS["watchdog"]
                 self.served["watchdog"] += 1
         return self.served

@@ -54,6 +54,9 @@ def check_hello(hello: Hello, plant: PlantParams, scale: CommandScale, where: st
     if not math.isclose(hello.period, plant.control_period, rel_tol=1e-4, abs_tol=1e-6):
         raise InvalidValue(f"the rig at {where} runs at a period of {hello.period * 1000:g} ms, the rig file at "
                            f"{plant.control_period * 1000:g} ms (control_period)")
+    if hello.mode != 0:
+        raise InvalidValue(f"the rig at {where} runs its own controller (on-board mode); invpend run drives a rig in "
+                           f"PC mode (build its firmware with INVPEND_MODE_PC)")
     if hello.command_unit != scale.unit:
         raise InvalidValue(f"the rig at {where} is commanded in {hello.command_unit}, the rig file in {scale.unit} "
                            f"([command] unit)")

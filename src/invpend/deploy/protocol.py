@@ -23,9 +23,9 @@ from cobs import cobs
 
 from invpend.errors import InvalidValue
 
-__all__ = ["COMMAND", "COMMAND_UNITS", "FLAGS", "HEARTBEAT", "HELLO", "HELLO_REQUEST", "PROTOCOL_VERSION", "READING",
-           "SAMPLE", "Command", "Frame", "FrameError", "Heartbeat", "Hello", "HelloRequest", "Reading", "Sample",
-           "StreamDecoder", "decode", "encode"]
+__all__ = ["COMMAND", "COMMAND_UNITS", "FLAGS", "HEARTBEAT", "HELLO", "HELLO_REQUEST", "MODES", "PROTOCOL_VERSION",
+           "READING", "SAMPLE", "Command", "Frame", "FrameError", "Heartbeat", "Hello", "HelloRequest", "Reading",
+           "Sample", "StreamDecoder", "decode", "encode"]
 
 PROTOCOL_VERSION = 1
 """The version a rig's hello states; a PC refuses a rig of another."""
@@ -35,6 +35,8 @@ HELLO_REQUEST, HELLO, SAMPLE, READING, COMMAND, HEARTBEAT = 0x01, 0x81, 0x02, 0x
 
 COMMAND_UNITS = ("N", "V", "duty")
 """The units a rig is commanded in, by their code in the hello (0, 1, 2)."""
+MODES = ("PC", "on-board")
+"""Who runs the controller, by its code in the hello (0, 1)."""
 
 FLAGS = {"end_low": 0x01, "end_high": 0x02, "fault": 0x04, "enabled": 0x08, "watchdog": 0x10}
 """A reading's flags: the end switch at the rail's negative and positive ends, a fault of the rig's (its driver's
@@ -93,19 +95,21 @@ class Hello(Frame):
     """What a command's value is in (:data:`COMMAND_UNITS`)."""
     command_limit: float = 1.0
     """The largest command the rig takes, in its unit; it clips beyond."""
+    mode: int = 0
+    """:data:`MODES`: 0, the PC runs the controller; 1, the rig runs its own (on-board) and the PC arms it."""
     kind: ClassVar[int] = HELLO
-    layout: ClassVar[str] = "<BIfffBf"
+    layout: ClassVar[str] = "<BIfffBfB"
 
     def payload(self) -> tuple:
         return (self.version, int(round(self.period * 1e6)), self.x_counts_per_m, self.theta_counts_per_rev,
-                self.theta_at_zero, COMMAND_UNITS.index(self.command_unit), self.command_limit)
+                self.theta_at_zero, COMMAND_UNITS.index(self.command_unit), self.command_limit, self.mode)
 
     @classmethod
     def unpack(cls, seq: int, fields: tuple) -> Hello:
-        version, period_us, xc, tc, zero, unit, limit = fields
+        version, period_us, xc, tc, zero, unit, limit, mode = fields
         if unit >= len(COMMAND_UNITS):
             raise FrameError(f"hello: unknown command unit {unit}")
-        return cls(seq, version, period_us * 1e-6, xc, tc, zero, COMMAND_UNITS[unit], limit)
+        return cls(seq, version, period_us * 1e-6, xc, tc, zero, COMMAND_UNITS[unit], limit, mode)
 
     def position(self, reading: Reading) -> tuple[float, float]:
         """(x in m, theta in rad, 0 upright) of a reading from this rig."""

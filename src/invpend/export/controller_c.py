@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from invpend.controllers.base import LawController
+from invpend.deploy.emulator import hello_of
+from invpend.deploy.protocol import COMMAND_UNITS
 from invpend.deploy.supervisor import Supervisor
 from invpend.export.traced import c_float, trace
 from invpend.host.files import atomic_write
@@ -69,6 +71,7 @@ def controller_c(name: str, rig: RigFile, rig_path: str, header_name: str) -> tu
     lines, fields, stores, output = trace(step, memory)
     plant, scale = rig.plant, rig.command
     limit = scale.limit(plant)
+    hello = hello_of(plant, scale)
     flops = sum(line.count(op) for line in lines for op in (" + ", " - ", " * ", " / "))
     calls = sum(line.count("f(") for line in lines)
     members = "\n".join(f"    {ctype} {field};" for field, ctype, _ in fields)
@@ -113,9 +116,14 @@ extern "C" {{
 
 #define INVPEND_PERIOD_S {c_float(plant.control_period)}
 #define INVPEND_COMMAND_UNIT "{scale.unit}"
+#define INVPEND_COMMAND_UNIT_CODE {COMMAND_UNITS.index(scale.unit)}  /* as the link's hello says it: 0 N, 1 V, 2 duty */
 #define INVPEND_COMMAND_GAIN {c_float(scale.gain)}
 #define INVPEND_COMMAND_LIMIT {c_float(limit)}
 #define INVPEND_TRACK_LIMIT_M {c_float(plant.track_limit)}
+/* the encoders, as the firmware counts them (firmware/): counts per metre and per turn, the angle of count 0 */
+#define INVPEND_X_COUNTS_PER_M {c_float(hello.x_counts_per_m)}
+#define INVPEND_THETA_COUNTS_PER_REV {c_float(hello.theta_counts_per_rev)}
+#define INVPEND_THETA_AT_ZERO {c_float(hello.theta_at_zero)}
 #define INVPEND_FAULT_NONE 0
 #define INVPEND_FAULT_INPUT 1
 #define INVPEND_FAULT_RAIL 2
