@@ -46,6 +46,7 @@ nav:
       - Robustness: guide/robustness.md
       - Your own rig: guide/own-rig.md
       - Deploying: guide/deploy.md
+      - On the microcontroller: guide/microcontroller.md
   - The rig link protocol: protocol.md
   - The task: task.md
   - Architecture: architecture.md
