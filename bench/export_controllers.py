@@ -17,7 +17,6 @@ plant and on the shared real rig's fit.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import subprocess
 import sys
 import tempfile
