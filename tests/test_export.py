@@ -207,3 +207,81 @@ def test_a_policy_behind_the_guard_exports_with_it(tmp_path):
     export(run, "onnx", tmp_path / "policy.onnx")
     got = ort.InferenceSession(str(tmp_path / "policy.onnx")).run(None, {"state": states})[0][:, 0]
     assert np.max(np.abs(got - want)) < 1e-3
+
+
+def _api(library):
+    lib = ctypes.CDLL(str(library))
+    lib.invpend_step.restype = ctypes.c_float
+    lib.invpend_step.argtypes = [ctypes.c_void_p, ctypes.c_float, ctypes.c_float]
+    lib.invpend_fault.argtypes = [ctypes.c_void_p]
+    memory = ctypes.create_string_buffer(4096)
+    lib.invpend_init(memory)
+    return lib, memory
+
+
+class APIPolicy(Controller):
+    """A policy through the controllers' C API: positions in, the command out (newtons here)."""
+
+    name = "c-api-policy"
+
+    def __init__(self, library):
+        self.lib, self.memory = _api(library)
+
+    def reset(self):
+        self.lib.invpend_init(self.memory)
+
+    def __call__(self, t, state):
+        return self.lib.invpend_step(self.memory, float(state[0]), float(state[2]))
+
+
+@needs_cc
+def test_a_policy_behind_the_controllers_api_agrees_with_python_step_by_step(untrained, tmp_path):
+    from invpend.deploy.supervisor import Supervisor
+    from invpend.rig.rigfile import CommandScale
+
+    run, cfg, _ = untrained
+    export(run, "c", tmp_path / "policy.c")
+    assert "float invpend_step(invpend_t *c, float x, float theta);" in (tmp_path / "policy.h").read_text()
+    c = APIPolicy(compile_c_library(tmp_path / "policy.c", tmp_path))
+    trajectory = simulate(c, cfg.plant, duration=5.0, estimate=True)
+    python = load_policy(run)
+    supervisor = Supervisor(cfg.plant, CommandScale())
+    c.reset()
+    previous, worst = None, 0.0
+    for x, _, theta, _ in trajectory.states[:-1]:
+        now = np.array([x, theta])
+        rates = np.zeros(2) if previous is None else (now - previous) / cfg.plant.control_period
+        previous = now
+        state = np.array([x, rates[0], theta, rates[1]])
+        expected = float(supervisor.limited(python(0.0, state), state, np))
+        worst = max(worst, abs(c(0.0, np.array([x, 0.0, theta, 0.0])) - expected))
+    assert worst < 1e-3 * cfg.plant.force_limit, worst
+
+
+@pytest.mark.slow
+@pytest.mark.learning
+@needs_cc
+def test_a_trained_policy_through_the_controllers_api_swings_up_and_holds(trained_run, tmp_path):
+    result, _ = trained_run
+    export(result.out, "c", tmp_path / "policy.c")
+    run = metrics(simulate(APIPolicy(compile_c_library(tmp_path / "policy.c", tmp_path)), duration=25.0,
+                           estimate=True))
+    assert run["balanced"] and not run["left_track"]
+
+
+def test_a_policy_exported_for_a_rig_of_another_period_is_refused_in_one_line(untrained, tmp_path, capsys):
+    from invpend.rig.params import PlantParams
+    from invpend.rig.rigfile import RigFile, write_rig
+
+    run, _, _ = untrained
+    rig = tmp_path / "rig.toml"
+    write_rig(rig, RigFile(PlantParams(control_period=0.01)))
+    assert main(["export", str(run), "--rig", str(rig), "--format", "c", "--out", str(tmp_path / "p.c")]) == 2
+    assert "the policy runs at 20 ms, the rig file" in capsys.readouterr().err
+
+
+def compile_c_library(c_file, tmp_path):
+    library = tmp_path / f"lib{c_file.stem}-api.so"
+    subprocess.run([CC, *FLAGS, "-shared", "-fPIC", str(c_file), "-o", str(library), "-lm"], check=True,
+                   capture_output=True, text=True)
+    return library

@@ -832,9 +832,8 @@ def cmd_export(args) -> int:
             raise UsageError("--controller exports for a rig: give --rig RIG.toml (its plant, period and command unit)")
         written = export_controller(args.controller, _rig_file(args), args.rig, args.format, args.out)
     else:
-        if args.rig is not None:
-            raise UsageError("--rig goes with --controller: a trained policy exports for the rig it was trained on")
-        written = export(args.run, args.format, args.out)
+        rig = _rig_file(args) if args.rig else None
+        written = export(args.run, args.format, args.out, rig, args.rig)
     if args.json:
         print(json.dumps({"format": args.format, "run": args.run, "written": [str(p) for p in written]}))
     else:
@@ -849,7 +848,8 @@ def _add_export(sub) -> None:
     ex.add_argument("--controller", metavar="NAME", help="a controller of the registry (pid, lqr, lqrd, energy-lqr, "
                     "energy-lqrd) as C99 for --rig's microcontroller: invpend_init/invpend_step/invpend_fault, in the "
                     "rig's command unit")
-    ex.add_argument("--rig", metavar="RIG.toml", help="with --controller: the rig it is designed and exported for")
+    ex.add_argument("--rig", metavar="RIG.toml", help="the rig it is exported for (its units, encoders and limits; "
+                    "with --controller also its design); a policy's default: the run's own rig file or plant")
     ex.add_argument("--format", required=True, help="onnx (policy.onnx) or c (policy.c and policy.h beside it)")
     ex.add_argument("--out", required=True, metavar="PATH", help="the file to write")
     ex.add_argument("--json", action="store_true", help="print the files written as JSON")

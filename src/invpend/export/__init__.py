@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from invpend.controllers.policy import PolicyController, load_policy
 from invpend.errors import InvalidValue, InvpendError, PolicyError, UsageError
@@ -76,8 +77,13 @@ def policy_folder(run_dir: str | Path) -> Path:
     return seeds[0]
 
 
-def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
-    """Write the policy of ``run_dir`` as ``fmt`` ('onnx': one file; 'c': ``out`` and its header beside it).
+def export(run_dir: str | Path, fmt: str, out: str | Path, rig: Any = None, rig_path: str | Path | None = None
+           ) -> list[Path]:
+    """Write the policy of ``run_dir`` as ``fmt`` ('onnx': one file; 'c': ``out`` and its header beside it). The C
+    holds ``invpend_policy`` and, around it, the controllers' API (``invpend_init``, ``invpend_step``,
+    ``invpend_fault``: :func:`invpend.export.controller_c.api_for_policy`) in the units of ``rig`` (a
+    :class:`~invpend.rig.rigfile.RigFile` read from ``rig_path``), by default of the run's own rig file, or of its plant
+    commanded in newtons.
 
     :return: the files written
     """
@@ -93,12 +99,30 @@ def export(run_dir: str | Path, fmt: str, out: str | Path) -> list[Path]:
     meta = policy_metadata(folder)
     try:
         if fmt == "c":
-            return write_c(policy, meta, out)
+            return write_c(policy, meta, out, _api(policy, folder, rig, rig_path))
         from invpend.export.onnx_graph import write_onnx  # onnx is an optional extra
 
         return write_onnx(policy, meta, out)
     except OSError as e:  # what the checks above cannot see ahead (a file system that refuses, /proc)
         raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
+
+
+def _api(policy: PolicyController, folder: Path, rig: Any, rig_path: str | Path | None) -> tuple[str, str] | None:
+    """The controllers' API around a policy, for ``rig`` or the run's own (None for a policy out of its run)."""
+    from invpend.export.controller_c import api_for_policy
+    from invpend.rig.rigfile import RigFile, load_rig
+
+    if rig is None:
+        try:
+            cfg = load_toml(folder / "config.toml")
+        except InvpendError:
+            return None
+        rig_path = cfg.rig or "none (the run's plant, commanded in newtons)"
+        rig = load_rig(cfg.rig) if cfg.rig else RigFile(cfg.plant)
+    if abs(rig.plant.control_period - policy.control_period) > 1e-9:
+        raise InvalidValue(f"the policy runs at {policy.control_period * 1000:g} ms, the rig file {rig_path} at "
+                           f"{rig.plant.control_period * 1000:g} ms: export it for the rig it was trained for")
+    return api_for_policy(policy, rig, str(rig_path))
 
 
 def _guard_words(cfg) -> str:

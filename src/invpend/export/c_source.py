@@ -36,7 +36,8 @@ def cost(policy: PolicyController) -> tuple[int, int]:
     return 4 * params, macs
 
 
-def header(policy: PolicyController, meta: dict, name: str) -> str:
+def header(policy: PolicyController, meta: dict, name: str, api: str = "") -> str:
+    """The header of the policy's C; ``api``: declarations to add (the controllers' API around it)."""
     flash, macs = cost(policy)
     guard = "INVPEND_POLICY_H"
     measured, inputs = "positions" if policy.estimates_velocities else "state", _inputs_doc(policy)
@@ -69,7 +70,7 @@ extern "C" {{
 #define INVPEND_POLICY_PAST_COMMANDS {policy.past_commands}
 
 float invpend_policy({_signature(policy)});
-
+{api}
 #ifdef __cplusplus
 }}
 #endif
@@ -198,12 +199,16 @@ float invpend_policy({_signature(policy)})
 """
 
 
-def write_c(policy: PolicyController, meta: dict, out: Path) -> list[Path]:
-    """``out`` (``policy.c``) and its header beside it (``policy.h``)."""
+def write_c(policy: PolicyController, meta: dict, out: Path, api: tuple[str, str] | None = None) -> list[Path]:
+    """``out`` (``policy.c``) and its header beside it (``policy.h``); with ``api`` (header and source lines:
+    :func:`invpend.export.controller_c.api_for_policy`), the controllers' API around the policy as well."""
     out = Path(out)
     head = out.with_suffix(".h")
     text_h = header(policy, meta, head.name)
     text_c = source(policy, head.name)
+    if api is not None:
+        text_h = header(policy, meta, head.name, api[0])
+        text_c += api[1]
     atomic_write(head, lambda f: f.write(text_h.encode()))
     atomic_write(out, lambda f: f.write(text_c.encode()))
     return [out, head]

@@ -27,7 +27,7 @@ from invpend.export.traced import c_float, trace
 from invpend.host.files import atomic_write
 from invpend.rig.rigfile import RigFile
 
-__all__ = ["controller_c", "python_step", "write_controller_c"]
+__all__ = ["api_for_policy", "controller_c", "python_step", "supervisor_lines", "write_controller_c"]
 
 
 def _law_and_memory(name: str, rig: RigFile) -> tuple[Any, Any, Any]:
@@ -171,20 +171,7 @@ int invpend_fault(const invpend_t *c)
 float invpend_step(invpend_t *c, float x, float theta)
 {{
     float s0, s1, s2, s3;
-    if (c->fault != INVPEND_FAULT_NONE) return 0.0f;
-    if (!isfinite(x) || !isfinite(theta)) {{
-        c->fault = INVPEND_FAULT_INPUT;
-        return 0.0f;
-    }}
-    if (fabsf(x) > INVPEND_TRACK_LIMIT_M) {{
-        c->fault = INVPEND_FAULT_RAIL;
-        return 0.0f;
-    }}
-    s0 = x;
-    s1 = c->started ? (x - c->last_x) * (1.0f / INVPEND_PERIOD_S) : 0.0f;
-    s2 = theta;
-    s3 = c->started ? (theta - c->last_theta) * (1.0f / INVPEND_PERIOD_S) : 0.0f;
-    c->last_x = x;
+{PROLOGUE}    c->last_x = x;
     c->last_theta = theta;
     c->started = 1;
     {{
@@ -211,3 +198,119 @@ def write_controller_c(name: str, rig: RigFile, rig_path: str, out: Path) -> lis
     atomic_write(head, lambda f: f.write(text_h.encode()))
     atomic_write(out, lambda f: f.write(text_c.encode()))
     return [out, head]
+
+
+def supervisor_lines(rig: RigFile) -> tuple[list[str], str]:
+    """(the C lines, the command's expression) of ``invpend run``'s supervisor applied to a C variable ``force`` (N) at
+    the state ``s0`` to ``s3``, traced from :meth:`~invpend.deploy.supervisor.Supervisor.limited`."""
+    from invpend.export.traced import C, Scalar, Trace, Vector, _code, _needed
+
+    t = Trace()
+    state = Vector(t, [Scalar(t, f"s{i}") for i in range(4)])
+    command = Supervisor(rig.plant, rig.command).limited(Scalar(t, "force"), state, C)
+    return _needed(t.lines, [_code(command)]), _code(command)
+
+
+PROLOGUE = """    if (c->fault != INVPEND_FAULT_NONE) return 0.0f;
+    if (!isfinite(x) || !isfinite(theta)) {
+        c->fault = INVPEND_FAULT_INPUT;
+        return 0.0f;
+    }
+    if (fabsf(x) > INVPEND_TRACK_LIMIT_M) {
+        c->fault = INVPEND_FAULT_RAIL;
+        return 0.0f;
+    }
+    s0 = x;
+    s1 = c->started ? (x - c->last_x) * (1.0f / INVPEND_PERIOD_S) : 0.0f;
+    s2 = theta;
+    s3 = c->started ? (theta - c->last_theta) * (1.0f / INVPEND_PERIOD_S) : 0.0f;
+"""
+
+
+def api_for_policy(policy: Any, rig: RigFile, rig_path: str) -> tuple[str, str]:
+    """(the header's lines, the source's lines) that put a policy's ``invpend_policy`` behind the controllers' API
+    (``invpend_t``, ``invpend_init``, ``invpend_step``, ``invpend_fault``), in ``rig``'s units, with the same
+    estimator and supervisor as :func:`controller_c`."""
+    plant, scale = rig.plant, rig.command
+    hello = hello_of(plant, scale)
+    lines, command = supervisor_lines(rig)
+    k = policy.past_commands
+    past = f"    float past_forces[{k}];      /* the policy's last forces, newest first */\n" if k else ""
+    header = f"""
+/* The controllers' API (as `invpend export --controller` writes it), for the rig file {_safe(rig_path)}:
+ * invpend_step(c, x in m, theta in rad) once a period returns the command in {scale.unit} ({scale.gain:g} N a
+ * {scale.unit}, within +-INVPEND_COMMAND_LIMIT), the velocities estimated inside (backward differences), then the
+ * policy (behind its own guard, if it has one), then the supervisor of invpend run: the force limit and the rail's
+ * software limit. A NaN or infinite input, or the cart beyond the rail, commands 0 and latches a fault. */
+#define INVPEND_PERIOD_S INVPEND_POLICY_PERIOD_S
+#define INVPEND_COMMAND_UNIT "{scale.unit}"
+#define INVPEND_COMMAND_UNIT_CODE {COMMAND_UNITS.index(scale.unit)}
+#define INVPEND_COMMAND_GAIN {c_float(scale.gain)}
+#define INVPEND_COMMAND_LIMIT {c_float(scale.limit(plant))}
+#define INVPEND_TRACK_LIMIT_M {c_float(plant.track_limit)}
+#define INVPEND_X_COUNTS_PER_M {c_float(hello.x_counts_per_m)}
+#define INVPEND_THETA_COUNTS_PER_REV {c_float(hello.theta_counts_per_rev)}
+#define INVPEND_THETA_AT_ZERO {c_float(hello.theta_at_zero)}
+#define INVPEND_FAULT_NONE 0
+#define INVPEND_FAULT_INPUT 1
+#define INVPEND_FAULT_RAIL 2
+
+typedef struct {{
+    float last_x, last_theta;
+    int started;
+    int fault;
+{past}}} invpend_t;
+
+void invpend_init(invpend_t *c);
+float invpend_step(invpend_t *c, float x, float theta);
+int invpend_fault(const invpend_t *c);
+"""
+    if policy.estimates_velocities:
+        call = """    {
+        float positions[2], past_positions[2];
+        positions[0] = x;
+        positions[1] = theta;
+        past_positions[0] = c->started ? c->last_x : x;
+        past_positions[1] = c->started ? c->last_theta : theta;
+        force = invpend_policy(positions, past_positions""" + (", c->past_forces" if k else "") + """);
+    }
+"""
+    else:
+        call = """    {
+        float state[4];
+        state[0] = s0;
+        state[1] = s1;
+        state[2] = s2;
+        state[3] = s3;
+        force = invpend_policy(state""" + (", c->past_forces" if k else "") + """);
+    }
+"""
+    clear = f"    for (k = 0; k < {k}; ++k) c->past_forces[k] = 0.0f;\n" if k else ""
+    body = "\n        ".join(lines)
+    source = f"""
+void invpend_init(invpend_t *c)
+{{
+{"    int k;" + chr(10) if k else ""}    c->last_x = 0.0f;
+    c->last_theta = 0.0f;
+    c->started = 0;
+    c->fault = INVPEND_FAULT_NONE;
+{clear}}}
+
+int invpend_fault(const invpend_t *c)
+{{
+    return c->fault;
+}}
+
+float invpend_step(invpend_t *c, float x, float theta)
+{{
+    float s0, s1, s2, s3, force;
+{PROLOGUE}{call}    c->last_x = x;
+    c->last_theta = theta;
+    c->started = 1;
+    {{
+        {body}
+        return fminf(fmaxf({command}, -INVPEND_COMMAND_LIMIT), INVPEND_COMMAND_LIMIT);
+    }}
+}}
+"""
+    return header, source
