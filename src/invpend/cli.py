@@ -827,6 +827,8 @@ def cmd_export(args) -> int:
 
     if (args.run is None) == (args.controller is None):
         raise UsageError("give a run folder DIR (its trained policy) or --controller NAME --rig RIG.toml, one of them")
+    if args.controller is not None and args.controller.startswith("policy:") and args.run is None:
+        args.run, args.controller = args.controller.split(":", 1)[1], None  # a trained policy, as simulate names it
     if args.controller is not None:
         if args.rig is None:
             raise UsageError("--controller exports for a rig: give --rig RIG.toml (its plant, period and command unit)")
@@ -847,7 +849,7 @@ def _add_export(sub) -> None:
                     help="a run folder, or one seed-N folder of a run of several seeds")
     ex.add_argument("--controller", metavar="NAME", help="a controller of the registry (pid, lqr, lqrd, energy-lqr, "
                     "energy-lqrd) as C99 for --rig's microcontroller: invpend_init/invpend_step/invpend_fault, in the "
-                    "rig's command unit")
+                    "rig's command unit; policy:DIR is the run folder DIR")
     ex.add_argument("--rig", metavar="RIG.toml", help="the rig it is exported for (its units, encoders and limits; "
                     "with --controller also its design); a policy's default: the run's own rig file or plant")
     ex.add_argument("--format", required=True, help="onnx (policy.onnx) or c (policy.c and policy.h beside it)")

@@ -160,8 +160,9 @@ def test_the_generated_file_is_the_same_for_the_same_inputs_and_its_header_says_
 
 @pytest.mark.parametrize(("argv", "needle"), [
     (["export", "--controller", "lqr", "--format", "c", "--out", "x.c"], "give --rig"),
-    (["export", "--controller", "policy:runs/x", "--rig", "RIG", "--format", "c", "--out", "x.c"],
+    (["export", "--controller", "open-loop", "--rig", "RIG", "--format", "c", "--out", "x.c"],
      "the controllers with a law to export are"),
+    (["export", "--controller", "policy:/nonexistent-run", "--format", "c", "--out", "x.c"], "no such run folder"),
     (["export", "--controller", "lqr", "--rig", "RIG", "--format", "onnx", "--out", "x.onnx"], "exports as C"),
     (["export", "--controller", "lqr", "--rig", "RIG", "--format", "c", "--out", "x.onnx"], "name it .c"),
     (["export", "RUN", "--controller", "lqr", "--rig", "RIG", "--format", "c", "--out", "x.c"], "one of them"),

@@ -37,8 +37,8 @@ def _law_and_memory(name: str, rig: RigFile) -> tuple[Any, Any, Any]:
         from invpend.errors import InvalidValue
 
         laws = ", ".join(n for n in CONTROLLERS if n != "open-loop")
-        raise InvalidValue(f"--controller {name}: the controllers with a law to export are {laws} (a trained policy "
-                           f"exports from its run folder: invpend export DIR)")
+        raise InvalidValue(f"--controller {name}: the controllers with a law to export are {laws}, and policy:DIR (a "
+                           f"trained policy's run folder)")
     controller = make_controller(name, rig.plant)
     assert isinstance(controller, LawController)  # every registered controller but the open loop has a law
     return controller, controller.law(), controller.initial_memory()
