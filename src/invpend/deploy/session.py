@@ -29,6 +29,10 @@ def read_signal(path: str | Path, period: float, limit: float, unit: str) -> np.
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
             rows = list(csv.reader(f))
+    except FileNotFoundError:
+        raise InvalidValue(f"signal {path} does not exist") from None
+    except IsADirectoryError:
+        raise InvalidValue(f"signal {path} is a folder") from None
     except (UnicodeDecodeError, csv.Error) as e:
         raise InvalidValue(f"signal {path} is not a CSV text file: {e}") from None
     if not rows or [c.strip() for c in rows[0]][:2] != ["t", "command"]:
