@@ -285,3 +285,13 @@ def compile_c_library(c_file, tmp_path):
     subprocess.run([CC, *FLAGS, "-shared", "-fPIC", str(c_file), "-o", str(library), "-lm"], check=True,
                    capture_output=True, text=True)
     return library
+
+
+@needs_cc
+def test_a_run_whose_path_holds_a_comments_end_still_exports_c_that_compiles(untrained, tmp_path):
+    run, _, _ = untrained
+    odd = tmp_path / "odd *" / "/ run"
+    shutil.copytree(run, odd)
+    export(odd, "c", tmp_path / "policy.c")
+    assert "*/ run" not in (tmp_path / "policy.h").read_text()
+    compile_c_library(tmp_path / "policy.c", tmp_path)

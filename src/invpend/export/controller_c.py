@@ -23,6 +23,7 @@ from invpend.controllers.base import LawController
 from invpend.deploy.emulator import hello_of
 from invpend.deploy.protocol import COMMAND_UNITS
 from invpend.deploy.supervisor import Supervisor
+from invpend.export.c_source import comment_safe as _safe
 from invpend.export.traced import c_float, trace
 from invpend.host.files import atomic_write
 from invpend.rig.rigfile import RigFile
@@ -57,11 +58,6 @@ def python_step(name: str, rig: RigFile) -> tuple[Any, Any]:
         return memory, supervisor.limited(force, state, namespace(state))
 
     return step, memory
-
-
-def _safe(text: str) -> str:
-    """A line for a C comment: nothing that ends it, nothing that is not printable ASCII."""
-    return "".join(c if " " <= c <= "~" else "?" for c in str(text)).replace("*/", "* /")
 
 
 def controller_c(name: str, rig: RigFile, rig_path: str, header_name: str) -> tuple[str, str]:
