@@ -290,7 +290,7 @@ def compile_c_library(c_file, tmp_path):
 @needs_cc
 def test_a_run_whose_path_holds_a_comments_end_still_exports_c_that_compiles(untrained, tmp_path):
     run, _, _ = untrained
-    odd = tmp_path / "odd *" / "/ run"
+    odd = tmp_path / "odd *" / " run"  # the path holds "*/"
     shutil.copytree(run, odd)
     export(odd, "c", tmp_path / "policy.c")
     assert "*/ run" not in (tmp_path / "policy.h").read_text()
