@@ -25,7 +25,7 @@ import pytest
 
 from invpend.rig.params import PlantParams
 
-SHARED_RUNS = ("trained_run", "patient_guarded_run")
+SHARED_RUNS = ("trained_run", "patient_guarded_run", "efficient_run")
 """The session's training runs that tests of several files share."""
 LONGEST_FIRST = ("tests/test_report.py", *SHARED_RUNS)
 """The groups of tests that take longest, started first so that no worker is left with one at the end."""
@@ -82,6 +82,17 @@ def patient_guarded_run(tmp_path_factory):
 
     cfg = SETUPS["nominal-patience"].config()
     return train(cfg, tmp_path_factory.mktemp("patient") / "run"), cfg
+
+
+@pytest.fixture(scope="session")
+def efficient_run(tmp_path_factory):
+    """Improved DDPG, ``--preset efficient``, stopped at its first controller (the setup ``efficient``): a policy
+    that holds the validation suite. Shared by the learning test and the rig's (``tests/deploy``)."""
+    from learning_setups import SETUPS
+
+    from invpend.runs.runner import train
+
+    return train(SETUPS["efficient"].config(), tmp_path_factory.mktemp("efficient") / "run")
 
 
 @pytest.fixture

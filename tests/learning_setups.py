@@ -96,7 +96,10 @@ MEASURED: dict[str, dict[str, list[int | None]]] = {
     "randomised-commands": {"native": [5, 12, 6, 9, 7, 7, 10, 5, 20, 14],
                             "AVX": [7, 8, 8, 14, 10, 6, 12, 5, 42, 12]},
     # guarded, scored after every successful episode; the kept policy held all 32 of the suite's episodes on 19 of
-    # the 20, 27 on native seed 3 (scored every 5 episodes on the five-episode suite before, they stopped at native
+    # the 20, 27 on native seed 3; on an AMD EPYC with AVX-512 (2026-12-25) it held natively 23 32 32 17 32 15 32 32
+    # 32 32 and with AVX 32 32 32 29 32 30 32 26 32 32, stopping at native 6 15 12 10 20 10 17 13 18 17 and AVX 22 14
+    # 15 10 13 14 15 10 22 16: the held count of one seed's kept policy is a draw from a wide distribution, whose
+    # worst measured is 15 (scored every 5 episodes on the five-episode suite before, they stopped at native
     # 20 30 15 30 45 30 30 20 35 30 and AVX 30 25 40 25 25 25 30 25 45 30); their first successes are the setup
     # guard's, episode for episode
     "nominal-patience": {"native": [15, 13, 12, 13, 14, 18, 19, 16, 15, 14],
@@ -121,7 +124,7 @@ Intel Xeon with AVX-512 for ``nominal`` and ``sac``, an AMD EPYC with AVX2 for t
 SETUPS: dict[str, Setup] = {
     "nominal": Nominal(seed=0, budget=160),
     "randomised-commands": Randomised(seed=1, budget=70, past_commands=RANDOMISED_PAST_COMMANDS, track_guard=True),
-    "nominal-patience": Nominal(seed=0, budget=40, patience=2, kept_holds=27, track_guard=True),
+    "nominal-patience": Nominal(seed=0, budget=40, patience=2, kept_holds=12, track_guard=True),
     "sac": Nominal(seed=0, budget=90, agent="sac"),
     "guard": Nominal(seed=0, budget=30, track_guard=True),
     "efficient": Nominal(seed=0, budget=50, preset="efficient", stop="controller"),

@@ -84,7 +84,7 @@ def test_with_the_track_guarded_it_learns_in_a_few_episodes(patient_guarded_run)
     assert m["balanced"] and m["swing_up_time"] <= 5.0 and not m["left_track"]
 
 
-def test_the_efficient_preset_learns_a_controller_in_a_few_episodes(tmp_path):
+def test_the_efficient_preset_learns_a_controller_in_a_few_episodes(efficient_run):
     """Improved DDPG with ``--preset efficient`` (the fast preset, the track's ends guarded in the training
     episodes, hidden layers of 64 and 64), seed 0 of the setup ``efficient``, stopped at the first controller: within
     its budget (derived from 10 seeds on two instruction sets), and its policy file, 64 and 64 wide, run by the
@@ -97,11 +97,10 @@ def test_the_efficient_preset_learns_a_controller_in_a_few_episodes(tmp_path):
     from invpend.evaluation.simulate import simulate
     from invpend.rig.disturbances import Recorded
     from invpend.rig.params import PlantParams
-    from invpend.runs.runner import train
     from invpend.training.validation import EPISODES, suite
 
     setup = SETUPS["efficient"]
-    result = train(setup.config(), tmp_path / "efficient")
+    result = efficient_run
     assert result.stopped_by == "controller", f"no controller in {len(result.rows)} episodes"
     assert result.first_controller <= setup.budget
     policy = load_policy(result.out)

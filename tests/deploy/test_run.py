@@ -65,8 +65,9 @@ def test_energy_lqr_swings_up_and_holds_an_emulated_rig_through_a_lossy_late_lin
     assert summary["round_trip"]["p50_ms"] > 1000 * period  # the latency was there
 
 
-def test_a_kept_policy_holds_the_emulated_paper_plant_through_a_lossy_late_link(tmp_path, patient_guarded_run):
-    run, cfg = patient_guarded_run
+def test_a_kept_policy_holds_the_emulated_paper_plant_through_a_lossy_late_link(tmp_path, efficient_run):
+    """The efficient preset's kept policy, a controller of the validation suite, trained without the link."""
+    run = efficient_run
     path = tmp_path / "paper.toml"
     write_rig(path, RigFile(PlantParams()))
     with emulated(path, *_lossy(0.02)) as (link, _):
