@@ -1,7 +1,7 @@
 """The real-time loop's timing over UDP loopback to the emulator: ``invpend run`` against ``invpend emulate`` on the
 paper's plant at 50 Hz, 200 Hz and 1 kHz, with energy-lqr and (at the policy's own 20 ms) a trained policy.
 
-    python bench/rig_link.py [--seconds 10] [--policy RUN_DIR]
+    python bench/rig_link.py [--seconds 10] [--repeats 3] [--policy RUN_DIR]
 
 Reported per rate: the period's start error (how late the loop woke after its deadline) and the round trip (the
 sample's request to its reading), p50/p99/max, each also as a share of the period, and the rows lost. The emulator
@@ -11,7 +11,12 @@ is trained first (about half a minute) and its policy used.
 
 Beside each rate, the floor: the same deadline loop alone (the sleep, then the spin to the deadline), with no link
 and no controller, run in the same minute, which says how much of the start error is this machine's scheduler (a
-shared virtual machine's wake-ups come late by milliseconds at times).
+shared virtual machine's wake-ups come late by milliseconds at times). Each row is repeated ``--repeats`` times, the
+rows interleaved so that the machine's moments fall on all alike; the figures are the medians over the repeats, with
+the range of the p99 beside them.
+
+The loop asks for real-time scheduling (SCHED_FIFO) as ``invpend run`` does, and so does the emulator;
+``--no-realtime`` measures without it.
 
 Goal (issue 50): the start error's p99 at most 10 % of the period at 200 Hz and below; 1 kHz reported as it is.
 """
@@ -28,15 +33,15 @@ from pathlib import Path
 
 import numpy as np
 
-from invpend.deploy.loop import _sleep_until
+from invpend.deploy.loop import _sleep_until, realtime
 from invpend.deploy.session import run
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import RigFile, load_rig, write_rig
 
 
-def emulated_run(rig: Path, controller: str, seconds: float, log: Path) -> dict:
+def emulated_run(rig: Path, controller: str, seconds: float, log: Path, flags: list[str]) -> dict:
     proc = subprocess.Popen([sys.executable, "-m", "invpend", "emulate", "--rig", str(rig), "--link",
-                             "udp:127.0.0.1:0"], stdout=subprocess.PIPE, text=True)
+                             "udp:127.0.0.1:0", *flags], stdout=subprocess.PIPE, text=True)
     try:
         link = re.search(r" on (\S+) \(", proc.stdout.readline()).group(1)
         return run(load_rig(rig), link, seconds, log, controller).summary()
@@ -67,32 +72,54 @@ def trained_policy(folder: Path) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="each run's length (default 10)")
+    ap.add_argument("--repeats", type=int, default=3, help="each row's runs (default 3)")
     ap.add_argument("--policy", type=Path, help="a run folder whose policy runs at 50 Hz (default: train one)")
+    ap.add_argument("--no-realtime", action="store_true", help="measure without asking for SCHED_FIFO (as "
+                    "invpend run --no-realtime; the emulator likewise)")
     args = ap.parse_args()
+    refused = "not asked" if args.no_realtime else realtime()
+    print(f"scheduling: {'SCHED_FIFO' if refused is None else refused}\n")
+    flags = ["--no-realtime"] if args.no_realtime else []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         policy = args.policy or trained_policy(folder)
-        print("| rate | controller | start error p50 / p99 / max, ms | p99 / period | round trip p50 / p99 / max, ms "
-              "| rows | lost | balanced | ended |")
+        print("| rate | controller | start error p50 / p99 / max, ms (median) | p99 range, ms | p99 / period | round "
+              "trip p50 / p99, ms | rows lost | balanced | runs to their end |")
         print("|---|---|---|---|---|---|---|---|---|")
         for period in (0.02, 0.005, 0.001):
             rig = folder / f"rig-{period}.toml"
             write_rig(rig, RigFile(PlantParams(control_period=period)))
-            controllers = ["energy-lqr"] + ([f"policy:{policy}"] if period == 0.02 else [])
-            e = floor(period, args.seconds)
-            print(f"| {1 / period:g} Hz | (the bare deadline loop) | {np.percentile(e, 50):.3f} / "
-                  f"{np.percentile(e, 99):.3f} / {e.max():.2f} | {np.percentile(e, 99) / (1000 * period):.1%} | | | | |"
-                  " |", flush=True)
-            for controller in controllers:
-                s = emulated_run(rig, controller, args.seconds, folder / "run.csv")
-                e, r = s["start_error"], s["round_trip"]
+            rows: dict[str, list] = {"(the bare deadline loop)": [], "energy-lqr": []}
+            if period == 0.02:
+                rows[f"policy:{policy}"] = []
+            for _ in range(args.repeats):
+                for controller, runs in rows.items():
+                    if controller.startswith("("):
+                        e = floor(period, args.seconds)
+                        runs.append({"start_error": {"p50_ms": np.percentile(e, 50), "p99_ms": np.percentile(e, 99),
+                                                     "max_ms": e.max()}})
+                    else:
+                        runs.append(emulated_run(rig, controller, args.seconds, folder / "run.csv", flags))
+            for controller, runs in rows.items():
                 name = "policy (improved DDPG, fast)" if controller.startswith("policy:") else controller
-                print(f"| {1 / period:g} Hz | {name} | {e['p50_ms']:.3f} / {e['p99_ms']:.3f} / {e['max_ms']:.2f} | "
-                      f"{e['p99_ms'] / (1000 * period):.1%} | {r['p50_ms']:.3f} / {r['p99_ms']:.3f} / "
-                      f"{r['max_ms']:.2f} | {s['rows']} | {s['lost']} | {'yes' if s['balanced'] else 'no'} | "
-                      f"{s['ended']} |",
-                      flush=True)
+                print(f"| {1 / period:g} Hz | {name} | " + _row(runs, period) + " |", flush=True)
 
+
+def _row(runs: list[dict], period: float) -> str:
+    def median(key: str, field: str) -> float:
+        return float(np.median([r[key][field] for r in runs]))
+
+    p99 = [r["start_error"]["p99_ms"] for r in runs]
+    cells = [f"{median('start_error', 'p50_ms'):.3f} / {median('start_error', 'p99_ms'):.3f} / "
+             f"{median('start_error', 'max_ms'):.2f}", f"{min(p99):.3f}-{max(p99):.3f}",
+             f"{median('start_error', 'p99_ms') / (1000 * period):.1%}"]
+    if "round_trip" not in runs[0]:
+        return " | ".join(cells + ["", "", "", ""])
+    cells += [f"{median('round_trip', 'p50_ms'):.3f} / {median('round_trip', 'p99_ms'):.3f}",
+              f"{sum(r['lost'] for r in runs)} of {sum(r['rows'] for r in runs)}",
+              f"{sum(r['balanced'] for r in runs)} of {len(runs)}",
+              f"{sum(r['ended'] == 'duration' for r in runs)} of {len(runs)}"]
+    return " | ".join(cells)
 
 if __name__ == "__main__":
     main()

@@ -884,6 +884,12 @@ def cmd_run(args) -> int:
         for note in notes:
             print(f"note: {note}", file=err)
 
+    if not args.no_realtime:
+        from invpend.deploy.loop import realtime
+
+        refused = realtime()
+        if refused:
+            print(f"note: {refused}", file=err)
     try:
         result = run(rig, args.link, args.duration, args.log, args.controller, args.play, not args.no_guard,
                      progress, announce)
@@ -922,6 +928,8 @@ def _add_run(sub) -> None:
                     "with the loop's own columns")
     rn.add_argument("--no-guard", action="store_true", help="no software limit at the rail (the end switches still "
                     "stop the run)")
+    rn.add_argument("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) scheduling, "
+                    "which the loop asks for by default")
     rn.add_argument("--json", action="store_true", help="print the summary as JSON")
     rn.set_defaults(func=cmd_run)
 
@@ -939,6 +947,12 @@ def cmd_emulate(args) -> int:
         except ImportError:
             raise UsageError("--engine mujoco needs mujoco: pip install 'invpend[compare]'") from None
     side = open_rig_side(args.link)
+    if not args.no_realtime:
+        from invpend.deploy.loop import realtime
+
+        refused = realtime()
+        if refused:
+            print(f"note: {refused}", file=sys.stderr)
     try:
         emulator = Emulator(plant, rig.command, side, effects, args.engine)
         print(f"emulating {args.rig} on {side.where} ({args.engine}; Ctrl-C ends it)", flush=True)
@@ -966,6 +980,7 @@ def _add_emulate(sub) -> None:
     em.add_argument("--seed", type=_count, default=0, help="which frames are lost, and the jitter's draws")
     em.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="end after this long (default: "
                     "until Ctrl-C)")
+    em.add_argument("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) scheduling")
     em.set_defaults(func=cmd_emulate)
 
 

@@ -31,7 +31,7 @@ from invpend.errors import InvalidValue
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import CommandScale, RigFile
 
-__all__ = ["LOG_COLUMNS", "RunResult", "check_hello", "connect", "drive", "settle"]
+__all__ = ["LOG_COLUMNS", "REALTIME_PRIORITY", "RunResult", "check_hello", "connect", "drive", "realtime", "settle"]
 
 LOG_COLUMNS = ("t", "command", "x", "theta", "lost", "start_error_s", "round_trip_s", "supervisor")
 """A run's log: ``invpend identify``'s four columns (s, the rig's unit, m, rad with the rig's zero and sign), then the
@@ -198,6 +198,25 @@ class _Log:
 SPIN = 3e-4
 """The last seconds before a deadline are spun, not slept: a sleep's (or a select's) wake-up is later than that by
 up to a few tenths of a millisecond."""
+
+
+REALTIME_PRIORITY = 50
+"""The SCHED_FIFO priority a real-time loop asks for (1-99; the kernel's own threads run at 50 and up)."""
+
+
+def realtime(priority: int = REALTIME_PRIORITY) -> str | None:
+    """Ask Linux to run this process's threads first-in first-out at ``priority``, as a real-time loop needs (on this
+    machine the deadline loop's p99 lateness fell from about 0.1 ms to 3 us with it); a note of why not, where it is
+    refused (another system, or no right to it: root or CAP_SYS_NICE), else None. A process-wide change: the command
+    line asks for it (``invpend run``, ``invpend emulate``), the library never unasked."""
+    if not hasattr(os, "sched_setscheduler"):
+        return "real-time scheduling is not available here: timing as the scheduler gives it"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as e:
+        return f"real-time priority refused ({e.strerror or e}; run as root or with CAP_SYS_NICE): timing as the " \
+               f"scheduler gives it"
+    return None
 
 
 def _sleep_until(deadline: float) -> None:
