@@ -220,6 +220,8 @@ PROLOGUE = """    if (c->fault != INVPEND_FAULT_NONE) return 0.0f;
     s1 = c->started ? (x - c->last_x) * (1.0f / INVPEND_PERIOD_S) : 0.0f;
     s2 = theta;
     s3 = c->started ? (theta - c->last_theta) * (1.0f / INVPEND_PERIOD_S) : 0.0f;
+    (void)s2; /* the state's every entry is set; a law (a policy estimating its own velocities) may read fewer */
+    (void)s3;
 """
 
 
