@@ -15,8 +15,8 @@ shared virtual machine's wake-ups come late by milliseconds at times). Each row 
 rows interleaved so that the machine's moments fall on all alike; the figures are the medians over the repeats, with
 the range of the p99 beside them.
 
-The loop asks for real-time scheduling (SCHED_FIFO) as ``invpend run`` does, and so does the emulator;
-``--no-realtime`` measures without it.
+The loop asks for real-time scheduling (SCHED_FIFO) as ``invpend run`` does (the emulator, whose physics keeps a
+core busy, runs as the scheduler gives it); ``--no-realtime`` measures without it.
 
 Goal (issue 50): the start error's p99 at most 10 % of the period at 200 Hz and below; 1 kHz reported as it is.
 """
@@ -33,18 +33,18 @@ from pathlib import Path
 
 import numpy as np
 
-from invpend.deploy.loop import _sleep_until, realtime
+from invpend.deploy.loop import _sleep_until, real_time
 from invpend.deploy.session import run
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import RigFile, load_rig, write_rig
 
 
-def emulated_run(rig: Path, controller: str, seconds: float, log: Path, flags: list[str]) -> dict:
+def emulated_run(rig: Path, controller: str, seconds: float, log: Path, realtime: bool) -> dict:
     proc = subprocess.Popen([sys.executable, "-m", "invpend", "emulate", "--rig", str(rig), "--link",
-                             "udp:127.0.0.1:0", *flags], stdout=subprocess.PIPE, text=True)
+                             "udp:127.0.0.1:0"], stdout=subprocess.PIPE, text=True)
     try:
         link = re.search(r" on (\S+) \(", proc.stdout.readline()).group(1)
-        return run(load_rig(rig), link, seconds, log, controller).summary()
+        return run(load_rig(rig), link, seconds, log, controller, realtime=realtime).summary()
     finally:
         proc.terminate()
         proc.wait(10)
@@ -77,9 +77,9 @@ def main() -> None:
     ap.add_argument("--no-realtime", action="store_true", help="measure without asking for SCHED_FIFO (as "
                     "invpend run --no-realtime; the emulator likewise)")
     args = ap.parse_args()
-    refused = "not asked" if args.no_realtime else realtime()
-    print(f"scheduling: {'SCHED_FIFO' if refused is None else refused}\n")
-    flags = ["--no-realtime"] if args.no_realtime else []
+    with real_time(not args.no_realtime) as refused:  # the bare loop's; each run asks for its own
+        pass
+    print(f"scheduling: {'as the scheduler gives it' if args.no_realtime else refused or 'SCHED_FIFO'}\n")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         policy = args.policy or trained_policy(folder)
@@ -95,11 +95,13 @@ def main() -> None:
             for _ in range(args.repeats):
                 for controller, runs in rows.items():
                     if controller.startswith("("):
-                        e = floor(period, args.seconds)
+                        with real_time(not args.no_realtime):
+                            e = floor(period, args.seconds)
                         runs.append({"start_error": {"p50_ms": np.percentile(e, 50), "p99_ms": np.percentile(e, 99),
                                                      "max_ms": e.max()}})
                     else:
-                        runs.append(emulated_run(rig, controller, args.seconds, folder / "run.csv", flags))
+                        runs.append(emulated_run(rig, controller, args.seconds, folder / "run.csv",
+                                                 not args.no_realtime))
             for controller, runs in rows.items():
                 name = "policy (improved DDPG, fast)" if controller.startswith("policy:") else controller
                 print(f"| {1 / period:g} Hz | {name} | " + _row(runs, period) + " |", flush=True)

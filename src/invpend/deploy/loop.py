@@ -14,10 +14,11 @@ leaves the log whole: rows are written line by line as they come, so a killed ru
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -31,7 +32,8 @@ from invpend.errors import InvalidValue
 from invpend.rig.params import PlantParams
 from invpend.rig.rigfile import CommandScale, RigFile
 
-__all__ = ["LOG_COLUMNS", "REALTIME_PRIORITY", "RunResult", "check_hello", "connect", "drive", "realtime", "settle"]
+__all__ = ["LOG_COLUMNS", "REALTIME_PRIORITY", "RunResult", "check_hello", "connect", "drive", "real_time", "realtime",
+           "settle"]
 
 LOG_COLUMNS = ("t", "command", "x", "theta", "lost", "start_error_s", "round_trip_s", "supervisor")
 """A run's log: ``invpend identify``'s four columns (s, the rig's unit, m, rad with the rig's zero and sign), then the
@@ -205,10 +207,11 @@ REALTIME_PRIORITY = 50
 
 
 def realtime(priority: int = REALTIME_PRIORITY) -> str | None:
-    """Ask Linux to run this process's threads first-in first-out at ``priority``, as a real-time loop needs (on this
-    machine the deadline loop's p99 lateness fell from about 0.1 ms to 3 us with it); a note of why not, where it is
-    refused (another system, or no right to it: root or CAP_SYS_NICE), else None. A process-wide change: the command
-    line asks for it (``invpend run``, ``invpend emulate``), the library never unasked."""
+    """Ask Linux to run the calling thread first-in first-out at ``priority``, as a real-time loop needs (on a shared
+    virtual machine the deadline loop's p99 lateness fell from about 0.1 ms to 3 us with it); a note of why not, where
+    it is refused (another system, or no right to it: root or CAP_SYS_NICE), else None. Only for a loop that sleeps
+    most of each period: the kernel throttles a real-time thread that keeps a core busy (for 50 ms of each second by
+    default), which a loop would feel as its rig falling silent. :func:`real_time` gives the scheduling back."""
     if not hasattr(os, "sched_setscheduler"):
         return "real-time scheduling is not available here: timing as the scheduler gives it"
     try:
@@ -217,6 +220,22 @@ def realtime(priority: int = REALTIME_PRIORITY) -> str | None:
         return f"real-time priority refused ({e.strerror or e}; run as root or with CAP_SYS_NICE): timing as the " \
                f"scheduler gives it"
     return None
+
+
+@contextlib.contextmanager
+def real_time(asked: bool = True) -> Iterator[str | None]:
+    """The calling thread at real-time priority (:func:`realtime`) inside the block where ``asked``, its scheduling
+    before given back on leaving it; yields the note of a refusal, or None."""
+    if not asked or not hasattr(os, "sched_getscheduler"):
+        yield None
+        return
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    refused = realtime()
+    try:
+        yield refused
+    finally:
+        if refused is None:
+            os.sched_setscheduler(0, policy, param)
 
 
 def _sleep_until(deadline: float) -> None:

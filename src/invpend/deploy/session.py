@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from invpend.deploy.link import open_link
-from invpend.deploy.loop import RunResult, connect, drive, settle
+from invpend.deploy.loop import RunResult, connect, drive, real_time, settle
 from invpend.deploy.supervisor import Supervisor
 from invpend.errors import InvalidValue
 from invpend.host.files import not_a_regular_file
@@ -59,11 +59,13 @@ def signal_force(commands: np.ndarray, gain: float) -> Callable[[int, float, np.
 
 
 def run(rig: RigFile, link_spec: str, duration: float, log: str | Path, controller: str | None = None,
-        play: str | Path | None = None, guard: bool = True, progress=None, announce=None) -> RunResult:
+        play: str | Path | None = None, guard: bool = True, progress=None, announce=None,
+        realtime: bool = False) -> RunResult:
     """Connect to the rig on ``link_spec``, check its hello against ``rig``, wait for the pole to hang still, then
     drive it for ``duration`` s with ``controller`` (a name of the registry, ``policy:DIR`` or ``onnx:FILE``, designed
     on the rig file's plant) or the signal ``play``, logging to ``log``. ``announce(notes)`` is told what the hello
-    left open before the run starts."""
+    left open before the run starts. ``realtime``: the calling thread runs the loop at real-time priority
+    (:func:`~invpend.deploy.loop.realtime`), its own scheduling given back after."""
     if (controller is None) == (play is None):
         raise InvalidValue("give a controller or a signal to play, one of them")
     if not (math.isfinite(duration) and 0 < duration <= 3600):
@@ -84,7 +86,10 @@ def run(rig: RigFile, link_spec: str, duration: float, log: str | Path, controll
         if announce is not None:
             announce(notes)
         offset = settle(link, hello)
-        result = drive(link, hello, Supervisor(plant, scale, guard), force, duration, log, offset, progress)
+        with real_time(realtime) as refused:
+            if refused and announce is not None:
+                announce([refused])
+            result = drive(link, hello, Supervisor(plant, scale, guard), force, duration, log, offset, progress)
         result.notes = notes
         return result
     finally:
