@@ -13,6 +13,13 @@ among them, are counted. Each fit runs in a fresh process pinned to one core (co
 compilation cache off), as a user's first ``invpend identify`` would. The simulated logs are the heavy-cart rig of
 ``tests/test_identify.py`` at 1, 5, 20 and 21 ms (20 s each, played in invpend); their error is the largest of the
 masses' and the length's.
+
+Closed-loop logs, as labs have them, of the lab rig of ``tests/identify/test_closed_loop.py`` built in MuJoCo: an LQR
+balancing it at 1 kHz (25 s, the pole within +-0.05 rad, a dither of 0.5 V, volts at 2 N/V with the gain fitted and
+the cart weighed) and an energy swing-up at 21 ms (25 s, PWM duty at 10 N), encoders and noise on the readings; each
+fitted by ``invpend identify`` on one core, its errors, its held-out error beside the first guess's, and its time.
+Long logs: the shared log whole (136 s) and a log of a million rows (1,000 s at 1 kHz, played in invpend): the time
+and the peak memory (the process's maximum resident set).
 """
 
 from __future__ import annotations
@@ -61,6 +68,98 @@ def one_core(args: list[str], env: dict) -> tuple[float, subprocess.CompletedPro
     if done.returncode:
         raise SystemExit(f"{' '.join(args)} failed:\n{done.stderr[-2000:]}")
     return time.perf_counter() - start, done
+
+
+MEASURED = textwrap.dedent("""\
+    import atexit, resource, runpy, sys
+    atexit.register(lambda: print(f"peak_mb {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}",
+                                  file=sys.stderr))
+    sys.argv = ["invpend", *sys.argv[1:]]
+    runpy.run_module("invpend", run_name="__main__")
+""")
+"""``python -m invpend ARGS`` that prints its peak memory on leaving."""
+CLOSED = textwrap.dedent("""\
+    import math, sys
+    sys.path.insert(0, sys.argv[2])
+    from identify.test_closed_loop import LAB, NOISE, VOLTS
+    from invpend.controllers.registry import make_controller
+    from invpend.identify.excite import play_closed_loop
+    from invpend.identify.log import write_log
+    from invpend.rig.params import PlantParams
+    which, out = sys.argv[1], sys.argv[3]
+    if which == "lqr":
+        true = PlantParams(**LAB, control_period=0.001)
+        log = play_closed_loop(make_controller("lqrd", true), true, 25.0, start=(0.0, 0.0, 0.03, 0.0), dither=0.5,
+                               obs_noise=NOISE).scaled(1 / VOLTS)
+    else:
+        true = PlantParams(**LAB, control_period=0.021)
+        log = play_closed_loop(make_controller("energy-lqrd", true), true, 25.0, dither=0.3,
+                               obs_noise=NOISE).scaled(1 / true.force_limit)
+    write_log(out, log)
+""")
+MILLION = textwrap.dedent("""\
+    import sys
+    import numpy as np
+    from invpend.identify.excite import excitation, play
+    from invpend.identify.log import write_log
+    from invpend.rig.params import PlantParams
+    true = PlantParams(cart_mass=0.8, pole_mass=0.12, pole_half_length=0.32, cart_friction=1.5, track_limit=0.4,
+                       theta_counts=4096.0, x_resolution=2e-5, control_period=0.001)
+    signal = excitation(true.replace(control_period=0.02), 100.0)
+    command = np.tile(np.repeat(signal, 20), 10)  # 1,000 s at 1 kHz
+    write_log(sys.argv[1], play(command, true))
+""")
+
+
+def measured(args: list[str], env: dict) -> tuple[float, float, subprocess.CompletedProcess]:
+    """(wall s, peak MB, the process) of ``invpend ARGS`` on one core."""
+    wall, done = one_core(["-c", MEASURED, *args], env)
+    peak = float(done.stderr.rsplit("peak_mb ", 1)[1].split()[0])
+    return wall, peak, done
+
+
+def closed_loop(work: Path, env: dict) -> None:
+    """The closed-loop logs' table (the module's docstring)."""
+    truth = {"pole_half_length": 0.33, "pole_mass": 0.23, "cart_mass": 0.94}
+    print("\n| closed-loop log (MuJoCo) | rows | segments | wall s (1 core) | peak MB | pole length | pole mass | "
+          "cart mass | held-out θ rms (rad) at the horizon | first guess's | horizon (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    cases = {"lqr": ("LQR balancing, 1 kHz, volts", ["--command-unit", "V", "--command-limit", "5", "--set",
+                                                     "cart_mass=0.94"]),
+             "swing": ("energy swing-up, 21 ms, duty", ["--command-unit", "duty", "--command-gain", "10"])}
+    for which, (label, flags) in cases.items():
+        log = work / f"closed-{which}.csv"
+        one_core(["-c", CLOSED, which, str(HERE / "tests"), str(log)], env)
+        sets = [a for f in ("track_limit=0.4", "theta_counts=4096", "x_resolution=2e-5") for a in ("--set", f)]
+        wall, peak, done = measured(["identify", str(log), *flags, *sets, "--out", str(work / f"{which}.toml"),
+                                     "--json"], env)
+        fit = json.loads(done.stdout)
+        p = {r["parameter"]: r["value"] for r in fit["parameters"]}
+
+        def error(name, p=p):
+            return "fact" if name not in p else f"{p[name] / truth[name] - 1:+.1%}"
+
+        print(f"| {label} | {len(log.read_text().splitlines()) - 1} | {fit['segments']} | {wall:.1f} | {peak:.0f} | "
+              f"{error('pole_half_length')} | {error('pole_mass')} | {error('cart_mass')} | "
+              f"{fit['held_out_rms_theta_rad']:.3g} | {fit['prior_rms_theta_rad']:.3g} | "
+              f"{fit['held_out_horizon_s']:.3g} |")
+
+
+def long_logs(log: Path, work: Path, env: dict) -> None:
+    """The long logs' time and memory (the module's docstring)."""
+    million = work / "million.csv"
+    one_core(["-c", MILLION, str(million)], env)
+    print("\n| long log | rows | wall s (1 core) | peak MB | segments |")
+    print("|---|---|---|---|---|")
+    for label, path, flags in (("the shared log, whole (136 s at 20 ms)", log,
+                                ["--command-gain", "4.5", *(a for f in FACTS + WAYS["pole weighed"]
+                                                            for a in ("--set", f))]),
+                               ("a million rows (1,000 s at 1 kHz)", million,
+                                ["--set", "track_limit=0.4", "--set", "theta_counts=4096", "--set",
+                                 "x_resolution=2e-5"])):
+        wall, peak, done = measured(["identify", str(path), *flags, "--out", str(work / "long.toml"), "--json"], env)
+        fit = json.loads(done.stdout)
+        print(f"| {label} | {len(path.read_text().splitlines()) - 1} | {wall:.1f} | {peak:.0f} | {fit['segments']} |")
 
 
 def contacts(path: Path) -> str:
@@ -136,6 +235,9 @@ def main() -> None:
         _, done = one_core([str(script), str(period), str(HERE / "tests")], env)
         r = json.loads(done.stdout.strip().splitlines()[-1])
         print(f"| {period * 1000:g} ms | {r['rows']} | {r['segments']} | {r['seconds']:.1f} | {r['error']:.2%} |")
+
+    closed_loop(work, env)
+    long_logs(args.log, work, env)
 
     rig, _ = fits["pole weighed"]
     plot = ["--plot", str(args.figures / "real-log-energy-lqr.png")] if args.figures else []

@@ -9,6 +9,7 @@ import pytest
 
 from invpend.cli import main
 from invpend.errors import InvalidValue
+from invpend.identify.conventions import check_sensors
 from invpend.identify.log import RigLog, check_against, pole_zero, read_log, write_log, zeroed
 from invpend.rig.params import PlantParams
 
@@ -75,8 +76,8 @@ def test_the_poles_zero_is_found_where_it_hangs_at_rest_and_a_wrong_convention_i
     assert offset == pytest.approx(-0.05) and np.allclose(fixed.theta, math.pi)
     with pytest.raises(InvalidValue, match="counts as hanging"):
         pole_zero(still._replace(theta=still.theta * 0 + 0.02), "log")
-    with pytest.raises(InvalidValue, match="degrees"):
-        pole_zero(still._replace(theta=np.linspace(0, 360, len(log.t))), "log")
+    with pytest.raises(InvalidValue, match="degrees"):  # read before the zero (tests/identify/test_conventions.py)
+        check_sensors(still._replace(theta=np.linspace(0, 360, len(log.t))), PlantParams(), "log")
     swinging = still._replace(theta=math.pi + 0.1 + 0.3 * np.sin(2 * math.pi * log.t))
     assert pole_zero(swinging, "log") == pytest.approx(0.1, abs=0.01)  # the swing's centre
     pushed = swinging._replace(x=0.1 * np.sin(3 * log.t))

@@ -163,9 +163,27 @@ def _print_metrics(title: str, m) -> None:
 
 
 def _rig_file(args):
+    """``--rig``'s rig file, refused where ``--controller`` is designed on what its log did not identify."""
+    from invpend.controllers.registry import check_design
     from invpend.rig.rigfile import load_rig
 
-    return load_rig(args.rig)
+    rig = load_rig(args.rig)
+    controller = getattr(args, "controller", None)
+    for name in controller if isinstance(controller, list) else [controller]:
+        if isinstance(name, str):
+            check_design(name, rig.identified, rig.facts, args.rig)
+    return rig
+
+
+def _note_unidentified(path: str, consequence: str) -> None:
+    """A note on stderr naming what the rig file's log did not identify of a design's needs, and what follows."""
+    from invpend.rig.rigfile import load_rig
+
+    rig = load_rig(path)
+    missing = [n for n in ("cart_mass", "pole_mass", "pole_half_length")
+               if rig.identified.get(n) is False and n not in rig.facts]
+    if missing:
+        print(f"note: rig file {path}: its log did not identify {', '.join(missing)}; {consequence}", file=sys.stderr)
 
 
 def _rig_plant(args):
@@ -320,6 +338,8 @@ def cmd_train(args) -> int:
     from invpend.runs.stopping import Diverged, RunStatus
 
     cfg, seeds, out, resume = _train_target(args)
+    if args.rig and not resume:
+        _note_unidentified(args.rig, "the policy trains on the fit's guesses of them")
     try:
         if seeds:
             log = console(stderr=True)
@@ -669,7 +689,7 @@ def _command_gain_and_limit(args, facts, given) -> tuple[float | None, float | N
 
 def cmd_identify(args) -> int:
     from invpend.identify.fit import FITTED, check_gain_or_mass
-    from invpend.identify.log import check_against, read_log, zeroed
+    from invpend.identify.prepare import prepared
 
     facts, given = _facts(args)
     check_writable(args.out, "rig file")
@@ -678,22 +698,16 @@ def cmd_identify(args) -> int:
                 {"rig file (--rig)": args.rig, **{f"log {path}": path for path in args.log}})
     gain, limit = _command_gain_and_limit(args, facts, given)
     check_gain_or_mass(gain, given)
-    logs, offsets = [], []
-    for path in args.log:
-        log = read_log(path)
-        if gain is not None:
-            check_against(log.scaled(gain), facts if limit is None else facts.replace(force_limit=gain * limit), path)
-        else:
-            check_against(log, facts, path, commands=limit is not None, unit=args.command_unit, limit=limit)
-        log, offset = zeroed(log, path)
-        logs.append(log)
-        offsets.append(offset)
+    say = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
+    logs, offsets, notes = prepared(args.log, facts, gain, limit, args.command_unit, say)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     from invpend.identify.fit import identify
     from invpend.identify.report import plot_fit, rig_file, summary
     from invpend.rig.rigfile import write_rig
 
     known = tuple(n for n in given if n in FITTED)
-    result = identify(logs, facts, known=known, command_gain=gain, command_limit=limit)
+    result = identify(logs, facts, known=known, command_gain=gain, command_limit=limit, progress=say)
     rig = rig_file(result, ", ".join(args.log), tuple(n for n in given if n not in FITTED) + known, gain, offsets,
                    limit, args.command_unit)
     write_rig(args.out, rig)
@@ -721,6 +735,8 @@ def cmd_identify(args) -> int:
         table.add_row(r["parameter"], f"{r['value']:.4g}", f"{r['low']:.4g} – {r['high']:.4g}",
                       "yes" if r["identified"] else "no: the log does not pin it down")
     console().print(table)
+    for note in result.notes:
+        print(f"note: {note}")
     if limit is not None and gain is None and not result.identified["command_gain"]:
         print(f"note: the force limit, {result.plant.force_limit:.3g} N, is the fitted gain times --command-limit, "
               f"and the log does not pin the gain down: weigh the cart (--set cart_mass=KG) or give --command-gain")
@@ -884,15 +900,9 @@ def cmd_run(args) -> int:
         for note in notes:
             print(f"note: {note}", file=err)
 
-    if not args.no_realtime:
-        from invpend.deploy.loop import realtime
-
-        refused = realtime()
-        if refused:
-            print(f"note: {refused}", file=err)
     try:
         result = run(rig, args.link, args.duration, args.log, args.controller, args.play, not args.no_guard,
-                     progress, announce)
+                     progress, announce, realtime=not args.no_realtime)
     finally:
         signal.signal(signal.SIGTERM, previous)
     summary = result.summary()
@@ -929,7 +939,7 @@ def _add_run(sub) -> None:
     rn.add_argument("--no-guard", action="store_true", help="no software limit at the rail (the end switches still "
                     "stop the run)")
     rn.add_argument("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) scheduling, "
-                    "which the loop asks for by default")
+                    "which the loop asks for by default while it drives the rig")
     rn.add_argument("--json", action="store_true", help="print the summary as JSON")
     rn.set_defaults(func=cmd_run)
 
@@ -947,12 +957,6 @@ def cmd_emulate(args) -> int:
         except ImportError:
             raise UsageError("--engine mujoco needs mujoco: pip install 'invpend[compare]'") from None
     side = open_rig_side(args.link)
-    if not args.no_realtime:
-        from invpend.deploy.loop import realtime
-
-        refused = realtime()
-        if refused:
-            print(f"note: {refused}", file=sys.stderr)
     try:
         emulator = Emulator(plant, rig.command, side, effects, args.engine)
         print(f"emulating {args.rig} on {side.where} ({args.engine}; Ctrl-C ends it)", flush=True)
@@ -980,7 +984,6 @@ def _add_emulate(sub) -> None:
     em.add_argument("--seed", type=_count, default=0, help="which frames are lost, and the jitter's draws")
     em.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="end after this long (default: "
                     "until Ctrl-C)")
-    em.add_argument("--no-realtime", action="store_true", help="do not ask for real-time (SCHED_FIFO) scheduling")
     em.set_defaults(func=cmd_emulate)
 
 

@@ -26,6 +26,9 @@ class Registration(NamedTuple):
     PID) or 'hanging'."""
     make: Callable[..., Any]
     """``(plant, forces) -> Controller``, importing its module when called."""
+    designed: bool = False
+    """Designed on the model's masses and length (an LQR's gain, a swing-up's energy): a rig file's log must have
+    identified them (:func:`check_design`)."""
 
 
 def _pid(params: PlantParams, forces: np.ndarray | None) -> Controller:
@@ -59,13 +62,13 @@ def _open_loop(params: PlantParams, forces: np.ndarray | None) -> Controller:
 
 CONTROLLERS = {
     "pid": Registration("the paper's dual-loop PID, a balance controller", "upright", _pid),
-    "lqr": Registration("LQR on the reward's weights, a balance controller", "upright", _lqr),
+    "lqr": Registration("LQR on the reward's weights, a balance controller", "upright", _lqr, designed=True),
     "energy-lqr": Registration("energy swing-up with an LQR catch (on a rail shorter than the paper's, designed "
-                               "for it on the model)", "hanging", _energy_lqr),
+                               "for it on the model)", "hanging", _energy_lqr, designed=True),
     "lqrd": Registration("lqr designed at the rig's control period (MATLAB's lqrd), a balance controller", "upright",
-                         functools.partial(_lqr, sampled=True)),
+                         functools.partial(_lqr, sampled=True), designed=True),
     "energy-lqrd": Registration("energy-lqr with its catch designed at the rig's control period", "hanging",
-                                functools.partial(_energy_lqr, sampled=True)),
+                                functools.partial(_energy_lqr, sampled=True), designed=True),
     "open-loop": Registration("a forces file replayed", "hanging", _open_loop),
 }
 """The built-in controllers; ``policy:DIR`` names a trained actor, ``onnx:FILE`` an exported one."""
@@ -108,3 +111,23 @@ def make_controller(name: str, params: PlantParams = PlantParams(), forces: Arra
     from invpend.controllers.policy import load_policy_controller
 
     return load_policy_controller(name.split(":", 1)[1], params)
+
+
+DESIGN_NEEDS = ("pole_half_length",)
+"""What a model-based design cannot do without (:attr:`Registration.designed`): the pole's length sets its natural
+frequency and its unstable mode. A cart's mass left wide by its log (the shared real rig's: its motor's inertia) is
+not refused: the rail-aware swing-up holds that rig designed on it."""
+
+
+def check_design(name: str, identified: dict[str, bool], facts: tuple[str, ...], where: str) -> None:
+    """:class:`~invpend.errors.InvalidValue` in one line where the controller ``name`` is designed on the model and
+    the rig file at ``where`` says its log did not identify (``identified``: false) what the design needs, unless
+    given as a fact: a controller designed on a guess of the pole's length is no design of the rig."""
+    registration = CONTROLLERS.get(name)
+    if registration is None or not registration.designed:
+        return
+    missing = [n for n in DESIGN_NEEDS if identified.get(n) is False and n not in facts]
+    if missing:
+        raise InvalidValue(f"rig file {where}: its log did not identify {', '.join(missing)}, on which {name} is "
+                           f"designed: identify from a log that excites them (invpend excite), or give them as facts "
+                           f"(identify --set NAME=VALUE)")

@@ -23,7 +23,7 @@ from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.variation import closed_loop, fixed
 
-__all__ = ["BAND", "VARIANTS", "excitation", "play", "play_mujoco"]
+__all__ = ["BAND", "VARIANTS", "excitation", "play", "play_closed_loop", "play_mujoco"]
 
 BAND = (0.4, 2.0)
 """The multisine's band, as multiples of the guessed pole's natural frequency as a hanging pendulum."""
@@ -106,6 +106,45 @@ def play_mujoco(command: np.ndarray, plant: PlantParams, obs_noise: float = 0.0,
     positions = traj.states[:-1][:, (0, 2)]
     positions = positions + obs_noise * np.random.default_rng(seed).standard_normal(positions.shape)
     return _encoders(command, positions, plant)
+
+
+class _Dithered:
+    """A controller's command plus a held random dither (a lab's excitation over its own feedback), recorded."""
+
+    def __init__(self, controller, dither: float, hold: int, seed: int):
+        self.controller, self.dither, self.hold = controller, dither, max(1, hold)
+        self.rng = np.random.default_rng(seed)
+        self.commands: list[float] = []
+        self.name = controller.name
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self.commands, self.offset = [], 0.0
+
+    def __call__(self, t: float, state) -> float:
+        if len(self.commands) % self.hold == 0:
+            self.offset = self.dither * float(self.rng.standard_normal())
+        command = float(self.controller(t, state)) + self.offset
+        self.commands.append(command)
+        return command
+
+
+def play_closed_loop(controller, plant: PlantParams, duration: float, start=(0.0, 0.0, math.pi, 0.0),
+                     dither: float = 0.0, hold: float = 0.05, obs_noise: tuple[float, float] = (0.0, 0.0),
+                     seed: int = 0) -> RigLog:
+    """The log a lab's closed loop gives in MuJoCo (the compare extra): ``controller`` (a
+    :class:`~invpend.controllers.base.Controller` on the true state) driving the rig ``plant`` from ``start`` for
+    ``duration`` s, ``dither`` N of Gaussian noise added to its command and held ``hold`` s at a time (a lab's
+    excitation), the readings through the rig's encoders plus ``obs_noise`` (x in m, theta in rad) of noise; the
+    command logged saturated at the force limit, in N."""
+    from invpend.evaluation.mujoco_engine import simulate
+
+    period = plant.control_period
+    dithered = _Dithered(controller, dither, int(round(hold / period)), seed)
+    traj = simulate(dithered, plant, start=start, duration=duration, estimate=False)
+    noise = np.asarray(obs_noise) * np.random.default_rng(seed + 1).standard_normal((len(dithered.commands), 2))
+    command = np.clip(dithered.commands, -plant.force_limit, plant.force_limit)
+    return _encoders(command, traj.states[:-1][:, (0, 2)] + noise, plant)
 
 
 def _encoders(command, positions, plant: PlantParams) -> RigLog:

@@ -22,11 +22,14 @@ to its first 0.2 s only, and the error of that prediction is the fit's report.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
+from scipy import sparse
 from scipy.optimize import least_squares
 
 from invpend._jax import float64, jax, jnp
@@ -64,7 +67,19 @@ MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "po
 length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
 (N*s/m, N, N*m*s, s, N, m/s)."""
 SEGMENT = 0.5
-"""Seconds per shooting segment (25 periods at 20 ms)."""
+"""Seconds per shooting segment (25 periods at 20 ms), where the pole hangs."""
+UPRIGHT = 0.25
+"""The share of a log's rows with the pole above the horizontal from which it is a log of the pole held up (a
+balancing controller's, a swing-up's): its segments and its held-out horizon are then bounded by the upright
+pole's unstable mode (:func:`unstable_rate`)."""
+SEGMENT_SPAN = 1.25
+"""A held-up pole's segments last at most this many of the unstable mode's time constants 1/lambda (0.25 s for a
+pole of 0.33 m to its centre): a simulation from a slightly wrong state grows as exp(lambda t), and over longer
+segments a shooting fit prefers slow, wrong models (a 1 kHz LQR log of a MuJoCo rig: the pole's length 43 % off
+in 0.5 s segments, 1 % in 0.25 s)."""
+HORIZON_SPAN = 2.0
+"""A held-up pole's held-out predictions reach this many time constants 1/lambda past their head, not the
+second of a hanging pole's: beyond it the predicted pole falls whatever the model."""
 FINEST = 0.005
 """The shortest step the fit simulates at, in s. A faster log is simulated at the multiple of its period no longer
 than this (5 ms at 1 kHz), each step holding the mean of its rows' commands: the same impulse, the cart's speed the
@@ -128,6 +143,18 @@ class Identification:
     segments_at: tuple = ()
     """Where each segment fitted starts, in s of its log's time stamps: (log's index, t) pairs. Between them the cart
     stood still, hit an end stop or the pole's sensor jumped (:func:`blocked_periods`)."""
+    segment_seconds: float = SEGMENT
+    """Each segment's length in s (:func:`segment_seconds`)."""
+    held_out_horizon: float = PREDICT[1] - PREDICT[0]
+    """How far past its head, in s, each held-out prediction reaches (:data:`HORIZON_SPAN`)."""
+    upright: float = 0.0
+    """The share of the fitted rows with the pole above the horizontal (:func:`upright_share`)."""
+    feedback: float = 0.0
+    """R^2 of the command on the state (:attr:`~invpend.identify.regression.Regression.feedback`)."""
+    first_guess: dict = dataclasses.field(default_factory=dict)
+    """The values the equation-error estimate gave the first guess (:mod:`invpend.identify.regression`)."""
+    notes: tuple[str, ...] = ()
+    """What the fit chose and why, and what its intervals assume, one sentence each."""
 
 
 def _noise_floor(plant: PlantParams) -> np.ndarray:
@@ -221,11 +248,32 @@ def stuck_periods(log: RigLog, resolution: float) -> np.ndarray:
     return small & np.concatenate([np.ones(k, bool), small[:-k]])[:len(small)]
 
 
-def segment_shape(period: float) -> tuple[int, int]:
-    """(periods, stride) of a segment at a log's ``period``: :data:`SEGMENT` seconds, its readings compared every
-    ``stride`` periods (at most :data:`READINGS` of them)."""
-    stride = max(1, math.ceil(SEGMENT / period / READINGS - 1e-9))
-    return stride * max(1, int(round(SEGMENT / period / stride))), stride
+def segment_shape(period: float, seconds: float = SEGMENT) -> tuple[int, int]:
+    """(periods, stride) of a segment of ``seconds`` at a log's ``period``, its readings compared every ``stride``
+    periods (at most :data:`READINGS` of them)."""
+    stride = max(1, math.ceil(seconds / period / READINGS - 1e-9))
+    return stride * max(1, int(round(seconds / period / stride))), stride
+
+
+def upright_share(logs: list[RigLog]) -> float:
+    """The share of the rows of ``logs`` with the pole above the horizontal (theta zeroed: 0 upright)."""
+    return float(np.mean(np.concatenate([np.cos(log.theta) > 0 for log in logs])))
+
+
+def unstable_rate(plant: PlantParams) -> float:
+    """lambda in 1/s: the growth rate of the upright pole's unstable mode, the largest real part of the eigenvalues
+    of ``plant`` linearised upright at rest."""
+    from invpend.rig.plant import linearise
+
+    return float(np.max(np.linalg.eigvals(linearise(plant)[0]).real))
+
+
+def segment_seconds(logs: list[RigLog], plant: PlantParams) -> float:
+    """The shooting segments' length in s for ``logs`` on the first guess ``plant``: :data:`SEGMENT`, or for a
+    held-up pole (:data:`UPRIGHT`) at most :data:`SEGMENT_SPAN` time constants of its unstable mode."""
+    if upright_share(logs) < UPRIGHT:
+        return SEGMENT
+    return min(SEGMENT, SEGMENT_SPAN / unstable_rate(plant))
 
 
 END_STOP = 0.005
@@ -293,23 +341,25 @@ def simulated(log: RigLog, resolution: float = 0.0, track_limit: float = math.in
     return coarse, np.asarray(blocked[:(len(coarse.t) - 1) * rows].reshape(-1, rows).any(axis=1))
 
 
-def _segments(log: RigLog, length: int, stuck: np.ndarray):
+def _segments(log: RigLog, length: int, stuck: np.ndarray, most: int = MAX_SEGMENTS):
     """(starts, commands (S, HISTORY + length), readings (S, length + 1, 3)) of ``log``'s segments: x, theta and the
     weight of each reading, 1 until the model first cannot show the segment (``stuck``, a period's entry:
     :func:`simulated`) and 0 from then on. Each segment starts at a period in which the cart moves; of more than
-    :data:`MAX_SEGMENTS`, as many spread evenly."""
+    ``most``, as many spread evenly."""
     found: list[int] = []
+    may_start = ~stuck[:max(len(log.t) - length - 1, 0)]
+    end = len(may_start)
+    # the first period at or after each one where a segment may start (end where none), so that a long log's
+    # segments are found in one pass
+    following = np.minimum.accumulate(np.where(may_start, np.arange(end), end)[::-1])[::-1]
     s = 0
-    while s + length < len(log.t):
-        moving = np.flatnonzero(~stuck[s:len(log.t) - length - 1])
-        if not moving.size:
-            break
-        start = s + int(moving[0])
+    while s < end and following[s] < end:
+        start = int(following[s])
         found.append(start)
         s = start + length
     starts = np.asarray(found, int)
-    if len(starts) > MAX_SEGMENTS:
-        starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_SEGMENTS)).astype(int)]
+    if len(starts) > most:
+        starts = starts[np.round(np.linspace(0, len(starts) - 1, most)).astype(int)]
     if not len(starts):
         return starts, np.zeros((0, HISTORY + length)), np.zeros((0, length + 1, 3))
     commands = np.stack([with_history(log.command, s, length) for s in starts])
@@ -361,6 +411,20 @@ def _predictions(z, states, commands, *, facts, wiring):
     return jax.vmap(lambda s, u: _simulate(z, s, u, facts, wiring))(states, commands)
 
 
+DENSE_UNKNOWNS = 200
+"""The most unknowns (the rig's parameters and 5 per segment: 37 segments) solved with the Jacobian dense, each step
+by its SVD (``tr_solver='exact'``); a larger problem's steps are solved iteratively on its block-sparse Jacobian
+(``'lsmr'``), for the SVD's cost grows as the square of the unknowns (a 1 kHz log's 64 segments: 10 s on one core
+where the SVD took 18)."""
+
+
+def _trust_region(unknowns: int) -> tuple[str, Callable]:
+    """(scipy's ``tr_solver``, the Jacobian in the form it takes) for a problem of ``unknowns``."""
+    if unknowns <= DENSE_UNKNOWNS:
+        return "exact", lambda j: j.toarray()
+    return "lsmr", lambda j: j
+
+
 class _Problem:
     """The multiple-shooting least-squares problem over stretches of log (one per log), its Jacobian per segment."""
 
@@ -387,13 +451,14 @@ class _Problem:
         self._jacobians = partial(_jacobians, **static)
 
     @classmethod
-    def of(cls, parts: list[RigLog], facts: PlantParams, sigma: np.ndarray) -> _Problem:
-        """The problem over the segments of ``parts`` (:func:`_segments`, :func:`segment_shape` at the fit's step:
-        :func:`simulated`)."""
+    def of(cls, parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, seconds: float = SEGMENT,
+           most: int = MAX_SEGMENTS) -> _Problem:
+        """The problem over the segments of ``seconds`` of ``parts``, at most ``most`` of each (:func:`_segments`,
+        :func:`segment_shape` at the fit's step: :func:`simulated`)."""
         steps = [simulated(part, facts.x_resolution, facts.track_limit) for part in parts]
         period = steps[0][0].period
-        length, stride = segment_shape(period)
-        cut = [(coarse, _segments(coarse, length, stuck)) for coarse, stuck in steps]
+        length, stride = segment_shape(period, seconds)
+        cut = [(coarse, _segments(coarse, length, stuck, most)) for coarse, stuck in steps]
         cut = [(part, c) for part, c in cut if len(c[0])]
         if not cut:
             raise InvalidValue("the cart stands still all through the log: nothing to identify a rig from")
@@ -432,13 +497,10 @@ class _Problem:
     def jacobian(self, v, guess):
         jz, jl = self._jacobians(*self._padded(v, guess))
         jz, jl = np.asarray(jz)[:self.count], np.asarray(jl)[:self.count]
-        rows, locals_ = jz.shape[1], jl.shape[2]
         n = len(PARAMETERS)
-        full = np.zeros((self.count * rows, n + self.count * locals_))
-        full[:, :n] = jz.reshape(-1, n)
-        for s in range(self.count):
-            full[s * rows:(s + 1) * rows, n + s * locals_:n + (s + 1) * locals_] = jl[s]
-        return full
+        # block-sparse: a segment's residuals see the rig's parameters and its own state only
+        return sparse.hstack([sparse.csr_matrix(jz.reshape(-1, n)), sparse.block_diag(list(jl), format="csr")],
+                             format="csr")
 
 
 def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, fit_globals: bool = True,
@@ -459,9 +521,10 @@ def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, fit_globals:
             v[varied] = w
             return v
 
+        solver, form = _trust_region(int(varied.sum()))
         out = least_squares(lambda w: problem.residuals(whole(w), guess), v0[varied],
-                            jac=lambda w: problem.jacobian(whole(w), guess)[:, varied],
-                            bounds=(lo[varied], hi[varied]), method="trf", max_nfev=200)
+                            jac=lambda w: form(problem.jacobian(whole(w), guess)[:, varied]),
+                            bounds=(lo[varied], hi[varied]), method="trf", tr_solver=solver, max_nfev=200)
         return whole(out.x), out
     if not fit_globals:
         def res(w):
@@ -470,10 +533,12 @@ def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, fit_globals:
         def jac(w):
             return problem.jacobian(np.concatenate([z0, w]), guess)[:, n:]
 
-        out = least_squares(res, v0[n:], jac=jac, method="lm" if len(v0) - n <= problem.count * 2 * 11 else "trf")
+        out = least_squares(res, v0[n:], jac=lambda w: jac(w).toarray(),
+                            method="lm" if len(v0) - n <= problem.count * 2 * 11 else "trf")
         return np.concatenate([z0, out.x]), out
-    out = least_squares(lambda v: problem.residuals(v, guess), v0, jac=lambda v: problem.jacobian(v, guess),
-                        bounds=(lo, hi), method="trf", x_scale=1.0, max_nfev=200)
+    solver, form = _trust_region(len(v0))
+    out = least_squares(lambda v: problem.residuals(v, guess), v0, jac=lambda v: form(problem.jacobian(v, guess)),
+                        bounds=(lo, hi), method="trf", tr_solver=solver, x_scale=1.0, max_nfev=200)
     return out.x, out
 
 
@@ -495,24 +560,31 @@ def check_gain_or_mass(command_gain: float | None, known) -> None:
                            "(newtons per unit; --command-gain) or a weighed mass as a fact (--set pole_mass=KG)")
 
 
+FEEDBACK = 0.8
+"""R^2 of the command on the state above which a log's command is taken as the state's feedback."""
+
+
 @float64
 def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), guess: PlantParams | None = None,
-             known: tuple[str, ...] = (), command_gain: float | None = 1.0,
-             command_limit: float | None = None) -> Identification:
+             known: tuple[str, ...] = (), command_gain: float | None = 1.0, command_limit: float | None = None,
+             progress: Callable[[str], None] | None = None) -> Identification:
     """The rig's fitted parameters, their intervals and the held-out error.
 
     :param logs: the rig's log, or several (a two-stage identification's), as
         :func:`invpend.identify.log.read_log` gives them; the end of the last is held out
     :param facts: the rig's known parameters (the rail, the force limit, the encoders' resolutions); its fitted
-        fields are the first guess unless ``guess`` is given
+        fields are the first guess where the log's equation-error estimate (:mod:`invpend.identify.regression`)
+        gives none, unless ``guess`` is given
+    :param guess: the first guess, taken as it is (a first fit's rig, say)
     :param known: fitted parameters that are facts here, held at their value in ``facts``
     :param command_gain: newtons per unit of the logs' command, a fact; None fits it, which needs a weighed mass in
         ``known`` (the motion alone scales the gain and the masses together)
     :param command_limit: the command's largest value in its own unit (1 for full PWM duty, the supply's volts): the
         rig's force limit is the gain times it, the fitted gain where it is fitted; None: ``facts.force_limit`` (N)
+    :param progress: called with a line as each stage of the work begins
     """
+    say = progress or (lambda line: None)
     logs = [logs] if isinstance(logs, RigLog) else list(logs)
-    guess = guess or facts
     facts, simulated_facts = _limited(facts, command_gain, command_limit)
     last = logs[-1]
     period = last.period
@@ -528,8 +600,15 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     if all(np.ptp(log.command) == 0.0 for log in logs):
         raise InvalidValue("the log's command never changes: nothing to identify a rig from")
     check_gain_or_mass(command_gain, known)
-    bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain)
-    problem, v, out, sigma = _fit_and_refit(parts, simulated_facts, _noise_floor(facts), z0, bounds, free)
+    say("the first guess: the log's equations of motion regressed on its smoothed derivatives")
+    regression = _regression(parts, facts, known, command_gain)
+    first = {} if guess is not None else _usable_guess(regression, known)
+    guess = guess or facts.replace(**first)
+    bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain,
+                                           regression.command_gain if "pole_mass" in first else None)
+    segment = segment_seconds(parts, guess)
+    problem, v, out, sigma = _fit_and_refit(parts, simulated_facts, _noise_floor(facts), z0, bounds, free, segment,
+                                            say)
     z = v[:len(PARAMETERS)]
     values = {name: float(value) for name, value in
               _sharpest(_plant_values(z), problem.wiring).items() if name not in known}
@@ -541,12 +620,74 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
     # both at the fit's force limit, which they do not reach, so that the held-out part runs the fit's programs
     limit = {"force_limit": simulated_facts.force_limit}
+    horizon = held_out_horizon(held, plant)
+    say(f"the held-out check: the last {HELD_OUT:.0%} of the log predicted {horizon:.3g} s ahead")
     rms, curves = _held_out(held.averaged(rows_per_step(period)), (plant.replace(**limit), gain, offset, delay),
-                            (prior.replace(**limit), gain0, 0.0, 0.0), sigma, problem)
+                            (prior.replace(**limit), gain0, 0.0, 0.0), sigma, problem, horizon)
     held_seconds = (steps - cut) * period
-    return Identification(plant, values, intervals, identified, seconds - held_seconds, held_seconds, rms, curves,
-                          period, problem.wiring.dt, max(log.jitter for log in logs), problem.seconds, problem.count,
-                          gain, offset, delay, problem.segments_at())
+    upright = upright_share(parts)
+    return Identification(
+        plant=plant, values=values, intervals=intervals, identified=identified,
+        fit_seconds=seconds - held_seconds, held_out_seconds=held_seconds, held_out_rms=rms, held_out=curves,
+        log_period=period, step=problem.wiring.dt, jitter=max(log.jitter for log in logs),
+        used_seconds=problem.seconds, segments=problem.count, command_gain=gain, force_offset=offset,
+        reading_delay=delay, segments_at=problem.segments_at(), segment_seconds=segment, held_out_horizon=horizon,
+        upright=upright, feedback=regression.feedback, first_guess=first,
+        notes=_notes(segment, horizon, upright, regression.feedback, first, guess))
+
+
+def _regression(parts: list[RigLog], facts: PlantParams, known: tuple[str, ...], command_gain: float | None):
+    """The equation-error estimate (:func:`~invpend.identify.regression.regress`) on the longest part fitted, its
+    end stops' contacts and lost readings left out."""
+    from invpend.identify.regression import regress
+
+    longest = max(parts, key=lambda log: len(log.t))
+    blocked = end_stop_contacts(longest, facts.track_limit)
+    usable = np.ones(len(longest.t), bool)
+    usable[:-1] &= ~blocked
+    usable[1:] &= ~blocked
+    if longest.lost is not None:
+        usable &= ~longest.lost
+    return regress(longest, facts, command_gain, known, usable)
+
+
+def _usable_guess(regression, known: tuple[str, ...]) -> dict[str, float]:
+    """The regression's values that may start the fit: not facts, inside the fit's bounds."""
+    upper = dict(zip(FITTED, (50.0, 20.0, 3.0, 50.0), strict=False))
+    lower = dict(zip(FITTED, LOWER, strict=False))
+    return {k: float(v) for k, v in regression.values.items()
+            if k in FITTED and k not in known and lower[k] < v < upper.get(k, math.inf)}
+
+
+def held_out_horizon(held: RigLog, plant: PlantParams) -> float:
+    """How far, in s, each held-out prediction reaches past its head: the rest of :data:`PREDICT`'s second, or for
+    a held-up pole (:data:`UPRIGHT`) at most :data:`HORIZON_SPAN` time constants of the fitted rig's unstable mode."""
+    rest = PREDICT[1] - PREDICT[0]
+    if upright_share([held]) < UPRIGHT:
+        return rest
+    return min(rest, HORIZON_SPAN / unstable_rate(plant))
+
+
+def _notes(segment: float, horizon: float, upright: float, feedback: float, first: dict,
+           guess: PlantParams) -> tuple[str, ...]:
+    """:attr:`Identification.notes`."""
+    notes = []
+    if segment < SEGMENT:
+        notes.append(f"the pole is up in {upright:.0%} of the log: segments of {segment:.3g} s, "
+                     f"{SEGMENT_SPAN:g} time constants of the first guess's unstable mode (1/lambda "
+                     f"{1 / unstable_rate(guess):.3g} s), so that no segment's simulation falls away from its log")
+    if horizon < PREDICT[1] - PREDICT[0]:
+        notes.append(f"the held-out check predicts {horizon:.3g} s ahead ({HORIZON_SPAN:g} time constants of the "
+                     f"fitted rig's unstable mode), not {PREDICT[1] - PREDICT[0]:g} s: past that the held-up pole "
+                     f"falls in any model")
+    if feedback >= FEEDBACK:
+        notes.append(f"the command is the state's feedback (R^2 {feedback:.2f}): the intervals assume the noise is "
+                     f"independent of the command, which feedback breaks; an excitation added to the command (or "
+                     f"played open loop) makes them trustworthy")
+    if first:
+        notes.append("first guess from the log's equations of motion: " +
+                     ", ".join(f"{k} {v:.3g}" for k, v in first.items()))
+    return tuple(notes)
 
 
 def _limited(facts: PlantParams, command_gain: float | None, command_limit: float | None
@@ -563,10 +704,12 @@ def _limited(facts: PlantParams, command_gain: float | None, command_limit: floa
 
 
 def _fit_and_refit(parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, z0: np.ndarray, bounds: tuple,
-                   free: np.ndarray) -> tuple:
+                   free: np.ndarray, segment: float = SEGMENT, say: Callable[[str], None] | None = None) -> tuple:
     """(the problem, its solution, scipy's result, the noise per channel): a fit at the noise floor ``sigma``, then a
     refit from it with the residuals' own size per channel as the noise, which the curvature needs."""
-    problem = _Problem.of(parts, facts, sigma)
+    say = say or (lambda line: None)
+    problem = _Problem.of(parts, facts, sigma, segment)
+    say(f"the fit: {problem.count} segments of {segment:.3g} s, {int(free.sum())} parameters")
     first = problem.first_states(z0)
     # the delay waits for the refit: freed from the start it trades places with the actuator's lag, and a poor first
     # guess then settles where both are wrong (the shared real log: a lag of 0.25 s)
@@ -575,7 +718,8 @@ def _fit_and_refit(parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, z
     r = out.fun.reshape(problem.count, -1, 2)
     used = problem.used.reshape(problem.count, -1, 2)
     sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))
-    problem = _Problem.of(parts, facts, sigma)
+    problem = _Problem.of(parts, facts, sigma, segment)
+    say("the refit, each channel weighted by its residuals, the reading delay freed")
     n = len(PARAMETERS)
     v, out = _solve(problem, v[:n], first + jnp.asarray(v[n:].reshape(problem.count, -1) * LOCAL_SCALE), bounds,
                     free=free)
@@ -583,16 +727,20 @@ def _fit_and_refit(parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, z
 
 
 def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, known: tuple[str, ...],
-                 command_gain: float | None) -> tuple:
-    """(the parameters' (lower, upper) bounds, the scaled first guess, which are free, the first guess of the gain)."""
+                 command_gain: float | None, gain_guess: float | None = None) -> tuple:
+    """(the parameters' (lower, upper) bounds, the scaled first guess, which are free, the first guess of the gain:
+    ``gain_guess`` where given, else where the largest command gives the force limit)."""
     lower = LOWER.copy()
     lower[PARAMETERS.index("force_offset")] = -0.5 * facts.force_limit
     limit = facts.force_limit
     upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * limit, 1.0, 0.5, 0.5 * limit, 0.05, 1e4, 0.5 * limit,
                       HISTORY * problem_period(logs[-1].period)])
-    # a gain to fit starts where the largest command gives the force limit
-    gain0 = command_gain if command_gain is not None else \
-        limit / max(float(np.max(np.abs(log.command))) for log in logs)
+    if command_gain is not None:
+        gain0 = command_gain
+    elif gain_guess is not None and math.isfinite(gain_guess) and gain_guess > 0:
+        gain0 = gain_guess
+    else:  # where the largest command gives the force limit
+        gain0 = limit / max(float(np.max(np.abs(log.command))) for log in logs)
     z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0, 0.0]) / SCALE
     free = np.array([name not in known for name in FITTED] + [command_gain is None, True, True])
     return (lower, upper), z0, free, gain0
@@ -625,7 +773,7 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
     n = int(free.sum())
     names = [name for name, f in zip(PARAMETERS, free, strict=True) if f]
     scale = SCALE[free]
-    jac, r = out.jac, out.fun
+    jac, r = out.jac.toarray() if sparse.issparse(out.jac) else out.jac, out.fun
     dof = max(int(problem.used.sum()) - jac.shape[1], 1)
     s2 = float(np.dot(r, r)) / dof / _effective_share(r, problem.used, problem.count)
     u, sv, vt = np.linalg.svd(jac, full_matrices=False)
@@ -655,14 +803,16 @@ MAX_PREDICTIONS = 16
 """The most seconds of the held-out part predicted, spread evenly over it."""
 
 
-def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem) -> tuple[dict, dict]:
-    """Predict each second of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) from a state fitted to its
-    first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset, reading delay); the
-    heads are fitted by the programs compiled for the problem ``like`` where they fit its shape (compiling is most
-    of a fit's time)."""
+def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem,
+              horizon: float = PREDICT[1] - PREDICT[0]) -> tuple[dict, dict]:
+    """Predict each window of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) ``horizon`` s on from a state
+    fitted to its first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset, reading
+    delay); the heads are fitted by the programs compiled for the problem ``like`` where they fit its shape
+    (compiling is most of a fit's time)."""
     period = held.period
-    fit_n, length = (int(round(s / period)) for s in PREDICT)
-    stride = max(1, math.ceil(fit_n / 10))
+    fit_n, length = (int(round(s / period)) for s in (PREDICT[0], PREDICT[0] + horizon))
+    # the fit's own stride where the head still compares 5 readings or more: the fit's programs then serve it
+    stride = like.stride if fit_n >= 5 * like.stride else max(1, math.ceil(fit_n / 10))
     fit_n = stride * max(1, fit_n // stride)
     wiring = log_wiring(fitted[0], period)
     rms, curves = {}, {"t": held.t, "x": held.x, "theta": held.theta}

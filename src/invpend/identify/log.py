@@ -90,39 +90,73 @@ def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
         raise InvalidValue(f"log {path} {why}")
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: a byte order mark is skipped
-            rows = list(csv.reader(f))
+            lines = f.read().splitlines()
+        header = [c.strip() for c in next(csv.reader(lines[:1]), [])]
     except FileNotFoundError:
         raise InvalidValue(f"log {path} does not exist") from None
     except IsADirectoryError:
         raise InvalidValue(f"log {path} is a folder") from None
     except (UnicodeDecodeError, csv.Error) as e:
         raise InvalidValue(f"log {path} is not a CSV text file: {e}") from None
-    header = [c.strip() for c in rows[0]] if rows else []
     if header[:len(COLUMNS)] != list(COLUMNS):
         raise InvalidValue(f"log {path} must start with the header {','.join(COLUMNS)}")
     marked = header.index("lost") if "lost" in header else None
-    values, lost = [], []
-    for line, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise InvalidValue(f"log {path} line {line}: {len(row)} cells, expected {len(header)}")
-        gone = marked is not None and row[marked].strip() == "1"
-        try:
-            numbers = [float(cell) for cell in row[:len(COLUMNS)]]
-        except ValueError:
-            raise InvalidValue(f"log {path} line {line}: {shown(row)} holds something that is not a number") from None
-        if not all(math.isfinite(v) for v in (numbers[:2] if gone else numbers)):
-            raise InvalidValue(f"log {path} line {line}: every cell must be finite, got {shown(row)}")
-        values.append(numbers)
-        lost.append(gone)
-    data = np.asarray(values, dtype=np.float64).reshape(-1, len(COLUMNS))
-    mask = _filled(data, np.asarray(lost, bool), str(path))
+    parsed = _parsed(lines[1:], len(header), marked)
+    data, lost = parsed if parsed is not None else _parsed_row_by_row(lines, header, marked, str(path))
+    mask = _filled(data, lost, str(path))
     log = RigLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3], mask)
     check_periods(log, str(path))
     if log.seconds < min_seconds:
         raise InvalidValue(f"log {path} holds {log.seconds:g} s; identification needs at least {min_seconds:g} s")
     return log
+
+
+def _parsed(lines: list[str], width: int, marked: int | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """(the four columns, the rows marked lost) of the data ``lines``, read at once by numpy; None where any line
+    needs a closer look (:func:`_parsed_row_by_row` then names it): a quote, an underscore (which Python's float
+    reads, ``0_5`` as 5), a cell too many or too few, something not a number, a value not finite."""
+    lines = [line for line in lines if line.strip()]
+    if not lines or any(line.count(",") != width - 1 for line in lines):
+        return None
+    if any('"' in line or "_" in line for line in lines):  # where either is, only the first four cells matter
+        if any('"' in cell or "_" in cell for line in lines for cell in line.split(",", len(COLUMNS))[:len(COLUMNS)]):
+            return None
+    try:
+        data = np.loadtxt(lines, delimiter=",", usecols=range(len(COLUMNS)), dtype=np.float64, comments=None,
+                          ndmin=2)
+    except ValueError:
+        return None
+    if marked is None:
+        lost = np.zeros(len(data), bool)
+    else:
+        lost = np.array([line.split(",")[marked].strip() == "1" for line in lines])
+    finite = np.isfinite(data)
+    if not (finite.all(axis=1) | (lost & finite[:, :2].all(axis=1))).all():
+        return None
+    return data, lost
+
+
+def _parsed_row_by_row(lines: list[str], header: list[str], marked: int | None,
+                       where: str) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_parsed` by the csv module, a row at a time, refusing the first row that does not read, by its line."""
+    values, lost = [], []
+    for line, row in enumerate(csv.reader(lines[1:]), start=2):
+        if not row:
+            continue
+        if len(row) != len(header):
+            raise InvalidValue(f"log {where} line {line}: {len(row)} cells, expected {len(header)}")
+        gone = marked is not None and row[marked].strip() == "1"
+        try:
+            if any("_" in cell for cell in row[:len(COLUMNS)]):
+                raise ValueError("an underscore")
+            numbers = [float(cell) for cell in row[:len(COLUMNS)]]
+        except ValueError:
+            raise InvalidValue(f"log {where} line {line}: {shown(row)} holds something that is not a number") from None
+        if not all(math.isfinite(v) for v in (numbers[:2] if gone else numbers)):
+            raise InvalidValue(f"log {where} line {line}: every cell must be finite, got {shown(row)}")
+        values.append(numbers)
+        lost.append(gone)
+    return np.asarray(values, dtype=np.float64).reshape(-1, len(COLUMNS)), np.asarray(lost, bool)
 
 
 def _filled(data: np.ndarray, lost: np.ndarray, where: str) -> np.ndarray | None:
@@ -201,19 +235,23 @@ REST = 1.5
 a steady speed) and the pole within 0.6 rad."""
 
 
+EVERY = 0.02
+"""s: the rows :func:`pole_zero` reads, one in this many seconds' worth (a fast log's windows of 1.5 s would otherwise
+hold 1,500 rows each, a million-row log 12 GB of them)."""
+
+
 def pole_zero(log: RigLog, where: str) -> float:
     """The pole's sensor offset in rad: the centre of the hanging pole's swing (its resting angle, or the middle of a
     free swing's extremes) while the cart does not accelerate, minus pi; 0 if it always does.
-    A pole resting near theta = 0 (a log that counts 0 hanging), or angles that look like degrees, are refused in one
-    line: invpend counts theta in rad, 0 upright and pi hanging."""
-    if np.ptp(log.theta) > 8 * math.pi and np.max(np.abs(log.theta)) > 90:
-        raise InvalidValue(f"log {where}: theta spans {np.ptp(log.theta):.4g}; is it in degrees? invpend takes rad "
-                           f"(0 upright, pi hanging)")
-    k = max(2, int(round(REST / log.period)))
-    if len(log.t) <= k:
+    A pole resting near theta = 0 (a log that counts 0 hanging) is refused in one line: invpend counts theta in rad, 0
+    upright and pi hanging (degrees are refused before: :func:`~invpend.identify.conventions.check_sensors`)."""
+    every = max(1, int(round(EVERY / log.period)))
+    theta, x = log.theta[::every], log.x[::every]
+    k = max(2, int(round(REST / (log.period * every))))
+    if len(theta) <= k:
         return 0.0
     windows = np.lib.stride_tricks.sliding_window_view
-    angles, places = windows(log.theta, k), windows(log.x, k)
+    angles, places = windows(theta, k), windows(x, k)
     s = np.arange(k) - (k - 1) / 2  # a straight line through each window of x, by least squares
     slope = places @ s / (s @ s)
     off_line = places - places.mean(axis=1, keepdims=True) - slope[:, None] * s

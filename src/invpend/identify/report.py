@@ -28,7 +28,10 @@ def rig_file(result: Identification, log_path: str, facts: tuple[str, ...], comm
            "seconds_in_segments": result.used_seconds,
            "seconds_fitted": result.fit_seconds, "seconds_held_out": result.held_out_seconds,
            "held_out_rms_x_m": rms["x"], "held_out_rms_theta_rad": rms["theta"],
-           "prior_rms_x_m": rms["x_prior"], "prior_rms_theta_rad": rms["theta_prior"]}
+           "prior_rms_x_m": rms["x_prior"], "prior_rms_theta_rad": rms["theta_prior"],
+           "held_out_horizon_s": result.held_out_horizon, "segment_s": result.segment_seconds,
+           "upright_share": result.upright, "command_feedback_r2": result.feedback,
+           "first_guess": dict(result.first_guess), "notes": list(result.notes)}
     values = {k: _round(v) for k, v in result.values.items()}
     intervals = {k: (min(_round(lo), values[k]), max(_round(hi), values[k])) for k, (lo, hi) in result.intervals.items()
                  if k in values and math.isfinite(lo) and math.isfinite(hi)}
@@ -67,6 +70,7 @@ def plot_fit(result: Identification, path: str | Path) -> None:
         ax.set_ylabel(f"{key} ({unit})")
         ax.legend(loc="upper right", fontsize=8)
     axes[1].set_xlabel("t (s)")
-    fig.suptitle("held-out log: each second predicted from its first 0.2 s", fontsize=10)
+    fig.suptitle(f"held-out log: each window predicted {result.held_out_horizon:.3g} s past its first 0.2 s",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(str(path), dpi=110)
