@@ -688,7 +688,7 @@ def _command_gain_and_limit(args, facts, given) -> tuple[float | None, float | N
 
 
 def cmd_identify(args) -> int:
-    from invpend.identify.fit import FITTED, check_gain_or_mass
+    from invpend.identify.parameters import FITTED, check_gain_or_mass
     from invpend.identify.prepare import prepared
 
     facts, given = _facts(args)

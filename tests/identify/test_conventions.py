@@ -100,3 +100,18 @@ def test_the_same_log_twice_and_an_underscore_are_refused_on_the_command_line(tm
     (tmp_path / "c.csv").write_text("\n".join(lines) + "\n")
     _refused(capsys, ["identify", str(tmp_path / "c.csv"), "--out", str(out), *facts], "line 6")
     assert not out.exists()
+
+
+def test_a_bad_log_is_refused_before_the_fits_stack_loads(tmp_path):
+    """The refusal comes in about a third of a second: neither JAX nor scipy.signal is imported to give it."""
+    import subprocess
+    import sys
+
+    (tmp_path / "bad.csv").write_text("t,command,x,theta\n0,1,0_5,3\n")
+    code = ("import sys; from invpend.cli import main; "
+            f"rc = [main(['identify', {str(tmp_path / 'missing.csv')!r}, '--out', 'r.toml']), "
+            f"main(['identify', {str(tmp_path / 'bad.csv')!r}, '--out', 'r.toml'])]; "
+            "print(rc, 'jax' in sys.modules, 'scipy.signal' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert done.stdout.split() == ["[2,", "2]", "False", "False"], done.stdout + done.stderr
+    assert "does not exist" in done.stderr and "line 2" in done.stderr

@@ -35,21 +35,13 @@ from scipy.optimize import least_squares
 from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue
 from invpend.identify.log import RigLog
+from invpend.identify.parameters import FITTED, OF_THE_LOG, PARAMETERS, check_gain_or_mass
 from invpend.rig import step as rig
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.variation import fixed
 
 __all__ = ["FITTED", "Identification", "identify"]
 
-FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
-          "actuator_lag", "force_deadband", "coulomb_speed")
-"""The plant's parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
-OF_THE_LOG = ("command_gain", "force_offset", "reading_delay")
-"""The log's own numbers fitted beside them: the newtons per unit of its command (held where given as a fact), a
-constant force on the cart in N (an amplifier's offset, a tilted track), and the delay in s between a command's row
-and its acting on the cart as the readings see it (a sensor read late, a command sent late: from the log alone the
-two are one latency), from none to :data:`HISTORY` of the fit's steps (:func:`problem_period`)."""
-PARAMETERS = FITTED + OF_THE_LOG
 HISTORY = 3
 """The periods of command before each segment that a reading delay may reach back to."""
 SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01, 1.0, 0.1, 0.01])
@@ -550,14 +542,6 @@ def _effective_share(r: np.ndarray, used: np.ndarray, count: int) -> float:
     a, b = per[:, 1:, :][both], per[:, :-1, :][both]
     rho = float(np.clip(np.dot(a, b) / max(np.dot(b, b), 1e-300), 0.0, 0.99))
     return (1 - rho) / (1 + rho)
-
-
-def check_gain_or_mass(command_gain: float | None, known) -> None:
-    """:class:`~invpend.errors.InvalidValue` unless the command's gain is a fact or a mass is (``known`` holds
-    ``cart_mass`` or ``pole_mass``): the motion alone scales the gain and the masses together."""
-    if command_gain is None and not {"cart_mass", "pole_mass"} & set(known):
-        raise InvalidValue("the motion alone cannot separate its gain from the masses: give the command's gain "
-                           "(newtons per unit; --command-gain) or a weighed mass as a fact (--set pole_mass=KG)")
 
 
 FEEDBACK = 0.8

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from invpend.identify.log import RigLog
 from invpend.rig.params import PlantParams
@@ -44,6 +43,8 @@ smoothing's window, over which the residuals are correlated)."""
 
 def smoothed(y: np.ndarray, period: float, window: float = WINDOW) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(y, y', y'') of a column sampled every ``period`` s, by a cubic Savitzky-Golay filter over ``window`` s."""
+    from scipy.signal import savgol_filter  # a second to import: not before a log is read and checked
+
     n = max(5, int(round(window / period)) | 1)
     n = min(n, len(y) - 1 if len(y) % 2 == 0 else len(y))
     return tuple(savgol_filter(y, n, 3, deriv=d, delta=period) for d in (0, 1, 2))
