@@ -388,3 +388,19 @@ def test_a_full_disk_at_a_checkpoint_ends_the_run_in_one_line(tmp_path, capsys, 
     refused(capsys, ["train", "--agent", "ddpg", "--preset", "efficient", "--max-episodes", "1", "--out",
                      str(tmp_path / "run")], "No space left on device")
     assert not list(tmp_path.rglob("*.tmp")) and all(p.stat().st_size > 0 for p in tmp_path.rglob("*") if p.is_file())
+
+
+def test_an_empty_rig_file_is_refused_not_taken_as_the_papers_plant(tmp_path, capsys):
+    (tmp_path / "rig.toml").write_text("# nothing yet\n")
+    refused(capsys, ["simulate", "--rig", str(tmp_path / "rig.toml"), "--duration", "1"], "is empty")
+
+
+def test_reading_the_machines_cpu_leaves_no_file_open():
+    """The provenance of a run reads /proc/cpuinfo; a user running with warnings as errors sees no ResourceWarning."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-W", "error::ResourceWarning", "-X", "dev", "-c",
+                           "from invpend.host.provenance import _cpuinfo; import gc; _cpuinfo(); gc.collect()"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0 and "ResourceWarning" not in done.stderr, done.stderr

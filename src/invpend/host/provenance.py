@@ -11,6 +11,7 @@ import platform
 import re
 import sys
 from importlib import metadata
+from pathlib import Path
 
 ISA_ORDER = ("SSE4_2", "AVX", "AVX2", "AVX512")
 """x86-64 instruction sets in the order XLA's ``--xla_cpu_max_isa`` caps them."""
@@ -20,7 +21,7 @@ _CPU_FLAGS = {"avx512f": "AVX512", "avx2": "AVX2", "avx": "AVX", "sse4_2": "SSE4
 def _cpuinfo() -> tuple[str, str]:
     """The CPU's model name and its best instruction set of :data:`ISA_ORDER` (Linux; else what platform says)."""
     try:
-        text = open("/proc/cpuinfo").read()
+        text = Path("/proc/cpuinfo").read_text()  # closed at once: no ResourceWarning in the user's process
     except OSError:
         return platform.processor() or platform.machine(), platform.machine()
     model = re.search(r"^model name\s*:\s*(.+)$", text, re.M)

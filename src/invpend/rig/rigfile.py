@@ -92,15 +92,24 @@ class RigFile:
         return str(self.fit.get("log", "written by hand"))
 
 
-def load_rig(path: str | Path) -> RigFile:
-    """The rig file at ``path``; :class:`~invpend.errors.ConfigError` in one line, naming the field, for a missing or
-    malformed file, an unknown section or key, a value of the wrong type or an impossible plant."""
-    table = read_toml(path, "rig")
+def _sections(path: str | Path, table: dict) -> dict:
+    """``table``, refused in one line if empty (the paper's plant would stand in for the rig, a 7 m rail) or holding
+    a section that is not one of :data:`SECTIONS`, or not a table."""
+    if not table:
+        raise ConfigError(f"rig file {path} is empty: give at least its [plant] (the rail, track_limit, if nothing "
+                          f"else), as invpend identify writes it")
     for section in table:
         if section not in SECTIONS:
             raise ConfigError(f"rig file {path}: unknown section [{section}]; known: {', '.join(SECTIONS)}")
         if not isinstance(table[section], dict):
             raise ConfigError(f"rig file {path}: {section} must be a table ([{section}])")
+    return table
+
+
+def load_rig(path: str | Path) -> RigFile:
+    """The rig file at ``path``; :class:`~invpend.errors.ConfigError` in one line, naming the field, for a missing or
+    malformed file, an unknown section or key, a value of the wrong type or an impossible plant."""
+    table = _sections(path, read_toml(path, "rig"))
     names = {f.name for f in dataclasses.fields(PlantParams)}
     values = {}
     for key, value in table.get("plant", {}).items():
