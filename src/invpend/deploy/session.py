@@ -14,7 +14,7 @@ from invpend.deploy.link import open_link
 from invpend.deploy.loop import RunResult, connect, drive, real_time, settle
 from invpend.deploy.supervisor import Supervisor
 from invpend.errors import InvalidValue
-from invpend.host.files import not_a_regular_file
+from invpend.host.files import read_lines
 from invpend.rig.rigfile import RigFile
 
 __all__ = ["read_signal", "run", "signal_force"]
@@ -23,17 +23,9 @@ __all__ = ["read_signal", "run", "signal_force"]
 def read_signal(path: str | Path, period: float, limit: float, unit: str) -> np.ndarray:
     """The commands of a signal ``invpend excite`` wrote (``t,command``, the rig's unit), checked against the rig: one
     row a control period, none beyond its command's limit."""
-    why = not_a_regular_file(path)
-    if why:
-        raise InvalidValue(f"signal {path} {why}")
     try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = list(csv.reader(f))
-    except FileNotFoundError:
-        raise InvalidValue(f"signal {path} does not exist") from None
-    except IsADirectoryError:
-        raise InvalidValue(f"signal {path} is a folder") from None
-    except (UnicodeDecodeError, csv.Error) as e:
+        rows = list(csv.reader(read_lines(path, "signal")))
+    except csv.Error as e:
         raise InvalidValue(f"signal {path} is not a CSV text file: {e}") from None
     if not rows or [c.strip() for c in rows[0]][:2] != ["t", "command"]:
         raise InvalidValue(f"signal {path} must start with the header t,command")

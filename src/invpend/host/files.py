@@ -9,7 +9,7 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-from invpend.errors import ConfigError, UsageError, WriteError
+from invpend.errors import ConfigError, InvalidValue, UsageError, WriteError
 
 
 def seed_folders(folder: Path) -> list[Path]:
@@ -79,6 +79,23 @@ def not_a_regular_file(path: str | Path) -> str | None:
     if stat.S_ISDIR(mode):
         return "is a folder"
     return None if stat.S_ISREG(mode) else "is not a regular file (a FIFO or a device?)"
+
+
+def read_lines(path: str | Path, what: str) -> list[str]:
+    """The lines of the text file at ``path`` (UTF-8, a byte order mark skipped); :class:`~invpend.errors.InvalidValue`
+    naming ``what`` (``log``, ``signal``) in one line if it is missing, a folder, not a regular file or not text."""
+    why = not_a_regular_file(path)
+    if why:
+        raise InvalidValue(f"{what} {path} {why}")
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            return f.read().splitlines()
+    except FileNotFoundError:
+        raise InvalidValue(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise InvalidValue(f"{what} {path} is a folder") from None
+    except UnicodeDecodeError as e:
+        raise InvalidValue(f"{what} {path} is not a CSV text file: {e}") from None
 
 
 def read_toml(path: str | Path, what: str = "config") -> dict:

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from invpend.errors import InvalidValue, shown
-from invpend.host.files import atomic_write, not_a_regular_file
+from invpend.host.files import atomic_write, read_lines
 
 COLUMNS = ("t", "command", "x", "theta")
 MIN_SECONDS = 5.0
@@ -85,24 +85,15 @@ def read_log(path: str | Path, min_seconds: float = MIN_SECONDS) -> RigLog:
     """The log at ``path``, checked: the header, numbers in every cell, rows at one period from
     :data:`MIN_PERIOD` to :data:`MAX_PERIOD` (within :data:`JITTER`) with none missing, and at least ``min_seconds``
     of it."""
-    why = not_a_regular_file(path)
-    if why:
-        raise InvalidValue(f"log {path} {why}")
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: a byte order mark is skipped
-            lines = f.read().splitlines()
+    lines = read_lines(path, "log")
+    try:  # the csv module reads the header, and the rows where numpy cannot
         header = [c.strip() for c in next(csv.reader(lines[:1]), [])]
-    except FileNotFoundError:
-        raise InvalidValue(f"log {path} does not exist") from None
-    except IsADirectoryError:
-        raise InvalidValue(f"log {path} is a folder") from None
-    except (UnicodeDecodeError, csv.Error) as e:
+        if header[:len(COLUMNS)] != list(COLUMNS):
+            raise InvalidValue(f"log {path} must start with the header {','.join(COLUMNS)}")
+        marked = header.index("lost") if "lost" in header else None
+        data, lost = _parsed(lines[1:], len(header), marked) or _parsed_row_by_row(lines, header, marked, str(path))
+    except csv.Error as e:
         raise InvalidValue(f"log {path} is not a CSV text file: {e}") from None
-    if header[:len(COLUMNS)] != list(COLUMNS):
-        raise InvalidValue(f"log {path} must start with the header {','.join(COLUMNS)}")
-    marked = header.index("lost") if "lost" in header else None
-    parsed = _parsed(lines[1:], len(header), marked)
-    data, lost = parsed if parsed is not None else _parsed_row_by_row(lines, header, marked, str(path))
     mask = _filled(data, lost, str(path))
     log = RigLog(data[:, 0], data[:, 1], data[:, 2], data[:, 3], mask)
     check_periods(log, str(path))
