@@ -171,7 +171,7 @@ def _rig_file(args):
     controller = getattr(args, "controller", None)
     for name in controller if isinstance(controller, list) else [controller]:
         if isinstance(name, str):
-            check_design(name, rig.identified, rig.facts, args.rig)
+            check_design(name, rig, args.rig)
     return rig
 
 
@@ -180,8 +180,7 @@ def _note_unidentified(path: str, consequence: str) -> None:
     from invpend.rig.rigfile import load_rig
 
     rig = load_rig(path)
-    missing = [n for n in ("cart_mass", "pole_mass", "pole_half_length")
-               if rig.identified.get(n) is False and n not in rig.facts]
+    missing = rig.unidentified(("cart_mass", "pole_mass", "pole_half_length"))
     if missing:
         print(f"note: rig file {path}: its log did not identify {', '.join(missing)}; {consequence}", file=sys.stderr)
 

@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover - the modules load when a controller is ma
     from numpy.typing import ArrayLike
 
     from invpend.controllers.base import Controller
+    from invpend.rig.rigfile import RigFile
 
 
 class Registration(NamedTuple):
@@ -119,14 +120,14 @@ frequency and its unstable mode. A cart's mass left wide by its log (the shared 
 not refused: the rail-aware swing-up holds that rig designed on it."""
 
 
-def check_design(name: str, identified: dict[str, bool], facts: tuple[str, ...], where: str) -> None:
+def check_design(name: str, rig: RigFile, where: str) -> None:
     """:class:`~invpend.errors.InvalidValue` in one line where the controller ``name`` is designed on the model and
-    the rig file at ``where`` says its log did not identify (``identified``: false) what the design needs, unless
-    given as a fact: a controller designed on a guess of the pole's length is no design of the rig."""
+    the rig file ``rig`` (at ``where``) says its log did not identify what the design needs, unless given as a fact:
+    a controller designed on a guess of the pole's length is no design of the rig."""
     registration = CONTROLLERS.get(name)
     if registration is None or not registration.designed:
         return
-    missing = [n for n in DESIGN_NEEDS if identified.get(n) is False and n not in facts]
+    missing = rig.unidentified(DESIGN_NEEDS)
     if missing:
         raise InvalidValue(f"rig file {where}: its log did not identify {', '.join(missing)}, on which {name} is "
                            f"designed: identify from a log that excites them (invpend excite), or give them as facts "

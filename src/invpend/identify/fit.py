@@ -49,6 +49,8 @@ SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01, 1.0, 0.1, 0.
 LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 1e-3, -np.inf, 0.0])
 """Each parameter's lower bound. The dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit;
 the force offset's is set by the force limit (:func:`identify`)."""
+MASS_AND_FRICTION_UPPER = (50.0, 20.0, 3.0, 50.0)
+"""The upper bounds of the first four of :data:`FITTED` (kg, kg, m, N*s/m); the rest follow the force limit."""
 MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
            "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
            "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),
@@ -637,7 +639,7 @@ def _regression(parts: list[RigLog], facts: PlantParams, known: tuple[str, ...],
 
 def _usable_guess(regression, known: tuple[str, ...]) -> dict[str, float]:
     """The regression's values that may start the fit: not facts, inside the fit's bounds."""
-    upper = dict(zip(FITTED, (50.0, 20.0, 3.0, 50.0), strict=False))
+    upper = dict(zip(FITTED, MASS_AND_FRICTION_UPPER, strict=False))
     lower = dict(zip(FITTED, LOWER, strict=False))
     return {k: float(v) for k, v in regression.values.items()
             if k in FITTED and k not in known and lower[k] < v < upper.get(k, math.inf)}
@@ -717,7 +719,7 @@ def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, kno
     lower = LOWER.copy()
     lower[PARAMETERS.index("force_offset")] = -0.5 * facts.force_limit
     limit = facts.force_limit
-    upper = np.array([50.0, 20.0, 3.0, 50.0, 0.5 * limit, 1.0, 0.5, 0.5 * limit, 0.05, 1e4, 0.5 * limit,
+    upper = np.array([*MASS_AND_FRICTION_UPPER, 0.5 * limit, 1.0, 0.5, 0.5 * limit, 0.05, 1e4, 0.5 * limit,
                       HISTORY * problem_period(logs[-1].period)])
     if command_gain is not None:
         gain0 = command_gain

@@ -87,6 +87,10 @@ class RigFile:
     command: CommandScale = field(default_factory=CommandScale)
     """What the rig is commanded in (its unit and gain): what ``invpend run`` sends it."""
 
+    def unidentified(self, names: tuple[str, ...]) -> list[str]:
+        """Those of ``names`` that the rig's log did not identify (``identified`` false) and that are not facts."""
+        return [n for n in names if self.identified.get(n) is False and n not in self.facts]
+
     @property
     def source(self) -> str:
         return str(self.fit.get("log", "written by hand"))
