@@ -33,7 +33,7 @@ from scipy import sparse
 from scipy.optimize import least_squares
 
 from invpend._jax import float64, jax, jnp
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, is_real, shown
 from invpend.identify.log import RigLog
 from invpend.identify.parameters import FITTED, OF_THE_LOG, PARAMETERS, check_gain_or_mass
 from invpend.rig import step as rig
@@ -207,14 +207,22 @@ def with_history(command: np.ndarray, start: int | np.integer, periods: int) -> 
     return command[np.clip(np.arange(start - HISTORY, start + periods), 0, len(command) - 1)]
 
 
+def _delayed(commands, delay, dt: float, xp=jnp):
+    """The commands that act over each period of a segment whose readings lag by ``delay`` s: ``commands``' last
+    axis holds :data:`HISTORY` earlier ones first (:func:`with_history`), which the delay reaches. Delayed by a
+    fraction of a period, a held command acts partly over the next: the period's mean of the two."""
+    count = commands.shape[-1]
+    at = xp.arange(count - HISTORY) + HISTORY - delay / dt
+    if xp is jnp:
+        return jnp.interp(at, jnp.arange(count, dtype=at.dtype), commands)
+    return np.apply_along_axis(lambda row: np.interp(at, np.arange(count), row), -1, commands)
+
+
 def _simulate(z, local, commands, facts: PlantParams, wiring: rig.Wiring):
     """Positions (x, theta) at the segment's start and after each of its commands, (len(commands) - HISTORY + 1, 2):
     ``commands`` holds :data:`HISTORY` earlier ones first (:func:`with_history`), which a reading delay reaches."""
     p = _rig(z, facts, wiring)
     gain, offset, delay = _of_the_log(z)
-    # delayed by a fraction of a period, a held command acts partly over the next: the period's mean of the two
-    at = jnp.arange(commands.shape[0] - HISTORY) + HISTORY - delay / wiring.dt
-    commands = jnp.interp(at, jnp.arange(commands.shape[0], dtype=at.dtype), commands)
     start = local[:4]
     state = rig.RigState(start, local[4], jnp.zeros(rig.MAX_DELAY + 1, float), jnp.zeros(2, float),
                          jnp.zeros((), float))
@@ -223,8 +231,24 @@ def _simulate(z, local, commands, facts: PlantParams, wiring: rig.Wiring):
         state = rig.drive(state, gain * u, p, wiring, offset)
         return state, state.plant[jnp.array([0, 2])]
 
-    _, positions = jax.lax.scan(period, state, commands)
+    _, positions = jax.lax.scan(period, state, _delayed(commands, delay, wiring.dt))
     return jnp.concatenate([start[jnp.array([0, 2])][None], positions])
+
+
+def _simulated_in_numpy(z: np.ndarray, local: np.ndarray, commands: np.ndarray, facts: PlantParams,
+                        wiring: rig.Wiring) -> np.ndarray:
+    """:func:`_simulate` of a few segments at once, (segments, periods + 1, 2), stepped in numpy
+    (:data:`invpend.rig.step.NUMPY`): the held-out predictions, a few windows of a second or two, cost less
+    so than compiling a program for them."""
+    p = _rig(np.asarray(z, float), facts, wiring)
+    gain, offset, delay = (float(v) for v in _of_the_log(np.asarray(z, float)))
+    local = np.asarray(local, float)
+    state = rig.RigState(local[:, :4].T, local[:, 4], np.zeros(rig.MAX_DELAY + 1), np.zeros(2), np.zeros(()))
+    positions = [state.plant[[0, 2]]]
+    for u in _delayed(np.asarray(commands, float), delay, wiring.dt, np).T:
+        state = rig.drive(state, gain * u, p, wiring, offset, rig.NUMPY)
+        positions.append(state.plant[[0, 2]])
+    return np.stack(positions).transpose(2, 0, 1)
 
 
 STILL = 0.02
@@ -400,11 +424,6 @@ def _jacobians(z, offsets, guess, commands, readings, sigma, *, facts, wiring, s
         offsets, guess, commands, readings)
 
 
-@partial(jax.jit, static_argnames=("facts", "wiring"))
-def _predictions(z, states, commands, *, facts, wiring):
-    return jax.vmap(lambda s, u: _simulate(z, s, u, facts, wiring))(states, commands)
-
-
 DENSE_UNKNOWNS = 200
 """The most unknowns (the rig's parameters and 5 per segment: 37 segments) solved with the Jacobian dense, each step
 by its SVD (``tr_solver='exact'``); a larger problem's steps are solved iteratively on its block-sparse Jacobian
@@ -550,6 +569,26 @@ FEEDBACK = 0.8
 """R^2 of the command on the state above which a log's command is taken as the state's feedback."""
 
 
+def _checked_logs(logs, facts, guess, known, command_gain, command_limit, progress) -> list[RigLog]:
+    """:func:`identify`'s arguments checked at its door, each refused in one line naming it (its logs as a list)."""
+    many = [logs] if isinstance(logs, RigLog) else list(logs) if isinstance(logs, (list, tuple)) else None
+    if not many or not all(isinstance(log, RigLog) for log in many):
+        raise InvalidValue(f"logs must be a RigLog or a list of them (invpend.identify.log.read_log), got "
+                           f"{shown(logs)}")
+    for name, value in (("facts", facts), ("guess", guess)):
+        if not isinstance(value, PlantParams) and not (name == "guess" and value is None):
+            raise InvalidValue(f"{name} must be a PlantParams, got {shown(value)}")
+    if isinstance(known, str) or not isinstance(known, (tuple, list)) or any(n not in FITTED for n in known):
+        raise InvalidValue(f"known must be a tuple of fitted parameters' names ({', '.join(FITTED)}), got "
+                           f"{shown(known)}")
+    for name, value in (("command_gain", command_gain), ("command_limit", command_limit)):
+        if value is not None and not (is_real(value) and math.isfinite(value) and value > 0):
+            raise InvalidValue(f"{name} must be a positive number or None, got {shown(value)}")
+    if progress is not None and not callable(progress):
+        raise InvalidValue(f"progress must be a function of one line of text, got {shown(progress)}")
+    return many
+
+
 @float64
 def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), guess: PlantParams | None = None,
              known: tuple[str, ...] = (), command_gain: float | None = 1.0, command_limit: float | None = None,
@@ -569,8 +608,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
         rig's force limit is the gain times it, the fitted gain where it is fitted; None: ``facts.force_limit`` (N)
     :param progress: called with a line as each stage of the work begins
     """
+    logs = _checked_logs(logs, facts, guess, known, command_gain, command_limit, progress)
     say = progress or (lambda line: None)
-    logs = [logs] if isinstance(logs, RigLog) else list(logs)
     facts, simulated_facts = _limited(facts, command_gain, command_limit)
     last = logs[-1]
     period = last.period
@@ -793,8 +832,9 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem,
               horizon: float = PREDICT[1] - PREDICT[0]) -> tuple[dict, dict]:
     """Predict each window of ``held`` (at most :data:`MAX_PREDICTIONS`, spread evenly) ``horizon`` s on from a state
     fitted to its first 0.2 s, with the fitted rig and the prior, each (plant, command gain, force offset, reading
-    delay); the heads are fitted by the programs compiled for the problem ``like`` where they fit its shape
-    (compiling is most of a fit's time)."""
+    delay); the heads are fitted by the programs compiled for the problem ``like`` where they fit its shape, and the
+    windows predicted in numpy (compiling is a third of a fit's time: a program for a few windows costs more than
+    stepping them)."""
     period = held.period
     fit_n, length = (int(round(s / period)) for s in (PREDICT[0], PREDICT[0] + horizon))
     # the fit's own stride where the head still compares 5 readings or more: the fit's programs then serve it
@@ -805,7 +845,7 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem,
     starts = np.arange(0, len(held.t) - length + 1, length)
     if len(starts) > MAX_PREDICTIONS:
         starts = starts[np.round(np.linspace(0, len(starts) - 1, MAX_PREDICTIONS)).astype(int)]
-    commands = jnp.asarray(np.stack([with_history(held.command, s, length - 1) for s in starts]))
+    commands = np.stack([with_history(held.command, s, length - 1) for s in starts])
     # a head as long as the fit's segments, weighted out after its first fit_n periods, runs the fit's programs
     periods = like.commands.shape[1] - HISTORY
     shared = like.stride == stride and fit_n <= periods < length and len(starts) <= like.count
@@ -820,8 +860,8 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem,
         first = jnp.asarray(_first_states(held, starts, z, p))
         unbounded = np.full(len(PARAMETERS), np.inf)
         v, _ = _solve(head, z, first, (-unbounded, unbounded), fit_globals=False)
-        states = jnp.asarray(np.asarray(first) + v[len(PARAMETERS):].reshape(len(starts), -1) * LOCAL_SCALE)
-        runs = _predictions(jnp.asarray(z), states, commands, facts=_unfitted(p), wiring=wiring)
+        states = np.asarray(first) + v[len(PARAMETERS):].reshape(len(starts), -1) * LOCAL_SCALE
+        runs = _simulated_in_numpy(z, states, commands, _unfitted(p), wiring)
         for s, positions in zip(starts, np.asarray(runs), strict=True):
             predicted[s + fit_n:s + length] = positions[fit_n:]
         seen = ~np.isnan(predicted[:, 0]) & (True if held.lost is None else ~held.lost)

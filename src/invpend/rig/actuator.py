@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from invpend._jax import jnp
 from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.plant import is_static_zero
@@ -68,3 +70,9 @@ def stages_over(xp: Any) -> Any:
 
 stages = stages_over(jnp)
 """The actuator's stages in ``jax.numpy``: ``stages(motor, command, c, dt) -> (motor, mean force)``."""
+_numpy_stages = stages_over(np)
+
+
+def actuate_in_numpy(motor, command, c, dt=CONTROL_PERIOD):
+    """:func:`actuate` in numpy, over any batch of actuators."""
+    return (motor, command) if is_ideal(c) else _numpy_stages(motor, command, c, dt)

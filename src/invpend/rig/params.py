@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from invpend.errors import ParameterError, is_whole, shown
+from invpend.errors import ParameterError, is_real, is_whole, shown
 
 POLE_INERTIA_KINDS = ("rod", "point")
 
@@ -126,11 +126,11 @@ class PlantParams:
                                          f"got {shown(value)}")
                 object.__setattr__(self, f.name, int(value))
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if not is_real(value):
                 raise ParameterError(f"{f.name} must be a number, got {shown(value)}")
             if not math.isfinite(value) and not (f.name == "theta_counts" and value == math.inf):
                 raise ParameterError(f"{f.name} must be finite, got {shown(value)}")
-            object.__setattr__(self, f.name, float(value))
+            object.__setattr__(self, f.name, float(value))  # a numpy scalar too: a plain float from here on
         self._check_ranges()
 
     def _check_ranges(self) -> None:

@@ -188,6 +188,17 @@ def step(state: Any, force: Any, disturbance: Any, c: PlantConstants, substeps: 
     return state, applied
 
 
+def step_in_numpy(state: Any, force: Any, disturbance: Any, c: PlantConstants, substeps: int = 10,
+                  dt: float = CONTROL_PERIOD) -> tuple[Any, Any]:
+    """:func:`step` in numpy, over any batch of plants (``state`` (4, ...), the constants numpy values): for a few
+    periods stepped from Python, where compiling the step would cost more than its arithmetic."""
+    applied = np.clip(force, -c.force_limit, c.force_limit)
+    total = applied + disturbance
+    for _ in range(substeps):
+        state = rk4(state, total, c, dt / substeps)
+    return state, applied
+
+
 def rollout(state: Any, forces: Any, disturbances: Any, c: PlantConstants, substeps: int = 10,
             dt: float = CONTROL_PERIOD) -> Any:
     """Open-loop trajectory: the states after each of ``forces`` (shape (T,)), as an array (T, 4)."""

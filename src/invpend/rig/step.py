@@ -35,8 +35,8 @@ from invpend.rig.params import CONTROL_PERIOD
 from invpend.rig.plant import PlantConstants
 from invpend.rig.sensing import read_positions, sense
 
-__all__ = ["JAX", "MAX_DELAY", "Backend", "RigParams", "RigState", "Wiring", "advance", "at_rest", "delay_line",
-           "drive", "read", "reset", "sensor_noise", "stack", "step"]
+__all__ = ["JAX", "MAX_DELAY", "NUMPY", "Backend", "RigParams", "RigState", "Wiring", "advance", "at_rest",
+           "delay_line", "drive", "read", "reset", "sensor_noise", "stack", "step"]
 
 MAX_DELAY = 3
 """The longest delay line, in whole control periods between a command and its force."""
@@ -105,6 +105,9 @@ class Backend(NamedTuple):
 
 JAX = Backend(jnp, actuator.actuate, plant.step)
 """JAX for every stage: traceable, for compiled loops and ``vmap``."""
+NUMPY = Backend(np, actuator.actuate_in_numpy, plant.step_in_numpy)
+"""numpy for every stage, over a batch of plants whose states are (4, batch): a few periods stepped from Python
+without compiling (the fit's held-out predictions)."""
 
 
 def delay_line(pending: Any, command: Any, params: RigParams, xp: Any = jnp) -> tuple[Any, Any]:
