@@ -40,6 +40,8 @@ PUBLISHED = {"pole_half_length": 0.1975, "pole_mass": 0.087, "cart_mass": 0.230,
 FACTS = ["track_limit=0.198", "force_limit=4.5", "theta_counts=4096", "x_resolution=8.4e-5"]
 """The datasheet's facts: the rail, the force at full duty, the pole's 12-bit sensor, the cart's encoder step (the
 smallest step in the log)."""
+DUTY = ["--command-unit", "duty", "--command-gain", "4.5"]
+"""The shared log's command: PWM duty, 4.5 N at full duty (the datasheet's)."""
 WAYS = {"pole weighed": ["pole_mass=0.087"], "both weighed": ["pole_mass=0.087", "cart_mass=0.23"], "none weighed": []}
 SIMULATED = textwrap.dedent("""\
     import json, sys, time
@@ -152,7 +154,7 @@ def long_logs(log: Path, work: Path, env: dict) -> None:
     print("\n| long log | rows | wall s (1 core) | peak MB | segments |")
     print("|---|---|---|---|---|")
     for label, path, flags in (("the shared log, whole (136 s at 20 ms)", log,
-                                ["--command-gain", "4.5", *(a for f in FACTS + WAYS["pole weighed"]
+                                [*DUTY, *(a for f in FACTS + WAYS["pole weighed"]
                                                             for a in ("--set", f))]),
                                ("a million rows (1,000 s at 1 kHz)", million,
                                 ["--set", "track_limit=0.4", "--set", "theta_counts=4096", "--set",
@@ -197,7 +199,7 @@ def main() -> None:
         out = work / f"rig-{way.split()[0]}.toml"
         plot = [] if not args.figures or way != "pole weighed" else ["--plot", str(args.figures / "real-log-fit.png")]
         sets = [a for f in FACTS + weighed for a in ("--set", f)]
-        wall, done = one_core(["-m", "invpend", "identify", str(head), "--command-gain", "4.5", *sets, "--out",
+        wall, done = one_core(["-m", "invpend", "identify", str(head), *DUTY, *sets, "--out",
                                str(out), "--json", *plot], env)
         fit = json.loads(done.stdout)
         fits[way] = (out, fit)
@@ -217,7 +219,7 @@ def main() -> None:
           f"{fits['pole weighed'][1]['theta_offset_rad'][0] * 57.2958:.2f}° off π. (n.i.: not identified.)\n")
 
     whole = work / "rig-whole.toml"
-    wall, done = one_core(["-m", "invpend", "identify", str(args.log), "--command-gain", "4.5",
+    wall, done = one_core(["-m", "invpend", "identify", str(args.log), *DUTY,
                            *(a for f in FACTS + WAYS["pole weighed"] for a in ("--set", f)), "--out", str(whole),
                            "--json"], env)
     fit = json.loads(done.stdout)

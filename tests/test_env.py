@@ -20,7 +20,7 @@ def test_registered_on_import():
 def test_the_spec_gives_the_horizon_and_gym_make_can_shorten_or_lengthen_it():
     from invpend.envs.task import TaskConfig
 
-    assert gym.make(invpend.ENV_ID).spec.max_episode_steps == TaskConfig().steps(0.02)
+    assert gym.make(invpend.ENV_ID).spec.max_episode_steps is None  # the env's own: the task's at the rig's period
 
     def steps(env):
         env.reset(seed=0)
@@ -31,8 +31,29 @@ def test_the_spec_gives_the_horizon_and_gym_make_can_shorten_or_lengthen_it():
             if terminated or truncated:
                 return n
 
+    assert steps(gym.make(invpend.ENV_ID)) == 1250
     assert steps(gym.make(invpend.ENV_ID, max_episode_steps=30)) == 30
     assert steps(gym.make(invpend.ENV_ID, task=TaskConfig(duration=28), max_episode_steps=1400)) == 1400
+    assert steps(gym.make(invpend.ENV_ID, task=TaskConfig(duration=2))) == 100
+
+
+def test_an_episode_lasts_the_tasks_duration_at_the_rigs_period_and_a_horizon_that_disagrees_is_refused():
+    import pytest
+
+    from invpend.envs.task import TaskConfig
+    from invpend.errors import InvalidValue
+    from invpend.rig.params import PlantParams
+
+    env = gym.make(invpend.ENV_ID, params=PlantParams(control_period=0.005), task=TaskConfig(duration=1.5))
+    env.reset(seed=0)
+    n = 1
+    while not any(env.step([0.0])[2:4]):
+        n += 1
+    assert n == 300  # 1.5 s at 5 ms, not the 20 ms rig's 75 or the default task's 1250
+    with pytest.raises(InvalidValue, match="max_episode_steps=2000 .* disagree"):
+        CartPoleSwingUpEnv(task=TaskConfig(duration=30), max_episode_steps=2000)
+    with pytest.raises(InvalidValue, match="gym.make's"):
+        gym.make(invpend.ENV_ID, task=TaskConfig(duration=30), max_episode_steps=2000).reset(seed=0)
 
 
 def test_making_and_stepping_the_env_imports_no_jax():

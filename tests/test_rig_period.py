@@ -145,7 +145,9 @@ def test_simulated_logs_at_other_periods_in_volts_or_with_an_offset_recover_thei
     _write(tmp_path / "log.csv", log)
     limit = facts.force_limit * 1.7  # in the command's unit (its limit: 10.2 V, full duty), or in newtons
     given = ["--command-limit", str(limit / gain)] if gain != 1.0 else ["--set", f"force_limit={limit}"]
-    assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", str(gain), "--set", "track_limit=0.4",
+    unit = {2.5: "V", 25.5: "duty", 1.0: "N"}[gain]
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-unit", unit, "--command-gain", str(gain),
+                 "--set", "track_limit=0.4",
                  "--set", "theta_counts=4096", "--set", "x_resolution=2e-5", *given, "--out",
                  str(tmp_path / "rig.toml"), "--json"]) == 0
     import json
@@ -181,7 +183,7 @@ def test_the_shared_real_rig_is_identified_from_its_first_20_s_with_its_datashee
     rows = REAL_LOG.read_text().splitlines()[:1001]
     (tmp_path / "log.csv").write_text("\n".join(rows) + "\n")
     facts = ["track_limit=0.198", "force_limit=4.5", "theta_counts=4096", "x_resolution=8.4e-5", "pole_mass=0.087"]
-    assert main(["identify", str(tmp_path / "log.csv"), "--command-gain", "4.5",
+    assert main(["identify", str(tmp_path / "log.csv"), "--command-unit", "duty", "--command-gain", "4.5",
                  *(a for f in facts for a in ("--set", f)), "--out", str(tmp_path / "rig.toml"), "--json"]) == 0
     import json
 

@@ -233,10 +233,14 @@ def test_the_kept_policy_is_the_best_on_the_suite(patient_guarded_run):
     best = max((r for r in rows if r["eval_score"] is not None), key=rank)
     assert result.stopped_by == "success" and first["eval_score"] is not None
     assert best["eval_held"] >= setup.kept_holds and rank(best) >= rank(first)
-    kept, _ = score(_suite_states(load_policy(result.out), cfg), 3.5)
-    assert kept == pytest.approx(best["eval_score"], abs=1e-4)
-    first_kept, _ = score(_suite_states(load_policy(result.out, "first-success-policy"), cfg), 3.5)
-    assert first_kept == pytest.approx(first["eval_score"], abs=1e-4)
+    # re-scored by the suite's numpy rollouts rather than the training's compiled ones: 32 episodes of 25 s amplify
+    # the last bits, and another CPU's rounding (XLA_FLAGS=--xla_cpu_max_isa=SSE4_2) moved a score by 1.4e-4; a
+    # relative 1e-3 holds that, and the kept file must still score nearer its own row than any other row's policy
+    scores = [r["eval_score"] for r in rows if r["eval_score"] is not None]
+    for name, row in (("policy", best), ("first-success-policy", first)):
+        kept, _ = score(_suite_states(load_policy(result.out, name), cfg), 3.5)
+        assert kept == pytest.approx(row["eval_score"], rel=1e-3)
+        assert min(scores, key=lambda s: abs(s - kept)) == row["eval_score"]
 
 
 def test_a_progress_file_from_before_the_evaluation_columns_still_reads(tmp_path):

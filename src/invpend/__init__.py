@@ -82,9 +82,9 @@ def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
-        # the task's 25 s at 20 ms (invpend.envs.task.TaskConfig.duration), for tools that read the horizon from
-        # the spec; the environment truncates there itself, and follows a horizon gym.make is given
-        register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv", max_episode_steps=1250,
+        # no horizon in the spec: the environment truncates at the task's duration at its rig's period itself
+        # (1250 steps at 20 ms, 5000 at 5 ms), and follows a horizon gym.make is given
+        register(id=ENV_ID, entry_point="invpend.envs.gym_env:CartPoleSwingUpEnv",
                  vector_entry_point="invpend.envs.vector_env:CartPoleSwingUpVectorEnv")
     if RIG_ENV_ID not in registry:
         # a real rig (invpend.deploy.rig_env): it truncates at the task's duration at the rig's period itself, and

@@ -271,7 +271,7 @@ def cmd_simulate(args) -> int:
     from invpend.controllers import read_forces
     from invpend.evaluation.metrics import metrics
 
-    forces = read_forces(args.forces) if args.forces else None
+    forces = read_forces(args.forces, _simulated_plant(args).control_period) if args.forces else None
     if args.suite:
         return _judge(args)
     _, initial, duration, traj = _closed_loop(args, forces)
@@ -473,7 +473,8 @@ def cmd_animate(args) -> int:
 def _add_simulate(sub) -> None:
     sim = sub.add_parser("simulate", help="run one controller on the plant and report the paper's metrics")
     sim.add_argument("--controller", default="energy-lqr", help=controller_help("energy-lqr"))
-    sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per 20 ms step")
+    sim.add_argument("--forces", metavar="FILE", help="open loop: CSV with a 'force' column, one row per control "
+                     "period (a 't' column, if there is one, must step by the rig's period)")
     sim.add_argument("--scenario", choices=SCENARIOS, default="none", help=scenario_help("none"))
     sim.add_argument("--seed", type=_count, default=PAPER_NOISE_SEED, help=SEED_HELP)
     sim.add_argument("--initial", choices=("hanging", "upright", "tilted"), help=INITIAL_HELP)
@@ -658,32 +659,18 @@ def _facts(args) -> tuple:
     """(the rig's known plant, the names given): ``--rig``'s plant (else the paper's) with ``--set``'s values."""
     base = _rig_plant(args)
     given = tuple(a.split("=", 1)[0].strip() for a in args.set or [])
+    if getattr(args, "rig", None):  # a rig file's facts are facts too (its force limit not to be replaced)
+        given = (*given, *_rig_file(args).facts)
     return base.with_assignments(args.set or []), given
 
 
 def _command_gain_and_limit(args, facts, given) -> tuple[float | None, float | None]:
-    """(newtons per unit of the log's command, None to fit it; the command's limit in its unit, None where the force
-    limit in N is the fact): ``--command-gain``, ``--command-limit`` and ``--set force_limit``, checked. The limit
-    given in both units is the gain; a duty's limit is 1 unless a limit is given."""
-    gain = args.command_gain if args.command_gain is not None else (1.0 if args.command_unit == "N" else None)
-    if gain is not None and not (math.isfinite(gain) and gain > 0):
-        raise UsageError(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
-    limit = args.command_limit
-    if limit is None and args.command_unit == "duty" and "force_limit" not in given:
-        limit = 1.0  # a PWM duty's full scale, unless the force limit is given in N
-    if limit is None:
-        return gain, None
-    if not (math.isfinite(limit) and limit > 0):
-        raise UsageError(f"--command-limit must be a positive number (in the command's unit), got {limit:g}")
-    if "force_limit" not in given:
-        return gain, limit
-    implied = facts.force_limit / limit
-    if gain is None:
-        return implied, None
-    if not math.isclose(gain, implied, rel_tol=1e-6):
-        raise UsageError(f"--set force_limit={facts.force_limit:g} (N) and --command-limit {limit:g} "
-                         f"({args.command_unit}) give {implied:g} N per unit, not the command's gain {gain:g}")
-    return gain, None
+    """``--command-unit``, ``--command-gain`` and ``--command-limit`` against the force limit
+    (:func:`invpend.identify.parameters.gain_and_limit`)."""
+    from invpend.identify.parameters import gain_and_limit
+
+    return gain_and_limit(args.command_unit, args.command_gain, args.command_limit, facts.force_limit,
+                          "force_limit" in given)
 
 
 def cmd_identify(args) -> int:
@@ -765,6 +752,11 @@ def cmd_excite(args) -> int:
     from invpend.identify.excite import excitation
 
     guess, given = _facts(args)
+    from invpend.identify.log import MAX_PERIOD, MIN_PERIOD
+
+    if not MIN_PERIOD <= guess.control_period <= MAX_PERIOD:  # identify's rule: a signal it could not fit is none
+        raise UsageError(f"control_period={guess.control_period:g} s: invpend identify takes logs of "
+                         f"{MIN_PERIOD * 1000:g} to {MAX_PERIOD * 1000:g} ms a row, so an excitation plays at one")
     gain, limit = _command_gain_and_limit(args, guess, given)
     if gain is None:
         raise UsageError("a signal in V or duty needs its gain, newtons per unit (a guess will do): --command-gain")
@@ -1016,6 +1008,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from invpend.host.interrupts import heard_interrupts
+
+    with heard_interrupts():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         from invpend.host.xla import use_compilation_cache

@@ -48,12 +48,25 @@ class UsageError(InvpendError):
     """A command line that cannot be carried out (conflicting flags, a folder that cannot be written)."""
 
 
+def is_real(value: object) -> bool:
+    """``value`` is a real number (not a bool; a numpy scalar is one)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def is_whole(value: object, low: int = 0, high: int | None = None) -> bool:
     """``value`` is a whole number (not a bool; a numpy integer is one) in [low, high]."""
     if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
         return False
     whole = int(value)
     return whole >= low and (high is None or whole <= high)
+
+
+def truth(name: str, value: Any) -> bool:
+    """``value`` if it is a bool (a numpy bool is one), else :class:`InvalidValue` naming ``name``: a string
+    ``'false'`` is not false."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidValue(f"{name} must be True or False, got {shown(value)}")
+    return bool(value)
 
 
 def whole_number(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
@@ -66,8 +79,7 @@ def whole_number(name: str, value: Any, low: int = 0, high: int | None = None) -
 
 def real_number(name: str, value: Any, low: float = 0.0) -> float:
     """``value`` as a float if it is a finite number (not a bool) >= low, else :class:`InvalidValue` naming ``name``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not (
-            math.isfinite(float(value)) and float(value) >= low):
+    if not is_real(value) or not (math.isfinite(float(value)) and float(value) >= low):
         raise InvalidValue(f"{name} must be a finite number >= {low:g}, got {shown(value)}")
     return float(value)
 

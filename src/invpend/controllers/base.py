@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from invpend.envs.task import observed_state
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, shown
 from invpend.host.files import not_a_regular_file
 from invpend.rig.params import CONTROL_PERIOD
 
@@ -36,6 +36,14 @@ class Controller:
 
     def __call__(self, t: float, state: ArrayLike) -> float:
         raise NotImplementedError
+
+    def predict(self, observation: ArrayLike, state: Any = None, episode_start: ArrayLike | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The actions for the environment's observations, as Stable-Baselines3's ``predict``: ``(actions, None)``
+        in [-1, 1]. Every feedback law and trained policy of invpend gives it (:class:`LawController`); a controller
+        that acts on the time (an open loop) cannot, and says so."""
+        raise NotImplementedError(f"{type(self).__name__} acts on the time as well as the state: step it with "
+                                  f"controller(t, state), or run it with invpend.simulate")
 
 
 class LawController(Controller):
@@ -107,6 +115,37 @@ class LawController(Controller):
         return (actions.reshape(-1, 1) if obs.ndim == 2 else actions.reshape(1)), None
 
 
+class FunctionController(Controller):
+    """A plain function ``force(t, state)`` (N) as a :class:`Controller`, without memory to reset."""
+
+    def __init__(self, function: Callable[[float, Any], float]):
+        self.function = function
+        self.name = getattr(function, "__name__", "function")
+
+    def __call__(self, t: float, state: ArrayLike) -> float:
+        return self.function(t, state)
+
+
+def as_controller(controller: Any, where: str = "controller") -> Controller:
+    """``controller`` as a :class:`Controller`: one already, or a function ``force(t, state)`` wrapped; anything
+    else refused in one line (:class:`~invpend.errors.InvalidValue`), as is a function that cannot take
+    ``(t, state)``."""
+    if isinstance(controller, Controller):
+        return controller
+    if not callable(controller):
+        raise InvalidValue(f"{where} must be a Controller or a function force(t, state), got {shown(controller)}")
+    import inspect
+
+    try:
+        inspect.signature(controller).bind(0.0, np.zeros(4))
+    except TypeError:
+        raise InvalidValue(f"{where} {getattr(controller, '__name__', controller)!r} must take (t, state): a "
+                           f"time in s and the state (x, x_dot, theta, theta_dot)") from None
+    except ValueError:  # a builtin without a signature: called as it is
+        pass
+    return FunctionController(controller)
+
+
 class OpenLoop(Controller):
     """Replays a fixed sequence of forces, one per control step; zero after the sequence ends."""
 
@@ -126,9 +165,11 @@ class OpenLoop(Controller):
         return float(self.forces[k]) if k < len(self.forces) else 0.0
 
 
-def read_forces(path: str | Path) -> np.ndarray:
+def read_forces(path: str | Path, period: float | None = None) -> np.ndarray:
     """The ``force`` column of a CSV file, one row per control step, as a float array.
 
+    :param period: the control period in s that plays it: a ``t`` column (s), where the file has one, must step
+        by it, for the forces are played one a period, not at their time stamps
     :raises InvalidValue: with a one-line reason for a missing, unreadable or malformed file
     """
     why = not_a_regular_file(path)
@@ -141,7 +182,10 @@ def read_forces(path: str | Path) -> np.ndarray:
             if "force" not in names:
                 raise InvalidValue(f"forces file {path} has no 'force' column")
             key = (reader.fieldnames or [])[names.index("force")]
-            values = [_force_value(path, line, row.get(key)) for line, row in enumerate(reader, start=2)]
+            rows = list(enumerate(reader, start=2))
+            values = [_force_value(path, line, row.get(key)) for line, row in rows]
+            stamps = ([_force_value(path, line, row.get((reader.fieldnames or [])[names.index("t")]), "t")
+                       for line, row in rows] if "t" in names and period is not None else [])
     except FileNotFoundError:
         raise InvalidValue(f"forces file {path} does not exist") from None
     except IsADirectoryError:
@@ -152,15 +196,21 @@ def read_forces(path: str | Path) -> np.ndarray:
         raise InvalidValue(f"forces file {path} is malformed: {e}") from None
     if not values:
         raise InvalidValue(f"forces file {path} has no rows")
+    if period is not None and len(stamps) > 1:
+        gap = float(np.median(np.diff(stamps)))
+        if not math.isclose(gap, period, rel_tol=0.05):
+            raise InvalidValue(f"forces file {path}: its rows are {gap * 1000:g} ms apart (its t column) and the "
+                               f"rig acts every {period * 1000:g} ms: resample the forces to the rig's period, or "
+                               f"drop the t column to play one a period")
     return np.asarray(values)
 
 
-def _force_value(path: str | Path, line: int, raw: str | None) -> float:
+def _force_value(path: str | Path, line: int, raw: str | None, column: str = "force") -> float:
     raw = (raw or "").strip()
     try:
         value = float(raw)
     except ValueError:
         raise InvalidValue(f"forces file {path} line {line}: {raw!r} is not a number") from None
     if not math.isfinite(value):
-        raise InvalidValue(f"forces file {path} line {line}: force must be finite, got {raw}")
+        raise InvalidValue(f"forces file {path} line {line}: {column} must be finite, got {raw}")
     return value

@@ -170,7 +170,11 @@ class PolicyController(Controller):
         return memory
 
     def __call__(self, t: float, state: ArrayLike) -> float:
-        x, x_dot, theta, theta_dot = (float(v) for v in np.asarray(state, dtype=np.float64))
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (4,) or not np.all(np.isfinite(state)):
+            raise InvalidValue(f"a policy takes a finite state (x, x_dot, theta, theta_dot) shaped (4,), got "
+                               f"{'shape ' + str(state.shape) if state.shape != (4,) else 'a non-finite one'}")
+        x, x_dot, theta, theta_dot = (float(v) for v in state)
         features = np.array([math.sin(theta), math.cos(theta), theta_dot, x, x_dot], dtype=np.float32)
         a = self.action(np.concatenate([features, self.commands]))
         if self._guarded is not None:

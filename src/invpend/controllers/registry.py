@@ -8,7 +8,7 @@ import functools
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, NamedTuple
 
-from invpend.errors import InvalidValue
+from invpend.errors import InvalidValue, shown
 from invpend.rig.params import PlantParams
 
 if TYPE_CHECKING:  # pragma: no cover - the modules load when a controller is made
@@ -103,6 +103,9 @@ def make_controller(name: str, params: PlantParams = PlantParams(), forces: Arra
     :param forces: the open loop's forces, one per control step
     """
     check_name(name)
+    if not isinstance(params, PlantParams):
+        raise InvalidValue(f"params must be a PlantParams (a rig file's: invpend.rig.rigfile.load_rig(PATH)"
+                           f".plant), got {shown(params)}")
     if name in CONTROLLERS:
         return CONTROLLERS[name].make(params, forces)
     if name.startswith("onnx:"):

@@ -8,11 +8,14 @@ Registered as ``invpend/CartPoleSwingUp-v0`` when ``invpend`` is imported, with 
 from __future__ import annotations
 
 import math
+import sys
+from types import FrameType
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
 from invpend.envs.float_transition import float_transition
 from invpend.envs.guard import guard
@@ -38,8 +41,31 @@ def check_episode(initial: str, initial_noise: float, max_episode_steps: int | N
     if task is not None and not isinstance(task, TaskConfig):
         raise InvalidValue(f"task must be a TaskConfig, got {shown(task)}")
     steps = (task or TaskConfig()).steps(period) if max_episode_steps is None else max_episode_steps
-    return (real_number("initial_noise", initial_noise),
-            whole_number("max_episode_steps", steps, 1, MAX_EPISODE_STEPS))
+    steps = whole_number("max_episode_steps", steps, 1, MAX_EPISODE_STEPS)
+    check_horizon(steps, task, period)
+    return real_number("initial_noise", initial_noise), steps
+
+
+def check_horizon(steps: int, task: TaskConfig | None, period: float, whose: str = "") -> None:
+    """Refuse an episode's ``steps`` that disagree with the duration the ``task`` was given (one other than the
+    default's) at the control ``period``: the two ways of saying how long an episode lasts, said differently."""
+    if task is None or task.duration == TaskConfig().duration or steps == task.steps(period):
+        return
+    raise InvalidValue(f"max_episode_steps={steps}{whose} and the task's duration of {task.duration:g} s "
+                       f"({task.steps(period)} steps at {period * 1000:g} ms) disagree: give one of them")
+
+
+def _outer_time_limit(env: gym.Env) -> int | None:
+    """The steps of a Gymnasium ``TimeLimit`` wrapped around ``env`` (``gym.make``'s ``max_episode_steps``), found
+    among the callers of its ``reset``, or None: Gymnasium keeps that horizon on the wrapper, and the spec the
+    environment itself sees holds the registered one (none: the rig's period sets it)."""
+    frame: FrameType | None = sys._getframe(2)
+    while frame is not None:
+        wrapper = frame.f_locals.get("self")
+        if isinstance(wrapper, TimeLimit) and wrapper.unwrapped is env:
+            return int(wrapper._max_episode_steps)
+        frame = frame.f_back
+    return None
 
 
 class CartPoleSwingUpEnv(gym.Env):
@@ -79,11 +105,11 @@ class CartPoleSwingUpEnv(gym.Env):
     :param initial_noise: half-width of the random initial perturbation
     :param task: reward weights (:class:`~invpend.envs.task.TaskConfig`)
     :param max_episode_steps: steps before truncation (defaults to the task's duration at the plant's control
-        period, ``task.steps(params.control_period)``). ``gym.make`` takes a keyword
-        of this name for itself, for its ``TimeLimit`` (the spec's 1250 steps, or N): an environment made by
-        ``gym.make`` leaves the truncation to that wrapper, so ``gym.make(ENV_ID, max_episode_steps=N)`` gives
-        episodes of N steps, longer than the task's too (the disturbance is drawn further as the episode goes on),
-        and ``max_episode_steps=-1`` endless ones
+        period, ``task.steps(params.control_period)``: 1250 at 20 ms, 5000 on a 5 ms rig). ``gym.make`` takes a
+        keyword of this name for itself, for its ``TimeLimit``: an environment made so leaves the truncation to that
+        wrapper, so ``gym.make(ENV_ID, max_episode_steps=N)`` gives episodes of N steps, longer than the task's too
+        (the disturbance is drawn further as the episode goes on), and ``max_episode_steps=-1`` endless ones. Given
+        with a task of another duration than the default's, the two must agree
     :param render_mode: None or 'rgb_array'
     :param obs_noise: standard deviation of the sensors' Gaussian noise on each state variable (0: none)
     :param action_delay: whole steps between an action and its force (0 to 3)
@@ -120,6 +146,7 @@ class CartPoleSwingUpEnv(gym.Env):
         self.initial_noise, self.max_episode_steps = check_episode(initial, initial_noise, max_episode_steps, task,
                                                                    rig_wiring.dt)
         self._own_limit = max_episode_steps is not None  # given: truncate there, even inside gym.make's TimeLimit
+        self._given_task = task
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         if disturbance is not None and not isinstance(disturbance, Disturbance):
@@ -158,6 +185,10 @@ class CartPoleSwingUpEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
+        outer = None if self._own_limit else _outer_time_limit(self)
+        if outer is not None:
+            check_horizon(outer, self._given_task, self.dt, " (gym.make's)")
+        self._outer_limit = outer is not None
         at = initial_state(self.initial, self.np_random, self.initial_noise)
         self._steps = 0
         self._disturbance_forces = np.asarray(
@@ -193,9 +224,10 @@ class CartPoleSwingUpEnv(gym.Env):
         return obs, float(r), terminated, truncated, info
 
     def _limit(self) -> float:
-        """Where this environment truncates an episode itself: at ``max_episode_steps``, unless ``gym.make`` made it
-        (its spec is set) without being given one: then its ``TimeLimit`` truncates, wherever it was asked to."""
-        return self.max_episode_steps if self._own_limit or self.spec is None else math.inf
+        """Where this environment truncates an episode itself: at ``max_episode_steps`` (the task's duration at the
+        rig's period unless given), unless ``gym.make`` was given a horizon for its ``TimeLimit``: then that
+        truncates, wherever it was asked to."""
+        return math.inf if getattr(self, "_outer_limit", False) else self.max_episode_steps
 
     def _draw_further(self) -> None:
         """The disturbance of an episode that outlasts the task's horizon, drawn on: a seeded source continues as it

@@ -41,7 +41,7 @@ except ImportError as e:  # pragma: no cover - depends on the extra
 from invpend.envs.gym_env import check_episode
 from invpend.envs.task import TaskConfig, initial_state, observation, out_of_track
 from invpend.envs.transition import TaskWiring, start, transition
-from invpend.errors import InvalidValue, whole_number
+from invpend.errors import InvalidValue, truth, whole_number
 from invpend.rig import step as rig
 from invpend.rig.params import PlantParams
 from invpend.rig.variation import fixed
@@ -113,9 +113,9 @@ class CartPoleSwingUp(environment.Environment[EnvState, EnvParams]):
         loop = PlantParams(substeps=substeps, control_period=control_period)  # both checked as a plant's
         self.task = task if task is not None else TaskConfig()
         self.initial, self.initial_noise = initial, initial_noise
-        self.substeps, self.track_guard = substeps, bool(track_guard)
+        self.substeps, self.track_guard = substeps, truth("track_guard", track_guard)
         # noise and delay are always wired: a rig without them adds zero and hands on the command itself
-        self.wiring = TaskWiring(rig.Wiring.of(loop, delayed=True, noisy=True, estimate=bool(estimate)),
+        self.wiring = TaskWiring(rig.Wiring.of(loop, delayed=True, noisy=True, estimate=truth("estimate", estimate)),
                                  self.task, "rig" if self.track_guard else None)
         self.obs_shape = (5,)
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from invpend._jax import jax, jnp, namespace
-from invpend.errors import InvalidValue, shown
+from invpend.errors import InvalidValue, is_real, shown
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 MAX_STEPS = 1_000_000
@@ -78,14 +78,14 @@ class TaskConfig:
         return steps
 
     def __post_init__(self) -> None:
-        if isinstance(self.duration, bool) or not isinstance(self.duration, (int, float)) \
-                or not (math.isfinite(self.duration) and self.duration > 0):
+        if not is_real(self.duration) or not (math.isfinite(self.duration) and self.duration > 0):
             raise InvalidValue(f"duration must be a positive number of seconds, got {shown(self.duration)}")
         object.__setattr__(self, "duration", float(self.duration))
         for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (is_real(value) and math.isfinite(value) and value >= 0):
                 raise InvalidValue(f"{name} must be a finite number >= 0, got {shown(value)}")
+            object.__setattr__(self, name, float(value))
 
 
 def wrap_angle(theta: Any) -> Any:

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from invpend.controllers.base import Controller
-from invpend.errors import InvalidValue, shown
+from invpend.controllers.base import Controller, as_controller
+from invpend.errors import InvalidValue, is_real, shown
 from invpend.host.files import atomic_write
 from invpend.rig import scalar
 from invpend.rig import step as rig
@@ -69,7 +69,7 @@ asks for memory in proportion, and nothing it measures needs it."""
 
 
 def simulate(
-    controller: Controller,
+    controller: Controller | Callable[[float, np.ndarray], float],
     params: PlantParams = PlantParams(),
     disturbance: Disturbance | None = None,
     initial_state: Sequence[float] | np.ndarray = (0.0, 0.0, math.pi, 0.0),
@@ -81,6 +81,9 @@ def simulate(
     """Run ``controller`` on the plant for ``duration`` seconds, every control period of the plant
     (:attr:`~invpend.rig.params.PlantParams.control_period`).
 
+    :param controller: a :class:`~invpend.controllers.base.Controller`, or a function ``force(t, state)`` in N; one
+        that acts at its own period (a trained policy) must be run on a plant of that period
+
     :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
         termination); by default the run continues so that every experiment has the same length.
     :param estimate: the controller sees encoder positions and velocities estimated from them
@@ -90,9 +93,17 @@ def simulate(
     The rig is stepped in floats (:data:`invpend.rig.scalar.FLOAT`, as the Gymnasium environment steps it) and the
     controller is called with a numpy state: the classical laws then run in numpy, and a run imports no JAX.
     """
+    controller = as_controller(controller)
+    if not isinstance(params, PlantParams):
+        raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
+    period = getattr(controller, "control_period", None)
+    if period is not None and not math.isclose(period, params.control_period, rel_tol=1e-9):
+        raise InvalidValue(f"the controller acts every {period * 1000:g} ms and the plant's control period is "
+                           f"{params.control_period * 1000:g} ms: simulate it on a plant of its period "
+                           f"(PlantParams(control_period={period:g}))")
     if estimate is None:
         estimate = estimates_for(controller, params)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
+    if not (is_real(duration) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
         raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {shown(duration)}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     dt = params.control_period

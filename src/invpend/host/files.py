@@ -71,7 +71,10 @@ BOM = b"\xef\xbb\xbf"
 
 def not_a_regular_file(path: str | Path) -> str | None:
     """Why ``path`` cannot be read as a file's contents (a folder, a FIFO, a device: reading one would wait or read
-    for ever), or None where it is a regular file or does not exist (the reader says so)."""
+    for ever), or None where it is a regular file or does not exist (the reader says so). Not a path at all (an
+    integer would be opened as a file descriptor, the user's own) is a reason too."""
+    if not isinstance(path, (str, os.PathLike)):
+        return f"is not a path: give a str or a pathlib.Path, not a {type(path).__name__}"
     try:
         mode = os.stat(path).st_mode
     except OSError:

@@ -3,9 +3,11 @@ JAX), so that the command line checks its arguments before the fit's stack loads
 
 from __future__ import annotations
 
+import math
+
 from invpend.errors import InvalidValue
 
-__all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "check_gain_or_mass"]
+__all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "check_gain_or_mass", "gain_and_limit"]
 
 FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
           "actuator_lag", "force_deadband", "coulomb_speed")
@@ -24,3 +26,37 @@ def check_gain_or_mass(command_gain: float | None, known) -> None:
     if command_gain is None and not {"cart_mass", "pole_mass"} & set(known):
         raise InvalidValue("the motion alone cannot separate its gain from the masses: give the command's gain "
                            "(newtons per unit; --command-gain) or a weighed mass as a fact (--set pole_mass=KG)")
+
+
+def gain_and_limit(unit: str, gain: float | None, limit: float | None, force_limit: float,
+                   force_limit_known: bool) -> tuple[float | None, float | None]:
+    """(newtons per unit of a log's command, None to fit it; the command's limit in its ``unit``, None where the
+    force limit in N is the fact), from the command's ``gain`` and ``limit`` as given (None where not) and the
+    plant's ``force_limit`` (a fact where ``force_limit_known``), checked against each other: a command in newtons
+    has a gain of 1; a duty's limit is 1 (its full scale) unless a limit is given; a limit given in both units is
+    the gain, and a force limit beyond what full duty gives is a contradiction."""
+    if gain is not None and not (math.isfinite(gain) and gain > 0):
+        raise InvalidValue(f"--command-gain must be a positive number (N per unit of the command), got {gain:g}")
+    if unit == "N":
+        if gain is not None and gain != 1.0:
+            raise InvalidValue(f"--command-gain {gain:g}: a command in newtons has a gain of 1 N per N; a command "
+                               f"in volts or PWM duty needs --command-unit V or duty")
+        gain = 1.0
+    if limit is None and unit == "duty" and not force_limit_known:
+        limit = 1.0  # a PWM duty's full scale, unless the force limit is given in N
+    if limit is None:
+        if unit == "duty" and gain is not None and force_limit > gain * (1 + 1e-6):
+            raise InvalidValue(f"force_limit={force_limit:g} N is more than full duty gives (--command-gain "
+                               f"{gain:g} N per unit): lower the force limit or correct the gain")
+        return gain, None
+    if not (math.isfinite(limit) and limit > 0):
+        raise InvalidValue(f"--command-limit must be a positive number (in the command's unit), got {limit:g}")
+    if not force_limit_known:
+        return gain, limit
+    implied = force_limit / limit
+    if gain is None:
+        return implied, None
+    if not math.isclose(gain, implied, rel_tol=1e-6):
+        raise InvalidValue(f"force_limit={force_limit:g} (N) and --command-limit {limit:g} ({unit}) give "
+                           f"{implied:g} N per unit, not the command's gain {gain:g}")
+    return gain, None

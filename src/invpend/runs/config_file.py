@@ -201,6 +201,8 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     if config_file:
         cfg = load_toml(config_file, cfg)
     if rig:
+        if config_file and read_toml(config_file).get("plant"):
+            _check_one_plant(cfg.plant, config_file, rig)
         cfg = on_rig(cfg, rig)
     switches = {k: v for k, v in (switches or {}).items() if v is not None}
     if switches:
@@ -213,6 +215,20 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     if "stop" in values and LEGACY_STOP.get(values["stop"], values["stop"]) != cfg.stop and "patience" not in values:
         values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
     return cfg.replace(**values)
+
+
+def _check_one_plant(plant: PlantParams, config_file: str | Path, rig: str | Path) -> None:
+    """Refuse a configuration file's ``[plant]`` that a rig file's plant would replace: the plant given twice,
+    differently."""
+    from invpend.rig.rigfile import load_rig
+
+    theirs = load_rig(rig).plant
+    differ = [f.name for f in dataclasses.fields(PlantParams) if getattr(plant, f.name) != getattr(theirs, f.name)]
+    if differ:
+        name = differ[0]
+        raise ConfigError(f"config file {config_file} sets [plant] and rig file {rig} gives the plant, and they "
+                          f"differ ({name}: {getattr(plant, name):g} against {getattr(theirs, name):g}): give the "
+                          f"plant once (drop --rig, or the config file's [plant])")
 
 
 RIG_SPREAD = 0.05

@@ -178,6 +178,16 @@ def _check_call(out: object, resume: bool, callback: object) -> None:
         raise TypeError("callback must be a function of each episode's progress row (return False to stop)"
                         + (": a Stable-Baselines3 callback object is not one; wrap what it does in a function"
                            if sb3 else f", got {type(callback).__name__}"))
+    if callback is not None:
+        import inspect
+
+        try:
+            inspect.signature(callback).bind({})
+        except TypeError:  # SB3's callback(locals, globals), say: refused now, not after a compile and an episode
+            raise TypeError(f"callback {getattr(callback, '__name__', callback)!r} must take one argument, each "
+                            f"episode's progress row (a dict): callback(row)") from None
+        except ValueError:  # a builtin without a signature: called as it is
+            pass
     if out is None:
         if resume:
             raise UsageError("resume=True continues the run in out: name its folder")

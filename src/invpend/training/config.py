@@ -14,7 +14,7 @@ from invpend.envs.task import (
     SUCCESS_WITHIN,
     TaskConfig,
 )
-from invpend.errors import InvalidValue, shown, whole_number
+from invpend.errors import InvalidValue, is_real, shown, whole_number
 from invpend.rig.params import PlantParams
 from invpend.rig.sensing import uses_encoders
 from invpend.rig.variation import check_box, parse_range
@@ -141,6 +141,10 @@ class TrainConfig:
     """The plant trained on."""
 
     def __post_init__(self) -> None:
+        for name, kind in (("agent_config", AgentConfig), ("task", TaskConfig), ("plant", PlantParams)):
+            if not isinstance(getattr(self, name), kind):
+                raise InvalidValue(f"{name} must be a {kind.__name__}, got "
+                                   f"{shown(getattr(self, name))}")
         # the agent's own hyperparameters: its defaults where none are given, another agent's carried over by name
         object.__setattr__(self, "agent_config", with_own(self.agent, self.agent_config))
         object.__setattr__(self, "stop", LEGACY_STOP.get(self.stop, self.stop))
@@ -173,7 +177,7 @@ class TrainConfig:
         if self.warmup not in WARMUPS:
             raise InvalidValue(f"unknown warmup {self.warmup!r}; choose from {', '.join(WARMUPS)}")
         noise = self.warmup_noise
-        if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not (0 <= noise < math.inf):
+        if not is_real(noise) or not (0 <= noise < math.inf):
             raise InvalidValue(f"warmup_noise must be a number >= 0, got {shown(noise)}")
         if self.warmup != "uniform" and self.agent_config.random_steps < 1:
             raise InvalidValue(f"warmup = {self.warmup!r} acts during the agent's random_steps; set random_steps >= 1")
@@ -185,7 +189,7 @@ class TrainConfig:
             raise InvalidValue("patience needs stop = 'controller' or 'first-success' and eval_every >= 1 (it counts "
                                "evaluations)")
         share = self.controller_share
-        if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
+        if not is_real(share) or not 0 < share <= 1:
             raise InvalidValue(f"controller_share must be a share in (0, 1], got {shown(share)}")
         checked = [("randomize", self.randomization)]
         if self.validate_ranges:  # without them the validation draws randomize's, checked already

@@ -1,0 +1,48 @@
+"""Ctrl-C is heard from the command line's first line: pressed while JAX imports (when its garbage collector's
+callback runs often, and an interrupt raised inside it used to be printed as "Exception ignored" and dropped), the
+command still stops with exit code 130."""
+
+import gc
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from invpend.host.interrupts import REDELIVERY, heard_interrupts
+
+
+def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it():
+    caught = []
+
+    def callback(phase, info):
+        if phase == "start" and not caught:
+            caught.append("in callback")
+            signal.getsignal(signal.SIGINT)(signal.SIGINT, sys._getframe())  # as if SIGINT landed here
+
+    with heard_interrupts():
+        gc.callbacks.append(callback)
+        try:
+            gc.collect()
+        finally:
+            gc.callbacks.remove(callback)
+        assert caught == ["in callback"]  # not raised inside the callback: nothing for gc to swallow
+        with pytest.raises(KeyboardInterrupt):
+            time.sleep(50 * REDELIVERY)  # it comes again, where it is heard
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler back
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("after", [0.4, 0.9, 1.4, 2.2])
+def test_ctrl_c_in_a_commands_first_seconds_stops_it(tmp_path, after):
+    env = {**os.environ, "INVPEND_COMPILATION_CACHE": "off"}
+    process = subprocess.Popen([sys.executable, "-m", "invpend", "train", "--preset", "fast", "--max-episodes", "50",
+                                "--out", str(tmp_path / "run")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=env)
+    time.sleep(after)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130, (after, process.returncode, err[-500:])
+    assert "Exception ignored" not in err
