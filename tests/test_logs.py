@@ -13,7 +13,7 @@ import pytest
 import invpend
 from invpend.cli import main
 from invpend.envs.task import TaskConfig
-from invpend.runs.logs import FOLDER, SCALARS
+from invpend.runs.logs import BY_STEPS, FOLDER, SCALARS
 from invpend.training.episode import init_carry, make_episode_fn
 
 TINY = dict(max_episodes=3, seed=0, task=TaskConfig(duration=1.2), true_q0_every=100)
@@ -91,6 +91,8 @@ def test_tensorboard_holds_each_rows_values(tmp_path):
         for row in run.rows:
             if row.get(column) is not None:
                 assert events[tag][row["episode"]] == pytest.approx(float(row[column]), rel=1e-6)
+                assert events[BY_STEPS + tag][row["steps"]] == pytest.approx(float(row[column]), rel=1e-6)
+    assert sorted(events[BY_STEPS + "episode/reward"]) == [row["steps"] for row in run.rows]  # SB3's axis
     assert set(events["time/episode_s"]) == {1, 2, 3} and all(v > 0 for v in events["time/steps_per_s"].values())
 
 

@@ -137,3 +137,29 @@ def test_a_callback_of_the_wrong_signature_is_refused_before_any_work(tmp_path):
     with pytest.raises(TypeError, match="must take one argument"):
         train("efficient", tmp_path / "run", callback=lambda _locals, _globals: True)
     assert not (tmp_path / "run").exists()
+
+
+def test_train_takes_sb3s_progress_bar_and_verbose_checked_before_any_work(tmp_path):
+    from invpend import train
+
+    with pytest.raises(TypeError, match="progress_bar must be True or False"):
+        train("efficient", tmp_path / "run", progress_bar="yes")
+    with pytest.raises(ValueError, match="verbose must be 0"):
+        train("efficient", tmp_path / "run", verbose=2)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_train_shows_its_progress_when_asked(tmp_path, capsys):
+    from invpend import make_config, train
+    from invpend.envs.task import TaskConfig
+
+    cfg = make_config("ddpg", "efficient", stop="none", max_episodes=3, task=TaskConfig(duration=2), eval_every=2)
+    seen = []
+    run = train(cfg, tmp_path / "run", progress_bar=True, verbose=1, callback=seen.append)
+    err = capsys.readouterr().err
+    assert len(seen) == len(run.rows) == 3  # the user's callback still called with every row
+    assert "training ddpg" in err and "3/3" in err and "validation" in err and "stopped by" in err  # the bar's
+    train(cfg.replace(max_episodes=2), tmp_path / "quiet-bar", verbose=1)  # no bar: a line per evaluation
+    err = capsys.readouterr().err
+    assert "episode 2: reward" in err and "validation" in err and "━" not in err

@@ -357,25 +357,10 @@ def cmd_train(args) -> int:
 
 
 def _train_with_bar(cfg, out, resume, tensorboard, bar_on_stderr=False):
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
+    from invpend.runs.display import shown_while_training
     from invpend.runs.runner import train
-    from invpend.training import validation
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.fields[info]}"), transient=False, console=console(stderr=bar_on_stderr)) as bar:
-        task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
-
-        latest = {"validation": ""}  # the last evaluation's result, shown until the next one
-        episodes = len(validation.track_limits(cfg))
-
-        def on_episode(row):
-            if row.get("eval_score") is not None:
-                latest["validation"] = f"  validation {row['eval_held']}/{episodes} held, score {row['eval_score']:.3f}"
-            bar.update(task, completed=row["episode"], info=(
-                f"reward {row['reward']:9.1f}  avg {row['avg_reward']:9.1f}  "
-                f"success {'yes' if row['success'] else 'no'}" + latest["validation"]))
-
+    with shown_while_training(cfg, True, stream=sys.stderr if bar_on_stderr else sys.stdout) as on_episode:
         return train(cfg, out, resume=resume, callback=on_episode, tensorboard=tensorboard)
 
 
@@ -516,7 +501,9 @@ def _add_train(sub) -> None:
     tr.add_argument("--agent", choices=AGENTS, help="; ".join(
         f"{name}: {r.summary}" for name, r in AGENTS.items()) + " (default improved-ddpg)")
     tr.add_argument("--preset",
-                    help="paper (default): the paper's hyperparameters; fast: ours, solves in tens of episodes; "
+                    help="paper (default, so that a run that names no preset is the paper's experiment, which this "
+                    "project reproduces: about 400 episodes, tens of minutes; a first try wants --preset efficient): "
+                    "the paper's hyperparameters; fast: ours, solves in tens of episodes; "
                     "efficient: ours, the fast preset with the track's ends guarded and hidden layers of 64 and 64: "
                     "solves in about eight episodes (median), in seconds; "
                     "hardware: ours, the fast preset on plants drawn from every effect of a real rig at once, "
@@ -616,7 +603,18 @@ def cmd_robustness(args) -> int:
         mappable(controller, nominal)
     out = _make_dir(check_folder(args.out, "results"))
     check_writable(str(out / "robustness.csv"), "results")
-    maps = [robustness_map(c, axes, args.scenario, args.initial, args.duration, nominal) for c in args.controller]
+    import time
+
+    maps = []
+    for c in args.controller:  # a map of a policy compiles for tens of seconds: say what runs
+        started = time.perf_counter()
+        if not args.json:
+            print(f"mapping {c}: {math.prod(len(a.values) for a in axes)} plants of {args.duration:g} s",
+                  file=sys.stderr, flush=True)
+        maps.append(robustness_map(c, axes, args.scenario, args.initial, args.duration, nominal))
+        if not args.json:
+            print(f"  held on {maps[-1].held_fraction:.0%} in {time.perf_counter() - started:.1f} s", file=sys.stderr,
+                  flush=True)
     write_csv(out / "robustness.csv", maps)
     figures = [out / f"map-{i}-{m.controller.replace(':', '-').replace('/', '_')}.png" for i, m in enumerate(maps)]
     for m, figure in zip(maps, figures, strict=True):

@@ -1,8 +1,9 @@
 """A run's progress as TensorBoard event files (``train --tensorboard``), beside its ``progress.csv``.
 
 The writer is tensorboardX's (the ``logs`` extra), which needs neither TensorFlow nor torch. Each episode's row
-(:data:`invpend.runs.progress.PROGRESS`) becomes scalars at the episode's number; ``tensorboard --logdir RUN`` shows
-them, and a folder of seeds shows each seed as its own run.
+(:data:`invpend.runs.progress.PROGRESS`) becomes scalars at the episode's number, and again under ``by_steps/`` at
+the run's environment steps so far; ``tensorboard --logdir RUN`` shows them, and a folder of seeds shows each seed as
+its own run.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ SCALARS = {
     "success": "episode/success",
 }
 """Each progress column written, and its tag; ``time/episode_s`` and ``time/steps_per_s`` come beside them."""
+BY_STEPS = "by_steps/"
+"""The prefix of each tag written again against the run's environment steps so far (Stable-Baselines3's axis, its
+``total_timesteps``), beside the episodes' axis: runs whose episodes differ in length compare on it."""
 
 
 def check_available() -> None:
@@ -57,6 +61,7 @@ class TensorBoardLog:
             value = row.get(column)
             if value is not None:
                 self.writer.add_scalar(tag, float(value), step)
+                self.writer.add_scalar(BY_STEPS + tag, float(value), row["steps"])
         before = self.last or {"wall_s": 0.0, "steps": 0}
         seconds = row["wall_s"] - before["wall_s"]
         self.writer.add_scalar("time/episode_s", seconds, step)

@@ -15,6 +15,7 @@ import math
 import os
 import re
 import shutil
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -29,6 +30,7 @@ from invpend.host.files import atomic_write, check_folder, remove_leftovers, see
 from invpend.host.xla import compilation_cache_during_run
 from invpend.runs import checkpoint, logs
 from invpend.runs.config_file import load_toml, provenance_toml, resolve, same_config, to_toml
+from invpend.runs.display import check_display, shown_while_training
 from invpend.runs.keeping import KEPT, KeptPolicies, compiled
 from invpend.runs.progress import append_progress, paper_averages, write_progress
 from invpend.runs.stopping import Diverged, RunStatus, StopRule, interrupt_flag
@@ -121,7 +123,7 @@ def _record_budget(path: Path, max_episodes: int) -> None:
 @float64
 def train(config: TrainConfig | str | None = None, out: str | Path | None = None, resume: bool = False,
           callback: Callable[[dict], bool | None] | None = None, tensorboard: bool = False,
-          compilation_cache: bool = True) -> RunResult:
+          compilation_cache: bool = True, progress_bar: bool = False, verbose: int = 0) -> RunResult:
     """Train one seed into the run folder ``out``; with ``resume``, continue the run there from its checkpoint.
 
     Example::
@@ -141,9 +143,13 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
     :param compilation_cache: keep the run's compiled programs in the command line's cache folder, so that the next
         run starts in seconds (:func:`invpend.host.xla.compilation_cache_during_run`): for the run only, JAX's
         configuration restored after it; a cache of the caller's own is used as it is. False: none
+    :param progress_bar: show a bar of the episodes on stderr, as ``invpend train`` does (SB3's ``progress_bar``)
+    :param verbose: 1: a line on stderr at the start, at each evaluation of the validation suite and at the end
+        (SB3's ``verbose``); 0: silent
     :return: the run: its folder, its rows, how it ended, and :meth:`RunResult.policy`
     """
     _check_call(out, resume, callback)
+    check_display(progress_bar, verbose)
     if not isinstance(compilation_cache, bool):
         raise TypeError(f"compilation_cache must be True or False, got {shown(compilation_cache)}")
     cfg = load_run_config(Path(out)) if config is None and resume and out is not None else _config(config)
@@ -161,10 +167,14 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
         write_progress(out / "progress.csv", rows)
         board = logs.TensorBoardLog(out, rows) if tensorboard else None
         try:
-            return _train_loop(cfg, out, config_text, carry, rows, kept, started, callback, board)
+            with shown_while_training(cfg, progress_bar, verbose, callback) as on_episode:
+                result = _train_loop(cfg, out, config_text, carry, rows, kept, started, on_episode, board)
         finally:
             if board is not None:
                 board.close()
+    if verbose:
+        print(f"stopped by {result.stopped_by} after {len(result.rows)} episodes: {out}", file=sys.stderr)
+    return result
 
 
 def _check_call(out: object, resume: bool, callback: object) -> None:
