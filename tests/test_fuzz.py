@@ -125,6 +125,60 @@ def test_the_environments_constructor_checks_its_arguments(kwargs):
         pass
 
 
+@FUZZ
+@given(st.one_of(st.sampled_from(["N", "V", "duty"]), VALUES), st.one_of(NUMBERS, st.none()),
+       st.one_of(NUMBERS, st.none()), st.floats(0.1, 100), st.booleans())
+def test_the_commands_gain_and_limit_are_consistent_or_refused(unit, gain, limit, force_limit, known):
+    """The command's rule (:func:`invpend.identify.parameters.gain_and_limit`): refused in one line, or a gain and
+    limit that agree with the facts: a newton's gain 1, full duty no less than a known force limit, a limit given
+    in both units the gain."""
+    from invpend.identify.parameters import gain_and_limit
+
+    try:
+        g, lim = gain_and_limit(unit, gain, limit, force_limit, known)
+    except InvpendError:
+        return
+    assert g is None or (math.isfinite(g) and g > 0)
+    if unit == "N":
+        assert g == 1.0
+    if unit == "duty" and known and g is not None and lim is None and limit is None:
+        assert force_limit <= g * (1 + 1e-6)
+    if known and limit is not None and g is not None:
+        assert lim is None and math.isclose(g * limit, force_limit, rel_tol=1e-6)
+
+
+@FUZZ
+@given(st.one_of(VALUES, st.integers(1, 5000)), st.one_of(st.none(), st.floats(0.05, 60)),
+       st.sampled_from([0.001, 0.005, 0.02]))
+def test_an_episodes_steps_and_duration_agree_or_are_refused(steps, duration, period):
+    from invpend.envs.gym_env import check_episode
+    from invpend.envs.task import TaskConfig
+
+    task = None if duration is None else TaskConfig(duration=duration)
+    try:
+        _, n = check_episode("hanging", 0.05, steps, task, period)
+    except InvpendError:
+        return
+    assert n == (steps if steps is not None else (task or TaskConfig()).steps(period))
+    if task is not None and duration != TaskConfig().duration:
+        assert n == task.steps(period)
+
+
+@FUZZ
+@given(st.sampled_from(["params", "controller", "duration"]), st.one_of(VALUES, st.dictionaries(st.text(max_size=4),
+                                                                                              NUMBERS, max_size=2)))
+def test_simulate_checks_its_arguments_at_its_door(name, value):
+    """``invpend.simulate`` given anything where a plant, a controller or a duration goes: a run, or one
+    ``InvpendError`` (a ``ValueError``) naming what is wrong; never an AttributeError from inside."""
+    from invpend import make_controller, simulate
+
+    kwargs = {"controller": make_controller("lqr"), "duration": 0.05, name: value}
+    try:
+        simulate(**kwargs)
+    except InvpendError:
+        pass
+
+
 @settings(max_examples=25, derandomize=True, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(["cart_mass", "force_limit", "force_deadband", "theta_counts", "substeps",
