@@ -21,7 +21,8 @@ from invpend.rig import step as rig
 
 __all__ = ["float_transition"]
 
-_verdict = numba.njit(cache=True)(task.verdict_over(np, numba.njit(cache=True)(task.wrap_over(np))))
+_verdict = numba.njit(cache=True)(task.verdict_over(np, numba.njit(cache=True)(task.wrap_over(np)),
+                                                    numba.njit(cache=True)(task.off_track)))
 _features = numba.njit(cache=True)(task.features_over(np))
 
 

@@ -154,9 +154,15 @@ def remember(commands: Any, action: Any) -> Any:
     return jnp.concatenate([jnp.reshape(action, (1,)).astype(commands.dtype), commands])[:commands.shape[0]]
 
 
+def off_track(x: Any, track_limit: Any) -> Any:
+    """The off-track rule, written once: the cart at ``x`` is beyond the track's end, |x| > track_limit. Plain
+    arithmetic on numpy, JAX and float values; numba compiles it for the float transition."""
+    return abs(x) > track_limit
+
+
 def out_of_track(state: Any, track_limit: float = PlantParams.track_limit) -> Any:
-    """Whether the cart is beyond the track's end, |x| > track_limit."""
-    return namespace(state).abs(state[..., 0]) > track_limit
+    """Whether the cart of ``state`` (x, x_dot, theta, theta_dot; any leading axes) is beyond the track's end."""
+    return off_track(state[..., 0], track_limit)
 
 
 def reward(next_state: Any, applied_force: Any, task: TaskConfig, track_limit: float = PlantParams.track_limit) -> Any:
@@ -171,17 +177,17 @@ def outcome(next_state: Any, applied_force: Any, task: TaskConfig, track_limit: 
     return _VERDICT[xp](next_state[..., 0], next_state[..., 2], applied_force, task.weights, track_limit)
 
 
-def verdict_over(xp: Any, wrap: Any) -> Any:
-    """:func:`outcome`'s arithmetic over the array namespace ``xp`` and the angle's wrap (:func:`wrap_over`'s), from
-    the cart's position, the pole's angle, the force that acted and the reward's weights (:attr:`TaskConfig.weights`):
-    numba compiles it over numpy for the float twin of the transition (:mod:`invpend.envs.float_transition`), so the
-    reward is written once."""
+def verdict_over(xp: Any, wrap: Any, beyond: Any = off_track) -> Any:
+    """:func:`outcome`'s arithmetic over the array namespace ``xp``, the angle's wrap (:func:`wrap_over`'s) and the
+    off-track rule (:func:`off_track`), from the cart's position, the pole's angle, the force that acted and the
+    reward's weights (:attr:`TaskConfig.weights`): numba compiles it over numpy for the float twin of the transition
+    (:mod:`invpend.envs.float_transition`), so the reward is written once."""
 
     def verdict(x: Any, theta: Any, applied_force: Any, weights: Any, track_limit: Any) -> Any:
         scale, theta_weight, x_weight, force_weight, penalty = weights
         theta = wrap(theta)
         cost = theta_weight * theta**2 + x_weight * x**2 + force_weight * applied_force**2
-        off = xp.abs(x) > track_limit
+        off = beyond(x, track_limit)
         return -scale * cost - penalty * off, off
 
     return verdict
@@ -239,6 +245,6 @@ def behavioural_success(states: Any, track_limit: float = PlantParams.track_limi
     control period ``dt``): the cart never leaves the track, and |theta| < ``angle`` from ``within`` seconds at the
     latest to the end."""
     xp = namespace(states)
-    off = xp.any(xp.abs(states[:, 0]) > track_limit)
+    off = xp.any(off_track(states[:, 0], track_limit))
     start = balance_start(wrap_angle(states[:, 2]), angle)
     return (~off) & (start <= int(round(within / dt))) & (start < states.shape[0])

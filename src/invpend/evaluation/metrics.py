@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from invpend.envs.task import BALANCE_ANGLE, behavioural_success, wrap_angle
+from invpend.envs.task import BALANCE_ANGLE, behavioural_success, off_track, wrap_angle
 from invpend.envs.task import balance_start as _balance_index
 from invpend.evaluation.simulate import Trajectory
 from invpend.rig.params import CONTROL_PERIOD
@@ -188,7 +188,7 @@ def metrics(traj: Trajectory) -> Metrics:
     theta = wrap_angle(traj.states[:, 2])
     x, x_dot, theta_dot = traj.states[:, 0], traj.states[:, 1], traj.states[:, 3]
     applied = traj.force[np.isfinite(traj.force)]
-    left_track = bool(np.any(np.abs(x) > traj.track_limit))
+    left_track = bool(np.any(off_track(x, traj.track_limit)))
     start = balance_start(theta)
     # what a run without a balance phase has; the dataclass's defaults (NaN, no pulses) give the rest
     result = {
@@ -226,7 +226,7 @@ def held_metrics(states: np.ndarray, track_limits: np.ndarray, dt: float = CONTR
     n = states.shape[1]
     t = np.arange(n) * dt
     theta = wrap_angle(states[:, :, 2])
-    off = np.any(np.abs(states[:, :, 0]) > np.asarray(track_limits)[:, None], axis=1)
+    off = np.any(off_track(states[:, :, 0], np.asarray(track_limits)[:, None]), axis=1)
     start = np.array([int(_balance_index(th)) for th in theta])
     balanced = (start < n) & ~off
     held = np.array([bool(behavioural_success(s, limit, dt=dt)) for s, limit in zip(states, track_limits, strict=True)])

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from invpend.controllers.base import Controller, as_controller
+from invpend.envs.task import off_track
 from invpend.errors import InvalidValue, is_real, shown
 from invpend.host.files import atomic_write
 from invpend.rig import scalar
@@ -126,7 +127,7 @@ def simulate(
         state = rig.drive(state, u, rig_params, wiring, dist[k], backend)
         forces[k] = float(state.applied)
         states[k + 1] = state.plant
-        if stop_off_track and abs(states[k + 1, 0]) > params.track_limit:
+        if stop_off_track and off_track(states[k + 1, 0], params.track_limit):
             last = k + 1
             break
     t = np.arange(last + 1) * dt

@@ -14,7 +14,7 @@ region reflective, within bounds) solves it with the Jacobian from ``jax.jacfwd`
 Uncertainty comes from the curvature: the covariance ``s^2 (J^T J)^-1`` of the rig's parameters with every
 segment's state profiled out, widened by the residuals' correlation in time (an effective sample size from their
 lag-1 autocorrelation, as for an AR(1) error). A parameter whose 95 % interval is wide against what matters for
-control (:data:`MATTERS`) is reported as not identified.
+control (the table of :mod:`invpend.identify.parameters`) is reported as not identified.
 
 The last :data:`HELD_OUT` of the log is held out of the fit: on it each second is predicted from a state fitted
 to its first 0.2 s only, and the error of that prediction is the fit's report.
@@ -35,7 +35,7 @@ from scipy.optimize import least_squares
 from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue, is_real, shown
 from invpend.identify.log import RigLog
-from invpend.identify.parameters import FITTED, OF_THE_LOG, PARAMETERS, check_gain_or_mass
+from invpend.identify.parameters import DELAY, FITTED, FORCE, OF_THE_LOG, PARAMETERS, TABLE, check_gain_or_mass
 from invpend.rig import step as rig
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.variation import fixed
@@ -44,22 +44,8 @@ __all__ = ["FITTED", "Identification", "identify"]
 
 HISTORY = 3
 """The periods of command before each segment that a reading delay may reach back to."""
-SCALE = np.array([0.5, 0.1, 0.25, 0.5, 0.5, 0.002, 0.02, 0.5, 0.01, 1.0, 0.1, 0.01])
-"""Each parameter's typical size: the optimiser works on the parameters divided by it."""
-LOWER = np.array([0.01, 0.005, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 1e-3, -np.inf, 0.0])
-"""Each parameter's lower bound. The dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit;
-the force offset's is set by the force limit (:func:`identify`)."""
-MASS_AND_FRICTION_UPPER = (50.0, 20.0, 3.0, 50.0)
-"""The upper bounds of the first four of :data:`FITTED` (kg, kg, m, N*s/m); the rest follow the force limit."""
-MATTERS = {"cart_mass": ("relative", 0.10), "pole_mass": ("relative", 0.10), "pole_half_length": ("relative", 0.10),
-           "cart_friction": ("absolute", 0.2), "coulomb_friction": ("absolute", 0.1),
-           "pivot_friction": ("absolute", 1e-3), "actuator_lag": ("absolute", 0.01),
-           "force_deadband": ("absolute", 0.15), "coulomb_speed": ("absolute", 0.005),
-           "command_gain": ("relative", 0.05), "force_offset": ("absolute", 0.1),
-           "reading_delay": ("absolute", 0.003)}
-"""The largest 95 % half-width at which a parameter counts as identified: 10 % of the value for the masses and the
-length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a controller
-(N*s/m, N, N*m*s, s, N, m/s)."""
+SCALE = np.array([row.scale for row in TABLE])
+"""Each parameter's typical size (:data:`~invpend.identify.parameters.TABLE`)."""
 SEGMENT = 0.5
 """Seconds per shooting segment (25 periods at 20 ms), where the pole hangs."""
 UPRIGHT = 0.25
@@ -431,11 +417,18 @@ by its SVD (``tr_solver='exact'``); a larger problem's steps are solved iterativ
 where the SVD took 18)."""
 
 
-def _trust_region(unknowns: int) -> tuple[str, Callable]:
-    """(scipy's ``tr_solver``, the Jacobian in the form it takes) for a problem of ``unknowns``."""
+def _solver(unknowns: int, rig_varies: bool) -> tuple[dict, Callable]:
+    """(scipy's ``least_squares`` options, the Jacobian in the form it takes) for a problem of ``unknowns``: the
+    segments' states alone (``rig_varies`` false: the held-out heads) unbounded by MINPACK's Levenberg-Marquardt;
+    else the bounded trust region, its steps solved exactly on the dense Jacobian up to :data:`DENSE_UNKNOWNS`,
+    iteratively by LSMR on the block-sparse one beyond, without LSMR's regularisation (which the fit's weakly seen
+    directions do not need: the 1 kHz closed-loop log's first solve converged in 124 evaluations instead of
+    stopping at 200 unconverged, the rig found the same to 0.1 %)."""
+    if not rig_varies:
+        return {"method": "lm"}, lambda j: j.toarray()
     if unknowns <= DENSE_UNKNOWNS:
-        return "exact", lambda j: j.toarray()
-    return "lsmr", lambda j: j
+        return {"method": "trf", "tr_solver": "exact", "max_nfev": 200}, lambda j: j.toarray()
+    return {"method": "trf", "tr_solver": "lsmr", "tr_options": {"regularize": False}, "max_nfev": 200}, lambda j: j
 
 
 class _Problem:
@@ -516,43 +509,29 @@ class _Problem:
                              format="csr")
 
 
-def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, fit_globals: bool = True,
-           free: np.ndarray | None = None):
-    """The least-squares solution (the rig's scaled parameters fixed at ``z0`` unless ``fit_globals``; of them,
-    only those where ``free`` is true vary; ``bounds``: the parameters' (lower, upper), unscaled)."""
-    n = len(PARAMETERS)
+def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, free: np.ndarray | None = None):
+    """The least-squares solution from the rig's scaled parameters ``z0`` and every segment's state at its first
+    guess: of the rig's parameters those where ``free`` is true vary (None: all; none: the segments' states alone);
+    ``bounds``: the parameters' (lower, upper), unscaled."""
+    n, locals_ = len(PARAMETERS), problem.count * len(LOCAL_SCALE)
     lower, upper = bounds
-    v0 = np.concatenate([z0, np.zeros(problem.count * len(LOCAL_SCALE))])
-    lo = np.concatenate([lower / SCALE, np.full(problem.count * len(LOCAL_SCALE), -np.inf)])
-    hi = np.concatenate([upper / SCALE, np.full(problem.count * len(LOCAL_SCALE), np.inf)])
+    lo = np.concatenate([lower / SCALE, np.full(locals_, -np.inf)])
+    hi = np.concatenate([upper / SCALE, np.full(locals_, np.inf)])
+    v0 = np.concatenate([z0, np.zeros(locals_)])
     v0[:n] = np.clip(v0[:n], lo[:n], hi[:n])
-    if free is not None and not free.all():
-        varied = np.concatenate([free, np.ones(len(v0) - n, bool)])
+    varied = np.concatenate([np.ones(n, bool) if free is None else free, np.ones(locals_, bool)])
 
-        def whole(w):
-            v = v0.copy()
-            v[varied] = w
-            return v
+    def whole(w):
+        v = v0.copy()
+        v[varied] = w
+        return v
 
-        solver, form = _trust_region(int(varied.sum()))
-        out = least_squares(lambda w: problem.residuals(whole(w), guess), v0[varied],
-                            jac=lambda w: form(problem.jacobian(whole(w), guess)[:, varied]),
-                            bounds=(lo[varied], hi[varied]), method="trf", tr_solver=solver, max_nfev=200)
-        return whole(out.x), out
-    if not fit_globals:
-        def res(w):
-            return problem.residuals(np.concatenate([z0, w]), guess)
-
-        def jac(w):
-            return problem.jacobian(np.concatenate([z0, w]), guess)[:, n:]
-
-        out = least_squares(res, v0[n:], jac=lambda w: jac(w).toarray(),
-                            method="lm" if len(v0) - n <= problem.count * 2 * 11 else "trf")
-        return np.concatenate([z0, out.x]), out
-    solver, form = _trust_region(len(v0))
-    out = least_squares(lambda v: problem.residuals(v, guess), v0, jac=lambda v: form(problem.jacobian(v, guess)),
-                        bounds=(lo, hi), method="trf", tr_solver=solver, x_scale=1.0, max_nfev=200)
-    return out.x, out
+    options, form = _solver(int(varied.sum()), bool(varied[:n].any()))
+    if options["method"] != "lm":
+        options["bounds"] = (lo[varied], hi[varied])
+    out = least_squares(lambda w: problem.residuals(whole(w), guess), v0[varied],
+                        jac=lambda w: form(problem.jacobian(whole(w), guess)[:, varied]), **options)
+    return whole(out.x), out
 
 
 def _effective_share(r: np.ndarray, used: np.ndarray, count: int) -> float:
@@ -627,7 +606,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     check_gain_or_mass(command_gain, known)
     say("the first guess: the log's equations of motion regressed on its smoothed derivatives")
     regression = _regression(parts, facts, known, command_gain)
-    first = {} if guess is not None else _usable_guess(regression, known)
+    first = {} if guess is not None else _usable_guess(regression, known,
+                                                       fit_bounds(facts.force_limit, problem_period(period)))
     guess = guess or facts.replace(**first)
     bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain,
                                            regression.command_gain if "pole_mass" in first else None)
@@ -640,7 +620,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     gain, offset, delay = (float(a) for a in _of_the_log(z))
     fitted = {**values, "force_offset": offset, "reading_delay": delay,
               **({"command_gain": gain} if command_gain is None else {})}
-    intervals, identified = _intervals(out, problem, fitted, free, _clamped(fitted, z, bounds, problem.wiring))
+    intervals, identified = _intervals(out, problem, fitted, free, bounds[0],
+                                       _clamped(fitted, z, bounds, problem.wiring))
     plant = facts.replace(**values, **({"force_limit": gain * command_limit} if command_limit is not None else {}))
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
     # both at the fit's force limit, which they do not reach, so that the held-out part runs the fit's programs
@@ -676,12 +657,11 @@ def _regression(parts: list[RigLog], facts: PlantParams, known: tuple[str, ...],
     return regress(longest, facts, command_gain, known, usable)
 
 
-def _usable_guess(regression, known: tuple[str, ...]) -> dict[str, float]:
+def _usable_guess(regression, known: tuple[str, ...], bounds: tuple) -> dict[str, float]:
     """The regression's values that may start the fit: not facts, inside the fit's bounds."""
-    upper = dict(zip(FITTED, MASS_AND_FRICTION_UPPER, strict=False))
-    lower = dict(zip(FITTED, LOWER, strict=False))
+    lower, upper = (dict(zip(PARAMETERS, b, strict=True)) for b in bounds)
     return {k: float(v) for k, v in regression.values.items()
-            if k in FITTED and k not in known and lower[k] < v < upper.get(k, math.inf)}
+            if k in FITTED and k not in known and lower[k] < v < upper[k]}
 
 
 def held_out_horizon(held: RigLog, plant: PlantParams) -> float:
@@ -755,11 +735,7 @@ def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, kno
                  command_gain: float | None, gain_guess: float | None = None) -> tuple:
     """(the parameters' (lower, upper) bounds, the scaled first guess, which are free, the first guess of the gain:
     ``gain_guess`` where given, else where the largest command gives the force limit)."""
-    lower = LOWER.copy()
-    lower[PARAMETERS.index("force_offset")] = -0.5 * facts.force_limit
     limit = facts.force_limit
-    upper = np.array([*MASS_AND_FRICTION_UPPER, 0.5 * limit, 1.0, 0.5, 0.5 * limit, 0.05, 1e4, 0.5 * limit,
-                      HISTORY * problem_period(logs[-1].period)])
     if command_gain is not None:
         gain0 = command_gain
     elif gain_guess is not None and math.isfinite(gain_guess) and gain_guess > 0:
@@ -768,10 +744,22 @@ def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, kno
         gain0 = limit / max(float(np.max(np.abs(log.command))) for log in logs)
     z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0, 0.0]) / SCALE
     free = np.array([name not in known for name in FITTED] + [command_gain is None, True, True])
-    return (lower, upper), z0, free, gain0
+    return fit_bounds(limit, problem_period(logs[-1].period)), z0, free, gain0
 
 
-PHYSICAL_ZERO = ("cart_friction", "coulomb_friction", "pivot_friction", "actuator_lag", "force_deadband")
+def fit_bounds(force_limit: float, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """The fit's (lower, upper) bounds of every parameter (:data:`~invpend.identify.parameters.TABLE`'s, a share
+    of the ``force_limit`` where it says so, the reading delay's :data:`HISTORY` fit steps of ``period``)."""
+
+    def at(row, bound: float) -> float:
+        if row.bounds_in == FORCE:
+            return bound * force_limit
+        return HISTORY * period if row.bounds_in == DELAY and bound == math.inf else bound
+
+    return np.array([at(row, row.lower) for row in TABLE]), np.array([at(row, row.upper) for row in TABLE])
+
+
+PHYSICAL_ZERO = tuple(row.name for row in TABLE if row.physical_zero)
 """The fitted parameters whose lower bound, zero, is the physics' own: none of it. The others' bounds are the
 fit's (a mass of 10 g, a dry friction's speed RK4 resolves)."""
 
@@ -793,7 +781,7 @@ def _clamped(values: dict[str, float], z: np.ndarray, bounds: tuple, wiring: rig
     return out
 
 
-def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarray,
+def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarray, lower: np.ndarray,
                clamped: frozenset[str] | set[str] = frozenset()):
     n = int(free.sum())
     names = [name for name, f in zip(PARAMETERS, free, strict=True) if f]
@@ -808,13 +796,14 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
     std = np.sqrt(np.maximum(np.diag(inv)[:n] * s2, 0.0)) * scale
     std = np.where(unseen, np.inf, std)  # partly in a direction the log cannot see: no interval from it
     intervals, identified = {}, {}
-    lower = LOWER[free]
+    lower = lower[free]
+    matters = {row.name: row.identified_within for row in TABLE}
     for i, name in enumerate(names):
         value, half = values[name], 1.96 * float(std[i])
         # no lower than the fit's own bound: a dry friction's speed of zero is no plant at all
         bottom = min(float(lower[i]), value)
         intervals[name] = (max(value - half, bottom), value + half) if math.isfinite(half) else (bottom, math.inf)
-        kind, size = MATTERS[name]
+        kind, size = matters[name]
         identified[name] = 0 < half <= (size * value if kind == "relative" else size) and name not in clamped
         if name in clamped:  # the truth lies beyond the bound: the interval reaches past it, the curvature is moot
             low_side = value <= float(lower[i]) * 1.001 or name == "coulomb_speed"
@@ -859,7 +848,7 @@ def _held_out(held: RigLog, fitted: tuple, prior: tuple, sigma, like: _Problem,
                         wiring, stride, padded=like.count if shared else 0)
         first = jnp.asarray(_first_states(held, starts, z, p))
         unbounded = np.full(len(PARAMETERS), np.inf)
-        v, _ = _solve(head, z, first, (-unbounded, unbounded), fit_globals=False)
+        v, _ = _solve(head, z, first, (-unbounded, unbounded), free=np.zeros(len(PARAMETERS), bool))
         states = np.asarray(first) + v[len(PARAMETERS):].reshape(len(starts), -1) * LOCAL_SCALE
         runs = _simulated_in_numpy(z, states, commands, _unfitted(p), wiring)
         for s, positions in zip(starts, np.asarray(runs), strict=True):

@@ -4,19 +4,66 @@ JAX), so that the command line checks its arguments before the fit's stack loads
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from invpend.errors import InvalidValue
 
-__all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "check_gain_or_mass", "gain_and_limit"]
+__all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "TABLE", "Fitted", "check_gain_or_mass", "gain_and_limit"]
 
-FITTED = ("cart_mass", "pole_mass", "pole_half_length", "cart_friction", "coulomb_friction", "pivot_friction",
-          "actuator_lag", "force_deadband", "coulomb_speed")
+FORCE = "force"
+"""A bound given as a share of the rig's force limit."""
+DELAY = "delay"
+"""The reading delay's upper bound: the periods of command a segment keeps before it (``fit.HISTORY``)."""
+
+
+class Fitted(NamedTuple):
+    """One parameter the fit finds: a row of :data:`TABLE`."""
+
+    name: str
+    unit: str
+    scale: float
+    """Its typical size: the optimiser works on the parameter divided by it."""
+    lower: float
+    """The fit's lower bound (times the force limit where :attr:`bounds_in` is :data:`FORCE`)."""
+    upper: float
+    """The fit's upper bound (the same; ignored for the reading delay, :data:`DELAY`)."""
+    identified_within: tuple[str, float]
+    """("relative" or "absolute", size): the largest 95 % half-width at which it counts as identified."""
+    fixed_by: str
+    """How a user makes it a fact, not fitted."""
+    bounds_in: str = ""
+    """"" (the bounds as they stand), :data:`FORCE` or :data:`DELAY`."""
+    physical_zero: bool = False
+    """Its lower bound, zero, is the physics' own (no friction), not the fit's: a value there is identified."""
+
+
+TABLE = (
+    Fitted("cart_mass", "kg", 0.5, 0.01, 50.0, ("relative", 0.10), "--set cart_mass=KG"),
+    Fitted("pole_mass", "kg", 0.1, 0.005, 20.0, ("relative", 0.10), "--set pole_mass=KG"),
+    Fitted("pole_half_length", "m", 0.25, 0.02, 3.0, ("relative", 0.10), "--set pole_half_length=M"),
+    Fitted("cart_friction", "N*s/m", 0.5, 0.0, 50.0, ("absolute", 0.2), "--set cart_friction=N*S/M",
+           physical_zero=True),
+    Fitted("coulomb_friction", "N", 0.5, 0.0, 0.5, ("absolute", 0.1), "--set coulomb_friction=N", FORCE, True),
+    Fitted("pivot_friction", "N*m*s", 0.002, 0.0, 1.0, ("absolute", 1e-3), "--set pivot_friction=N*M*S",
+           physical_zero=True),
+    Fitted("actuator_lag", "s", 0.02, 0.0, 0.5, ("absolute", 0.01), "--set actuator_lag=S", physical_zero=True),
+    Fitted("force_deadband", "N", 0.5, 0.0, 0.5, ("absolute", 0.15), "--set force_deadband=N", FORCE, True),
+    # the dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit
+    Fitted("coulomb_speed", "m/s", 0.01, 0.001, 0.05, ("absolute", 0.005), "--set coulomb_speed=M/S"),
+    Fitted("command_gain", "N per unit", 1.0, 1e-3, 1e4, ("relative", 0.05), "--command-gain N_PER_UNIT"),
+    Fitted("force_offset", "N", 0.1, -0.5, 0.5, ("absolute", 0.1), "always fitted", FORCE),
+    Fitted("reading_delay", "s", 0.01, 0.0, math.inf, ("absolute", 0.003), "always fitted", DELAY),
+)
+"""Every parameter the fit finds, one row each, in the order of the fit's vector: adding a parameter is adding a
+row (and its place in the model). The identified sizes: 10 % of the value for the masses and the length (the goal's
+accuracy), and for the rest an absolute size below which its error hardly moves a controller."""
+FITTED = tuple(row.name for row in TABLE[:9])
 """The plant's parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
-OF_THE_LOG = ("command_gain", "force_offset", "reading_delay")
+OF_THE_LOG = tuple(row.name for row in TABLE[9:])
 """The log's own numbers fitted beside them: the newtons per unit of its command (held where given as a fact), a
 constant force on the cart in N (an amplifier's offset, a tilted track), and the delay in s between a command's row
 and its acting on the cart as the readings see it (a sensor read late, a command sent late: from the log alone the
-two are one latency), from none to :data:`HISTORY` of the fit's steps (:func:`problem_period`)."""
+two are one latency), from none to ``fit.HISTORY`` of the fit's steps (``fit.problem_period``)."""
 PARAMETERS = FITTED + OF_THE_LOG
 
 

@@ -205,10 +205,9 @@ def make_success_check(cfg: TrainConfig):
         def one(loop):
             state, obs, k, _ = loop
             action = actor.apply(actor_params, obs[None, :])[0]
-            state, obs, _, _, _ = transition(None, state, action, params, wiring)
-            s2 = state.rig.plant
-            outside = jnp.abs(wrap_angle(s2[2])) >= cfg.success_angle
-            failed = (jnp.abs(s2[0]) > cfg.plant.track_limit) | ((k + 1 >= within) & outside)
+            state, obs, _, terminated, _ = transition(None, state, action, params, wiring)
+            outside = jnp.abs(wrap_angle(state.rig.plant[2])) >= cfg.success_angle
+            failed = terminated | ((k + 1 >= within) & outside)  # off the track: the transition's own verdict
             return state, obs, k + 1, failed
 
         state, _, _, failed = jax.lax.while_loop(running, one, (state0, obs0, jnp.int32(0), jnp.bool_(False)))
