@@ -154,14 +154,14 @@ def test_simulating_a_classical_controller_needs_no_jax(controller, tmp_path):
 
 def test_a_bug_keeps_its_traceback(monkeypatch):
     """Only errors a user can cause become exit code 2; anything else propagates."""
-    import invpend.cli as cli
+    import invpend.cli.simulate as simulate
 
     def broken(args):
         raise RuntimeError("a bug")
 
-    monkeypatch.setattr(cli, "cmd_simulate", broken)
+    monkeypatch.setattr(simulate, "cmd_simulate", broken)
     with pytest.raises(RuntimeError, match="a bug"):
-        cli.main(["simulate"])
+        main(["simulate"])
 
 
 def test_version_is_the_installed_package_version(capsys):
@@ -185,7 +185,7 @@ def test_every_option_of_every_command_has_help():
 
 def test_tables_are_whole_on_a_pipe(capsys, tmp_path):
     """Written to a pipe or a file, a table is as wide as it needs, not cut to 80 columns."""
-    from invpend.cli import _print_summary
+    from invpend.cli.train import _print_summary
     from invpend.runs.runner import RunResult
     from invpend.runs.stopping import RunStatus
 

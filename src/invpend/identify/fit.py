@@ -35,7 +35,7 @@ from scipy.optimize import least_squares
 from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue, is_real, shown
 from invpend.identify.log import RigLog
-from invpend.identify.parameters import DELAY, FITTED, FORCE, OF_THE_LOG, PARAMETERS, TABLE, check_gain_or_mass
+from invpend.identify.parameters import DELAY, FITTED, FORCE, OF_THE_LOG, PARAMETERS, ROWS, check_gain_or_mass
 from invpend.rig import step as rig
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.variation import fixed
@@ -44,7 +44,7 @@ __all__ = ["FITTED", "Identification", "identify"]
 
 HISTORY = 3
 """The periods of command before each segment that a reading delay may reach back to."""
-SCALE = np.array([row.scale for row in TABLE])
+SCALE = np.array([ROWS[name].scale for name in PARAMETERS])
 """Each parameter's typical size (:data:`~invpend.identify.parameters.TABLE`)."""
 SEGMENT = 0.5
 """Seconds per shooting segment (25 periods at 20 ms), where the pole hangs."""
@@ -756,10 +756,11 @@ def fit_bounds(force_limit: float, period: float) -> tuple[np.ndarray, np.ndarra
             return bound * force_limit
         return HISTORY * period if row.bounds_in == DELAY and bound == math.inf else bound
 
-    return np.array([at(row, row.lower) for row in TABLE]), np.array([at(row, row.upper) for row in TABLE])
+    rows = [ROWS[name] for name in PARAMETERS]
+    return np.array([at(row, row.lower) for row in rows]), np.array([at(row, row.upper) for row in rows])
 
 
-PHYSICAL_ZERO = tuple(row.name for row in TABLE if row.physical_zero)
+PHYSICAL_ZERO = tuple(name for name in PARAMETERS if ROWS[name].physical_zero)
 """The fitted parameters whose lower bound, zero, is the physics' own: none of it. The others' bounds are the
 fit's (a mass of 10 g, a dry friction's speed RK4 resolves)."""
 
@@ -797,13 +798,12 @@ def _intervals(out, problem: _Problem, values: dict[str, float], free: np.ndarra
     std = np.where(unseen, np.inf, std)  # partly in a direction the log cannot see: no interval from it
     intervals, identified = {}, {}
     lower = lower[free]
-    matters = {row.name: row.identified_within for row in TABLE}
     for i, name in enumerate(names):
         value, half = values[name], 1.96 * float(std[i])
         # no lower than the fit's own bound: a dry friction's speed of zero is no plant at all
         bottom = min(float(lower[i]), value)
         intervals[name] = (max(value - half, bottom), value + half) if math.isfinite(half) else (bottom, math.inf)
-        kind, size = matters[name]
+        kind, size = ROWS[name].identified_within
         identified[name] = 0 < half <= (size * value if kind == "relative" else size) and name not in clamped
         if name in clamped:  # the truth lies beyond the bound: the interval reaches past it, the curvature is moot
             low_side = value <= float(lower[i]) * 1.001 or name == "coulomb_speed"

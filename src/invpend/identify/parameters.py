@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 from invpend.errors import InvalidValue
 
-__all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "TABLE", "Fitted", "check_gain_or_mass", "gain_and_limit"]
+__all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "ROWS", "TABLE", "Fitted", "check_gain_or_mass", "gain_and_limit"]
 
 FORCE = "force"
 """A bound given as a share of the rig's force limit."""
@@ -35,6 +35,8 @@ class Fitted(NamedTuple):
     """"" (the bounds as they stand), :data:`FORCE` or :data:`DELAY`."""
     physical_zero: bool = False
     """Its lower bound, zero, is the physics' own (no friction), not the fit's: a value there is identified."""
+    of_the_log: bool = False
+    """A number of the log's (its command's gain, an offset, a delay), not of the plant's :class:`PlantParams`."""
 
 
 TABLE = (
@@ -50,21 +52,27 @@ TABLE = (
     Fitted("force_deadband", "N", 0.5, 0.0, 0.5, ("absolute", 0.15), "--set force_deadband=N", FORCE, True),
     # the dry friction's speed stops at 1 mm/s, where MuJoCo's rails, which stick, fit
     Fitted("coulomb_speed", "m/s", 0.01, 0.001, 0.05, ("absolute", 0.005), "--set coulomb_speed=M/S"),
-    Fitted("command_gain", "N per unit", 1.0, 1e-3, 1e4, ("relative", 0.05), "--command-gain N_PER_UNIT"),
-    Fitted("force_offset", "N", 0.1, -0.5, 0.5, ("absolute", 0.1), "always fitted", FORCE),
-    Fitted("reading_delay", "s", 0.01, 0.0, math.inf, ("absolute", 0.003), "always fitted", DELAY),
+    Fitted("command_gain", "N per unit", 1.0, 1e-3, 1e4, ("relative", 0.05), "--command-gain N_PER_UNIT",
+           of_the_log=True),
+    Fitted("force_offset", "N", 0.1, -0.5, 0.5, ("absolute", 0.1), "always fitted", FORCE, of_the_log=True),
+    Fitted("reading_delay", "s", 0.01, 0.0, math.inf, ("absolute", 0.003), "always fitted", DELAY,
+           of_the_log=True),
 )
-"""Every parameter the fit finds, one row each, in the order of the fit's vector: adding a parameter is adding a
-row (and its place in the model). The identified sizes: 10 % of the value for the masses and the length (the goal's
-accuracy), and for the rest an absolute size below which its error hardly moves a controller."""
-FITTED = tuple(row.name for row in TABLE[:9])
+"""Every parameter the fit finds, one row each: adding a parameter is adding a row and its place in the model
+(``docs/architecture.md``, "Adding a fitted parameter"). The identified sizes: 10 % of the value for the masses and
+the length (the goal's accuracy), and for the rest an absolute size below which its error hardly moves a
+controller."""
+FITTED = tuple(row.name for row in TABLE if not row.of_the_log)
 """The plant's parameters fitted; every other one is a fact (given with ``--set``, else the paper's)."""
-OF_THE_LOG = tuple(row.name for row in TABLE[9:])
+OF_THE_LOG = tuple(row.name for row in TABLE if row.of_the_log)
 """The log's own numbers fitted beside them: the newtons per unit of its command (held where given as a fact), a
 constant force on the cart in N (an amplifier's offset, a tilted track), and the delay in s between a command's row
 and its acting on the cart as the readings see it (a sensor read late, a command sent late: from the log alone the
 two are one latency), from none to ``fit.HISTORY`` of the fit's steps (``fit.problem_period``)."""
 PARAMETERS = FITTED + OF_THE_LOG
+"""The fit's vector, in order: the plant's parameters, then the log's."""
+ROWS = {row.name: row for row in TABLE}
+""":data:`TABLE`'s rows by name."""
 
 
 def check_gain_or_mass(command_gain: float | None, known) -> None:

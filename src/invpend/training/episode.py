@@ -313,7 +313,7 @@ def warmup_policy(cfg: TrainConfig, controller=None):
     if cfg.warmup == "uniform":
         return lambda memory, s, key: (memory, jax.random.uniform(key, (1,), jnp.float32, -1.0, 1.0)), jnp.bool_(False)
     if controller is None:
-        raise InvalidValue(f"warmup = {cfg.warmup!r} needs its controller (invpend.runs.warmup.warmup_controller)")
+        raise InvalidValue(f"warmup = {cfg.warmup!r} needs its controller (invpend.runs.runner.warmup_controller)")
     law, limit = controller.law(), cfg.plant.force_limit
 
     def noisy_law(memory, s, key):
