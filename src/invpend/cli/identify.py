@@ -68,13 +68,25 @@ def cmd_identify(args) -> int:
     if args.json:
         print(json.dumps(_json_safe({"rig": args.out, "parameters": rows, **rig.fit})))
         return 0
+    _print_fit(args.log, result, rows, offsets)
+    for note in result.notes:
+        print(f"note: {note}")
+    if limit is not None and gain is None and not result.identified["command_gain"]:
+        print(f"note: the force limit, {result.plant.force_limit:.3g} N, is the fitted gain times --command-limit, "
+              f"and the log does not pin the gain down: weigh the cart (--set cart_mass=KG) or give --command-gain")
+    print(f"wrote {args.out}" + (f" and {args.plot}" if args.plot else ""))
+    return 0
+
+
+def _print_fit(logs: list[str], result, rows: list[dict], offsets) -> None:
+    """The fit's table: each parameter, its interval and whether the log pinned it down, under how it was fitted."""
     from rich.table import Table
 
     rms = result.held_out_rms
     rows_a_step = round(result.step / result.log_period)
     stepped = f", fitted in steps of {result.step * 1000:g} ms (each the mean of {rows_a_step} rows' commands)" \
         if rows_a_step > 1 else ""
-    table = Table(title=f"{', '.join(args.log)}: a row every {result.log_period * 1000:g} ms (jitter "
+    table = Table(title=f"{', '.join(logs)}: a row every {result.log_period * 1000:g} ms (jitter "
                         f"{result.jitter:.1%}){stepped}; {result.segments} segments of {result.used_seconds:.3g} s of "
                         f"the {result.fit_seconds:g} s fitted, {result.held_out_seconds:g} s held out (rms x "
                         f"{rms['x'] * 1000:.3g} mm, θ {math.degrees(rms['theta']):.3g}°); the pole's zero "
@@ -86,13 +98,6 @@ def cmd_identify(args) -> int:
         table.add_row(r["parameter"], f"{r['value']:.4g}", f"{r['low']:.4g} – {r['high']:.4g}",
                       "yes" if r["identified"] else "no: the log does not pin it down")
     console().print(table)
-    for note in result.notes:
-        print(f"note: {note}")
-    if limit is not None and gain is None and not result.identified["command_gain"]:
-        print(f"note: the force limit, {result.plant.force_limit:.3g} N, is the fitted gain times --command-limit, "
-              f"and the log does not pin the gain down: weigh the cart (--set cart_mass=KG) or give --command-gain")
-    print(f"wrote {args.out}" + (f" and {args.plot}" if args.plot else ""))
-    return 0
 
 
 def _add_identify(sub) -> None:

@@ -8,6 +8,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +70,22 @@ MAX_DURATION = 3600.0
 asks for memory in proportion, and nothing it measures needs it."""
 
 
+def _checked(controller: Any, params: Any, duration: Any) -> Controller:
+    """:func:`simulate`'s arguments checked at its door, each refused in one line naming it: the controller as a
+    :class:`Controller`."""
+    controller = as_controller(controller)
+    if not isinstance(params, PlantParams):
+        raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
+    period = getattr(controller, "control_period", None)
+    if period is not None and not math.isclose(period, params.control_period, rel_tol=1e-9):
+        raise InvalidValue(f"the controller acts every {period * 1000:g} ms and the plant's control period is "
+                           f"{params.control_period * 1000:g} ms: simulate it on a plant of its period "
+                           f"(PlantParams(control_period={period:g}))")
+    if not (is_real(duration) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
+        raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {shown(duration)}")
+    return controller
+
+
 def simulate(
     controller: Controller | Callable[[float, np.ndarray], float],
     params: PlantParams = PlantParams(),
@@ -84,7 +101,6 @@ def simulate(
 
     :param controller: a :class:`~invpend.controllers.base.Controller`, or a function ``force(t, state)`` in N; one
         that acts at its own period (a trained policy) must be run on a plant of that period
-
     :param stop_off_track: end the run on the first sample with |x| > track limit (the RL episode's
         termination); by default the run continues so that every experiment has the same length.
     :param estimate: the controller sees encoder positions and velocities estimated from them
@@ -94,18 +110,9 @@ def simulate(
     The rig is stepped in floats (:data:`invpend.rig.scalar.FLOAT`, as the Gymnasium environment steps it) and the
     controller is called with a numpy state: the classical laws then run in numpy, and a run imports no JAX.
     """
-    controller = as_controller(controller)
-    if not isinstance(params, PlantParams):
-        raise InvalidValue(f"params must be a PlantParams, got {shown(params)}")
-    period = getattr(controller, "control_period", None)
-    if period is not None and not math.isclose(period, params.control_period, rel_tol=1e-9):
-        raise InvalidValue(f"the controller acts every {period * 1000:g} ms and the plant's control period is "
-                           f"{params.control_period * 1000:g} ms: simulate it on a plant of its period "
-                           f"(PlantParams(control_period={period:g}))")
+    controller = _checked(controller, params, duration)
     if estimate is None:
         estimate = estimates_for(controller, params)
-    if not (is_real(duration) and math.isfinite(duration) and 0 < duration <= MAX_DURATION):
-        raise InvalidValue(f"duration must be from 0 to {MAX_DURATION:g} s, got {shown(duration)}")
     disturbance = disturbance if disturbance is not None else NoDisturbance()
     dt = params.control_period
     n = int(round(duration / dt))
@@ -130,13 +137,6 @@ def simulate(
         if stop_off_track and off_track(states[k + 1, 0], params.track_limit):
             last = k + 1
             break
-    t = np.arange(last + 1) * dt
-    dist_out = np.append(dist[:last], np.nan)
-    return Trajectory(
-        t=t,
-        states=states[: last + 1],
-        force=forces[: last + 1],
-        disturbance=dist_out,
-        pulse_onsets=pulse_onsets(disturbance, duration),
-        track_limit=params.track_limit,
-    )
+    return Trajectory(t=np.arange(last + 1) * dt, states=states[: last + 1], force=forces[: last + 1],
+                      disturbance=np.append(dist[:last], np.nan), pulse_onsets=pulse_onsets(disturbance, duration),
+                      track_limit=params.track_limit)

@@ -590,19 +590,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     logs = _checked_logs(logs, facts, guess, known, command_gain, command_limit, progress)
     say = progress or (lambda line: None)
     facts, simulated_facts = _limited(facts, command_gain, command_limit)
-    last = logs[-1]
-    period = last.period
-    if any(not math.isclose(log.period, period, rel_tol=1e-6) for log in logs):
-        raise InvalidValue(f"the logs come at different periods ({', '.join(f'{log.period:g}' for log in logs)} s); "
-                           f"fit logs of one period together")
-    steps = len(last.t)
-    cut = int(round(steps * (1 - HELD_OUT)))
-    parts, held = [*logs[:-1], last.part(0, cut)], last.part(cut, steps)
-    seconds = sum(log.seconds for log in logs)
-    if cut * period < 4 * SEGMENT or len(held.t) * period < PREDICT[1] - 1e-9:
-        raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
-    if all(np.ptp(log.command) == 0.0 for log in logs):
-        raise InvalidValue("the log's command never changes: nothing to identify a rig from")
+    parts, held = _fitted_and_held_out(logs)
+    period = logs[-1].period
     check_gain_or_mass(command_gain, known)
     say("the first guess: the log's equations of motion regressed on its smoothed derivatives")
     regression = _regression(parts, facts, known, command_gain)
@@ -630,16 +619,34 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     say(f"the held-out check: the last {HELD_OUT:.0%} of the log predicted {horizon:.3g} s ahead")
     rms, curves = _held_out(held.averaged(rows_per_step(period)), (plant.replace(**limit), gain, offset, delay),
                             (prior.replace(**limit), gain0, 0.0, 0.0), sigma, problem, horizon)
-    held_seconds = (steps - cut) * period
+    held_seconds = len(held.t) * period
     upright = upright_share(parts)
     return Identification(
         plant=plant, values=values, intervals=intervals, identified=identified,
-        fit_seconds=seconds - held_seconds, held_out_seconds=held_seconds, held_out_rms=rms, held_out=curves,
+        fit_seconds=sum(log.seconds for log in logs) - held_seconds, held_out_seconds=held_seconds,
+        held_out_rms=rms, held_out=curves,
         log_period=period, step=problem.wiring.dt, jitter=max(log.jitter for log in logs),
         used_seconds=problem.seconds, segments=problem.count, command_gain=gain, force_offset=offset,
         reading_delay=delay, segments_at=problem.segments_at(), segment_seconds=segment, held_out_horizon=horizon,
         upright=upright, feedback=regression.feedback, first_guess=first,
         notes=_notes(segment, horizon, upright, regression.feedback, first, guess))
+
+
+def _fitted_and_held_out(logs: list[RigLog]) -> tuple[list[RigLog], RigLog]:
+    """(the logs' parts fitted, the last log's end held out: :data:`HELD_OUT` of it), refused in one line where the
+    logs come at different periods, are too short or their command never changes."""
+    last = logs[-1]
+    period = last.period
+    if any(not math.isclose(log.period, period, rel_tol=1e-6) for log in logs):
+        raise InvalidValue(f"the logs come at different periods ({', '.join(f'{log.period:g}' for log in logs)} s); "
+                           f"fit logs of one period together")
+    steps = len(last.t)
+    cut = int(round(steps * (1 - HELD_OUT)))
+    if cut * period < 4 * SEGMENT or (steps - cut) * period < PREDICT[1] - 1e-9:
+        raise InvalidValue(f"a log of {last.seconds:g} s is too short to fit and check a rig")
+    if all(np.ptp(log.command) == 0.0 for log in logs):
+        raise InvalidValue("the log's command never changes: nothing to identify a rig from")
+    return [*logs[:-1], last.part(0, cut)], last.part(cut, steps)
 
 
 def _regression(parts: list[RigLog], facts: PlantParams, known: tuple[str, ...], command_gain: float | None):

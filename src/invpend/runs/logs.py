@@ -8,6 +8,8 @@ its own run.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from invpend.errors import UsageError
@@ -43,6 +45,17 @@ def check_available() -> None:
         import tensorboardX  # noqa: F401
     except ImportError:
         raise UsageError("--tensorboard needs tensorboardX: pip install 'invpend[logs]'") from None
+
+
+@contextmanager
+def board_of(run: Path, rows: list[dict], wanted: bool) -> Iterator[TensorBoardLog | None]:
+    """A run's :class:`TensorBoardLog` where ``wanted`` (None otherwise), closed whichever way the run ends."""
+    board = TensorBoardLog(run, rows) if wanted else None
+    try:
+        yield board
+    finally:
+        if board is not None:
+            board.close()
 
 
 class TensorBoardLog:

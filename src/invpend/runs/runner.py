@@ -148,10 +148,8 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
         (SB3's ``verbose``); 0: silent
     :return: the run: its folder, its rows, how it ended, and :meth:`RunResult.policy`
     """
-    _check_call(out, resume, callback)
+    _check_call(out, resume, callback, compilation_cache)
     check_display(progress_bar, verbose)
-    if not isinstance(compilation_cache, bool):
-        raise TypeError(f"compilation_cache must be True or False, got {shown(compilation_cache)}")
     cfg = load_run_config(Path(out)) if config is None and resume and out is not None else _config(config)
     if out is None:
         out = free_run_folder(Path("runs"), cfg.agent)
@@ -165,22 +163,19 @@ def train(config: TrainConfig | str | None = None, out: str | Path | None = None
     with compilation_cache_during_run(compilation_cache):
         carry, rows, kept = _start(cfg, out, config_text, resume)
         write_progress(out / "progress.csv", rows)
-        board = logs.TensorBoardLog(out, rows) if tensorboard else None
-        try:
-            with shown_while_training(cfg, progress_bar, verbose, callback) as on_episode:
-                result = _train_loop(cfg, out, config_text, carry, rows, kept, started, on_episode, board)
-        finally:
-            if board is not None:
-                board.close()
+        with logs.board_of(out, rows, tensorboard) as board, \
+                shown_while_training(cfg, progress_bar, verbose, callback) as on_episode:
+            result = _train_loop(cfg, out, config_text, carry, rows, kept, started, on_episode, board)
     if verbose:
         print(f"stopped by {result.stopped_by} after {len(result.rows)} episodes: {out}", file=sys.stderr)
     return result
 
 
-def _check_call(out: object, resume: bool, callback: object) -> None:
+def _check_call(out: object, resume: bool, callback: object, compilation_cache: object = True) -> None:
     """:func:`train`'s arguments checked before any work, as the command line checks its flags."""
-    if not isinstance(resume, bool):
-        raise TypeError(f"resume must be True or False, got {shown(resume)}")
+    for name, value in (("resume", resume), ("compilation_cache", compilation_cache)):
+        if not isinstance(value, bool):
+            raise TypeError(f"{name} must be True or False, got {shown(value)}")
     if out is not None and not isinstance(out, (str, Path)):
         raise TypeError(f"out must be a folder's path (str or Path), got {type(out).__name__}")
     if callback is not None and not callable(callback):
