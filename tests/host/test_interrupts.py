@@ -34,14 +34,20 @@ def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it(
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler back
 
 
+READY = "import sys; from invpend.cli import main; print('ready', file=sys.stderr, flush=True); sys.exit(main())"
+"""``invpend`` as its console script runs it, saying when ``main`` is about to start: before that, Python itself
+imports the package (and Gymnasium, for the environment's registration), where a Ctrl-C is Python's own."""
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("after", [0.4, 0.9, 1.4, 2.2])
+@pytest.mark.parametrize("after", [0.0, 0.3, 0.8, 1.5])
 def test_ctrl_c_in_a_commands_first_seconds_stops_it(tmp_path, after):
     env = {**os.environ, "INVPEND_COMPILATION_CACHE": "off"}
-    process = subprocess.Popen([sys.executable, "-m", "invpend", "train", "--preset", "fast", "--max-episodes", "50",
+    process = subprocess.Popen([sys.executable, "-c", READY, "train", "--preset", "fast", "--max-episodes", "50",
                                 "--out", str(tmp_path / "run")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, env=env)
-    time.sleep(after)
+    assert process.stderr.readline().strip() == "ready"
+    time.sleep(after)  # from main's first line on: while JAX imports, compiles, trains
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=120)
     assert process.returncode == 130, (after, process.returncode, err[-500:])

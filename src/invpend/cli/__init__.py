@@ -20,6 +20,7 @@ from invpend.cli.rig import _add_emulate, _add_export, _add_run
 from invpend.cli.simulate import _add_animate, _add_robustness, _add_simulate
 from invpend.cli.train import _add_reproduce, _add_sweep, _add_train
 from invpend.errors import InvpendError
+from invpend.host.interrupts import heard_interrupts
 
 __all__ = ["build_parser", "main"]
 
@@ -38,10 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from invpend.host.interrupts import heard_interrupts
-
-    with heard_interrupts():
-        return _main(argv)
+    try:  # from the first line: a Ctrl-C while the handler goes in is heard too
+        with heard_interrupts():
+            return _main(argv)
+    except KeyboardInterrupt:
+        print("invpend: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def _main(argv: list[str] | None) -> int:

@@ -205,6 +205,24 @@ def _add_train(sub) -> None:
                     "(SB3's total_timesteps; default: none)")
     _add_stop_flags(tr)
     tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
+    _add_plants_flags(tr)
+    tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
+    tr.add_argument("--tensorboard", action="store_true",
+                    help="also write each episode's reward, length, Q0, losses, validation score and time as "
+                    "TensorBoard event files into the run's folder (tensorboard --logdir DIR; the logs extra)")
+    tr.add_argument("--json", action="store_true", help="print the runs' summary as JSON")
+    tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    tr.add_argument("--rig", metavar="RIG.toml", help="train for this rig (invpend identify writes the file): its "
+                    "plant is the nominal one, and --preset hardware draws each identified parameter from its interval")
+    for name, label in IMPROVEMENTS.items():
+        tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
+                        default=None, help=f"switch the {label} on or off (improved DDPG's change; "
+                        "the other agents' defaults: see --agent)")
+    tr.set_defaults(func=cmd_train)
+
+
+def _add_plants_flags(tr) -> None:
+    """``train``'s flags on the plants it trains and validates on, its warm-up, its guard and what it observes."""
     tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
                     help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
                     "(repeatable; LO, HI may end in x: times nominal)")
@@ -230,19 +248,6 @@ def _add_train(sub) -> None:
     tr.add_argument("--past-commands", type=_count, dest="past_commands", metavar="K",
                     help="the agent also observes its own last K commands (default 0); for a plant with "
                     "action_delay, K at least the delay makes the delayed plant Markov")
-    tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
-    tr.add_argument("--tensorboard", action="store_true",
-                    help="also write each episode's reward, length, Q0, losses, validation score and time as "
-                    "TensorBoard event files into the run's folder (tensorboard --logdir DIR; the logs extra)")
-    tr.add_argument("--json", action="store_true", help="print the runs' summary as JSON")
-    tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
-    tr.add_argument("--rig", metavar="RIG.toml", help="train for this rig (invpend identify writes the file): its "
-                    "plant is the nominal one, and --preset hardware draws each identified parameter from its interval")
-    for name, label in IMPROVEMENTS.items():
-        tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
-                        default=None, help=f"switch the {label} on or off (improved DDPG's change; "
-                        "the other agents' defaults: see --agent)")
-    tr.set_defaults(func=cmd_train)
 
 
 def _add_reproduce(sub) -> None:

@@ -15,7 +15,7 @@ through the plant's own equations, and LQR takes over inside a catch region near
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -395,29 +395,14 @@ def rail_law(c: PlantConstants, lqr: Law, k_e: Any, a_max: Any, k_x: Any, k_v: A
     return rail_lqr
 
 
-@functools.lru_cache(maxsize=32)  # a design takes seconds; the same rig asks for it again (simulate, maps, validation)
-@float64
-def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: float = 30.0,
-                    sampled: bool = False) -> dict:
-    """The gains of :data:`RAIL_GRID` under which :class:`RailSwingUp` on ``params`` swings the pole up from hanging
-    at rest, holds it within 0.2 rad for the last 2 s of ``duration`` and keeps the cart within ``(1 - margin)`` of
-    the rail all the while: of those, the one that does so on the most of :data:`MODEL_VARIANTS`, and of those the
-    one up soonest on its worst variant. Every combination runs at once (``vmap``), on the whole rig the model holds
-    (actuator, friction, encoders); the catch designed at the rig's control period if ``sampled`` (:class:`LQR`).
-    Raises :class:`~invpend.errors.InvalidValue` if none does.
-    """
-    import itertools
-
-    from invpend.rig.variation import closed_loop, fixed
+def _rail_trial(params: PlantParams, riccati: Any, steps: int) -> Callable:
+    """``run(gains, rig, lqr gain, start offset, encoders) -> (largest |x|, the last step the pole was down)``: one
+    run of :class:`RailSwingUp` from hanging with the gains of :data:`RAIL_GRID` (a row of its product) on a rig."""
+    from invpend.rig.variation import closed_loop
 
     names = tuple(RAIL_GRID)
-    combos = np.array(list(itertools.product(*RAIL_GRID.values())))
-    combos[:, names.index("amplitude")] *= params.track_limit / 0.4
-    steps = int(round(duration / params.control_period))
-    start = jnp.asarray((0.0, 0.0, np.pi, 0.0), float)
-    room = (1 - margin) * params.track_limit
     gain_names = ("energy_gain", "max_acceleration", "position_gain", "velocity_gain", "amplitude", "energy_target")
-    _, riccati = lqr_solution(params, rail_weights(params), period=_period(params, sampled))
+    start = jnp.asarray((0.0, 0.0, np.pi, 0.0), float)
 
     def run(g: Any, v: Any, k: Any, offset: Any, encoders: bool) -> tuple[Any, Any]:
         def lqr(memory: Any, state: Any) -> tuple[Any, Any]:
@@ -434,8 +419,32 @@ def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: 
         down = jnp.abs(wrap_angle(states[:, 2])) >= 0.2
         return jnp.max(jnp.abs(states[:, 0])), jnp.max(jnp.where(down, jnp.arange(steps + 1), -1))
 
+    return run
+
+
+@functools.lru_cache(maxsize=32)  # a design takes seconds; the same rig asks for it again (simulate, maps, validation)
+@float64
+def design_for_rail(params: PlantParams, margin: float = RAIL_MARGIN, duration: float = 30.0,
+                    sampled: bool = False) -> dict:
+    """The gains of :data:`RAIL_GRID` under which :class:`RailSwingUp` on ``params`` swings the pole up from hanging
+    at rest, holds it within 0.2 rad for the last 2 s of ``duration`` and keeps the cart within ``(1 - margin)`` of
+    the rail all the while: of those, the one that does so on the most of :data:`MODEL_VARIANTS`, and of those the
+    one up soonest on its worst variant. Every combination runs at once (``vmap``), on the whole rig the model holds
+    (actuator, friction, encoders); the catch designed at the rig's control period if ``sampled`` (:class:`LQR`).
+    Raises :class:`~invpend.errors.InvalidValue` if none does.
+    """
+    import itertools
+
+    from invpend.rig.variation import fixed
+
+    names = tuple(RAIL_GRID)
+    combos = np.array(list(itertools.product(*RAIL_GRID.values())))
+    combos[:, names.index("amplitude")] *= params.track_limit / 0.4
+    steps = int(round(duration / params.control_period))
+    room = (1 - margin) * params.track_limit
+    _, riccati = lqr_solution(params, rail_weights(params), period=_period(params, sampled))
     # one compiled program for every variant: the rig's numbers are its arguments, not its constants
-    tries = jax.jit(jax.vmap(run, (0, None, None, None, None)), static_argnums=4)
+    tries = jax.jit(jax.vmap(_rail_trial(params, riccati, steps), (0, None, None, None, None)), static_argnums=4)
     held, worst = np.zeros(len(combos), int), np.zeros(len(combos))
     for i, factors in enumerate(({}, *MODEL_VARIANTS)):
         model = model_variant(params, factors)

@@ -117,9 +117,21 @@ def simulate(
     dt = params.control_period
     n = int(round(duration / dt))
     dist = np.asarray(disturbance.forces(n, dt, rng), dtype=np.float64)
+    states, forces, last = _run(controller, params, np.asarray(initial_state, dtype=np.float64), dist, estimate,
+                                stop_off_track)
+    return Trajectory(t=np.arange(last + 1) * dt, states=states[: last + 1], force=forces[: last + 1],
+                      disturbance=np.append(dist[:last], np.nan), pulse_onsets=pulse_onsets(disturbance, duration),
+                      track_limit=params.track_limit)
+
+
+def _run(controller: Controller, params: PlantParams, start: np.ndarray, dist: np.ndarray, estimate: bool,
+         stop_off_track: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """(the states, the forces that acted, the last step run) of ``controller`` stepped every period of the rig in
+    floats under the disturbance ``dist`` (one force a period)."""
+    n, dt = len(dist), params.control_period
     states = np.full((n + 1, 4), np.nan)
     forces = np.full(n + 1, np.nan)
-    states[0] = np.asarray(initial_state, dtype=np.float64)
+    states[0] = start
     controller.reset()
     rig_params, wiring = scalar.float_rig(params)
     wiring = dataclasses.replace(wiring, estimate=estimate)
@@ -137,6 +149,4 @@ def simulate(
         if stop_off_track and off_track(states[k + 1, 0], params.track_limit):
             last = k + 1
             break
-    return Trajectory(t=np.arange(last + 1) * dt, states=states[: last + 1], force=forces[: last + 1],
-                      disturbance=np.append(dist[:last], np.nan), pulse_onsets=pulse_onsets(disturbance, duration),
-                      track_limit=params.track_limit)
+    return states, forces, last

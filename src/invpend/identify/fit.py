@@ -565,6 +565,7 @@ def _checked_logs(logs, facts, guess, known, command_gain, command_limit, progre
             raise InvalidValue(f"{name} must be a positive number or None, got {shown(value)}")
     if progress is not None and not callable(progress):
         raise InvalidValue(f"progress must be a function of one line of text, got {shown(progress)}")
+    check_gain_or_mass(command_gain, known)
     return many
 
 
@@ -592,25 +593,15 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     facts, simulated_facts = _limited(facts, command_gain, command_limit)
     parts, held = _fitted_and_held_out(logs)
     period = logs[-1].period
-    check_gain_or_mass(command_gain, known)
     say("the first guess: the log's equations of motion regressed on its smoothed derivatives")
-    regression = _regression(parts, facts, known, command_gain)
-    first = {} if guess is not None else _usable_guess(regression, known,
-                                                       fit_bounds(facts.force_limit, problem_period(period)))
-    guess = guess or facts.replace(**first)
+    regression, first, guess = _first_guess(parts, facts, guess, known, command_gain, period)
     bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain,
                                            regression.command_gain if "pole_mass" in first else None)
     segment = segment_seconds(parts, guess)
     problem, v, out, sigma = _fit_and_refit(parts, simulated_facts, _noise_floor(facts), z0, bounds, free, segment,
                                             say)
     z = v[:len(PARAMETERS)]
-    values = {name: float(value) for name, value in
-              _sharpest(_plant_values(z), problem.wiring).items() if name not in known}
-    gain, offset, delay = (float(a) for a in _of_the_log(z))
-    fitted = {**values, "force_offset": offset, "reading_delay": delay,
-              **({"command_gain": gain} if command_gain is None else {})}
-    intervals, identified = _intervals(out, problem, fitted, free, bounds[0],
-                                       _clamped(fitted, z, bounds, problem.wiring))
+    values, (gain, offset, delay), intervals, identified = _found(z, out, problem, known, command_gain, free, bounds)
     plant = facts.replace(**values, **({"force_limit": gain * command_limit} if command_limit is not None else {}))
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
     # both at the fit's force limit, which they do not reach, so that the held-out part runs the fit's programs
@@ -619,8 +610,7 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     say(f"the held-out check: the last {HELD_OUT:.0%} of the log predicted {horizon:.3g} s ahead")
     rms, curves = _held_out(held.averaged(rows_per_step(period)), (plant.replace(**limit), gain, offset, delay),
                             (prior.replace(**limit), gain0, 0.0, 0.0), sigma, problem, horizon)
-    held_seconds = len(held.t) * period
-    upright = upright_share(parts)
+    held_seconds, upright = len(held.t) * period, upright_share(parts)
     return Identification(
         plant=plant, values=values, intervals=intervals, identified=identified,
         fit_seconds=sum(log.seconds for log in logs) - held_seconds, held_out_seconds=held_seconds,
@@ -630,6 +620,31 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
         reading_delay=delay, segments_at=problem.segments_at(), segment_seconds=segment, held_out_horizon=horizon,
         upright=upright, feedback=regression.feedback, first_guess=first,
         notes=_notes(segment, horizon, upright, regression.feedback, first, guess))
+
+
+def _first_guess(parts: list[RigLog], facts: PlantParams, guess: PlantParams | None, known: tuple[str, ...],
+                 command_gain: float | None, period: float) -> tuple:
+    """(the equation-error estimate, the values of it the fit starts from, the first guess): ``guess`` as it is
+    where given, else the facts with the estimate's values that lie inside the fit's bounds."""
+    regression = _regression(parts, facts, known, command_gain)
+    if guess is not None:
+        return regression, {}, guess
+    first = _usable_guess(regression, known, fit_bounds(facts.force_limit, problem_period(period)))
+    return regression, first, facts.replace(**first)
+
+
+def _found(z: np.ndarray, out, problem: _Problem, known: tuple[str, ...], command_gain: float | None,
+           free: np.ndarray, bounds: tuple) -> tuple:
+    """(the plant's fitted values, the log's (gain, offset, delay), the intervals, which are identified) of the
+    solution's scaled parameters ``z``."""
+    values = {name: float(value) for name, value in
+              _sharpest(_plant_values(z), problem.wiring).items() if name not in known}
+    gain, offset, delay = (float(a) for a in _of_the_log(z))
+    fitted = {**values, "force_offset": offset, "reading_delay": delay,
+              **({"command_gain": gain} if command_gain is None else {})}
+    intervals, identified = _intervals(out, problem, fitted, free, bounds[0],
+                                       _clamped(fitted, z, bounds, problem.wiring))
+    return values, (gain, offset, delay), intervals, identified
 
 
 def _fitted_and_held_out(logs: list[RigLog]) -> tuple[list[RigLog], RigLog]:

@@ -464,10 +464,15 @@ def _header(plan, wall_s, defaults: TrainConfig) -> list[str]:
 
 
 def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainConfig) -> str:
-    tables = result.tables
+    """The report's page: its header, the verdict, the paper's figures and ours, the tables (b) to (g), the
+    responses."""
+    return "\n".join([*_header(plan, wall_s, defaults), *_verdict(result), *_comparison(plan, result),
+                      *_tables(result.tables, defaults), *_responses(all_runs)])
+
+
+def _verdict(result: analysis.Analysis) -> list[str]:
     lines = [learning_line(v) for v in result.learning] + [holding_line(v) for v in result.holding]
-    parts = [
-        *_header(plan, wall_s, defaults),
+    return [
         "Values are the median over seeds with the range in brackets. The *paper preset* uses the paper's "
         "hyperparameters; the *fast preset* is ours (the value of hanging for ever bootstrapped after leaving the "
         "track, training episodes from random angles, a random warm-up, stronger Gaussian exploration).\n",
@@ -479,13 +484,23 @@ def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainC
         bullets(lines),
         "![solved by episode, fast preset](figures/solved-fast.png)\n\n"
         "![solved by episode, paper preset](figures/solved-paper.png)\n",
+    ]
+
+
+def _comparison(plan, result: analysis.Analysis) -> list[str]:
+    return [
         "## (a) The paper's figures and ours\n",
         "Experiment metrics for the agents use the paper preset's policies, the faithful reproduction (a seed that "
         "did not swing up counts as not balanced). " + _recovery_terms(),
         _substitute_note(result.substituted, plan),
-        md_table(tables["a"]),
+        md_table(result.tables["a"]),
         f"Where we disagree with the paper (more than {AGREEMENT * 100:g} % apart, or no value):\n",
         (bullets(disagreement_line(d) for d in result.disagreements) if result.disagreements else "- nowhere\n"),
+    ]
+
+
+def _tables(tables: dict, defaults: TrainConfig) -> list[str]:
+    return [
         "## (b) Episodes to the paper's criterion, to behavioural success and to a controller\n",
         md_table(tables["b"]),
         f"A controller holds every episode of the validation suite ({_suite()}), scored after every episode whose "
@@ -515,13 +530,16 @@ def markdown(plan, wall_s, result: analysis.Analysis, all_runs, defaults: TrainC
         md_table(tables["g"]),
         "![overestimation, fast preset](figures/overestimation-fast.png)\n\n"
         "![overestimation, paper preset](figures/overestimation-paper.png)\n",
-        "## Responses (x blue, θ red, ẋ yellow, θ̇ purple, as in the paper's Figs 9-14)\n",
     ]
+
+
+def _responses(all_runs) -> list[str]:
+    parts = ["## Responses (x blue, θ red, ẋ yellow, θ̇ purple, as in the paper's Figs 9-14)\n"]
     for exp in EXPERIMENTS:
         parts.append(f"### {exp}\n\n![overlay](figures/overlay-{exp}.png)\n")
         for runs in all_runs:
             parts.append(f"![{runs.label} {exp}](figures/response-{runs.label}-{exp}.png)\n")
-    return "\n".join(parts)
+    return parts
 
 
 _STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"

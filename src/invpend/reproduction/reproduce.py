@@ -76,6 +76,32 @@ def jobs(plan: Plan) -> list[Job]:
     return out
 
 
+def _trained(plan: Plan, out: Path, log, backend: str, workers: int | None, address: str | None):
+    """Every run the plan trains, finished ones reused and unfinished ones resumed: the sweep's results."""
+    todo = jobs(plan)
+    log(f"training {len(todo)} runs ({len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per "
+        f"paper-preset agent) on the {backend} backend")
+    done = []
+
+    def on_done(job, row):
+        done.append(job)
+        log(f"  [{len(done)}/{len(todo)}] {job.cell} seed {job.seed}: {row.get('status')}")
+
+    return run_sweep(todo, out / "runs", backend, workers, address, replace_mismatched=True, on_done=on_done)
+
+
+def _held(plan: Plan, training: dict, randomised, n: int) -> tuple[dict, dict]:
+    """(held by the suite's groups, held by each agent's policies) on every map's grid, each map run once."""
+    nominal = training[("improved-ddpg", "fast")]
+    suite_groups = dict(zip(HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY), (randomised, POLICY)],
+                            strict=True))
+    agent_groups = {agent: (training[(agent, "fast")], POLICY) for agent in AGENTS}
+    both = held_by_seed({**suite_groups, **agent_groups}, len(plan.randomised_seeds), n)
+    held, held_agents = ({grid: {g: by_group[g] for g in groups} for grid, by_group in both.items()}
+                         for groups in (suite_groups, agent_groups))
+    return held, held_agents
+
+
 def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers: int | None = None,
               address: str | None = None, command: str = "", publish: Path | None = None) -> dict:
     """Train (reusing finished runs, resuming unfinished ones), run every controller in both experiments,
@@ -89,16 +115,7 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     """
     t0 = time.perf_counter()
     out = Path(out)
-    todo = jobs(plan)
-    log(f"training {len(todo)} runs ({len(plan.seeds)} seeds per fast-preset group, {len(plan.paper_seeds)} per "
-        f"paper-preset agent) on the {backend} backend")
-    done = []
-
-    def on_done(job, row):
-        done.append(job)
-        log(f"  [{len(done)}/{len(todo)}] {job.cell} seed {job.seed}: {row.get('status')}")
-
-    sweep = run_sweep(todo, out / "runs", backend, workers, address, replace_mismatched=True, on_done=on_done)
+    sweep = _trained(plan, out, log, backend, workers, address)
     training = {(agent, "fast"): sweep.cell(f"{agent}-fast") for agent in AGENTS}
     training |= {(agent, "paper"): sweep.cell(f"{agent}-paper") for agent in PAPER_AGENTS}
     ablation_results = {variant: sweep.cell(_ablation_cell(sw)) if sw else training[("improved-ddpg", "fast")]
@@ -114,14 +131,9 @@ def reproduce(out: Path, plan: Plan, log=print, backend: str = "local", workers:
     log("robustness maps")
     n = 8 if plan.quick else 12
     maps = robustness_maps(training, randomised, n)
-    nominal = training[("improved-ddpg", "fast")]
-    suite_groups = dict(zip(HELD_GROUPS, [(nominal, KEPT["first_success"]), (nominal, POLICY), (randomised, POLICY)],
-                            strict=True))
-    agent_groups = {agent: (training[(agent, "fast")], POLICY) for agent in AGENTS}
-    both = held_by_seed({**suite_groups, **agent_groups}, len(plan.randomised_seeds), n)  # each map once
-    held, held_agents = ({grid: {g: by_group[g] for g in groups} for grid, by_group in both.items()}
-                         for groups in (suite_groups, agent_groups))
+    held, held_agents = _held(plan, training, randomised, n)
     log("the effects of real rigs")
+    nominal = training[("improved-ddpg", "fast")]
     rig_groups = {HELD_GROUPS[1]: (nominal, POLICY), HELD_GROUPS[2]: (randomised, POLICY),
                   RIG_GROUP: (hardware, POLICY)}
     rig = rig_maps(hardware, n), held_by_seed(rig_groups, len(plan.randomised_seeds), n, RIG_GRIDS)
