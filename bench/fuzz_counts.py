@@ -1,6 +1,6 @@
-"""How many of the fuzzer's inputs are answered badly: the draws of ``tests/test_fuzz.py``'s strategies, each fed to
-what it targets, counted by outcome (accepted, refused with invpend's own error, or another exception: a traceback
-on the command line). Run it on two trees side by side to see what a change fixed:
+"""How many of the fuzzer's inputs are answered badly: the draws of ``tests/inputs/test_fuzz.py``'s strategies, each
+fed to what it targets, counted by outcome (accepted, refused with invpend's own error, or another exception: a
+traceback on the command line). Run it on two trees side by side to see what a change fixed:
 
     python bench/fuzz_counts.py                      # this tree
     PYTHONPATH=/path/to/other/src python bench/fuzz_counts.py
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from hypothesis import given, settings
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "inputs"))
 
 import test_fuzz as fuzz  # noqa: E402  (the fuzzer's own strategies)
 from hypothesis import strategies as st  # noqa: E402

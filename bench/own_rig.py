@@ -1,7 +1,7 @@
 """From an unknown rig to a controller that holds it: the seconds of rig data used, how close the fit comes, the wall
 time from the logs to the designed controller, and whether it holds the rig, for the rigs of
-``tests/test_identify.py`` in invpend and in MuJoCo (an engine that is not this project's; its dry friction sticks).
-
+``tests/identify/test_identify.py`` in invpend and in MuJoCo (an engine that is not this project's; its dry friction
+sticks). 
     python bench/own_rig.py [--engines invpend mujoco] [--rigs heavy-cart long-pole light] [--drawn N --seed S]
 
 Each rig goes through what the guide's "Your own rig" describes: a cautious 10 s signal designed on a guess (the
@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "identify"))
 
 from test_identify import RIGS, _facts, _holds  # noqa: E402  (the tests' rigs, held out of the design)
 

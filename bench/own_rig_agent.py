@@ -1,6 +1,6 @@
 """From an unknown rig to an agent that holds it: the way of ``bench/own_rig.py`` with a learnt controller at its end,
-on rigs with rails of 0.8 to 1.5 m. Each rig of ``tests/test_identify.py``, on the rail given, is excited and logged
-for 2 x 10 s in an engine, identified, written as a rig file, and each agent is trained on it as
+on rigs with rails of 0.8 to 1.5 m. Each rig of ``tests/identify/test_identify.py``, on the rail given, is excited
+and logged for 2 x 10 s in an engine, identified, written as a rig file, and each agent is trained on it as
 ``invpend train --rig RIG.toml --preset efficient`` does (behind the track guard, kept in the policy; stopped at the
 first policy that holds the validation suite on the fitted plant and on 8 plants drawn from the fit's intervals).
 Each seed's kept policy is then judged on the *true* rig: the suite's 32 starts and pushes in invpend, and 30 s from
@@ -100,7 +100,7 @@ def summary(rig: str, agent: str, rows: list[dict], budget: int, goal: int, engi
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rigs", default="heavy-cart:1.5,light:1.0,light:0.8",
-                        help="NAME:RAIL, comma-separated: a rig of tests/test_identify.py on a rail of RAIL m")
+                        help="NAME:RAIL, comma-separated: a rig of tests/identify/test_identify.py on a rail of RAIL m")
     parser.add_argument("--engine", default="mujoco", choices=("invpend", "mujoco"),
                         help="the engine that plays the rig for its logs and for the last check")
     parser.add_argument("--agents", default="sac,improved-ddpg")

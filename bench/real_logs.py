@@ -11,8 +11,8 @@ PWM duty in [-1, 1] that the authors scale by 4.5 N (``u_max``, measured with th
 with both masses weighed, and with neither; the readings near the rail's ends, and the contacts with its stops found
 among them, are counted. Each fit runs in a fresh process pinned to one core (compilation included, invpend's
 compilation cache off), as a user's first ``invpend identify`` would. The simulated logs are the heavy-cart rig of
-``tests/test_identify.py`` at 1, 5, 20 and 21 ms (20 s each, played in invpend); their error is the largest of the
-masses' and the length's.
+``tests/identify/test_identify.py`` at 1, 5, 20 and 21 ms (20 s each, played in invpend); their error is the largest
+of the masses' and the length's.
 
 Closed-loop logs, as labs have them, of the lab rig of ``tests/identify/test_closed_loop.py`` built in MuJoCo: an LQR
 balancing it at 1 kHz (25 s, the pole within +-0.05 rad, a dither of 0.5 V, volts at 2 N/V with the gain fitted and
@@ -45,7 +45,7 @@ DUTY = ["--command-unit", "duty", "--command-gain", "4.5"]
 WAYS = {"pole weighed": ["pole_mass=0.087"], "both weighed": ["pole_mass=0.087", "cart_mass=0.23"], "none weighed": []}
 SIMULATED = textwrap.dedent("""\
     import json, sys, time
-    sys.path.insert(0, sys.argv[2])
+    sys.path[:0] = [sys.argv[2], sys.argv[2] + "/identify"]
     from test_identify import RIGS, _facts
     from invpend.identify.excite import excitation, play
     from invpend.identify.fit import identify

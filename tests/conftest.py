@@ -3,8 +3,8 @@
 Many tests train the same small configurations, each in a new ``jax.jit`` (the trainer builds its episode
 per run) or a new process (the CLI's tests), and so compile the same programs again and again. JAX's
 persistent cache, in a folder that lives as long as the session, compiles each once: measured on
-``tests/test_training.py`` and ``tests/test_validation.py``, 431 s without it, 261 s with it. A compiled
-program is the same program from the cache, so no number changes (``bench/compile_cache.py`` checks that).
+``tests/training/test_training.py`` and ``tests/training/test_validation.py``, 431 s without it, 261 s with it. A
+compiled program is the same program from the cache, so no number changes (``bench/compile_cache.py`` checks that).
 Subprocesses inherit the folder through the environment; a cache the caller set is left alone.
 """
 
@@ -27,7 +27,7 @@ from invpend.rig.params import PlantParams
 
 SHARED_RUNS = ("trained_run", "patient_guarded_run", "efficient_run")
 """The session's training runs that tests of several files share."""
-LONGEST_FIRST = ("tests/test_report.py", *SHARED_RUNS)
+LONGEST_FIRST = ("tests/reproduction/test_report.py", *SHARED_RUNS)
 """The groups of tests that take longest, started first so that no worker is left with one at the end."""
 
 

@@ -18,7 +18,7 @@ the first success, and these are the two longest runs of the learning tests, whi
 TD3 has no learning test of its own: with the fast preset its episodes to the first success have a long tail
 (AVX, seeds 0-9: 95, 19, 95, 130, 72, 122, 26, 125, 83, 120), which would make its budget about 200 episodes,
 minutes in every CI pass. Its update is improved DDPG's critic and actor steps (tested here through improved
-DDPG) with the actor and targets delayed, which ``tests/test_agent_interface.py`` tests; ``invpend reproduce``
+DDPG) with the actor and targets delayed, which ``tests/agents/test_agent_interface.py`` tests; ``invpend reproduce``
 measures it over 20 seeds.
 """
 

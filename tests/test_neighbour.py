@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from test_plant import reference_rhs
+from rig.test_plant import reference_rhs
 
 
 def _jax_default_float():

@@ -15,7 +15,10 @@ from invpend.host.interrupts import REDELIVERY, heard_interrupts
 
 
 def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it():
+    from invpend.host import interrupts
+
     caught = []
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own, whatever ran before
 
     def callback(phase, info):
         if phase == "start" and not caught:
@@ -23,6 +26,7 @@ def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it(
             signal.getsignal(signal.SIGINT)(signal.SIGINT, sys._getframe())  # as if SIGINT landed here
 
     with heard_interrupts():
+        assert signal.getsignal(signal.SIGINT) is interrupts._interrupt
         gc.callbacks.append(callback)
         try:
             gc.collect()
@@ -32,6 +36,7 @@ def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it(
         with pytest.raises(KeyboardInterrupt):
             time.sleep(50 * REDELIVERY)  # it comes again, where it is heard
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler back
+    signal.signal(signal.SIGINT, previous)
 
 
 READY = "import sys; from invpend.cli import main; print('ready', file=sys.stderr, flush=True); sys.exit(main())"

@@ -52,7 +52,7 @@ def lqr_solution(params: PlantParams, q: Sequence[float] = PAPER_Q, r: float = P
 
     Without ``period``, what python-control's ``lqr`` computes without slycot, ``S = solve_continuous_are(A, B, Q, R)``
     and ``K = R^-1 B^T S``, called directly: importing python-control costs a command more than a second, and its
-    matplotlib (``tests/test_controllers.py`` checks that the two agree to the last bit).
+    matplotlib (``tests/controllers/test_controllers.py`` checks that the two agree to the last bit).
 
     With ``period`` (s), the sampled-data design of MATLAB's ``lqrd``: the gain of the command held over each period
     (a zero-order hold) that minimises the same continuous cost ``integral of s^T Q s + r u^2``, exactly, with
@@ -114,7 +114,7 @@ class LQR(LawController):
     :param sampled: designed at the plant's ``control_period`` (MATLAB's ``lqrd``, :func:`lqr_solution`) rather than
         in continuous time. Both hold the plant over the periods of real rigs (up to 50 ms, the sampled loop's slowest
         pole within 0.2 % of the other's on the paper's plant and the real rig's fit); at 150 ms only the sampled one
-        does (``tests/test_controllers.py``)
+        does (``tests/controllers/test_controllers.py``)
     :raises InvalidValue: the continuous design's loop, held over the plant's period, is unstable
     """
 
@@ -257,10 +257,10 @@ swing-up's reference is +-A in a square wave at the hanging pole's natural frequ
 starts the swing however strong the friction, and grows it at resonance to where the smooth sign's feedback pumps.
 A constant +A instead (before) could leave the pole swinging just inside the threshold after the first push, the cart
 held at +A; where the cart's dry friction sticks it stays there and pumps nothing (the long pole of
-``tests/test_identify.py`` in MuJoCo with a threshold of 0.98; two of the twelve rigs of ``bench/own_rig.py --drawn
-12`` in MuJoCo with 0.995, heavy poles whose first push left them swinging 0.07 to 0.1 rad, for the whole 30 s). A
-lower threshold (0.9999, 0.02 rad) ends the lock but gives the smooth sign's steep middle a swing of a few hundredths
-of a radian, where on some rigs the cart and the pole chatter at 4 Hz instead of swinging."""
+``tests/identify/test_identify.py`` in MuJoCo with a threshold of 0.98; two of the twelve rigs of ``bench/own_rig.py
+--drawn 12`` in MuJoCo with 0.995, heavy poles whose first push left them swinging 0.07 to 0.1 rad, for the whole 30
+s). A lower threshold (0.9999, 0.02 rad) ends the lock but gives the smooth sign's steep middle a swing of a few
+hundredths of a radian, where on some rigs the cart and the pole chatter at 4 Hz instead of swinging."""
 RAIL_GRID = {"energy_gain": (0.5, 2.0), "max_acceleration": (8.0, 25.0), "position_gain": (80.0, 160.0),
              "velocity_gain": (12.0, 25.0), "amplitude": (0.08, 0.12, 0.16, 0.2), "catch_level": (3.0,),
              "energy_target": (0.0, 0.1)}

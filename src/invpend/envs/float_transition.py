@@ -4,7 +4,7 @@ Gymnasium environment steps, where a compiled JAX call per step would cost more 
 The rig's step is :func:`invpend.rig.step.advance` over the float backend (:data:`invpend.rig.scalar.FLOAT`:
 its actuator and plant compiled by numba); the task's verdict and observation are the task's own code
 (:func:`invpend.envs.task.verdict_over`, :func:`~invpend.envs.task.features_over`) compiled by numba over numpy,
-in one call. ``tests/test_transition.py`` checks that the twin and the transition agree to 1e-10.
+in one call. ``tests/envs/test_transition.py`` checks that the twin and the transition agree to 1e-10.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ task's verdict on it (the Eq. 20 reward and termination, :func:`invpend.envs.tas
 its commands and its observation. As Brax's ``acting.actor_step`` makes every transition, this one serves the
 compiled training episode and its deterministic episodes (the success check, Q0's rollout), the vector and the
 gymnax environments. :func:`invpend.envs.float_transition.float_transition` is its twin for one rig in floats (the
-Gymnasium environment); ``tests/test_transition.py`` checks that the two agree to 1e-10.
+Gymnasium environment); ``tests/envs/test_transition.py`` checks that the two agree to 1e-10.
 
 What is static, known when a loop is traced, is its :class:`TaskWiring`: the rig's stages, the task, and whether
 and on which numbers the guard acts.

@@ -73,7 +73,7 @@ def use_compilation_cache() -> None:
 
     XLA's compiled programs are stored under a key of the program, the compiler's options and the XLA flags, so a
     program read from the cache is the one a compilation would give, and its numbers are the same
-    (``tests/test_compilation_cache.py``)."""
+    (``tests/runs/test_compilation_cache.py``)."""
     if "JAX_COMPILATION_CACHE_DIR" in os.environ:
         return
     folder = compilation_cache_folder()

@@ -75,7 +75,7 @@ class PlantParams:
     (a smooth sign, after Andersson, Söderberg and Björklund 2007; no stiction). Real rails: up to about 1 N.
     The sign turns each time the cart's speed crosses zero, which RK4 resolves with shorter steps: against
     an independent integrator over 10 s, 3.6e-3 at the default 10 substeps, 9.1e-6 at 40
-    (``tests/test_plant.py``). *Ours*: none by default."""
+    (``tests/rig/test_plant.py``). *Ours*: none by default."""
     coulomb_speed: float = COULOMB_SPEED
     """v_c in m/s, how sharply the dry friction turns with the cart's speed (:attr:`coulomb_friction`): the smaller,
     the nearer a true sign, which a rail that sticks is. ``invpend identify`` fits it: MuJoCo's sticking friction

@@ -4,7 +4,7 @@ environment's step, where a compiled JAX call per step would cost more in dispat
 Nothing here restates the physics: numba compiles :func:`invpend.rig.plant.accelerations`, the RK4 step of
 :func:`invpend.rig.plant.runge_kutta` and the actuator's stages of :func:`invpend.rig.actuator.stages_over` as they
 are, each given what it computes over (the float derivatives, numpy); this module only binds them to
-``math.sin``/``math.cos``/``math.tanh`` and numpy. ``tests/test_plant.py`` checks that both paths agree to
+``math.sin``/``math.cos``/``math.tanh`` and numpy. ``tests/rig/test_plant.py`` checks that both paths agree to
 1e-10 over random trajectories. numba caches the compiled code on disk, so a new process pays for
 compiling once.
 """

@@ -13,7 +13,7 @@ from invpend.identify.conventions import check_sensors
 from invpend.identify.log import RigLog, check_against, pole_zero, read_log, write_log, zeroed
 from invpend.rig.params import PlantParams
 
-REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "real-logs" / "sensorsini-step-2022" / "log.csv"
+REAL_LOG = Path(__file__).resolve().parents[3] / "shared" / "real-logs" / "sensorsini-step-2022" / "log.csv"
 
 
 def _log(period, seconds=6.0, jitter=0.0, seed=0):

@@ -11,7 +11,7 @@ from invpend.runs.config_file import from_dict, load_toml, to_toml
 from invpend.training.config import TrainConfig
 from invpend.training.presets import apply_preset
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 
 
 @pytest.mark.parametrize("agent", ["sac", "td3", "improved-ddpg"])

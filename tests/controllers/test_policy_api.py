@@ -154,7 +154,7 @@ def test_the_guides_ten_lines_train_load_and_hold(tmp_path, monkeypatch, capsys)
     import re
     from pathlib import Path
 
-    guide = (Path(__file__).parents[1] / "docs" / "guide" / "python.md").read_text()
+    guide = (Path(__file__).parents[2] / "docs" / "guide" / "python.md").read_text()
     code = re.search(r"```python\n(.*?)```", guide, re.S).group(1)
     assert len(code.strip().splitlines()) <= 12
     monkeypatch.chdir(tmp_path)

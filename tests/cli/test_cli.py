@@ -143,7 +143,7 @@ def test_parsing_needs_no_jax():
 def test_simulating_a_classical_controller_needs_no_jax(controller, tmp_path):
     """A classical controller's simulation runs its law in numpy on the float rig: it compiles nothing, and its
     table and CSV are those of a run (the numbers themselves are checked against the compiled loops in
-    tests/test_robustness.py)."""
+    tests/evaluation/test_robustness.py)."""
     from fresh_process import loads_jax
 
     out = tmp_path / "run.csv"
