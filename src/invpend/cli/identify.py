@@ -120,18 +120,13 @@ def _add_identify(sub) -> None:
 
 def cmd_excite(args) -> int:
     from invpend.identify.excite import excitation
+    from invpend.identify.parameters import with_command_limit
 
     guess, given = _facts(args)
-    from invpend.identify.log import MAX_PERIOD, MIN_PERIOD
-
-    if not MIN_PERIOD <= guess.control_period <= MAX_PERIOD:  # identify's rule: a signal it could not fit is none
-        raise UsageError(f"control_period={guess.control_period:g} s: invpend identify takes logs of "
-                         f"{MIN_PERIOD * 1000:g} to {MAX_PERIOD * 1000:g} ms a row, so an excitation plays at one")
     gain, limit = _command_gain_and_limit(args, guess, given)
     if gain is None:
         raise UsageError("a signal in V or duty needs its gain, newtons per unit (a guess will do): --command-gain")
-    if limit is not None:
-        guess = guess.replace(force_limit=gain * limit)
+    guess = with_command_limit(guess, gain, limit)
     identified = bool(args.rig) and bool(_rig_file(args).intervals)
     check_writable(args.out, "signal")
     check_apart({"signal (--out)": args.out}, {"rig file (--rig)": args.rig, "true rig (--simulate)": args.simulate})

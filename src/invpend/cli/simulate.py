@@ -127,10 +127,11 @@ def cmd_simulate(args) -> int:
 def cmd_animate(args) -> int:
     if not args.out.lower().endswith(".gif"):
         raise UsageError(f"--out must name a .gif file, got {shown(args.out)}")
-    from invpend.controllers.registry import check_name
+    from invpend.controllers.registry import CONTROLLERS, check_name
 
     if check_name(args.controller) == "open-loop":
-        raise UsageError("animate takes a feedback controller: pid, lqr, lqrd, energy-lqr, energy-lqrd or policy:DIR")
+        laws = ", ".join(name for name in CONTROLLERS if name != "open-loop")
+        raise UsageError(f"animate takes a feedback controller: {laws} or policy:DIR")
     check_writable(args.out, "animation")
     from invpend.envs.render import check_frames, write_gif
 

@@ -171,8 +171,14 @@ def excitation(plant: PlantParams, duration: float = 20.0, margin: float = 0.25,
     (by default :data:`VARIANTS` for a guess, or with ``identified`` :data:`IDENTIFIED_VARIANTS`: a rig identified
     already is known to about 10 %, so its signal may come closer to the rail's margin).
 
-    :raises InvalidValue: if even :data:`MIN_AMPLITUDE` of the force limit leaves that margin
+    :raises InvalidValue: if even :data:`MIN_AMPLITUDE` of the force limit leaves that margin, or the plant's
+        control period is one ``identify`` does not take
     """
+    from invpend.identify.log import MAX_PERIOD, MIN_PERIOD
+
+    if not MIN_PERIOD <= plant.control_period <= MAX_PERIOD:  # identify's rule: a signal it could not fit is none
+        raise InvalidValue(f"control_period={plant.control_period:g} s: invpend identify takes logs of "
+                           f"{MIN_PERIOD * 1000:g} to {MAX_PERIOD * 1000:g} ms a row, so an excitation plays at one")
     if variants is None:
         variants = IDENTIFIED_VARIANTS if identified else VARIANTS
     if not 5.0 <= duration <= 600.0:

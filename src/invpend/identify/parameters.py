@@ -7,6 +7,7 @@ import math
 from typing import NamedTuple
 
 from invpend.errors import InvalidValue
+from invpend.rig.params import PlantParams
 
 __all__ = ["FITTED", "OF_THE_LOG", "PARAMETERS", "ROWS", "TABLE", "Fitted", "check_gain_or_mass", "gain_and_limit"]
 
@@ -81,6 +82,12 @@ def check_gain_or_mass(command_gain: float | None, known) -> None:
     if command_gain is None and not {"cart_mass", "pole_mass"} & set(known):
         raise InvalidValue("the motion alone cannot separate its gain from the masses: give the command's gain "
                            "(newtons per unit; --command-gain) or a weighed mass as a fact (--set pole_mass=KG)")
+
+
+def with_command_limit(plant: PlantParams, gain: float, limit: float | None) -> PlantParams:
+    """``plant`` with its force limit the command's ``limit`` (in its unit) times its ``gain``, where a limit is
+    given (:func:`gain_and_limit`)."""
+    return plant if limit is None else plant.replace(force_limit=gain * limit)
 
 
 def gain_and_limit(unit: str, gain: float | None, limit: float | None, force_limit: float,
