@@ -61,13 +61,9 @@ HORIZON_SPAN = 2.0
 """A held-up pole's held-out predictions reach this many time constants 1/lambda past their head, not the
 second of a hanging pole's: beyond it the predicted pole falls whatever the model."""
 FINEST = 0.005
-"""The shortest step the fit simulates at, in s. A faster log is simulated at the multiple of its period no longer
-than this (5 ms at 1 kHz), each step holding the mean of its rows' commands: the same impulse, the cart's speed the
-same at the step's end, its position off by at most ``F h^2 / 8 M`` while the force moves within the step (under
-0.03 mm for 4.5 N on a 0.5 kg cart), less than an encoder's count. A fit's time then does not grow with the log's
-rate (at 1 kHz 7.1 s rather than 9.0 on one core, the rig recovered as closely); the readings compared are a few in
-0.02 s (:data:`READINGS`) either way. What the model cannot show is found at the log's own rate
-(:func:`blocked_periods`): a step holding one such row is cut."""
+"""The shortest step the fit simulates at, in s: a faster log at the multiple of its period no longer than this,
+each step holding the mean of its rows' commands (the same impulse; why it costs the fit nothing: the own-rig guide,
+"Logs of a real rig"). What the model cannot show is found at the log's own rate (:func:`blocked_periods`)."""
 READINGS = 25
 """The most readings a segment compares, evenly spaced (every reading at 20 ms, every 20th at 1 kHz): readings
 closer than the pole's and cart's motion changes add cost and correlated noise, not information. No command is
@@ -145,10 +141,9 @@ def _noise_floor(plant: PlantParams) -> np.ndarray:
 
 
 SUBSTEP = CONTROL_PERIOD / PlantParams().substeps
-"""The longest RK4 substep the fit takes, in s: the default rig's (2 ms), at which invpend's plant agrees with an
-independent integrator to 5e-8 over 10 s. A rig whose own is longer (its control period over its substeps) is
-simulated at its own; one whose own is shorter (a controller at 1 kHz: 0.1 ms) at this, for the fit's error is the
-log's noise and the model's, not the integrator's, and 20 times the substeps cost a fit 20 times the time."""
+"""The longest RK4 substep the fit takes, in s: the default rig's (2 ms); a rig whose own is longer is simulated at
+its own, one whose own is shorter at this (the fit's error is the log's noise and the model's, not the
+integrator's)."""
 
 
 def log_wiring(facts: PlantParams, period: float) -> rig.Wiring:
@@ -285,10 +280,8 @@ END_STOP = 0.005
 IMPACT = 2.0
 """A reading at the end stop is a contact where the cart's acceleration there is beyond this many times the largest
 the log shows away from the ends (its 99th percentile), and beyond :data:`MIN_IMPACT`: the stop's force, which the
-model does not hold. A cart that the rig's friction or its own command stops near the end is shown by the model and
-kept: the shared real log's cart coasts to rest 2 to 5 mm from its end 23 times, at up to 10 m/s^2 where it
-accelerates at up to 12 elsewhere, and its first 20 s fitted with those rows kept predict the held-out part better
-(9.3 mm, 1.05 degrees) than with every row within 5 mm of the end cut (12.5 mm, 1.69 degrees)."""
+model does not hold. A cart that friction or its command stops near the end is kept (the own-rig guide: "What the
+model cannot show is cut", with the shared real log's figures)."""
 MIN_IMPACT = 2.0
 """m/s^2: the least acceleration at the end stop that counts as a contact (:data:`IMPACT`), for a log with little
 motion elsewhere."""
