@@ -33,8 +33,10 @@ def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it(
         finally:
             gc.callbacks.remove(callback)
         assert caught == ["in callback"]  # not raised inside the callback: nothing for gc to swallow
-        with pytest.raises(KeyboardInterrupt):
-            time.sleep(50 * REDELIVERY)  # it comes again, where it is heard
+        with pytest.raises(KeyboardInterrupt):  # it comes again, where it is heard
+            deadline = time.monotonic() + 100 * REDELIVERY
+            while time.monotonic() < deadline:  # short sleeps: a signal another thread took is run between them
+                time.sleep(REDELIVERY / 4)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the caller's handler back
     signal.signal(signal.SIGINT, previous)
 

@@ -124,12 +124,10 @@ def _json_safe(value):
 
 
 def console(stderr: bool = False):
-    """Where the command prints its tables: a terminal's width, or, written to a pipe or a file, as wide as each
-    table needs (rich would cut it to 80 columns)."""
-    from rich.console import Console
+    """Where the command prints its tables (:func:`invpend.host.console.console_on`: stdout, or stderr)."""
+    from invpend.host.console import console_on
 
-    stream = sys.stderr if stderr else sys.stdout
-    return Console(stderr=stderr, width=None if stream.isatty() else 100_000)
+    return console_on(sys.stderr if stderr else sys.stdout)
 
 
 def _print_metrics(title: str, m) -> None:

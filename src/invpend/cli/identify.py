@@ -11,7 +11,6 @@ from invpend.cli.common import (
     _json_safe,
     _positive_float,
     _rig_file,
-    _rig_plant,
     check_figure,
     check_writable,
     console,
@@ -22,11 +21,13 @@ from invpend.host.files import check_apart
 
 def _facts(args) -> tuple:
     """(the rig's known plant, the names given): ``--rig``'s plant (else the paper's) with ``--set``'s values."""
-    base = _rig_plant(args)
+    from invpend.rig.params import PlantParams
+
+    rig = _rig_file(args) if getattr(args, "rig", None) else None
     given = tuple(a.split("=", 1)[0].strip() for a in args.set or [])
-    if getattr(args, "rig", None):  # a rig file's facts are facts too (its force limit not to be replaced)
-        given = (*given, *_rig_file(args).facts)
-    return base.with_assignments(args.set or []), given
+    if rig is not None:  # a rig file's facts are facts too (its force limit not to be replaced)
+        given = (*given, *rig.facts)
+    return (rig.plant if rig is not None else PlantParams()).with_assignments(args.set or []), given
 
 
 def _command_gain_and_limit(args, facts, given) -> tuple[float | None, float | None]:

@@ -182,10 +182,10 @@ def read_forces(path: str | Path, period: float | None = None) -> np.ndarray:
             if "force" not in names:
                 raise InvalidValue(f"forces file {path} has no 'force' column")
             key = (reader.fieldnames or [])[names.index("force")]
+            t_key = (reader.fieldnames or [])[names.index("t")] if "t" in names and period is not None else None
             rows = list(enumerate(reader, start=2))
             values = [_force_value(path, line, row.get(key)) for line, row in rows]
-            stamps = ([_force_value(path, line, row.get((reader.fieldnames or [])[names.index("t")]), "t")
-                       for line, row in rows] if "t" in names and period is not None else [])
+            stamps = [_force_value(path, line, row.get(t_key), "t") for line, row in rows] if t_key else []
     except FileNotFoundError:
         raise InvalidValue(f"forces file {path} does not exist") from None
     except IsADirectoryError:

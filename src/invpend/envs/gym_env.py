@@ -147,6 +147,7 @@ class CartPoleSwingUpEnv(gym.Env):
                                                                    rig_wiring.dt)
         self._own_limit = max_episode_steps is not None  # given: truncate there, even inside gym.make's TimeLimit
         self._given_task = task
+        self._outer_limit = False  # gym.make's TimeLimit truncates instead: found at reset
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidValue(f"unsupported render_mode {render_mode!r}; choose 'rgb_array' or None")
         if disturbance is not None and not isinstance(disturbance, Disturbance):
@@ -227,7 +228,7 @@ class CartPoleSwingUpEnv(gym.Env):
         """Where this environment truncates an episode itself: at ``max_episode_steps`` (the task's duration at the
         rig's period unless given), unless ``gym.make`` was given a horizon for its ``TimeLimit``: then that
         truncates, wherever it was asked to."""
-        return math.inf if getattr(self, "_outer_limit", False) else self.max_episode_steps
+        return math.inf if self._outer_limit else self.max_episode_steps
 
     def _draw_further(self) -> None:
         """The disturbance of an episode that outlasts the task's horizon, drawn on: a seeded source continues as it

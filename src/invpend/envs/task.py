@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from invpend._jax import jax, jnp, namespace
-from invpend.errors import InvalidValue, is_real, shown
+from invpend.errors import InvalidValue, is_real, real_number, shown
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 
 MAX_STEPS = 1_000_000
@@ -83,9 +83,7 @@ class TaskConfig:
         object.__setattr__(self, "duration", float(self.duration))
         for name in ("reward_scale", "theta_weight", "x_weight", "force_weight", "out_of_track_penalty"):
             value = getattr(self, name)
-            if not (is_real(value) and math.isfinite(value) and value >= 0):
-                raise InvalidValue(f"{name} must be a finite number >= 0, got {shown(value)}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, real_number(name, value))
 
 
 def wrap_angle(theta: Any) -> Any:

@@ -35,7 +35,16 @@ from scipy.optimize import least_squares
 from invpend._jax import float64, jax, jnp
 from invpend.errors import InvalidValue, is_real, shown
 from invpend.identify.log import RigLog
-from invpend.identify.parameters import DELAY, FITTED, FORCE, OF_THE_LOG, PARAMETERS, ROWS, check_gain_or_mass
+from invpend.identify.parameters import (
+    DELAY,
+    FITTED,
+    FORCE,
+    OF_THE_LOG,
+    PARAMETERS,
+    ROWS,
+    check_gain_or_mass,
+    with_command_limit,
+)
 from invpend.rig import step as rig
 from invpend.rig.params import CONTROL_PERIOD, PlantParams
 from invpend.rig.variation import fixed
@@ -587,15 +596,16 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     parts, held = _fitted_and_held_out(logs)
     period = logs[-1].period
     say("the first guess: the log's equations of motion regressed on its smoothed derivatives")
-    regression, first, guess = _first_guess(parts, facts, guess, known, command_gain, period)
-    bounds, z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain,
-                                           regression.command_gain if "pole_mass" in first else None)
+    bounds = fit_bounds(facts.force_limit, problem_period(period))
+    regression, first, guess = _first_guess(parts, facts, guess, known, command_gain, bounds)
+    z0, free, gain0 = _start_point(logs, facts, guess, known, command_gain,
+                                   regression.command_gain if "pole_mass" in first else None)
     segment = segment_seconds(parts, guess)
     problem, v, out, sigma = _fit_and_refit(parts, simulated_facts, _noise_floor(facts), z0, bounds, free, segment,
                                             say)
     z = v[:len(PARAMETERS)]
     values, (gain, offset, delay), intervals, identified = _found(z, out, problem, known, command_gain, free, bounds)
-    plant = facts.replace(**values, **({"force_limit": gain * command_limit} if command_limit is not None else {}))
+    plant = with_command_limit(facts.replace(**values), gain, command_limit)
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
     # both at the fit's force limit, which they do not reach, so that the held-out part runs the fit's programs
     limit = {"force_limit": simulated_facts.force_limit}
@@ -616,13 +626,13 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
 
 
 def _first_guess(parts: list[RigLog], facts: PlantParams, guess: PlantParams | None, known: tuple[str, ...],
-                 command_gain: float | None, period: float) -> tuple:
+                 command_gain: float | None, bounds: tuple) -> tuple:
     """(the equation-error estimate, the values of it the fit starts from, the first guess): ``guess`` as it is
-    where given, else the facts with the estimate's values that lie inside the fit's bounds."""
+    where given, else the facts with the estimate's values that lie inside the fit's ``bounds``."""
     regression = _regression(parts, facts, known, command_gain)
     if guess is not None:
         return regression, {}, guess
-    first = _usable_guess(regression, known, fit_bounds(facts.force_limit, problem_period(period)))
+    first = _usable_guess(regression, known, bounds)
     return regression, first, facts.replace(**first)
 
 
@@ -718,7 +728,7 @@ def _limited(facts: PlantParams, command_gain: float | None, command_limit: floa
     if command_limit is None:
         return facts, facts
     if command_gain is not None:
-        facts = facts.replace(force_limit=command_gain * command_limit)
+        facts = with_command_limit(facts, command_gain, command_limit)
         return facts, facts
     return facts, facts.replace(force_limit=UNSATURATED)
 
@@ -748,8 +758,8 @@ def _fit_and_refit(parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, z
 
 def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, known: tuple[str, ...],
                  command_gain: float | None, gain_guess: float | None = None) -> tuple:
-    """(the parameters' (lower, upper) bounds, the scaled first guess, which are free, the first guess of the gain:
-    ``gain_guess`` where given, else where the largest command gives the force limit)."""
+    """(the scaled first guess, which parameters are free, the first guess of the gain: ``gain_guess`` where given,
+    else where the largest command gives the force limit)."""
     limit = facts.force_limit
     if command_gain is not None:
         gain0 = command_gain
@@ -759,7 +769,7 @@ def _start_point(logs: list[RigLog], facts: PlantParams, guess: PlantParams, kno
         gain0 = limit / max(float(np.max(np.abs(log.command))) for log in logs)
     z0 = np.array([getattr(guess, name) for name in FITTED] + [gain0, 0.0, 0.0]) / SCALE
     free = np.array([name not in known for name in FITTED] + [command_gain is None, True, True])
-    return fit_bounds(limit, problem_period(logs[-1].period)), z0, free, gain0
+    return z0, free, gain0
 
 
 def fit_bounds(force_limit: float, period: float) -> tuple[np.ndarray, np.ndarray]:

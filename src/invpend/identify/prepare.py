@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 from invpend.identify.conventions import check_senses, check_sensors, check_twice, unwrapped
 from invpend.identify.log import RigLog, check_against, read_log, zeroed
+from invpend.identify.parameters import with_command_limit
 from invpend.rig.params import PlantParams
 
 __all__ = ["Prepared", "prepared"]
@@ -44,8 +45,7 @@ def prepared(paths: list[str], facts: PlantParams, command_gain: float | None, c
         log = read_log(path)
         check_twice([*logs, log], [*paths[:len(logs)], path])
         if command_gain is not None:
-            limited = facts if command_limit is None else facts.replace(force_limit=command_gain * command_limit)
-            check_against(log.scaled(command_gain), limited, path)
+            check_against(log.scaled(command_gain), with_command_limit(facts, command_gain, command_limit), path)
         else:
             check_against(log, facts, path, commands=command_limit is not None, unit=command_unit, limit=command_limit)
         check_sensors(log, facts, path)

@@ -198,10 +198,11 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     ``past_commands``), then ``top``-level values such as ``max_episodes``; a value of None leaves the layer below
     it."""
     cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
+    data = read_toml(config_file) if config_file else {}
     if config_file:
-        cfg = load_toml(config_file, cfg)
+        cfg = from_dict(data, cfg)
     if rig:
-        if config_file and read_toml(config_file).get("plant"):
+        if config_file and data.get("plant"):
             _check_one_plant(cfg.plant, config_file, rig)
         cfg = on_rig(cfg, rig)
     switches = {k: v for k, v in (switches or {}).items() if v is not None}

@@ -65,12 +65,12 @@ def shown_while_training(cfg: TrainConfig, progress_bar: bool = False, verbose: 
     if not progress_bar:
         yield chained(lambda row: None)
         return
-    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    console = Console(file=stream, width=None if stream.isatty() else 100_000)
+    from invpend.host.console import console_on
+
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.fields[info]}"), transient=False, console=console) as bar:
+                  TextColumn("{task.fields[info]}"), transient=False, console=console_on(stream)) as bar:
         task = bar.add_task(f"{cfg.agent} seed {cfg.seed}", total=cfg.max_episodes, info="")
         yield chained(lambda row: bar.update(task, completed=row["episode"],
                                              info=_rewards(row) + latest["validation"]))
