@@ -53,7 +53,8 @@ void hal_read(int32_t *cart_count, int32_t *pole_count, uint8_t *switches)
 
 void hal_motor(float command, int enable)
 {
-    printf("M %.9g %d\n", (double)command, enable);
+    /* the board's own clock beside each command: the PC reads these lines late when it is busy */
+    printf("M %.9g %d %lu\n", (double)command, enable, (unsigned long)hal_micros());
     fflush(stdout);
 }
 

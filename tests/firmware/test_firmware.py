@@ -40,7 +40,7 @@ def test_pc_mode_invpend_run_swings_the_rig_up_through_the_firmware(tmp_path, ri
                                "--json"], capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         assert json.loads(done.stdout)["balanced"]
-        followed = [value for _, value, enabled in board.commands if enabled]
+        followed = [value for _, value, enabled, _ in board.commands if enabled]
     log = np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True, dtype=None, encoding=None)
     sent = log["command"][log["lost"] == 0]
     # the board applied what the PC sent it, in order, in float32 (a command may still be in flight at the end)
@@ -62,6 +62,14 @@ def test_on_board_mode_the_exported_controller_swings_the_rig_up_alone(tmp_path,
         link.close()
 
 
+def _enabled_then_off(commands, sent):
+    """The board's times of the first enabling command read after ``sent`` and of the first disabling one after it."""
+    after = [(board_s, enabled) for t, _, enabled, board_s in list(commands) if t >= sent]
+    on = next((board_s for board_s, enabled in after if enabled), None)
+    off = next((board_s for board_s, enabled in after if on is not None and not enabled and board_s > on), None)
+    return (on, off) if off is not None else None
+
+
 def test_the_watchdog_zeroes_the_motor_when_the_pc_falls_silent(tmp_path, rig_path):
     binary = build(tmp_path, "lqr", rig_path)
     with FirmwareRig(binary, rig_path) as board:
@@ -70,11 +78,13 @@ def test_the_watchdog_zeroes_the_motor_when_the_pc_falls_silent(tmp_path, rig_pa
         assert hello.period == pytest.approx(0.02) and hello.mode == 0
         sent = time.monotonic()
         link.send(Command(1, 0.2, True))
-        time.sleep(0.2)  # ten periods without a command
-        enabled = [(t - sent, on) for t, _, on in board.commands if t >= sent]
-        assert enabled[0][1] and not enabled[-1][1]
-        off_after = next(t for t, on in enabled if not on)
-        assert 0.05 - 0.021 <= off_after <= 0.05 + 0.021  # 2.5 periods, on the board's tick
+        # ten periods without a command; the board's lines are read by the PC when it gets to them, so the board's own
+        # clock times the watchdog and the connect's disabling command may still be read after `sent`
+        end = sent + 2
+        while time.monotonic() < end and not _enabled_then_off(board.commands, sent):
+            time.sleep(0.02)
+        on, off = _enabled_then_off(board.commands, sent)
+        assert 0.05 <= off - on <= 0.05 + 0.021 + 0.01  # 2.5 periods, on the board's tick (20 ms) and its lateness
         link.send(Sample(2))
         reading = None
         end = time.monotonic() + 1

@@ -109,6 +109,8 @@ class RealTimePlant:
         elif engine == "invpend":
             self._params, self._wiring = scalar.float_rig(fine)
             self._state = rig.at_rest(np.asarray(start, float), self._params, self._wiring, scalar.FLOAT)
+            # one step thrown away: the compiled step loads now (0.2-0.7 s), not while the first reading is awaited
+            rig.drive(self._state, 0.0, self._params, self._wiring, 0.0, scalar.FLOAT)
         else:
             raise InvalidValue(f"--engine must be invpend or mujoco, got {engine!r}")
         self.command, self.enabled = 0.0, False
