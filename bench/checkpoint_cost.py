@@ -13,10 +13,11 @@ checkpoint's size at the end (the replay pool grows with the run, and the pool i
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 import time
 from pathlib import Path
+
+import harness
 
 from invpend.host.xla import single_threaded
 
@@ -55,7 +56,7 @@ def measure(preset: str, episodes: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.parser(__doc__)
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--presets", nargs="+", default=["fast", "paper"])
     args = parser.parse_args()

@@ -13,7 +13,6 @@ the three ``progress.csv`` files agree but for their wall times.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import os
 import statistics
@@ -22,6 +21,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import harness
 
 WALL = "wall_s"
 
@@ -54,7 +55,7 @@ def run(agent: str, seed: int, out: Path, cache: Path | None, preset: str = "fas
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--agent", default="improved-ddpg")
     ap.add_argument("--preset", default="fast")
     ap.add_argument("--track-guard", action="store_true", help="guard the track's ends in the training episodes")
@@ -82,13 +83,12 @@ def main() -> None:
     guard = ", track guarded" if args.track_guard else ""
     print(f"\n{args.agent}, {args.preset} preset{guard}, seed {args.seed}, {len(reference)} episodes to success; "
           f"medians of {args.repeats} rounds; the filled cache holds {entries} programs\n")
-    print("| run | process wall s | run's wall s at its first episode's end | at success | "
-          "process time against no cache |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    print(harness.head("run", "process wall s:", "run's wall s at its first episode's end:", "at success:",
+                       "process time against no cache:"))
     base = statistics.median(t[0] for t in times["no cache"])
     for kind in kinds:
         wall, first, success = (statistics.median(t[i] for t in times[kind]) for i in range(3))
-        print(f"| {kind} | {wall:.1f} | {first:.1f} | {success:.1f} | {wall / base:.2f} |")
+        print(harness.row(kind, f"{wall:.1f}", f"{first:.1f}", f"{success:.1f}", f"{wall / base:.2f}"))
 
 
 if __name__ == "__main__":

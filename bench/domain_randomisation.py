@@ -19,11 +19,11 @@ minutes with patience 4, 30 with patience 10. Writes ``OUT/held.json``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
 
+import harness
 import numpy as np
 
 from invpend.evaluation.robustness import parse_axis, robustness_map
@@ -39,9 +39,9 @@ GRIDS = {
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--out", default="bench-runs/randomisation")
+    ap = harness.parser(__doc__)
+    harness.add_seeds(ap, 5)
+    harness.add_out(ap, "bench-runs/randomisation")
     ap.add_argument("--patience", type=int, default=4, help="evaluations after the first success (every 5 episodes)")
     ap.add_argument("--max-episodes", type=int, default=200)
     ap.add_argument("--workers", type=int)
@@ -64,7 +64,7 @@ def main():
              "randomised": observing(args.past_commands).replace(randomize=tuple(args.randomize or RANDOMISATION),
                                                                  validate_on=args.validate_on)}
     jobs = [Job(cell, (("randomize", cfg.randomize),), s, cfg.replace(seed=s))
-            for cell, cfg in cells.items() for s in range(args.seeds)]
+            for cell, cfg in cells.items() for s in harness.seeds(args)]
     sweep = run_sweep(jobs, out / "runs", workers=args.workers,
                       on_done=lambda job, row: print(f"  {job.cell} seed {job.seed}: {row.get('status')}", flush=True))
     policies = {cell: {s: r.out for s, r in sweep.cell(cell).items() if (r.out / "policy.npz").is_file()}
@@ -82,21 +82,19 @@ def main():
     (out / "held.json").write_text(json.dumps({**results, "steadiness at the largest delay": steadiness}, indent=2))
     print(f"\nimproved DDPG, fast preset, best policy (patience {args.patience}), {args.seeds} seeds per agent; "
           "held fraction of each grid (10 s from hanging; PID and LQR from upright)\n")
-    print("| grid | points | PID | LQR | energy-LQR | nominal agent: median [95% CI] | randomised agent | "
-          "P(randomised holds more) |")
-    print("| --- | ---: | ---: | ---: | ---: | --- | --- | --- |")
+    print(harness.head("grid", "points:", "PID:", "LQR:", "energy-LQR:", "nominal agent: median [95% CI]",
+                       "randomised agent", "P(randomised holds more)"))
     for grid, held in results.items():
         points = int(np.prod([len(parse_axis(a).values) for a in GRIDS[grid]]))
         p, n, r = _compare(held["randomised"], held["nominal"], lower_is_better=False)
-        print(f"| {grid} | {points} | {held['pid']:.0%} | {held['lqr']:.0%} | {held['energy-lqr']:.0%} | "
-              f"{n.value:.0%} [{n.low:.0%}-{n.high:.0%}] | {r.value:.0%} [{r.low:.0%}-{r.high:.0%}] | "
-              f"{p.value:.2f} [{p.low:.2f}-{p.high:.2f}] |")
+        print(harness.row(grid, points, f"{held['pid']:.0%}", f"{held['lqr']:.0%}", f"{held['energy-lqr']:.0%}",
+                          harness.estimate(n, ".0%"), harness.estimate(r, ".0%"), harness.estimate(p, ".2f")))
     for cell, folders in policies.items():
         print(f"{cell}: " + ", ".join(f"seed {s} {results['all four'][cell][s]:.0%}" for s in sorted(folders)))
     p, n, r = _compare(steadiness["randomised"], steadiness["nominal"], lower_is_better=True)
     print(f"\nat the largest delay of the four-way grid, median over its points of the settled max |theta| (rad, "
-          f"pi where not held): nominal {n.value:.3f} [{n.low:.3f}-{n.high:.3f}], randomised {r.value:.3f} "
-          f"[{r.low:.3f}-{r.high:.3f}]; P(randomised steadier) = {p.value:.2f} [{p.low:.2f}-{p.high:.2f}]")
+          f"pi where not held): nominal {harness.estimate(n, '.3f')}, randomised {harness.estimate(r, '.3f')}; "
+          f"P(randomised steadier) = {harness.estimate(p, '.2f')}")
     for cell, values in steadiness.items():
         print(f"{cell}: " + ", ".join(f"seed {s} {v:.3f}" for s, v in sorted(values.items())))
 

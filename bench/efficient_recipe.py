@@ -10,8 +10,9 @@ can be added one at a time. Wall time is the run's own, from its start (compilat
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
+
+import harness
 
 from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
@@ -89,32 +90,31 @@ def config(name: str, seed: int, budget: int):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10)
+    ap = harness.parser(__doc__)
+    harness.add_seeds(ap, 10)
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--against", metavar="VARIANT",
                     help="also give P(each variant needs fewer episodes than this one); its seeds run too")
     ap.add_argument("--max-episodes", type=int, default=100)
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--out", default="bench-runs/efficient")
+    harness.add_out(ap, "bench-runs/efficient")
     args = ap.parse_args()
     from invpend.reproduction.stats import censored, interval, probability_of_improvement
     from invpend.runs.sweep import Job, run_sweep
 
-    names = args.variants.split(",")
+    names = harness.names(args.variants)
     if args.against and args.against not in names:
         names.insert(0, args.against)
     unknown = [n for n in names if n not in VARIANTS]
     if unknown:
         raise SystemExit(f"unknown variant {unknown[0]!r}; choose from {', '.join(VARIANTS)}")
-    jobs = [Job(n, (("variant", n),), s, config(n, s, args.max_episodes)) for n in names for s in range(args.seeds)]
+    jobs = [Job(n, (("variant", n),), s, config(n, s, args.max_episodes)) for n in names for s in harness.seeds(args)]
     sweep = run_sweep(jobs, Path(args.out), workers=args.workers, replace_mismatched=True)
     budget = args.max_episodes
     print(f"\n{args.seeds} seeds a variant, budget {budget} episodes (unsolved counted at the budget)\n")
     print("| variant | solved | episodes to success, per seed | median [95% CI] | IQM [95% CI] | steps, median | "
           f"wall s to success, median [95% CI] |{f' P(fewer than {args.against}) |' if args.against else ''}")
     print("| --- | --- | --- | --- | --- | --- | --- |" + (" --- |" if args.against else ""))
-    fmt = lambda e, d=1: f"{e.value:.{d}f} [{e.low:.{d}f}–{e.high:.{d}f}]"  # noqa: E731
 
     def episodes(name):
         return [r["episodes_to_success"] for r in sorted((r for r in sweep.rows if r["cell"] == name),
@@ -128,11 +128,12 @@ def main() -> None:
         e = censored(per_seed, budget)
         listed = " ".join(f">{budget}" if x is None else str(x) for x in per_seed)
         solved = sum(x is not None for x in per_seed)
-        line = (f"| {n} | {solved}/{len(rows)} | {listed} | {fmt(interval(e, 'median'))} | {fmt(interval(e, 'iqm'))} "
-                f"| {interval(steps, 'median').value:.0f} | {fmt(interval(walls, 'median'), 0)} |")
+        line = (f"| {n} | {solved}/{len(rows)} | {listed} | {harness.estimate(interval(e, 'median'))} | "
+                f"{harness.estimate(interval(e, 'iqm'))} "
+                f"| {interval(steps, 'median').value:.0f} | {harness.estimate(interval(walls, 'median'), '.0f')} |")
         if args.against:
             p = probability_of_improvement(e, censored(episodes(args.against), budget))
-            line += " — |" if n == args.against else f" {fmt(p, 2)} |"
+            line += " — |" if n == args.against else f" {harness.estimate(p, '.2f')} |"
         print(line)
 
 

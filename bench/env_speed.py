@@ -14,10 +14,10 @@ alike; the ratios are what to compare across machines.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
+import harness
 import numpy as np
 
 import invpend
@@ -77,7 +77,7 @@ def functional(num_envs: int, steps: int):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--num-envs", type=int, default=64)
     ap.add_argument("--repeats", type=int, default=3)
@@ -93,10 +93,9 @@ def main() -> None:
             best[name] = max(best[name], measure())
     reference = best["InvertedPendulum-v5 (MuJoCo)"]
     ours = best[f"{invpend.ENV_ID}, single"]
-    print("| environment | steps/s | × InvertedPendulum-v5 | × our single env |")
-    print("| --- | --- | --- | --- |")
+    print(harness.head("environment", "steps/s:", "× InvertedPendulum-v5:", "× our single env:"))
     for name, rate in best.items():
-        print(f"| {name} | {rate:,.0f} | {rate / reference:.2f} | {rate / ours:.1f} |")
+        print(harness.row(name, f"{rate:,.0f}", f"{rate / reference:.2f}", f"{rate / ours:.1f}"))
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ seed) of the median seed. Runs are kept in --out and reused.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from invpend.host.xla import single_threaded  # light: no JAX yet
 
 single_threaded()  # before JAX is imported
 
+import harness  # noqa: E402
 import numpy as np  # noqa: E402
 
 
@@ -52,14 +52,6 @@ def _with(cfg, values: dict):
     return cfg.replace(**changed, **top)
 
 
-def _value(text: str):
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
 
 def summary(name: str, record: dict, budget: int) -> str:
     from invpend.reproduction.stats import censored, interval, share
@@ -72,36 +64,33 @@ def summary(name: str, record: dict, budget: int) -> str:
     held = [h for h in record["held_at_first_success"] if h is not None]
     order = np.argsort(censored(episodes, budget))
     wall = record["wall_s"][order[len(order) // 2]]
-    return (f"| {name} | {reached}/{len(episodes)} [{part.low:.0%}–{part.high:.0%}] | {med.value:.1f} "
-            f"[{med.low:.1f}–{med.high:.1f}] | {firsts.value:.1f} [{firsts.low:.1f}–{firsts.high:.1f}] | "
-            f"{np.median(held) if held else float('nan'):.0f} | {wall:.1f} |")
+    return harness.row(name, f"{reached}/{len(episodes)} {harness.bounds(part)}", harness.estimate(med),
+                       harness.estimate(firsts), f"{np.median(held) if held else float('nan'):.0f}", f"{wall:.1f}")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--first-seed", type=int, default=0)
+    ap = harness.parser(__doc__)
+    harness.add_seeds(ap, 20)
     ap.add_argument("--budget", type=int, default=100, help="episodes a seed is given")
-    ap.add_argument("--agents", default="ddpg,improved-ddpg,td3,sac")
+    harness.add_agents(ap, "ddpg,improved-ddpg,td3,sac")
     ap.add_argument("--preset", default="efficient")
-    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="a configuration value on top of the preset (agent_config.NAME for the agent's, plant.NAME "
-                    "for the plant's)")
-    ap.add_argument("--out", type=Path, default=Path("bench-runs/controller"))
+    harness.add_settings(ap, "a configuration value on top of the preset (agent_config.NAME for the agent's, "
+                         "plant.NAME for the plant's)")
+    harness.add_out(ap, "bench-runs/controller")
     args = ap.parse_args()
-    values = dict((k, _value(v)) for k, v in (s.split("=", 1) for s in args.set))
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    values = harness.settings(args.set)
+    seeds = harness.seeds(args)
     from invpend.training.validation import EPISODES
 
     lines, record = [], {}
-    for agent in args.agents.split(","):
+    for agent in harness.names(args.agents):
         record[agent] = runs(agent, args.preset, seeds, args.budget, args.out, values)
         lines.append(summary(agent, record[agent], args.budget))
     print(f"episodes to a controller (holds all {EPISODES} episodes of the suite), preset {args.preset}"
           f"{' with ' + ', '.join(args.set) if args.set else ''}, {len(seeds)} seeds, budget {args.budget}\n")
-    print("| agent | seeds reaching a controller [95% CI] | episodes to a controller, median [95% CI] | "
-          "first success, median [95% CI] | suite held at first success, median | wall s, median seed |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    print(harness.head("agent", "seeds reaching a controller [95% CI]:", "episodes to a controller, median [95% CI]:",
+                       "first success, median [95% CI]:", "suite held at first success, median:",
+                       "wall s, median seed:"))
     print("\n".join(lines))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "episodes_to_controller.json").write_text(json.dumps({"budget": args.budget, "set": args.set,

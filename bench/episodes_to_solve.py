@@ -21,7 +21,6 @@ kept in --out and reused when the script runs again.
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -30,6 +29,7 @@ from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
 single_threaded()  # before JAX is imported
 
+import harness  # noqa: E402
 import numpy as np  # noqa: E402
 
 
@@ -145,7 +145,7 @@ def sb3_run(algo, seed, max_steps, initial="hanging", track_guard=False):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--max-episodes", type=int, default=200)
     ap.add_argument("--presets", default="paper,fast")

@@ -16,7 +16,6 @@ plant and on the shared real rig's fit.
 
 from __future__ import annotations
 
-import argparse
 import subprocess
 import sys
 import tempfile
@@ -28,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "export"))
 
+import harness  # noqa: E402
 from test_controllers_c import CONTROLLERS, REAL_FIT, Exported, Twin, _start  # noqa: E402
 
 from invpend.cli import main as invpend  # noqa: E402
@@ -100,7 +100,7 @@ def measure(folder: Path, name: str, rig_path: Path, calls: int) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--calls", type=int, default=200_000, help="calls of the C timed (default 200000)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:

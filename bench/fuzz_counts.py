@@ -8,7 +8,6 @@ traceback on the command line). Run it on two trees side by side to see what a c
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections import Counter
 from pathlib import Path
@@ -17,6 +16,7 @@ from hypothesis import given, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "inputs"))
 
+import harness  # noqa: E402
 import test_fuzz as fuzz  # noqa: E402  (the fuzzer's own strategies)
 from hypothesis import strategies as st  # noqa: E402
 
@@ -59,12 +59,11 @@ def targets():
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--examples", type=int, default=150, help="draws per target (the fuzzer's budget)")
     args = ap.parse_args()
     total = Counter()
-    print("| target | drawn | accepted | refused in one line | other exceptions |")
-    print("| --- | ---: | ---: | ---: | --- |")
+    print(harness.head("target", "drawn:", "accepted:", "refused in one line:", "other exceptions"))
     for name, (strategy, target) in targets().items():
         c = count(strategy, target, args.examples)
         others = {k: v for k, v in c.items() if k.startswith("other")}

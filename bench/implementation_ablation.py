@@ -9,13 +9,14 @@ The faithful row shares its folder (``ddpg-paper``) with ``bench/episodes_to_sol
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 from invpend.host.xla import single_threaded
 
 single_threaded()  # before JAX is imported
+
+import harness  # noqa: E402
 
 from invpend.agents.config import AgentConfig  # noqa: E402
 from invpend.reproduction.stats import censored, interval  # noqa: E402
@@ -42,38 +43,37 @@ ROWS = {
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5)
+    ap = harness.parser(__doc__)
+    harness.add_seeds(ap, 5)
     ap.add_argument("--max-episodes", type=int, default=1000)
-    ap.add_argument("--out", default="bench-runs/faithful")
+    harness.add_out(ap, "bench-runs/faithful")
     ap.add_argument("--rows", default=",".join(ROWS))
     args = ap.parse_args()
     jobs = []
-    for cell in args.rows.split(","):
+    for cell in harness.names(args.rows):
         _, changes = ROWS[cell]
         # The same configuration as bench/episodes_to_solve.py's runs, so that its folders are reused.
         base = apply_preset(TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"),
                                         max_episodes=args.max_episodes, checkpoint_every=50), "paper")
         cfg = base.replace(agent_config=base.agent_config.replace(**changes))
-        jobs += [Job(cell, tuple(changes.items()), s, cfg.replace(seed=s)) for s in range(args.seeds)]
+        jobs += [Job(cell, tuple(changes.items()), s, cfg.replace(seed=s)) for s in harness.seeds(args)]
     def report(job, row):
         print(f"{job.cell} seed {job.seed}: {row.get('status')} at {row.get('episodes_to_success')}", flush=True)
 
     result = run_sweep(jobs, Path(args.out), on_done=report)
     print(f"\nDDPG, paper preset, {args.seeds} seeds, at most {args.max_episodes} episodes; IQM of episodes to "
           "success (unsolved counted at the budget) with its 95 % bootstrap interval\n")
-    print("| change from the faithful DDPG | solved | median | IQM [95 % CI] | episodes per seed |")
-    print("| --- | ---: | ---: | --- | --- |")
+    print(harness.head("change from the faithful DDPG", "solved:", "median:", "IQM [95 % CI]", "episodes per seed"))
     record = {}
-    for cell in args.rows.split(","):
+    for cell in harness.names(args.rows):
         rows = [r for r in result.rows if r["cell"] == cell]
         eps = [r.get("episodes_to_success") for r in rows]
         est = interval(censored(eps, args.max_episodes), "iqm")
         med = interval(censored(eps, args.max_episodes), "median")
         solved = sum(e is not None for e in eps)
         per_seed = ", ".join("—" if e is None else str(e) for e in eps)
-        print(f"| {ROWS[cell][0]} | {solved}/{len(eps)} | {med.value:.0f} | "
-              f"{est.value:.0f} [{est.low:.0f}–{est.high:.0f}] | {per_seed} |")
+        print(harness.row(ROWS[cell][0], f"{solved}/{len(eps)}", f"{med.value:.0f}", harness.estimate(est, ".0f"),
+                          per_seed))
         record[cell] = {"episodes": eps, "iqm": est._asdict(), "median": med.value}
     (Path(args.out) / "implementation_ablation.json").write_text(json.dumps(record, indent=2))
 

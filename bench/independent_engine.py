@@ -11,9 +11,9 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 
+import harness
 import numpy as np
 
 from invpend.controllers.registry import make_controller
@@ -61,7 +61,7 @@ def closed_loop(controller: str, kw: dict) -> tuple:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--controller", action="append", help="as in invpend simulate (default: lqr, energy-lqr)")
     ap.add_argument("--rig", action="append", default=[], metavar="NAME=VALUE",
                     help=f"one effect of the rig (default {', '.join(f'{k}={v:g}' for k, v in RIG.items())})")

@@ -10,11 +10,12 @@ which with a margin is the test's budget. Runs are kept in --out and reused.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
 from pathlib import Path
+
+import harness
 
 from invpend.host.xla import SINGLE_THREAD_XLA  # light: no JAX yet
 
@@ -22,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--isa", default="native", help="native, or XLA's cap: AVX, AVX2, SSE4_2")
     ap.add_argument("--setup", action="append", help="default: every setup")

@@ -15,7 +15,6 @@ facts, then ``invpend identify``), the shortest way a user may take.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "identify"))
 
+import harness  # noqa: E402
 from test_identify import RIGS, _facts, _holds  # noqa: E402  (the tests' rigs, held out of the design)
 
 from invpend.controllers.registry import make_controller  # noqa: E402
@@ -73,7 +73,7 @@ def run(name: str, true: PlantParams, engine: str, single: bool = False) -> dict
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.parser(__doc__)
     parser.add_argument("--engines", nargs="+", default=["invpend", "mujoco"])
     parser.add_argument("--rigs", nargs="+", default=list(RIGS))
     parser.add_argument("--drawn", type=int, default=0, help="rigs drawn from the ranges of real rigs instead")

@@ -17,7 +17,6 @@ seeds within ``--goal`` episodes with its exact binomial interval. Rig files and
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -29,6 +28,7 @@ from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
 single_threaded()  # before JAX is imported
 
+import harness  # noqa: E402
 from own_rig import identified  # noqa: E402
 from test_identify import RIGS, _holds  # noqa: E402  (own_rig puts the tests on the path)
 
@@ -92,29 +92,29 @@ def summary(rig: str, agent: str, rows: list[dict], budget: int, goal: int, engi
     suite = sorted(r["true_suite_held"] for r in rows)
     held = sum(r["held_from_hanging"][engine] for r in rows)
     listed = " ".join(str(e) if e is not None else f">{budget}" for e in episodes)
-    return (f"| {rig} | {agent} | {within}/{len(rows)} [{part.low:.0%}–{part.high:.0%}] | {med.value:.1f} "
-            f"[{med.low:.1f}–{med.high:.1f}] ({listed}) | {suite[0]}–{suite[-1]} of {rows[0]['suite_episodes']} | "
-            f"{held}/{len(rows)} |")
+    return harness.row(rig, agent, f"{within}/{len(rows)} {harness.bounds(part)}",
+                       f"{harness.estimate(med)} ({listed})", f"{suite[0]}–{suite[-1]} of {rows[0]['suite_episodes']}",
+                       f"{held}/{len(rows)}")
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.parser(__doc__)
     parser.add_argument("--rigs", default="heavy-cart:1.5,light:1.0,light:0.8",
                         help="NAME:RAIL, comma-separated: a rig of tests/identify/test_identify.py on a rail of RAIL m")
     parser.add_argument("--engine", default="mujoco", choices=("invpend", "mujoco"),
                         help="the engine that plays the rig for its logs and for the last check")
-    parser.add_argument("--agents", default="sac,improved-ddpg")
-    parser.add_argument("--seeds", type=int, default=4)
+    harness.add_agents(parser, "sac,improved-ddpg")
+    harness.add_seeds(parser, 4)
     parser.add_argument("--max-episodes", type=int, default=150)
     parser.add_argument("--goal", type=int, default=100, help="the episodes a controller should come within")
-    parser.add_argument("--out", type=Path, default=Path("bench-runs/own-rig-agent"))
+    harness.add_out(parser, "bench-runs/own-rig-agent")
     args = parser.parse_args()
-    seeds = list(range(args.seeds))
+    seeds = harness.seeds(args)
     lines, record = [], []
     for spec in args.rigs.split(","):
         name, rail = spec.split(":")
         path, true = rig_path(name, float(rail), args.engine, args.out)
-        for agent in args.agents.split(","):
+        for agent in harness.names(args.agents):
             start = time.perf_counter()
             rows = runs(agent, path, true, seeds, args.max_episodes, args.engine)
             record.append({"rig": spec, "agent": agent, "rows": rows, "wall_s": time.perf_counter() - start})
@@ -122,9 +122,9 @@ def main() -> None:
             print(lines[-1], flush=True)
     print(f"\n`invpend train --rig rig.toml --preset efficient`, {len(seeds)} seeds, at most {args.max_episodes} "
           f"episodes; true rigs played in {args.engine}\n")
-    print(f"| rig | agent | controller within {args.goal} episodes [95% CI] | episodes to a controller, median "
-          f"[95% CI] (each seed) | suite held on the true rig | held 30 s from hanging, {args.engine} |")
-    print("| --- | --- | ---: | ---: | ---: | ---: |")
+    print(harness.head("rig", "agent", f"controller within {args.goal} episodes [95% CI]:",
+                       "episodes to a controller, median [95% CI] (each seed):", "suite held on the true rig:",
+                       f"held 30 s from hanging, {args.engine}:"))
     print("\n".join(lines))
     (args.out / "results.json").write_text(json.dumps({"max_episodes": args.max_episodes, "engine": args.engine,
                                                        "runs": record}, indent=1))

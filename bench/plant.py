@@ -9,9 +9,9 @@ from one machine to another: the two run in the same process, one after the othe
 
 from __future__ import annotations
 
-import argparse
 import time
 
+import harness
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -63,7 +63,7 @@ def main():
 
 
 def _main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--plants", type=int, default=10_000)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=5)
@@ -86,10 +86,9 @@ def _main():
         rows.append((n, steps / t_jax, steps / t_np, t_np / t_jax, agree))
 
     print(f"plant control steps per second ({args.steps} steps, 10 RK4 substeps each, best of {args.repeats})\n")
-    print("| plants | JAX (steps/s) | numpy (steps/s) | JAX / numpy | max state difference |")
-    print("| ---: | ---: | ---: | ---: | ---: |")
+    print(harness.head("plants:", "JAX (steps/s):", "numpy (steps/s):", "JAX / numpy:", "max state difference:"))
     for n, sj, sn, ratio, agree in rows:
-        print(f"| {n:,} | {sj:,.0f} | {sn:,.0f} | {ratio:.1f}x | {agree:.1e} |")
+        print(harness.row(f"{n:,}", f"{sj:,.0f}", f"{sn:,.0f}", f"{ratio:.1f}x", f"{agree:.1e}"))
 
 
 if __name__ == "__main__":

@@ -7,13 +7,14 @@ median of each; the ratio is what carries to another machine).
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+
+import harness
 
 ENV = ("import gymnasium as gym, invpend; env = gym.make(invpend.ENV_ID); env.reset(seed=0)\n"
        "for _ in range(1250): env.step(env.action_space.sample())")
@@ -34,7 +35,7 @@ CASES = {
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as cache:
@@ -50,11 +51,10 @@ def main() -> None:
                 times[name].append(time.perf_counter() - start)
     base = statistics.median(times['python -c "import numpy"'])
     print(f"\nmedians of {args.rounds} interleaved rounds, each a new process\n")
-    print('| call | wall s | × `python -c "import numpy"` |')
-    print("| --- | ---: | ---: |")
+    print(harness.head("call", "wall s:", '× `python -c "import numpy"`:'))
     for name, values in times.items():
         median = statistics.median(values)
-        print(f"| {name} | {median:.2f} | {median / base:.1f} |")
+        print(harness.row(name, f"{median:.2f}", f"{median / base:.1f}"))
 
 
 if __name__ == "__main__":

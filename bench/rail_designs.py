@@ -14,8 +14,7 @@ compares values of :data:`invpend.controllers.lqr.REST_ENERGY` side by side on t
 
 from __future__ import annotations
 
-import argparse
-
+import harness
 import numpy as np
 
 import invpend.controllers.lqr as lqr
@@ -60,7 +59,7 @@ def holds(controller: lqr.RailSwingUp, true: PlantParams, engine: str, offset: f
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--rigs", type=int, default=12)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rest-energy", type=float, nargs="+", default=[lqr.REST_ENERGY])

@@ -24,7 +24,6 @@ and the peak memory (the process's maximum resident set).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -33,6 +32,8 @@ import tempfile
 import textwrap
 import time
 from pathlib import Path
+
+import harness
 
 HERE = Path(__file__).resolve().parents[1]
 LOG = HERE.parent / "shared" / "real-logs" / "sensorsini-step-2022" / "log.csv"
@@ -176,7 +177,7 @@ def contacts(path: Path) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--log", type=Path, default=LOG)
     ap.add_argument("--figures", type=Path, help="write the held-out figure and the swing-up's response here")
     ap.add_argument("--seconds", type=float, default=20.0, help="the seconds of the real log fitted")

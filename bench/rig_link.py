@@ -23,7 +23,6 @@ Goal (issue 50): the start error's p99 at most 10 % of the period at 200 Hz and 
 
 from __future__ import annotations
 
-import argparse
 import re
 import subprocess
 import sys
@@ -31,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import harness
 import numpy as np
 
 from invpend.deploy.loop import _sleep_until, real_time
@@ -70,7 +70,7 @@ def trained_policy(folder: Path) -> Path:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--seconds", type=float, default=10.0, help="each run's length (default 10)")
     ap.add_argument("--repeats", type=int, default=3, help="each row's runs (default 3)")
     ap.add_argument("--policy", type=Path, help="a run folder whose policy runs at 50 Hz (default: train one)")

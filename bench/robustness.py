@@ -9,7 +9,6 @@ Without ``--policy`` an untrained actor of the paper's size is used: the cost do
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 import time
 
@@ -17,6 +16,7 @@ from invpend.host.xla import single_threaded
 
 single_threaded()  # one core for each side, before JAX is imported
 
+import harness  # noqa: E402
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -31,7 +31,7 @@ from invpend.training.episode import init_carry  # noqa: E402
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--points", type=int, default=256, help="grid points of the batched side (a square grid)")
     ap.add_argument("--loop-points", type=int, default=8, help="grid points the loop runs (its rate is per rollout)")
     ap.add_argument("--policy", help="a run folder with a trained policy")
@@ -58,7 +58,7 @@ def main():
         simulate(policy, PlantParams().replace(**p), None, start, steps * 0.02)
     loop = args.loop_points / (time.perf_counter() - t0)
     print(f"10 s closed loops of a {len(policy.weights)}-layer policy, {len(points)} grid points\n")
-    print("| evaluation | rollouts/s | ratio |\n| --- | ---: | ---: |")
+    print(harness.head("evaluation", "rollouts/s:", "ratio:"))
     print(f"| batched (one vmapped, compiled call) | {batched:.1f} | {batched / loop:.0f}x |")
     print(f"| batched, first call (compile included) | {first:.1f} | {first / loop:.0f}x |")
     print(f"| loop: numpy policy, one plant at a time | {loop:.2f} | 1x |")

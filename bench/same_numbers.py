@@ -13,7 +13,6 @@ differing file's largest difference is printed.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import filecmp
 import fnmatch
@@ -26,6 +25,7 @@ import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import harness
 import numpy as np
 
 HERE = Path(__file__).resolve().parents[1]
@@ -234,7 +234,7 @@ def compare(left: Path, right: Path, approximate: tuple[str, ...] = (), atol: fl
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--against", required=True, metavar="COMMIT", 
                     help="the other version (a commit of this repository)")
     ap.add_argument("--out", type=Path, help="keep both sides' files here (default: a temporary folder)")

@@ -16,13 +16,13 @@ train on the same rail (held, and the cart's reach over the whole run as a share
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import harness
 import numpy as np
 
 RAIL = 0.4
@@ -65,9 +65,8 @@ def held_on_the_rail(seed_dir: Path, rail: float = RAIL) -> tuple[bool, float]:
 
 
 def summary(out: Path, rail: float = RAIL) -> None:
-    print("| agent | run | seeds | succeeded | episodes to success (each seed) | median | "
-          "kept policy held 20 s (pulses) | reach / rail (held) |")
-    print("| --- | --- | ---: | ---: | --- | ---: | ---: | --- |")
+    print(harness.head("agent", "run", "seeds:", "succeeded:", "episodes to success (each seed)", "median:",
+                       "kept policy held 20 s (pulses):", "reach / rail (held)"))
     for agent, variant in ((a, v) for a in AGENTS for v in VARIANTS):
         seeds = sorted(folder_of(out, agent, variant).glob("seed-*"), key=lambda p: int(p.name.split("-")[1]))
         if not seeds:
@@ -87,7 +86,7 @@ def summary(out: Path, rail: float = RAIL) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--agents", nargs="+", default=["improved-ddpg", "sac"])
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--seeds", default="0,1,2,3")

@@ -19,6 +19,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import harness
+
 from invpend.host.xla import single_threaded  # noqa: E402  (light: no JAX yet)
 
 single_threaded()  # before JAX is imported
@@ -154,7 +156,7 @@ def sb3_steps_per_second(steps: int) -> float:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--steps", type=int, default=2500, help="SB3 and SBX steps to time")
     ap.add_argument("--against", metavar="COMMIT", help="also measure this commit's trainer (DDPG, improved DDPG)")
     ap.add_argument("--losses", action="store_true", help="only the cost of logging the losses, per agent")
@@ -164,14 +166,12 @@ def main():
         print(invpend_steps_per_second(args.rate))
         return
     if args.losses:
-        print("| agent | losses logged, steps/s | not logged, steps/s | ratio |")
-        print("| --- | ---: | ---: | ---: |")
+        print(harness.head("agent", "losses logged, steps/s:", "not logged, steps/s:", "ratio:"))
         for agent, logged, plain in losses_cost():
             print(f"| {agent} | {logged:,.0f} | {plain:,.0f} | {logged / plain:.3f} |")
         return
     if args.against:
-        print(f"| agent | this tree, steps/s | {args.against}, steps/s | ratio |")
-        print("| --- | ---: | ---: | ---: |")
+        print(harness.head("agent", "this tree, steps/s:", f"{args.against}, steps/s:", "ratio:"))
         for agent, ours, theirs in against(args.against):
             print(f"| {agent} | {ours:,.0f} | {theirs:,.0f} | {ours / theirs:.3f} |")
     rows = [(f"invpend {a}", invpend_steps_per_second(a)) for a in ("ddpg", "improved-ddpg", "td3", "sac")]

@@ -16,7 +16,6 @@ pinned run's numbers can differ from an unpinned one's (the check compares pinne
 
 from __future__ import annotations
 
-import argparse
 import csv
 import os
 import statistics
@@ -25,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import harness
 from compile_cache import WALL, cache_environment, train_to_success  # this folder's: the same runs
 
 
@@ -69,7 +69,7 @@ def run_all(args, seeds: list[int], folder: Path, together: int, cache: Path | N
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--agent", default="improved-ddpg")
     ap.add_argument("--preset", default="efficient")
     ap.add_argument("--seeds", default="0,1", help="comma-separated; an even number pairs them side by side")

@@ -43,7 +43,7 @@ _PUBLIC = {
     "metrics": "invpend.evaluation.metrics",
     "TrainConfig": "invpend.training.config",
     "train": "invpend.runs.runner",
-    "make_config": "invpend.runs.runner",
+    "make_config": "invpend.runs.folders",
     "load_policy": "invpend.controllers.policy",
 }
 """Each public name and the module that defines it."""
@@ -62,7 +62,8 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors
     from invpend.evaluation.simulate import simulate
     from invpend.rig.params import PlantParams
     from invpend.rig.step import RigParams
-    from invpend.runs.runner import make_config, train
+    from invpend.runs.folders import make_config
+    from invpend.runs.runner import train
     from invpend.training.config import TrainConfig
 
 

@@ -62,6 +62,7 @@ def get(name: str):
 
 
 def hyperparameters(name: str) -> type:
-    """The dataclass of agent ``name``'s own hyperparameters (it imports the agent's module)."""
-    reg = registration(name)
-    return getattr(importlib.import_module(f"invpend.agents.{reg.module}"), reg.hyperparameters)
+    """The dataclass of agent ``name``'s own hyperparameters (:mod:`invpend.agents.own`; no JAX)."""
+    from invpend.agents import own
+
+    return getattr(own, registration(name).hyperparameters)

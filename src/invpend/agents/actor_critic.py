@@ -3,8 +3,6 @@ onto a target, the optimisers with MATLAB's gradient threshold and L2 regularisa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import optax
 
 from invpend._jax import jax, jnp
@@ -12,16 +10,8 @@ from invpend.agents.config import AgentConfig
 from invpend.agents.networks import Critic
 from invpend.errors import InvalidValue
 
-__all__ = ["CriticsConfig", "clip_per_parameter", "critic_network", "init_critics", "optimiser", "q_values",
+__all__ = ["clip_per_parameter", "critic_network", "init_critics", "optimiser", "q_values",
            "regress_critics", "soft_update", "soft_update_where", "td_target"]
-
-
-@dataclass(frozen=True)
-class CriticsConfig:
-    """What an actor-critic agent's own hyperparameters hold of its critics: the base of DDPG's, TD3's and SAC's."""
-
-    twin_critics: bool = False
-    """Improved DDPG change 1: two critics, the target uses the smaller target value (Eq. 18). TD3 and SAC: on."""
 
 
 def critic_network(cfg: AgentConfig, force_limit: float | None) -> Critic:

@@ -16,9 +16,16 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
+from invpend.agents.checks import (
+    MAX_TRANSITIONS,
+    MAX_WIDTH,
+    check_fields,
+    non_negative,
+    positive,
+    whole_at_least,
+    whole_in,
+)
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole, shown
 
@@ -261,46 +268,6 @@ def _routed(values: dict, own_class) -> tuple[dict, dict, dict]:
     return top, sections, own
 
 
-def positive(v):
-    return v > 0
-
-
-def non_negative(v):
-    return v >= 0
-
-
-MAX_TRANSITIONS = 10_000_000
-"""The most transitions a pool holds: about 0.6 GB of float32 for the paper's observation; more asks for memory a
-laptop has not."""
-MAX_WIDTH = 4096
-"""The widest hidden layer a network takes."""
-
-
-def whole_in(low: int, high: int) -> tuple:
-    """A range for :func:`check_fields`: a whole number (not a bool) from ``low`` to ``high``, and its words."""
-    return (lambda v: is_whole(v, low, high), f"a whole number from {low} to {high:,}")
-
-
-def whole_at_least(low: int):
-    """A predicate for :func:`check_fields`: a whole number (not a bool) >= ``low``."""
-    return lambda v: is_whole(v, low)
-
-
-def check_fields(obj, ranges: dict, choices: dict | None = None) -> None:
-    """:class:`~invpend.errors.InvalidValue` naming the first field of ``obj`` outside its range (``ranges``: name ->
-    (predicate, its words)) or not one of its ``choices``: the one check of every hyperparameter dataclass."""
-    for f in dataclasses.fields(obj):  # numpy's numbers stand for Python's (a config file writes Python's)
-        value = getattr(obj, f.name)
-        if isinstance(value, (np.integer, np.floating)) and not isinstance(value, np.bool_):
-            object.__setattr__(obj, f.name, value.item())
-    for name, (ok, rule) in ranges.items():
-        if not ok(getattr(obj, name)):
-            raise InvalidValue(f"{name} must be {rule}, got {getattr(obj, name)!r}")
-    for name, options in (choices or {}).items():
-        if getattr(obj, name) not in options:
-            raise InvalidValue(f"{name} must be one of {', '.join(map(repr, options))}, got {getattr(obj, name)!r}")
-
-
 def _names(cls) -> frozenset:
     return frozenset(f.name for f in dataclasses.fields(cls))
 
@@ -313,9 +280,9 @@ SHARED = frozenset(f.name for f in dataclasses.fields(AgentConfig) if f.name != 
 
 
 def own_table(own_class: type) -> str:
-    """The name of the table that holds an agent's own hyperparameters in a configuration file: its module's
+    """The name of the table that holds an agent's own hyperparameters in a configuration file: its agent's module's
     (``ddpg`` for DDPG and the improved DDPG, ``td3``, ``sac``)."""
-    return own_class.__module__.rsplit(".", 1)[-1]
+    return next(reg.module for reg in AGENTS.values() if reg.hyperparameters == own_class.__name__)
 
 
 def other_agents_names() -> frozenset:

@@ -10,14 +10,12 @@ Everything here is a pure function of arrays, so one update can sit inside the c
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import optax
 
 from invpend._jax import jax, jnp
 from invpend.agents.actor_critic import (
-    CriticsConfig,
     critic_network,
     init_critics,
     optimiser,
@@ -26,56 +24,14 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig, check_fields, non_negative, positive
+from invpend.agents.config import AgentConfig
 from invpend.agents.interface import Agent, policy_network
 from invpend.agents.networks import Actor, Critic
+from invpend.agents.own import DDPGConfig, DeterministicConfig
 from invpend.agents.replay import Transitions
 
 __all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Exploration", "Nets", "act", "agent_init",
            "critic_target", "episode_q0", "exploration", "networks", "update"]
-
-
-@dataclass(frozen=True)
-class DeterministicConfig(CriticsConfig):
-    """The hyperparameters of a deterministic actor's agent (DDPG, improved DDPG, TD3) beside the shared ones
-    (:class:`~invpend.agents.config.AgentConfig`): its critics (twin or one), its exploration noise and the smoothing
-    of its target action."""
-
-    target_smoothing: bool = False
-    """Improved DDPG change 2: clipped Gaussian noise on the target action (Eq. 19). TD3: on."""
-    noise: str = "ou"
-    """Exploration noise on the actor's normalised action: 'ou' (the example's) or 'gaussian'."""
-    ou_sigma: float = 0.4
-    """OU sigma in N, added to the force as the example adds it (0.4 N; divided by the plant's force limit
-    for the normalised action)."""
-    ou_theta: float = 0.15
-    """OU mean attraction constant."""
-    sigma_decay: float = 1e-5
-    """sigma is multiplied by (1 - sigma_decay) every environment step."""
-    gaussian_sigma: float = 0.1
-    """Std of Gaussian exploration noise, normalised units (*ours*)."""
-    smoothing_sigma: float = 0.2
-    """Target-policy smoothing noise std, normalised units (*ours*)."""
-    smoothing_clip: float = 0.5
-    """Target-policy smoothing noise clip c, normalised units (*ours*)."""
-
-    def __post_init__(self):
-        check_fields(self, {name: (non_negative, ">= 0") for name in (
-            "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip")},
-            {"noise": ("ou", "gaussian")})
-
-
-@dataclass(frozen=True)
-class DDPGConfig(DeterministicConfig):
-    """DDPG's and the improved DDPG's own hyperparameters (Lillicrap et al. 2016; Hu et al. 2023, section 3)."""
-
-    target_update_every: int = 1
-    """Soft target update every this many gradient updates (*ours*: 1; Table 2's undefined
-    "target update frequency 10" can be set here)."""
-
-    def __post_init__(self):
-        super().__post_init__()
-        check_fields(self, {"target_update_every": (positive, "positive")})
 
 
 class Nets(NamedTuple):

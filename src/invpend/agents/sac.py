@@ -9,15 +9,12 @@ It explores by sampling its own policy; its deterministic policy is the squashed
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import optax
 
 from invpend._jax import jax, jnp
 from invpend.agents.actor_critic import (
-    CriticsConfig,
     critic_network,
     init_critics,
     optimiser,
@@ -26,33 +23,16 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig, check_fields, positive
+from invpend.agents.config import AgentConfig
 from invpend.agents.interface import Agent
 from invpend.agents.networks import POLICY_OUTPUT, Critic, GaussianActor
+from invpend.agents.own import SACConfig
 from invpend.agents.replay import Transitions
 
-__all__ = ["AGENT", "SACState", "networks", "update"]
+__all__ = ["AGENT", "SACConfig", "SACState", "networks", "update"]
 
 LOG_STD_RANGE = (-20.0, 2.0)
 """The clip of the actor's log standard deviation (Stable-Baselines3's)."""
-
-
-@dataclass(frozen=True)
-class SACConfig(CriticsConfig):
-    """SAC's own hyperparameters (Haarnoja et al. 2018): its critics (twin by default), the entropy's tuning and the
-    targets' period."""
-
-    entropy_coefficient: float = 1.0
-    """The entropy coefficient alpha at the start; it is then tuned automatically (Adam at ``actor_lr``) so that the
-    policy's entropy approaches ``target_entropy`` (Stable-Baselines3's ``ent_coef="auto"``)."""
-    target_entropy: float = -1.0
-    """The entropy the tuning of alpha aims at (minus the action's dimension, SAC's default)."""
-    target_update_every: int = 1
-    """Soft target update every this many gradient updates."""
-
-    def __post_init__(self):
-        check_fields(self, {"entropy_coefficient": (positive, "positive"),
-                            "target_update_every": (positive, "positive"), "target_entropy": (math.isfinite, "finite")})
 
 
 class Nets(NamedTuple):

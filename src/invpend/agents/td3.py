@@ -8,26 +8,13 @@ what is TD3's own is the delay, in :func:`update`. Its exploration is Gaussian n
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
-from invpend.agents.config import AgentConfig, check_fields, whole_at_least
+from invpend.agents.config import AgentConfig
+from invpend.agents.own import TD3Config
 from invpend.agents.replay import Transitions
 
 __all__ = ["AGENT", "TD3Config", "update"]
-
-
-@dataclass(frozen=True)
-class TD3Config(ddpg.DeterministicConfig):
-    """TD3's own hyperparameters: a deterministic actor's (its exploration, its target smoothing) and the delay."""
-
-    policy_delay: int = 2
-    """The actor and the target networks are updated every this many critic updates."""
-
-    def __post_init__(self):
-        super().__post_init__()
-        check_fields(self, {"policy_delay": (whole_at_least(1), "a whole number >= 1")})
 
 
 def update(cfg: AgentConfig, nets: ddpg.Nets, state: ddpg.AgentState, batch: Transitions, key):

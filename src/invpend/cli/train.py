@@ -6,8 +6,9 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
-from invpend.agents import AGENTS, IMPROVEMENTS
+from invpend.agents import AGENTS
 from invpend.cli.common import (
     EXIT_DIVERGED,
     EXIT_INTERRUPTED,
@@ -21,23 +22,18 @@ from invpend.cli.common import (
 )
 from invpend.errors import UsageError
 from invpend.host.files import check_folder
+from invpend.runs.options import TRAIN_OPTIONS
 
 
 def _train_flags(args) -> dict:
-    """Every flag of ``invpend train`` that sets the run, by its name on the command line: None where not given."""
-    names = ["config", "rig", "out", "seed", "seeds", "total_steps", "stop", "checkpoint_every", "eval_every",
-             "patience", "randomize", "validate_on", "validate_ranges", "randomize_from", "warmup", "track_guard",
-             "policy_guard", "past_commands",
-             *IMPROVEMENTS]
-    flags = {f"--{name.replace('_', '-')}": getattr(args, name) for name in names}
-    flags["--agent"], flags["--preset"] = args.agent, args.preset
-    return flags
+    """Every flag of ``invpend train`` that sets a new run, by its name on the command line: None where not given."""
+    return {o.flag_name: getattr(args, o.name) for o in TRAIN_OPTIONS if not o.extends_a_resume}
 
 
 def _train_target(args):
     """(configuration, seeds or None, run folder, resume?) from the command line."""
-    from invpend.runs.config_file import agent_of, resolve
-    from invpend.runs.runner import new_run_folder, resumed_run
+    from invpend.runs.folders import new_run_folder, resumed_run
+    from invpend.runs.options import run_config
 
     if args.resume:
         given = [flag for flag, value in _train_flags(args).items() if value is not None]
@@ -45,15 +41,7 @@ def _train_target(args):
         return cfg, seeds, Path(args.resume), True
     if args.seeds and args.seed is not None:
         raise UsageError("give --seed N or --seeds A,B,C, not both")
-    agent_values = {k: getattr(args, k) for k in IMPROVEMENTS} | {"past_commands": args.past_commands}
-    cfg = resolve(agent_of(args.agent, args.config), args.preset or "paper", args.config, agent_values, rig=args.rig,
-                  max_episodes=args.max_episodes, total_steps=args.total_steps,
-                  checkpoint_every=args.checkpoint_every, stop=args.stop,
-                  seed=args.seed, eval_every=args.eval_every, patience=args.patience,
-                  randomize=tuple(args.randomize) if args.randomize else None, validate_on=args.validate_on,
-                  validate_ranges=tuple(args.validate_ranges) if args.validate_ranges else None,
-                  randomize_from=args.randomize_from, warmup=args.warmup, track_guard=args.track_guard,
-                  policy_guard=args.policy_guard)
+    cfg = run_config(vars(args))
     return cfg, args.seeds, new_run_folder(Path(args.out or f"runs/{cfg.agent}")), False
 
 
@@ -65,10 +53,10 @@ def cmd_train(args) -> int:
         from invpend.runs.logs import check_available
 
         check_available()
+    cfg, seeds, out, resume = _train_target(args)  # checked before the trainer (and JAX) is imported
     from invpend.runs.pool import train_seeds
     from invpend.runs.stopping import Diverged, RunStatus
 
-    cfg, seeds, out, resume = _train_target(args)
     if args.rig and not resume:
         _note_unidentified(args.rig, "the policy trains on the fit's guesses of them")
     try:
@@ -169,85 +157,24 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def _add_stop_flags(tr) -> None:
-    """``train``'s flags for how a run stops and which policy it keeps."""
-    tr.add_argument("--stop", help="controller (default): the first policy that holds the validation suite's "
-                    "starts and pushes; first-success: the first behavioural success from hanging (the paper's "
-                    "comparison; --preset hardware's, with its patience); paper: the paper's average-reward "
-                    "criterion; none: all episodes")
-    tr.add_argument("--eval-every", type=_count, dest="eval_every", metavar="K",
-                    help="also score the policy on the validation suite every K episodes (it is scored after every "
-                    "successful one) and keep the best as policy.npz (default 5 with --preset fast or efficient, 1 "
-                    "with hardware, else 0)")
-    tr.add_argument("--patience", type=_count, metavar="N",
-                    help="stop N evaluations after the first controller (with --stop first-success: the first "
-                    "success) without a better rank (default 50 with --preset hardware, else 0: stop there)")
+_FLAG_VALUES: dict[str, dict[str, Any]] = {
+    "count": {"type": _count}, "positive": {"type": _positive_int}, "seeds": {"type": _seed_list},
+    "switch": {"action": argparse.BooleanOptionalAction, "default": None}, "ranges": {"action": "append"}, "text": {}}
+"""How the parser reads each kind of value of :data:`~invpend.runs.options.TRAIN_OPTIONS`."""
 
 
 def _add_train(sub) -> None:
     tr = sub.add_parser("train", help="train an agent (DDPG, improved DDPG, TD3, SAC) to swing up and balance")
-    tr.add_argument("--agent", choices=AGENTS, help="; ".join(
-        f"{name}: {r.summary}" for name, r in AGENTS.items()) + " (default improved-ddpg)")
-    tr.add_argument("--preset",
-                    help="paper (default, so that a run that names no preset is the paper's experiment, which this "
-                    "project reproduces: about 400 episodes, tens of minutes; a first try wants --preset efficient): "
-                    "the paper's hyperparameters; fast: ours, solves in tens of episodes; "
-                    "efficient: ours, the fast preset with the track's ends guarded and hidden layers of 64 and 64: "
-                    "solves in about eight episodes (median), in seconds; "
-                    "hardware: ours, the fast preset on plants drawn from every effect of a real rig at once, "
-                    "observing its last 3 commands, validated on drawn plants after every episode")
-    tr.add_argument("--seed", type=_count, help="one seed (default 0)")
-    tr.add_argument("--seeds", type=_seed_list, metavar="A,B,C", help="several seeds, in parallel, into DIR/seed-N")
-    tr.add_argument("--out", metavar="DIR", help="run folder (default runs/AGENT); must be new or empty")
-    tr.add_argument("--max-episodes", type=_positive_int, dest="max_episodes", help="default 500")
-    tr.add_argument("--total-steps", type=_positive_int, dest="total_steps", metavar="N",
-                    help="also stop once the run's environment steps reach N, after the episode under way "
-                    "(SB3's total_timesteps; default: none)")
-    _add_stop_flags(tr)
-    tr.add_argument("--checkpoint-every", type=_positive_int, dest="checkpoint_every", metavar="K", help="default 10")
-    _add_plants_flags(tr)
-    tr.add_argument("--config", metavar="FILE.toml", help="any hyperparameter (see a run's config.toml)")
+    for option in TRAIN_OPTIONS:
+        choices = {"choices": AGENTS} if option.name == "agent" else {}
+        tr.add_argument(option.flag_name, dest=option.name, metavar=option.metavar, help=option.help,
+                        **_FLAG_VALUES[option.value], **choices)
     tr.add_argument("--tensorboard", action="store_true",
                     help="also write each episode's reward, length, Q0, losses, validation score and time as "
                     "TensorBoard event files into the run's folder (tensorboard --logdir DIR; the logs extra)")
     tr.add_argument("--json", action="store_true", help="print the runs' summary as JSON")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
-    tr.add_argument("--rig", metavar="RIG.toml", help="train for this rig (invpend identify writes the file): its "
-                    "plant is the nominal one, and --preset hardware draws each identified parameter from its interval")
-    for name, label in IMPROVEMENTS.items():
-        tr.add_argument(f"--{name.replace('_', '-')}", dest=name, action=argparse.BooleanOptionalAction,
-                        default=None, help=f"switch the {label} on or off (improved DDPG's change; "
-                        "the other agents' defaults: see --agent)")
     tr.set_defaults(func=cmd_train)
-
-
-def _add_plants_flags(tr) -> None:
-    """``train``'s flags on the plants it trains and validates on, its warm-up, its guard and what it observes."""
-    tr.add_argument("--randomize", action="append", metavar="NAME=LO:HI",
-                    help="draw this plant parameter, obs_noise or action_delay afresh each training episode "
-                    "(repeatable; LO, HI may end in x: times nominal)")
-    tr.add_argument("--randomize-from", dest="randomize_from", metavar="WHEN",
-                    help="start: drawn plants from the first episode (default); success: the nominal plant until "
-                    "the first behavioural success, then drawn plants (a curriculum; --preset hardware's)")
-    tr.add_argument("--validate-on", dest="validate_on", metavar="WHERE",
-                    help="nominal (default): the validation suite on the nominal plant; randomised: also on "
-                    "8 fixed plants drawn from the --validate-range ranges, or the --randomize ranges without them "
-                    "(--rig: from the rig file's intervals)")
-    tr.add_argument("--validate-range", action="append", dest="validate_ranges", metavar="NAME=LO:HI",
-                    help="with --validate-on randomised: draw the validation's plants from this range, apart from "
-                    "training's (repeatable; as --randomize)")
-    tr.add_argument("--warmup", metavar="WHO",
-                    help="what acts during the agent's random_steps: uniform (default: uniformly random actions) "
-                    "or a controller (energy-lqr, lqr, pid) with noise: prior data from a classical controller")
-    tr.add_argument("--track-guard", dest="track_guard", action=argparse.BooleanOptionalAction, default=None,
-                    help="guard the track's ends in training episodes, as a rig's software limit: full force toward "
-                    "the centre where the cart could no longer stop (the success check runs without it)")
-    tr.add_argument("--policy-guard", dest="policy_guard", action=argparse.BooleanOptionalAction, default=None,
-                    help="with --track-guard: the controller is the policy behind the guard, judged and exported with "
-                    "it (a rig's software limit; for short rails)")
-    tr.add_argument("--past-commands", type=_count, dest="past_commands", metavar="K",
-                    help="the agent also observes its own last K commands (default 0); for a plant with "
-                    "action_delay, K at least the delay makes the delayed plant Markov")
 
 
 def _add_reproduce(sub) -> None:
