@@ -184,9 +184,8 @@ def main():
             lines.append(summarise(f"{algo} ({settings}, from {args.initial}{guarded}, ≤{args.sb3_max_steps:,} steps)",
                                    [r[0] for r in res], [r[1] for r in res], ["n/a"] * len(res)))
     print(f"episodes to behavioural success, {args.seeds} seeds, at most {args.max_episodes} episodes\n")
-    print("| agent | solved | median episodes | range | wall s to solve, median "
-          "| paper criterion (cumulative average) first met, per seed |")
-    print("| --- | ---: | ---: | ---: | ---: | --- |")
+    print(harness.head("agent", "solved:", "median episodes:", "range:", "wall s to solve, median:",
+                       "paper criterion (cumulative average) first met, per seed"))
     for line in lines:
         print(line)
     out.mkdir(parents=True, exist_ok=True)

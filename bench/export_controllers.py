@@ -107,9 +107,8 @@ def main() -> None:
         folder = Path(tmp)
         paper = folder / "paper.toml"
         write_rig(paper, RigFile(PlantParams()))
-        print("| rig | controller | largest difference from Python | text, bytes | state, bytes | C ns a call | "
-              "Python µs a call | Python / C |")
-        print("|---|---|---|---|---|---|---|---|")
+        print(harness.head("rig", "controller", "largest difference from Python", "text, bytes", "state, bytes",
+                           "C ns a call", "Python µs a call", "Python / C"))
         for label, rig_path in (("paper's plant (N)", paper), ("real rig's fit (duty)", REAL_FIT)):
             for name in CONTROLLERS:
                 m = measure(folder, name, rig_path, args.calls)

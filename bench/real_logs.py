@@ -192,9 +192,8 @@ def main() -> None:
 
     print(f"## {args.log.parent.name}: the first {args.seconds:g} s\n")
     print(contacts(head))
-    print("| facts weighed | wall s (1 core) | pole length (m) | cart mass (kg) | cart friction (N*s/m) | lag (s) "
-          "| held-out rms x (mm) | θ (°) | identified |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(harness.head("facts weighed", "wall s (1 core)", "pole length (m)", "cart mass (kg)", "cart friction (N*s/m)",
+                       "lag (s)", "held-out rms x (mm)", "θ (°)", "identified"))
     fits = {}
     for way, weighed in WAYS.items():
         out = work / f"rig-{way.split()[0]}.toml"
@@ -230,8 +229,8 @@ def main() -> None:
           f"{p['pole_half_length']['value']:.4g} m, cart mass {p['cart_mass']['value']:.3g} kg; held-out rms x "
           f"{fit['held_out_rms_x_m'] * 1000:.3g} mm, θ {fit['held_out_rms_theta_rad'] * 57.2958:.3g}°.\n")
 
-    print("| simulated log (heavy-cart, 20 s) | rows | segments | fit s (1 core, in process) | largest error |")
-    print("|---|---|---|---|---|")
+    print(harness.head("simulated log (heavy-cart, 20 s)", "rows", "segments", "fit s (1 core, in process)",
+                       "largest error"))
     script = work / "simulated.py"
     script.write_text(SIMULATED)
     for period in (0.001, 0.005, 0.02, 0.021):

@@ -83,9 +83,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         policy = args.policy or trained_policy(folder)
-        print("| rate | controller | start error p50 / p99 / max, ms (median) | p99 range, ms | p99 / period | round "
-              "trip p50 / p99, ms | rows lost | balanced | runs to their end |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        print(harness.head("rate", "controller", "start error p50 / p99 / max, ms (median)", "p99 range, ms",
+                           "p99 / period", "round trip p50 / p99, ms", "rows lost", "balanced", "runs to their end"))
         for period in (0.02, 0.005, 0.001):
             rig = folder / f"rig-{period}.toml"
             write_rig(rig, RigFile(PlantParams(control_period=period)))

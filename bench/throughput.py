@@ -183,8 +183,7 @@ def main():
     except ImportError:
         print("(Stable-Baselines3 or SBX not installed: pip install -e '.[compare]')")
     base = rows[-1][1] if rows[-1][0] == "SB3 TD3" else None
-    print("| trainer | env steps/s (1 update each) | ratio to SB3 TD3 |")
-    print("| --- | ---: | ---: |")
+    print(harness.head("trainer", "env steps/s (1 update each):", "ratio to SB3 TD3:"))
     for name, sps in rows:
         print(f"| {name} | {sps:,.0f} | {sps / base:.2f}x |" if base else f"| {name} | {sps:,.0f} | — |")
 

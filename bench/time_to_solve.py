@@ -94,8 +94,7 @@ def main() -> None:
     steps = statistics.median(alone[s]["steps"] for s in seeds)
     print(f"\n{args.agent}, {args.preset} preset, seeds {args.seeds} (medians: {episodes} episodes, {steps:.0f} steps "
           f"to success), {cached}\n")
-    print("| measure | one at a time | two at a time | ratio |")
-    print("| --- | ---: | ---: | ---: |")
+    print(harness.head("measure", "one at a time:", "two at a time:", "ratio:"))
     for key, label, unit in (("process", "process wall time", "s"), ("success", "run's clock at success", "s"),
                              ("start", "of which the start (set-up, compilation)", "s"),
                              ("rate", "steps per second after the first episode", "")):
