@@ -82,8 +82,8 @@ def peer_model(algo, env, seed):
 
     torch.set_num_threads(1)
     ac = AgentConfig.for_agent("ddpg")  # the paper's settings
-    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), np.full(1, ac.own.ou_sigma / env.params.force_limit),
-                                         theta=ac.own.ou_theta, dt=CONTROL_PERIOD)
+    noise = OrnsteinUhlenbeckActionNoise(np.zeros(1), np.full(1, ac.ou_sigma / env.params.force_limit),
+                                         theta=ac.ou_theta, dt=CONTROL_PERIOD)
     cls = DDPG if algo == "ddpg" else TD3
     return cls("MlpPolicy", env, learning_rate=ac.critic_lr, buffer_size=ac.replay_capacity,
                learning_starts=ac.learning_starts, batch_size=ac.minibatch, tau=ac.tau, gamma=ac.discount,

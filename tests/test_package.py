@@ -43,3 +43,26 @@ def test_an_unknown_name_is_an_attribute_error():
 def test_at_most_six_modules_stay_at_the_top_of_the_package():
     top = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert len(top) <= 6, top
+
+
+def test_no_function_of_the_package_is_longer_than_fifty_lines():
+    """The habit ``docs/architecture.md`` states: a function that grows past 50 lines is split."""
+    import ast
+
+    long = [f"{path.relative_to(PACKAGE)}:{node.name} ({node.end_lineno - node.lineno + 1} lines)"
+            for path in sorted(PACKAGE.rglob("*.py"))
+            for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 50]
+    assert not long, long
+
+
+def test_a_run_configuration_is_built_without_jax():
+    """The agents' hyperparameters live below the agents' modules: a run's whole configuration (every agent and
+    preset) is built, checked and written without importing an agent or JAX, so a bad setting is refused at once."""
+    code = ("import sys\n"
+            "from invpend.runs.config_file import resolve, to_toml\n"
+            "for agent in ('ddpg', 'improved-ddpg', 'td3', 'sac'):\n"
+            "    for preset in ('paper', 'fast', 'efficient', 'hardware'):\n"
+            "        to_toml(resolve(agent, preset))\n"
+            "assert 'jax' not in sys.modules, 'building a configuration loaded JAX'\n")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -117,8 +117,8 @@ def test_td3_updates_actor_and_targets_every_second_step_and_the_critics_every_s
 def test_registered_defaults():
     assert AgentConfig.for_agent("ddpg").n_critics == 1
     td3_cfg = AgentConfig.for_agent("td3")
-    assert (td3_cfg.own.twin_critics, td3_cfg.own.target_smoothing, td3_cfg.own.policy_delay, td3_cfg.own.noise,
-            td3_cfg.own.gaussian_sigma, td3_cfg.pool.small_pool) == (True, True, 2, "gaussian", 0.1, False)
+    assert (td3_cfg.twin_critics, td3_cfg.target_smoothing, td3_cfg.policy_delay, td3_cfg.noise,
+            td3_cfg.gaussian_sigma, td3_cfg.small_pool) == (True, True, 2, "gaussian", 0.1, False)
     assert AgentConfig.for_agent("sac").n_critics == 2
 
 
@@ -143,23 +143,21 @@ def test_bad_agent_values(agent, bad):
 
 
 @pytest.mark.parametrize("name", list(AGENTS))
-def test_each_agent_owns_its_hyperparameters(name):
-    """An agent's own hyperparameters are its module's dataclass, read there or by name beside the shared ones (no
-    attribute forwarded); a name only another agent reads is not there."""
-    from invpend.agents import hyperparameters
+def test_each_agent_has_one_dataclass_of_its_hyperparameters(name):
+    """An agent's configuration is one dataclass, the shared hyperparameters and its sections' with its own, each read
+    as a field and set by its name; a name only another agent reads is not there."""
+    from invpend.agents.config import hyperparameters
 
     cfg = AgentConfig.for_agent(name)
-    assert type(cfg.own) is hyperparameters(name)
+    assert type(cfg) is hyperparameters(name) and isinstance(cfg, AgentConfig)
     flat = cfg.flat()
-    sections = {f.name for name in SECTIONS for f in dataclasses.fields(getattr(cfg, name))}
-    assert set(flat) == {f.name for f in dataclasses.fields(AgentConfig) if f.name not in {"own", *SECTIONS}} | (
-        sections | {f.name for f in dataclasses.fields(cfg.own)})
-    assert all(cfg.value(k) == v for k, v in flat.items())
-    assert all(getattr(cfg.own, f.name) == flat[f.name] for f in dataclasses.fields(cfg.own))
-    assert not any(hasattr(cfg, f.name) for f in dataclasses.fields(cfg.own))
+    sections = {f.name for section in SECTIONS.values() for f in dataclasses.fields(section)}
+    assert sections <= {f.name for f in dataclasses.fields(AgentConfig)} <= set(flat)
+    assert all(cfg.value(k) == v == getattr(cfg, k) for k, v in flat.items())
+    assert cfg.replace(small_pool=True, discount=0.9).flat() == {**flat, "small_pool": True, "discount": 0.9}
     others = {"ddpg": "policy_delay", "improved-ddpg": "entropy_coefficient", "td3": "target_update_every",
               "sac": "noise"}[name]
-    assert others not in flat
+    assert others not in flat and not hasattr(cfg, others)
     with pytest.raises(InvalidValue, match=f"no hyperparameter {others!r}"):
         cfg.value(others)
     with pytest.raises(InvalidValue, match=f"{others} does not apply"):

@@ -81,7 +81,7 @@ def test_paper_preset_has_matlab_semantics_and_fast_changes_four_values():
     ac = paper.agent_config
     assert (ac.grad_clip_method, ac.l2_regularisation, ac.init, ac.critic_action, ac.critic_action_bias) == (
         "per-parameter", 1e-4, "glorot", "newtons", False)
-    assert paper.paper_average == "cumulative" and ac.own.ou_sigma == 0.4 and ac.own.noise == "ou"
+    assert paper.paper_average == "cumulative" and ac.ou_sigma == 0.4 and ac.noise == "ou"
     fast = apply_preset(paper, "fast")
     changed = {k for k, v in ac.flat().items() if v != fast.agent_config.flat()[k]}
     assert changed == {"terminal_value", "random_steps", "noise", "gaussian_sigma", "tau"}

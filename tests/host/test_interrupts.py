@@ -41,6 +41,29 @@ def test_an_interrupt_that_lands_in_a_gc_callback_is_delivered_again_outside_it(
     signal.signal(signal.SIGINT, previous)
 
 
+def test_an_interrupt_that_lands_in_a_weak_references_callback_is_delivered_again_outside_it():
+    """As in a garbage collector's callback: an exception there is printed as "Exception ignored" and dropped."""
+    import weakref
+
+    class Held:
+        pass
+
+    landed = []
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    with heard_interrupts():
+        cache = weakref.WeakValueDictionary()
+        cache["held"] = held = Held()
+        finalizer = weakref.finalize(held, lambda: (landed.append("in callback"),
+                                                    signal.getsignal(signal.SIGINT)(signal.SIGINT, sys._getframe())))
+        del held  # the weak references' callbacks run here
+        assert landed == ["in callback"] and not finalizer.alive and "held" not in cache
+        with pytest.raises(KeyboardInterrupt):
+            deadline = time.monotonic() + 100 * REDELIVERY
+            while time.monotonic() < deadline:
+                time.sleep(REDELIVERY / 4)
+    signal.signal(signal.SIGINT, previous)
+
+
 READY = "import sys; from invpend.cli import main; print('ready', file=sys.stderr, flush=True); sys.exit(main())"
 """``invpend`` as its console script runs it, saying when ``main`` is about to start: before that, Python itself
 imports the package (and Gymnasium, for the environment's registration), where a Ctrl-C is Python's own."""

@@ -497,8 +497,8 @@ def test_sizes_are_bounded_or_refused(agent, values):
     except InvpendError as e:
         assert "\n" not in str(e)
         return
-    assert cfg.replay_capacity <= MAX_TRANSITIONS and cfg.pool.pool_capacity <= MAX_TRANSITIONS
-    assert max(cfg.hidden + cfg.model.model_hidden) <= MAX_WIDTH and cfg.updates_per_step <= 100
+    assert cfg.replay_capacity <= MAX_TRANSITIONS and cfg.pool_capacity <= MAX_TRANSITIONS
+    assert max(cfg.hidden + cfg.model_hidden) <= MAX_WIDTH and cfg.updates_per_step <= 100
 
 
 def test_the_fuzzers_draws_include_bad_and_good_values():

@@ -44,5 +44,5 @@ def test_a_run_from_the_settings_is_the_one_make_config_builds(settings, python)
 
 def test_the_agents_switches_reach_its_hyperparameters():
     cfg = run_config({"agent": "improved-ddpg", "small_pool": False, "past_commands": 3})
-    assert not cfg.agent_config.pool.small_pool and cfg.agent_config.past_commands == 3
-    assert cfg.agent_config.own.twin_critics
+    assert not cfg.agent_config.small_pool and cfg.agent_config.past_commands == 3
+    assert cfg.agent_config.twin_critics

@@ -43,7 +43,7 @@ def test_a_config_file_names_the_agents_own_table_and_its_sections(agent):
 
     cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent, n_step=3)), "efficient")
     tables = tomllib.loads(to_toml(cfg))["agent_config"]
-    own = own_table(type(cfg.agent_config.own))
+    own = own_table(type(cfg.agent_config))
     assert set(tables) - set(cfg.agent_config.flat()) == {"pool", "returns", "model", own}
     assert tables["returns"] == {"n_step": 3} and "noise" not in tables and "n_step" not in tables
     flat_layout = {**tomllib.loads(to_toml(cfg)), "agent_config": cfg.agent_config.flat()}
@@ -60,4 +60,4 @@ def test_another_agents_table_or_a_key_outside_its_table_is_refused():
         from_dict({"agent_config": {"pool": {"tau": 0.1}}})
     with pytest.raises(ConfigError, match="unknown table agent_config.pools"):
         from_dict({"agent_config": {"pools": {"pool_fraction": 0.1}}})
-    assert from_dict({"agent": "td3", "agent_config": {"td3": {"policy_delay": 3}}}).agent_config.own.policy_delay == 3
+    assert from_dict({"agent": "td3", "agent_config": {"td3": {"policy_delay": 3}}}).agent_config.policy_delay == 3

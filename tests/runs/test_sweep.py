@@ -34,11 +34,11 @@ def test_lists_sweep_and_scalars_stay():
     for j in jobs:
         settings = dict(j.settings)
         assert j.cfg.agent == settings["agent"]
-        assert j.cfg.agent_config.pool.small_pool == settings["agent_config.small_pool"]
+        assert j.cfg.agent_config.small_pool == settings["agent_config.small_pool"]
         assert j.cfg.max_episodes == 7 and j.cfg.agent_config.hidden == (64, 64) and j.cfg.initial == "anywhere"
         assert j.cfg.seed == j.seed
     improved = next(j for j in jobs if j.cell == "agent-improved-ddpg_small_pool-true")
-    assert improved.cfg.agent_config.own.twin_critics  # the agent's own switches, then the grid's
+    assert improved.cfg.agent_config.twin_critics  # the agent's own switches, then the grid's
     hidden = grid_jobs({"agent_config": {"hidden": [[64, 64], [128, 200]]}})
     assert [j.cfg.agent_config.hidden for j in hidden] == [(64, 64), (128, 200)]
 

@@ -269,7 +269,7 @@ def test_presets(tmp_path, capsys):
     fast = apply_preset(base, "fast")
     assert fast.initial == "anywhere" and fast.agent_config.random_steps == 1250 and fast.eval_every == 5
     assert fast.agent_config.terminal_value == pytest.approx(hanging_value(0.995), abs=1e-3)
-    assert fast.agent_config.own.twin_critics == base.agent_config.own.twin_critics
+    assert fast.agent_config.twin_critics == base.agent_config.twin_critics
     assert main(["train", "--preset", "fast", "--max-episodes", "1", "--out", str(tmp_path / "f"),
                  "--config", str(_write(tmp_path, FAST))]) == 0
     text = (tmp_path / "f/config.toml").read_text()

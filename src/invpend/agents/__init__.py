@@ -2,9 +2,9 @@
 without loading JAX; :func:`get` imports an agent's module.
 
 An agent is one module that defines ``AGENT``, an :class:`~invpend.agents.interface.Agent`: pure functions to
-initialise it, act (exploring), update it from a minibatch, and give its deterministic policy; and the frozen
-dataclass of its own hyperparameters. Adding one is that module, one entry in :data:`AGENTS` and its tests
-(``docs/architecture.md``).
+initialise it, act (exploring), update it from a minibatch, and give its deterministic policy. Its hyperparameters
+are a frozen dataclass in :mod:`invpend.agents.config` (:func:`invpend.agents.config.hyperparameters`). Adding one is
+that module, its dataclass, one entry in :data:`AGENTS` and its tests (``docs/architecture.md``).
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ class Registration:
     summary: str
     """One line for the command line's help and the report."""
     hyperparameters: str
-    """The name of the frozen dataclass in its module that holds its own hyperparameters (beside the shared
-    :class:`~invpend.agents.config.AgentConfig`, whose ``own`` it is)."""
+    """The name of its hyperparameters' frozen dataclass in :mod:`invpend.agents.config`: the shared ones
+    (:class:`~invpend.agents.config.AgentConfig`) and its own."""
     defaults: dict = field(default_factory=dict)
     """Its hyperparameters (shared or its own) that differ from their dataclasses' defaults."""
 
@@ -59,10 +59,3 @@ def registration(name: str) -> Registration:
 def get(name: str):
     """The :class:`~invpend.agents.interface.Agent` registered as ``name``."""
     return importlib.import_module(f"invpend.agents.{registration(name).module}").AGENT
-
-
-def hyperparameters(name: str) -> type:
-    """The dataclass of agent ``name``'s own hyperparameters (:mod:`invpend.agents.own`; no JAX)."""
-    from invpend.agents import own
-
-    return getattr(own, registration(name).hyperparameters)

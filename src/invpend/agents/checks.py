@@ -1,5 +1,5 @@
 """The checks of every hyperparameter dataclass (:func:`check_fields`) and the ranges they share: the layer under the
-agents' own hyperparameters (:mod:`invpend.agents.own`) and the shared ones (:mod:`invpend.agents.config`)."""
+agents' hyperparameters (:mod:`invpend.agents.config`)."""
 
 from __future__ import annotations
 

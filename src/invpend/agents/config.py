@@ -1,22 +1,24 @@
-"""The hyperparameters every agent shares (:class:`AgentConfig`), which hold each agent's own, and the rules that
-check them.
+"""Every agent's hyperparameters: each agent's configuration is one frozen dataclass, its own fields on the ones every
+agent reads (:class:`AgentConfig`), which are grouped in sections, each a dataclass of its own with its fields'
+docstrings and ranges (:class:`SmallPool`, :class:`NStepReturns`, :class:`LearnedModel`) that :class:`AgentConfig`
+is made of. A hyperparameter is a field of the agent's dataclass, read there (``cfg.noise``, ``cfg.small_pool``) and
+set by its name (:meth:`AgentConfig.replace`, :meth:`AgentConfig.for_agent`) in Python, in the configuration file
+and on the command line alike; a name the agent does not read is refused with one line that says who reads it.
 
-An agent's own hyperparameters are a frozen dataclass of its module (``DDPGConfig``, ``TD3Config``,
-``SACConfig``; named by its registration, :data:`invpend.agents.AGENTS`), held as :attr:`AgentConfig.own` and
-read there (``cfg.own.noise``). The configuration file and the command line see both as one table,
-``[agent_config]``: :meth:`AgentConfig.flat`, :meth:`AgentConfig.value`, :meth:`AgentConfig.replace` and
-:meth:`AgentConfig.for_agent` route each name to the dataclass that defines it, and a name that belongs to another
-agent is refused with one line that says who reads it.
+The agents' dataclasses (:class:`DDPGConfig` for DDPG and the improved DDPG, :class:`TD3Config`, :class:`SACConfig`)
+are named by their registrations (:data:`invpend.agents.AGENTS`; :func:`hyperparameters`) and re-exported by the
+agents' modules. They live here, below the agents' modules, so that a configuration is built and checked without
+importing an agent (or JAX); the import-linter contract in ``pyproject.toml`` keeps that order.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
-from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
+from invpend.agents import AGENTS, IMPROVEMENTS, registration
 from invpend.agents.checks import (
     MAX_TRANSITIONS,
     MAX_WIDTH,
@@ -29,10 +31,9 @@ from invpend.agents.checks import (
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole, shown
 
-__all__ = ["SECTIONS", "AgentConfig", "LearnedModel", "NStepReturns", "SmallPool", "applies", "check_applies",
-           "check_fields", "default_of", "hanging_value", "non_negative", "other_agents_names", "own_table", "positive",
-           "whole_at_least", "with_own"]
-
+__all__ = ["SECTIONS", "SHARED", "AgentConfig", "CriticsConfig", "DDPGConfig", "DeterministicConfig", "LearnedModel",
+           "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies", "check_applies", "default_of",
+           "hanging_value", "hyperparameters", "other_agents_names", "own_table", "with_own"]
 
 
 @dataclass(frozen=True)
@@ -51,10 +52,9 @@ class SmallPool:
     pool_history: int = 100_000
     """Scores kept for the running median (a ring once full)."""
 
-    def __post_init__(self):
-        check_fields(self, {"pool_splits": whole_in(1, 10_000), "pool_capacity": whole_in(1, MAX_TRANSITIONS),
-                            "pool_history": whole_in(1, MAX_TRANSITIONS),
-                            "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")})
+    RANGES: ClassVar[dict] = {"pool_splits": whole_in(1, 10_000), "pool_capacity": whole_in(1, MAX_TRANSITIONS),
+                              "pool_history": whole_in(1, MAX_TRANSITIONS),
+                              "pool_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]")}
 
 
 @dataclass(frozen=True)
@@ -67,8 +67,7 @@ class NStepReturns:
     where the episode ends (or the pool's newest transition comes) first. Transitions drawn from the small pool
     stay one-step. 1: one-step targets (the paper's)."""
 
-    def __post_init__(self):
-        check_fields(self, {"n_step": whole_in(1, 1000)})
+    RANGES: ClassVar[dict] = {"n_step": whole_in(1, 1000)}
 
 
 @dataclass(frozen=True)
@@ -88,10 +87,11 @@ class LearnedModel:
     model_hidden: tuple[int, ...] = (64, 64)
     """With a model: the widths of each member's hidden SiLU layers."""
 
-    def __post_init__(self):
-        check_fields(self, {"model_lr": (positive, "positive"), "model_ensemble": whole_in(0, 100),
-                            "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-                            "model_horizon": whole_in(1, 100)})
+    RANGES: ClassVar[dict] = {"model_lr": (positive, "positive"), "model_ensemble": whole_in(0, 100),
+                              "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+                              "model_horizon": whole_in(1, 100)}
+
+    def _check(self) -> None:
         if not (isinstance(self.model_hidden, tuple) and 1 <= len(self.model_hidden) <= 8
                 and all(is_whole(w, 1, MAX_WIDTH) for w in self.model_hidden)):
             raise InvalidValue(f"model_hidden must be 1 to 8 whole numbers from 1 to {MAX_WIDTH}, got "
@@ -99,9 +99,10 @@ class LearnedModel:
 
 
 @dataclass(frozen=True)
-class AgentConfig:
-    """The hyperparameters every agent reads, and the agent's own (:attr:`own`). Defaults: the paper's Table 2 and
-    the MathWorks example; each agent's own defaults on top (:data:`invpend.agents.AGENTS`)."""
+class AgentConfig(SmallPool, NStepReturns, LearnedModel):
+    """The hyperparameters every agent reads, its sections' among them (:data:`SECTIONS`); an agent's dataclass adds
+    its own (:func:`hyperparameters`). Defaults: the paper's Table 2 and the MathWorks example; each agent's
+    registration's on top (:meth:`for_agent`)."""
 
     critic_lr: float = 1e-3
     """Adam learning rate of the critic(s) (Table 2)."""
@@ -156,23 +157,32 @@ class AgentConfig:
     makes leaving no better than never swinging up (:func:`hanging_value`)."""
     hidden: tuple[int, int] = (128, 200)
     """Widths of the two hidden layers of actor and critic (paper: 128, 200)."""
-    pool: SmallPool = field(default_factory=SmallPool)
-    """The small experience pool (:class:`SmallPool`): improved DDPG's change 3, off by default."""
-    returns: NStepReturns = field(default_factory=NStepReturns)
-    """n-step returns (:class:`NStepReturns`): one-step by default, the paper's."""
-    model: LearnedModel = field(default_factory=LearnedModel)
-    """A learned model of the plant (:class:`LearnedModel`): none by default, the paper's."""
     past_commands: int = 0
     """*Ours*, an option: how many of the agent's own last commands (normalised, newest first) follow the five
     state features in its observation (:func:`invpend.envs.task.agent_observation`). Under an action delay the
     commands still in flight are part of the plant's state, and a controller knows what it commanded. 0 (the
     paper's): the five features alone."""
-    own: Any = None
-    """The agent's own hyperparameters, its module's dataclass (``DDPGConfig``, ``TD3Config``, ``SACConfig``);
-    None until :meth:`for_agent` or a :class:`~invpend.training.config.TrainConfig` gives its agent's defaults."""
+
+    RANGES: ClassVar[dict] = {
+        **{name: (positive, "positive") for name in ("critic_lr", "actor_lr", "grad_clip", "update_every")},
+        **{name: (non_negative, ">= 0") for name in ("random_steps", "learning_starts", "l2_regularisation")},
+        "minibatch": whole_in(1, 65_536), "replay_capacity": whole_in(1, MAX_TRANSITIONS),
+        "past_commands": whole_in(0, 100), "updates_per_step": whole_in(1, 100),
+        "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
+        "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
+        "terminal_value": (math.isfinite, "finite"),
+    }
+    """The allowed range of each numeric field (a predicate and its words); each section and each agent's dataclass
+    has its own."""
+    CHOICES: ClassVar[dict] = {"grad_clip_method": ("per-parameter", "global", "none"),
+                               "init": ("glorot", "lecun", "torch"), "critic_action": ("newtons", "normalised"),
+                               "critic_action_input": ("second-layer", "input")}
 
     def __post_init__(self):
-        check_fields(self, _RANGES, _CHOICES)
+        layers = [c for c in reversed(type(self).__mro__) if dataclasses.is_dataclass(c)]
+        check_fields(self, {k: v for c in layers for k, v in vars(c).get("RANGES", {}).items()},
+                     {k: v for c in layers for k, v in vars(c).get("CHOICES", {}).items()})
+        LearnedModel._check(self)
         if not (isinstance(self.hidden, tuple) and len(self.hidden) == 2
                 and all(is_whole(w, 1, MAX_WIDTH) for w in self.hidden)):
             raise InvalidValue(f"hidden must be two whole numbers from 1 to {MAX_WIDTH} (the actor's and critics' two "
@@ -187,96 +197,154 @@ class AgentConfig:
 
     @property
     def n_critics(self) -> int:
-        """Two with twin critics (the agent's own: :class:`~invpend.agents.actor_critic.CriticsConfig`), else one."""
-        return 2 if self.own is not None and self.own.twin_critics else 1
+        """The critics: one (:class:`CriticsConfig` may have two)."""
+        return 1
 
     @property
     def pool_draws(self) -> int:
         """Transitions of a minibatch drawn from the effective pool (0 without the small pool)."""
-        return int(round(self.pool.pool_fraction * self.minibatch)) if self.pool.small_pool else 0
+        return int(round(self.pool_fraction * self.minibatch)) if self.small_pool else 0
 
     def value(self, name: str) -> Any:
-        """The hyperparameter ``name``, shared or the agent's own (:meth:`flat`'s), read by its name as the
-        configuration file and the command line name it."""
-        values = self.flat()
-        if name not in values:
-            owner = type(self.own).__name__ if self.own else "AgentConfig"
-            raise InvalidValue(f"{owner} has no hyperparameter {name!r}")
-        return values[name]
+        """The hyperparameter ``name``: :class:`~invpend.errors.InvalidValue` if the agent has none of that name."""
+        if name not in _names(type(self)):
+            raise InvalidValue(f"{type(self).__name__} has no hyperparameter {name!r}")
+        return getattr(self, name)
 
     @classmethod
-    def for_agent(cls, agent: str, **overrides) -> AgentConfig:
-        """Agent ``agent``'s defaults (its registration's; for 'ddpg' all of :data:`IMPROVEMENTS` off, for
-        'improved-ddpg' all on), then ``overrides``, shared or its own by name."""
-        values = {**{k: False for k in IMPROVEMENTS if applies(agent, k)}, **registration(agent).defaults,
-                  **overrides}
+    def for_agent(cls, agent: str, **values) -> AgentConfig:
+        """Agent ``agent``'s configuration: its dataclass with its registration's defaults (for 'ddpg' all of
+        :data:`IMPROVEMENTS` off, for 'improved-ddpg' all on), then ``values`` by name."""
         own_class = hyperparameters(agent)
-        _refuse_others(values, own_class, agent)
-        top, sections, own = _routed(values, own_class)
-        return cls(**top, **{name: SECTIONS[name](**v) for name, v in sections.items()}, own=own_class(**own))
+        values = {**{k: False for k in IMPROVEMENTS if k in _names(own_class)}, **registration(agent).defaults,
+                  **values}
+        _refuse_unread(values, own_class, agent)
+        return own_class(**values)
 
     def replace(self, **changes) -> AgentConfig:
-        """A copy with some hyperparameters changed, shared, a section's or the agent's own, by name."""
-        own_class = type(self.own) if self.own is not None else None
-        _refuse_others(changes, own_class, None)
-        top, sections, own = _routed(changes, own_class)
-        top |= {name: dataclasses.replace(getattr(self, name), **v) for name, v in sections.items()}
-        if own:
-            top["own"] = dataclasses.replace(self.own, **own)
-        return dataclasses.replace(self, **top)
+        """A copy with some hyperparameters changed by name."""
+        _refuse_unread(changes, type(self), None)
+        return dataclasses.replace(self, **changes)
 
     def flat(self) -> dict[str, Any]:
-        """Every hyperparameter by name: the shared ones, its sections' (:data:`SECTIONS`), then the agent's own."""
-        values = self._shared()
-        for name in SECTIONS:
-            values |= _values(getattr(self, name))
-        return values | ({} if self.own is None else _values(self.own))
-
-    def _shared(self) -> dict[str, Any]:
-        """The hyperparameters every agent reads that are not in a section, by name."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != "own" and f.name not in SECTIONS}
+        """Every hyperparameter by name, in the dataclass's order."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     def tables(self) -> dict[str, Any]:
-        """The hyperparameters as a configuration file shows them: the shared ones, then one table a section and
-        one named by the agent's module for its own (``[agent_config.ddpg]``)."""
-        values: dict[str, Any] = self._shared()
-        values |= {name: _values(getattr(self, name)) for name in SECTIONS}
-        if self.own is not None:
-            values[own_table(type(self.own))] = _values(self.own)
+        """The hyperparameters as a configuration file shows them: the shared ones, then a table each section
+        (``[agent_config.pool]``) and one named by the agent's module for its own (``[agent_config.ddpg]``)."""
+        values: dict[str, Any] = {name: getattr(self, name) for name in _declared(AgentConfig)}
+        values |= {table: {name: getattr(self, name) for name in _declared(section)}
+                   for table, section in SECTIONS.items()}
+        own = [f.name for f in dataclasses.fields(self) if f.name not in SHARED]
+        if own:
+            values[own_table(type(self))] = {name: getattr(self, name) for name in own}
         return values
 
 
-def _values(section: Any) -> dict[str, Any]:
-    return {f.name: getattr(section, f.name) for f in dataclasses.fields(section)}
+@dataclass(frozen=True)
+class CriticsConfig(AgentConfig):
+    """What an actor-critic agent's own hyperparameters hold of its critics: the base of DDPG's, TD3's and SAC's."""
+
+    twin_critics: bool = False
+    """Improved DDPG change 1: two critics, the target uses the smaller target value (Eq. 18). TD3 and SAC: on."""
+
+    @property
+    def n_critics(self) -> int:
+        """Two with twin critics, else one."""
+        return 2 if self.twin_critics else 1
 
 
-def _routed(values: dict, own_class) -> tuple[dict, dict, dict]:
-    """``values`` by name split into (AgentConfig's own fields, each section's, the agent's own dataclass's)."""
-    mine = _names(own_class) if own_class else frozenset()
-    top: dict = {}
-    sections: dict = {}
-    own: dict = {}
-    for name, value in values.items():
-        section = next((s for s, cls in SECTIONS.items() if name in _names(cls)), None)
-        if name in mine:
-            own[name] = value
-        elif section is not None:
-            sections.setdefault(section, {})[name] = value
-        else:
-            top[name] = value
-    return top, sections, own
+@dataclass(frozen=True)
+class DeterministicConfig(CriticsConfig):
+    """The hyperparameters of a deterministic actor's agent (DDPG, improved DDPG, TD3) beside the shared ones
+    (:class:`~invpend.agents.config.AgentConfig`): its critics (twin or one), its exploration noise and the smoothing
+    of its target action."""
+
+    target_smoothing: bool = False
+    """Improved DDPG change 2: clipped Gaussian noise on the target action (Eq. 19). TD3: on."""
+    noise: str = "ou"
+    """Exploration noise on the actor's normalised action: 'ou' (the example's) or 'gaussian'."""
+    ou_sigma: float = 0.4
+    """OU sigma in N, added to the force as the example adds it (0.4 N; divided by the plant's force limit
+    for the normalised action)."""
+    ou_theta: float = 0.15
+    """OU mean attraction constant."""
+    sigma_decay: float = 1e-5
+    """sigma is multiplied by (1 - sigma_decay) every environment step."""
+    gaussian_sigma: float = 0.1
+    """Std of Gaussian exploration noise, normalised units (*ours*)."""
+    smoothing_sigma: float = 0.2
+    """Target-policy smoothing noise std, normalised units (*ours*)."""
+    smoothing_clip: float = 0.5
+    """Target-policy smoothing noise clip c, normalised units (*ours*)."""
+
+    RANGES: ClassVar[dict] = {name: (non_negative, ">= 0") for name in (
+        "ou_sigma", "ou_theta", "sigma_decay", "gaussian_sigma", "smoothing_sigma", "smoothing_clip")}
+    CHOICES: ClassVar[dict] = {"noise": ("ou", "gaussian")}
+
+
+@dataclass(frozen=True)
+class DDPGConfig(DeterministicConfig):
+    """DDPG's and the improved DDPG's own hyperparameters (Lillicrap et al. 2016; Hu et al. 2023, section 3)."""
+
+    target_update_every: int = 1
+    """Soft target update every this many gradient updates (*ours*: 1; Table 2's undefined
+    "target update frequency 10" can be set here)."""
+
+    RANGES: ClassVar[dict] = {"target_update_every": (positive, "positive")}
+
+
+@dataclass(frozen=True)
+class TD3Config(DeterministicConfig):
+    """TD3's own hyperparameters: a deterministic actor's (its exploration, its target smoothing) and the delay."""
+
+    policy_delay: int = 2
+    """The actor and the target networks are updated every this many critic updates."""
+
+    RANGES: ClassVar[dict] = {"policy_delay": (whole_at_least(1), "a whole number >= 1")}
+
+
+@dataclass(frozen=True)
+class SACConfig(CriticsConfig):
+    """SAC's own hyperparameters (Haarnoja et al. 2018): its critics (twin by default), the entropy's tuning and the
+    targets' period."""
+
+    entropy_coefficient: float = 1.0
+    """The entropy coefficient alpha at the start; it is then tuned automatically (Adam at ``actor_lr``) so that the
+    policy's entropy approaches ``target_entropy`` (Stable-Baselines3's ``ent_coef="auto"``)."""
+    target_entropy: float = -1.0
+    """The entropy the tuning of alpha aims at (minus the action's dimension, SAC's default)."""
+    target_update_every: int = 1
+    """Soft target update every this many gradient updates."""
+
+    RANGES: ClassVar[dict] = {"entropy_coefficient": (positive, "positive"),
+                              "target_update_every": (positive, "positive"),
+                              "target_entropy": (math.isfinite, "finite")}
 
 
 def _names(cls) -> frozenset:
     return frozenset(f.name for f in dataclasses.fields(cls))
 
 
+def _declared(cls) -> list[str]:
+    """The fields ``cls`` itself declares (not those of the classes it is made of), in their order."""
+    return [name for name in vars(cls).get("__annotations__", {}) if name in cls.__dataclass_fields__
+            and not name.isupper()]
+
+
 SECTIONS = {"pool": SmallPool, "returns": NStepReturns, "model": LearnedModel}
-"""The sections of :class:`AgentConfig`, each a dataclass of its own: the field that holds it, and its class."""
-SHARED = frozenset(f.name for f in dataclasses.fields(AgentConfig) if f.name != "own" and f.name not in SECTIONS
-                   ) | frozenset().union(*(_names(cls) for cls in SECTIONS.values()))
+"""The sections :class:`AgentConfig` is made of, by the name of their table in a configuration file."""
+SHARED = _names(AgentConfig)
 """The hyperparameters every agent reads (its sections' among them), by name."""
+
+
+def hyperparameters(agent: str) -> type:
+    """The dataclass of agent ``agent``'s configuration (its registration names it)."""
+    return _OWN[registration(agent).hyperparameters]
+
+
+_OWN = {"DDPGConfig": DDPGConfig, "TD3Config": TD3Config, "SACConfig": SACConfig}
 
 
 def own_table(own_class: type) -> str:
@@ -286,8 +354,8 @@ def own_table(own_class: type) -> str:
 
 
 def other_agents_names() -> frozenset:
-    """Every agent's own hyperparameters by name."""
-    return frozenset().union(*(_names(hyperparameters(a)) for a in AGENTS))
+    """Every agent's own hyperparameters by name (the shared ones not among them)."""
+    return frozenset().union(*(_names(hyperparameters(a)) for a in AGENTS)) - SHARED
 
 
 def default_of(name: str):
@@ -300,35 +368,20 @@ def default_of(name: str):
 
 
 def _readers(name: str) -> list[str]:
-    return [a for a in AGENTS if name in SHARED or name in _names(hyperparameters(a))]
+    return [a for a in AGENTS if name in _names(hyperparameters(a))]
 
 
-def _refuse_others(values: dict, own_class, agent: str | None) -> None:
-    """Refuse a name that is neither shared nor ``own_class``'s, naming the agents that read it."""
-    mine = _names(own_class) if own_class else frozenset()
+def _refuse_unread(values: dict, own_class: type, agent: str | None) -> None:
+    """Refuse a name ``own_class`` does not have, naming the agents that read it."""
+    mine = _names(own_class)
     for name in values:
-        if name in SHARED or name in mine or name == "own":
+        if name in mine:
             continue
         users = _readers(name)
         if not users:
             raise InvalidValue(f"unknown hyperparameter {name!r}")
-        agent = agent or " or ".join(a for a in AGENTS if own_class is not None and hyperparameters(a) is own_class)
+        agent = agent or " or ".join(a for a in AGENTS if hyperparameters(a) is own_class) or "of the shared ones"
         raise InvalidValue(f"agent_config.{name} does not apply to agent {agent} (it is read by {', '.join(users)})")
-
-
-_RANGES = {
-    **{name: (positive, "positive") for name in ("critic_lr", "actor_lr", "grad_clip", "update_every")},
-    **{name: (non_negative, ">= 0") for name in ("random_steps", "learning_starts", "l2_regularisation")},
-    "minibatch": whole_in(1, 65_536), "replay_capacity": whole_in(1, MAX_TRANSITIONS),
-    "past_commands": whole_in(0, 100), "updates_per_step": whole_in(1, 100),
-    "discount": (lambda v: 0 <= v < 1, "in [0, 1)"),
-    "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
-    "terminal_value": (math.isfinite, "finite"),
-}
-"""The allowed range of each numeric field of :class:`AgentConfig` (a predicate and its words)."""
-_CHOICES = {"grad_clip_method": ("per-parameter", "global", "none"),
-            "init": ("glorot", "lecun", "torch"), "critic_action": ("newtons", "normalised"),
-            "critic_action_input": ("second-layer", "input")}
 
 
 def hanging_value(discount: float, task=None) -> float:
@@ -343,23 +396,21 @@ def applies(agent: str, name: str) -> bool:
 
 
 def with_own(agent: str, cfg: AgentConfig) -> AgentConfig:
-    """``cfg`` with agent ``agent``'s own hyperparameters: its dataclass's defaults where ``cfg`` has none; where
-    ``cfg`` holds another agent's, the values of the names both read, as long as the others keep their defaults
+    """``cfg`` as agent ``agent``'s dataclass: the values of the names both read (the shared ones at least), its
+    dataclass's defaults for the rest, as long as what ``agent`` does not read keeps its defaults
     (:class:`~invpend.errors.InvalidValue` naming one that does not)."""
     own_class = hyperparameters(agent)
-    if type(cfg.own) is own_class:
+    if type(cfg) is own_class:
         return cfg
-    if cfg.own is None:
-        return cfg.replace(own=own_class())
     mine, carried = _names(own_class), {}
-    for f in dataclasses.fields(cfg.own):
-        value = getattr(cfg.own, f.name)
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
         if f.name in mine:
             carried[f.name] = value
         elif value != f.default:
             raise InvalidValue(f"agent_config.{f.name} does not apply to agent {agent} "
                                f"(it is read by {', '.join(_readers(f.name))})")
-    return cfg.replace(own=own_class(**carried))
+    return own_class(**carried)
 
 
 def check_applies(agent: str, cfg: AgentConfig) -> None:

@@ -24,10 +24,9 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig
+from invpend.agents.config import AgentConfig, DDPGConfig, DeterministicConfig
 from invpend.agents.interface import Agent, policy_network
 from invpend.agents.networks import Actor, Critic
-from invpend.agents.own import DDPGConfig, DeterministicConfig
 from invpend.agents.replay import Transitions
 
 __all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Exploration", "Nets", "act", "agent_init",
@@ -72,8 +71,8 @@ class Exploration(NamedTuple):
     """The current noise scale, which decays by ``sigma_decay`` each step."""
 
 
-def exploration(cfg: AgentConfig, force_limit: float) -> Exploration:
-    sigma = cfg.own.ou_sigma / force_limit if cfg.own.noise == "ou" else cfg.own.gaussian_sigma
+def exploration(cfg: DeterministicConfig, force_limit: float) -> Exploration:
+    sigma = cfg.ou_sigma / force_limit if cfg.noise == "ou" else cfg.gaussian_sigma
     return Exploration(jnp.float32(0.0), jnp.float32(sigma))
 
 
@@ -81,35 +80,35 @@ def episode_start(explore: Exploration) -> Exploration:
     return explore._replace(noise=jnp.float32(0.0))
 
 
-def act(cfg: AgentConfig, nets: Nets, state: AgentState, explore: Exploration, obs, key, period: float):
+def act(cfg: DeterministicConfig, nets: Nets, state: AgentState, explore: Exploration, obs, key, period: float):
     """The actor's action plus OU noise (Euler-Maruyama at the control period ``period``, as the MathWorks example)
     or Gaussian noise, clipped to [-1, 1]."""
     a = nets.actor.apply(state.actor, obs[None, :])[0]
     eps = jax.random.normal(key, (1,), jnp.float32)
-    if cfg.own.noise == "ou":
-        noise = explore.noise + cfg.own.ou_theta * (0.0 - explore.noise) * period \
+    if cfg.noise == "ou":
+        noise = explore.noise + cfg.ou_theta * (0.0 - explore.noise) * period \
             + explore.sigma * math.sqrt(period) * eps[0]
         kick = noise
     else:
         noise = explore.noise
         kick = explore.sigma * eps[0]
     action = jnp.clip(a + kick, -1.0, 1.0).astype(jnp.float32)
-    return action, Exploration(noise, explore.sigma * (1.0 - cfg.own.sigma_decay))
+    return action, Exploration(noise, explore.sigma * (1.0 - cfg.sigma_decay))
 
 
-def critic_target(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
+def critic_target(cfg: DeterministicConfig, nets: Nets, state: AgentState, batch: Transitions, key):
     """y = r + gamma (1 - terminal) min_i Q'_i(s', a'), a' = clip(mu'(s') + eps, -1, 1), with
     eps ~ clip(N(0, sigma~), -c, c) under target smoothing and eps = 0 otherwise (Eqs. 14, 18, 19)."""
     next_action = nets.actor.apply(state.actor_target, batch.next_obs)
-    if cfg.own.target_smoothing:
-        eps = jnp.clip(cfg.own.smoothing_sigma * jax.random.normal(key, next_action.shape, jnp.float32),
-                       -cfg.own.smoothing_clip, cfg.own.smoothing_clip)
+    if cfg.target_smoothing:
+        eps = jnp.clip(cfg.smoothing_sigma * jax.random.normal(key, next_action.shape, jnp.float32),
+                       -cfg.smoothing_clip, cfg.smoothing_clip)
         next_action = jnp.clip(next_action + eps, -1.0, 1.0)
     return td_target(cfg, batch, jnp.min(q_values(nets.critic, state.critic_target, batch.next_obs, next_action),
                                          axis=0))
 
 
-def critic_step(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
+def critic_step(cfg: DeterministicConfig, nets: Nets, state: AgentState, batch: Transitions, key):
     """The critics' step towards :func:`critic_target`: (state, critic loss, Q before the step)."""
     y = jax.lax.stop_gradient(critic_target(cfg, nets, state, batch, key))
     critic, critic_opt, loss, q = regress_critics(cfg, nets.critic, state.critic, state.critic_opt, batch.obs,
@@ -136,7 +135,7 @@ def target_step(cfg: AgentConfig, state: AgentState, due) -> AgentState:
                           critic_target=soft_update_where(due, state.critic_target, state.critic, cfg.tau))
 
 
-def update(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, key):
+def update(cfg: DDPGConfig, nets: Nets, state: AgentState, batch: Transitions, key):
     """One gradient update of the critic(s) and the actor, then the soft target update (every
     ``target_update_every`` updates).
 
@@ -145,7 +144,7 @@ def update(cfg: AgentConfig, nets: Nets, state: AgentState, batch: Transitions, 
     state, c_loss, q = critic_step(cfg, nets, state, batch, key)
     state, a_loss = actor_step(cfg, nets, state, batch)
     state = state._replace(updates=state.updates + 1)
-    state = target_step(cfg, state, (state.updates % cfg.own.target_update_every) == 0)
+    state = target_step(cfg, state, (state.updates % cfg.target_update_every) == 0)
     return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
 

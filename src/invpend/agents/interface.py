@@ -22,11 +22,11 @@ class Agent(NamedTuple):
     gives, ``state`` its learnable state (a pytree with an ``updates`` counter), ``explore`` the state of its
     exploration (a pytree, possibly empty), ``obs`` one observation."""
 
-    networks: Callable[[AgentConfig, float], Any]
+    networks: Callable[..., Any]
     """``(cfg, force_limit) -> nets``: its flax modules; the force limit scales a critic that takes newtons."""
-    init: Callable[[AgentConfig, Any], Any]
+    init: Callable[..., Any]
     """``(cfg, key) -> state``."""
-    exploration: Callable[[AgentConfig, float], Any]
+    exploration: Callable[..., Any]
     """``(cfg, force_limit) -> explore`` at the start of a run."""
     episode_start: Callable[[Any], Any]
     """``explore -> explore`` at the start of each episode (an OU process restarts at zero)."""

@@ -60,20 +60,20 @@ class ModelState(NamedTuple):
 
 
 def _network(cfg: AgentConfig) -> Dynamics:
-    return Dynamics(tuple(cfg.model.model_hidden))
+    return Dynamics(tuple(cfg.model_hidden))
 
 
 def _optimiser(cfg: AgentConfig) -> optax.GradientTransformation:
-    return optax.adam(cfg.model.model_lr)
+    return optax.adam(cfg.model_lr)
 
 
 def init(cfg: AgentConfig, key) -> ModelState | tuple:
     """The ensemble's starting state; an empty tuple without a model (``model_ensemble = 0``)."""
-    if not cfg.model.model_ensemble:
+    if not cfg.model_ensemble:
         return ()
     net = _network(cfg)
     obs, action = jnp.zeros((1, cfg.obs_dim), jnp.float32), jnp.zeros((1, 1), jnp.float32)
-    params = jax.vmap(lambda k: net.init(k, obs, action))(jax.random.split(key, cfg.model.model_ensemble))
+    params = jax.vmap(lambda k: net.init(k, obs, action))(jax.random.split(key, cfg.model_ensemble))
     inputs = jnp.stack([jnp.zeros(cfg.obs_dim + 1, jnp.float32), jnp.ones(cfg.obs_dim + 1, jnp.float32)])
     return ModelState(params, _optimiser(cfg).init(params), inputs, jnp.ones(OBS_DIM, jnp.float32), jnp.int32(0))
 
@@ -108,7 +108,7 @@ def fit(cfg: AgentConfig, state: ModelState, replay: Replay, key):
     :return: (state, the mean of the squared errors before the step)
     """
     net = _network(cfg)
-    keys = jax.random.split(key, cfg.model.model_ensemble)
+    keys = jax.random.split(key, cfg.model_ensemble)
     batches = jax.vmap(lambda k: replay_sample(replay, k, cfg.minibatch))(keys)
     target = batches.next_obs[..., :OBS_DIM] - batches.obs[..., :OBS_DIM]
     x = jnp.concatenate([batches.obs, batches.action], axis=-1)
@@ -144,16 +144,16 @@ def imagine(cfg: AgentConfig, state: ModelState, act: Callable, judge: Callable,
     def one(o, k):
         k_act, k_member = jax.random.split(k)
         action = act(o, k_act)
-        member = jax.random.randint(k_member, (n,), 0, cfg.model.model_ensemble)
+        member = jax.random.randint(k_member, (n,), 0, cfg.model_ensemble)
         nxt = jnp.take_along_axis(predict(cfg, state, o, action), member[None, :, None], axis=0)[0]
         reward, terminated = judge(nxt, action)
         tr = Transitions(o, action, reward.astype(jnp.float32), nxt, terminated.astype(jnp.float32))
         return nxt, tr
 
-    _, steps = jax.lax.scan(one, obs, jax.random.split(k_roll, cfg.model.model_horizon))
+    _, steps = jax.lax.scan(one, obs, jax.random.split(k_roll, cfg.model_horizon))
     # a rollout that left the track ends there: its transition is the one that left, whatever depth was drawn
     ended = jnp.cumsum(steps.terminal, axis=0) - steps.terminal  # terminations before each step
     alive = jnp.sum(ended == 0, axis=0)  # steps up to and including the first that left
-    depth = jnp.minimum(jax.random.randint(k_depth, (n,), 0, cfg.model.model_horizon), alive - 1)
+    depth = jnp.minimum(jax.random.randint(k_depth, (n,), 0, cfg.model_horizon), alive - 1)
     return jax.tree_util.tree_map(lambda a: jnp.take_along_axis(
         a, depth.reshape((1, n) + (1,) * (a.ndim - 2)), axis=0)[0], steps)

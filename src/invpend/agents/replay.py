@@ -227,29 +227,29 @@ def pools_sample(p: SmallPools, key, n: int) -> Transitions:
 
 def init_replay(cfg: AgentConfig) -> Replay:
     """The main pool of ``cfg``'s capacity (with episode ends for n-step returns)."""
-    return replay_init(cfg.replay_capacity, cfg.obs_dim, ends=cfg.returns.n_step > 1)
+    return replay_init(cfg.replay_capacity, cfg.obs_dim, ends=cfg.n_step > 1)
 
 
 def init_pools(cfg: AgentConfig, episode_steps: int) -> SmallPools:
     """The small pools of ``cfg`` (a token pool without ``small_pool``: the state's shape stays uniform)."""
-    slot = -(-episode_steps // cfg.pool.pool_splits)
-    if not cfg.pool.small_pool:
+    slot = -(-episode_steps // cfg.pool_splits)
+    if not cfg.small_pool:
         return pools_init(slot, slot, 1, cfg.obs_dim)
-    return pools_init(cfg.pool.pool_capacity, slot, cfg.pool.pool_history, cfg.obs_dim)
+    return pools_init(cfg.pool_capacity, slot, cfg.pool_history, cfg.obs_dim)
 
 
 def sample_minibatch(cfg: AgentConfig, replay: Replay, pools: SmallPools | None, key) -> Transitions:
     """A minibatch from the main pool, with ``pool_draws`` of it from the effective pool once that
     holds at least a minibatch."""
     k_main, k_pool = jax.random.split(key)
-    if cfg.returns.n_step > 1:
-        main = replay_sample_n_step(replay, k_main, cfg.minibatch, cfg.returns.n_step, cfg.discount)
+    if cfg.n_step > 1:
+        main = replay_sample_n_step(replay, k_main, cfg.minibatch, cfg.n_step, cfg.discount)
     else:
         main = replay_sample(replay, k_main, cfg.minibatch)
     if cfg.pool_draws == 0 or pools is None:
         return main
     extra = pools_sample(pools, k_pool, cfg.pool_draws)
-    if cfg.returns.n_step > 1:
+    if cfg.n_step > 1:
         extra = extra._replace(horizon=jnp.ones(cfg.pool_draws, jnp.int32))
     ready = pools_size(pools) >= cfg.minibatch
     keep = cfg.minibatch - cfg.pool_draws

@@ -23,10 +23,9 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig
+from invpend.agents.config import SACConfig
 from invpend.agents.interface import Agent
 from invpend.agents.networks import POLICY_OUTPUT, Critic, GaussianActor
-from invpend.agents.own import SACConfig
 from invpend.agents.replay import Transitions
 
 __all__ = ["AGENT", "SACConfig", "SACState", "networks", "update"]
@@ -40,7 +39,7 @@ class Nets(NamedTuple):
     critic: Critic
 
 
-def networks(cfg: AgentConfig, force_limit: float | None = None) -> Nets:
+def networks(cfg: SACConfig, force_limit: float | None = None) -> Nets:
     return Nets(GaussianActor(tuple(cfg.hidden), cfg.init), critic_network(cfg, force_limit))
 
 
@@ -55,16 +54,16 @@ class SACState(NamedTuple):
     updates: jax.Array
 
 
-def _alpha_optimiser(cfg: AgentConfig):
+def _alpha_optimiser(cfg: SACConfig):
     return optax.adam(cfg.actor_lr)
 
 
-def init(cfg: AgentConfig, key) -> SACState:
+def init(cfg: SACConfig, key) -> SACState:
     nets = networks(cfg, 1.0)
     k_actor, k_critic = jax.random.split(key)
     actor = nets.actor.init(k_actor, jnp.zeros((1, cfg.obs_dim), jnp.float32))
     critic = init_critics(cfg, nets.critic, k_critic)
-    log_alpha = jnp.log(jnp.float32(cfg.own.entropy_coefficient))
+    log_alpha = jnp.log(jnp.float32(cfg.entropy_coefficient))
     return SACState(actor, critic, critic, log_alpha, optimiser(cfg, cfg.actor_lr).init(actor),
                     optimiser(cfg, cfg.critic_lr, stacked=True).init(critic), _alpha_optimiser(cfg).init(log_alpha),
                     jnp.int32(0))
@@ -83,7 +82,7 @@ def sample(nets: Nets, actor_params, obs, key):
     return action, log_prob
 
 
-def act(cfg: AgentConfig, nets: Nets, state: SACState, explore, obs, key, period: float):
+def act(cfg: SACConfig, nets: Nets, state: SACState, explore, obs, key, period: float):
     action, _ = sample(nets, state.actor, obs[None, :], key)
     return action[0], explore
 
@@ -97,7 +96,7 @@ def policy(state: SACState) -> dict:
     return {"params": params}
 
 
-def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, key):
+def update(cfg: SACConfig, nets: Nets, state: SACState, batch: Transitions, key):
     """One update of the critics, then the actor, then alpha, then the critics' soft targets.
 
     :return: (new state, metrics dict with critic_loss, actor_loss, q_mean and alpha, the entropy temperature
@@ -120,13 +119,13 @@ def update(cfg: AgentConfig, nets: Nets, state: SACState, batch: Transitions, ke
     updates, actor_opt = optimiser(cfg, cfg.actor_lr).update(grads, state.actor_opt, state.actor)
     actor = optax.apply_updates(state.actor, updates)
 
-    entropy_gap = jax.lax.stop_gradient(log_prob + cfg.own.target_entropy)
+    entropy_gap = jax.lax.stop_gradient(log_prob + cfg.target_entropy)
     alpha_grad = jax.grad(lambda la: -jnp.mean(la * entropy_gap))(state.log_alpha)
     alpha_updates, alpha_opt = _alpha_optimiser(cfg).update(alpha_grad, state.alpha_opt, state.log_alpha)
     log_alpha = optax.apply_updates(state.log_alpha, alpha_updates)
 
     n = state.updates + 1
-    target = soft_update_where((n % cfg.own.target_update_every) == 0, state.critic_target, critic, cfg.tau)
+    target = soft_update_where((n % cfg.target_update_every) == 0, state.critic_target, critic, cfg.tau)
     new = SACState(actor, critic, target, log_alpha, actor_opt, critic_opt, alpha_opt, n)
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q), "alpha": alpha}
 

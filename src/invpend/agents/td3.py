@@ -10,14 +10,13 @@ from __future__ import annotations
 
 from invpend._jax import jax, jnp
 from invpend.agents import ddpg
-from invpend.agents.config import AgentConfig
-from invpend.agents.own import TD3Config
+from invpend.agents.config import TD3Config
 from invpend.agents.replay import Transitions
 
 __all__ = ["AGENT", "TD3Config", "update"]
 
 
-def update(cfg: AgentConfig, nets: ddpg.Nets, state: ddpg.AgentState, batch: Transitions, key):
+def update(cfg: TD3Config, nets: ddpg.Nets, state: ddpg.AgentState, batch: Transitions, key):
     """One critic update; every ``policy_delay``-th also updates the actor and then both targets.
 
     :return: (new state, metrics dict with critic_loss, actor_loss (0 when the actor waits), q_mean)
@@ -32,7 +31,7 @@ def update(cfg: AgentConfig, nets: ddpg.Nets, state: ddpg.AgentState, batch: Tra
     def wait(s):
         return s, jnp.float32(0.0)
 
-    state, a_loss = jax.lax.cond(state.updates % cfg.own.policy_delay == 0, delayed, wait, state)
+    state, a_loss = jax.lax.cond(state.updates % cfg.policy_delay == 0, delayed, wait, state)
     return state, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": jnp.mean(q)}
 
 

@@ -1,6 +1,7 @@
 """Ctrl-C heard wherever it comes: a SIGINT that lands while the garbage collector runs a callback (JAX registers
-one, which runs often while JAX imports) raises its KeyboardInterrupt inside the callback, where Python prints
-"Exception ignored" and carries on; a command pressed to stop in its first seconds would then run to its end."""
+one, which runs often while JAX imports), a weak reference's callback or a ``__del__`` raises its KeyboardInterrupt
+where Python prints "Exception ignored" and carries on; a command pressed to stop in its first seconds would then run
+to its end."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import gc
 import os
 import signal
 import threading
+import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
@@ -15,20 +17,24 @@ from types import FrameType
 __all__ = ["REDELIVERY", "heard_interrupts"]
 
 REDELIVERY = 0.02
-"""Seconds after which a SIGINT that landed in a garbage collector's callback is delivered again, outside it."""
+"""Seconds after which a SIGINT that landed where Python swallows exceptions is delivered again, outside it."""
 
 
-def _in_gc_callback(frame: FrameType | None) -> bool:
+def _swallowed_in(frame: FrameType | None) -> bool:
+    """Whether an exception raised in ``frame`` would be swallowed: it runs inside a garbage collector's callback,
+    a ``__del__`` or a weak reference's callback (the standard library's, in ``weakref``; delivering again where it
+    was ordinary code there costs one redelivery)."""
     codes = {getattr(callback, "__code__", None) for callback in gc.callbacks}
     while frame is not None:
-        if frame.f_code in codes:
+        code = frame.f_code
+        if code in codes or code.co_name == "__del__" or code.co_filename == weakref.__file__:
             return True
         frame = frame.f_back
     return False
 
 
 def _interrupt(signum: int, frame: FrameType | None) -> None:
-    if _in_gc_callback(frame):  # raised here it would be swallowed: send it again once the callback is done
+    if _swallowed_in(frame):  # raised here it would be swallowed: send it again once the callback is done
         threading.Timer(REDELIVERY, os.kill, (os.getpid(), signum)).start()
         return
     raise KeyboardInterrupt

@@ -593,8 +593,7 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     logs = _checked_logs(logs, facts, guess, known, command_gain, command_limit, progress)
     say = progress or (lambda line: None)
     facts, simulated_facts = _limited(facts, command_gain, command_limit)
-    parts, held = _fitted_and_held_out(logs)
-    period = logs[-1].period
+    (parts, held), period = _fitted_and_held_out(logs), logs[-1].period
     say("the first guess: the log's equations of motion regressed on its smoothed derivatives")
     bounds = fit_bounds(facts.force_limit, problem_period(period))
     regression, first, guess = _first_guess(parts, facts, guess, known, command_gain, bounds)
@@ -603,8 +602,8 @@ def identify(logs: RigLog | list[RigLog], facts: PlantParams = PlantParams(), gu
     segment = segment_seconds(parts, guess)
     problem, v, out, sigma = _fit_and_refit(parts, simulated_facts, _noise_floor(facts), z0, bounds, free, segment,
                                             say)
-    z = v[:len(PARAMETERS)]
-    values, (gain, offset, delay), intervals, identified = _found(z, out, problem, known, command_gain, free, bounds)
+    values, (gain, offset, delay), intervals, identified = _found(v[:len(PARAMETERS)], out, problem, known,
+                                                                  command_gain, free, bounds)
     plant = with_command_limit(facts.replace(**values), gain, command_limit)
     prior = guess.replace(**{k: getattr(facts, k) for k in known})
     # both at the fit's force limit, which they do not reach, so that the held-out part runs the fit's programs

@@ -10,7 +10,7 @@ from typing import Any
 
 import tomli_w
 
-from invpend.agents import AGENTS, IMPROVEMENTS, hyperparameters, registration
+from invpend.agents import AGENTS, IMPROVEMENTS, registration
 from invpend.agents.config import (
     SECTIONS as AGENT_SECTIONS,
 )
@@ -19,6 +19,7 @@ from invpend.agents.config import (
     AgentConfig,
     applies,
     default_of,
+    hyperparameters,
     other_agents_names,
     own_table,
 )

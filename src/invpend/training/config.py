@@ -133,8 +133,9 @@ class TrainConfig:
     """The rig file (``invpend identify``'s) the plant and its drawn ranges came from, '' for none: a record of
     where ``plant`` came from, which it holds."""
     agent_config: AgentConfig = AgentConfig()
-    """The agent's hyperparameters, the shared ones and its own (:meth:`AgentConfig.for_agent` gives an agent's
-    defaults); without its own (``own`` None), its own dataclass's defaults."""
+    """The agent's hyperparameters, its dataclass (:meth:`AgentConfig.for_agent` gives an agent's defaults); given
+    as another agent's or as the shared ones alone (``AgentConfig()``), the names the agent reads carry over and its
+    dataclass's defaults fill the rest."""
     task: TaskConfig = TaskConfig()
     """Reward weights and episode length."""
     plant: PlantParams = PlantParams()
@@ -145,7 +146,7 @@ class TrainConfig:
             if not isinstance(getattr(self, name), kind):
                 raise InvalidValue(f"{name} must be a {kind.__name__}, got "
                                    f"{shown(getattr(self, name))}")
-        # the agent's own hyperparameters: its defaults where none are given, another agent's carried over by name
+        # the agent's dataclass: from the shared hyperparameters alone or another agent's, the names it reads carried
         object.__setattr__(self, "agent_config", with_own(self.agent, self.agent_config))
         object.__setattr__(self, "stop", LEGACY_STOP.get(self.stop, self.stop))
         if self.stop not in STOP_RULES:

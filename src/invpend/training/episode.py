@@ -256,7 +256,7 @@ def make_update(cfg: TrainConfig, nets):
     gradient update from its own minibatch, part of it imagined where the run has a learned model."""
     ac = cfg.agent_config
     agent_fns = agents.get(cfg.agent)
-    imagined = int(round(ac.model.model_fraction * ac.minibatch)) if ac.model.model_ensemble else 0
+    imagined = int(round(ac.model_fraction * ac.minibatch)) if ac.model_ensemble else 0
     judge = imagined_verdict(cfg)
 
     def with_imagined(batch, agent, model, explore, key):
@@ -291,7 +291,7 @@ def make_learning(cfg: TrainConfig, nets):
 
     def learn(agent, model, explore, replay, pools, k_batch, k_update):
         model_ok = jnp.bool_(True)
-        if ac.model.model_ensemble:
+        if ac.model_ensemble:
             model, loss = dynamics.fit(ac, model, replay, jax.random.fold_in(k_update, 1))
             model_ok = jnp.isfinite(loss)
         if ac.updates_per_step == 1:
@@ -385,7 +385,7 @@ def make_act(cfg: TrainConfig, nets, warmup=None):
 
 def store(cfg: TrainConfig, replay: Replay, tr: Transitions, t) -> Replay:
     """The main pool with the step's transition; with n-step returns, marked where its episode ends."""
-    if cfg.agent_config.returns.n_step > 1:
+    if cfg.agent_config.n_step > 1:
         ends = (tr.terminal.astype(bool) | (t + 1 >= cfg.episode_steps)).astype(jnp.float32)
         return replay_add(replay, tr._replace(last=ends))
     return replay_add(replay, tr)
@@ -519,8 +519,8 @@ def make_episode_end(cfg: TrainConfig):
 
     def finish(end: EpisodeLoop, q0):
         carry = end.carry
-        if ac.pool.small_pool:
-            pools, _ = pools_settle(carry.pools, end.episode, end.t, ac.pool.pool_splits)
+        if ac.small_pool:
+            pools, _ = pools_settle(carry.pools, end.episode, end.t, ac.pool_splits)
             carry = carry._replace(pools=pools)
         stats = EpisodeStats(
             reward=end.reward, length=end.t, q0=q0, finite=end.finite & jnp.isfinite(q0),
