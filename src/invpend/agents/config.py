@@ -329,8 +329,8 @@ def _names(cls) -> frozenset:
 
 def _declared(cls) -> list[str]:
     """The fields ``cls`` itself declares (not those of the classes it is made of), in their order."""
-    return [name for name in vars(cls).get("__annotations__", {}) if name in cls.__dataclass_fields__
-            and not name.isupper()]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    return [name for name in vars(cls).get("__annotations__", {}) if name in fields]
 
 
 SECTIONS = {"pool": SmallPool, "returns": NStepReturns, "model": LearnedModel}
