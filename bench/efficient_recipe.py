@@ -112,9 +112,9 @@ def main() -> None:
     sweep = run_sweep(jobs, Path(args.out), workers=args.workers, replace_mismatched=True)
     budget = args.max_episodes
     print(f"\n{args.seeds} seeds a variant, budget {budget} episodes (unsolved counted at the budget)\n")
-    print("| variant | solved | episodes to success, per seed | median [95% CI] | IQM [95% CI] | steps, median | "
-          f"wall s to success, median [95% CI] |{f' P(fewer than {args.against}) |' if args.against else ''}")
-    print("| --- | --- | --- | --- | --- | --- | --- |" + (" --- |" if args.against else ""))
+    print(harness.head("variant", "solved", "episodes to success, per seed", "median [95% CI]", "IQM [95% CI]",
+                       "steps, median", "wall s to success, median [95% CI]",
+                       *([f"P(fewer than {args.against})"] if args.against else [])))
 
     def episodes(name):
         return [r["episodes_to_success"] for r in sorted((r for r in sweep.rows if r["cell"] == name),

@@ -72,13 +72,13 @@ def main() -> None:
         if name not in RIG:
             ap.error(f"--rig {item}: choose from {', '.join(RIG)}")
         rig[name] = float(value)
-    print("| open loop, 2 s of random forces | max state deviation |\n| --- | ---: |")
+    print(harness.head("open loop, 2 s of random forces", "max state deviation:"))
     for name, kw in {"nominal": {}, "point-mass pole": {"pole_inertia": "point"},
                      "frictions": {"cart_friction": 0.3, "pivot_friction": 0.005},
                      "actuator lag 30 ms": {"actuator_lag": 0.03}}.items():
         print(f"| {name} | {open_loop(kw):.2e} |")
-    print("\n| controller | effect | held: invpend | held: MuJoCo | settled max abs theta: invpend | MuJoCo |")
-    print("| --- | --- | --- | --- | ---: | ---: |")
+    print("\n" + harness.head("controller", "effect", "held: invpend", "held: MuJoCo",
+                              "settled max abs theta: invpend:", "MuJoCo:"))
     controllers = args.controller or ["lqr", "energy-lqr"]
     held = {}
     for controller in controllers:
@@ -86,8 +86,8 @@ def main() -> None:
             ours, ours_theta, theirs, theirs_theta = closed_loop(controller, kw)
             print(f"| {controller} | {name} | {ours} | {theirs} | {ours_theta:.4f} | {theirs_theta:.4f} |")
             held[controller, name] = (ours, theirs)
-    print("\n| controller | effects alone held in both engines | all together: invpend | MuJoCo |")
-    print("| --- | ---: | --- | --- |")
+    print("\n" + harness.head("controller", "effects alone held in both engines:", "all together: invpend",
+                              "MuJoCo"))
     alone = [n for n in effects(rig) if n not in ("none", "all together")]
     for controller in controllers:
         both = sum(all(held[controller, n]) for n in alone)

@@ -71,9 +71,8 @@ def main() -> None:
     held = {(r, e): 0 for r in args.rest_energy for e in args.engines}
     ups: dict = {key: [] for key in held}
     designed = dict.fromkeys(args.rest_energy, 0)
-    print("| rig | M | m | l | rail | " + " | ".join(f"{r:g} {e}" for r in args.rest_energy for e in args.engines)
-          + " |")
-    print("| ---: | ---: | ---: | ---: | ---: | " + " | ".join("---" for _ in held) + " |")
+    print(harness.head("rig:", "M:", "m:", "l:", "rail:",
+                       *(f"{r:g} {e}" for r in args.rest_energy for e in args.engines)))
     for i, (true, model) in enumerate(pairs):
         cells = []
         for rest in args.rest_energy:

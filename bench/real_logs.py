@@ -124,9 +124,9 @@ def measured(args: list[str], env: dict) -> tuple[float, float, subprocess.Compl
 def closed_loop(work: Path, env: dict) -> None:
     """The closed-loop logs' table (the module's docstring)."""
     truth = {"pole_half_length": 0.33, "pole_mass": 0.23, "cart_mass": 0.94}
-    print("\n| closed-loop log (MuJoCo) | rows | segments | wall s (1 core) | peak MB | pole length | pole mass | "
-          "cart mass | held-out θ rms (rad) at the horizon | first guess's | horizon (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("\n" + harness.head("closed-loop log (MuJoCo)", "rows", "segments", "wall s (1 core)", "peak MB",
+                              "pole length", "pole mass", "cart mass", "held-out θ rms (rad) at the horizon",
+                              "first guess's", "horizon (s)"))
     cases = {"lqr": ("LQR balancing, 1 kHz, volts", ["--command-unit", "V", "--command-limit", "5", "--set",
                                                      "cart_mass=0.94"]),
              "swing": ("energy swing-up, 21 ms, duty", ["--command-unit", "duty", "--command-gain", "10"])}
@@ -152,8 +152,7 @@ def long_logs(log: Path, work: Path, env: dict) -> None:
     """The long logs' time and memory (the module's docstring)."""
     million = work / "million.csv"
     one_core(["-c", MILLION, str(million)], env)
-    print("\n| long log | rows | wall s (1 core) | peak MB | segments |")
-    print("|---|---|---|---|---|")
+    print("\n" + harness.head("long log", "rows", "wall s (1 core)", "peak MB", "segments"))
     for label, path, flags in (("the shared log, whole (136 s at 20 ms)", log,
                                 [*DUTY, *(a for f in FACTS + WAYS["pole weighed"]
                                                             for a in ("--set", f))]),
