@@ -8,7 +8,8 @@ and on the command line alike; a name the agent does not read is refused with on
 The agents' dataclasses (:class:`DDPGConfig` for DDPG and the improved DDPG, :class:`TD3Config`, :class:`SACConfig`)
 are named by their registrations (:data:`invpend.agents.AGENTS`; :func:`hyperparameters`) and re-exported by the
 agents' modules. They live here, below the agents' modules, so that a configuration is built and checked without
-importing an agent (or JAX); the import-linter contract in ``pyproject.toml`` keeps that order.
+importing an agent (or JAX); the import-linter contract in ``pyproject.toml`` keeps that order. :func:`check_fields`
+is the one check of every one of them, over the ranges each class declares (``RANGES``, ``CHOICES``).
 """
 
 from __future__ import annotations
@@ -18,22 +19,56 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import numpy as np
+
 from invpend.agents import AGENTS, IMPROVEMENTS, registration
-from invpend.agents.checks import (
-    MAX_TRANSITIONS,
-    MAX_WIDTH,
-    check_fields,
-    non_negative,
-    positive,
-    whole_at_least,
-    whole_in,
-)
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole, shown
 
 __all__ = ["SECTIONS", "SHARED", "AgentConfig", "CriticsConfig", "DDPGConfig", "DeterministicConfig", "LearnedModel",
-           "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies", "check_applies", "default_of",
-           "hanging_value", "hyperparameters", "other_agents_names", "own_table", "with_own"]
+           "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies", "check_applies", "check_fields",
+           "default_of", "hanging_value", "hyperparameters", "non_negative", "other_agents_names", "own_table",
+           "positive", "whole_at_least", "whole_in", "with_own"]
+
+
+def positive(v):
+    return v > 0
+
+
+def non_negative(v):
+    return v >= 0
+
+
+MAX_TRANSITIONS = 10_000_000
+"""The most transitions a pool holds: about 0.6 GB of float32 for the paper's observation; more asks for memory a
+laptop has not."""
+MAX_WIDTH = 4096
+"""The widest hidden layer a network takes."""
+
+
+def whole_in(low: int, high: int) -> tuple:
+    """A range for :func:`check_fields`: a whole number (not a bool) from ``low`` to ``high``, and its words."""
+    return (lambda v: is_whole(v, low, high), f"a whole number from {low} to {high:,}")
+
+
+def whole_at_least(low: int):
+    """A predicate for :func:`check_fields`: a whole number (not a bool) >= ``low``."""
+    return lambda v: is_whole(v, low)
+
+
+def check_fields(obj, ranges: dict, choices: dict | None = None) -> None:
+    """:class:`~invpend.errors.InvalidValue` naming the first field of ``obj`` outside its range (``ranges``: name ->
+    (predicate, its words)) or not one of its ``choices``: the one check of every hyperparameter dataclass."""
+    for f in dataclasses.fields(obj):  # numpy's numbers stand for Python's (a config file writes Python's)
+        value = getattr(obj, f.name)
+        if isinstance(value, (np.integer, np.floating)) and not isinstance(value, np.bool_):
+            object.__setattr__(obj, f.name, value.item())
+    for name, (ok, rule) in ranges.items():
+        if not ok(getattr(obj, name)):
+            raise InvalidValue(f"{name} must be {rule}, got {getattr(obj, name)!r}")
+    for name, options in (choices or {}).items():
+        if getattr(obj, name) not in options:
+            raise InvalidValue(f"{name} must be one of {', '.join(map(repr, options))}, got {getattr(obj, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -91,11 +126,6 @@ class LearnedModel:
                               "model_fraction": (lambda v: 0 <= v <= 1, "in [0, 1]"),
                               "model_horizon": whole_in(1, 100)}
 
-    def _check(self) -> None:
-        if not (isinstance(self.model_hidden, tuple) and 1 <= len(self.model_hidden) <= 8
-                and all(is_whole(w, 1, MAX_WIDTH) for w in self.model_hidden)):
-            raise InvalidValue(f"model_hidden must be 1 to 8 whole numbers from 1 to {MAX_WIDTH}, got "
-                               f"{shown(self.model_hidden)}")
 
 
 @dataclass(frozen=True)
@@ -182,7 +212,10 @@ class AgentConfig(SmallPool, NStepReturns, LearnedModel):
         layers = [c for c in reversed(type(self).__mro__) if dataclasses.is_dataclass(c)]
         check_fields(self, {k: v for c in layers for k, v in vars(c).get("RANGES", {}).items()},
                      {k: v for c in layers for k, v in vars(c).get("CHOICES", {}).items()})
-        LearnedModel._check(self)
+        if not (isinstance(self.model_hidden, tuple) and 1 <= len(self.model_hidden) <= 8
+                and all(is_whole(w, 1, MAX_WIDTH) for w in self.model_hidden)):
+            raise InvalidValue(f"model_hidden must be 1 to 8 whole numbers from 1 to {MAX_WIDTH}, got "
+                               f"{shown(self.model_hidden)}")
         if not (isinstance(self.hidden, tuple) and len(self.hidden) == 2
                 and all(is_whole(w, 1, MAX_WIDTH) for w in self.hidden)):
             raise InvalidValue(f"hidden must be two whole numbers from 1 to {MAX_WIDTH} (the actor's and critics' two "
