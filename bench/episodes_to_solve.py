@@ -50,7 +50,7 @@ def invpend_runs(agent, preset, seeds, max_episodes, out):
     from invpend.training.config import TrainConfig
     from invpend.training.presets import apply_preset
 
-    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent),
+    cfg = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent(agent),
                                    max_episodes=max_episodes, checkpoint_every=50), preset)
     folder = out / f"{agent}-{preset}"
     resume = folder.exists()

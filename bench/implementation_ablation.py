@@ -53,7 +53,7 @@ def main():
     for cell in harness.names(args.rows):
         _, changes = ROWS[cell]
         # The same configuration as bench/episodes_to_solve.py's runs, so that its folders are reused.
-        base = apply_preset(TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"),
+        base = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent("ddpg"),
                                         max_episodes=args.max_episodes, checkpoint_every=50), "paper")
         cfg = base.replace(agent_config=base.agent_config.replace(**changes))
         jobs += [Job(cell, tuple(changes.items()), s, cfg.replace(seed=s)) for s in harness.seeds(args)]

@@ -40,7 +40,7 @@ def main():
         policy = load_policy(args.policy)
     else:
         folder = tempfile.mkdtemp()
-        cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"))
+        cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"))
         save_policy(folder, "ddpg", 15.0, jax.device_get(init_carry(cfg).agent.actor))
         policy = load_policy(folder)
     side = int(round(args.points ** 0.5))

@@ -57,7 +57,7 @@ def _episode_rate(agent: str, episodes: int, **options) -> float:
     from invpend.training.config import TrainConfig
     from invpend.training.episode import init_carry, make_episode_fn
 
-    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9))
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent(agent), plant=PlantParams(track_limit=1e9))
     fn = jax.jit(make_episode_fn(cfg, **options))
     carry = init_carry(cfg)
     carry, stats = fn(carry)  # compile, and fill the pool past learning_starts
@@ -80,7 +80,7 @@ def paper_preset_steps_per_second(agent: str, episodes: int = 150) -> float:
     from invpend.runs.runner import train
     from invpend.training.config import TrainConfig
 
-    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), max_episodes=episodes, stop="none",
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent(agent), max_episodes=episodes, stop="none",
                       checkpoint_every=episodes)
     marks = []
     train(cfg, tempfile.mkdtemp(), callback=lambda row: marks.append((time.perf_counter(), row["steps"])))

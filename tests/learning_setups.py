@@ -59,7 +59,7 @@ class Setup:
 
 
 def _preset(preset: str, agent: str, seed: int, max_episodes: int, **fields) -> TrainConfig:
-    return apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), seed=seed,
+    return apply_preset(TrainConfig(agent_config=AgentConfig.for_agent(agent), seed=seed,
                                     max_episodes=max_episodes, checkpoint_every=100, **fields), preset)
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from invpend import agents
 from invpend.agents import AGENTS, sac, td3
-from invpend.agents.config import SECTIONS, AgentConfig, check_applies
+from invpend.agents.config import SECTIONS, AgentConfig
 from invpend.agents.interface import policy_network
 from invpend.agents.replay import Transitions
 from invpend.errors import InvalidValue
@@ -130,7 +130,7 @@ def test_registered_defaults():
 ])
 def test_a_setting_the_agent_does_not_read_is_refused(agent, changes, needle):
     with pytest.raises(InvalidValue, match=needle):
-        check_applies(agent, AgentConfig.for_agent(agent, **changes))
+        AgentConfig.for_agent(agent, **changes)
 
 
 @pytest.mark.parametrize("agent, bad", [("ddpg", {"updates_per_step": 0}), ("td3", {"policy_delay": 1.5}),
@@ -169,7 +169,7 @@ def test_every_preset_applies_to_every_agent(name):
     from invpend.training.config import TrainConfig
     from invpend.training.presets import PRESETS, apply_preset, efficient_changes, identify
 
-    base = TrainConfig(agent=name, agent_config=AgentConfig.for_agent(name))
+    base = TrainConfig(agent_config=AgentConfig.for_agent(name))
     for preset in PRESETS:
         cfg = apply_preset(base, preset)  # a preset sets only what the agent reads
         assert identify(cfg) == preset

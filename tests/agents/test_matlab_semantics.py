@@ -77,7 +77,7 @@ def test_critic_action_path_has_no_bias_and_takes_newtons():
 
 
 def test_paper_preset_has_matlab_semantics_and_fast_changes_four_values():
-    paper = apply_preset(TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg")), "paper")
+    paper = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent("ddpg")), "paper")
     ac = paper.agent_config
     assert (ac.grad_clip_method, ac.l2_regularisation, ac.init, ac.critic_action, ac.critic_action_bias) == (
         "per-parameter", 1e-4, "glorot", "newtons", False)

@@ -72,7 +72,8 @@ def test_the_model_learns_the_plant_from_the_pool():
 def test_the_imagined_reward_and_termination_are_the_tasks():
     obs, action, reward, next_obs, term = plant_transitions()
     assert 0 < term.sum() < len(term)  # both kinds are among them
-    r, t = imagined_verdict(TrainConfig(agent="sac"))(jnp.asarray(next_obs), jnp.asarray(action))
+    verdict = imagined_verdict(TrainConfig(agent_config=AgentConfig.for_agent("sac")))
+    r, t = verdict(jnp.asarray(next_obs), jnp.asarray(action))
     np.testing.assert_allclose(np.asarray(r), reward, rtol=1e-4, atol=1e-4)
     np.testing.assert_array_equal(np.asarray(t), term)
 
@@ -101,7 +102,7 @@ def test_an_imagined_rollout_keeps_the_transition_that_leaves_the_track():
 def test_a_run_with_a_model_fits_it_inside_the_compiled_episode():
     ac = AgentConfig.for_agent("sac", model_ensemble=2, model_hidden=(32, 32), minibatch=32, learning_starts=32,
                                replay_capacity=400, pool_capacity=400)
-    cfg = TrainConfig(agent="sac", seed=0, task=TaskConfig(duration=3), agent_config=ac)
+    cfg = TrainConfig(seed=0, task=TaskConfig(duration=3), agent_config=ac)
     first = init_carry(cfg)
     carry, stats = jax.jit(make_episode_fn(cfg))(first)
     assert bool(stats.finite) and int(stats.length) > 32

@@ -18,7 +18,7 @@ from invpend.training.config import TrainConfig
 from invpend.training.episode import init_carry
 
 K = 2
-CFG = TrainConfig(agent="improved-ddpg", seed=3, task=TaskConfig(duration=1.2),
+CFG = TrainConfig(seed=3, task=TaskConfig(duration=1.2),
                   agent_config=AgentConfig.for_agent("improved-ddpg", replay_capacity=5000, pool_capacity=600,
                                                      past_commands=K))
 

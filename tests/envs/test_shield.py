@@ -38,7 +38,7 @@ def random_episodes(track_guard: bool, episodes: int = 3):
     steps = 1250
     ac = AgentConfig.for_agent("sac", random_steps=episodes * steps, replay_capacity=episodes * steps,
                                learning_starts=episodes * steps)
-    cfg = TrainConfig(agent="sac", seed=0, task=TaskConfig(duration=steps * 0.02), agent_config=ac,
+    cfg = TrainConfig(seed=0, task=TaskConfig(duration=steps * 0.02), agent_config=ac,
                       track_guard=track_guard)
     episode = jax.jit(make_episode_fn(cfg))
     carry, lengths = init_carry(cfg), []

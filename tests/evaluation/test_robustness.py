@@ -32,7 +32,7 @@ def test_batched_closed_loop_is_the_step_by_step_one(name, start):
 
 
 def test_a_policy_runs_batched_like_the_numpy_controller(tmp_path):
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=3)
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"), seed=3)
     save_policy(tmp_path, "ddpg", 15.0, jax.device_get(init_carry(cfg).agent.actor))
     policy = load_policy(tmp_path)
     states = batched_closed_loop(policy, [{}], np.zeros(100), initial_state("hanging"))

@@ -35,7 +35,7 @@ FLAGS = ["-Wall", "-Wextra", "-std=c99", "-pedantic", "-Werror", "-O2"]
 @pytest.fixture(scope="module")
 def untrained(tmp_path_factory):
     """A run folder holding a (randomly initialised) actor, its configuration and the JAX actor."""
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7)
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"), seed=7)
     actor = init_carry(cfg).agent.actor
     run = tmp_path_factory.mktemp("untrained")
     save_policy(run, cfg.agent, cfg.plant.force_limit, jax.device_get(actor))
@@ -155,7 +155,7 @@ def test_bad_export_input_is_one_line_and_exit_2(untrained, tmp_path, monkeypatc
 def test_the_export_says_what_the_suite_found_and_whether_the_guard_is_in_it(tmp_path):
     """A policy file's verdict of the validation suite, and the track guard its run trained with, are stated in the C
     header and the ONNX metadata: the guard trained with is not part of the exported controller, as it was judged."""
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7, track_guard=True)
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"), seed=7, track_guard=True)
     run = tmp_path / "run"
     run.mkdir()
     judged = {"episode": 12, "held": 32, "episodes": 32, "controller": True, "score": -0.02}
@@ -184,7 +184,7 @@ def test_a_policy_behind_the_guard_exports_with_it(tmp_path):
     from invpend.rig.params import PlantParams
 
     rail = PlantParams(track_limit=0.4)
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7, track_guard=True,
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"), seed=7, track_guard=True,
                       policy_guard=True, plant=rail)
     run = tmp_path / "run"
     run.mkdir()

@@ -211,7 +211,7 @@ def _policy_folder(folder):
     from invpend.training.config import TrainConfig
     from invpend.training.episode import init_carry
 
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg", hidden=(8, 8)))
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg", hidden=(8, 8)))
     folder.mkdir()
     save_policy(folder, cfg.agent, cfg.plant.force_limit, jax.device_get(init_carry(cfg).agent.actor))
     (folder / "config.toml").write_text(to_toml(cfg))

@@ -379,7 +379,7 @@ def policy_run(tmp_path_factory):
     from invpend.training.config import TrainConfig
     from invpend.training.episode import init_carry
 
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=7)
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"), seed=7)
     with jax.enable_x64(True):
         actor = init_carry(cfg).agent.actor
     run = tmp_path_factory.mktemp("policy")

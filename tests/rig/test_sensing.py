@@ -102,7 +102,7 @@ def test_maps_with_encoders_estimate_for_every_controller_and_a_coarse_encoder_i
 @pytest.fixture(scope="module")
 def estimating_run(tmp_path_factory):
     """A run folder with an (untrained) actor saved as one trained on estimated velocities."""
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"), seed=3,
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"), seed=3,
                       randomize=("theta_counts=1024:4096",))
     assert cfg.estimates_velocities
     actor = init_carry(cfg).agent.actor

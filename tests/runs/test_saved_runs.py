@@ -19,7 +19,7 @@ def test_a_config_of_the_flat_layout_reads_as_the_same_run(agent):
     """Each file is a fast-preset run of 2 episodes from seed 1; read now, it is that run's configuration, and the
     layout it is written in now (each agent's own settings only) reads back as the same."""
     cfg = load_toml(DATA / f"config-7f77597-{agent}.toml")
-    fast = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent), seed=1, max_episodes=2,
+    fast = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent(agent), seed=1, max_episodes=2,
                                     stop="none"), "fast")
     assert cfg == fast
     assert from_dict(tomllib.loads(to_toml(cfg))) == cfg
@@ -41,7 +41,7 @@ def test_a_config_file_names_the_agents_own_table_and_its_sections(agent):
     of the stops before them (every name in ``[agent_config]``) reads as the same run."""
     from invpend.agents.config import own_table
 
-    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent, n_step=3)), "efficient")
+    cfg = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent(agent, n_step=3)), "efficient")
     tables = tomllib.loads(to_toml(cfg))["agent_config"]
     own = own_table(type(cfg.agent_config))
     assert set(tables) - set(cfg.agent_config.flat()) == {"pool", "returns", "model", own}

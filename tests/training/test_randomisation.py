@@ -52,7 +52,7 @@ def test_the_delay_line_hands_on_the_command_of_delay_steps_ago():
     assert acting == [0.0, 0.0, 1.0, 2.0]
 
 
-SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
+SMALL = TrainConfig(agent_config=AgentConfig.for_agent(
     "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(duration=4), seed=5)
 
 

@@ -19,7 +19,7 @@ pytestmark = pytest.mark.usefixtures("float64")
 
 
 def config(**changes):
-    cfg = TrainConfig(agent="ddpg", agent_config=AgentConfig.for_agent("ddpg"))
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent("ddpg"))
     return cfg.replace(**changes)
 
 

@@ -281,7 +281,7 @@ def _improved_config():
     from invpend.agents.config import AgentConfig
     from invpend.training.config import TrainConfig
 
-    return TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent("improved-ddpg"))
+    return TrainConfig(agent_config=AgentConfig.for_agent("improved-ddpg"))
 
 
 def _write(tmp_path, text):

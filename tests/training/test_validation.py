@@ -14,6 +14,7 @@ from invpend.errors import InvalidValue
 from invpend.evaluation.simulate import simulate
 from invpend.rig.disturbances import PAPER_NOISE_SEED, Recorded
 from invpend.rig.params import PlantParams
+from invpend.runs.config_file import from_dict, resolve
 from invpend.runs.progress import read_progress
 from invpend.runs.runner import train
 from invpend.runs.stopping import patience_spent, rank
@@ -34,7 +35,7 @@ from invpend.training.validation import (
 
 pytestmark = pytest.mark.usefixtures("float64")
 
-SMALL = TrainConfig(agent="improved-ddpg", agent_config=AgentConfig.for_agent(
+SMALL = TrainConfig(agent_config=AgentConfig.for_agent(
     "improved-ddpg", replay_capacity=20000, pool_capacity=2000), task=TaskConfig(duration=4))
 
 
@@ -272,8 +273,10 @@ def test_a_run_stops_at_its_first_controller_not_its_first_success():
     assert [rule(rows[:k]) for k in range(1, 6)] == [None] * 4 + [RunStatus.CONTROLLER]
     first = StopRule(TrainConfig(stop="first-success"))
     assert first(rows[:2]) == RunStatus.SUCCESS and first(rows[:1]) is None
-    # the name files written before the rule was renamed give it
-    assert TrainConfig(stop="success").stop == "first-success"
+    # the name files written before the rule was renamed give it, read at the doors (a file, the command line)
+    assert from_dict({"stop": "success"}).stop == "first-success" == resolve("ddpg", stop="success").stop
+    with pytest.raises(InvalidValue, match="unknown stop rule 'success'"):
+        TrainConfig(stop="success")
     # patience counts the evaluations after the first controller
     patient = StopRule(TrainConfig(eval_every=5, patience=1))
     assert patient(rows) is None and patient(rows + _judged((True, 32))) == RunStatus.CONTROLLER

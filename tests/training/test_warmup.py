@@ -25,7 +25,7 @@ def one_episode(warmup_noise: float, random_steps: int = STEPS):
     """The first training episode from hanging with energy-LQR's warm-up: (observations, actions, next ones)."""
     ac = AgentConfig.for_agent("improved-ddpg", replay_capacity=2 * STEPS, pool_capacity=2 * STEPS,
                                random_steps=random_steps)
-    cfg = TrainConfig(agent="improved-ddpg", seed=1, task=TaskConfig(duration=STEPS * 0.02), agent_config=ac,
+    cfg = TrainConfig(seed=1, task=TaskConfig(duration=STEPS * 0.02), agent_config=ac,
                       warmup="energy-lqr", warmup_noise=warmup_noise)
     with jax.enable_x64(True):
         carry, stats = jax.jit(make_episode_fn(cfg, warmup=warmup_controller(cfg)))(init_carry(cfg))

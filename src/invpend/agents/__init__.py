@@ -10,7 +10,7 @@ that module, its dataclass, one entry in :data:`AGENTS` and its tests (``docs/ar
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
@@ -23,22 +23,19 @@ class Registration:
     """One line for the command line's help and the report."""
     hyperparameters: str
     """The name of its hyperparameters' frozen dataclass in :mod:`invpend.agents.config`: the shared ones
-    (:class:`~invpend.agents.config.AgentConfig`) and its own."""
-    defaults: dict = field(default_factory=dict)
-    """Its hyperparameters (shared or its own) that differ from their dataclasses' defaults."""
+    (:class:`~invpend.agents.config.AgentConfig`) and its own, with its defaults; one agent's alone, so that a
+    configuration names its agent by its class."""
 
 
 AGENTS = {
     "ddpg": Registration("ddpg", "DDPG (Lillicrap et al. 2016), the paper's baseline", "DDPGConfig"),
     "improved-ddpg": Registration(
-        "ddpg", "the paper's improved DDPG: twin critics, target smoothing, small pool", "DDPGConfig",
-        defaults={"twin_critics": True, "target_smoothing": True, "small_pool": True}),
+        "ddpg", "the paper's improved DDPG: twin critics, target smoothing, small pool", "ImprovedDDPGConfig"),
     "td3": Registration(
-        "td3", "TD3 (Fujimoto et al. 2018): twin critics, target smoothing, delayed actor and targets", "TD3Config",
-        defaults={"twin_critics": True, "target_smoothing": True, "noise": "gaussian", "gaussian_sigma": 0.1}),
+        "td3", "TD3 (Fujimoto et al. 2018): twin critics, target smoothing, delayed actor and targets", "TD3Config"),
     "sac": Registration(
         "sac", "SAC (Haarnoja et al. 2018): squashed Gaussian actor, twin critics, automatic entropy tuning",
-        "SACConfig", defaults={"twin_critics": True}),
+        "SACConfig"),
 }
 """Every agent by name (``--agent``)."""
 

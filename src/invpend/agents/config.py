@@ -5,11 +5,13 @@ is made of. A hyperparameter is a field of the agent's dataclass, read there (``
 set by its name (:meth:`AgentConfig.replace`, :meth:`AgentConfig.for_agent`) in Python, in the configuration file
 and on the command line alike; a name the agent does not read is refused with one line that says who reads it.
 
-The agents' dataclasses (:class:`DDPGConfig` for DDPG and the improved DDPG, :class:`TD3Config`, :class:`SACConfig`)
-are named by their registrations (:data:`invpend.agents.AGENTS`; :func:`hyperparameters`) and re-exported by the
-agents' modules. They live here, below the agents' modules, so that a configuration is built and checked without
-importing an agent (or JAX); the import-linter contract in ``pyproject.toml`` keeps that order. :func:`check_fields`
-is the one check of every one of them, over the ranges each class declares (``RANGES``, ``CHOICES``).
+The agents' dataclasses (:class:`DDPGConfig`, :class:`ImprovedDDPGConfig`, :class:`TD3Config`, :class:`SACConfig`),
+each with its agent's defaults, are named by their registrations (:data:`invpend.agents.AGENTS`;
+:func:`hyperparameters`), each one agent's, so that a configuration names its agent (:attr:`AgentConfig.agent`), and
+re-exported by the agents' modules. They live here, below the agents' modules, so that a configuration is built and
+checked without importing an agent (or JAX); the import-linter contract in ``pyproject.toml`` keeps that order.
+:func:`check_fields` is the one check of every one of them, over the ranges each class declares (``RANGES``,
+``CHOICES``).
 """
 
 from __future__ import annotations
@@ -21,14 +23,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from invpend.agents import AGENTS, IMPROVEMENTS, registration
+from invpend.agents import AGENTS, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole, shown
 
 __all__ = ["SECTIONS", "SHARED", "AgentConfig", "CriticsConfig", "DDPGConfig", "DeterministicConfig", "LearnedModel",
-           "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies", "check_applies", "check_fields",
+           "ImprovedDDPGConfig", "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies", "check_fields",
            "default_of", "hanging_value", "hyperparameters", "non_negative", "other_agents_names", "own_table",
-           "positive", "whole_at_least", "whole_in", "with_own"]
+           "positive", "whole_at_least", "whole_in", "carried_to"]
 
 
 def positive(v):
@@ -132,7 +134,7 @@ class LearnedModel:
 class AgentConfig(SmallPool, NStepReturns, LearnedModel):
     """The hyperparameters every agent reads, its sections' among them (:data:`SECTIONS`); an agent's dataclass adds
     its own (:func:`hyperparameters`). Defaults: the paper's Table 2 and the MathWorks example; each agent's
-    registration's on top (:meth:`for_agent`)."""
+    dataclass's on top."""
 
     critic_lr: float = 1e-3
     """Adam learning rate of the critic(s) (Table 2)."""
@@ -246,13 +248,21 @@ class AgentConfig(SmallPool, NStepReturns, LearnedModel):
 
     @classmethod
     def for_agent(cls, agent: str, **values) -> AgentConfig:
-        """Agent ``agent``'s configuration: its dataclass with its registration's defaults (for 'ddpg' all of
-        :data:`IMPROVEMENTS` off, for 'improved-ddpg' all on), then ``values`` by name."""
+        """Agent ``agent``'s configuration: its dataclass, with its defaults (for 'ddpg' all of :data:`IMPROVEMENTS`
+        off, for 'improved-ddpg' all on), then ``values`` by name."""
         own_class = hyperparameters(agent)
-        values = {**{k: False for k in IMPROVEMENTS if k in _names(own_class)}, **registration(agent).defaults,
-                  **values}
         _refuse_unread(values, own_class, agent)
         return own_class(**values)
+
+    @property
+    def agent(self) -> str:
+        """The agent this configuration is for: the one whose registration names its dataclass
+        (:class:`~invpend.errors.InvalidValue` for the shared hyperparameters alone, which no agent is)."""
+        for name, reg in AGENTS.items():
+            if reg.hyperparameters == type(self).__name__:
+                return name
+        raise InvalidValue(f"{type(self).__name__} is no agent's configuration; give an agent's "
+                           f"({', '.join(_OWN)}, or AgentConfig.for_agent(name))")
 
     def replace(self, **changes) -> AgentConfig:
         """A copy with some hyperparameters changed by name."""
@@ -329,9 +339,27 @@ class DDPGConfig(DeterministicConfig):
 
 
 @dataclass(frozen=True)
+class ImprovedDDPGConfig(DDPGConfig):
+    """The improved DDPG's hyperparameters (Hu et al. 2023, section 3): DDPG's with its three changes on."""
+
+    twin_critics: bool = True
+    """Change 1: two critics, the target uses the smaller target value (Eq. 18)."""
+    target_smoothing: bool = True
+    """Change 2: clipped Gaussian noise on the target action (Eq. 19)."""
+    small_pool: bool = True
+    """Change 3: the recursive small experience pool (section 3.1)."""
+
+
+@dataclass(frozen=True)
 class TD3Config(DeterministicConfig):
     """TD3's own hyperparameters: a deterministic actor's (its exploration, its target smoothing) and the delay."""
 
+    twin_critics: bool = True
+    """Two critics, the target uses the smaller target value (clipped double Q-learning)."""
+    target_smoothing: bool = True
+    """Clipped Gaussian noise on the target action (target policy smoothing)."""
+    noise: str = "gaussian"
+    """Exploration noise on the actor's normalised action: Gaussian, as TD3's paper has it ('ou' may be set)."""
     policy_delay: int = 2
     """The actor and the target networks are updated every this many critic updates."""
 
@@ -343,6 +371,8 @@ class SACConfig(CriticsConfig):
     """SAC's own hyperparameters (Haarnoja et al. 2018): its critics (twin by default), the entropy's tuning and the
     targets' period."""
 
+    twin_critics: bool = True
+    """Two critics, the target uses the smaller target value (as SAC's second version has it)."""
     entropy_coefficient: float = 1.0
     """The entropy coefficient alpha at the start; it is then tuned automatically (Adam at ``actor_lr``) so that the
     policy's entropy approaches ``target_entropy`` (Stable-Baselines3's ``ent_coef="auto"``)."""
@@ -377,7 +407,7 @@ def hyperparameters(agent: str) -> type:
     return _OWN[registration(agent).hyperparameters]
 
 
-_OWN = {"DDPGConfig": DDPGConfig, "TD3Config": TD3Config, "SACConfig": SACConfig}
+_OWN = {cls.__name__: cls for cls in (DDPGConfig, ImprovedDDPGConfig, TD3Config, SACConfig)}
 
 
 def own_table(own_class: type) -> str:
@@ -428,24 +458,13 @@ def applies(agent: str, name: str) -> bool:
     return name in SHARED or name in _names(hyperparameters(agent))
 
 
-def with_own(agent: str, cfg: AgentConfig) -> AgentConfig:
-    """``cfg`` as agent ``agent``'s dataclass: the values of the names both read (the shared ones at least), its
-    dataclass's defaults for the rest, as long as what ``agent`` does not read keeps its defaults
-    (:class:`~invpend.errors.InvalidValue` naming one that does not)."""
+def carried_to(agent: str, cfg: AgentConfig) -> AgentConfig:
+    """Agent ``agent``'s configuration with the values of ``cfg`` (another agent's) that it reads and whose defaults
+    the two dataclasses share; the rest at ``agent``'s defaults, which belong to the agent (its switches, its
+    noise)."""
     own_class = hyperparameters(agent)
     if type(cfg) is own_class:
         return cfg
-    mine, carried = _names(own_class), {}
-    for f in dataclasses.fields(cfg):
-        value = getattr(cfg, f.name)
-        if f.name in mine:
-            carried[f.name] = value
-        elif value != f.default:
-            raise InvalidValue(f"agent_config.{f.name} does not apply to agent {agent} "
-                               f"(it is read by {', '.join(_readers(f.name))})")
-    return own_class(**carried)
-
-
-def check_applies(agent: str, cfg: AgentConfig) -> None:
-    """:class:`~invpend.errors.InvalidValue` if ``cfg`` holds another agent's own hyperparameters, one of them set."""
-    with_own(agent, cfg)
+    theirs = {f.name: f.default for f in dataclasses.fields(cfg)}
+    return own_class(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(own_class)
+                        if f.name in theirs and theirs[f.name] == f.default})

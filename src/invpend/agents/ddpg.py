@@ -24,13 +24,13 @@ from invpend.agents.actor_critic import (
     soft_update_where,
     td_target,
 )
-from invpend.agents.config import AgentConfig, DDPGConfig, DeterministicConfig
+from invpend.agents.config import AgentConfig, DDPGConfig, DeterministicConfig, ImprovedDDPGConfig
 from invpend.agents.interface import Agent, policy_network
 from invpend.agents.networks import Actor, Critic
 from invpend.agents.replay import Transitions
 
-__all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Exploration", "Nets", "act", "agent_init",
-           "critic_target", "episode_q0", "exploration", "networks", "update"]
+__all__ = ["AGENT", "AgentState", "DDPGConfig", "DeterministicConfig", "Exploration", "ImprovedDDPGConfig", "Nets",
+           "act", "agent_init", "critic_target", "episode_q0", "exploration", "networks", "update"]
 
 
 class Nets(NamedTuple):

@@ -30,7 +30,7 @@ ABLATION = {"improved (all three)": {}, **{f"without {label}": {k: False} for k,
 
 def train_config(agent: str, preset: str, max_episodes: int, **switches) -> TrainConfig:
     # the paper's comparison counts episodes to the first success, and the patience after it keeps the best policy
-    cfg = TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent, **switches),
+    cfg = TrainConfig(agent_config=AgentConfig.for_agent(agent, **switches),
                       max_episodes=max_episodes, checkpoint_every=50, stop="first-success")
     return apply_preset(cfg, preset)
 

@@ -8,16 +8,17 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
-from invpend.agents import AGENTS, IMPROVEMENTS, registration
+from invpend.agents import AGENTS
 from invpend.agents.config import (
     SECTIONS as AGENT_SECTIONS,
 )
 from invpend.agents.config import (
     SHARED,
     AgentConfig,
-    applies,
+    carried_to,
     default_of,
     hyperparameters,
     other_agents_names,
@@ -50,7 +51,8 @@ def provenance_toml() -> str:
 
 
 def to_toml(cfg: TrainConfig) -> str:
-    top = {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in SECTIONS}
+    top = {"agent": cfg.agent} | {f.name: _plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                                  if f.name not in SECTIONS}
     if not cfg.rig:
         del top["rig"]  # a run without a rig file writes the file it always has
     for name in SECTIONS:
@@ -123,25 +125,25 @@ def _applying(table: dict, base: AgentConfig) -> dict:
 def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainConfig:
     """A :class:`TrainConfig` from nested tables (as TOML gives), on top of ``base``.
 
-    With a new ``agent`` its defaults replace the old agent's (its switches, and what its registration sets),
-    the other values the new agent reads carry over, unless the tables set them.
+    With a new ``agent`` its dataclass's defaults replace the old agent's where the two differ (its switches, its
+    noise), the other values the new agent reads carry over, unless the tables set them. A stop rule's old name
+    (:data:`~invpend.training.config.LEGACY_STOP`) reads as its new one.
     """
     base = base or TrainConfig()
-    top = {k: v for k, v in data.items() if k not in SECTIONS and k != PROVENANCE}
+    top = {k: v for k, v in data.items() if k not in SECTIONS and k not in (PROVENANCE, "agent")}
     _check_keys(top, TrainConfig, "the configuration")
     for name in SECTIONS:
         if name in data and not isinstance(data[name], dict):
             raise ConfigError(f"{name} must be a table")
-    agent = top.get("agent", base.agent)
+    agent = data.get("agent", base.agent)
     if not isinstance(agent, str):
         raise ConfigError(f"agent must be a string, got {shown(agent)}")
     try:
-        own = set(IMPROVEMENTS) | set(registration(agent).defaults) | set(registration(base.agent).defaults)
-        agent_base = AgentConfig.for_agent(agent, **{
-            name: value for name, value in base.agent_config.flat().items() if name not in own and applies(agent, name)
-        }) if agent != base.agent else base.agent_config
+        agent_base = carried_to(agent, base.agent_config)
     except InvalidValue as e:
         raise ConfigError(str(e)) from None
+    if isinstance(top.get("stop"), str):
+        top["stop"] = LEGACY_STOP.get(top["stop"], top["stop"])
     plant = _build(PlantParams, data.get("plant", {}), base.plant, "plant")
     sections = {
         "agent_config": _build(AgentConfig, _flattened(data.get("agent_config", {}), agent), agent_base,
@@ -196,9 +198,9 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
             rig: str | Path | None = None, **top: Any) -> TrainConfig:
     """A run's whole configuration, layered: the agent's defaults, then the preset, then ``config_file``, then
     ``rig`` (a rig file: :func:`on_rig`), then the agent's ``switches`` (:data:`~invpend.agents.IMPROVEMENTS`,
-    ``past_commands``), then ``top``-level values such as ``max_episodes``; a value of None leaves the layer below
-    it."""
-    cfg = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
+    ``past_commands``), then ``top``-level values such as ``max_episodes`` (a numpy integer as Python's, a stop rule's
+    old name as its new one); a value of None leaves the layer below it."""
+    cfg = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent(agent)), preset)
     data = read_toml(config_file) if config_file else {}
     if config_file:
         cfg = from_dict(data, cfg)
@@ -209,12 +211,14 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     switches = {k: v for k, v in (switches or {}).items() if v is not None}
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
-    values = {k: v for k, v in top.items() if v is not None}
+    values = {k: v.item() if isinstance(v, np.integer) else v for k, v in top.items() if v is not None}
+    if isinstance(values.get("stop"), str):
+        values["stop"] = LEGACY_STOP.get(values["stop"], values["stop"])
     if values.get("track_guard") is False and "policy_guard" not in values:
         values["policy_guard"] = False  # no guard in training, none in the policy
     if values.get("validate_on") == "nominal" and "validate_ranges" not in values:
         values["validate_ranges"] = ()  # the nominal plant alone, a rig file's intervals not drawn
-    if "stop" in values and LEGACY_STOP.get(values["stop"], values["stop"]) != cfg.stop and "patience" not in values:
+    if "stop" in values and values["stop"] != cfg.stop and "patience" not in values:
         values["patience"] = 0  # a preset's patience belongs to its own stop rule; another drops it
     return cfg.replace(**values)
 

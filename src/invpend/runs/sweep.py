@@ -141,14 +141,14 @@ def _cell_name(settings) -> str:
 
 def cell_config(values: dict[tuple[str | None, str], Any]) -> TrainConfig:
     """The configuration of one cell: the agent's defaults, its preset, then the cell's values."""
-    agent = values.get((None, "agent"), TrainConfig.agent)
+    agent = values.get((None, "agent"), TrainConfig().agent)
     preset = values.get((None, "preset"), "paper")
     if not isinstance(agent, str) or not isinstance(preset, str):
         raise ConfigError("agent and preset must be strings")
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
     try:
-        base = apply_preset(TrainConfig(agent=agent, agent_config=AgentConfig.for_agent(agent)), preset)
+        base = apply_preset(TrainConfig(agent_config=AgentConfig.for_agent(agent)), preset)
     except InvpendError as e:
         raise ConfigError(str(e)) from None
     data: dict[str, Any] = {}

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from invpend.agents.config import AgentConfig, with_own
+from invpend.agents.config import AgentConfig, ImprovedDDPGConfig
 from invpend.envs.task import (
     BALANCE_ANGLE,
     INITIAL_STATES,
@@ -21,7 +21,8 @@ from invpend.rig.variation import check_box, parse_range
 
 STOP_RULES = ("controller", "first-success", "paper", "none")
 LEGACY_STOP = {"success": "first-success"}
-"""Stop rules by the names files written before a rule was renamed give them."""
+"""Stop rules by the names files written before a rule was renamed give them (read as the new names by
+:mod:`invpend.runs.config_file`)."""
 MAX_EPISODES = 1_000_000
 """The most episodes a run is given (and the longest interval between its checkpoints, evaluations, ...)."""
 MAX_TOTAL_STEPS = 10_000_000_000
@@ -41,8 +42,6 @@ RANDOMIZE_FROM = ("start", "success")
 class TrainConfig:
     """How a run is trained: the agent's hyperparameters and the loop around them."""
 
-    agent: str = "improved-ddpg"
-    """The agent's name (:data:`invpend.agents.AGENTS`): 'ddpg', 'improved-ddpg', 'td3' or 'sac'."""
     seed: int = 0
     """Seeds the networks' initialisation, the exploration noise and the minibatches."""
     max_episodes: int = 500
@@ -132,10 +131,9 @@ class TrainConfig:
     rig: str = ""
     """The rig file (``invpend identify``'s) the plant and its drawn ranges came from, '' for none: a record of
     where ``plant`` came from, which it holds."""
-    agent_config: AgentConfig = AgentConfig()
-    """The agent's hyperparameters, its dataclass (:meth:`AgentConfig.for_agent` gives an agent's defaults); given
-    as another agent's or as the shared ones alone (``AgentConfig()``), the names the agent reads carry over and its
-    dataclass's defaults fill the rest."""
+    agent_config: AgentConfig = ImprovedDDPGConfig()
+    """The agent's hyperparameters: its dataclass, which names the agent (:attr:`agent`; ``AgentConfig.for_agent(name)``
+    gives an agent's defaults)."""
     task: TaskConfig = TaskConfig()
     """Reward weights and episode length."""
     plant: PlantParams = PlantParams()
@@ -146,18 +144,16 @@ class TrainConfig:
             if not isinstance(getattr(self, name), kind):
                 raise InvalidValue(f"{name} must be a {kind.__name__}, got "
                                    f"{shown(getattr(self, name))}")
-        # the agent's dataclass: from the shared hyperparameters alone or another agent's, the names it reads carried
-        object.__setattr__(self, "agent_config", with_own(self.agent, self.agent_config))
-        object.__setattr__(self, "stop", LEGACY_STOP.get(self.stop, self.stop))
+        _ = self.agent  # the shared hyperparameters alone name no agent
         if self.stop not in STOP_RULES:
             raise InvalidValue(f"unknown stop rule {self.stop!r}; choose from {', '.join(STOP_RULES)}")
         if self.paper_average not in PAPER_AVERAGES:
             raise InvalidValue(f"paper_average must be one of {', '.join(PAPER_AVERAGES)}, "
                                f"got {shown(self.paper_average)}")
         for name in ("max_episodes", "checkpoint_every", "paper_window", "true_q0_every"):
-            object.__setattr__(self, name, whole_number(name, getattr(self, name), 1, MAX_EPISODES))
-        object.__setattr__(self, "seed", whole_number("seed", self.seed, 0, MAX_SEED))
-        object.__setattr__(self, "total_steps", whole_number("total_steps", self.total_steps, 0, MAX_TOTAL_STEPS))
+            _check_whole(name, getattr(self, name), 1, MAX_EPISODES)
+        _check_whole("seed", self.seed, 0, MAX_SEED)
+        _check_whole("total_steps", self.total_steps, 0, MAX_TOTAL_STEPS)
         if self.initial not in INITIAL_STATES:
             raise InvalidValue(f"unknown initial state {self.initial!r}; choose from {', '.join(INITIAL_STATES)}")
         if not (math.isfinite(self.success_within) and self.success_within > 0):
@@ -174,6 +170,12 @@ class TrainConfig:
         self._check_warmup()
         self._check_evaluation_and_randomisation()
 
+    @property
+    def agent(self) -> str:
+        """The agent's name (:data:`invpend.agents.AGENTS`: 'ddpg', 'improved-ddpg', 'td3' or 'sac'), which its
+        hyperparameters' dataclass names (:attr:`AgentConfig.agent`)."""
+        return self.agent_config.agent
+
     def _check_warmup(self) -> None:
         if self.warmup not in WARMUPS:
             raise InvalidValue(f"unknown warmup {self.warmup!r}; choose from {', '.join(WARMUPS)}")
@@ -185,7 +187,7 @@ class TrainConfig:
 
     def _check_evaluation_and_randomisation(self) -> None:
         for name in ("eval_every", "patience"):
-            object.__setattr__(self, name, whole_number(name, getattr(self, name), 0, MAX_EPISODES))
+            _check_whole(name, getattr(self, name), 0, MAX_EPISODES)
         if self.patience and not (self.eval_every and self.stop in ("controller", "first-success")):
             raise InvalidValue("patience needs stop = 'controller' or 'first-success' and eval_every >= 1 (it counts "
                                "evaluations)")
@@ -246,6 +248,14 @@ class TrainConfig:
 
     def replace(self, **changes: Any) -> TrainConfig:
         return dataclasses.replace(self, **changes)
+
+
+def _check_whole(name: str, value: Any, low: int, high: int) -> None:
+    """:class:`InvalidValue` unless ``value`` is a Python int in [low, high]: a configuration holds what it is given,
+    and a numpy integer is not what a configuration file writes (``int(value)`` makes it one)."""
+    whole_number(name, value, low, high)
+    if type(value) is not int:
+        raise InvalidValue(f"{name} must be a Python int, got {type(value).__name__} {shown(value)}: give int(value)")
 
 
 def _ranges(name: str, ranges: Any, plant: PlantParams) -> tuple[tuple[str, float, float], ...]:

@@ -117,7 +117,7 @@ def identify(cfg: TrainConfig) -> str:
     and the training start as the preset sets them, the improved agent's switches as they are."""
     for name in PRESETS:
         switches = {k: cfg.agent_config.value(k) for k in IMPROVEMENTS if applies(cfg.agent, k)}
-        base = TrainConfig(agent=cfg.agent, agent_config=AgentConfig.for_agent(cfg.agent, **switches))
+        base = TrainConfig(agent_config=AgentConfig.for_agent(cfg.agent, **switches))
         ref = apply_preset(base, name)
         if ref.agent_config == cfg.agent_config and ref.initial == cfg.initial and ref.warmup == cfg.warmup and (
                 ref.track_guard == cfg.track_guard) and (
