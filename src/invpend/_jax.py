@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, ParamSpec, TypeVar
 
 import numpy as np
 
-__all__ = ["float64", "float64_scope", "jax", "jit", "jnp", "namespace"]
+__all__ = ["QUICK_TO_COMPILE", "float64", "float64_scope", "jax", "jit", "jnp", "namespace"]
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -71,15 +71,35 @@ def float64(function: Callable[P, R]) -> Callable[P, R]:
     return in_float64
 
 
-def jit(function: Callable[P, R], **options: Any) -> Callable[P, R]:
-    """``jax.jit(function, **options)``, made at the first call: a module that defines it imports no JAX."""
+QUICK_TO_COMPILE = {"xla_cpu_use_fusion_emitters": False}
+"""XLA options for a program compiled at each command and run a few hundred times (identify's fit): XLA's classic
+CPU emitters, not its newer fusion emitters, which took 4.1-5.0 s to compile the fit's program of a 1 kHz log where
+the classic ones took 1.8-2.6 s, each run as fast (one core of an AMD EPYC virtual machine, jaxlib 0.10.2)."""
+
+
+def jit(function: Callable[P, R], compiler_options: dict[str, Any] | None = None, **options: Any) -> Callable[P, R]:
+    """``jax.jit(function, **options)``, made at the first call: a module that defines it imports no JAX.
+    ``compiler_options`` are XLA's for this program alone (nothing global changes); where this jaxlib does not
+    know one (XLA retires its options), the program is compiled without them."""
     compiled = None
 
     @functools.wraps(function)
     def call(*args: P.args, **kwargs: P.kwargs) -> R:
         nonlocal compiled
-        if compiled is None:
+        if compiled is not None:
+            return compiled(*args, **kwargs)
+        if not compiler_options:
             compiled = jax.jit(function, **options)
-        return compiled(*args, **kwargs)
+            return compiled(*args, **kwargs)
+        try:
+            tuned = jax.jit(function, compiler_options=compiler_options, **options)
+            out = tuned(*args, **kwargs)
+        except (TypeError, jax.errors.JaxRuntimeError) as error:
+            if "compile option" not in str(error) and "compiler_options" not in str(error):
+                raise
+            compiled = jax.jit(function, **options)
+            return compiled(*args, **kwargs)
+        compiled = tuned
+        return out
 
     return call

@@ -32,7 +32,7 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import least_squares
 
-from invpend._jax import float64, jax, jnp
+from invpend._jax import QUICK_TO_COMPILE, float64, jax, jit, jnp
 from invpend.errors import InvalidValue, is_real, shown
 from invpend.identify.log import RigLog
 from invpend.identify.parameters import (
@@ -399,16 +399,25 @@ def _residual(z, offset, guess, commands, readings, sigma, facts, wiring, stride
     return (error * readings[:, 2:]).reshape(-1)
 
 
-@partial(jax.jit, static_argnames=("facts", "wiring", "stride"))
-def _residuals(z, offsets, guess, commands, readings, sigma, *, facts, wiring, stride):
-    return jax.vmap(lambda o, g, c, r: _residual(z, o, g, c, r, sigma, facts, wiring, stride))(
-        offsets, guess, commands, readings)
+def _linearised_segment(z, offset, guess, commands, readings, sigma, facts, wiring, stride):
+    """A segment's residuals and their Jacobian in the rig's parameters and its state, (R,), (R, n), (R, 5): forward
+    mode over the parameters and the state together, the residuals its primal (as :func:`jax.jacfwd` computes it)."""
+    n = z.shape[0]
+    w = jnp.concatenate([z, offset])
+
+    def residual(w):
+        return _residual(w[:n], w[n:], guess, commands, readings, sigma, facts, wiring, stride)
+
+    r, j = jax.vmap(lambda t: jax.jvp(residual, (w,), (t,)), out_axes=(None, -1))(jnp.eye(len(w), dtype=w.dtype))
+    return r, j[:, :n], j[:, n:]
 
 
-@partial(jax.jit, static_argnames=("facts", "wiring", "stride"))
-def _jacobians(z, offsets, guess, commands, readings, sigma, *, facts, wiring, stride):
-    one = jax.jacfwd(_residual, argnums=(0, 1))
-    return jax.vmap(lambda o, g, c, r: one(z, o, g, c, r, sigma, facts, wiring, stride))(
+@partial(jit, static_argnames=("facts", "wiring", "stride"), compiler_options=QUICK_TO_COMPILE)
+def _linearised(z, offsets, guess, commands, readings, sigma, *, facts, wiring, stride):
+    """Every segment's :func:`_linearised_segment`: one program gives ``least_squares`` its residuals and its
+    Jacobian, which it asks for at the point whose residuals it has just had (a program for the residuals alone
+    would cost its compilation, and its evaluations besides)."""
+    return jax.vmap(lambda o, g, c, r: _linearised_segment(z, o, g, c, r, sigma, facts, wiring, stride))(
         offsets, guess, commands, readings)
 
 
@@ -419,18 +428,30 @@ by its SVD (``tr_solver='exact'``); a larger problem's steps are solved iterativ
 where the SVD took 18)."""
 
 
+EVALUATIONS = 200
+"""The most residual evaluations of a solve (``least_squares``'s ``max_nfev``)."""
+FIRST_TOLERANCE = 1e-6
+"""The first solve (at the noise floor) stops where a step gains less than this share of its cost (``ftol``; the
+refit, scipy's 1e-8): it gives the refit its start and the residuals' size per channel, which need no more. At
+1e-8 the 1 kHz closed-loop log's first solve went on for 100 to 200 evaluations, by the rounding of the machine, for
+the last 3 % of its cost; at 1e-6 it stops after 69 to 136 and the refit finds the same rig. Capped by evaluations
+instead (at 100), it stopped where its chaotic path happened to be, and from one such point the refit traded the
+actuator's lag for a reading delay (6 ms and 3.4 ms where the rig has 10 ms and none)."""
+
+
 def _solver(unknowns: int, rig_varies: bool) -> tuple[dict, Callable]:
     """(scipy's ``least_squares`` options, the Jacobian in the form it takes) for a problem of ``unknowns``: the
     segments' states alone (``rig_varies`` false: the held-out heads) unbounded by MINPACK's Levenberg-Marquardt;
     else the bounded trust region, its steps solved exactly on the dense Jacobian up to :data:`DENSE_UNKNOWNS`,
     iteratively by LSMR on the block-sparse one beyond, without LSMR's regularisation (which the fit's weakly seen
     directions do not need: the 1 kHz closed-loop log's first solve converged in 124 evaluations instead of
-    stopping at 200 unconverged, the rig found the same to 0.1 %)."""
+    stopping at 200 unconverged, the rig found the same to 0.1 %); at most :data:`EVALUATIONS` of the residuals."""
     if not rig_varies:
         return {"method": "lm"}, lambda j: j.toarray()
     if unknowns <= DENSE_UNKNOWNS:
-        return {"method": "trf", "tr_solver": "exact", "max_nfev": 200}, lambda j: j.toarray()
-    return {"method": "trf", "tr_solver": "lsmr", "tr_options": {"regularize": False}, "max_nfev": 200}, lambda j: j
+        return {"method": "trf", "tr_solver": "exact", "max_nfev": EVALUATIONS}, lambda j: j.toarray()
+    return ({"method": "trf", "tr_solver": "lsmr", "tr_options": {"regularize": False}, "max_nfev": EVALUATIONS},
+            lambda j: j)
 
 
 class _Problem:
@@ -455,8 +476,9 @@ class _Problem:
         # the compiled programs depend on the facts only through what is not fitted: a fit, its refit and the
         # held-out predictions of the fitted rig and of the first guess share them
         static = {"facts": _unfitted(facts), "wiring": wiring, "stride": stride}
-        self._residuals = partial(_residuals, **static)
-        self._jacobians = partial(_jacobians, **static)
+        self._linearised = partial(_linearised, **static)
+        self._last: tuple = ()
+        """(the point, its guess, residuals and Jacobian) of the last evaluation."""
 
     @classmethod
     def of(cls, parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, seconds: float = SEGMENT,
@@ -499,22 +521,40 @@ class _Problem:
             guess = jnp.concatenate([jnp.asarray(guess), jnp.asarray(guess)[self._copies]])
         return jnp.asarray(z), jnp.asarray(offsets), guess, self.commands, self.readings, self.sigma
 
-    def residuals(self, v, guess):
-        return np.asarray(self._residuals(*self._padded(v, guess)))[:self.count].reshape(-1)
+    def linearised(self, v, guess) -> tuple[np.ndarray, sparse.csr_matrix]:
+        """(residuals, Jacobian) at ``v``; the last point's kept, for ``least_squares`` asks for both there."""
+        v, guess = np.asarray(v, float), np.asarray(guess, float)
+        if not (self._last and np.array_equal(v, self._last[0]) and np.array_equal(guess, self._last[1])):
+            r, jz, jl = (np.asarray(a)[:self.count] for a in self._linearised(*self._padded(v, guess)))
+            self._last = (v.copy(), guess.copy(), r.reshape(-1), self._sparse(jz, jl))
+        return self._last[2], self._last[3]
 
-    def jacobian(self, v, guess):
-        jz, jl = self._jacobians(*self._padded(v, guess))
-        jz, jl = np.asarray(jz)[:self.count], np.asarray(jl)[:self.count]
-        n = len(PARAMETERS)
-        # block-sparse: a segment's residuals see the rig's parameters and its own state only
-        return sparse.hstack([sparse.csr_matrix(jz.reshape(-1, n)), sparse.block_diag(list(jl), format="csr")],
-                             format="csr")
+    def residuals(self, v, guess) -> np.ndarray:
+        return self.linearised(v, guess)[0]
+
+    def jacobian(self, v, guess) -> sparse.csr_matrix:
+        return self.linearised(v, guess)[1]
+
+    def _sparse(self, jz: np.ndarray, jl: np.ndarray) -> sparse.csr_matrix:
+        """The block-sparse Jacobian: a segment's residuals see the rig's parameters and its own state only, so each
+        row holds the n parameters' columns and its segment's 5."""
+        segments, rows, n = jz.shape
+        local = jl.shape[2]
+        own = n + local * np.arange(segments)[:, None, None] + np.arange(local)  # (S, 1, 5): each segment's columns
+        columns = np.concatenate([np.broadcast_to(np.arange(n), (segments, rows, n)),
+                                  np.broadcast_to(own, (segments, rows, local))], axis=2)
+        data = np.concatenate([jz, jl], axis=2)
+        width = n + local
+        return sparse.csr_matrix((data.reshape(-1), columns.reshape(-1), np.arange(0, segments * rows * width + 1,
+                                                                                    width)),
+                                 shape=(segments * rows, n + local * segments))
 
 
-def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, free: np.ndarray | None = None):
+def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, free: np.ndarray | None = None,
+           tolerance: float = 1e-8):
     """The least-squares solution from the rig's scaled parameters ``z0`` and every segment's state at its first
     guess: of the rig's parameters those where ``free`` is true vary (None: all; none: the segments' states alone);
-    ``bounds``: the parameters' (lower, upper), unscaled."""
+    ``bounds``: the parameters' (lower, upper), unscaled; ``tolerance``: ``least_squares``'s ``ftol``."""
     n, locals_ = len(PARAMETERS), problem.count * len(LOCAL_SCALE)
     lower, upper = bounds
     lo = np.concatenate([lower / SCALE, np.full(locals_, -np.inf)])
@@ -529,6 +569,7 @@ def _solve(problem: _Problem, z0: np.ndarray, guess, bounds: tuple, free: np.nda
         return v
 
     options, form = _solver(int(varied.sum()), bool(varied[:n].any()))
+    options["ftol"] = tolerance
     if options["method"] != "lm":
         options["bounds"] = (lo[varied], hi[varied])
     out = least_squares(lambda w: problem.residuals(whole(w), guess), v0[varied],
@@ -743,7 +784,7 @@ def _fit_and_refit(parts: list[RigLog], facts: PlantParams, sigma: np.ndarray, z
     # the delay waits for the refit: freed from the start it trades places with the actuator's lag, and a poor first
     # guess then settles where both are wrong (the shared real log: a lag of 0.25 s)
     undelayed = free & (np.array(PARAMETERS) != "reading_delay")
-    v, out = _solve(problem, z0, first, bounds, free=undelayed)
+    v, out = _solve(problem, z0, first, bounds, free=undelayed, tolerance=FIRST_TOLERANCE)
     r = out.fun.reshape(problem.count, -1, 2)
     used = problem.used.reshape(problem.count, -1, 2)
     sigma = sigma * np.sqrt(np.maximum(np.sum(r**2, axis=(0, 1)) / np.maximum(np.sum(used, axis=(0, 1)), 1), 1e-6))

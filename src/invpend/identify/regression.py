@@ -42,12 +42,26 @@ smoothing's window, over which the residuals are correlated)."""
 
 
 def smoothed(y: np.ndarray, period: float, window: float = WINDOW) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(y, y', y'') of a column sampled every ``period`` s, by a cubic Savitzky-Golay filter over ``window`` s."""
-    from scipy.signal import savgol_filter  # a second to import: not before a log is read and checked
-
+    """(y, y', y'') of a column sampled every ``period`` s, by a cubic Savitzky-Golay filter over ``window`` s
+    (Savitzky and Golay, "Smoothing and differentiation of data by simplified least squares procedures", 1964): a
+    cubic fitted by least squares to each window of rows, its value and derivatives taken at the window's centre,
+    and at the log's ends the first and last windows' cubics at their rows (``scipy.signal.savgol_filter``'s
+    ``mode="interp"``, to which it is equal to rounding; scipy.signal is not imported for it, for it imports
+    scipy.stats: 0.6 s of a first ``identify``)."""
     n = max(5, int(round(window / period)) | 1)
     n = min(n, len(y) - 1 if len(y) % 2 == 0 else len(y))
-    return tuple(savgol_filter(y, n, 3, deriv=d, delta=period) for d in (0, 1, 2))
+    half = n // 2
+    rows = np.arange(n) - half
+    fit = np.linalg.pinv(np.vander(rows, 4, increasing=True))  # a window's values -> its cubic's coefficients
+    y = np.asarray(y, float)
+    out = []
+    for d in (0, 1, 2):
+        # the d-th derivative of each power s^k at each row of a window: k! / (k - d)! s^(k - d)
+        powers = np.array([math.perm(k, d) * rows.astype(float) ** max(k - d, 0) for k in range(4)]).T
+        weights = powers @ fit / period**d  # (row where it is taken, the window's values)
+        inner = np.correlate(y, weights[half], mode="valid")
+        out.append(np.concatenate([weights[:half] @ y[:n], inner, weights[half + 1:] @ y[len(y) - n:]]))
+    return out[0], out[1], out[2]
 
 
 @dataclass(frozen=True)

@@ -212,8 +212,9 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
     values = {k: v.item() if isinstance(v, np.integer) else v for k, v in top.items() if v is not None}
-    if isinstance(values.get("stop"), str):
-        values["stop"] = LEGACY_STOP.get(values["stop"], values["stop"])
+    stop = values.get("stop")
+    if isinstance(stop, str):
+        values["stop"] = LEGACY_STOP.get(stop, stop)
     if values.get("track_guard") is False and "policy_guard" not in values:
         values["policy_guard"] = False  # no guard in training, none in the policy
     if values.get("validate_on") == "nominal" and "validate_ranges" not in values:
