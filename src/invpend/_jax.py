@@ -74,7 +74,8 @@ def float64(function: Callable[P, R]) -> Callable[P, R]:
 QUICK_TO_COMPILE = {"xla_cpu_use_fusion_emitters": False}
 """XLA options for a program compiled at each command and run a few hundred times (identify's fit): XLA's classic
 CPU emitters, not its newer fusion emitters, which took 4.1-5.0 s to compile the fit's program of a 1 kHz log where
-the classic ones took 1.8-2.6 s, each run as fast (one core of an AMD EPYC virtual machine, jaxlib 0.10.2)."""
+the classic ones took 1.8-2.6 s, each run as fast (one core of an AMD EPYC virtual machine, jaxlib 0.10.2). Not the
+trainer's: its episodes ran 2.5 times slower by them (docs/benchmarks.md)."""
 
 
 def jit(function: Callable[P, R], compiler_options: dict[str, Any] | None = None, **options: Any) -> Callable[P, R]:
