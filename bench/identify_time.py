@@ -21,11 +21,10 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import harness
-from real_logs import CLOSED, DUTY, FACTS, LOG
+from real_logs import CLOSED, DUTY, FACTS, LOG, one_core
 
 HERE = Path(__file__).resolve().parents[1]
 LOGS = {"LQR balancing, 1 kHz, volts (25 s)": ["--command-unit", "V", "--command-limit", "5", "--set", "cart_mass=0.94",
@@ -37,15 +36,9 @@ LOGS = {"LQR balancing, 1 kHz, volts (25 s)": ["--command-unit", "V", "--command
 def timed_fit(src: Path, log: Path, flags: list[str], out: Path) -> tuple[float, float, dict]:
     """(wall s, CPU s, the fit's JSON) of ``invpend identify`` from the tree at ``src`` on one core."""
     env = {**os.environ, "PYTHONPATH": str(src), "INVPEND_COMPILATION_CACHE": "off"}
-    core = sorted(os.sched_getaffinity(0))[-1]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    done = subprocess.run(["taskset", "-c", str(core), sys.executable, "-m", "invpend", "identify", str(log), *flags,
-                           "--out", str(out), "--json"], env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - start
+    wall, done = one_core(["-m", "invpend", "identify", str(log), *flags, "--out", str(out), "--json"], env)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if done.returncode:
-        raise SystemExit(f"identify from {src} failed:\n{done.stderr[-2000:]}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu, json.loads(done.stdout)
 

@@ -87,20 +87,18 @@ def jit(function: Callable[P, R], compiler_options: dict[str, Any] | None = None
     @functools.wraps(function)
     def call(*args: P.args, **kwargs: P.kwargs) -> R:
         nonlocal compiled
-        if compiled is not None:
-            return compiled(*args, **kwargs)
-        if not compiler_options:
+        if compiled is None and compiler_options:
+            try:
+                tuned = jax.jit(function, compiler_options=compiler_options, **options)
+                out = tuned(*args, **kwargs)
+            except (TypeError, jax.errors.JaxRuntimeError) as error:
+                if "compile option" not in str(error) and "compiler_options" not in str(error):
+                    raise
+            else:
+                compiled = tuned
+                return out
+        if compiled is None:
             compiled = jax.jit(function, **options)
-            return compiled(*args, **kwargs)
-        try:
-            tuned = jax.jit(function, compiler_options=compiler_options, **options)
-            out = tuned(*args, **kwargs)
-        except (TypeError, jax.errors.JaxRuntimeError) as error:
-            if "compile option" not in str(error) and "compiler_options" not in str(error):
-                raise
-            compiled = jax.jit(function, **options)
-            return compiled(*args, **kwargs)
-        compiled = tuned
-        return out
+        return compiled(*args, **kwargs)
 
     return call

@@ -27,10 +27,10 @@ from invpend.agents import AGENTS, registration
 from invpend.envs.task import OBS_DIM, TaskConfig
 from invpend.errors import InvalidValue, is_whole, shown
 
-__all__ = ["SECTIONS", "SHARED", "AgentConfig", "CriticsConfig", "DDPGConfig", "DeterministicConfig", "LearnedModel",
-           "ImprovedDDPGConfig", "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies", "check_fields",
-           "default_of", "hanging_value", "hyperparameters", "non_negative", "other_agents_names", "own_table",
-           "positive", "whole_at_least", "whole_in", "carried_to"]
+__all__ = ["SECTIONS", "SHARED", "AgentConfig", "CriticsConfig", "DDPGConfig", "DeterministicConfig",
+           "ImprovedDDPGConfig", "LearnedModel", "NStepReturns", "SACConfig", "SmallPool", "TD3Config", "applies",
+           "carried_to", "check_fields", "default_of", "hanging_value", "hyperparameters", "non_negative",
+           "other_agents_names", "own_table", "positive", "whole_at_least", "whole_in"]
 
 
 def positive(v):

@@ -122,6 +122,12 @@ def _applying(table: dict, base: AgentConfig) -> dict:
     return {k: v for k, v in table.items() if k in mine or v != default_of(k)}
 
 
+def _with_new_stop_name(values: dict[str, Any]) -> dict[str, Any]:
+    """``values`` with a stop rule's old name (:data:`~invpend.training.config.LEGACY_STOP`) as its new one."""
+    stop = values.get("stop")
+    return {**values, "stop": LEGACY_STOP.get(stop, stop)} if isinstance(stop, str) else values
+
+
 def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainConfig:
     """A :class:`TrainConfig` from nested tables (as TOML gives), on top of ``base``.
 
@@ -142,8 +148,7 @@ def from_dict(data: dict[str, Any], base: TrainConfig | None = None) -> TrainCon
         agent_base = carried_to(agent, base.agent_config)
     except InvalidValue as e:
         raise ConfigError(str(e)) from None
-    if isinstance(top.get("stop"), str):
-        top["stop"] = LEGACY_STOP.get(top["stop"], top["stop"])
+    top = _with_new_stop_name(top)
     plant = _build(PlantParams, data.get("plant", {}), base.plant, "plant")
     sections = {
         "agent_config": _build(AgentConfig, _flattened(data.get("agent_config", {}), agent), agent_base,
@@ -211,10 +216,8 @@ def resolve(agent: str, preset: str = "paper", config_file: str | Path | None = 
     switches = {k: v for k, v in (switches or {}).items() if v is not None}
     if switches:
         cfg = cfg.replace(agent_config=cfg.agent_config.replace(**switches))
-    values = {k: v.item() if isinstance(v, np.integer) else v for k, v in top.items() if v is not None}
-    stop = values.get("stop")
-    if isinstance(stop, str):
-        values["stop"] = LEGACY_STOP.get(stop, stop)
+    values = _with_new_stop_name({k: v.item() if isinstance(v, np.integer) else v for k, v in top.items()
+                                  if v is not None})
     if values.get("track_guard") is False and "policy_guard" not in values:
         values["policy_guard"] = False  # no guard in training, none in the policy
     if values.get("validate_on") == "nominal" and "validate_ranges" not in values:
